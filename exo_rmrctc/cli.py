@@ -1,0 +1,94 @@
+"""`exo-rmrctc`: command-line entry point. Each subcommand is a thin shell over the core."""
+import argparse
+import sys
+
+import numpy as np
+
+from exo_rmrctc.core.anthropometry import Subject
+from exo_rmrctc.core.dynamics import LowerLimbModel
+from exo_rmrctc.core.kinematics import JOINTS
+from exo_rmrctc.core.kinematics import position_limits
+
+
+def _add_subject_args(parser):
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument('--paper', action='store_true',
+                       help="Table 5's subject (default when no weight/height is given)")
+    group.add_argument('--weight-lb', type=float, help='body weight, lb (Eqs 1-21)')
+    parser.add_argument('--height-in', type=float, help='body height, in (with --weight-lb)')
+    parser.add_argument('--payload-kg', type=float, default=0.0,
+                        help='point mass at the foot CoM, kg')
+
+
+def _subject(args):
+    if args.weight_lb is not None or args.height_in is not None:
+        if args.weight_lb is None or args.height_in is None:
+            raise SystemExit('error: --weight-lb and --height-in go together')
+        subject = Subject.from_weight_height(weight_lb=args.weight_lb, height_in=args.height_in)
+    else:
+        subject = Subject.paper()
+    return subject.with_payload(args.payload_kg)
+
+
+def cmd_model(args):
+    subject = _subject(args)
+    model = LowerLimbModel(subject)
+    print(f'subject: {subject.label}')
+    print(f'{"segment":8s} {"mass kg":>8s} {"length m":>9s} {"com m":>7s} '
+          f'{"I_long":>9s} {"I_ml":>9s} {"I_other":>9s}  (kg m^2, about the CoM)')
+    for name, mass, length, com, i_long, i_ml, i_other in subject.segment_table():
+        print(f'{name:8s} {mass:8.3f} {length:9.4f} {com:7.4f} '
+              f'{i_long:9.5f} {i_ml:9.5f} {i_other:9.5f}')
+    print(f'ankle height A_g: {subject.ankle_height:.4f} m; leg mass {model.total_mass():.3f} kg')
+    q0 = np.zeros(7)
+    foot = model.forward_kinematics(q0)[-1][:3, 3]
+    print(f'sole point (frame 7) at q = 0: {np.array2string(foot, precision=4)} m')
+    eig = np.linalg.eigvalsh(model.mass_matrix(q0))
+    print(f'M(0) eigenvalues: {eig.min():.5f} .. {eig.max():.4f} kg m^2')
+    lower, upper = position_limits()
+    print(f'{"joint":20s} {"M_ii(0)":>9s} {"G(hip 90)":>10s} {"q range deg":>16s}')
+    hip90 = np.zeros(7)
+    hip90[1] = np.pi / 2
+    g90 = model.gravity(hip90)
+    m_diag = np.diag(model.mass_matrix(q0))
+    for i, joint in enumerate(JOINTS):
+        rng = f'{np.degrees(lower[i]):.0f} .. {np.degrees(upper[i]):.0f}'
+        print(f'{joint.name:20s} {m_diag[i]:9.5f} {g90[i]:10.3f} {rng:>16s}')
+    return 0
+
+
+def cmd_urdf(args):
+    text = LowerLimbModel(_subject(args)).to_urdf()
+    if args.output:
+        with open(args.output, 'w') as f:
+            f.write(text)
+        print(f'wrote {args.output}', file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog='exo-rmrctc', description=__doc__)
+    sub = parser.add_subparsers(dest='command', required=True)
+    p = sub.add_parser('model', help="print the subject's segment table and model key numbers")
+    _add_subject_args(p)
+    p.set_defaults(func=cmd_model)
+    p = sub.add_parser('urdf', help='write the URDF of the leg')
+    _add_subject_args(p)
+    p.add_argument('-o', '--output', help='file to write (default: stdout)')
+    p.set_defaults(func=cmd_urdf)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

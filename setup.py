@@ -1,0 +1,30 @@
+"""ament_python build script: installs the package, its config and the ament index marker."""
+from glob import glob
+
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'exo_rmrctc'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='exo_rmrctc maintainers',
+    maintainer_email='maintainers@exo-rmrctc.org',
+    description='RMRCTC for a 7-DOF lower-limb exoskeleton: model, controllers, ROS 2 graph.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'exo-rmrctc = exo_rmrctc.cli:main',
+        ],
+    },
+)
