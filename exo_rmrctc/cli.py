@@ -68,6 +68,27 @@ def cmd_urdf(args):
     return 0
 
 
+def _config(path, overrides=None):
+    from exo_rmrctc.core.params import load_config
+    return load_config(path, overrides)
+
+
+def cmd_gains(args):
+    import yaml
+
+    from exo_rmrctc.analysis import gain_report
+    config = _config(args.config)
+    if args.design:
+        doc = {node: {'ros__parameters': values}
+               for node, values in gain_report.designed(config).items()}
+        sys.stdout.write(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
+                                        width=99))
+        return 0
+    lines, stable = gain_report.report(config)
+    print('\n'.join(lines))
+    return 1 if (args.check and not stable) else 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='exo-rmrctc', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
@@ -78,6 +99,12 @@ def build_parser():
     _add_subject_args(p)
     p.add_argument('-o', '--output', help='file to write (default: stdout)')
     p.set_defaults(func=cmd_urdf)
+    p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
+    p.add_argument('config', nargs='?', help='parameter YAML (default: built-in defaults)')
+    p.add_argument('--design', action='store_true',
+                   help='print gains designed for the sampled loops, as parameter YAML')
+    p.add_argument('--check', action='store_true', help='exit 1 if an RMRCTC loop is unstable')
+    p.set_defaults(func=cmd_gains)
     return parser
 
 

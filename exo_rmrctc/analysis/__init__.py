@@ -1,0 +1,1 @@
+"""Analysis of results: metrics, gain reports, robustness statistics, figures (matplotlib)."""

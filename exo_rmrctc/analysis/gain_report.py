@@ -1,0 +1,68 @@
+"""`exo-rmrctc gains`: discrete closed-loop poles and margins of a configuration's loops."""
+from exo_rmrctc.core import gains
+from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.trajectory import scenario
+
+
+def workspace(setup):
+    """Inertia ranges over the configured trajectory and both protocol scenarios."""
+    trajectories = [setup.trajectory, scenario('sequential'), scenario('simultaneous')]
+    return gains.design_workspace(setup.model.subject, trajectories)
+
+
+def report(config):
+    """(lines of text, all_stable) for the configuration's three loops."""
+    setup = build_setup(config)
+    h = setup.rates.base_period
+    h_model = setup.rates.model_period
+    j_min, j_max = workspace(setup)
+    jc, mn, ctc = config['joint_controller'], config['model_node'], config['ctc']
+    lines = [f'configuration: {config.source}',
+             f'base period {h * 1e3:g} ms, model period {h_model * 1e3:g} ms; joint inertia '
+             f'range over the protocol workspace, 150-200 lb x 50-75 in, 0-{5:g} kg payload',
+             '|z| = largest closed-loop pole magnitude (stable < 1); margins: factors on all '
+             'gains that keep every case stable',
+             '', 'loop 2: PID of Eq 54 at the base rate (J_min/J_max x delay 0/1 sample)',
+             f'{"joint":19s} {"J_min":>7s} {"J_max":>7s} {"Kp":>9s} {"Ki":>9s} {"Kv":>8s} '
+             f'{"|z| worst":>9s} {"margin":>15s}  verdict']
+    all_stable = True
+    for j, name in enumerate(JOINT_NAMES):
+        r = gains.analyse_pid(name, jc['kp'][j], jc['ki'][j], jc['kv'][j], j_min[j], j_max[j], h)
+        all_stable &= r.stable
+        lines.append(f'{name:19s} {j_min[j]:7.4f} {j_max[j]:7.3f} {jc["kp"][j]:9.4g} '
+                     f'{jc["ki"][j]:9.4g} {jc["kv"][j]:8.4g} {max(r.cases.values()):9.4g} '
+                     f'{_margin(r):>15s}  {_verdict(r)}')
+    lines += ['', f'loop 1: reference model at the model rate ({h_model * 1e3:g} ms, '
+              'constant-acceleration update)',
+              f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z|":>9s} {"margin":>15s}  verdict']
+    for j, name in enumerate(JOINT_NAMES):
+        r = gains.analyse_model(name, mn['kp'][j], mn['kv'][j], h_model)
+        all_stable &= r.stable
+        lines.append(f'{name:19s} {mn["kp"][j]:9.4g} {mn["kv"][j]:9.4g} '
+                     f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  {_verdict(r)}')
+    lines += ['', 'CTC (offline baseline) at the base rate, delay 0/1 sample',
+              f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z| worst":>9s} {"margin":>15s}  verdict']
+    for j, name in enumerate(JOINT_NAMES):
+        r = gains.analyse_pd(name, ctc['kp'][j], ctc['kv'][j], h)
+        lines.append(f'{name:19s} {ctc["kp"][j]:9.4g} {ctc["kv"][j]:9.4g} '
+                     f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  {_verdict(r)}')
+    lines += ['', 'RMRCTC loops: ' + ('all stable' if all_stable else 'UNSTABLE (see above)')]
+    return lines, all_stable
+
+
+def designed(config):
+    """Designed gains for the configuration's rates and workspace, as parameter overrides."""
+    setup = build_setup(config)
+    j_min, j_max = workspace(setup)
+    return gains.design_all(j_min, j_max, setup.rates.base_period, setup.rates.model_period)
+
+
+def _margin(r):
+    if not r.stable:
+        return '-'
+    return f'x{r.lower_margin:.2g} .. x{r.gain_margin:.3g}'
+
+
+def _verdict(r):
+    return 'ok' if r.stable else 'UNSTABLE'

@@ -1,0 +1,235 @@
+"""CTC, MRCTC and RMRCTC (paper Section 4) as small classes with explicit state.
+
+RMRCTC splits into the two loops the node graph runs as separate processes:
+
+* ``ReferenceModel`` (loop 1, slow, 100 Hz): the leg model driven by computed torque,
+  ``a = qdd_d + Kv (qd_d - qd_M) + Kp (q_d - q_M)``, ``tau_M = M(q_M) a + G(q_M)`` (RMRCTC) or
+  ``+ V(q_M, qd_M)`` (MRCTC). Because the model *is* ``M qdd + G = tau`` (or with V), its
+  acceleration is exactly ``a``; it holds ``a`` over its period and integrates exactly
+  (``q += qd h + a h^2 / 2``, ``qd += a h``).
+* ``JointController`` (loop 2, fast, 1 kHz), Eq 54:
+  ``tau_P = tau_M + K_I int(e) + K_P e + K_V e_dot + tau_f``, ``e = q_M - q_P``.
+  Between slow ticks it evaluates the model's own motion over the period (the same constant
+  acceleration), so the fast loop sees a signal that is continuous in position and velocity and
+  lands exactly on the next tick's state: no sawtooth in ``e`` (docs/results.md measures the
+  alternative, holding the tick's values). ``tau_M`` is held. ``tau_f = F_hat(qd_M)``: the
+  friction model at the *model's* velocity, a feed-forward free of measurement noise.
+
+Saturation at per-joint effort limits with conditional integration (anti-windup): the integral
+does not grow while the output is saturated in the direction the error pushes it.
+Everything takes dt explicitly and never reads a clock.
+"""
+from dataclasses import dataclass
+import math
+
+from numba import njit
+import numpy as np
+
+from exo_rmrctc.core import rigid_body
+from exo_rmrctc.core.friction import friction_kernel
+from exo_rmrctc.core.friction import FrictionModel
+from exo_rmrctc.core.kinematics import N_JOINTS
+
+__all__ = ['Rates', 'ModelSample', 'ReferenceModel', 'JointController', 'ComputedTorque',
+           'integer_ratio']
+
+
+def integer_ratio(name, period, base_period):
+    """period / base_period as an int; ValueError naming `name` unless it is an integer >= 1."""
+    n = period / base_period
+    if not (math.isfinite(n) and n >= 1.0 - 1e-9 and abs(n - round(n)) < 1e-9 * max(1.0, n)):
+        raise ValueError(f'{name} must be an integer multiple >= 1 of the base period '
+                         f'({name}: {period!r}, base period: {base_period!r})')
+    return int(round(n))
+
+
+@dataclass(frozen=True)
+class Rates:
+    """One base period (s) and the model loop's integer ratio to it."""
+
+    base_period: float = 0.001
+    model_ratio: int = 10
+
+    def __post_init__(self):
+        if not (math.isfinite(self.base_period) and self.base_period > 0):
+            raise ValueError(f'base_period must be > 0 (base_period: {self.base_period})')
+        if isinstance(self.model_ratio, bool) or int(self.model_ratio) != self.model_ratio \
+                or self.model_ratio < 1:
+            raise ValueError(f'model_ratio must be an integer >= 1 '
+                             f'(model_ratio: {self.model_ratio})')
+
+    @property
+    def model_period(self):
+        return self.base_period * self.model_ratio
+
+
+@dataclass
+class ModelSample:
+    """What loop 1 hands loop 2 at each tick: time (s), q, qd, qdd (rad...), tau_M (N m)."""
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+
+
+def _gain(name, value):
+    g = np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float), (N_JOINTS,)))
+    if not np.all(np.isfinite(g)) or np.any(g < 0):
+        raise ValueError(f'{name} must be 7 finite values >= 0 ({name}: {value})')
+    return g.copy()
+
+
+class ReferenceModel:
+    """Loop 1: the reference model under computed torque, stepped once per model period.
+
+    model : LowerLimbModel (the controller's own model of the leg)
+    kp, kv : (7,) 1/s^2, 1/s
+    period : s
+    include_coriolis : False for RMRCTC (Eq 54's model), True for MRCTC
+    """
+
+    def __init__(self, model, kp, kv, period, include_coriolis=False):
+        self.model = model
+        self.kp, self.kv = _gain('kp', kp), _gain('kv', kv)
+        self.period = float(period)
+        self.include_coriolis = bool(include_coriolis)
+        self.reset(np.zeros(N_JOINTS))
+
+    def reset(self, q0, qd0=None, t0=0.0):
+        self.q = np.array(q0, dtype=float)
+        self.qd = np.zeros(N_JOINTS) if qd0 is None else np.array(qd0, dtype=float)
+        self.t0 = float(t0)
+        self.ticks = 0
+
+    @property
+    def t(self):
+        """Time of the next tick (s), as t0 + ticks * period (no accumulated rounding)."""
+        return self.t0 + self.ticks * self.period
+
+    def step(self, q_d, qd_d, qdd_d):
+        """Advance one period from the reference at the current tick; returns the tick's sample."""
+        a = qdd_d + self.kv * (qd_d - self.qd) + self.kp * (q_d - self.q)
+        tau = np.empty(N_JOINTS)
+        # Newton-Euler with qd = 0 gives M a + G exactly; with qd it adds V.
+        qd_for_v = self.qd if self.include_coriolis else np.zeros(N_JOINTS)
+        rigid_body.inverse_dynamics(self.model.params, self.q, qd_for_v, a, 1.0, tau)
+        sample = ModelSample(self.t, self.q.copy(), self.qd.copy(), a, tau)
+        h = self.period
+        self.q = self.q + self.qd * h + 0.5 * a * h * h
+        self.qd = self.qd + a * h
+        self.ticks += 1
+        return sample
+
+
+@njit(cache=True)
+def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp, ki, kv,
+                             limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
+    """Eq 54 for all joints. out rows: 0 tau_P, 1 q_M(t), 2 qd_M(t), 3 tau_f, 4 saturated."""
+    n = mq.shape[0]
+    for j in range(n):
+        out[1, j] = mq[j] + mqd[j] * dt_since_tick + 0.5 * mqdd[j] * dt_since_tick ** 2
+        out[2, j] = mqd[j] + mqdd[j] * dt_since_tick
+    slope = np.empty(n)
+    if fric_on:
+        friction_kernel(out[2], t_brk, t_c, w_brk, f, out[3], slope)
+    else:
+        for j in range(n):
+            out[3, j] = 0.0
+    for j in range(n):
+        e = out[1, j] - q_p[j]
+        e_dot = out[2, j] - qd_p[j]
+        i_new = integral[j] + e * dt
+        u = tau_m[j] + out[3, j] + kp[j] * e + ki[j] * i_new + kv[j] * e_dot
+        out[4, j] = 0.0
+        if u > limit[j]:
+            out[0, j] = limit[j]
+            out[4, j] = 1.0
+            if e < 0.0:
+                integral[j] = i_new
+        elif u < -limit[j]:
+            out[0, j] = -limit[j]
+            out[4, j] = 1.0
+            if e > 0.0:
+                integral[j] = i_new
+        else:
+            out[0, j] = u
+            integral[j] = i_new
+
+
+class JointController:
+    """Loop 2: the fast PID of Eq 54 on (model - plant), with tau_M and tau_f feed-forward.
+
+    kp, ki, kv : (7,) N m/rad, N m/(rad s), N m s/rad
+    effort_limit : (7,) N m
+    dt : s, the control period
+    friction : FrictionModel for tau_f, or None (MRCTC: no friction feed-forward)
+    hold : use the model tick's values unchanged until the next tick instead of the model's
+        own motion over the period (the alternative docs/results.md measures; not the default)
+    """
+
+    def __init__(self, kp, ki, kv, effort_limit, dt, friction=None, hold=False):
+        self.hold = bool(hold)
+        self.kp, self.ki, self.kv = _gain('kp', kp), _gain('ki', ki), _gain('kv', kv)
+        self.effort_limit = _gain('effort_limit', effort_limit)
+        self.dt = float(dt)
+        self.friction = friction
+        self._fric = (friction.as_tuple() if isinstance(friction, FrictionModel)
+                      else (np.zeros(N_JOINTS), np.zeros(N_JOINTS), np.ones(N_JOINTS),
+                            np.zeros(N_JOINTS)))
+        self.out = np.zeros((5, N_JOINTS))
+        self.integral = np.zeros(N_JOINTS)
+
+    def reset(self):
+        self.integral[:] = 0.0
+
+    def set_gains(self, kp=None, ki=None, kv=None):
+        """Run-time gain change (validated); the integral state is kept."""
+        if kp is not None:
+            self.kp = _gain('kp', kp)
+        if ki is not None:
+            self.ki = _gain('ki', ki)
+        if kv is not None:
+            self.kv = _gain('kv', kv)
+
+    def step(self, t, sample, q_p, qd_p):
+        """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""
+        t_brk, t_c, w_brk, f = self._fric
+        since_tick = 0.0 if self.hold else t - sample.t
+        _joint_controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
+                                 q_p, qd_p, self.kp, self.ki, self.kv, self.effort_limit,
+                                 self.dt, self.friction is not None, t_brk, t_c, w_brk, f,
+                                 self.integral, self.out)
+        return self.out[0]
+
+    @property
+    def model_position(self):
+        return self.out[1]
+
+    @property
+    def model_velocity(self):
+        return self.out[2]
+
+    @property
+    def friction_feedforward(self):
+        return self.out[3]
+
+
+class ComputedTorque:
+    """CTC on the plant (Section 4.1): tau = M(q) [qdd_d + Kv e_dot + Kp e] + V(q, qd) + G(q).
+
+    model : LowerLimbModel (the controller's model); kp 1/s^2, kv 1/s; effort_limit N m.
+    """
+
+    def __init__(self, model, kp, kv, effort_limit):
+        self.model = model
+        self.kp, self.kv = _gain('kp', kp), _gain('kv', kv)
+        self.effort_limit = _gain('effort_limit', effort_limit)
+        self.tau = np.zeros(N_JOINTS)
+
+    def step(self, q_d, qd_d, qdd_d, q, qd):
+        u = qdd_d + self.kv * (qd_d - qd) + self.kp * (q_d - q)
+        rigid_body.inverse_dynamics(self.model.params, q, qd, u, 1.0, self.tau)
+        np.clip(self.tau, -self.effort_limit, self.effort_limit, out=self.tau)
+        return self.tau

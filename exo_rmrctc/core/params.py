@@ -1,0 +1,253 @@
+"""Parameter tables: the single source for every node's parameters and the offline tools.
+
+Each table lists (name, default, description, constraint). ROS nodes declare their parameters
+from these tables; ``load_config`` reads the same ROS 2 parameter YAML (``/**`` for what all
+nodes share, then one section per node) and validates it with the same constraints, so a bad
+value fails the same way offline and in the graph, naming the parameter and the value.
+"""
+from dataclasses import dataclass
+from dataclasses import field
+import math
+
+import yaml
+
+from exo_rmrctc.core.kinematics import DEFAULT_EFFORT_LIMIT
+from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
+from exo_rmrctc.core.trajectory import PROTOCOL_PERIOD_S
+
+__all__ = ['Param', 'TABLES', 'SHARED', 'NODES', 'load_config', 'Config', 'validate',
+           'DESIGNED']
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter. kind: 'float', 'int', 'bool', 'str', 'float[]', 'str[]'."""
+
+    name: str
+    kind: str
+    default: object
+    description: str
+    lo: float = -math.inf
+    hi: float = math.inf
+    length: int = 0                  # arrays: required length (0 = any, including empty)
+    allow_empty: bool = False        # arrays: [] allowed besides `length`
+    choices: tuple = ()
+    read_only: bool = False
+    unit: str = ''
+
+
+# The shipped gains: `exo-rmrctc gains --design` for the default rates on the protocol's
+# workspace (docs/gains.md); test/core/test_gains.py checks that the design reproduces them.
+DESIGNED = {
+    'joint_controller': {
+        'kp': [3742.0, 38220.0, 108.9, 6542.0, 438.3, 223.6, 80.1],
+        'ki': [35760.0, 1111000.0, 429.4, 157100.0, 10920.0, 4411.0, 1529.0],
+        'kv': [130.5, 438.3, 9.213, 90.78, 5.866, 3.778, 1.399]},
+    'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
+    'ctc': {'kp': [43840.0] * 7, 'kv': [418.8] * 7},
+}
+
+
+def _f7(name, default, description, lo=-math.inf, hi=math.inf, unit='', allow_empty=False):
+    return Param(name, 'float[]', list(default), description, lo=lo, hi=hi, length=7, unit=unit,
+                 allow_empty=allow_empty)
+
+
+# Parameters every node of the graph shares (YAML section "/**").
+SHARED = (
+    Param('base_period_s', 'float', 0.001, 'base period of the fast loops; every rate is an '
+          'integer ratio of it', lo=1e-4, hi=0.1, read_only=True, unit='s'),
+    Param('joints', 'str[]', list(JOINT_NAMES), 'joint names, in the order of every array',
+          length=7, read_only=True),
+    Param('scenario', 'str', 'sequential', 'reference trajectory',
+          choices=('sequential', 'simultaneous', 'csv'), read_only=True),
+    Param('csv_path', 'str', '', "trajectory file when scenario is 'csv'", read_only=True),
+    _f7('amplitude_deg', PROTOCOL_AMPLITUDE_DEG, 'raised-cosine amplitudes in the anatomical '
+        'direction of each joint', lo=-180, hi=180, unit='deg'),
+    Param('period_s', 'float', PROTOCOL_PERIOD_S, 'raised-cosine period', lo=0.1, hi=600,
+          read_only=True, unit='s'),
+    Param('cycles', 'int', 2, "cycles of the 'simultaneous' scenario", lo=1, hi=1000,
+          read_only=True),
+    Param('model_subject', 'str', 'paper', "controller's model: Table 5 or from weight/height",
+          choices=('paper', 'weight_height'), read_only=True),
+    Param('model_weight_lb', 'float', 163.0, 'model subject weight', lo=40, hi=500,
+          read_only=True, unit='lb'),
+    Param('model_height_in', 'float', 67.0, 'model subject height', lo=36, hi=96,
+          read_only=True, unit='in'),
+    Param('friction_omega_brk', 'float', 0.1, 'breakaway velocity of Eq 41', lo=1e-4, hi=10,
+          read_only=True, unit='rad/s'),
+    Param('friction_viscous', 'float', 0.1, 'viscous coefficient f of Eq 41', lo=0, hi=100,
+          read_only=True, unit='N m s/rad'),
+    Param('friction_coulomb_ratio', 'float', 0.1, 'T_C / T_peak (Table 5)', lo=0, hi=1,
+          read_only=True),
+    Param('friction_breakaway_ratio', 'float', 0.15, 'T_brk / T_peak (Table 5)', lo=0, hi=1,
+          read_only=True),
+    _f7('friction_peak_torque_nm', [], 'T_peak per joint; empty: the peak |torque| the model '
+        'needs on the scenario (Table 5 rule)', lo=0, hi=1e4, unit='N m', allow_empty=True),
+)
+
+NODES = {
+    'trajectory_publisher': (
+        Param('rate_ratio', 'int', 1, 'publish period / base period', lo=1, hi=1000,
+              read_only=True),
+    ),
+    'model_node': (
+        Param('rate_ratio', 'int', 10, 'model period / base period (100 Hz at 1 ms)', lo=1,
+              hi=1000, read_only=True),
+        _f7('kp', DESIGNED['model_node']['kp'], 'loop 1 (model CTC) proportional gain', lo=0,
+            unit='1/s^2'),
+        _f7('kv', DESIGNED['model_node']['kv'], 'loop 1 (model CTC) derivative gain', lo=0,
+            unit='1/s'),
+        Param('include_coriolis', 'bool', False, 'add V to the model (MRCTC); RMRCTC omits it',
+              read_only=True),
+    ),
+    'joint_controller': (
+        Param('rate_ratio', 'int', 1, 'control period / base period', lo=1, hi=1000,
+              read_only=True),
+        _f7('kp', DESIGNED['joint_controller']['kp'], 'loop 2 PID proportional gain', lo=0,
+            unit='N m/rad'),
+        _f7('ki', DESIGNED['joint_controller']['ki'], 'loop 2 PID integral gain', lo=0,
+            unit='N m/(rad s)'),
+        _f7('kv', DESIGNED['joint_controller']['kv'], 'loop 2 PID derivative gain', lo=0,
+            unit='N m s/rad'),
+        _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'command saturation (anti-windup)', lo=0,
+            unit='N m'),
+        Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54)'),
+    ),
+    'plant_simulator': (
+        Param('plant_subject', 'str', 'model', "'model': the controller's subject; or Table 5 "
+              'or weight/height', choices=('model', 'paper', 'weight_height'), read_only=True),
+        Param('plant_weight_lb', 'float', 163.0, 'plant subject weight', lo=40, hi=500,
+              read_only=True, unit='lb'),
+        Param('plant_height_in', 'float', 67.0, 'plant subject height', lo=36, hi=96,
+              read_only=True, unit='in'),
+        Param('payload_kg', 'float', 0.0, 'point mass at the foot CoM', lo=0, hi=50,
+              read_only=True, unit='kg'),
+        Param('friction_scale', 'float', 1.0, "plant friction torques / the model's", lo=0,
+              hi=100, read_only=True),
+        _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'actuator saturation', lo=0, unit='N m'),
+        Param('substeps_min', 'int', 1, 'fewest implicit substeps per base period (more are '
+              'taken automatically when the friction needs them)', lo=1, hi=256,
+              read_only=True),
+    ),
+    # Offline simulator only: the computed-torque baseline on the plant.
+    'ctc': (
+        _f7('kp', DESIGNED['ctc']['kp'], 'CTC proportional gain', lo=0, unit='1/s^2'),
+        _f7('kv', DESIGNED['ctc']['kv'], 'CTC derivative gain', lo=0, unit='1/s'),
+    ),
+}
+
+TABLES = dict(NODES, **{'/**': SHARED})
+
+
+def validate(param, value):
+    """The value converted to the parameter's kind; ValueError naming the parameter if bad."""
+    def fail(why):
+        raise ValueError(f'parameter {param.name}: {why} ({param.name}: {value!r})')
+
+    if param.kind == 'bool':
+        if not isinstance(value, bool):
+            fail('must be true or false')
+        return value
+    if param.kind == 'str':
+        if not isinstance(value, str):
+            fail('must be a string')
+        if param.choices and value not in param.choices:
+            fail(f'must be one of {list(param.choices)}')
+        return value
+    if param.kind in ('float', 'int'):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            fail('must be a number')
+        if param.kind == 'int' and float(value) != int(value):
+            fail('must be an integer')
+        v = int(value) if param.kind == 'int' else float(value)
+        if not math.isfinite(v) or not (param.lo <= v <= param.hi):
+            fail(f'must be finite and in [{param.lo:g}, {param.hi:g}]')
+        return v
+    if param.kind in ('float[]', 'str[]'):
+        if not isinstance(value, (list, tuple)):
+            fail('must be a list')
+        if param.length and len(value) != param.length and not (param.allow_empty
+                                                                 and len(value) == 0):
+            fail(f'must have {param.length} values, not {len(value)}')
+        if param.kind == 'str[]':
+            if not all(isinstance(v, str) for v in value):
+                fail('must be a list of strings')
+            return list(value)
+        out = []
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                fail(f'element {i} must be a number')
+            if not math.isfinite(v) or not (param.lo <= v <= param.hi):
+                fail(f'element {i} ({v!r}) must be finite and in [{param.lo:g}, {param.hi:g}]')
+            out.append(float(v))
+        return out
+    raise AssertionError(param.kind)
+
+
+@dataclass
+class Config:
+    """Resolved parameters: ``config['model_node']['kp']``; every section includes /**."""
+
+    sections: dict = field(default_factory=dict)
+    source: str = '<defaults>'
+
+    def __getitem__(self, node):
+        return self.sections[node]
+
+    def to_yaml(self):
+        shared = {p.name: self.sections['/**'][p.name] for p in SHARED}
+        doc = {'/**': {'ros__parameters': shared}}
+        for node, table in NODES.items():
+            doc[node] = {'ros__parameters': {p.name: self.sections[node][p.name]
+                                             for p in table}}
+        return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=99)
+
+
+def load_config(path=None, overrides=None):
+    """Read a ROS 2 parameter YAML (None: defaults) and validate it against the tables.
+
+    overrides : {section: {name: value}} applied on top (the CLI's options).
+    Unknown sections or parameters are errors: a typo must not silently keep a default.
+    """
+    doc = {}
+    source = '<defaults>'
+    if path is not None:
+        source = str(path)
+        with open(path) as f:
+            doc = yaml.safe_load(f) or {}
+        if not isinstance(doc, dict):
+            raise ValueError(f'{source}: not a ROS 2 parameter file (top level is not a map)')
+    raw = {}
+    for section, body in doc.items():
+        if section not in TABLES:
+            raise ValueError(f'{source}: unknown section {section!r} '
+                             f'(known: {sorted(TABLES)})')
+        params = (body or {}).get('ros__parameters', {}) if isinstance(body, dict) else None
+        if not isinstance(params, dict):
+            raise ValueError(f'{source}: section {section!r} needs a ros__parameters map')
+        raw[section] = dict(params)
+    for section, values in (overrides or {}).items():
+        raw.setdefault(section, {}).update(values)
+    shared = _resolve('/**', SHARED, raw.get('/**', {}), source)
+    sections = {'/**': shared}
+    for node, table in NODES.items():
+        own = _resolve(node, table, raw.get(node, {}), source)
+        sections[node] = dict(shared, **own)
+    return Config(sections, source)
+
+
+def _resolve(section, table, values, source):
+    known = {p.name: p for p in table}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise ValueError(f'{source}: unknown parameter {unknown[0]!r} in section {section!r}')
+    out = {}
+    for name, param in known.items():
+        value = values.get(name, param.default)
+        try:
+            out[name] = validate(param, value)
+        except ValueError as exc:
+            raise ValueError(f'{source}: [{section}] {exc}') from None
+    return out

@@ -1,0 +1,244 @@
+"""The "physical" leg: full M, V, G plus Eq 41 friction, torque held over each period.
+
+Integration (docs/results.md, "Plant integrator"): per period h the smooth terms M(q) and
+V + G are evaluated once at the start (they change little in 1 ms), the friction is implicit:
+each of n substeps of length h_s solves
+
+    M (v+ - v) = h_s (tau - V - G - F(v+)),    q+ = q + h_s (v + v+) / 2
+
+by Newton's method on the convex function whose gradient is that residual
+(0.5 (v+ - v)' M (v+ - v) / h_s - (tau - V - G)' v+ + sum P_j(v+_j), P' = F), with a
+backtracking line search. The function is convex when M / h_s - diag(s_j) is positive
+definite, s_j being joint j's steepest falling friction slope (Stribeck); n doubles until it
+is, so the step is well posed even at omega_brk = 0.01 rad/s, where F rises at ~1e4 T_peak
+per rad/s near zero velocity, a stiffness no explicit 1 kHz scheme survives.
+"""
+import math
+
+from numba import njit
+import numpy as np
+
+from exo_rmrctc.core import rigid_body
+from exo_rmrctc.core.friction import friction_kernel
+from exo_rmrctc.core.friction import friction_potential_kernel
+from exo_rmrctc.core.kinematics import N_JOINTS
+
+__all__ = ['Plant', 'plant_step_kernel', 'reference_step_kernel']
+
+_MAX_SUBSTEPS = 1024
+RESIDUAL_TOL = 1e-9   # N m
+
+
+@njit(cache=True)
+def _is_spd(a):
+    n = a.shape[0]
+    low = np.zeros((n, n))
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s -= low[j, k] * low[j, k]
+        if not s > 0.0:
+            return False
+        low[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= low[i, k] * low[j, k]
+            low[i, j] = s / low[j, j]
+    return True
+
+
+@njit(cache=True)
+def _objective(m, v0, v1, rhs, hs, t_brk, t_c, w_brk, f):
+    n = v0.shape[0]
+    quad = 0.0
+    lin = 0.0
+    for i in range(n):
+        di = v1[i] - v0[i]
+        for j in range(n):
+            quad += di * m[i, j] * (v1[j] - v0[j])
+        lin += rhs[i] * v1[i]
+    return 0.5 * quad / hs - lin + friction_potential_kernel(v1, t_brk, t_c, w_brk, f)
+
+
+@njit(cache=True)
+def plant_step_kernel(params, t_brk, t_c, w_brk, f, neg_slope, q, v, command, limit, h, n_min,
+                      applied, friction_out):
+    """Advance (q, v) in place over h with the command, saturated at +-limit, held.
+
+    applied: the saturated torque (N m); friction_out: mean friction torque over the period
+    (N m), i.e. its impulse / h. Returns the number of substeps used.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        applied[i] = min(max(command[i], -limit[i]), limit[i])
+    tau = applied
+    m = np.empty((n, n))
+    bias = np.empty(n)
+    rigid_body.mass_matrix_and_bias(params, q, v, 1.0, m, bias)
+    n_sub = n_min
+    test = np.empty((n, n))
+    while n_sub < _MAX_SUBSTEPS:
+        hs = h / n_sub
+        for i in range(n):
+            for j in range(n):
+                test[i, j] = m[i, j] / hs
+            test[i, i] -= neg_slope[i]
+        if _is_spd(test):
+            break
+        n_sub *= 2
+    hs = h / n_sub
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = tau[i] - bias[i]
+    fr = np.empty(n)
+    slope = np.empty(n)
+    jac = np.empty((n, n))
+    resid = np.empty(n)
+    dv = np.empty(n)
+    trial = np.empty(n)
+    v0 = np.empty(n)
+    for i in range(n):
+        friction_out[i] = 0.0
+    # Converged when the torque balance holds to RESIDUAL_TOL N m (an impulse of
+    # RESIDUAL_TOL * hs): far below any torque that matters, far above rounding.
+    tol = RESIDUAL_TOL * hs
+    for _ in range(n_sub):
+        v0[:] = v
+        for _it in range(50):
+            friction_kernel(v, t_brk, t_c, w_brk, f, fr, slope)
+            worst = 0.0
+            for i in range(n):
+                s = 0.0
+                for j in range(n):
+                    s += m[i, j] * (v[j] - v0[j])
+                    jac[i, j] = m[i, j]
+                resid[i] = -(s - hs * (rhs[i] - fr[i]))
+                worst = max(worst, abs(resid[i]))
+                # Falling (Stribeck) slopes are left out of the Newton matrix: it stays
+                # positive definite, so the step is a descent direction of the objective.
+                jac[i, i] += hs * max(slope[i], 0.0)
+            if worst <= tol:
+                break
+            rigid_body.cholesky_solve(jac, resid, dv)
+            base = _objective(m, v0, v, rhs, hs, t_brk, t_c, w_brk, f)
+            slope_dir = 0.0
+            for i in range(n):
+                slope_dir -= resid[i] * dv[i] / hs
+            alpha = 1.0
+            for _ls in range(30):
+                for i in range(n):
+                    trial[i] = v[i] + alpha * dv[i]
+                # Armijo, allowing for rounding: near the solution the decrease Newton
+                # promises is below the objective's own rounding error.
+                if _objective(m, v0, trial, rhs, hs, t_brk, t_c, w_brk, f) <= \
+                        base + 1e-4 * alpha * slope_dir + 1e-13 * (1.0 + abs(base)):
+                    break
+                alpha *= 0.5
+            v[:] = trial
+        friction_kernel(v, t_brk, t_c, w_brk, f, fr, slope)
+        for i in range(n):
+            # trapezoidal position update: exact for a held acceleration, so the plant's
+            # response to a held torque is the zero-order-hold response the gain design
+            # assumes (q += h v+ would double the h^2 term and destabilise stiff loops)
+            q[i] += 0.5 * hs * (v0[i] + v[i])
+            friction_out[i] += fr[i] / n_sub
+    return n_sub
+
+
+@njit(cache=True)
+def _derivative(params, t_brk, t_c, w_brk, f, q, v, tau, acc):
+    n = q.shape[0]
+    fr = np.empty(n)
+    slope = np.empty(n)
+    friction_kernel(v, t_brk, t_c, w_brk, f, fr, slope)
+    net = np.empty(n)
+    for i in range(n):
+        net[i] = tau[i] - fr[i]
+    rigid_body.forward_dynamics(params, q, v, net, acc)
+
+
+@njit(cache=True)
+def reference_step_kernel(params, t_brk, t_c, w_brk, f, q, v, tau, h, n_steps):
+    """Classical RK4 with n_steps fine steps over h, all terms re-evaluated at every stage.
+
+    The accuracy reference for the plant integrator (tests, docs); explicit, so it needs
+    steps well below the friction's time constant M / (dF/dw).
+    """
+    n = q.shape[0]
+    hs = h / n_steps
+    k1q, k2q, k3q, k4q = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    k1v, k2v, k3v, k4v = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    qt, vt = np.empty(n), np.empty(n)
+    for _ in range(n_steps):
+        k1q[:] = v
+        _derivative(params, t_brk, t_c, w_brk, f, q, v, tau, k1v)
+        for i in range(n):
+            qt[i] = q[i] + 0.5 * hs * k1q[i]
+            vt[i] = v[i] + 0.5 * hs * k1v[i]
+        k2q[:] = vt
+        _derivative(params, t_brk, t_c, w_brk, f, qt, vt, tau, k2v)
+        for i in range(n):
+            qt[i] = q[i] + 0.5 * hs * k2q[i]
+            vt[i] = v[i] + 0.5 * hs * k2v[i]
+        k3q[:] = vt
+        _derivative(params, t_brk, t_c, w_brk, f, qt, vt, tau, k3v)
+        for i in range(n):
+            qt[i] = q[i] + hs * k3q[i]
+            vt[i] = v[i] + hs * k3v[i]
+        k4q[:] = vt
+        _derivative(params, t_brk, t_c, w_brk, f, qt, vt, tau, k4v)
+        for i in range(n):
+            q[i] += hs / 6.0 * (k1q[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i])
+            v[i] += hs / 6.0 * (k1v[i] + 2 * k2v[i] + 2 * k3v[i] + k4v[i])
+
+
+class Plant:
+    """The simulated leg. State q, qd (rad, rad/s); ``step(tau)`` advances one period dt.
+
+    model : LowerLimbModel of the *plant's* subject (may differ from the controller's)
+    friction : FrictionModel of the plant's joints
+    dt : s; effort_limit : (7,) N m actuator saturation; substeps_min : fewest substeps
+    reference_steps : if > 0, integrate instead with ``reference_step_kernel`` (RK4, that many
+        steps per period): the slow accuracy reference used to validate the implicit plant
+    """
+
+    def __init__(self, model, friction, dt, effort_limit, substeps_min=1, reference_steps=0):
+        self.reference_steps = int(reference_steps)
+        self.model = model
+        self.friction = friction
+        self.dt = float(dt)
+        self.effort_limit = np.ascontiguousarray(
+            np.broadcast_to(np.asarray(effort_limit, dtype=float), (N_JOINTS,))).copy()
+        if not np.all(self.effort_limit >= 0):
+            raise ValueError(f'effort_limit must be >= 0 (effort_limit: {effort_limit})')
+        self.substeps_min = int(substeps_min)
+        self._fric = friction.as_tuple()
+        self._neg_slope = np.ascontiguousarray(friction.max_negative_slope())
+        self.applied = np.zeros(N_JOINTS)
+        self.friction_torque = np.zeros(N_JOINTS)
+        self.substeps = 0
+        self.reset(np.zeros(N_JOINTS))
+
+    def reset(self, q0, qd0=None):
+        self.q = np.array(q0, dtype=float)
+        self.qd = np.zeros(N_JOINTS) if qd0 is None else np.array(qd0, dtype=float)
+
+    def step(self, tau):
+        """Apply tau (7,) N m, saturated at the actuator limits, over one period."""
+        t_brk, t_c, w_brk, f = self._fric
+        if self.reference_steps:
+            np.clip(tau, -self.effort_limit, self.effort_limit, out=self.applied)
+            qd0 = self.qd.copy()
+            reference_step_kernel(self.model.params, t_brk, t_c, w_brk, f, self.q, self.qd,
+                                  self.applied, self.dt, self.reference_steps)
+            # friction over the period from the RK4 trajectory's momentum balance is not
+            # tracked; report the friction at the period's mean velocity instead
+            self.friction_torque[:] = self.friction.torque(0.5 * (qd0 + self.qd))
+            self.substeps = self.reference_steps
+            return self.friction_torque
+        self.substeps = plant_step_kernel(self.model.params, t_brk, t_c, w_brk, f,
+                                          self._neg_slope, self.q, self.qd, tau,
+                                          self.effort_limit, self.dt, self.substeps_min,
+                                          self.applied, self.friction_torque)
+        return self.friction_torque

@@ -1,0 +1,187 @@
+"""The offline simulator: controller and plant in one deterministic loop, no ROS.
+
+The loop is the node graph's lockstep schedule, step for step: at base step k the plant's
+state at t_k is measured, the controller computes the command (the reference model ticks first
+on every model_ratio-th step), and the plant integrates over [t_k, t_k+1] with that command
+held. The ROS 2 graph in lockstep mode reproduces this exactly (issue 4).
+"""
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+from exo_rmrctc.core import rigid_body
+from exo_rmrctc.core.anthropometry import Subject
+from exo_rmrctc.core.controllers import ComputedTorque
+from exo_rmrctc.core.controllers import JointController
+from exo_rmrctc.core.controllers import Rates
+from exo_rmrctc.core.controllers import ReferenceModel
+from exo_rmrctc.core.dynamics import LowerLimbModel
+from exo_rmrctc.core.friction import FrictionModel
+from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.kinematics import N_JOINTS
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.plant import Plant
+from exo_rmrctc.core.result import RunResult
+from exo_rmrctc.core.trajectory import load_csv
+from exo_rmrctc.core.trajectory import scenario
+
+__all__ = ['Setup', 'build_setup', 'simulate', 'CONTROLLERS', 'peak_torques', 'trajectory_from',
+           'model_subject', 'plant_subject']
+
+CONTROLLERS = ('rmrctc', 'mrctc', 'ctc')
+
+
+def trajectory_from(shared):
+    """The reference trajectory named by the shared (/**) parameters."""
+    if shared['scenario'] == 'csv':
+        if not shared['csv_path']:
+            raise ValueError("parameter csv_path: required when scenario is 'csv' (csv_path: '')")
+        return load_csv(shared['csv_path'])
+    return scenario(shared['scenario'], amplitude_deg=shared['amplitude_deg'],
+                    period=shared['period_s'], cycles=shared['cycles'])
+
+
+def model_subject(shared):
+    if shared['model_subject'] == 'paper':
+        return Subject.paper()
+    return Subject.from_weight_height(weight_lb=shared['model_weight_lb'],
+                                      height_in=shared['model_height_in'])
+
+
+def plant_subject(plant_params):
+    kind = plant_params['plant_subject']
+    if kind == 'model':
+        subject = model_subject(plant_params)
+    elif kind == 'paper':
+        subject = Subject.paper()
+    else:
+        subject = Subject.from_weight_height(weight_lb=plant_params['plant_weight_lb'],
+                                             height_in=plant_params['plant_height_in'])
+    return subject.with_payload(plant_params['payload_kg'])
+
+
+def peak_torques(model, trajectory, dt=0.01):
+    """Peak |tau| per joint (N m) the model needs on the trajectory (Table 5's T_peak)."""
+    t = np.arange(0.0, trajectory.duration + 0.5 * dt, dt)
+    q, qd, qdd = trajectory.sample(t)
+    tau = np.empty(N_JOINTS)
+    peak = np.zeros(N_JOINTS)
+    for k in range(len(t)):
+        rigid_body.inverse_dynamics(model.params, q[k], qd[k], qdd[k], 1.0, tau)
+        np.maximum(peak, np.abs(tau), out=peak)
+    return peak
+
+
+@dataclass
+class Setup:
+    """Everything one run needs, resolved from a configuration."""
+
+    config: object
+    trajectory: object
+    model: LowerLimbModel          # the controller's model
+    plant_model: LowerLimbModel    # the plant's (possibly other subject, payload)
+    friction: FrictionModel        # the controller's friction estimate (tau_f)
+    plant_friction: FrictionModel
+    rates: Rates
+
+
+def build_setup(config=None):
+    """Resolve a Config (None: the defaults) into models, friction and trajectory."""
+    config = load_config() if config is None else config
+    shared = config['/**']
+    if list(shared['joints']) != list(JOINT_NAMES):
+        raise ValueError(f'parameter joints: must be {list(JOINT_NAMES)} '
+                         f'(joints: {shared["joints"]})')
+    trajectory = trajectory_from(shared)
+    model = LowerLimbModel(model_subject(shared))
+    peak = np.asarray(shared['friction_peak_torque_nm'], dtype=float)
+    if peak.size == 0:
+        peak = peak_torques(model, trajectory)
+    friction = FrictionModel.from_peak_torque(
+        peak, breakaway_velocity=shared['friction_omega_brk'],
+        viscous=shared['friction_viscous'], coulomb_ratio=shared['friction_coulomb_ratio'],
+        breakaway_ratio=shared['friction_breakaway_ratio'])
+    plant = config['plant_simulator']
+    rates = Rates(base_period=shared['base_period_s'],
+                  model_ratio=config['model_node']['rate_ratio'])
+    return Setup(config, trajectory, model, LowerLimbModel(plant_subject(plant)), friction,
+                 friction.scaled(plant['friction_scale']), rates)
+
+
+def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
+             reference_plant_steps=0):
+    """Run one controller on the plant over the trajectory; returns a RunResult.
+
+    controller : 'rmrctc' (Eq 54: model without V at the model rate, PID + tau_f at the base
+        rate), 'mrctc' (model with V at the base rate, PID without tau_f) or 'ctc'.
+    hold_model : RMRCTC only, hold the model tick's values between ticks (for comparison).
+    duration : s, default the trajectory's.
+    reference_plant_steps : > 0 replaces the implicit plant by fine RK4 (validation only).
+    """
+    if controller not in CONTROLLERS:
+        raise ValueError(f'controller must be one of {CONTROLLERS} (controller: {controller!r})')
+    cfg = setup.config
+    dt = setup.rates.base_period
+    duration = setup.trajectory.duration if duration is None else float(duration)
+    n = int(round(duration / dt)) + 1
+    t = np.arange(n) * dt
+    q_ref, qd_ref, qdd_ref = setup.trajectory.sample(t)
+    res = RunResult.allocate(t, JOINT_NAMES)
+    res.q_ref[:], res.qd_ref[:], res.qdd_ref[:] = q_ref, qd_ref, qdd_ref
+    plant_cfg = cfg['plant_simulator']
+    plant = Plant(setup.plant_model, setup.plant_friction, dt, plant_cfg['effort_limit'],
+                  plant_cfg['substeps_min'], reference_steps=reference_plant_steps)
+    plant.reset(q_ref[0], qd_ref[0])
+    jc_cfg = cfg['joint_controller']
+    ratio = setup.rates.model_ratio if controller == 'rmrctc' else 1
+    if controller == 'ctc':
+        ctc = ComputedTorque(setup.model, cfg['ctc']['kp'], cfg['ctc']['kv'],
+                             jc_cfg['effort_limit'])
+    else:
+        mcfg = cfg['model_node']
+        ref_model = ReferenceModel(setup.model, mcfg['kp'], mcfg['kv'], ratio * dt,
+                                   include_coriolis=(controller == 'mrctc'))
+        ref_model.reset(q_ref[0], qd_ref[0], t[0])
+        use_ff = controller == 'rmrctc' and jc_cfg['friction_feedforward']
+        joint = JointController(jc_cfg['kp'], jc_cfg['ki'], jc_cfg['kv'], jc_cfg['effort_limit'],
+                                dt, friction=setup.friction if use_ff else None,
+                                hold=hold_model)
+    spent = 0.0
+    substeps = 0
+    clock = time.perf_counter
+    for k in range(n):
+        c0 = clock()
+        if controller == 'ctc':
+            tau = ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], plant.q, plant.qd)
+        else:
+            if k % ratio == 0:
+                sample = ref_model.step(q_ref[k], qd_ref[k], qdd_ref[k])
+                res.tau_model[k:k + ratio] = sample.tau
+            tau = joint.step(t[k], sample, plant.q, plant.qd)
+            res.q_model[k] = joint.model_position
+            res.qd_model[k] = joint.model_velocity
+        spent += clock() - c0
+        res.q[k] = plant.q
+        res.qd[k] = plant.qd
+        res.tau_cmd[k] = tau
+        res.tau_friction[k] = plant.step(tau)
+        res.tau_applied[k] = plant.applied
+        substeps = max(substeps, plant.substeps)
+    model_calls = (n + ratio - 1) // ratio if controller != 'ctc' else n
+    res.meta.update({
+        'scenario': cfg['/**']['scenario'], 'controller': controller,
+        'duration_s': duration, 'base_period_s': dt,
+        'model_period_s': ratio * dt if controller != 'ctc' else dt,
+        'controller_seconds_per_sim_second': spent / duration if duration > 0 else 0.0,
+        'dynamics_evaluations_per_sim_second': model_calls / duration if duration else 0.0,
+        'plant_max_substeps': substeps, 'hold_model': bool(hold_model),
+        'model_subject': setup.model.subject.label,
+        'plant_subject': setup.plant_model.subject.label,
+        'friction_omega_brk': float(setup.plant_friction.breakaway_velocity[0]),
+        'friction_peak_torque_nm': (setup.friction.coulomb
+                                    / cfg['/**']['friction_coulomb_ratio']).tolist()
+        if cfg['/**']['friction_coulomb_ratio'] > 0 else None,
+        'config_source': cfg.source,
+    })
+    return res

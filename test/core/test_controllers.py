@@ -1,0 +1,108 @@
+import numpy as np
+import pytest
+
+from exo_rmrctc.core.controllers import ComputedTorque
+from exo_rmrctc.core.controllers import integer_ratio
+from exo_rmrctc.core.controllers import JointController
+from exo_rmrctc.core.controllers import ModelSample
+from exo_rmrctc.core.controllers import Rates
+from exo_rmrctc.core.controllers import ReferenceModel
+from exo_rmrctc.core.friction import FrictionModel
+from exo_rmrctc.core.trajectory import scenario
+
+LIMIT = np.full(7, 1e6)
+
+
+def test_rates_are_integer_ratios():
+    assert integer_ratio('model_period', 0.01, 0.001) == 10
+    with pytest.raises(ValueError, match='model_period'):
+        integer_ratio('model_period', 0.0105, 0.001)
+    with pytest.raises(ValueError, match='model_ratio'):
+        Rates(0.001, 2.5)
+    assert Rates(0.001, 10).model_period == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize('coriolis', [False, True])
+def test_model_torque_is_computed_torque(paper_model, rng, coriolis):
+    rm = ReferenceModel(paper_model, [2025.0] * 7, [90.0] * 7, 0.01, include_coriolis=coriolis)
+    q0, qd0 = rng.uniform(-0.3, 0.3, 7), rng.uniform(-1, 1, 7)
+    rm.reset(q0, qd0)
+    qd, qdd = rng.uniform(-1, 1, 7), rng.uniform(-3, 3, 7)
+    s = rm.step(q0 + 0.01, qd, qdd)
+    a = qdd + 90.0 * (qd - qd0) + 2025.0 * 0.01
+    np.testing.assert_allclose(s.qdd, a)
+    expected = paper_model.mass_matrix(q0) @ a + paper_model.gravity(q0)
+    if coriolis:
+        expected += paper_model.coriolis(q0, qd0)
+    np.testing.assert_allclose(s.tau, expected, atol=1e-10)
+
+
+def test_model_follows_the_reference(paper_model):
+    traj = scenario('simultaneous')
+    rm = ReferenceModel(paper_model, [2025.0] * 7, [90.0] * 7, 0.01)
+    worst = 0.0
+    for k in range(800):
+        q, qd, qdd = traj.sample_at(k * 0.01)
+        worst = max(worst, np.abs(rm.q - q).max())
+        rm.step(q, qd, qdd)
+    assert worst < 2e-5      # rad: the constant-acceleration update over 10 ms, corrected
+
+
+def test_model_signal_is_continuous_across_ticks(paper_model, rng):
+    rm = ReferenceModel(paper_model, [2025.0] * 7, [90.0] * 7, 0.01)
+    rm.reset(rng.uniform(-0.2, 0.2, 7), rng.uniform(-1, 1, 7))
+    jc = JointController(np.zeros(7), np.zeros(7), np.zeros(7), LIMIT, 0.001)
+    zero = np.zeros(7)
+    s0 = rm.step(rng.uniform(-0.2, 0.2, 7), zero, zero)
+    jc.step(s0.t + 0.01, s0, zero, zero)        # the old tick's motion, one period on ...
+    end_q, end_qd = jc.model_position.copy(), jc.model_velocity.copy()
+    s1 = rm.step(zero, zero, zero)              # ... is exactly where the next tick starts
+    np.testing.assert_allclose(end_q, s1.q, atol=1e-15)
+    np.testing.assert_allclose(end_qd, s1.qd, atol=1e-15)
+    hold = JointController(np.zeros(7), np.zeros(7), np.zeros(7), LIMIT, 0.001, hold=True)
+    hold.step(s0.t + 0.009, s0, zero, zero)
+    np.testing.assert_array_equal(hold.model_position, s0.q)
+
+
+def test_eq54_terms(rng):
+    kp, ki, kv = rng.uniform(1, 10, (3, 7))
+    fr = FrictionModel.from_peak_torque(rng.uniform(1, 20, 7), 0.1)
+    jc = JointController(kp, ki, kv, LIMIT, 0.001, friction=fr)
+    s = ModelSample(0.0, rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7), np.zeros(7),
+                    rng.uniform(-5, 5, 7))
+    qp, qdp = rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7)
+    tau = jc.step(0.0, s, qp, qdp).copy()
+    e, ed = s.q - qp, s.qd - qdp
+    expected = s.tau + kp * e + ki * e * 0.001 + kv * ed + fr.torque(s.qd)
+    np.testing.assert_allclose(tau, expected, rtol=1e-12)
+    np.testing.assert_allclose(jc.friction_feedforward, fr.torque(s.qd))
+
+
+def test_anti_windup_freezes_the_integral_while_saturated():
+    limit = np.full(7, 5.0)
+    jc = JointController(np.full(7, 1.0), np.full(7, 100.0), np.zeros(7), limit, 0.001)
+    s = ModelSample(0.0, np.full(7, 1.0), np.zeros(7), np.zeros(7), np.zeros(7))
+    zero = np.zeros(7)
+    for _ in range(2000):                   # error 1 rad: P alone is 1 N m, I grows ...
+        tau = jc.step(0.0, s, zero, zero)
+    np.testing.assert_allclose(tau, 5.0)    # ... until the output saturates at 5 N m
+    frozen = jc.integral.copy()
+    np.testing.assert_allclose(frozen, 0.04, atol=1e-3)   # (5 - 1) / 100, not 2 s of error
+    s.q[:] = -1.0                            # the error reverses: unwinds at once
+    tau = jc.step(0.0, s, zero, zero)
+    assert np.all(tau < 5.0) and np.all(jc.integral < frozen)
+
+
+def test_ctc_torque_is_inverse_dynamics_on_the_reference(paper_model, rng):
+    ctc = ComputedTorque(paper_model, [100.0] * 7, [20.0] * 7, LIMIT)
+    q, qd, qdd = rng.uniform(-0.3, 0.3, 7), rng.uniform(-1, 1, 7), rng.uniform(-3, 3, 7)
+    np.testing.assert_allclose(ctc.step(q, qd, qdd, q, qd),
+                               paper_model.inverse_dynamics(q, qd, qdd), atol=1e-10)
+
+
+def test_gains_are_validated():
+    with pytest.raises(ValueError, match='kv'):
+        JointController(np.ones(7), np.ones(7), [1.0] * 6 + [-2.0], LIMIT, 0.001)
+    jc = JointController(np.ones(7), np.ones(7), np.ones(7), LIMIT, 0.001)
+    with pytest.raises(ValueError, match='kp'):
+        jc.set_gains(kp=[np.nan] * 7)

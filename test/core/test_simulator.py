@@ -1,0 +1,82 @@
+import pathlib
+
+import numpy as np
+import pytest
+
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
+
+CONFIG = pathlib.Path(__file__).resolve().parents[2] / 'config'
+
+# Section 5 of the paper: max |error| per joint (deg), RMRCTC on the nominal subject.
+PAPER = {'sequential': [0.38, 0.68, 0.12, 0.29, 0.19, 0.17, 0.16],
+         'simultaneous': [0.38, 0.65, 0.22, 0.33, 0.13, 0.16, 0.17]}
+
+
+def _setup(scenario, omega_brk=0.1, **plant):
+    return build_setup(load_config(overrides={
+        '/**': {'scenario': scenario, 'friction_omega_brk': omega_brk},
+        'plant_simulator': plant}))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('scenario', ['sequential', 'simultaneous'])
+@pytest.mark.parametrize('omega_brk', [0.1, 0.01])
+def test_rmrctc_meets_the_paper_on_every_joint(scenario, omega_brk):
+    result = simulate(_setup(scenario, omega_brk), 'rmrctc')
+    worst = np.degrees(np.abs(result.error).max(axis=0))
+    assert np.all(worst <= PAPER[scenario]), worst
+    assert np.abs(result.tau_friction).max() > 0.5      # the plant really has friction
+
+
+def test_deterministic():
+    setup = _setup('simultaneous')
+    a = simulate(setup, 'rmrctc', duration=0.5)
+    b = simulate(setup, 'rmrctc', duration=0.5)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau_cmd, b.tau_cmd)
+
+
+def test_extrapolating_the_model_beats_holding_it():
+    setup = _setup('simultaneous')
+    smooth = simulate(setup, 'rmrctc', duration=2.0)
+    held = simulate(setup, 'rmrctc', duration=2.0, hold_model=True)
+    worst_smooth = np.abs(smooth.error).max()
+    worst_held = np.abs(held.error).max()
+    assert worst_held > 5 * worst_smooth, (worst_held, worst_smooth)
+
+
+def test_model_rates_and_dynamics_counts():
+    setup = _setup('simultaneous')
+    r = simulate(setup, 'rmrctc', duration=1.0)
+    m = simulate(setup, 'mrctc', duration=1.0)
+    assert r.meta['dynamics_evaluations_per_sim_second'] == pytest.approx(101)
+    assert m.meta['dynamics_evaluations_per_sim_second'] == pytest.approx(1001)
+    # RMRCTC holds tau_M for 10 ms; MRCTC recomputes it every 1 ms
+    assert np.count_nonzero(np.diff(r.tau_model[:, 1])) <= 101
+    assert np.count_nonzero(np.diff(m.tau_model[:, 1])) > 900
+
+
+def test_table5_gains_diverge():
+    cfg = load_config(CONFIG / 'paper_table5.yaml',
+                      overrides={'/**': {'scenario': 'simultaneous'}})
+    result = simulate(build_setup(cfg), 'rmrctc', duration=1.0)
+    assert np.degrees(np.abs(result.error).max()) > 5.0
+    assert np.any(np.abs(result.tau_applied) >= 0.999 * np.array(
+        cfg['plant_simulator']['effort_limit']))
+
+
+@pytest.mark.parametrize('controller', ['mrctc', 'ctc'])
+def test_baselines_track(controller):
+    result = simulate(_setup('simultaneous'), controller, duration=2.0)
+    assert np.degrees(np.abs(result.error).max()) < 1.0
+
+
+def test_plant_may_differ_from_the_model():
+    setup = _setup('simultaneous', plant_subject='weight_height', plant_weight_lb=200,
+                   plant_height_in=75, payload_kg=2.0, friction_scale=1.5)
+    assert setup.plant_model.total_mass() > setup.model.total_mass() + 2.0
+    np.testing.assert_allclose(setup.plant_friction.coulomb, 1.5 * setup.friction.coulomb)
+    result = simulate(setup, 'rmrctc', duration=2.0)
+    assert np.degrees(np.abs(result.error).max()) < 1.0
