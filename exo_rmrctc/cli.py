@@ -89,6 +89,95 @@ def cmd_gains(args):
     return 1 if (args.check and not stable) else 0
 
 
+def _plant_overrides(args):
+    plant = {}
+    if args.plant_weight_lb is not None or args.plant_height_in is not None:
+        if args.plant_weight_lb is None or args.plant_height_in is None:
+            raise SystemExit('error: --plant-weight-lb and --plant-height-in go together')
+        plant.update(plant_subject='weight_height', plant_weight_lb=args.plant_weight_lb,
+                     plant_height_in=args.plant_height_in)
+    if args.plant_paper:
+        plant['plant_subject'] = 'paper'
+    if args.payload_kg is not None:
+        plant['payload_kg'] = args.payload_kg
+    if args.friction_scale is not None:
+        plant['friction_scale'] = args.friction_scale
+    return plant
+
+
+def _add_plant_args(p):
+    p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
+    p.add_argument('--omega-brk', type=float, help='friction breakaway velocity, rad/s')
+    p.add_argument('--plant-weight-lb', type=float, help="plant subject's weight (Eqs 1-21)")
+    p.add_argument('--plant-height-in', type=float, help="plant subject's height")
+    p.add_argument('--plant-paper', action='store_true', help="plant subject: Table 5's")
+    p.add_argument('--payload-kg', type=float, help='payload at the foot of the plant, kg')
+    p.add_argument('--friction-scale', type=float, help="plant friction / the model's")
+
+
+def cmd_simulate(args):
+    import pathlib
+    import time
+
+    from exo_rmrctc.analysis.metrics import write_summary
+    from exo_rmrctc.analysis.plots import figures
+    from exo_rmrctc.core.simulator import build_setup
+    from exo_rmrctc.core.simulator import simulate
+    from exo_rmrctc.io.bag import write_run
+    shared = {'scenario': args.scenario}
+    if args.omega_brk is not None:
+        shared['friction_omega_brk'] = args.omega_brk
+    config = _config(args.config, {'/**': shared, 'plant_simulator': _plant_overrides(args)})
+    start = time.perf_counter()
+    result = simulate(build_setup(config), args.controller, duration=args.duration)
+    wall = time.perf_counter() - start
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_run(result, out / 'run.mcap')
+    data = write_summary(result, out / 'summary.json')
+    if not args.no_figures:
+        figures(result, out)
+    print(f'{args.controller} on {args.scenario}: {result.duration:.1f} s simulated in '
+          f'{wall:.2f} s ({result.duration / wall:.0f}x real time); wrote {out}/')
+    _print_joint_table(data)
+    return 0
+
+
+def _print_joint_table(data):
+    print(f'{"joint":19s} {"max|e| deg":>10s} {"rms deg":>9s} {"peak tau":>9s} '
+          f'{"peak fric":>9s}')
+    for name, row in data['joints'].items():
+        fric = row['peak_friction_nm']
+        print(f'{name:19s} {row["max_abs_error_deg"]:10.4f} {row["rms_error_deg"]:9.4f} '
+              f'{row["peak_torque_nm"]:9.2f} {fric if fric is None else round(fric, 3)!s:>9s}')
+
+
+def cmd_robustness(args):
+    import pathlib
+
+    from exo_rmrctc.analysis.plots import histograms
+    from exo_rmrctc.analysis.robustness import run_study
+    study = run_study(args.config, scenario=args.scenario, controller=args.controller,
+                      processes=args.processes, progress=not args.quiet)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'table7.md').write_text(study.table_markdown())
+    (out / 'table7.csv').write_text(study.table_csv())
+    histograms(study, out)
+    print(study.table_markdown())
+    print(f'{sum(len(v) for v in study.errors.values())} runs in {study.wall_s:.1f} s wall; '
+          f'wrote {out}/table7.md, table7.csv, histograms.png')
+    return 0
+
+
+def cmd_compare(args):
+    from exo_rmrctc.analysis.paper_comparison import comparison
+    from exo_rmrctc.analysis.paper_comparison import markdown
+    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    print(markdown(comparison(args.config), JOINT_NAMES))
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='exo-rmrctc', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
@@ -105,6 +194,25 @@ def build_parser():
                    help='print gains designed for the sampled loops, as parameter YAML')
     p.add_argument('--check', action='store_true', help='exit 1 if an RMRCTC loop is unstable')
     p.set_defaults(func=cmd_gains)
+    p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
+    p.add_argument('--scenario', default='sequential', choices=['sequential', 'simultaneous'])
+    p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
+    p.add_argument('--duration', type=float, help='s (default: the whole trajectory)')
+    p.add_argument('--out', default='out/simulate', help='output folder')
+    p.add_argument('--no-figures', action='store_true')
+    _add_plant_args(p)
+    p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser('robustness', help='Section 6: plant subject and payload sweeps')
+    p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
+    p.add_argument('--scenario', default='sequential', choices=['sequential', 'simultaneous'])
+    p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
+    p.add_argument('--processes', type=int, default=2)
+    p.add_argument('--out', default='out/robustness')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=cmd_robustness)
+    p = sub.add_parser('compare', help='Section 5 side by side with the paper (all controllers)')
+    p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
+    p.set_defaults(func=cmd_compare)
     return parser
 
 

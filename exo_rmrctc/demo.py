@@ -1,6 +1,7 @@
 """The README's main job (`make demo`): the best end-to-end run the package offers.
 
-Prints the model summary and writes the URDF of the paper's subject into --out.
+Model summary, URDF, the gain report, and an offline RMRCTC run of the sequential scenario
+with its MCAP bag, summary.json and figures, all into --out.
 """
 import argparse
 import pathlib
@@ -15,9 +16,13 @@ def main(argv=None):
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    steps = [['model', '--paper'], ['urdf', '--paper', '-o', str(out / 'leg.urdf')]]
+    steps = [['model', '--paper'],
+             ['urdf', '--paper', '-o', str(out / 'leg.urdf')],
+             ['gains', '--check'],
+             ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
+              '--out', str(out / 'simulate')]]
     for step in steps:
-        print(f'$ exo-rmrctc {" ".join(step)}', flush=True)
+        print(f'\n$ exo-rmrctc {" ".join(step)}', flush=True)
         code = cli_main(step)
         if code:
             return code

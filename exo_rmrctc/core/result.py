@@ -13,8 +13,8 @@ import numpy as np
 
 __all__ = ['RunResult', 'FIELDS']
 
-FIELDS = ('q_ref', 'qd_ref', 'qdd_ref', 'q_model', 'qd_model', 'tau_model', 'q', 'qd',
-          'tau_cmd', 'tau_applied', 'tau_friction')
+FIELDS = ('q_ref', 'qd_ref', 'qdd_ref', 'q_model', 'qd_model', 'qdd_model', 'tau_model', 'q',
+          'qd', 'tau_cmd', 'tau_applied', 'tau_friction')
 
 
 @dataclass
@@ -22,7 +22,8 @@ class RunResult:
     """Time series of one run.
 
     t : (n,) s; joint_names : 7 names; q_ref, qd_ref, qdd_ref : reference (rad, rad/s,
-    rad/s^2); q_model, qd_model, tau_model : model signal and tau_M; q, qd : plant state;
+    rad/s^2); q_model, qd_model : the model signal the fast loop used; qdd_model, tau_model :
+    the acceleration and tau_M of the latest model tick (held); q, qd : plant state;
     tau_cmd : command; tau_applied : torque the plant applied (after actuator saturation);
     tau_friction : plant friction torque (N m). meta : scenario, controller, configuration,
     loop statistics.
@@ -35,6 +36,7 @@ class RunResult:
     qdd_ref: np.ndarray
     q_model: np.ndarray
     qd_model: np.ndarray
+    qdd_model: np.ndarray
     tau_model: np.ndarray
     q: np.ndarray
     qd: np.ndarray

@@ -158,6 +158,7 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
             if k % ratio == 0:
                 sample = ref_model.step(q_ref[k], qd_ref[k], qdd_ref[k])
                 res.tau_model[k:k + ratio] = sample.tau
+                res.qdd_model[k:k + ratio] = sample.qdd
             tau = joint.step(t[k], sample, plant.q, plant.qd)
             res.q_model[k] = joint.model_position
             res.qd_model[k] = joint.model_velocity

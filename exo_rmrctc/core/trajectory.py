@@ -40,7 +40,7 @@ class Trajectory:
 
 @dataclass
 class RaisedCosine(Trajectory):
-    """q_i(t) = A_i / 2 (1 - cos(2 pi (t - t0_i) / T)) for t0_i <= t <= t0_i + cycles_i T.
+    """q_i(t) = A_i / 2 (1 - cos(2 pi (t - t0_i) / T)) for t0_i <= t < t0_i + cycles_i T.
 
     amplitude : (7,) rad, signed in q; start : (7,) s; period : s; cycles : (7,) int.
     Outside its window each joint rests at 0.
@@ -63,7 +63,9 @@ class RaisedCosine(Trajectory):
         t = np.asarray(t, dtype=float)[:, None]
         w = 2.0 * math.pi / self.period
         tau = t - self.start
-        active = (tau >= 0.0) & (tau <= self.cycles * self.period)
+        # Half-open window: at the instants where the acceleration jumps, the sample carries
+        # the value of the interval that follows, as a controller holding it should see.
+        active = (tau >= 0.0) & (tau < self.cycles * self.period)
         half = 0.5 * self.amplitude
         q = np.where(active, half * (1.0 - np.cos(w * tau)), 0.0)
         qd = np.where(active, half * w * np.sin(w * tau), 0.0)

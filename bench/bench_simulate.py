@@ -1,0 +1,54 @@
+"""Offline simulator speed and each controller's own computation (issue 3, section 8).
+
+Prints: simulated seconds per wall second of one RMRCTC run with friction (median of --runs),
+for omega_brk 0.1 and 0.01 rad/s; and, side by side in one process, the wall time each
+controller spends per simulated second on its own work (not the plant's), with its rate of
+dynamics evaluations.
+Usage: python bench/bench_simulate.py [--runs 5]
+"""
+import argparse
+import statistics
+import time
+
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--runs', type=int, default=5)
+    args = parser.parse_args()
+    print(f'offline RMRCTC, sequential scenario (28 s), median of {args.runs} runs')
+    for omega in (0.1, 0.01):
+        setup = build_setup(load_config(overrides={'/**': {'friction_omega_brk': omega}}))
+        simulate(setup, 'rmrctc', duration=0.1)               # compile / load kernels
+        speeds = []
+        for _ in range(args.runs):
+            start = time.perf_counter()
+            result = simulate(setup, 'rmrctc')
+            speeds.append(result.duration / (time.perf_counter() - start))
+        print(f'  omega_brk {omega:5.2f} rad/s: {statistics.median(speeds):6.1f} simulated s '
+              f'per wall s (min {min(speeds):.1f}, max {max(speeds):.1f}); plant substeps '
+              f'<= {result.meta["plant_max_substeps"]}')
+    setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
+    print(f'controller work per simulated second, simultaneous scenario, median of '
+          f'{args.runs} interleaved runs')
+    own = {c: [] for c in ('rmrctc', 'mrctc', 'ctc')}
+    evals = {}
+    for c in own:
+        simulate(setup, c, duration=0.1)
+    for _ in range(args.runs):
+        for c in own:
+            r = simulate(setup, c)
+            own[c].append(r.meta['controller_seconds_per_sim_second'])
+            evals[c] = r.meta['dynamics_evaluations_per_sim_second']
+    base = statistics.median(own['rmrctc'])
+    for c, values in own.items():
+        m = statistics.median(values)
+        print(f'  {c:7s} {m * 1e3:7.2f} ms per simulated s ({m / base:4.2f}x RMRCTC), '
+              f'{evals[c]:5.0f} Newton-Euler evaluations per simulated s')
+
+
+if __name__ == '__main__':
+    main()

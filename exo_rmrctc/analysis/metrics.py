@@ -1,0 +1,43 @@
+"""Figures of merit of a RunResult: the summary.json of `simulate` and `report`."""
+import json
+import math
+
+import numpy as np
+
+__all__ = ['summary', 'write_summary', 'PAPER_MAX_ERROR_DEG']
+
+# Section 5 of the paper: max |tracking error| per joint (deg), RMRCTC, nominal subject.
+PAPER_MAX_ERROR_DEG = {'sequential': (0.38, 0.68, 0.12, 0.29, 0.19, 0.17, 0.16),
+                       'simultaneous': (0.38, 0.65, 0.22, 0.33, 0.13, 0.16, 0.17)}
+
+
+def _finite_max_abs(x):
+    x = np.abs(x[np.isfinite(x)])
+    return float(x.max()) if x.size else None
+
+
+def summary(result):
+    """Per joint (by name): max/RMS |error| (plant - reference, deg), peak torque command and
+    peak plant friction (N m); plus the run's scenario, controller and loop figures."""
+    err = np.degrees(result.error)
+    joints = {}
+    for j, name in enumerate(result.joint_names):
+        e = err[:, j][np.isfinite(err[:, j])]
+        joints[name] = {
+            'max_abs_error_deg': float(np.abs(e).max()) if e.size else None,
+            'rms_error_deg': float(math.sqrt(np.mean(e * e))) if e.size else None,
+            'peak_torque_nm': _finite_max_abs(result.tau_cmd[:, j]),
+            'peak_friction_nm': _finite_max_abs(result.tau_friction[:, j]),
+        }
+    meta = {k: v for k, v in result.meta.items() if isinstance(v, (str, int, float, bool, list))
+            or v is None}
+    return {'scenario': result.meta.get('scenario'), 'controller': result.meta.get('controller'),
+            'duration_s': result.duration, 'samples': int(len(result.t)), 'joints': joints,
+            'meta': meta}
+
+
+def write_summary(result, path):
+    data = summary(result)
+    with open(path, 'w') as f:
+        json.dump(data, f, indent=2)
+    return data

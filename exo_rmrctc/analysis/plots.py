@@ -1,0 +1,88 @@
+"""Figures like the paper's Figs 12-19, drawn from a RunResult (never by running anything)."""
+import pathlib
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ['figures']
+
+
+def _grid(result, title):
+    fig, axes = plt.subplots(len(result.joint_names), 1, sharex=True,
+                             figsize=(10, 1.6 * len(result.joint_names) + 1.0))
+    fig.suptitle(title)
+    for ax, name in zip(axes, result.joint_names):
+        ax.set_title(name, fontsize=9, loc='left')
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel('time [s]')
+    return fig, axes
+
+
+def figures(result, out_dir):
+    """Write tracking.png, error.png, torque.png and friction.png; returns their paths."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t = result.t
+    label = f'{result.meta.get("controller", "?")}, {result.meta.get("scenario", "?")}'
+    paths = []
+
+    fig, axes = _grid(result, f'Reference and plant output ({label})')
+    for j, ax in enumerate(axes):
+        ax.plot(t, np.degrees(result.q_ref[:, j]), label='reference', lw=1.2)
+        ax.plot(t, np.degrees(result.q[:, j]), '--', label='plant', lw=1.0)
+        ax.set_ylabel('q [deg]')
+    axes[0].legend(loc='upper right', fontsize=8)
+    paths.append(_save(fig, out / 'tracking.png'))
+
+    fig, axes = _grid(result, f'Tracking error, plant - reference ({label})')
+    for j, ax in enumerate(axes):
+        ax.plot(t, np.degrees(result.error[:, j]), lw=0.8)
+        ax.set_ylabel('error [deg]')
+    paths.append(_save(fig, out / 'error.png'))
+
+    fig, axes = _grid(result, f'Joint torque: model tau_M and plant ({label})')
+    for j, ax in enumerate(axes):
+        if np.isfinite(result.tau_model[:, j]).any():
+            ax.plot(t, result.tau_model[:, j], label='model tau_M', lw=1.0)
+        ax.plot(t, result.tau_applied[:, j], label='plant (applied)', lw=0.8)
+        ax.set_ylabel('torque [N m]')
+    axes[0].legend(loc='upper right', fontsize=8)
+    paths.append(_save(fig, out / 'torque.png'))
+
+    fig, axes = _grid(result, f'Plant joint friction torque ({label})')
+    for j, ax in enumerate(axes):
+        ax.plot(t, result.tau_friction[:, j], lw=0.8)
+        ax.set_ylabel('friction [N m]')
+    paths.append(_save(fig, out / 'friction.png'))
+    return paths
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def histograms(study, out_dir, sweeps=('weight', 'height', 'payload')):
+    """Fig. 20's analogue: per joint, the error histogram of each sweep (all its runs)."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = study.joint_names
+    fig, axes = plt.subplots(len(names), len(sweeps), figsize=(4 * len(sweeps), 1.7 * len(names)
+                                                               + 1.0), squeeze=False)
+    fig.suptitle(f'Tracking error histograms, plant subject sweeps ({study.controller}, '
+                 f'{study.scenario})')
+    for c, sweep in enumerate(sweeps):
+        pooled = np.concatenate(list(study.errors[sweep].values()), axis=0)
+        for j, name in enumerate(names):
+            ax = axes[j, c]
+            ax.hist(pooled[:, j], bins=80, color=f'C{c}')
+            ax.set_yscale('log')
+            ax.set_title(f'{name}, {sweep}', fontsize=8, loc='left')
+            ax.tick_params(labelsize=7)
+        axes[-1, c].set_xlabel('error [deg]')
+    return _save(fig, out / 'histograms.png')

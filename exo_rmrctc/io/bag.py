@@ -1,0 +1,315 @@
+"""MCAP bags as rosbag2 writes them, and RunResult <-> bag.
+
+Format (what ``ros2 bag info/play`` on Jazzy and Foxglove read): profile ``ros2``; one schema
+per type, encoding ``ros2msg``, holding the type's .msg text followed by each dependency as a
+line of 80 ``=``, ``MSG: pkg/Type`` and its text; channels with message encoding ``cdr`` and
+metadata ``offered_qos_profiles`` (rosbag2's QoS YAML) and ``topic_type_hash`` (RIHS01); log
+time = receive time, publish time = send time, both ns. The message definitions come from the
+installed interface packages (``<prefix>/share/<pkg>/msg/<Type>.msg``), found through
+AMENT_PREFIX_PATH and the running interpreter's prefix, so a ROS 2 install and the virtual
+environment give the same text.
+"""
+import json
+import os
+import pathlib
+import re
+import sys
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType
+from mcap.writer import Writer
+import numpy as np
+
+from exo_rmrctc import __version__
+from exo_rmrctc.core.result import RunResult
+from exo_rmrctc.io import cdr
+from exo_rmrctc.io.topics import by_name
+from exo_rmrctc.io.topics import MODEL_FIELDS
+from exo_rmrctc.io.topics import qos_yaml
+from exo_rmrctc.io.topics import REFERENCE_FIELDS
+
+__all__ = ['BagWriter', 'message_definition', 'type_hash', 'write_run', 'read_run',
+           'read_messages', 'DEFAULT_CHUNK_SIZE']
+
+DEFAULT_CHUNK_SIZE = 256 * 1024
+_BUILTINS = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+             'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
+_SEPARATOR = '=' * 80
+
+
+def _prefixes():
+    paths = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    return paths + [sys.prefix]
+
+
+def _interface_file(pkg, name, suffix):
+    for prefix in _prefixes():
+        path = pathlib.Path(prefix) / 'share' / pkg / 'msg' / f'{name}{suffix}'
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f'no {pkg}/msg/{name}{suffix} under {_prefixes()} '
+                            '(is the ROS 2 interface package installed?)')
+
+
+def _split(type_name):
+    parts = type_name.split('/')
+    if len(parts) == 3 and parts[1] == 'msg':
+        return parts[0], parts[2]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    raise ValueError(f'message type must be pkg/msg/Type (type: {type_name!r})')
+
+
+def _dependencies(pkg, text):
+    deps = []
+    for line in text.splitlines():
+        fields = line.split('#', 1)[0].split()
+        if len(fields) < 2 or '=' in fields[1] or (len(fields) > 2 and fields[2][0] == '='):
+            continue   # blank, comment, or a constant ("int8 FOO=1")
+        base = re.sub(r'\[.*\]$', '', fields[0])
+        base = re.sub(r'<=\d+$', '', base)
+        if base in _BUILTINS:
+            continue
+        if base == 'Header':
+            deps.append(('std_msgs', 'Header'))
+        elif '/' in base:
+            deps.append(_split(base))
+        else:
+            deps.append((pkg, base))
+    return deps
+
+
+def message_definition(type_name):
+    """rosbag2's ros2msg schema text of a message type, dependencies appended depth-first."""
+    pkg, name = _split(type_name)
+    text = _interface_file(pkg, name, '.msg').read_text()
+    parts = [text]
+    seen = {(pkg, name)}
+    stack = list(reversed(_dependencies(pkg, text)))
+    while stack:
+        dep = stack.pop()
+        if dep in seen:
+            continue
+        seen.add(dep)
+        dep_text = _interface_file(dep[0], dep[1], '.msg').read_text()
+        parts.append(f'{_SEPARATOR}\nMSG: {dep[0]}/{dep[1]}\n{dep_text}')
+        stack.extend(reversed(_dependencies(dep[0], dep_text)))
+    return '\n'.join(p.rstrip('\n') for p in parts) + '\n'
+
+
+def type_hash(type_name):
+    """The RIHS01 type hash from the interface package's type description."""
+    pkg, name = _split(type_name)
+    try:
+        desc = json.loads(_interface_file(pkg, name, '.json').read_text())
+    except FileNotFoundError:
+        return ''
+    full = f'{pkg}/msg/{name}'
+    for entry in desc.get('type_hashes', []):
+        if entry.get('type_name') == full:
+            return entry.get('hash_string', '')
+    return ''
+
+
+class BagWriter:
+    """An MCAP file in rosbag2's layout. Messages are CDR bytes, written as given.
+
+    chunk_size bounds what a crash can lose: a chunk is written when it fills (docs/bags.md).
+    """
+
+    def __init__(self, path, chunk_size=DEFAULT_CHUNK_SIZE, compression='zstd'):
+        self.path = pathlib.Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, 'wb')
+        kinds = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                 'none': CompressionType.NONE}
+        if compression not in kinds:
+            raise ValueError(f'compression must be one of {sorted(kinds)} '
+                             f'(compression: {compression!r})')
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
+        self._writer.start(profile='ros2', library=f'exo_rmrctc {__version__}')
+        self._schemas = {}
+        self._channels = {}
+        self._sequence = {}
+        self.closed = False
+
+    def add_topic(self, topic, type_name, qos=None):
+        """Register a topic (idempotent); qos: rosbag2 QoS YAML text (default: reliable)."""
+        if topic in self._channels:
+            return self._channels[topic]
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding='ros2msg',
+                data=message_definition(type_name).encode('utf-8'))
+        metadata = {'offered_qos_profiles': qos or qos_yaml()}
+        digest = type_hash(type_name)
+        if digest:
+            metadata['topic_type_hash'] = digest
+        channel = self._writer.register_channel(topic=topic, message_encoding='cdr',
+                                                schema_id=self._schemas[type_name],
+                                                metadata=metadata)
+        self._channels[topic] = channel
+        self._sequence[channel] = 0
+        return channel
+
+    def write(self, topic, data, log_time_ns, publish_time_ns=None):
+        channel = self._channels[topic]
+        self._sequence[channel] += 1
+        self._writer.add_message(channel_id=channel, log_time=int(log_time_ns), data=data,
+                                 publish_time=int(log_time_ns if publish_time_ns is None
+                                                  else publish_time_ns),
+                                 sequence=self._sequence[channel])
+
+    def add_metadata(self, name, values):
+        self._writer.add_metadata(name=name, data={k: str(v) for k, v in values.items()})
+
+    def close(self):
+        if not self.closed:
+            self.closed = True
+            self._writer.finish()
+            self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def read_messages(path, topics=None):
+    """Yield (topic, type, log_time_ns, publish_time_ns, cdr bytes) in log-time order."""
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+            yield (channel.topic, schema.name if schema else '', message.log_time,
+                   message.publish_time, message.data)
+
+
+def _read_metadata(path):
+    with open(path, 'rb') as f:
+        for record in make_reader(f).iter_metadata():
+            if record.name == 'exo_rmrctc':
+                return json.loads(record.metadata.get('meta', '{}'))
+    return {}
+
+
+def _ns(t):
+    return int(round(float(t) * 1e9))
+
+
+def _labelled(fields, rows):
+    return [('field: ' + ','.join(fields), len(fields), len(fields) * rows),
+            ('joint', rows, rows)]
+
+
+def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE):
+    """Write a RunResult as the node graph would have published it (docs/bags.md)."""
+    names = list(result.joint_names)
+    n_j = len(names)
+    topics = ['/joint_states', '/effort_controller/commands', '/exo/reference']
+    has_model = bool(np.isfinite(result.tau_model).any())
+    has_friction = bool(np.isfinite(result.tau_friction).any())
+    if has_model:
+        topics.append('/exo/model_state')
+    if has_friction:
+        topics.append('/exo/plant/friction_torque')
+    base = result.meta.get('base_period_s', float(result.t[1] - result.t[0]))
+    ratio = int(round(result.meta.get('model_period_s', base) / base))
+    ref_dims = _labelled(REFERENCE_FIELDS, n_j)
+    model_dims = _labelled(MODEL_FIELDS, n_j)
+    joint_dims = [('joint', n_j, n_j)]
+    with BagWriter(path, chunk_size=chunk_size) as bag:
+        for topic in topics:
+            bag.add_topic(topic, by_name(topic).type)
+        bag.add_metadata('exo_rmrctc', {'meta': json.dumps(result.meta, default=str)})
+        previous = np.zeros(n_j)
+        for k, t in enumerate(result.t):
+            stamp = _ns(t)
+            bag.write('/exo/reference', cdr.encode_float64_multi_array(
+                np.concatenate([[t], result.q_ref[k], result.qd_ref[k], result.qdd_ref[k]]),
+                ref_dims, data_offset=1), stamp)
+            if has_model and k % ratio == 0:
+                bag.write('/exo/model_state', cdr.encode_float64_multi_array(
+                    np.concatenate([[t], result.q_model[k], result.qd_model[k],
+                                    result.qdd_model[k], result.tau_model[k]]),
+                    model_dims, data_offset=1), stamp)
+            bag.write('/joint_states', cdr.encode_joint_state(
+                stamp, names, result.q[k], result.qd[k], previous), stamp)
+            bag.write('/effort_controller/commands',
+                      cdr.encode_float64_multi_array(result.tau_cmd[k]), stamp)
+            if has_friction:
+                bag.write('/exo/plant/friction_torque', cdr.encode_float64_multi_array(
+                    np.concatenate([[t], result.tau_friction[k]]), joint_dims, data_offset=1),
+                    stamp)
+            applied = result.tau_applied[k]
+            previous = np.where(np.isfinite(applied), applied, 0.0)
+
+
+def read_run(path):
+    """A RunResult from a bag: the plant's /joint_states stamps are the time base.
+
+    Row k takes the command logged first at or after the state's stamp, the latest reference,
+    model tick and friction sample at or before it (ticks are extrapolated with their held
+    acceleration, as the joint controller does). Joints are matched by name.
+    """
+    states, commands, refs, ticks, frictions = [], [], [], [], []
+    names = None
+    for topic, _type, log_ns, _pub, data in read_messages(path):
+        if topic == '/joint_states':
+            stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
+            if names is None:
+                names = list(msg_names)
+            order = [msg_names.index(n) for n in names]
+            states.append((stamp, pos[order], vel[order], eff[order]))
+        elif topic == '/effort_controller/commands':
+            commands.append((log_ns, cdr.decode_float64_multi_array(data)[2]))
+        elif topic in ('/exo/reference', '/exo/model_state', '/exo/plant/friction_torque'):
+            _dims, offset, values = cdr.decode_float64_multi_array(data)
+            target = {'/exo/reference': refs, '/exo/model_state': ticks,
+                      '/exo/plant/friction_torque': frictions}[topic]
+            target.append((_ns(values[0]), values[offset:]))
+    if not states:
+        raise ValueError(f'{path}: no /joint_states messages')
+    n_j = len(names)
+    t_ns = np.array([s[0] for s in states], dtype=np.int64)
+    result = RunResult.allocate((t_ns - t_ns[0]) / 1e9, names, meta=_read_metadata(path))
+    result.meta['bag'] = str(path)
+    result.meta['t0_ns'] = int(t_ns[0])
+    result.q[:] = [s[1] for s in states]
+    result.qd[:] = [s[2] for s in states]
+    result.tau_applied[:-1] = [s[3] for s in states[1:]]
+    if commands:
+        c_t = np.array([c[0] for c in commands], dtype=np.int64)
+        idx = np.searchsorted(c_t, t_ns, side='left')
+        ok = idx < len(commands)
+        ok[:-1] &= idx[:-1] < np.searchsorted(c_t, t_ns[1:], side='left')
+        values = np.array([c[1] for c in commands])
+        result.tau_cmd[ok] = values[idx[ok]]
+    for samples, fill in ((refs, _fill_reference), (ticks, _fill_model),
+                          (frictions, _fill_friction)):
+        if samples:
+            s_t = np.array([s[0] for s in samples], dtype=np.int64)
+            idx = np.searchsorted(s_t, t_ns, side='right') - 1
+            ok = idx >= 0
+            fill(result, ok, np.array([s[1] for s in samples]), idx[ok],
+                 (t_ns[ok] - s_t[idx[ok]]) / 1e9, n_j)
+    return result
+
+
+def _fill_reference(result, ok, values, idx, _age, n):
+    result.q_ref[ok] = values[idx, :n]
+    result.qd_ref[ok] = values[idx, n:2 * n]
+    result.qdd_ref[ok] = values[idx, 2 * n:3 * n]
+
+
+def _fill_model(result, ok, values, idx, age, n):
+    q, qd, qdd, tau = (values[idx, i * n:(i + 1) * n] for i in range(4))
+    dt = age[:, None]
+    result.q_model[ok] = q + qd * dt + 0.5 * qdd * dt * dt
+    result.qd_model[ok] = qd + qdd * dt
+    result.qdd_model[ok] = qdd
+    result.tau_model[ok] = tau
+
+
+def _fill_friction(result, ok, values, idx, _age, n):
+    result.tau_friction[ok] = values[idx, :n]

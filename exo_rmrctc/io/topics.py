@@ -1,0 +1,71 @@
+"""The topic contract of the node graph; the offline bags use the same table.
+
+Arrays are in the configured joint order (``/**: joints``); ``/joint_states`` carries names, and
+consumers match by name. Float64MultiArray topics other than the effort command put their
+time stamp (s, the publisher's clock) in ``data[0]`` and declare ``layout.data_offset = 1``;
+``layout.dim`` labels the fields and the joint axis.
+"""
+from dataclasses import dataclass
+
+__all__ = ['Topic', 'TOPICS', 'by_name', 'QOS_RELIABLE', 'qos_yaml', 'REFERENCE_FIELDS',
+           'MODEL_FIELDS']
+
+REFERENCE_FIELDS = ('position', 'velocity', 'acceleration')
+MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str
+    publisher: str
+    rate: str
+    fields: str
+    units: str
+    qos: str = 'reliable, volatile, keep last 10'
+
+
+TOPICS = (
+    Topic('/joint_states', 'sensor_msgs/msg/JointState', 'plant_simulator (or a real driver)',
+          'base rate (1 kHz)', 'name, position, velocity, effort (torque applied over the '
+          'period that ended at the stamp)', 'rad, rad/s, N m'),
+    Topic('/effort_controller/commands', 'std_msgs/msg/Float64MultiArray', 'joint_controller',
+          'base rate (1 kHz)', 'data[7]: torque command (JointGroupEffortController)', 'N m'),
+    Topic('/exo/reference', 'std_msgs/msg/Float64MultiArray', 'trajectory_publisher',
+          'base rate (1 kHz)', 'data[0] t; then 3 x 7: position, velocity, acceleration',
+          's; rad, rad/s, rad/s^2'),
+    Topic('/exo/model_state', 'std_msgs/msg/Float64MultiArray', 'model_node',
+          'model rate (100 Hz)', 'data[0] tick time; then 4 x 7: position, velocity, '
+          'acceleration (held until the next tick), effort = tau_M', 's; rad, rad/s, rad/s^2, '
+          'N m'),
+    Topic('/exo/plant/friction_torque', 'std_msgs/msg/Float64MultiArray', 'plant_simulator',
+          'base rate (1 kHz)', 'data[0] t; then 7: mean friction torque over the period from t '
+          '(simulator only)', 's; N m'),
+    Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'every node', '1 Hz',
+          'loop rate, period p50/p99/max, overruns, input ages, rejected messages, mode', '-'),
+    Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
+          'per base step', 'simulation time', 's'),
+)
+
+
+def by_name(name):
+    for topic in TOPICS:
+        if topic.name == name:
+            return topic
+    raise KeyError(name)
+
+
+QOS_RELIABLE = {'history': 1, 'depth': 10, 'reliability': 1, 'durability': 2}
+
+
+def qos_yaml(history=1, depth=10, reliability=1, durability=2):
+    """rosbag2's offered_qos_profiles text for one publisher (numeric rmw enums).
+
+    history 1 keep_last; reliability 1 reliable, 2 best_effort; durability 1 transient_local,
+    2 volatile. Durations left unspecified (0).
+    """
+    zero = '    sec: 0\n    nsec: 0\n'
+    return (f'- history: {history}\n  depth: {depth}\n  reliability: {reliability}\n'
+            f'  durability: {durability}\n  deadline:\n{zero}  lifespan:\n{zero}'
+            f'  liveliness: 1\n  liveliness_lease_duration:\n{zero}'
+            '  avoid_ros_namespace_conventions: false')

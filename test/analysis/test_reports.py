@@ -1,0 +1,76 @@
+import json
+
+import numpy as np
+import pytest
+
+from exo_rmrctc.analysis import robustness
+from exo_rmrctc.analysis.metrics import summary
+from exo_rmrctc.analysis.plots import figures
+from exo_rmrctc.analysis.plots import histograms
+from exo_rmrctc.cli import main
+from exo_rmrctc.core import simulator
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
+
+
+@pytest.fixture(scope='module')
+def run():
+    setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
+    return simulate(setup, 'rmrctc', duration=0.5)
+
+
+def test_summary_fields(run):
+    data = summary(run)
+    assert data['scenario'] == 'simultaneous' and data['controller'] == 'rmrctc'
+    for name in run.joint_names:
+        row = data['joints'][name]
+        assert set(row) == {'max_abs_error_deg', 'rms_error_deg', 'peak_torque_nm',
+                            'peak_friction_nm'}
+        assert 0 <= row['rms_error_deg'] <= row['max_abs_error_deg']
+    j = run.joint_names.index('hip_flexion')
+    assert data['joints']['hip_flexion']['peak_torque_nm'] == pytest.approx(
+        np.abs(run.tau_cmd[:, j]).max())
+    json.dumps(data)
+
+
+def test_figures_come_from_the_result_alone(tmp_path, run, monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError('figures must not simulate')
+    monkeypatch.setattr(simulator, 'simulate', forbidden)
+    paths = figures(run, tmp_path)
+    assert {p.name for p in paths} == {'tracking.png', 'error.png', 'torque.png',
+                                       'friction.png'}
+    for p in paths:
+        assert p.stat().st_size > 10_000 and p.read_bytes()[:4] == b'\x89PNG'
+
+
+def test_simulate_command_writes_bag_summary_and_figures(tmp_path, capsys):
+    out = tmp_path / 'sim'
+    assert main(['simulate', '--scenario', 'simultaneous', '--duration', '0.5', '--out',
+                 str(out), '--payload-kg', '1', '--omega-brk', '0.01']) == 0
+    for name in ('run.mcap', 'summary.json', 'tracking.png', 'error.png', 'torque.png',
+                 'friction.png'):
+        assert (out / name).is_file(), name
+    data = json.loads((out / 'summary.json').read_text())
+    assert data['meta']['friction_omega_brk'] == 0.01
+    assert '1 kg at the foot' in data['meta']['plant_subject']
+    assert 'hip_flexion' in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_robustness_study_on_two_processes(tmp_path):
+    cases = [c for c in robustness.sweep_cases() if c[1] in ('150 lb', '200 lb', '50 in',
+                                                           '75 in', '0 kg', '5 kg')]
+    study = robustness.run_study(scenario='simultaneous', processes=2, progress=False,
+                                 cases=cases)
+    assert {s: len(v) for s, v in study.errors.items()} == {'weight': 2, 'height': 2,
+                                                            'payload': 2}
+    for sweep in robustness.SWEEPS:
+        med, std, bound = study.stats(sweep)
+        np.testing.assert_allclose(bound, np.abs(med) + 3 * std)
+        assert np.all(std > 0)
+    md = study.table_markdown()
+    assert md.count('\n| ') == 1 + 3 * 7
+    assert study.table_csv().count('\n') == 1 + 3 * 7
+    assert histograms(study, tmp_path).stat().st_size > 10_000
