@@ -85,6 +85,8 @@ def cmd_gains(args):
                                         width=99))
         return 0
     lines, stable = gain_report.report(config)
+    if args.poles:
+        lines += gain_report.pole_lines(config)
     print('\n'.join(lines))
     return 1 if (args.check and not stable) else 0
 
@@ -125,6 +127,10 @@ def cmd_simulate(args):
     from exo_rmrctc.core.simulator import simulate
     from exo_rmrctc.io.bag import write_run
     shared = {'scenario': args.scenario}
+    if args.scenario == 'csv':
+        if not args.csv_path:
+            raise SystemExit('error: --scenario csv needs --csv-path')
+        shared['csv_path'] = args.csv_path
     if args.omega_brk is not None:
         shared['friction_omega_brk'] = args.omega_brk
     config = _config(args.config, {'/**': shared, 'plant_simulator': _plant_overrides(args)})
@@ -193,9 +199,12 @@ def build_parser():
     p.add_argument('--design', action='store_true',
                    help='print gains designed for the sampled loops, as parameter YAML')
     p.add_argument('--check', action='store_true', help='exit 1 if an RMRCTC loop is unstable')
+    p.add_argument('--poles', action='store_true', help="also print every loop's poles")
     p.set_defaults(func=cmd_gains)
     p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
-    p.add_argument('--scenario', default='sequential', choices=['sequential', 'simultaneous'])
+    p.add_argument('--scenario', default='sequential',
+                   choices=['sequential', 'simultaneous', 'csv'])
+    p.add_argument('--csv-path', help='trajectory CSV for --scenario csv (time, 7 positions)')
     p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
     p.add_argument('--duration', type=float, help='s (default: the whole trajectory)')
     p.add_argument('--out', default='out/simulate', help='output folder')

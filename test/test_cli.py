@@ -19,3 +19,31 @@ def test_urdf_written_to_file(tmp_path):
     path = tmp_path / 'leg.urdf'
     assert main(['urdf', '--paper', '-o', str(path)]) == 0
     assert ET.parse(path).getroot().get('name') == 'exo_rmrctc_leg'
+
+
+def test_gains_flags_the_paper_gains(capsys):
+    import pathlib
+    paper = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'paper_table5.yaml'
+    assert main(['gains', str(paper), '--check']) == 1
+    out = capsys.readouterr().out
+    assert out.count('UNSTABLE') >= 14
+    assert main(['gains', '--check', '--poles']) == 0
+    out = capsys.readouterr().out
+    assert 'UNSTABLE' not in out and 'loop 2 J_min:' in out
+
+
+def test_simulate_a_csv_trajectory(tmp_path):
+    import json
+
+    import numpy as np
+    t = np.linspace(0, 1, 11)
+    q = np.zeros((11, 7))
+    q[:, 1] = 0.2 * t
+    path = tmp_path / 'move.csv'
+    np.savetxt(path, np.column_stack([t, q]), delimiter=',', header='t,q1,q2,q3,q4,q5,q6,q7',
+               comments='')
+    out = tmp_path / 'sim'
+    assert main(['simulate', '--scenario', 'csv', '--csv-path', str(path), '--out', str(out),
+                 '--no-figures']) == 0
+    data = json.loads((out / 'summary.json').read_text())
+    assert data['scenario'] == 'csv' and data['duration_s'] == 1.0

@@ -1,4 +1,6 @@
 """`exo-rmrctc gains`: discrete closed-loop poles and margins of a configuration's loops."""
+import numpy as np
+
 from exo_rmrctc.core import gains
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.simulator import build_setup
@@ -9,6 +11,29 @@ def workspace(setup):
     """Inertia ranges over the configured trajectory and both protocol scenarios."""
     trajectories = [setup.trajectory, scenario('sequential'), scenario('simultaneous')]
     return gains.design_workspace(setup.model.subject, trajectories)
+
+
+def _poles(a):
+    z = np.linalg.eigvals(a)
+    z = z[np.argsort(-np.abs(z))]
+    return ', '.join(f'{v.real:.4f}{v.imag:+.4f}j' if abs(v.imag) > 1e-9 else f'{v.real:.4f}'
+                     for v in z)
+
+
+def pole_lines(config):
+    """Every joint's discrete closed-loop poles, per loop and case (largest |z| first)."""
+    setup = build_setup(config)
+    h, h_model = setup.rates.base_period, setup.rates.model_period
+    j_min, j_max = workspace(setup)
+    jc, mn = config['joint_controller'], config['model_node']
+    lines = ['', 'closed-loop poles z (loop 2 at J_min / J_max, delay 0; loop 1)']
+    for j, name in enumerate(JOINT_NAMES):
+        for label, jj in (('J_min', j_min[j]), ('J_max', j_max[j])):
+            a = gains.pid_closed_loop(jc['kp'][j], jc['ki'][j], jc['kv'][j], jj, h, 0)
+            lines.append(f'{name:19s} loop 2 {label}: {_poles(a)}')
+        a = gains.model_closed_loop(mn['kp'][j], mn['kv'][j], h_model)
+        lines.append(f'{name:19s} loop 1      : {_poles(a)}')
+    return lines
 
 
 def report(config):
