@@ -25,6 +25,12 @@ setup(
     entry_points={
         'console_scripts': [
             'exo-rmrctc = exo_rmrctc.cli:main',
+            'trajectory_publisher = exo_rmrctc.nodes.trajectory_publisher:main',
+            'model_node = exo_rmrctc.nodes.model_node:main',
+            'joint_controller = exo_rmrctc.nodes.joint_controller:main',
+            'plant_simulator = exo_rmrctc.nodes.plant_simulator:main',
+            'recorder = exo_rmrctc.nodes.recorder:main',
+            'player = exo_rmrctc.nodes.player:main',
         ],
     },
 )

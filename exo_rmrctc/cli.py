@@ -1,5 +1,6 @@
 """`exo-rmrctc`: command-line entry point. Each subcommand is a thin shell over the core."""
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -68,6 +69,16 @@ def cmd_urdf(args):
     return 0
 
 
+def _packaged_config(name):
+    """A file of config/: beside the package in a source tree, else the ament share folder."""
+    import pathlib
+    here = pathlib.Path(__file__).resolve().parent.parent / 'config' / name
+    if here.is_file():
+        return str(here)
+    from ament_index_python.packages import get_package_share_directory
+    return str(pathlib.Path(get_package_share_directory('exo_rmrctc')) / 'config' / name)
+
+
 def _config(path, overrides=None):
     from exo_rmrctc.core.params import load_config
     return load_config(path, overrides)
@@ -80,11 +91,11 @@ def cmd_gains(args):
     config = _config(args.config)
     if args.design:
         doc = {node: {'ros__parameters': values}
-               for node, values in gain_report.designed(config).items()}
+               for node, values in gain_report.designed(config, args.delay).items()}
         sys.stdout.write(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
                                         width=99))
         return 0
-    lines, stable = gain_report.report(config)
+    lines, stable = gain_report.report(config, args.delay)
     if args.poles:
         lines += gain_report.pole_lines(config)
     print('\n'.join(lines))
@@ -184,6 +195,62 @@ def cmd_compare(args):
     return 0
 
 
+def cmd_run(args):
+    import pathlib
+
+    from exo_rmrctc.analysis.report import report
+    from exo_rmrctc.graph.launcher import run_graph
+    from exo_rmrctc.core.simulator import trajectory_from
+    shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
+    config_path = args.config
+    if config_path is None and not args.sim_time:
+        # real time on a shared host: gains designed for commands up to 4 periods late
+        config_path = _packaged_config('realtime.yaml')
+    config = _config(config_path, {'/**': shared})
+    duration = args.duration
+    if duration is None:
+        duration = trajectory_from(config['/**']).duration + (0.0 if args.sim_time else 0.5)
+    if args.sim_time:
+        config = _config(config_path, {'/**': shared, 'plant_simulator': {'duration_s': duration}})
+    out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
+    bag, memory, codes = run_graph(config, out, args.bag, duration, lockstep=args.sim_time,
+                                   domain_id=args.domain_id,
+                                   discovery_range=args.discovery_range.upper())
+    data, diag = report(bag, out, with_figures=not args.no_figures)
+    print(f'bag: {bag}; report: {out}/summary.json and figures; node logs: {out}/logs/')
+    _print_joint_table(data)
+    _print_loops(diag, memory, codes)
+    bad = {name: code for name, code in codes.items() if code not in (0, -2)}
+    if bad:
+        print(f'error: nodes exited uncleanly: {bad}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print_loops(diag, memory=None, codes=None):
+    keys = ('mode', 'rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms',
+            'on_time_fraction', 'overruns', 'state_to_command_p50_ms', 'state_rate_hz',
+            'state_period_p99_ms', 'rejected_messages')
+    for name in sorted(diag):
+        values = diag[name]
+        shown = ', '.join(f'{k} {values[k]}' for k in keys if k in values)
+        extra = ''
+        if memory and memory.get(name) is not None:
+            extra += f', RSS {memory[name]:.0f} MiB'
+        if codes and name in codes:
+            extra += f', exit {codes[name]}'
+        print(f'{name}: {shown}{extra}')
+
+
+def cmd_report(args):
+    from exo_rmrctc.analysis.report import report
+    data, diag = report(args.bag, args.out, with_figures=not args.no_figures)
+    print(f'wrote {args.out}/summary.json' + ('' if args.no_figures else ' and figures'))
+    _print_joint_table(data)
+    _print_loops(diag)
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='exo-rmrctc', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
@@ -200,6 +267,9 @@ def build_parser():
                    help='print gains designed for the sampled loops, as parameter YAML')
     p.add_argument('--check', action='store_true', help='exit 1 if an RMRCTC loop is unstable')
     p.add_argument('--poles', action='store_true', help="also print every loop's poles")
+    p.add_argument('--delay', type=int, default=1,
+                   help='worst command delay, base periods, to check or design for (1; '
+                        'config/realtime.yaml: 4)')
     p.set_defaults(func=cmd_gains)
     p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
     p.add_argument('--scenario', default='sequential',
@@ -222,6 +292,25 @@ def build_parser():
     p = sub.add_parser('compare', help='Section 5 side by side with the paper (all controllers)')
     p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser('run', help='the ROS 2 node graph, each node its own process, bagged')
+    p.add_argument('--scenario', default='sequential',
+                   choices=['sequential', 'simultaneous', 'csv'])
+    p.add_argument('--duration', type=float, help='s (default: the trajectory, +0.5 s real time)')
+    p.add_argument('--bag', required=True, help='MCAP file to record')
+    p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
+    p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
+    p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0)))
+    p.add_argument('--discovery-range', default='localhost',
+                   choices=['localhost', 'subnet', 'system_default'],
+                   help='DDS discovery (default: this host only)')
+    p.add_argument('--out', help='report folder (default: beside the bag)')
+    p.add_argument('--no-figures', action='store_true')
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser('report', help='summary.json, figures and loop statistics of a bag')
+    p.add_argument('bag')
+    p.add_argument('--out', required=True)
+    p.add_argument('--no-figures', action='store_true')
+    p.set_defaults(func=cmd_report)
     return parser
 
 

@@ -36,8 +36,9 @@ def pole_lines(config):
     return lines
 
 
-def report(config):
-    """(lines of text, all_stable) for the configuration's three loops."""
+def report(config, delay=gains.DESIGN_DELAY):
+    """(lines of text, all_stable) for the configuration's three loops, the base-rate loops
+    checked for command delays of 0..delay periods."""
     setup = build_setup(config)
     h = setup.rates.base_period
     h_model = setup.rates.model_period
@@ -48,12 +49,13 @@ def report(config):
              f'range over the protocol workspace, 150-200 lb x 50-75 in, 0-{5:g} kg payload',
              '|z| = largest closed-loop pole magnitude (stable < 1); margins: factors on all '
              'gains that keep every case stable',
-             '', 'loop 2: PID of Eq 54 at the base rate (J_min/J_max x delay 0/1 sample)',
+             '', f'loop 2: PID of Eq 54 at the base rate (J_min/J_max x delay 0..{delay} samples)',
              f'{"joint":19s} {"J_min":>7s} {"J_max":>7s} {"Kp":>9s} {"Ki":>9s} {"Kv":>8s} '
              f'{"|z| worst":>9s} {"margin":>15s}  verdict']
     all_stable = True
     for j, name in enumerate(JOINT_NAMES):
-        r = gains.analyse_pid(name, jc['kp'][j], jc['ki'][j], jc['kv'][j], j_min[j], j_max[j], h)
+        r = gains.analyse_pid(name, jc['kp'][j], jc['ki'][j], jc['kv'][j], j_min[j], j_max[j], h,
+                              delay)
         all_stable &= r.stable
         lines.append(f'{name:19s} {j_min[j]:7.4f} {j_max[j]:7.3f} {jc["kp"][j]:9.4g} '
                      f'{jc["ki"][j]:9.4g} {jc["kv"][j]:8.4g} {max(r.cases.values()):9.4g} '
@@ -66,21 +68,22 @@ def report(config):
         all_stable &= r.stable
         lines.append(f'{name:19s} {mn["kp"][j]:9.4g} {mn["kv"][j]:9.4g} '
                      f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  {_verdict(r)}')
-    lines += ['', 'CTC (offline baseline) at the base rate, delay 0/1 sample',
+    lines += ['', f'CTC (offline baseline) at the base rate, delay 0..{delay} samples',
               f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z| worst":>9s} {"margin":>15s}  verdict']
     for j, name in enumerate(JOINT_NAMES):
-        r = gains.analyse_pd(name, ctc['kp'][j], ctc['kv'][j], h)
+        r = gains.analyse_pd(name, ctc['kp'][j], ctc['kv'][j], h, tuple(range(delay + 1)))
         lines.append(f'{name:19s} {ctc["kp"][j]:9.4g} {ctc["kv"][j]:9.4g} '
                      f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  {_verdict(r)}')
     lines += ['', 'RMRCTC loops: ' + ('all stable' if all_stable else 'UNSTABLE (see above)')]
     return lines, all_stable
 
 
-def designed(config):
+def designed(config, delay=gains.DESIGN_DELAY):
     """Designed gains for the configuration's rates and workspace, as parameter overrides."""
     setup = build_setup(config)
     j_min, j_max = workspace(setup)
-    return gains.design_all(j_min, j_max, setup.rates.base_period, setup.rates.model_period)
+    return gains.design_all(j_min, j_max, setup.rates.base_period, setup.rates.model_period,
+                            delay=delay)
 
 
 def _margin(r):

@@ -29,44 +29,62 @@ __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'design_pi
            'analyse_model', 'inertia_ranges', 'GAIN_MARGIN']
 
 GAIN_MARGIN = 2.0
+# Worst command delay (base periods) the base-rate loops must tolerate: 1 for the shipped
+# defaults (offline, lockstep, quiet hosts); REALTIME_DELAY for config/realtime.yaml, since
+# real-time runs of the graph on the 2-core target see commands up to a few ms late.
+DESIGN_DELAY = 1
+REALTIME_DELAY = 4
 # Designs use this fraction of the largest robust bandwidth, so that rounded gains keep the
 # full margin.
 SAFETY = 0.9
 
 
 def pid_closed_loop(kp, ki, kv, inertia, h, delay):
-    """Closed-loop matrix of the sampled PID on an inertia (delay 0 or 1 samples)."""
+    """Closed-loop matrix of the sampled PID on an inertia, the command taking effect `delay`
+    periods after the state it was computed from (0: within the same period)."""
     j = float(inertia)
-    # states: p (plant position error, rad), w (rad/s), z (integral before this step)
-    # command u = kp e + ki (z + h e) + kv e_dot with e = -p, e_dot = -w
+    d = int(delay)
+    if d < 0:
+        raise ValueError(f'delay must be >= 0 samples (delay: {delay})')
+    # states: p (plant position error, rad), w (rad/s), z (integral before this step), then
+    # the commands computed 1..d steps ago; u = kp e + ki (z + h e) + kv e_dot, e = -p.
     u_row = np.array([-kp - ki * h, -kv, ki])
-    z_next = np.array([-h, 0.0, 1.0])
-    if delay == 0:
-        a = np.zeros((3, 3))
-        a[0] = [1.0, h, 0.0] + (h * h / (2 * j)) * u_row
-        a[1] = [0.0, 1.0, 0.0] + (h / j) * u_row
-        a[2] = z_next
+    n = 3 + d
+    a = np.zeros((n, n))
+    a[0, :3] = [1.0, h, 0.0]
+    a[1, :3] = [0.0, 1.0, 0.0]
+    a[2, :3] = [-h, 0.0, 1.0]
+    if d == 0:
+        a[0, :3] += (h * h / (2 * j)) * u_row
+        a[1, :3] += (h / j) * u_row
         return a
-    if delay != 1:
-        raise ValueError(f'delay must be 0 or 1 samples (delay: {delay})')
-    a = np.zeros((4, 4))        # extra state: the command computed last step, applied now
-    a[0] = [1.0, h, 0.0, h * h / (2 * j)]
-    a[1] = [0.0, 1.0, 0.0, h / j]
-    a[2] = np.append(z_next, 0.0)
-    a[3] = np.append(u_row, 0.0)
+    a[0, n - 1] = h * h / (2 * j)    # the oldest held command acts over this period
+    a[1, n - 1] = h / j
+    a[3, :3] = u_row                 # the command computed now ...
+    for i in range(4, n):            # ... ages by one period per step
+        a[i, i - 1] = 1.0
     return a
 
 
 def model_closed_loop(kp, kv, h, delay=0):
-    """Error dynamics of the reference model (loop 1) or of CTC (delay 0/1) per period h."""
-    if delay == 0:
+    """Error dynamics of the reference model (loop 1) or of CTC per period h, the computed
+    acceleration taking effect `delay` periods late."""
+    d = int(delay)
+    if d < 0:
+        raise ValueError(f'delay must be >= 0 samples (delay: {delay})')
+    if d == 0:
         return np.array([[1.0 - 0.5 * h * h * kp, h - 0.5 * h * h * kv],
                          [-h * kp, 1.0 - h * kv]])
-    if delay != 1:
-        raise ValueError(f'delay must be 0 or 1 samples (delay: {delay})')
-    return np.array([[1.0, h, 0.5 * h * h],
-                     [0.0, 1.0, h],
-                     [-kp, -kv, 0.0]])
+    n = 2 + d
+    a = np.zeros((n, n))
+    a[0, :2] = [1.0, h]
+    a[1, :2] = [0.0, 1.0]
+    a[0, n - 1] = 0.5 * h * h
+    a[1, n - 1] = h
+    a[2, :2] = [-kp, -kv]
+    for i in range(3, n):
+        a[i, i - 1] = 1.0
+    return a
 
 
 def spectral_radius(a):
@@ -97,7 +115,7 @@ def pid_gains(omega, inertia):
     return 3 * inertia * omega ** 2, inertia * omega ** 3, 3 * inertia * omega
 
 
-def design_pid(j_min, j_max, h, delay=1, omega_max=math.inf, grid=16):
+def design_pid(j_min, j_max, h, delay=DESIGN_DELAY, omega_max=math.inf, grid=16):
     """(kp, ki, kv, omega, j_design) for one joint, robust over [J_min, J_max].
 
     The gains place a triple pole at -omega for a design inertia J_d in [J_min, J_max]; J_d is
@@ -110,7 +128,7 @@ def design_pid(j_min, j_max, h, delay=1, omega_max=math.inf, grid=16):
         def mats(omega, j_d=j_d):
             kp, ki, kv = pid_gains(omega, j_d)
             return lambda k: [pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d)
-                              for jj in (j_min, j_max) for d in sorted({0, delay})]
+                              for jj in (j_min, j_max) for d in range(delay + 1)]
         try:
             omega = min(_bisect(lambda w: _robustly_stable(mats(w))), omega_max)
         except ValueError:
@@ -123,11 +141,11 @@ def design_pid(j_min, j_max, h, delay=1, omega_max=math.inf, grid=16):
     return (*pid_gains(omega, j_d), omega, j_d)
 
 
-def design_pd(h, delay=1, omega_max=math.inf):
+def design_pd(h, delay=DESIGN_DELAY, omega_max=math.inf):
     """(kp, kv, omega) of a critically damped PD on a unit double integrator (CTC)."""
     def stable(omega):
         return _robustly_stable(lambda k: [model_closed_loop(k * omega ** 2, k * 2 * omega, h, d)
-                                           for d in sorted({0, delay})])
+                                           for d in range(delay + 1)])
     omega = min(_bisect(stable) * SAFETY, omega_max)
     return omega ** 2, 2 * omega, omega
 
@@ -174,20 +192,20 @@ def _margins(stable_k):
     return upper, lower
 
 
-def analyse_pid(joint, kp, ki, kv, j_min, j_max, h):
+def analyse_pid(joint, kp, ki, kv, j_min, j_max, h, delay=DESIGN_DELAY):
     cases = {}
     for label, jj in (('J_min', j_min), ('J_max', j_max)):
-        for d in (0, 1):
+        for d in range(delay + 1):
             cases[f'{label} delay {d}'] = spectral_radius(pid_closed_loop(kp, ki, kv, jj, h, d))
 
     def stable_k(k):
         return all(spectral_radius(pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d)) < 1.0
-                   for jj in (j_min, j_max) for d in (0, 1))
+                   for jj in (j_min, j_max) for d in range(delay + 1))
     upper, lower = _margins(stable_k)
     return JointReport(joint, (kp, ki, kv), cases, upper, lower)
 
 
-def analyse_pd(joint, kp, kv, h, delays=(0, 1)):
+def analyse_pd(joint, kp, kv, h, delays=tuple(range(5))):
     cases = {f'delay {d}': spectral_radius(model_closed_loop(kp, kv, h, d)) for d in delays}
 
     def stable_k(k):
@@ -224,7 +242,7 @@ def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.05):
     return inertia_ranges([LowerLimbModel(s) for s in subjects], poses)
 
 
-def design_all(j_min, j_max, base_period, model_period, delay=1):
+def design_all(j_min, j_max, base_period, model_period, delay=DESIGN_DELAY):
     """Designed gains: {'joint_controller': {kp, ki, kv}, 'model_node': {kp, kv},
     'ctc': {kp, kv}} as lists of 7, rounded to 4 significant digits."""
     def r(x):

@@ -17,7 +17,7 @@ from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
 from exo_rmrctc.core.trajectory import PROTOCOL_PERIOD_S
 
 __all__ = ['Param', 'TABLES', 'SHARED', 'NODES', 'load_config', 'Config', 'validate',
-           'DESIGNED']
+           'DESIGNED', 'DESIGNED_REALTIME']
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,16 @@ DESIGNED = {
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
     'ctc': {'kp': [43840.0] * 7, 'kv': [418.8] * 7},
 }
+# The same design for up to 4 periods of command delay (gains.REALTIME_DELAY): what real-time
+# runs of the graph on a loaded 2-core host need (docs/gains.md); config/realtime.yaml.
+DESIGNED_REALTIME = {
+    'joint_controller': {
+        'kp': [447.9, 4504.0, 13.1, 774.0, 51.82, 26.55, 9.514],
+        'ki': [1481.0, 44940.0, 17.9, 6395.0, 443.8, 180.4, 62.59],
+        'kv': [45.16, 150.5, 3.194, 31.23, 2.017, 1.302, 0.4821]},
+    'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
+    'ctc': {'kp': [5126.0] * 7, 'kv': [143.2] * 7},
+}
 
 
 def _f7(name, default, description, lo=-math.inf, hi=math.inf, unit='', allow_empty=False):
@@ -58,6 +68,10 @@ def _f7(name, default, description, lo=-math.inf, hi=math.inf, unit='', allow_em
 SHARED = (
     Param('base_period_s', 'float', 0.001, 'base period of the fast loops; every rate is an '
           'integer ratio of it', lo=1e-4, hi=0.1, read_only=True, unit='s'),
+    Param('model_rate_ratio', 'int', 10, 'reference model period / base period (100 Hz at '
+          '1 ms)', lo=1, hi=1000, read_only=True),
+    Param('lockstep', 'bool', False, 'simulation time: the plant publishes /clock and waits '
+          "for each step's command; every node uses sim time", read_only=True),
     Param('joints', 'str[]', list(JOINT_NAMES), 'joint names, in the order of every array',
           length=7, read_only=True),
     Param('scenario', 'str', 'sequential', 'reference trajectory',
@@ -89,12 +103,11 @@ SHARED = (
 
 NODES = {
     'trajectory_publisher': (
-        Param('rate_ratio', 'int', 1, 'publish period / base period', lo=1, hi=1000,
-              read_only=True),
+        Param('rate_ratio', 'int', 10, 'publish period / base period: the model rate is '
+              'enough, as consumers move a sample to their time with its acceleration', lo=1,
+              hi=1000, read_only=True),
     ),
     'model_node': (
-        Param('rate_ratio', 'int', 10, 'model period / base period (100 Hz at 1 ms)', lo=1,
-              hi=1000, read_only=True),
         _f7('kp', DESIGNED['model_node']['kp'], 'loop 1 (model CTC) proportional gain', lo=0,
             unit='1/s^2'),
         _f7('kv', DESIGNED['model_node']['kv'], 'loop 1 (model CTC) derivative gain', lo=0,
@@ -103,8 +116,6 @@ NODES = {
               read_only=True),
     ),
     'joint_controller': (
-        Param('rate_ratio', 'int', 1, 'control period / base period', lo=1, hi=1000,
-              read_only=True),
         _f7('kp', DESIGNED['joint_controller']['kp'], 'loop 2 PID proportional gain', lo=0,
             unit='N m/rad'),
         _f7('ki', DESIGNED['joint_controller']['ki'], 'loop 2 PID integral gain', lo=0,
@@ -130,6 +141,32 @@ NODES = {
         Param('substeps_min', 'int', 1, 'fewest implicit substeps per base period (more are '
               'taken automatically when the friction needs them)', lo=1, hi=256,
               read_only=True),
+        Param('duration_s', 'float', 0.0, 'lockstep: stop advancing after this sim time (0: '
+              'run until stopped)', lo=0, hi=1e6, read_only=True, unit='s'),
+        Param('friction_ratio', 'int', 10, '/exo/plant/friction_torque every this many base '
+              'periods (simulator-only ground truth; fewer messages, less jitter)', lo=1,
+              hi=1000, read_only=True),
+        Param('start_paused', 'bool', True, 'hold still (publishing the state) until the '
+              '~/start service is called, as brakes would', read_only=True),
+    ),
+    'recorder': (
+        Param('path', 'str', '', 'MCAP file to write (required)', read_only=True),
+        Param('topics', 'str[]', [], 'topics to record; empty: every topic of the contract',
+              read_only=True),
+        Param('chunk_size_kib', 'int', 256, 'MCAP chunk size: bounds what a crash loses',
+              lo=4, hi=65536, read_only=True, unit='KiB'),
+        Param('compression', 'str', 'zstd', 'chunk compression',
+              choices=('zstd', 'lz4', 'none'), read_only=True),
+    ),
+    'player': (
+        Param('path', 'str', '', 'MCAP file to play (required)', read_only=True),
+        Param('topics', 'str[]', [], 'topics to play; empty: all', read_only=True),
+        Param('rate', 'float', 1.0, 'playback speed factor', lo=0.01, hi=100, read_only=True),
+        Param('loop', 'bool', False, 'start again at the end', read_only=True),
+        Param('restamp', 'bool', True, 'shift stamps (JointState headers, data[0] of labelled '
+              'arrays) to the time of playing, so consumers see fresh data', read_only=True),
+        Param('start_delay_s', 'float', 1.0, 'wait for subscribers before the first message',
+              lo=0, hi=60, read_only=True, unit='s'),
     ),
     # Offline simulator only: the computed-torque baseline on the plant.
     'ctc': (
@@ -139,6 +176,7 @@ NODES = {
 }
 
 TABLES = dict(NODES, **{'/**': SHARED})
+PER_RUN = ('recorder', 'player')
 
 
 def validate(param, value):
@@ -197,9 +235,13 @@ class Config:
         return self.sections[node]
 
     def to_yaml(self):
+        """The parameter file of the graph. recorder and player are left out: their
+        parameters belong to one run (a node section would outrank `-p path:=...`)."""
         shared = {p.name: self.sections['/**'][p.name] for p in SHARED}
         doc = {'/**': {'ros__parameters': shared}}
         for node, table in NODES.items():
+            if node in PER_RUN:
+                continue
             doc[node] = {'ros__parameters': {p.name: self.sections[node][p.name]
                                              for p in table}}
         return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=99)

@@ -224,14 +224,24 @@ class Plant:
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(N_JOINTS) if qd0 is None else np.array(qd0, dtype=float)
 
-    def step(self, tau):
-        """Apply tau (7,) N m, saturated at the actuator limits, over one period."""
+    def warm_up(self):
+        """One step from the current state, then the state restored: loads the compiled
+        kernel now (10-20 ms from numba's cache) instead of inside the first real period."""
+        state = (self.q.copy(), self.qd.copy(), self.applied.copy(),
+                 self.friction_torque.copy())
+        self.step(np.zeros(N_JOINTS))
+        self.q, self.qd = state[0], state[1]
+        self.applied[:], self.friction_torque[:] = state[2], state[3]
+
+    def step(self, tau, h=None):
+        """Apply tau (7,) N m, saturated at the actuator limits, over h s (default: dt)."""
+        h = self.dt if h is None else float(h)
         t_brk, t_c, w_brk, f = self._fric
         if self.reference_steps:
             np.clip(tau, -self.effort_limit, self.effort_limit, out=self.applied)
             qd0 = self.qd.copy()
             reference_step_kernel(self.model.params, t_brk, t_c, w_brk, f, self.q, self.qd,
-                                  self.applied, self.dt, self.reference_steps)
+                                  self.applied, h, self.reference_steps)
             # friction over the period from the RK4 trajectory's momentum balance is not
             # tracked; report the friction at the period's mean velocity instead
             self.friction_torque[:] = self.friction.torque(0.5 * (qd0 + self.qd))
@@ -239,6 +249,6 @@ class Plant:
             return self.friction_torque
         self.substeps = plant_step_kernel(self.model.params, t_brk, t_c, w_brk, f,
                                           self._neg_slope, self.q, self.qd, tau,
-                                          self.effort_limit, self.dt, self.substeps_min,
+                                          self.effort_limit, h, self.substeps_min,
                                           self.applied, self.friction_torque)
         return self.friction_torque

@@ -103,8 +103,7 @@ def build_setup(config=None):
         viscous=shared['friction_viscous'], coulomb_ratio=shared['friction_coulomb_ratio'],
         breakaway_ratio=shared['friction_breakaway_ratio'])
     plant = config['plant_simulator']
-    rates = Rates(base_period=shared['base_period_s'],
-                  model_ratio=config['model_node']['rate_ratio'])
+    rates = Rates(base_period=shared['base_period_s'], model_ratio=shared['model_rate_ratio'])
     return Setup(config, trajectory, model, LowerLimbModel(plant_subject(plant)), friction,
                  friction.scaled(plant['friction_scale']), rates)
 

@@ -186,11 +186,15 @@ def read_messages(path, topics=None):
 
 
 def _read_metadata(path):
+    """(run meta from an offline run, the recorder's metadata) of a bag."""
+    meta, recording = {}, {}
     with open(path, 'rb') as f:
         for record in make_reader(f).iter_metadata():
             if record.name == 'exo_rmrctc':
-                return json.loads(record.metadata.get('meta', '{}'))
-    return {}
+                meta = json.loads(record.metadata.get('meta', '{}'))
+            elif record.name == 'exo_rmrctc_recording':
+                recording = dict(record.metadata)
+    return meta, recording
 
 
 def _ns(t):
@@ -248,9 +252,11 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE):
 def read_run(path):
     """A RunResult from a bag: the plant's /joint_states stamps are the time base.
 
-    Row k takes the command logged first at or after the state's stamp, the latest reference,
-    model tick and friction sample at or before it (ticks are extrapolated with their held
-    acceleration, as the joint controller does). Joints are matched by name.
+    Row k takes the command computed from state k: in a lockstep recording (one command per
+    state, in order) the k-th command; otherwise the first command logged at or after the
+    state's stamp and before the next state's. It takes the latest reference, model tick and
+    friction sample at or before the stamp; references and ticks are extrapolated to the stamp
+    with their acceleration, as the joint controller does. Joints are matched by name.
     """
     states, commands, refs, ticks, frictions = [], [], [], [], []
     names = None
@@ -272,13 +278,18 @@ def read_run(path):
         raise ValueError(f'{path}: no /joint_states messages')
     n_j = len(names)
     t_ns = np.array([s[0] for s in states], dtype=np.int64)
-    result = RunResult.allocate((t_ns - t_ns[0]) / 1e9, names, meta=_read_metadata(path))
+    meta, recording = _read_metadata(path)
+    result = RunResult.allocate((t_ns - t_ns[0]) / 1e9, names, meta=meta)
     result.meta['bag'] = str(path)
+    result.meta['recording_clock'] = recording.get('clock', 'offline')
     result.meta['t0_ns'] = int(t_ns[0])
     result.q[:] = [s[1] for s in states]
     result.qd[:] = [s[2] for s in states]
     result.tau_applied[:-1] = [s[3] for s in states[1:]]
-    if commands:
+    if commands and recording.get('clock') == 'sim':
+        n = min(len(commands), len(states))
+        result.tau_cmd[:n] = [c[1] for c in commands[:n]]
+    elif commands:
         c_t = np.array([c[0] for c in commands], dtype=np.int64)
         idx = np.searchsorted(c_t, t_ns, side='left')
         ok = idx < len(commands)
@@ -296,10 +307,12 @@ def read_run(path):
     return result
 
 
-def _fill_reference(result, ok, values, idx, _age, n):
-    result.q_ref[ok] = values[idx, :n]
-    result.qd_ref[ok] = values[idx, n:2 * n]
-    result.qdd_ref[ok] = values[idx, 2 * n:3 * n]
+def _fill_reference(result, ok, values, idx, age, n):
+    q, qd, qdd = (values[idx, i * n:(i + 1) * n] for i in range(3))
+    dt = age[:, None]
+    result.q_ref[ok] = q + qd * dt + 0.5 * qdd * dt * dt
+    result.qd_ref[ok] = qd + qdd * dt
+    result.qdd_ref[ok] = qdd
 
 
 def _fill_model(result, ok, values, idx, age, n):

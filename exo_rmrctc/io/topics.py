@@ -7,7 +7,7 @@ time stamp (s, the publisher's clock) in ``data[0]`` and declare ``layout.data_o
 """
 from dataclasses import dataclass
 
-__all__ = ['Topic', 'TOPICS', 'by_name', 'QOS_RELIABLE', 'qos_yaml', 'REFERENCE_FIELDS',
+__all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'REFERENCE_FIELDS',
            'MODEL_FIELDS']
 
 REFERENCE_FIELDS = ('position', 'velocity', 'acceleration')
@@ -22,7 +22,7 @@ class Topic:
     rate: str
     fields: str
     units: str
-    qos: str = 'reliable, volatile, keep last 10'
+    qos: str = 'reliable, volatile, keep last 1000'
 
 
 TOPICS = (
@@ -32,15 +32,17 @@ TOPICS = (
     Topic('/effort_controller/commands', 'std_msgs/msg/Float64MultiArray', 'joint_controller',
           'base rate (1 kHz)', 'data[7]: torque command (JointGroupEffortController)', 'N m'),
     Topic('/exo/reference', 'std_msgs/msg/Float64MultiArray', 'trajectory_publisher',
-          'base rate (1 kHz)', 'data[0] t; then 3 x 7: position, velocity, acceleration',
+          'model rate (100 Hz; rate_ratio)',
+          'data[0] t; then 3 x 7: position, velocity, acceleration',
           's; rad, rad/s, rad/s^2'),
     Topic('/exo/model_state', 'std_msgs/msg/Float64MultiArray', 'model_node',
           'model rate (100 Hz)', 'data[0] tick time; then 4 x 7: position, velocity, '
           'acceleration (held until the next tick), effort = tau_M', 's; rad, rad/s, rad/s^2, '
           'N m'),
     Topic('/exo/plant/friction_torque', 'std_msgs/msg/Float64MultiArray', 'plant_simulator',
-          'base rate (1 kHz)', 'data[0] t; then 7: mean friction torque over the period from t '
-          '(simulator only)', 's; N m'),
+          '100 Hz (friction_ratio; offline bags: 1 kHz)',
+          'data[0] t; then 7: mean friction torque over the period from t (simulator only)',
+          's; N m'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'every node', '1 Hz',
           'loop rate, period p50/p99/max, overruns, input ages, rejected messages, mode', '-'),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
@@ -55,10 +57,7 @@ def by_name(name):
     raise KeyError(name)
 
 
-QOS_RELIABLE = {'history': 1, 'depth': 10, 'reliability': 1, 'durability': 2}
-
-
-def qos_yaml(history=1, depth=10, reliability=1, durability=2):
+def qos_yaml(history=1, depth=1000, reliability=1, durability=2):
     """rosbag2's offered_qos_profiles text for one publisher (numeric rmw enums).
 
     history 1 keep_last; reliability 1 reliable, 2 best_effort; durability 1 transient_local,

@@ -31,7 +31,7 @@ def _write(tmp_path, doc):
     ('joint_controller', 'kp', [1.0] * 6, 'must have 7 values'),
     ('joint_controller', 'kv', [1.0] * 6 + [float('nan')], 'element 6'),
     ('joint_controller', 'ki', [1.0] * 6 + [-1.0], 'element 6'),
-    ('model_node', 'rate_ratio', 2.5, 'integer'),
+    ('/**', 'model_rate_ratio', 2.5, 'integer'),
     ('/**', 'scenario', 'zigzag', 'must be one of'),
     ('plant_simulator', 'payload_kg', 'heavy', 'must be a number'),
     ('/**', 'base_period_s', 0.0, 'must be finite and in'),

@@ -1,0 +1,41 @@
+"""`exo-rmrctc report BAG`: summary.json, figures and loop statistics from any bag."""
+import json
+import pathlib
+
+from exo_rmrctc.analysis.metrics import write_summary
+from exo_rmrctc.analysis.plots import figures
+from exo_rmrctc.io.bag import read_messages
+from exo_rmrctc.io.bag import read_run
+
+__all__ = ['report', 'last_diagnostics']
+
+
+def last_diagnostics(bag):
+    """{node name: {key: value}} from the last /diagnostics message of each node in a bag.
+
+    Needs the diagnostic_msgs type support (rclpy); returns {} without it.
+    """
+    try:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+    except ImportError:
+        return {}
+    found = {}
+    for _topic, _type, _log, _pub, data in read_messages(bag, topics=['/diagnostics']):
+        for status in deserialize_message(data, DiagnosticArray).status:
+            found[status.name] = {kv.key: kv.value for kv in status.values}
+    return found
+
+
+def report(bag, out_dir, with_figures=True):
+    """Write summary.json (+ diagnostics.json, figures) for a bag; returns (summary, diag)."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result = read_run(bag)
+    data = write_summary(result, out / 'summary.json')
+    diag = last_diagnostics(bag)
+    if diag:
+        (out / 'diagnostics.json').write_text(json.dumps(diag, indent=2))
+    if with_figures:
+        figures(result, out)
+    return data, diag

@@ -1,0 +1,1 @@
+"""The node graph as processes: the launcher behind `exo-rmrctc run`."""

@@ -1,0 +1,276 @@
+"""What every node shares: parameters from the tables, QoS, the deadline loop, diagnostics.
+
+Kept apart from the nodes so that each node file is only its own wiring.
+"""
+import gc
+import math
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange
+from rcl_interfaces.msg import IntegerRange
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import MultiArrayDimension
+
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.params import NODES
+from exo_rmrctc.core.params import SHARED
+from exo_rmrctc.core.params import validate
+
+__all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
+           'labelled_array', 'now_ns', 'gain_callbacks']
+
+# Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
+# has not acknowledged once its keep-last history is full, and the recorder (five topics)
+# falls behind in bursts (depth 10 lost 6 % of /joint_states in a lockstep run). 1000 samples
+# is one second at 1 kHz. A reliable publisher also matches best-effort subscribers.
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+_KINDS = {'float': 3, 'int': 2, 'bool': 1, 'str': 4, 'float[]': 8, 'str[]': 9}
+_EMPTY = {'float[]': [0.0], 'str[]': ['']}
+
+
+def declare_parameters(node, section, shared=True):
+    """Declare the section's (and the shared) parameters with descriptors; return their
+    validated values. Raises ValueError naming the parameter when a value is bad."""
+    table = (SHARED if shared else ()) + NODES[section]
+    values = {}
+    for param in table:
+        desc = ParameterDescriptor(name=param.name, type=_KINDS[param.kind],
+                                   description=f'{param.description}'
+                                               + (f' [{param.unit}]' if param.unit else ''),
+                                   read_only=param.read_only)
+        if param.kind == 'float' and math.isfinite(param.lo) and math.isfinite(param.hi):
+            desc.floating_point_range = [FloatingPointRange(from_value=float(param.lo),
+                                                            to_value=float(param.hi))]
+        if param.kind == 'int' and math.isfinite(param.lo) and math.isfinite(param.hi):
+            desc.integer_range = [IntegerRange(from_value=int(param.lo), to_value=int(param.hi),
+                                               step=1)]
+        default = param.default
+        if param.kind in _EMPTY and not default:
+            desc.dynamic_typing = True      # an empty list has no type of its own
+        try:
+            declared = node.declare_parameter(param.name, default, desc)
+        except Exception as exc:   # rclpy's own range/type checks on declaration
+            raise ValueError(f'parameter {param.name}: {exc}') from None
+        value = declared.value
+        if value is None and param.kind.endswith('[]'):
+            value = []       # an empty list default declares as NOT_SET
+        if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+            value = list(value)
+        if param.kind == 'float[]' and value is not None:
+            value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                     for v in value]
+        if param.kind == 'float' and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        values[param.name] = validate(param, value)
+    return values
+
+
+def config_for(section, values):
+    """A full Config (defaults elsewhere) holding this node's values: for build_setup."""
+    shared = {p.name: values[p.name] for p in SHARED}
+    own = {p.name: values[p.name] for p in NODES[section]}
+    return load_config(overrides={'/**': shared, section: own})
+
+
+def gain_callbacks(node, section, names, apply):
+    """Run-time changes of the named (7,) gain parameters: validated, then applied."""
+    params = {p.name: p for p in NODES[section] if p.name in names}
+
+    def on_set(changes):
+        for change in changes:
+            if change.name in params:
+                try:
+                    validate(params[change.name], list(change.value))
+                except (ValueError, TypeError) as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def post_set(changes):
+        updates = {c.name: list(c.value) for c in changes if c.name in params}
+        if updates:
+            apply(updates)
+            node.get_logger().info(f'gains changed: {sorted(updates)}')
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(post_set)
+
+
+def now_ns(node):
+    return node.get_clock().now().nanoseconds
+
+
+def labelled_array(t, blocks, fields):
+    """Float64MultiArray [t, *blocks] with data_offset 1 and labelled field and joint axes."""
+    msg = Float64MultiArray()
+    n = len(blocks[0])
+    if fields:
+        msg.layout.dim = [MultiArrayDimension(label='field: ' + ','.join(fields),
+                                              size=len(fields), stride=len(fields) * n),
+                          MultiArrayDimension(label='joint', size=n, stride=n)]
+    else:
+        msg.layout.dim = [MultiArrayDimension(label='joint', size=n, stride=n)]
+    msg.layout.data_offset = 1
+    msg.data = np.concatenate([[t], *blocks]).tolist()
+    return msg
+
+
+class PeriodStats:
+    """Periods between cycle starts and lateness against the deadlines (s), last `window`."""
+
+    def __init__(self, period, window=60000):
+        self.period = period
+        self.periods = np.zeros(window)
+        self.late = np.zeros(window)
+        self.count = 0
+        self.overruns = 0      # cycles whose work ended after the next deadline
+        self.skipped = 0       # deadlines dropped because the loop fell too far behind
+        self._last = None
+
+    def record(self, start, deadline, end):
+        i = self.count % len(self.periods)
+        self.periods[i] = start - self._last if self._last is not None else self.period
+        self.late[i] = start - deadline
+        self._last = start
+        self.count += 1
+        if end > deadline + self.period:
+            self.overruns += 1
+
+    def summary(self):
+        n = min(self.count, len(self.periods))
+        if n < 2:
+            return {'cycles': self.count}
+        p = self.periods[:n] if self.count <= len(self.periods) else self.periods
+        lateness = self.late[:n] if self.count <= len(self.periods) else self.late
+        on_time = float(np.mean(lateness <= 0.5 * self.period))
+        return {'cycles': self.count, 'rate_hz': 1.0 / float(np.mean(p[1:])),
+                'period_p50_ms': 1e3 * float(np.percentile(p[1:], 50)),
+                'period_p99_ms': 1e3 * float(np.percentile(p[1:], 99)),
+                'period_max_ms': 1e3 * float(p[1:].max()),
+                'late_p99_ms': 1e3 * float(np.percentile(lateness, 99)),
+                'on_time_fraction': on_time, 'overruns': self.overruns,
+                'skipped': self.skipped}
+
+
+class DeadlineLoop:
+    """Calls fn(cycle_index) in its own thread at absolute deadlines t0 + k * period.
+
+    Sleeps until each deadline (no rclpy timer: it drifts at 1 kHz, ../shared/ROS_ENV.md). A
+    cycle that starts late runs at once. With catch_up, up to `max_behind` missed periods are
+    run back to back; without it (the plant), any missed deadline is dropped and counted as
+    skipped: a stalled emulator must not run several periods of physics while its controller
+    cannot answer, which no real leg does.
+    """
+
+    def __init__(self, period, fn, catch_up=True, max_behind=5):
+        self.period = float(period)
+        self.fn = fn
+        self.max_behind = max_behind if catch_up else 1
+        self.stats = PeriodStats(self.period)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self):
+        self._thread.start()
+
+    def stop(self):
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
+
+    def _run(self):
+        clock = time.monotonic
+        t0 = clock()
+        k = 0
+        while not self._stop.is_set():
+            deadline = t0 + k * self.period
+            now = clock()
+            if deadline > now:
+                time.sleep(deadline - now)
+            elif now - deadline >= self.max_behind * self.period:
+                behind = int((now - deadline) / self.period)
+                self.stats.skipped += behind
+                k += behind
+                deadline = t0 + k * self.period
+            start = clock()
+            try:
+                self.fn(k)
+            except Exception as exc:   # a loop must never die silently
+                print(f'deadline loop: cycle {k} failed: {exc!r}', file=sys.stderr, flush=True)
+            self.stats.record(start, deadline, clock())
+            k += 1
+
+
+class Diagnostics:
+    """1 Hz /diagnostics from a node: its loop statistics and whatever `values()` adds."""
+
+    def __init__(self, node, values, level=lambda: 0):
+        self.node = node
+        self.values = values
+        self.level = level
+        self.pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        node.create_timer(1.0, self.publish)
+
+    def publish(self):
+        msg = DiagnosticArray()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        status = DiagnosticStatus(level=bytes([self.level()]), name=self.node.get_name(),
+                                  hardware_id='exo_rmrctc')
+        values = self.values()
+        status.message = str(values.get('mode', 'ok'))
+        status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+        msg.status = [status]
+        self.pub.publish(msg)
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f'{v:.6g}'
+    return str(v)
+
+
+def run_node(factory, args=None):
+    """Jazzy's node main: init, spin, clean shutdown; a bad parameter exits 2, naming it."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        # Everything built so far lives for the whole run: keep it out of the collector's way,
+        # so that collections inside the 1 kHz loops stay short.
+        gc.freeze()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        code = 2
+    except RuntimeError:
+        # A signal that lands inside rclpy's take_message makes it raise before the context
+        # is marked shut down (seen here at SIGINT); give the shutdown a moment to show.
+        time.sleep(0.2)
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

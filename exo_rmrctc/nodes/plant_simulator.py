@@ -1,0 +1,176 @@
+"""plant_simulator: the emulated exoskeleton (core.plant.Plant) at the base rate.
+
+Publishes /joint_states as a joint_state_broadcaster would and takes
+/effort_controller/commands as a JointGroupEffortController's hardware would, so a real
+driver can take its place. Real time: an absolute-deadline loop integrates the time since
+its last cycle with the latest command, then publishes the state. Lockstep (`lockstep: true`):
+publishes /clock
+and the state at t_k, waits for the command computed from it, integrates, repeats.
+"""
+import threading
+import time
+
+from builtin_interfaces.msg import Time
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from exo_rmrctc.core.plant import Plant
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.nodes.common import config_for
+from exo_rmrctc.nodes.common import DeadlineLoop
+from exo_rmrctc.nodes.common import declare_parameters
+from exo_rmrctc.nodes.common import Diagnostics
+from exo_rmrctc.nodes.common import labelled_array
+from exo_rmrctc.nodes.common import now_ns
+from exo_rmrctc.nodes.common import QOS
+from exo_rmrctc.nodes.common import run_node
+
+MAX_STEP = 10   # periods: the longest stall integrated as elapsed time
+
+
+class PlantSimulator(Node):
+
+    def __init__(self):
+        super().__init__('plant_simulator')
+        p = self.params = declare_parameters(self, 'plant_simulator')
+        setup = build_setup(config_for('plant_simulator', p))
+        self.names = list(p['joints'])
+        self.dt = p['base_period_s']
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.plant = Plant(setup.plant_model, setup.plant_friction, self.dt, p['effort_limit'],
+                           p['substeps_min'])
+        q0, qd0, _ = setup.trajectory.sample_at(0.0)
+        self.plant.reset(q0, qd0)
+        self.plant.warm_up()
+        self.command = np.zeros(len(self.names))
+        self.commands = 0
+        self.rejected = 0
+        self.new_command = threading.Event()
+        self.started = threading.Event()
+        if not p['start_paused']:
+            self.started.set()
+        self.latency = np.zeros(10000)
+        self.latency_n = 0
+        self._state_sent = None
+        self._last_ns = 0
+        self.sim_time_ns = 0
+        self.state_pub = self.create_publisher(JointState, '/joint_states', QOS)
+        self.friction_pub = self.create_publisher(Float64MultiArray,
+                                                  '/exo/plant/friction_torque', QOS)
+        self.clock_pub = self.create_publisher(Clock, '/clock', QOS) if p['lockstep'] else None
+        self.create_subscription(Float64MultiArray, '/effort_controller/commands',
+                                 self.on_command, QOS)
+        self.create_service(Trigger, '~/start', self.on_start)
+        self.stop_event = threading.Event()
+        if p['lockstep']:
+            self.loop = None
+            self.thread = threading.Thread(target=self.run_lockstep, daemon=True)
+            self.thread.start()
+        else:
+            self.loop = DeadlineLoop(self.dt, self.cycle, catch_up=False)
+            self.loop.start()
+        Diagnostics(self, self.diagnostics)
+
+    def on_start(self, _request, response):
+        self.started.set()
+        response.success = True
+        response.message = 'plant running'
+        return response
+
+    def on_command(self, msg):
+        data = np.asarray(msg.data, dtype=float)
+        if data.shape != (len(self.names),) or not np.all(np.isfinite(data)):
+            self.rejected += 1
+            self.get_logger().warning(f'command rejected (shape {data.shape})',
+                                      throttle_duration_sec=1.0)
+            return
+        if self._state_sent is not None:
+            self.latency[self.latency_n % len(self.latency)] = time.monotonic() - \
+                self._state_sent
+            self.latency_n += 1
+        self.command = data
+        self.commands += 1
+        self.new_command.set()
+
+    def publish_state(self, stamp_ns):
+        msg = JointState()
+        msg.header.stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+        msg.name = self.names
+        msg.position = self.plant.q.tolist()
+        msg.velocity = self.plant.qd.tolist()
+        msg.effort = self.plant.applied.tolist()
+        self._state_sent = time.monotonic()
+        self.state_pub.publish(msg)
+
+    def publish_friction(self, stamp_ns):
+        self.friction_pub.publish(labelled_array(stamp_ns * 1e-9,
+                                                 [self.plant.friction_torque], ()))
+
+    def cycle(self, k):
+        """Real time: integrate the time since the last cycle with the latest command, held,
+        and publish. After a stall the leg has moved for the whole stall, as a real one would
+        (capped at MAX_STEP periods), in one step: the controller sees one state per cycle."""
+        stamp = now_ns(self)
+        if self.started.is_set():
+            elapsed = (stamp - self._last_ns) * 1e-9 if self._last_ns else self.dt
+            self.plant.step(self.command, min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt))
+            if k % self.params['friction_ratio'] == 0:
+                self.publish_friction(self._last_ns or stamp - self.dt_ns)
+        self._last_ns = stamp
+        self.publish_state(stamp)
+
+    def run_lockstep(self):
+        while not self.started.wait(0.2):
+            if self.stop_event.is_set():
+                return
+        end_ns = int(round(self.params['duration_s'] * 1e9))
+        k = 0
+        while not self.stop_event.is_set():
+            t_ns = k * self.dt_ns
+            self.sim_time_ns = t_ns
+            self.new_command.clear()
+            self.clock_pub.publish(Clock(clock=Time(sec=t_ns // 1_000_000_000,
+                                                    nanosec=t_ns % 1_000_000_000)))
+            self.publish_state(t_ns)
+            if end_ns and t_ns >= end_ns:
+                return
+            while not self.new_command.wait(0.5):
+                if self.stop_event.is_set():
+                    return
+            self.plant.step(self.command)
+            if k % self.params['friction_ratio'] == 0:
+                self.publish_friction(t_ns)
+            k += 1
+
+    def diagnostics(self):
+        values = {'mode': ('lockstep' if self.params['lockstep'] else 'realtime')
+                  + ('' if self.started.is_set() else ', paused'),
+                  'commands_received': self.commands, 'rejected_messages': self.rejected,
+                  'plant_substeps': self.plant.substeps}
+        if self.loop is not None:
+            values.update(self.loop.stats.summary())
+        else:
+            values['sim_time_s'] = self.sim_time_ns * 1e-9
+        n = min(self.latency_n, len(self.latency))
+        if n:
+            lat = self.latency[:n]
+            values['state_to_command_p50_ms'] = 1e3 * float(np.median(lat))
+            values['state_to_command_p99_ms'] = 1e3 * float(np.percentile(lat, 99))
+        return values
+
+    def close(self):
+        self.stop_event.set()
+        if self.loop is not None:
+            self.loop.stop()
+
+
+def main(args=None):
+    return run_node(PlantSimulator, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

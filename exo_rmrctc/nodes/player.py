@@ -1,0 +1,94 @@
+"""player: republishes a bag with its original timing (rate factor, topic selection, loop).
+
+Messages go out as the stored CDR bytes. With `restamp` (default) the JointState header
+stamps and the data[0] stamps of the labelled arrays are shifted to the time of playing, so
+that e.g. the joint controller can be driven from a recorded model output, and Foxglove sees
+an old run as live.
+"""
+import threading
+import time
+
+from rclpy.node import Node
+
+from exo_rmrctc.io import cdr
+from exo_rmrctc.io.bag import read_messages
+from exo_rmrctc.nodes.common import declare_parameters
+from exo_rmrctc.nodes.common import Diagnostics
+from exo_rmrctc.nodes.common import now_ns
+from exo_rmrctc.nodes.common import QOS
+from exo_rmrctc.nodes.common import run_node
+from exo_rmrctc.nodes.recorder import message_class
+
+
+def restamped(type_name, data, shift_ns):
+    """The message with its time stamp moved by shift_ns (unchanged if it carries none)."""
+    if type_name == cdr.JOINT_STATE:
+        stamp, names, pos, vel, eff = cdr.decode_joint_state(data)
+        return cdr.encode_joint_state(stamp + shift_ns, names, pos, vel, eff)
+    if type_name == cdr.FLOAT64_MULTI_ARRAY:
+        dims, offset, values = cdr.decode_float64_multi_array(data)
+        if offset == 1 and values.size:
+            values = values.copy()
+            values[0] = (int(round(values[0] * 1e9)) + shift_ns) * 1e-9
+            return cdr.encode_float64_multi_array(values, dims, offset)
+    return data
+
+
+class Player(Node):
+
+    def __init__(self):
+        super().__init__('player')
+        p = self.params = declare_parameters(self, 'player', shared=False)
+        if not p['path']:
+            raise ValueError("parameter path: required (path: '')")
+        wanted = set(p['topics'])
+        self.messages = [m for m in read_messages(p['path'])
+                         if not wanted or m[0] in wanted]
+        if not self.messages:
+            raise ValueError(f'parameter path: no messages to play in {p["path"]}')
+        self.pubs = {}
+        for topic, type_name, *_ in self.messages:
+            if topic not in self.pubs:
+                self.pubs[topic] = self.create_publisher(message_class(type_name), topic, QOS)
+        self.played = 0
+        self.loops = 0
+        self.done = False
+        self.stop_event = threading.Event()
+        self.thread = threading.Thread(target=self.play, daemon=True)
+        self.thread.start()
+        Diagnostics(self, lambda: {'mode': 'done' if self.done else 'playing',
+                                   'played': self.played, 'loops': self.loops,
+                                   'messages_in_bag': len(self.messages)})
+
+    def play(self):
+        p = self.params
+        time.sleep(p['start_delay_s'])
+        first_log = self.messages[0][2]
+        while not self.stop_event.is_set():
+            start_wall = time.monotonic()
+            shift = now_ns(self) - first_log
+            for topic, type_name, log_ns, _pub_ns, data in self.messages:
+                due = start_wall + (log_ns - first_log) * 1e-9 / p['rate']
+                delay = due - time.monotonic()
+                if delay > 0 and self.stop_event.wait(delay):
+                    return
+                if p['restamp']:
+                    data = restamped(type_name, data, int(shift + (log_ns - first_log)
+                                                          * (1.0 / p['rate'] - 1.0)))
+                self.pubs[topic].publish(data)
+                self.played += 1
+            self.loops += 1
+            if not p['loop']:
+                break
+        self.done = True
+
+    def close(self):
+        self.stop_event.set()
+
+
+def main(args=None):
+    return run_node(Player, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
