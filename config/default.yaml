@@ -7,6 +7,7 @@
     base_period_s: 0.001
     model_rate_ratio: 10
     lockstep: false
+    realtime_priority: 80
     joints: [hip_abduction, hip_flexion, hip_rotation, knee_flexion, knee_rotation, ankle_dorsiflexion,
       ankle_pronation]
     scenario: sequential

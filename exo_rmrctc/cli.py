@@ -269,7 +269,7 @@ def build_parser():
     p.add_argument('--poles', action='store_true', help="also print every loop's poles")
     p.add_argument('--delay', type=int, default=1,
                    help='worst command delay, base periods, to check or design for (1; '
-                        'config/realtime.yaml: 4)')
+                        'config/realtime.yaml: 8)')
     p.set_defaults(func=cmd_gains)
     p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
     p.add_argument('--scenario', default='sequential',

@@ -33,7 +33,7 @@ GAIN_MARGIN = 2.0
 # defaults (offline, lockstep, quiet hosts); REALTIME_DELAY for config/realtime.yaml, since
 # real-time runs of the graph on the 2-core target see commands up to a few ms late.
 DESIGN_DELAY = 1
-REALTIME_DELAY = 4
+REALTIME_DELAY = 8
 # Designs use this fraction of the largest robust bandwidth, so that rounded gains keep the
 # full margin.
 SAFETY = 0.9

@@ -47,15 +47,15 @@ DESIGNED = {
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
     'ctc': {'kp': [43840.0] * 7, 'kv': [418.8] * 7},
 }
-# The same design for up to 4 periods of command delay (gains.REALTIME_DELAY): what real-time
+# The same design for up to 8 periods of command delay (gains.REALTIME_DELAY): what real-time
 # runs of the graph on a loaded 2-core host need (docs/gains.md); config/realtime.yaml.
 DESIGNED_REALTIME = {
     'joint_controller': {
-        'kp': [447.9, 4504.0, 13.1, 774.0, 51.82, 26.55, 9.514],
-        'ki': [1481.0, 44940.0, 17.9, 6395.0, 443.8, 180.4, 62.59],
-        'kv': [45.16, 150.5, 3.194, 31.23, 2.017, 1.302, 0.4821]},
+        'kp': [126.4, 1269.0, 3.697, 218.2, 14.61, 7.484, 2.682],
+        'ki': [221.9, 6723.0, 2.685, 957.1, 66.42, 27.01, 9.37],
+        'kv': [23.99, 79.87, 1.697, 16.58, 1.071, 0.6913, 0.256]},
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
-    'ctc': {'kp': [5126.0] * 7, 'kv': [143.2] * 7},
+    'ctc': {'kp': [1443.0] * 7, 'kv': [75.98] * 7},
 }
 
 
@@ -72,6 +72,9 @@ SHARED = (
           '1 ms)', lo=1, hi=1000, read_only=True),
     Param('lockstep', 'bool', False, 'simulation time: the plant publishes /clock and waits '
           "for each step's command; every node uses sim time", read_only=True),
+    Param('realtime_priority', 'int', 80, 'SCHED_FIFO priority of the 1 kHz threads of '
+          'plant_simulator and joint_controller (0: normal scheduling); falls back to normal, '
+          'with a warning, where the host does not allow it', lo=0, hi=99, read_only=True),
     Param('joints', 'str[]', list(JOINT_NAMES), 'joint names, in the order of every array',
           length=7, read_only=True),
     Param('scenario', 'str', 'sequential', 'reference trajectory',
@@ -165,8 +168,8 @@ NODES = {
         Param('loop', 'bool', False, 'start again at the end', read_only=True),
         Param('restamp', 'bool', True, 'shift stamps (JointState headers, data[0] of labelled '
               'arrays) to the time of playing, so consumers see fresh data', read_only=True),
-        Param('start_delay_s', 'float', 1.0, 'wait for subscribers before the first message',
-              lo=0, hi=60, read_only=True, unit='s'),
+        Param('start_delay_s', 'float', 5.0, 'wait at most this long for a subscriber on every '
+              'topic before the first message', lo=0, hi=600, read_only=True, unit='s'),
     ),
     # Offline simulator only: the computed-torque baseline on the plant.
     'ctc': (

@@ -23,6 +23,7 @@ EXPECTED = {'/joint_states': (1, 2), '/effort_controller/commands': (1, 2),
             '/exo/plant/friction_torque': (1, 1)}
 START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
 SETTLE_S = 1.0
+DRAIN_S = 0.5
 
 
 def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
@@ -200,6 +201,9 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0,
         wall = time.monotonic() - start
         progress(f'ran {duration:g} s in {wall:.2f} s wall '
                  f'({duration / wall:.2f} simulated s per wall s)')
+        drain_end = time.monotonic() + DRAIN_S     # let the last messages reach the recorder
+        while time.monotonic() < drain_end:
+            rclpy.spin_once(node, timeout_sec=0.05)
         memory = graph.memory()
     finally:
         codes = graph.stop()

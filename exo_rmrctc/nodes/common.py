@@ -4,6 +4,7 @@ Kept apart from the nodes so that each node file is only its own wiring.
 """
 import gc
 import math
+import os
 import sys
 import threading
 import time
@@ -31,7 +32,7 @@ from exo_rmrctc.core.params import SHARED
 from exo_rmrctc.core.params import validate
 
 __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
-           'labelled_array', 'now_ns', 'gain_callbacks']
+           'labelled_array', 'now_ns', 'gain_callbacks', 'set_realtime_priority']
 
 # Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
 # has not acknowledged once its keep-last history is full, and the recorder (five topics)
@@ -111,6 +112,17 @@ def gain_callbacks(node, section, names, apply):
     node.add_post_set_parameters_callback(post_set)
 
 
+def set_realtime_priority(priority):
+    """SCHED_FIFO for the calling thread (Linux); returns the policy obtained, as text."""
+    if priority <= 0:
+        return 'normal (realtime_priority 0)'
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except (AttributeError, OSError) as exc:
+        return f'normal (SCHED_FIFO {priority} refused: {exc})'
+    return f'SCHED_FIFO {priority}'
+
+
 def now_ns(node):
     return node.get_clock().now().nanoseconds
 
@@ -177,9 +189,11 @@ class DeadlineLoop:
     cannot answer, which no real leg does.
     """
 
-    def __init__(self, period, fn, catch_up=True, max_behind=5):
+    def __init__(self, period, fn, catch_up=True, max_behind=5, priority=0):
         self.period = float(period)
         self.fn = fn
+        self.priority = priority
+        self.scheduling = 'normal'
         self.max_behind = max_behind if catch_up else 1
         self.stats = PeriodStats(self.period)
         self._stop = threading.Event()
@@ -194,6 +208,7 @@ class DeadlineLoop:
             self._thread.join(timeout=2.0)
 
     def _run(self):
+        self.scheduling = set_realtime_priority(self.priority)
         clock = time.monotonic
         t0 = clock()
         k = 0

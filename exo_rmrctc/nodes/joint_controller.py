@@ -21,6 +21,7 @@ from exo_rmrctc.nodes.common import gain_callbacks
 from exo_rmrctc.nodes.common import PeriodStats
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
+from exo_rmrctc.nodes.common import set_realtime_priority
 
 
 class JointControllerNode(Node):
@@ -47,6 +48,11 @@ class JointControllerNode(Node):
         self.create_subscription(Float64MultiArray, '/exo/model_state', self.on_model, QOS)
         gain_callbacks(self, 'joint_controller', ('kp', 'ki', 'kv'),
                        lambda updates: self.controller.set_gains(**updates))
+        # the executor thread is the control loop: it runs once per state
+        self.scheduling = set_realtime_priority(p['realtime_priority']) if not p['lockstep'] \
+            else 'normal (lockstep)'
+        if not self.scheduling.startswith('SCHED'):
+            self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
 
     def on_model(self, msg):
@@ -97,7 +103,8 @@ class JointControllerNode(Node):
         values = {'mode': 'running' if self.sample is not None else 'waiting for the model',
                   'commands': self.commands,
                   'rejected_joint_states': self.rejected['joint_states'],
-                  'rejected_model_state': self.rejected['model_state']}
+                  'rejected_model_state': self.rejected['model_state'],
+                  'scheduling': self.scheduling}
         summary = self.stats.summary()
         values.update({f'state_{k}': v for k, v in summary.items()
                        if k in ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms')})

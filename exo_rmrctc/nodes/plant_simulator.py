@@ -28,6 +28,7 @@ from exo_rmrctc.nodes.common import labelled_array
 from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
+from exo_rmrctc.nodes.common import set_realtime_priority
 
 MAX_STEP = 10   # periods: the longest stall integrated as elapsed time
 
@@ -71,8 +72,14 @@ class PlantSimulator(Node):
             self.thread = threading.Thread(target=self.run_lockstep, daemon=True)
             self.thread.start()
         else:
-            self.loop = DeadlineLoop(self.dt, self.cycle, catch_up=False)
+            self.loop = DeadlineLoop(self.dt, self.cycle, catch_up=False,
+                                     priority=p['realtime_priority'])
             self.loop.start()
+        # the executor thread (commands in) matters as much as the loop thread (state out)
+        self.scheduling = set_realtime_priority(p['realtime_priority']) if not p['lockstep'] \
+            else 'normal (lockstep)'
+        if not self.scheduling.startswith('SCHED'):
+            self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
 
     def on_start(self, _request, response):
@@ -150,9 +157,10 @@ class PlantSimulator(Node):
         values = {'mode': ('lockstep' if self.params['lockstep'] else 'realtime')
                   + ('' if self.started.is_set() else ', paused'),
                   'commands_received': self.commands, 'rejected_messages': self.rejected,
-                  'plant_substeps': self.plant.substeps}
+                  'plant_substeps': self.plant.substeps, 'scheduling': self.scheduling}
         if self.loop is not None:
             values.update(self.loop.stats.summary())
+            values['loop_scheduling'] = self.loop.scheduling
         else:
             values['sim_time_s'] = self.sim_time_ns * 1e-9
         n = min(self.latency_n, len(self.latency))

@@ -62,7 +62,15 @@ class Player(Node):
 
     def play(self):
         p = self.params
-        time.sleep(p['start_delay_s'])
+        # wait (at most start_delay_s) until every topic has a subscriber, then give the DDS
+        # matching a moment: what the graph shows first, a writer matches a little later
+        end = time.monotonic() + p['start_delay_s']
+        while time.monotonic() < end and not all(pub.get_subscription_count() > 0
+                                                 for pub in self.pubs.values()):
+            if self.stop_event.wait(0.05):
+                return
+        if self.stop_event.wait(min(0.5, p['start_delay_s'])):
+            return
         first_log = self.messages[0][2]
         while not self.stop_event.is_set():
             start_wall = time.monotonic()

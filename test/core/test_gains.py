@@ -67,7 +67,7 @@ def test_shipped_gains_are_the_design(workspace, delay, shipped, path):
                                        err_msg=f'{path} {node}.{name}')
 
 
-def test_realtime_gains_tolerate_four_periods_of_delay(workspace):
+def test_realtime_gains_tolerate_eight_periods_of_delay(workspace):
     jc = DESIGNED_REALTIME['joint_controller']
     for j in range(7):
         r = gains.analyse_pid('j', jc['kp'][j], jc['ki'][j], jc['kv'][j], *

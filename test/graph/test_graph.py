@@ -1,0 +1,83 @@
+"""The whole graph as real processes (exo-rmrctc run's launcher), isolated domain."""
+import collections
+
+import numpy as np
+import pytest
+
+from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
+from exo_rmrctc.graph.launcher import run_graph
+from exo_rmrctc.io.bag import read_messages
+from exo_rmrctc.io.bag import read_run
+
+pytestmark = pytest.mark.process
+
+
+@pytest.mark.slow
+def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env):
+    overrides = {'/**': {'scenario': 'simultaneous', 'lockstep': True},
+                 'plant_simulator': {'duration_s': 8.0}}
+    config = load_config(overrides=overrides)
+    bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 8.0,
+                                    lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
+                                    progress=lambda *_: None)
+    assert all(code == 0 for code in codes.values()), codes
+    graph = read_run(bag)
+    offline = simulate(build_setup(load_config(overrides={'/**': {
+        'scenario': 'simultaneous'}})), 'rmrctc', duration=8.0)
+    assert len(graph.t) == len(offline.t) == 8001
+    np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)
+    # every row but the last: the plant stops at 8 s, the offline loop steps once more
+    for name in ('q', 'qd', 'q_model', 'tau_cmd'):
+        np.testing.assert_allclose(getattr(graph, name)[:-1], getattr(offline, name)[:-1],
+                                   atol=1e-9, rtol=0, err_msg=name)
+
+
+def test_real_time_graph_tracks_and_records_every_topic(tmp_path, ros_env):
+    config = load_config(_packaged_config('realtime.yaml'),
+                         overrides={'/**': {'scenario': 'simultaneous'}})
+    bag, memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 3.0,
+                                   domain_id=int(ros_env['ROS_DOMAIN_ID']),
+                                   progress=lambda *_: None)
+    assert all(code == 0 for code in codes.values()), codes
+    assert all(m and m > 20 for m in memory.values()), memory
+    counts = collections.Counter()
+    for topic, *_ in read_messages(bag):
+        counts[topic] += 1
+    result = read_run(bag)
+    running = np.abs(result.qd).max(axis=1) > 0
+    span = result.t[running][-1] - result.t[running][0]
+    assert span > 2.5
+    # rates: states and commands at about 1 kHz, reference and model at 100 Hz
+    assert counts['/joint_states'] > 0.9 * 1000 * span
+    answered = np.isfinite(result.tau_cmd[:, 0])[running]
+    assert answered.mean() > 0.5, answered.mean()   # the rest are answered one period late
+    for topic in ('/exo/reference', '/exo/model_state', '/exo/plant/friction_torque'):
+        assert counts[topic] > 0.9 * 100 * span, (topic, counts[topic])
+    assert counts['/diagnostics'] >= 5
+    moving = result.t >= result.t[running][0]
+    worst = np.degrees(np.nanmax(np.abs(result.error[moving]), axis=0))
+    assert np.all(worst < 2.0), worst       # real time on 2 shared cores: tracks, loosely
+
+
+def test_recorded_bag_reads_with_another_reader(tmp_path, ros_env):
+    rosbags = pytest.importorskip('rosbags.highlevel')
+    config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': True},
+                                    'plant_simulator': {'duration_s': 0.5}})
+    bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 0.5,
+                                    lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
+                                    progress=lambda *_: None)
+    ours = read_run(bag)
+    seen = collections.Counter()
+    with rosbags.AnyReader([bag]) as reader:
+        assert {c.topic for c in reader.connections} >= {
+            '/joint_states', '/effort_controller/commands', '/exo/reference',
+            '/exo/model_state', '/diagnostics', '/clock'}
+        for conn, _ts, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == '/joint_states':
+                np.testing.assert_allclose(msg.position, ours.q[seen[conn.topic]])
+            seen[conn.topic] += 1
+    assert seen['/joint_states'] == len(ours.t) == 501

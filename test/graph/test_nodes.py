@@ -1,0 +1,164 @@
+"""Single nodes as real processes: player into joint controller, parameters, colcon build."""
+import os
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import node_command
+from conftest import ROOT
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
+from exo_rmrctc.io.bag import write_run
+
+pytestmark = pytest.mark.process
+EXECUTABLES = ('trajectory_publisher', 'model_node', 'joint_controller', 'plant_simulator',
+               'recorder', 'player')
+
+
+def _params_file(tmp_path, overrides=None):
+    path = tmp_path / 'params.yaml'
+    path.write_text(load_config(overrides=overrides).to_yaml())
+    return path
+
+
+def _spin_until(node, predicate, timeout):
+    import rclpy
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not predicate():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return predicate()
+
+
+@pytest.fixture
+def test_node(ros_env):
+    import rclpy
+    rclpy.init()
+    node = rclpy.create_node('exo_rmrctc_test')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_node):
+    from std_msgs.msg import Float64MultiArray
+
+    from exo_rmrctc.nodes.common import QOS
+    setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
+    recorded = simulate(setup, 'rmrctc', duration=1.0)
+    bag = tmp_path / 'recorded.mcap'
+    write_run(recorded, bag)
+    received = []
+    test_node.create_subscription(Float64MultiArray, '/effort_controller/commands',
+                                  lambda m: received.append(np.array(m.data)), QOS)
+    params = _params_file(tmp_path, {'/**': {'scenario': 'simultaneous'}})   # as recorded
+    processes(node_command('joint_controller', '--params-file', str(params)), ros_env,
+              tmp_path / 'controller.log')
+    # only once the controller's command publisher exists (and has had a moment to match our
+    # subscription) may the player start: volatile messages sent before matching are lost
+    assert _spin_until(test_node, lambda: test_node.count_publishers(
+        '/effort_controller/commands') >= 1, 60.0)
+    _spin_until(test_node, lambda: False, 1.0)
+    processes(node_command('player', '-p', f'path:={bag}', '-p',
+                           'topics:=[/exo/model_state, /joint_states]', '-p',
+                           'start_delay_s:=30.0'), ros_env, tmp_path / 'player.log')
+    n = len(recorded.t)
+    assert _spin_until(test_node, lambda: len(received) >= n - 5, 60.0), len(received)
+    got = np.array(received[:n])
+    # The controller recomputes the recorded commands. Not exactly: restamped to wall time,
+    # data[0] stamps (float s, ~1.7e9) resolve 0.24 us, which Kp turns into ~0.01 N m; and a
+    # model tick now and then arrives just after its state (measured: median 0.002, 90 %
+    # 0.008, max 0.17 N m).
+    diff = np.abs(got - recorded.tau_cmd[:len(got)]).max(axis=1)
+    assert np.mean(diff < 0.02) > 0.9 and diff.max() < 0.5, np.percentile(diff, [50, 90, 100])
+
+
+def test_bad_parameter_file_exits_naming_the_parameter(tmp_path, ros_env):
+    doc = yaml.safe_load(load_config().to_yaml())
+    doc['joint_controller']['ros__parameters']['kv'] = [1.0] * 6
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(yaml.safe_dump(doc))
+    done = subprocess.run(node_command('joint_controller', '--params-file', str(bad)),
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert 'parameter kv' in done.stderr and 'must have 7 values' in done.stderr
+    doc = yaml.safe_load(load_config().to_yaml())
+    doc['/**']['ros__parameters']['base_period_s'] = 5.0
+    bad.write_text(yaml.safe_dump(doc))
+    done = subprocess.run(node_command('plant_simulator', '--params-file', str(bad)),
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and 'base_period_s' in done.stderr
+
+
+def test_gains_change_at_run_time_validated(tmp_path, ros_env, processes, test_node):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    import rclpy
+    processes(node_command('joint_controller', '--params-file', str(_params_file(tmp_path))),
+              ros_env, tmp_path / 'controller.log')
+    client = AsyncParameterClient(test_node, 'joint_controller')
+    assert client.wait_for_services(timeout_sec=30.0)
+
+    def set_kp(values):
+        future = client.set_parameters([Parameter('kp', Parameter.Type.DOUBLE_ARRAY, values)])
+        rclpy.spin_until_future_complete(test_node, future, timeout_sec=10.0)
+        return future.result().results[0]
+
+    ok = set_kp([100.0] * 7)
+    assert ok.successful
+    bad = set_kp([100.0] * 6 + [float('nan')])
+    assert not bad.successful and 'kp' in bad.reason
+    future = client.get_parameters(['kp'])
+    rclpy.spin_until_future_complete(test_node, future, timeout_sec=10.0)
+    assert list(future.result().values[0].double_array_value) == [100.0] * 7
+    read_only = client.set_parameters([Parameter('model_rate_ratio', Parameter.Type.INTEGER,
+                                                 5)])
+    rclpy.spin_until_future_complete(test_node, read_only, timeout_sec=10.0)
+    assert not read_only.result().results[0].successful
+
+
+@pytest.mark.slow
+def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
+    ws = tmp_path / 'ws'
+    (ws / 'src').mkdir(parents=True)
+    (ws / 'src' / 'exo_rmrctc').symlink_to(ROOT)
+    colcon = [sys.executable, '-m', 'colcon']
+    listed = subprocess.run(colcon + ['list'], cwd=ws, capture_output=True, text=True,
+                            env=ros_env, timeout=120)
+    assert 'ros.ament_python' in listed.stdout, listed.stdout + listed.stderr
+    built = subprocess.run(colcon + ['build'], cwd=ws, capture_output=True, text=True,
+                           env=ros_env, timeout=300)
+    assert built.returncode == 0, built.stdout + built.stderr
+    bag = tmp_path / 'b.mcap'
+    write_run(simulate(build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}})),
+                       'rmrctc', duration=0.2), bag)
+    params = _params_file(tmp_path)
+    extra = {'recorder': f'-p path:={tmp_path / "rec.mcap"}', 'player': f'-p path:={bag}'}
+    for exe in EXECUTABLES:
+        # what `ros2 run exo_rmrctc <exe>` does: the package prefix from the ament index,
+        # then <prefix>/lib/exo_rmrctc/<exe>
+        script = (f'source {ws}/install/setup.bash && '
+                  f'prefix=$({sys.executable} -c "from ament_index_python.packages import '
+                  f'get_package_prefix; print(get_package_prefix(\'exo_rmrctc\'))") && '
+                  f'exec "$prefix/lib/exo_rmrctc/{exe}" --ros-args --params-file {params} '
+                  f'{extra.get(exe, "")}')
+        p = subprocess.Popen(['bash', '-c', script], env=ros_env, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, start_new_session=True, text=True)
+        try:
+            time.sleep(4.0)
+            assert p.poll() is None, f'{exe} exited early: {p.stdout.read()}'
+        finally:
+            if p.poll() is None:
+                os.killpg(p.pid, 2)
+            try:
+                code = p.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, 9)
+                code = p.wait(5)
+        assert code == 0, (exe, code, p.stdout.read())
+    assert pathlib.Path(ws / 'install/exo_rmrctc/share/exo_rmrctc/config/default.yaml').is_file()
