@@ -47,6 +47,7 @@ plant_simulator:
     effort_limit: [150.0, 150.0, 60.0, 150.0, 40.0, 80.0, 40.0]
     substeps_min: 1
     duration_s: 0.0
+    clock_ratio: 10
     friction_ratio: 10
     start_paused: true
 ctc:

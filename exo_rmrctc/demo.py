@@ -1,9 +1,12 @@
 """The README's main job (`make demo`): the best end-to-end run the package offers.
 
-Model summary, URDF, the gain report, and an offline RMRCTC run of the sequential scenario
-with its MCAP bag, summary.json and figures, all into --out.
+Model summary, URDF, the gain report, an offline RMRCTC run of the sequential scenario, and
+then the same scenario on the ROS 2 node graph (every node its own process, lockstep sim
+time, recorded to MCAP, localhost discovery on a domain of its own), reported from the bag.
+All into --out.
 """
 import argparse
+import os
 import pathlib
 import sys
 
@@ -13,6 +16,8 @@ from exo_rmrctc.cli import main as cli_main
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--out', default='out/demo', help='output folder')
+    parser.add_argument('--domain-id', type=int, default=1 + os.getpid() % 100,
+                        help='ROS_DOMAIN_ID of the graph (default: one of its own)')
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -20,7 +25,9 @@ def main(argv=None):
              ['urdf', '--paper', '-o', str(out / 'leg.urdf')],
              ['gains', '--check'],
              ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
-              '--out', str(out / 'simulate')]]
+              '--out', str(out / 'simulate')],
+             ['run', '--scenario', 'sequential', '--sim-time', '--domain-id',
+              str(args.domain_id), '--bag', str(out / 'graph' / 'run.mcap')]]
     for step in steps:
         print(f'\n$ exo-rmrctc {" ".join(step)}', flush=True)
         code = cli_main(step)

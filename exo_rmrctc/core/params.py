@@ -146,6 +146,9 @@ NODES = {
               read_only=True),
         Param('duration_s', 'float', 0.0, 'lockstep: stop advancing after this sim time (0: '
               'run until stopped)', lo=0, hi=1e6, read_only=True, unit='s'),
+        Param('clock_ratio', 'int', 10, 'lockstep: /clock every this many steps (the nodes '
+              'compute from message stamps; the clock only drives the reference and the '
+              'timers, and every node handles every /clock)', lo=1, hi=1000, read_only=True),
         Param('friction_ratio', 'int', 10, '/exo/plant/friction_torque every this many base '
               'periods (simulator-only ground truth; fewer messages, less jitter)', lo=1,
               hi=1000, read_only=True),

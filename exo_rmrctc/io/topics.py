@@ -46,7 +46,7 @@ TOPICS = (
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'every node', '1 Hz',
           'loop rate, period p50/p99/max, overruns, input ages, rejected messages, mode', '-'),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
-          'per base step', 'simulation time', 's'),
+          'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's'),
 )
 
 

@@ -49,8 +49,7 @@ class JointControllerNode(Node):
         gain_callbacks(self, 'joint_controller', ('kp', 'ki', 'kv'),
                        lambda updates: self.controller.set_gains(**updates))
         # the executor thread is the control loop: it runs once per state
-        self.scheduling = set_realtime_priority(p['realtime_priority']) if not p['lockstep'] \
-            else 'normal (lockstep)'
+        self.scheduling = set_realtime_priority(p['realtime_priority'])
         if not self.scheduling.startswith('SCHED'):
             self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)

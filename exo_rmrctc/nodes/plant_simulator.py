@@ -4,8 +4,8 @@ Publishes /joint_states as a joint_state_broadcaster would and takes
 /effort_controller/commands as a JointGroupEffortController's hardware would, so a real
 driver can take its place. Real time: an absolute-deadline loop integrates the time since
 its last cycle with the latest command, then publishes the state. Lockstep (`lockstep: true`):
-publishes /clock
-and the state at t_k, waits for the command computed from it, integrates, repeats.
+publishes the state at t_k (and /clock), and when the command computed from it arrives,
+integrates [t_k, t_k+1] in that callback and publishes the next state.
 """
 import threading
 import time
@@ -50,7 +50,7 @@ class PlantSimulator(Node):
         self.command = np.zeros(len(self.names))
         self.commands = 0
         self.rejected = 0
-        self.new_command = threading.Event()
+        self.waiting = False
         self.started = threading.Event()
         if not p['start_paused']:
             self.started.set()
@@ -67,23 +67,25 @@ class PlantSimulator(Node):
                                  self.on_command, QOS)
         self.create_service(Trigger, '~/start', self.on_start)
         self.stop_event = threading.Event()
+        self.step_k = 0
+        self.end_ns = int(round(p['duration_s'] * 1e9))
         if p['lockstep']:
             self.loop = None
-            self.thread = threading.Thread(target=self.run_lockstep, daemon=True)
-            self.thread.start()
         else:
             self.loop = DeadlineLoop(self.dt, self.cycle, catch_up=False,
                                      priority=p['realtime_priority'])
             self.loop.start()
         # the executor thread (commands in) matters as much as the loop thread (state out)
-        self.scheduling = set_realtime_priority(p['realtime_priority']) if not p['lockstep'] \
-            else 'normal (lockstep)'
+        self.scheduling = set_realtime_priority(p['realtime_priority'])
         if not self.scheduling.startswith('SCHED'):
             self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
 
     def on_start(self, _request, response):
+        first = not self.started.is_set()
         self.started.set()
+        if first and self.params['lockstep']:
+            self.publish_step()
         response.success = True
         response.message = 'plant running'
         return response
@@ -101,7 +103,13 @@ class PlantSimulator(Node):
             self.latency_n += 1
         self.command = data
         self.commands += 1
-        self.new_command.set()
+        if self.params['lockstep'] and self.started.is_set() and self.waiting:
+            # lockstep: the command for step k is in, integrate [t_k, t_k+1], publish k + 1
+            self.plant.step(self.command)
+            if self.step_k % self.params['friction_ratio'] == 0:
+                self.publish_friction(self.step_k * self.dt_ns)
+            self.step_k += 1
+            self.publish_step()
 
     def publish_state(self, stamp_ns):
         msg = JointState()
@@ -130,28 +138,16 @@ class PlantSimulator(Node):
         self._last_ns = stamp
         self.publish_state(stamp)
 
-    def run_lockstep(self):
-        while not self.started.wait(0.2):
-            if self.stop_event.is_set():
-                return
-        end_ns = int(round(self.params['duration_s'] * 1e9))
-        k = 0
-        while not self.stop_event.is_set():
-            t_ns = k * self.dt_ns
-            self.sim_time_ns = t_ns
-            self.new_command.clear()
+    def publish_step(self):
+        """Lockstep: /clock (every clock_ratio steps) and the state at t_k; then wait for the
+        command computed from it, unless the run has reached duration_s."""
+        t_ns = self.step_k * self.dt_ns
+        self.sim_time_ns = t_ns
+        if self.step_k % self.params['clock_ratio'] == 0:
             self.clock_pub.publish(Clock(clock=Time(sec=t_ns // 1_000_000_000,
                                                     nanosec=t_ns % 1_000_000_000)))
-            self.publish_state(t_ns)
-            if end_ns and t_ns >= end_ns:
-                return
-            while not self.new_command.wait(0.5):
-                if self.stop_event.is_set():
-                    return
-            self.plant.step(self.command)
-            if k % self.params['friction_ratio'] == 0:
-                self.publish_friction(t_ns)
-            k += 1
+        self.waiting = not (self.end_ns and t_ns >= self.end_ns)
+        self.publish_state(t_ns)
 
     def diagnostics(self):
         values = {'mode': ('lockstep' if self.params['lockstep'] else 'realtime')

@@ -2,8 +2,8 @@
 
 Real time: an absolute-deadline loop at base_period * rate_ratio (the model rate by default);
 the scenario holds its first pose until ~/start is called, then runs once and holds its last
-pose. Lockstep: one sample every rate_ratio /clock ticks, at that sim time (the scenario
-starts at sim time 0).
+pose. Lockstep: one sample per /clock message (plant_simulator's clock_ratio steps), at that
+sim time (the scenario starts at sim time 0).
 """
 import numpy as np
 from rclpy.node import Node
@@ -29,7 +29,6 @@ class TrajectoryPublisher(Node):
         p = self.params = declare_parameters(self, 'trajectory_publisher')
         self.trajectory = trajectory_from(p)      # validates the range of motion at load
         self.start_ns = None
-        self.step_ns = int(round(p['base_period_s'] * 1e9))
         self.published = 0
         self.pub = self.create_publisher(Float64MultiArray, '/exo/reference', QOS)
         self.create_service(Trigger, '~/start', self.on_start)
@@ -65,8 +64,7 @@ class TrajectoryPublisher(Node):
 
     def on_clock(self, msg):
         stamp = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        if (stamp // self.step_ns) % self.params['rate_ratio'] == 0:
-            self.publish(stamp, stamp * 1e-9)
+        self.publish(stamp, stamp * 1e-9)
 
     def diagnostics(self):
         values = {'mode': ('lockstep' if self.loop is None else 'realtime')

@@ -1,0 +1,71 @@
+"""The node graph's timing and memory (issue 4, section 8).
+
+Real time, all nodes plus the recorder, simultaneous scenario repeated for --duration s:
+plant loop rate, period p50/p99/max, cycles on time (started within half a period of their
+deadline), state-to-command latency (plant's state stamp to the command's arrival), RSS of
+every node process at the end. --long S adds a run of S s for the recorder's memory over
+time (600 for the issue's 10 minutes). Then lockstep: simulated seconds per wall second on
+the sequential scenario.
+Usage: python bench/bench_graph.py [--duration 60] [--long 600]
+"""
+import argparse
+import os
+import pathlib
+import tempfile
+import time
+
+from exo_rmrctc.analysis.report import last_diagnostics
+from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.graph.launcher import run_graph
+
+KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'on_time_fraction',
+        'overruns', 'skipped', 'state_to_command_p50_ms', 'state_to_command_p99_ms',
+        'scheduling', 'loop_scheduling')
+
+
+def realtime(duration, out, domain):
+    cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
+    config = load_config(_packaged_config('realtime.yaml'),
+                         overrides={'/**': {'scenario': 'simultaneous', 'cycles': cycles}})
+    bag, memory, codes = run_graph(config, out, pathlib.Path(out) / 'run.mcap', duration,
+                                   domain_id=domain, progress=lambda *_: None)
+    return last_diagnostics(bag), memory, codes, bag.stat().st_size
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--duration', type=float, default=60.0)
+    parser.add_argument('--long', type=float, default=0.0)
+    args = parser.parse_args()
+    domain = 1 + os.getpid() % 100
+    with tempfile.TemporaryDirectory() as tmp:
+        diag, memory, codes, size = realtime(args.duration, f'{tmp}/rt', domain)
+        plant = diag.get('plant_simulator', {})
+        print(f'real time, {args.duration:g} s, all nodes + recorder (exit codes {codes})')
+        for key in KEYS:
+            if key in plant:
+                print(f'  plant {key}: {plant[key]}')
+        ctrl = diag.get('joint_controller', {})
+        print(f'  joint_controller: {ctrl.get("scheduling")}, state period p99 '
+              f'{ctrl.get("state_period_p99_ms")} ms')
+        print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in memory.items()
+                                                   if v is not None))
+        print(f'  bag: {size / 2**20:.1f} MiB')
+        if args.long:
+            diag, memory, codes, size = realtime(args.long, f'{tmp}/long', domain)
+            print(f'real time, {args.long:g} s: recorder RSS {memory.get("recorder"):.0f} MiB, '
+                  f'bag {size / 2**20:.1f} MiB, plant on time '
+                  f'{diag.get("plant_simulator", {}).get("on_time_fraction")}')
+        config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
+                                        'plant_simulator': {'duration_s': 28.0}})
+        messages = []
+        start = time.monotonic()
+        run_graph(config, f'{tmp}/ls', f'{tmp}/ls/run.mcap', 28.0, lockstep=True,
+                  domain_id=domain, progress=messages.append)
+        print(f'lockstep, sequential 28 s: {[m for m in messages if m.startswith("ran")][0]}; '
+              f'{time.monotonic() - start:.1f} s including start-up')
+
+
+if __name__ == '__main__':
+    main()
