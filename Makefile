@@ -22,7 +22,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
+bench: $(STAMP)  # not a set-up command: runs every benchmark once the venv exists
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 lint: $(STAMP)

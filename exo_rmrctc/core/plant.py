@@ -13,7 +13,6 @@ definite, s_j being joint j's steepest falling friction slope (Stribeck); n doub
 is, so the step is well posed even at omega_brk = 0.01 rad/s, where F rises at ~1e4 T_peak
 per rad/s near zero velocity, a stiffness no explicit 1 kHz scheme survives.
 """
-import math
 
 from numba import njit
 import numpy as np
@@ -27,25 +26,6 @@ __all__ = ['Plant', 'plant_step_kernel', 'reference_step_kernel']
 
 _MAX_SUBSTEPS = 1024
 RESIDUAL_TOL = 1e-9   # N m
-
-
-@njit(cache=True)
-def _is_spd(a):
-    n = a.shape[0]
-    low = np.zeros((n, n))
-    for j in range(n):
-        s = a[j, j]
-        for k in range(j):
-            s -= low[j, k] * low[j, k]
-        if not s > 0.0:
-            return False
-        low[j, j] = math.sqrt(s)
-        for i in range(j + 1, n):
-            s = a[i, j]
-            for k in range(j):
-                s -= low[i, k] * low[j, k]
-            low[i, j] = s / low[j, j]
-    return True
 
 
 @njit(cache=True)
@@ -78,13 +58,14 @@ def plant_step_kernel(params, t_brk, t_c, w_brk, f, neg_slope, q, v, command, li
     rigid_body.mass_matrix_and_bias(params, q, v, 1.0, m, bias)
     n_sub = n_min
     test = np.empty((n, n))
+    low = np.zeros((n, n))
     while n_sub < _MAX_SUBSTEPS:
         hs = h / n_sub
         for i in range(n):
             for j in range(n):
                 test[i, j] = m[i, j] / hs
             test[i, i] -= neg_slope[i]
-        if _is_spd(test):
+        if rigid_body.cholesky_factor(test, low):
             break
         n_sub *= 2
     hs = h / n_sub

@@ -158,10 +158,9 @@ def mass_matrix_and_bias(params, q, qd, gravity_scale, m_out, bias_out):
 
 
 @njit(cache=True)
-def cholesky_solve(a, b, out):
-    """Solve a x = b for symmetric positive definite a (n, n); returns False if not SPD."""
+def cholesky_factor(a, low):
+    """Lower Cholesky factor of symmetric a (n, n) into low; False if a is not SPD."""
     n = a.shape[0]
-    low = np.zeros((n, n))
     for j in range(n):
         s = a[j, j]
         for k in range(j):
@@ -175,6 +174,16 @@ def cholesky_solve(a, b, out):
             for k in range(j):
                 s -= low[i, k] * low[j, k]
             low[i, j] = s / ljj
+    return True
+
+
+@njit(cache=True)
+def cholesky_solve(a, b, out):
+    """Solve a x = b for symmetric positive definite a (n, n); returns False if not SPD."""
+    n = a.shape[0]
+    low = np.zeros((n, n))
+    if not cholesky_factor(a, low):
+        return False
     for i in range(n):
         s = b[i]
         for k in range(i):

@@ -6,6 +6,8 @@ latest /exo/model_state tick, evaluated at the state's stamp; in lockstep it wai
 tick that the state's step needs, so the graph computes exactly what the offline simulator
 does. Publishes /effort_controller/commands (N m, configured joint order).
 """
+import time
+
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -41,6 +43,7 @@ class JointControllerNode(Node):
         self.sample_ns = None
         self.pending = None
         self.rejected = {'joint_states': 0, 'model_state': 0}
+        self.received = {'joint_states': None, 'model_state': None}
         self.commands = 0
         self.stats = PeriodStats(p['base_period_s'])
         self.pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', QOS)
@@ -62,6 +65,7 @@ class JointControllerNode(Node):
             return
         blocks = [data[1 + i * self.n:1 + (i + 1) * self.n].copy() for i in range(4)]
         self.sample = ModelSample(data[0], *blocks)
+        self.received['model_state'] = time.monotonic()
         self.sample_ns = int(round(data[0] * 1e9))
         self.try_command()
 
@@ -78,6 +82,7 @@ class JointControllerNode(Node):
             self.get_logger().warning('joint state rejected', throttle_duration_sec=1.0)
             return
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.received['joint_states'] = time.monotonic()
         self.pending = (stamp_ns, np.ascontiguousarray(q[order]),
                         np.ascontiguousarray(qd[order]))
         self.try_command()
@@ -104,6 +109,9 @@ class JointControllerNode(Node):
                   'rejected_joint_states': self.rejected['joint_states'],
                   'rejected_model_state': self.rejected['model_state'],
                   'scheduling': self.scheduling}
+        for name, when in self.received.items():
+            values[f'{name}_age_ms'] = 'never' if when is None else \
+                1e3 * (time.monotonic() - when)
         summary = self.stats.summary()
         values.update({f'state_{k}': v for k, v in summary.items()
                        if k in ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms')})

@@ -6,6 +6,8 @@ stamps pass it, and publishes each tick's state, held acceleration and tau_M on
 velocity and acceleration; ticks missed in real time are stepped in turn, so the model's time
 never slips.
 """
+import time
+
 import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -35,6 +37,7 @@ class ModelNode(Node):
         self.next_tick_ns = None
         self.ticks = 0
         self.rejected = 0
+        self.received = None
         self.pub = self.create_publisher(Float64MultiArray, '/exo/model_state', QOS)
         self.create_subscription(Float64MultiArray, '/exo/reference', self.on_reference, QOS)
         gain_callbacks(self, 'model_node', ('kp', 'kv'), self.set_gains)
@@ -50,6 +53,7 @@ class ModelNode(Node):
             self.rejected += 1
             self.get_logger().warning('reference rejected', throttle_duration_sec=1.0)
             return
+        self.received = time.monotonic()
         stamp_ns = int(round(data[0] * 1e9))
         ref = [data[1 + i * self.n:1 + (i + 1) * self.n] for i in range(3)]
         if self.next_tick_ns is None:
@@ -76,6 +80,8 @@ class ModelNode(Node):
     def diagnostics(self):
         return {'mode': 'running' if self.ticks else 'waiting for the reference',
                 'ticks': self.ticks, 'rejected_messages': self.rejected,
+                'reference_age_ms': 'never' if self.received is None else
+                1e3 * (time.monotonic() - self.received),
                 'model_period_ms': self.period_ns * 1e-6,
                 'include_coriolis': self.params['include_coriolis']}
 

@@ -33,6 +33,10 @@ from exo_rmrctc.nodes.common import set_realtime_priority
 MAX_STEP = 10   # periods: the longest stall integrated as elapsed time
 
 
+def _age_ms(received):
+    return 'never' if received is None else 1e3 * (time.monotonic() - received)
+
+
 class PlantSimulator(Node):
 
     def __init__(self):
@@ -58,6 +62,7 @@ class PlantSimulator(Node):
         self.latency_n = 0
         self._state_sent = None
         self._last_ns = 0
+        self.command_received = None
         self.sim_time_ns = 0
         self.state_pub = self.create_publisher(JointState, '/joint_states', QOS)
         self.friction_pub = self.create_publisher(Float64MultiArray,
@@ -103,6 +108,7 @@ class PlantSimulator(Node):
             self.latency_n += 1
         self.command = data
         self.commands += 1
+        self.command_received = time.monotonic()
         if self.params['lockstep'] and self.started.is_set() and self.waiting:
             # lockstep: the command for step k is in, integrate [t_k, t_k+1], publish k + 1
             self.plant.step(self.command)
@@ -153,7 +159,8 @@ class PlantSimulator(Node):
         values = {'mode': ('lockstep' if self.params['lockstep'] else 'realtime')
                   + ('' if self.started.is_set() else ', paused'),
                   'commands_received': self.commands, 'rejected_messages': self.rejected,
-                  'plant_substeps': self.plant.substeps, 'scheduling': self.scheduling}
+                  'plant_substeps': self.plant.substeps, 'scheduling': self.scheduling,
+                  'command_age_ms': _age_ms(self.command_received)}
         if self.loop is not None:
             values.update(self.loop.stats.summary())
             values['loop_scheduling'] = self.loop.scheduling

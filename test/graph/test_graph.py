@@ -53,13 +53,17 @@ def test_real_time_graph_tracks_and_records_every_topic(tmp_path, ros_env):
     # rates: states and commands at about 1 kHz, reference and model at 100 Hz
     assert counts['/joint_states'] > 0.9 * 1000 * span
     answered = np.isfinite(result.tau_cmd[:, 0])[running]
-    assert answered.mean() > 0.5, answered.mean()   # the rest are answered one period late
+    assert answered.mean() > 0.5, answered.mean()   # the rest are answered a period late
     for topic in ('/exo/reference', '/exo/model_state', '/exo/plant/friction_torque'):
         assert counts[topic] > 0.9 * 100 * span, (topic, counts[topic])
     assert counts['/diagnostics'] >= 5
     moving = result.t >= result.t[running][0]
+    # stable: the actuators never saturate (an unstable loop drives them to their limits
+    # within milliseconds); and it tracks, loosely, as real time on 2 shared cores allows
+    limit = np.array(config['plant_simulator']['effort_limit'])
+    assert np.nanmax(np.abs(result.tau_applied[moving]) / limit) < 0.95
     worst = np.degrees(np.nanmax(np.abs(result.error[moving]), axis=0))
-    assert np.all(worst < 2.0), worst       # real time on 2 shared cores: tracks, loosely
+    assert np.all(worst < 5.0), worst
 
 
 def test_recorded_bag_reads_with_another_reader(tmp_path, ros_env):

@@ -162,3 +162,22 @@ def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
                 code = p.wait(5)
         assert code == 0, (exe, code, p.stdout.read())
     assert pathlib.Path(ws / 'install/exo_rmrctc/share/exo_rmrctc/config/default.yaml').is_file()
+
+
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_recorder_finalises_the_bag_on_signal(tmp_path, ros_env, processes, sig):
+    import signal as signals
+
+    from mcap.reader import make_reader
+    bag = tmp_path / 'rec.mcap'
+    rec = processes(node_command('recorder', '-p', f'path:={bag}'), ros_env,
+                    tmp_path / 'recorder.log')
+    plant = processes(node_command('plant_simulator', '--params-file',
+                                   str(_params_file(tmp_path))), ros_env, tmp_path / 'plant.log')
+    time.sleep(8.0)                         # both up; the plant publishes its paused state
+    os.killpg(rec.pid, getattr(signals, sig))
+    assert rec.wait(15) == 0
+    del plant
+    with open(bag, 'rb') as f:
+        summary = make_reader(f).get_summary()   # written only when the file is finalised
+    assert summary is not None and summary.statistics.message_count > 500
