@@ -71,7 +71,6 @@ class PlantSimulator(Node):
         self.create_subscription(Float64MultiArray, '/effort_controller/commands',
                                  self.on_command, QOS)
         self.create_service(Trigger, '~/start', self.on_start)
-        self.stop_event = threading.Event()
         self.step_k = 0
         self.end_ns = int(round(p['duration_s'] * 1e9))
         if p['lockstep']:
@@ -174,7 +173,6 @@ class PlantSimulator(Node):
         return values
 
     def close(self):
-        self.stop_event.set()
         if self.loop is not None:
             self.loop.stop()
 
