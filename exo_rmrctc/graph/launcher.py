@@ -24,6 +24,7 @@ EXPECTED = {'/joint_states': (1, 2), '/effort_controller/commands': (1, 2),
 START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
 SETTLE_S = 1.0
 DRAIN_S = 0.5
+START_STAGGER_S = 0.5
 
 
 def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
@@ -186,8 +187,13 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0,
         settle_end = time.monotonic() + SETTLE_S
         while time.monotonic() < settle_end:
             rclpy.spin_once(node, timeout_sec=0.05)
-        for service in START_SERVICES:
-            call_start(node, service)
+        call_start(node, START_SERVICES[0])
+        # the leg settles under its gravity feed-forward before the reference moves: the
+        # trajectory's first acceleration step then does not meet every node's start-up
+        settle_end = time.monotonic() + START_STAGGER_S
+        while time.monotonic() < settle_end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        call_start(node, START_SERVICES[1])
         progress(f'graph connected and started; running {duration:g} s '
                  f'({"sim time, lockstep" if lockstep else "real time"})')
         start = time.monotonic()

@@ -17,6 +17,7 @@ from exo_rmrctc.nodes.common import Diagnostics
 from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
+from exo_rmrctc.nodes.common import set_realtime_priority
 
 
 def message_class(type_name):
@@ -46,8 +47,12 @@ class Recorder(Node):
             self.create_subscription(message_class(known[topic]), topic,
                                      lambda data, t=topic: self.on_message(t, data), QOS,
                                      raw=True)
+        # Part of the data path: starved by the SCHED_FIFO control threads it fell behind by
+        # more than the writers' history and lost messages; just below them it keeps up.
+        self.scheduling = set_realtime_priority(p['realtime_priority'])
         Diagnostics(self, self.diagnostics)
-        self.get_logger().info(f'recording {len(topics)} topics to {p["path"]}')
+        self.get_logger().info(f'recording {len(topics)} topics to {p["path"]} '
+                               f'({self.scheduling})')
 
     def on_message(self, topic, data):
         if not self.bag.closed:
@@ -56,7 +61,7 @@ class Recorder(Node):
 
     def diagnostics(self):
         values = {'mode': 'recording' if not self.bag.closed else 'closed',
-                  'path': self.params['path']}
+                  'path': self.params['path'], 'scheduling': self.scheduling}
         values.update({f'messages {t}': n for t, n in self.counts.items()})
         return values
 

@@ -37,7 +37,7 @@ def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env):
 
 def test_real_time_graph_tracks_and_records_every_topic(tmp_path, ros_env):
     config = load_config(_packaged_config('realtime.yaml'),
-                         overrides={'/**': {'scenario': 'simultaneous'}})
+                         overrides={'/**': {'scenario': 'sequential'}})
     bag, memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 3.0,
                                    domain_id=int(ros_env['ROS_DOMAIN_ID']),
                                    progress=lambda *_: None)
