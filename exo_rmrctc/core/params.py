@@ -163,8 +163,10 @@ NODES = {
               lo=4, hi=65536, read_only=True, unit='KiB'),
         Param('compression', 'str', 'zstd', 'chunk compression',
               choices=('zstd', 'lz4', 'none'), read_only=True),
-        Param('realtime_priority', 'int', 70, 'SCHED_FIFO priority of the recorder, below the '
-              'control threads (0: normal scheduling)', lo=0, hi=99, read_only=True),
+        Param('realtime_priority', 'int', 0, 'SCHED_FIFO priority of the recorder (0: normal '
+              'scheduling); the launcher gives it 70 in lockstep, where the graph runs as fast '
+              'as it can and a starved recorder would lose messages', lo=0, hi=99,
+              read_only=True),
     ),
     'player': (
         Param('path', 'str', '', 'MCAP file to play (required)', read_only=True),

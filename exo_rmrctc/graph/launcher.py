@@ -25,6 +25,7 @@ START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
 SETTLE_S = 1.0
 DRAIN_S = 0.5
 START_STAGGER_S = 0.5
+LOCKSTEP_RECORDER_PRIORITY = 70
 
 
 def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
@@ -167,8 +168,13 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0,
     params = out / 'params.yaml'
     params.write_text(config.to_yaml())
     env = ros_environment(domain_id, discovery_range)
-    graph = Graph(params, out / 'logs', env, lockstep=lockstep,
-                  extra={'recorder': ['-p', f'path:={bag}']})
+    recorder = ['-p', f'path:={bag}']
+    if lockstep:
+        # the graph then runs as fast as it can: the recorder must not be starved by the
+        # SCHED_FIFO control threads (in real time it keeps up, and priority would delay
+        # their DDS threads instead)
+        recorder += ['-p', f'realtime_priority:={LOCKSTEP_RECORDER_PRIORITY}']
+    graph = Graph(params, out / 'logs', env, lockstep=lockstep, extra={'recorder': recorder})
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     rclpy.init(args=None)
     node = rclpy.create_node('exo_rmrctc_launcher')

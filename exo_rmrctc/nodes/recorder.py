@@ -47,8 +47,8 @@ class Recorder(Node):
             self.create_subscription(message_class(known[topic]), topic,
                                      lambda data, t=topic: self.on_message(t, data), QOS,
                                      raw=True)
-        # Part of the data path: starved by the SCHED_FIFO control threads it fell behind by
-        # more than the writers' history and lost messages; just below them it keeps up.
+        # In lockstep, starved by the SCHED_FIFO control threads, it fell behind by more than
+        # the writers' history and lost messages; the launcher then gives it a priority.
         self.scheduling = set_realtime_priority(p['realtime_priority'])
         Diagnostics(self, self.diagnostics)
         self.get_logger().info(f'recording {len(topics)} topics to {p["path"]} '
