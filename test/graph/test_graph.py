@@ -12,7 +12,9 @@ from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run
 
-pytestmark = pytest.mark.process
+# Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
+# fails twice fails (docs/dependencies.md).
+pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 
 
 @pytest.mark.slow

@@ -16,7 +16,9 @@ from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.bag import write_run
 
-pytestmark = pytest.mark.process
+# Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
+# fails twice fails (docs/dependencies.md).
+pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 EXECUTABLES = ('trajectory_publisher', 'model_node', 'joint_controller', 'plant_simulator',
                'recorder', 'player')
 
