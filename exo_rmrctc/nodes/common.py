@@ -32,7 +32,7 @@ from exo_rmrctc.core.params import SHARED
 from exo_rmrctc.core.params import validate
 
 __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
-           'labelled_array', 'now_ns', 'gain_callbacks', 'set_realtime_priority']
+           'labelled_array', 'now_ns', 'gain_callbacks', 'set_realtime_priority', 'PeriodStats']
 
 # Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
 # has not acknowledged once its keep-last history is full, and the recorder (five topics)
@@ -234,17 +234,16 @@ class DeadlineLoop:
 class Diagnostics:
     """1 Hz /diagnostics from a node: its loop statistics and whatever `values()` adds."""
 
-    def __init__(self, node, values, level=lambda: 0):
+    def __init__(self, node, values):
         self.node = node
         self.values = values
-        self.level = level
         self.pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
         node.create_timer(1.0, self.publish)
 
     def publish(self):
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
-        status = DiagnosticStatus(level=bytes([self.level()]), name=self.node.get_name(),
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.node.get_name(),
                                   hardware_id='exo_rmrctc')
         values = self.values()
         status.message = str(values.get('mode', 'ok'))
