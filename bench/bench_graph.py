@@ -14,10 +14,13 @@ import pathlib
 import tempfile
 import time
 
+import numpy as np
+
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.graph.launcher import run_graph
+from exo_rmrctc.io.bag import read_run
 
 KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'on_time_fraction',
         'overruns', 'skipped', 'state_to_command_p50_ms', 'state_to_command_p99_ms',
@@ -30,6 +33,13 @@ def realtime(duration, out, domain):
                          overrides={'/**': {'scenario': 'simultaneous', 'cycles': cycles}})
     bag, memory, codes = run_graph(config, out, pathlib.Path(out) / 'run.mcap', duration,
                                    domain_id=domain, progress=lambda *_: None)
+    result = read_run(bag)
+    limit = np.array(config['plant_simulator']['effort_limit'])
+    saturated = np.nanmax(np.abs(result.tau_applied) / limit, axis=1) >= 0.95
+    worst = np.degrees(np.nanmax(np.abs(result.error), axis=0))
+    print(f'  tracking: max |error| per joint {np.round(worst, 2).tolist()} deg; '
+          f'{saturated.mean() * 100:.1f} % of samples with an actuator at its limit '
+          f'({"UNSTABLE episode" if saturated.any() else "stable"})')
     return last_diagnostics(bag), memory, codes, bag.stat().st_size
 
 
