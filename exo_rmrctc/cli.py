@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 
+from exo_rmrctc.core import gains
 from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.kinematics import JOINTS
@@ -267,9 +268,9 @@ def build_parser():
                    help='print gains designed for the sampled loops, as parameter YAML')
     p.add_argument('--check', action='store_true', help='exit 1 if an RMRCTC loop is unstable')
     p.add_argument('--poles', action='store_true', help="also print every loop's poles")
-    p.add_argument('--delay', type=int, default=1,
-                   help='worst command delay, base periods, to check or design for (1; '
-                        'config/realtime.yaml: 8)')
+    p.add_argument('--delay', type=int, default=gains.DESIGN_DELAY,
+                   help=f'worst command delay, base periods, to check or design for '
+                        f'({gains.DESIGN_DELAY}; config/realtime.yaml: {gains.REALTIME_DELAY})')
     p.set_defaults(func=cmd_gains)
     p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
     p.add_argument('--scenario', default='sequential',

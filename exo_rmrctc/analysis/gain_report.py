@@ -8,7 +8,7 @@ from exo_rmrctc.core.trajectory import scenario
 
 
 def workspace(setup):
-    """Inertia ranges over the configured trajectory and both protocol scenarios."""
+    """gains.Workspace over the configured trajectory and both protocol scenarios."""
     trajectories = [setup.trajectory, scenario('sequential'), scenario('simultaneous')]
     return gains.design_workspace(setup.model.subject, trajectories)
 
@@ -24,7 +24,8 @@ def pole_lines(config):
     """Every joint's discrete closed-loop poles, per loop and case (largest |z| first)."""
     setup = build_setup(config)
     h, h_model = setup.rates.base_period, setup.rates.model_period
-    j_min, j_max = workspace(setup)
+    ws = workspace(setup)
+    j_min, j_max = ws.j_min, ws.j_max
     jc, mn = config['joint_controller'], config['model_node']
     lines = ['', 'closed-loop poles z (loop 2 at J_min / J_max, delay 0; loop 1)']
     for j, name in enumerate(JOINT_NAMES):
@@ -42,7 +43,8 @@ def report(config, delay=gains.DESIGN_DELAY):
     setup = build_setup(config)
     h = setup.rates.base_period
     h_model = setup.rates.model_period
-    j_min, j_max = workspace(setup)
+    ws = workspace(setup)
+    j_min, j_max = ws.j_min, ws.j_max
     jc, mn, ctc = config['joint_controller'], config['model_node'], config['ctc']
     lines = [f'configuration: {config.source}',
              f'base period {h * 1e3:g} ms, model period {h_model * 1e3:g} ms; joint inertia '
@@ -60,6 +62,15 @@ def report(config, delay=gains.DESIGN_DELAY):
         lines.append(f'{name:19s} {j_min[j]:7.4f} {j_max[j]:7.3f} {jc["kp"][j]:9.4g} '
                      f'{jc["ki"][j]:9.4g} {jc["kv"][j]:8.4g} {max(r.cases.values()):9.4g} '
                      f'{_margin(r):>15s}  {_verdict(r)}')
+    c = gains.coupled_check(jc['kp'], jc['ki'], jc['kv'], ws, h, delay)
+    all_stable &= c.stable
+    lines += ['', f'loop 2, all joints at once: the coupled loop through M(q) over '
+              f'{len(ws.mass_matrices)} subject x pose cases, gains x {1 / gains.GAIN_MARGIN:g}..'
+              f'{gains.GAIN_MARGIN:g}, delay 0..{delay}',
+              f'worst |z| {c.radius:.6g} (case {c.pose}, gains x {c.factor:g}, delay {c.delay}, '
+              f'{c.frequency / (2 * np.pi):.3g} Hz; mode '
+              + ' '.join(f'{v:.2f}' for v in c.mode) + ')  '
+              + ('ok' if c.stable else 'UNSTABLE')]
     lines += ['', f'loop 1: reference model at the model rate ({h_model * 1e3:g} ms, '
               'constant-acceleration update)',
               f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z|":>9s} {"margin":>15s}  verdict']
@@ -81,9 +92,8 @@ def report(config, delay=gains.DESIGN_DELAY):
 def designed(config, delay=gains.DESIGN_DELAY):
     """Designed gains for the configuration's rates and workspace, as parameter overrides."""
     setup = build_setup(config)
-    j_min, j_max = workspace(setup)
-    return gains.design_all(j_min, j_max, setup.rates.base_period, setup.rates.model_period,
-                            delay=delay)
+    return gains.design_all(workspace(setup), setup.rates.base_period,
+                            setup.rates.model_period, delay=delay)
 
 
 def _margin(r):

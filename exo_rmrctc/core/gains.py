@@ -2,12 +2,14 @@
 
 The paper argues stability in continuous time (Tables 3-4: any positive gains). The loops
 actually run sampled, with the torque held over each period (zero-order hold) and, in real-time
-operation, up to one sample of delay between the measurement and the command taking effect.
+operation, some samples of delay between the measurement and the command taking effect.
 Here each loop is written as the exact discrete closed loop it is:
 
 * Loop 2 (PID of Eq 54 at the base rate) on one joint seen as an inertia J (the diagonal of
   M(q), over a range [J_min, J_max] across the workspace and subjects): states (position error,
-  velocity error, integral[, held command]), the integral as the controller updates it.
+  velocity error, integral[, held commands]), the integral as the controller updates it.
+* Loop 2 for all joints at once on M(q) at each pose (coupled_closed_loop): per-joint
+  stability does not imply it, and the shipped gains are designed for it (design_coupled).
 * Loop 1 (the reference model at the model rate): the model's error dynamics under its
   constant-acceleration update, ``e+ = e + h e_dot + a h^2 / 2``, ``e_dot+ = e_dot + a h``,
   ``a = -Kp e - Kv e_dot``.
@@ -26,14 +28,16 @@ import numpy as np
 
 __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'design_pid',
            'design_pd', 'design_model', 'JointReport', 'analyse_pid', 'analyse_pd',
-           'analyse_model', 'inertia_ranges', 'GAIN_MARGIN']
+           'analyse_model', 'coupled_closed_loop', 'coupled_worst', 'coupled_check',
+           'design_coupled', 'CoupledReport', 'Workspace', 'GAIN_MARGIN']
 
 GAIN_MARGIN = 2.0
-# Worst command delay (base periods) the base-rate loops must tolerate: 1 for the shipped
-# defaults (offline, lockstep, quiet hosts); REALTIME_DELAY for config/realtime.yaml, since
-# real-time runs of the graph on the 2-core target see commands up to a few ms late.
-DESIGN_DELAY = 1
-REALTIME_DELAY = 8
+# Worst command delay (base periods) the base-rate loops must tolerate: 0 for the shipped
+# defaults (offline and lockstep, where the command computed from the state at step k acts over
+# step k exactly); REALTIME_DELAY for config/realtime.yaml, since real-time runs of the graph
+# on the 2-core target see commands a few ms late.
+DESIGN_DELAY = 0
+REALTIME_DELAY = 4
 # Designs use this fraction of the largest robust bandwidth, so that rounded gains keep the
 # full margin.
 SAFETY = 0.9
@@ -42,27 +46,42 @@ SAFETY = 0.9
 def pid_closed_loop(kp, ki, kv, inertia, h, delay):
     """Closed-loop matrix of the sampled PID on an inertia, the command taking effect `delay`
     periods after the state it was computed from (0: within the same period)."""
-    j = float(inertia)
+    return coupled_closed_loop([kp], [ki], [kv], [[1.0 / float(inertia)]], h, delay)
+
+
+def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay):
+    """Closed-loop matrix of n decentralised sampled PIDs on a coupled inertia M (given as
+    M^-1, n x n), linearised at one pose: the loop every joint controller runs at once.
+
+    States, each a block of n: position error p, velocity w, integral z (before this step),
+    then the commands computed 1..delay steps ago; u = Kp e + Ki (z + h e) + Kv e_dot with
+    e = -p, and the oldest command drives p+ = p + h w + h^2/2 M^-1 u, w+ = w + h M^-1 u.
+    One joint (n = 1, M^-1 = 1/J) is pid_closed_loop.
+    """
     d = int(delay)
     if d < 0:
         raise ValueError(f'delay must be >= 0 samples (delay: {delay})')
-    # states: p (plant position error, rad), w (rad/s), z (integral before this step), then
-    # the commands computed 1..d steps ago; u = kp e + ki (z + h e) + kv e_dot, e = -p.
-    u_row = np.array([-kp - ki * h, -kv, ki])
-    n = 3 + d
-    a = np.zeros((n, n))
-    a[0, :3] = [1.0, h, 0.0]
-    a[1, :3] = [0.0, 1.0, 0.0]
-    a[2, :3] = [-h, 0.0, 1.0]
+    kp, ki, kv = (np.asarray(x, dtype=float) for x in (kp, ki, kv))
+    m_inv = np.atleast_2d(np.asarray(inverse_inertia, dtype=float))
+    n = kp.size
+    eye = np.eye(n)
+    u_row = np.hstack([-np.diag(kp + ki * h), -np.diag(kv), np.diag(ki)])
+    size = (3 + d) * n
+    a = np.zeros((size, size))
+    a[:n, :n] = eye
+    a[:n, n:2 * n] = h * eye
+    a[n:2 * n, n:2 * n] = eye
+    a[2 * n:3 * n, :n] = -h * eye
+    a[2 * n:3 * n, 2 * n:3 * n] = eye
     if d == 0:
-        a[0, :3] += (h * h / (2 * j)) * u_row
-        a[1, :3] += (h / j) * u_row
+        a[:n, :3 * n] += (0.5 * h * h) * m_inv @ u_row
+        a[n:2 * n, :3 * n] += h * m_inv @ u_row
         return a
-    a[0, n - 1] = h * h / (2 * j)    # the oldest held command acts over this period
-    a[1, n - 1] = h / j
-    a[3, :3] = u_row                 # the command computed now ...
-    for i in range(4, n):            # ... ages by one period per step
-        a[i, i - 1] = 1.0
+    a[:n, size - n:] = (0.5 * h * h) * m_inv    # the oldest held command acts over this period
+    a[n:2 * n, size - n:] = h * m_inv
+    a[3 * n:4 * n, :3 * n] = u_row               # the command computed now ...
+    for i in range(4, 3 + d):                    # ... ages by one period per step
+        a[i * n:(i + 1) * n, (i - 1) * n:i * n] = eye
     return a
 
 
@@ -139,6 +158,93 @@ def design_pid(j_min, j_max, h, delay=DESIGN_DELAY, omega_max=math.inf, grid=16)
         raise ValueError(f'no robustly stable PID for J in [{j_min}, {j_max}] at h = {h}')
     omega, j_d = best[0] * SAFETY, best[1]
     return (*pid_gains(omega, j_d), omega, j_d)
+
+
+@dataclass
+class CoupledReport:
+    """Worst closed-loop pole of the coupled loops over a set of poses, gain factors and
+    delays: |z|, where it occurs, and the mode (|position part| per joint, largest 1)."""
+
+    radius: float
+    pose: int
+    factor: float
+    delay: int
+    mode: np.ndarray
+    frequency: float     # rad/s of the worst pole
+
+    @property
+    def stable(self):
+        return self.radius < 1.0
+
+
+def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=None,
+                  first_unstable=False, nominal=()):
+    """CoupledReport of the worst pole of coupled_closed_loop over inverse_inertias (the
+    indices in `poses`, all by default) x gain factors (1/GAIN_MARGIN, 1, GAIN_MARGIN; only 1
+    for the indices in `nominal`) x delays; with first_unstable, the first unstable case
+    found."""
+    factors = (1.0 / GAIN_MARGIN, 1.0, GAIN_MARGIN) if factors is None else factors
+    nominal = set(nominal)
+    kp, ki, kv = (np.asarray(x, dtype=float) for x in (kp, ki, kv))
+    n = kp.size
+    worst = None
+    for i in range(len(inverse_inertias)) if poses is None else poses:
+        for k in (1.0,) if i in nominal else factors:
+            for d in delays:
+                a = coupled_closed_loop(k * kp, k * ki, k * kv, inverse_inertias[i], h, d)
+                z, v = np.linalg.eig(a)
+                j = int(np.argmax(np.abs(z)))
+                r = float(abs(z[j]))
+                if worst is None or r > worst.radius:
+                    mode = np.abs(v[:n, j])
+                    mode = mode / mode.max() if mode.max() > 0 else mode
+                    worst = CoupledReport(r, i, k, d, mode, abs(float(np.angle(z[j]))) / h)
+                    if first_unstable and r >= 1.0:
+                        return worst
+    return worst
+
+
+def design_coupled(j_min, j_max, inverse_inertias, h, delay=DESIGN_DELAY, step=0.9,
+                   max_iterations=400, nominal=()):
+    """Decentralised PIDs (kp, ki, kv arrays) whose coupled loop is robustly stable.
+
+    Each joint starts from design_pid on [J_min, J_max]. Every joint's loop being stable is
+    not enough: M(q) couples the joints, and near-collinear axes (hip rotation, knee rotation
+    and ankle pronation with the knee extended) give directions of tiny inertia, so a mode
+    that several joints share can go unstable while each joint alone is stable. The design
+    therefore checks coupled_closed_loop over every pose in inverse_inertias, gains x
+    [1/GAIN_MARGIN, GAIN_MARGIN] and delays 0..delay, and while the worst mode is unstable
+    it lowers the joints that carry it (a joint's share: |mode_j|^2 x its gain on the mode,
+    Kv for a fast mode, Ki for a slow one; every joint with at least a quarter of the largest
+    share): a fast mode by lowering their bandwidth (omega x step), a slow, integral-driven
+    mode (below 3 omega of the joints in it) by lowering their integral gain (x step^2).
+    Poses that have been worst are kept in an active set, so the full set is swept only to
+    confirm. Cases listed in `nominal` are checked at nominal gains only.
+    """
+    des = [design_pid(j_min[j], j_max[j], h, delay=delay) for j in range(len(j_min))]
+    omega = np.array([x[3] for x in des])
+    kp, ki, kv = (np.array([x[i] for x in des]) for i in range(3))
+    delays = range(delay + 1)
+    active = []
+    for _ in range(max_iterations):
+        worst = coupled_worst(kp, ki, kv, inverse_inertias, h, delays, poses=active,
+                              nominal=nominal) if active else None
+        if worst is None or worst.stable:
+            worst = coupled_worst(kp, ki, kv, inverse_inertias, h, delays, first_unstable=True,
+                                  nominal=nominal)
+            if worst.stable:
+                return kp, ki, kv
+            active.append(worst.pose)
+        # a joint's share of the mode: its gain on the mode's direction, |mode_j|^2 x gain
+        fast = worst.frequency > 3.0 * omega[worst.mode > 0.3].min()
+        share = worst.mode ** 2 * (kv if fast else ki)
+        part = share >= 0.25 * share.max()
+        if fast:
+            s = np.where(part, step, 1.0)
+            kp, ki, kv, omega = kp * s * s, ki * s ** 3, kv * s, omega * s
+        else:
+            ki = ki * np.where(part, step * step, 1.0)
+    raise ValueError(f'no coupled-stable design in {max_iterations} steps (delay {delay})')
 
 
 def design_pd(h, delay=DESIGN_DELAY, omega_max=math.inf):
@@ -219,38 +325,61 @@ def analyse_model(joint, kp, kv, h):
     return analyse_pd(joint, kp, kv, h, delays=(0,))
 
 
-def inertia_ranges(models, poses):
-    """Per joint (min, max) of M_jj(q) over models x poses: ((7,), (7,)) kg m^2."""
-    diag = np.array([np.diag(m.mass_matrix(q)) for m in models for q in poses])
-    return diag.min(axis=0), diag.max(axis=0)
+@dataclass
+class Workspace:
+    """The mass matrices M(q) the gains must cover (every subject x pose), with the per-joint
+    inertia range [J_min, J_max] of their diagonals and their inverses for the coupled
+    analysis. The coupled loop must be stable with the gain margin on every case but those
+    listed in `nominal`, which need only be stable at the nominal gains."""
+
+    mass_matrices: list
+    nominal: tuple = ()
+
+    def __post_init__(self):
+        diag = np.array([np.diag(m) for m in self.mass_matrices])
+        self.j_min, self.j_max = diag.min(axis=0), diag.max(axis=0)
+        self.inverse = [np.linalg.inv(m) for m in self.mass_matrices]
 
 
-def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.05):
-    """Inertia ranges the gains must cover: the poses the trajectories visit, for the model
-    subject, the corners of Table 6 (150-200 lb x 50-75 in) and the model subject carrying
-    payload_kg at the foot. Returns (j_min (7,), j_max (7,)) kg m^2.
-    """
+def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25):
+    """Workspace of the distinct poses the trajectories visit (every step_s), for the model
+    subject, the model subject carrying payload_kg at the foot, and the corners of Table 6
+    (150-200 lb x 50-75 in). The gain margin covers model error on the subject the
+    controller is tuned for (and its payload); the other subjects' coupled loops must be
+    stable at nominal gains (docs/gains.md)."""
     from exo_rmrctc.core.anthropometry import Subject
     from exo_rmrctc.core.dynamics import LowerLimbModel
     subjects = [model_subject, model_subject.with_payload(payload_kg)]
     subjects += [Subject.from_weight_height(weight_lb=w, height_in=h)
                  for w in (150.0, 200.0) for h in (50.0, 75.0)]
-    poses = [np.zeros(7)]
-    for traj in trajectories:
-        t = np.arange(0.0, traj.duration + 0.5 * step_s, step_s)
-        poses.extend(traj.sample(t)[0])
-    return inertia_ranges([LowerLimbModel(s) for s in subjects], poses)
+    poses, seen = [], set()
+    for q in [np.zeros(7)] + [q for traj in trajectories
+                              for q in traj.sample(np.arange(0.0, traj.duration + 0.5 * step_s,
+                                                             step_s))[0]]:
+        if q.tobytes() not in seen:      # a trajectory given twice adds nothing
+            seen.add(q.tobytes())
+            poses.append(q)
+    models = [LowerLimbModel(s) for s in subjects]
+    return Workspace([m.mass_matrix(q) for m in models for q in poses],
+                     nominal=tuple(range(2 * len(poses), len(models) * len(poses))))
 
 
-def design_all(j_min, j_max, base_period, model_period, delay=DESIGN_DELAY):
+def coupled_check(kp, ki, kv, workspace, h, delay=DESIGN_DELAY):
+    """CoupledReport of the joint controllers' coupled loop over the workspace, gains x
+    [1/GAIN_MARGIN, GAIN_MARGIN] (nominal only on workspace.nominal) and delays 0..delay."""
+    return coupled_worst(kp, ki, kv, workspace.inverse, h, range(int(delay) + 1),
+                         nominal=workspace.nominal)
+
+
+def design_all(workspace, base_period, model_period, delay=DESIGN_DELAY):
     """Designed gains: {'joint_controller': {kp, ki, kv}, 'model_node': {kp, kv},
     'ctc': {kp, kv}} as lists of 7, rounded to 4 significant digits."""
     def r(x):
         return [float(f'{v:.4g}') for v in x]
-    pid = [design_pid(j_min[j], j_max[j], base_period, delay=delay) for j in range(7)]
+    kp, ki, kv = design_coupled(workspace.j_min, workspace.j_max, workspace.inverse,
+                                base_period, delay=delay, nominal=workspace.nominal)
     m_kp, m_kv, _ = design_model(model_period)
     c_kp, c_kv, _ = design_pd(base_period, delay=delay)
-    return {'joint_controller': {'kp': r(p[0] for p in pid), 'ki': r(p[1] for p in pid),
-                                 'kv': r(p[2] for p in pid)},
+    return {'joint_controller': {'kp': r(kp), 'ki': r(ki), 'kv': r(kv)},
             'model_node': {'kp': r([m_kp] * 7), 'kv': r([m_kv] * 7)},
             'ctc': {'kp': r([c_kp] * 7), 'kv': r([c_kv] * 7)}}

@@ -41,21 +41,22 @@ class Param:
 # workspace (docs/gains.md); test/core/test_gains.py checks that the design reproduces them.
 DESIGNED = {
     'joint_controller': {
-        'kp': [3742.0, 38220.0, 108.9, 6542.0, 438.3, 223.6, 80.1],
-        'ki': [35760.0, 1111000.0, 429.4, 157100.0, 10920.0, 4411.0, 1529.0],
-        'kv': [130.5, 438.3, 9.213, 90.78, 5.866, 3.778, 1.399]},
+        'kp': [2324.0, 5876.0, 43.74, 983.6, 216.0, 779.0, 97.05],
+        'ki': [14180.0, 35590.0, 109.2, 4869.0, 4032.0, 28680.0, 2039.0],
+        'kv': [102.8, 171.9, 5.841, 35.2, 3.859, 7.052, 1.54]},
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
-    'ctc': {'kp': [43840.0] * 7, 'kv': [418.8] * 7},
+    'ctc': {'kp': [202500.0] * 7, 'kv': [900.0] * 7},
 }
-# The same design for up to 8 periods of command delay (gains.REALTIME_DELAY): what real-time
-# runs of the graph on a loaded 2-core host need (docs/gains.md); config/realtime.yaml.
+# The same design for up to gains.REALTIME_DELAY (4) periods of command delay, which at nominal
+# gains holds for 8 on the tuned subject: for real-time runs of the graph on a loaded 2-core
+# host (docs/gains.md); config/realtime.yaml.
 DESIGNED_REALTIME = {
     'joint_controller': {
-        'kp': [126.4, 1269.0, 3.697, 218.2, 14.61, 7.484, 2.682],
-        'ki': [221.9, 6723.0, 2.685, 957.1, 66.42, 27.01, 9.37],
-        'kv': [23.99, 79.87, 1.697, 16.58, 1.071, 0.6913, 0.256]},
+        'kp': [67.26, 190.9, 1.297, 32.81, 6.3, 21.5, 3.317],
+        'ki': [69.81, 208.5, 0.5577, 29.66, 18.81, 131.5, 12.89],
+        'kv': [17.5, 30.98, 1.006, 6.429, 0.7032, 1.172, 0.2847]},
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
-    'ctc': {'kp': [1443.0] * 7, 'kv': [75.98] * 7},
+    'ctc': {'kp': [5126.0] * 7, 'kv': [143.2] * 7},
 }
 
 

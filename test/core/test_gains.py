@@ -46,6 +46,51 @@ def test_discrete_model_matches_the_controller_on_an_inertia(delay):
         assert x[1] == pytest.approx(w, abs=1e-10)
 
 
+@pytest.mark.parametrize('delay', [0, 2])
+def test_coupled_model_matches_the_controllers_on_a_coupled_inertia(delay):
+    # All seven joint controllers driving one exact zero-order-hold inertia M (a real pose's
+    # mass matrix, full coupling) against coupled_closed_loop, step for step.
+    from exo_rmrctc.core.dynamics import LowerLimbModel
+    h = 1e-3
+    m = LowerLimbModel(Subject.paper()).mass_matrix(np.radians([10, 30, 5, 40, 5, 10, 5]))
+    m_inv = np.linalg.inv(m)
+    kp, ki, kv = DESIGNED['joint_controller']['kp'], DESIGNED['joint_controller']['ki'], \
+        DESIGNED['joint_controller']['kv']
+    a = gains.coupled_closed_loop(kp, ki, kv, m_inv, h, delay)
+    x = np.zeros(a.shape[0])
+    p = np.linspace(-0.01, 0.01, 7)
+    w = np.zeros(7)
+    x[:7] = p
+    jc = JointController(kp, ki, kv, [1e9] * 7, h)
+    zero = np.zeros(7)
+    sample = ModelSample(0.0, zero, zero, zero, zero)
+    queue = [zero] * delay
+    for _ in range(300):
+        queue.append(jc.step(0.0, sample, p, w).copy())   # step reuses its buffer
+        applied = queue.pop(0)
+        acc = m_inv @ applied
+        p, w = p + h * w + 0.5 * h * h * acc, w + h * acc
+        x = a @ x
+        np.testing.assert_allclose(x[:7], p, atol=1e-12)
+        np.testing.assert_allclose(x[7:14], w, atol=1e-10)
+
+
+def test_per_joint_stability_does_not_imply_coupled_stability(workspace):
+    # The previous real-time gains: designed joint by joint for 8 periods of delay, every
+    # joint's loop stable with a gain margin of 2 - and the coupled loop unstable at nominal
+    # gains from 4 periods on (the knee-ankle mode that saturated real-time runs).
+    old = ([126.4, 1269.0, 3.697, 218.2, 14.61, 7.484, 2.682],
+           [221.9, 6723.0, 2.685, 957.1, 66.42, 27.01, 9.37],
+           [23.99, 79.87, 1.697, 16.58, 1.071, 0.6913, 0.256])
+    for j in range(7):
+        r = gains.analyse_pid('j', old[0][j], old[1][j], old[2][j], workspace.j_min[j],
+                              workspace.j_max[j], 1e-3, delay=8)
+        assert r.stable and r.gain_margin >= 2.0
+    c = gains.coupled_worst(*old, workspace.inverse, 1e-3, [4], factors=(1.0,),
+                            first_unstable=True)
+    assert not c.stable
+
+
 def test_small_step_poles_map_to_continuous_ones():
     omega, j, h = 20.0, 0.3, 1e-5
     kp, ki, kv = gains.pid_gains(omega, j)
@@ -57,7 +102,7 @@ def test_small_step_poles_map_to_continuous_ones():
     (gains.DESIGN_DELAY, DESIGNED, 'default.yaml'),
     (gains.REALTIME_DELAY, DESIGNED_REALTIME, 'realtime.yaml')])
 def test_shipped_gains_are_the_design(workspace, delay, shipped, path):
-    designed = gains.design_all(*workspace, 1e-3, 1e-2, delay=delay)
+    designed = gains.design_all(workspace, 1e-3, 1e-2, delay=delay)
     config = load_config(CONFIG / path)
     for node, values in designed.items():
         for name, value in values.items():
@@ -67,37 +112,43 @@ def test_shipped_gains_are_the_design(workspace, delay, shipped, path):
                                        err_msg=f'{path} {node}.{name}')
 
 
-def test_realtime_gains_tolerate_eight_periods_of_delay(workspace):
-    jc = DESIGNED_REALTIME['joint_controller']
-    for j in range(7):
-        r = gains.analyse_pid('j', jc['kp'][j], jc['ki'][j], jc['kv'][j], *
-                              (w[j] for w in workspace), 1e-3, delay=gains.REALTIME_DELAY)
-        assert r.stable and r.gain_margin >= 2.0
-        fast = DESIGNED['joint_controller']
-        r = gains.analyse_pid('j', fast['kp'][j], fast['ki'][j], fast['kv'][j], *
-                              (w[j] for w in workspace), 1e-3, delay=gains.REALTIME_DELAY)
-        assert not r.stable        # why real time needs its own set (docs/gains.md)
+def test_realtime_gains_tolerate_the_real_time_delays(workspace):
+    rt, fast = DESIGNED_REALTIME['joint_controller'], DESIGNED['joint_controller']
+    gain = [rt[k] for k in ('kp', 'ki', 'kv')]
+    assert gains.coupled_check(*gain, workspace, 1e-3, delay=gains.REALTIME_DELAY).stable
+    # at nominal gains, up to 8 periods late on the subject the gains are tuned for
+    tuned = [i for i in range(len(workspace.inverse)) if i not in set(workspace.nominal)]
+    assert gains.coupled_worst(*gain, workspace.inverse, 1e-3, range(9), factors=(1.0,),
+                               poses=tuned, first_unstable=True).stable
+    # why real time needs its own set (docs/gains.md)
+    assert not gains.coupled_worst(fast['kp'], fast['ki'], fast['kv'], workspace.inverse, 1e-3,
+                                   [gains.REALTIME_DELAY], first_unstable=True).stable
 
 
 def test_shipped_gains_are_robustly_stable(workspace):
     cfg = load_config()
-    j_min, j_max = workspace
     jc = cfg['joint_controller']
     for j in range(7):
-        r = gains.analyse_pid('j', jc['kp'][j], jc['ki'][j], jc['kv'][j], j_min[j], j_max[j],
-                              1e-3)
+        r = gains.analyse_pid('j', jc['kp'][j], jc['ki'][j], jc['kv'][j], workspace.j_min[j],
+                              workspace.j_max[j], 1e-3)
         assert r.stable and r.gain_margin >= 2.0 and r.lower_margin <= 0.5
         m = gains.analyse_model('j', cfg['model_node']['kp'][j], cfg['model_node']['kv'][j],
                                 1e-2)
         assert m.stable and m.gain_margin >= 2.0
+    assert gains.coupled_check(jc['kp'], jc['ki'], jc['kv'], workspace, 1e-3).stable
 
 
 def test_table5_gains_are_unstable_as_sampled_loops(workspace):
-    j_min, j_max = workspace
+    j_min, j_max = workspace.j_min, workspace.j_max
     for j in range(7):
         r = gains.analyse_pid('j', PAPER_PID[0][j], PAPER_PID[1][j], PAPER_PID[2][j],
-                              j_min[j], j_max[j], 1e-3)
+                              j_min[j], j_max[j], 1e-3, delay=1)
         assert not r.stable
+        r = gains.analyse_pid('j', PAPER_PID[0][j], PAPER_PID[1][j], PAPER_PID[2][j],
+                              j_min[j], j_max[j], 1e-3, delay=0)
+        assert r.stable == (j == 3)      # knee flexion alone (Kv = 300) survives no delay ...
+    assert not gains.coupled_worst(*PAPER_PID, workspace.inverse, 1e-3, [0], factors=(1.0,),
+                                   first_unstable=True).stable   # ... but not coupled
     assert not gains.analyse_model('j', 500.0, 7500.0, 1e-2).stable
     assert not gains.analyse_model('j', 7500.0, 500.0, 1e-2).stable   # swapped: still not
     # ... while in continuous time (Tables 3-4) any positive gains are stable:
