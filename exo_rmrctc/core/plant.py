@@ -14,6 +14,8 @@ is, so the step is well posed even at omega_brk = 0.01 rad/s, where F rises at ~
 per rad/s near zero velocity, a stiffness no explicit 1 kHz scheme survives.
 """
 
+import math
+
 from numba import njit
 import numpy as np
 
@@ -21,15 +23,18 @@ from exo_rmrctc.core import rigid_body
 from exo_rmrctc.core.friction import friction_kernel
 from exo_rmrctc.core.friction import friction_potential_kernel
 from exo_rmrctc.core.kinematics import N_JOINTS
+from exo_rmrctc.core.kinematics import position_limits
 
 __all__ = ['Plant', 'plant_step_kernel', 'reference_step_kernel']
 
 _MAX_SUBSTEPS = 1024
 RESIDUAL_TOL = 1e-9   # N m
+STOP_MARGIN_DEG = 5.0     # end stops this far beyond each range of motion
+STOP_PENETRATION = 0.05   # rad pressed into a stop by the actuator at full torque
 
 
 @njit(cache=True)
-def _objective(m, v0, v1, rhs, hs, t_brk, t_c, w_brk, f):
+def _objective(m, v0, v1, rhs, hs, t_brk, t_c, w_brk, f, viscous):
     n = v0.shape[0]
     quad = 0.0
     lin = 0.0
@@ -37,14 +42,17 @@ def _objective(m, v0, v1, rhs, hs, t_brk, t_c, w_brk, f):
         di = v1[i] - v0[i]
         for j in range(n):
             quad += di * m[i, j] * (v1[j] - v0[j])
-        lin += rhs[i] * v1[i]
+        lin += rhs[i] * v1[i] - 0.5 * viscous[i] * v1[i] * v1[i]
     return 0.5 * quad / hs - lin + friction_potential_kernel(v1, t_brk, t_c, w_brk, f)
 
 
 @njit(cache=True)
 def plant_step_kernel(params, t_brk, t_c, w_brk, f, neg_slope, q, v, command, limit, h, n_min,
-                      applied, friction_out):
-    """Advance (q, v) in place over h with the command, saturated at +-limit, held.
+                      applied, friction_out, external, viscous):
+    """Advance (q, v) in place over h with the command, saturated at +-limit, plus the
+    external torque (the end stops, not saturated), both held, and a per-joint viscous
+    torque -viscous v+ taken implicitly (the end stops' damping and spring rate, which would
+    be unstable explicitly along the leg's directions of tiny inertia).
 
     applied: the saturated torque (N m); friction_out: mean friction torque over the period
     (N m), i.e. its impulse / h. Returns the number of substeps used.
@@ -71,7 +79,7 @@ def plant_step_kernel(params, t_brk, t_c, w_brk, f, neg_slope, q, v, command, li
     hs = h / n_sub
     rhs = np.empty(n)
     for i in range(n):
-        rhs[i] = tau[i] - bias[i]
+        rhs[i] = tau[i] + external[i] - bias[i]
     fr = np.empty(n)
     slope = np.empty(n)
     jac = np.empty((n, n))
@@ -94,15 +102,15 @@ def plant_step_kernel(params, t_brk, t_c, w_brk, f, neg_slope, q, v, command, li
                 for j in range(n):
                     s += m[i, j] * (v[j] - v0[j])
                     jac[i, j] = m[i, j]
-                resid[i] = -(s - hs * (rhs[i] - fr[i]))
+                resid[i] = -(s - hs * (rhs[i] - fr[i] - viscous[i] * v[i]))
                 worst = max(worst, abs(resid[i]))
                 # Falling (Stribeck) slopes are left out of the Newton matrix: it stays
                 # positive definite, so the step is a descent direction of the objective.
-                jac[i, i] += hs * max(slope[i], 0.0)
+                jac[i, i] += hs * (max(slope[i], 0.0) + viscous[i])
             if worst <= tol:
                 break
             rigid_body.cholesky_solve(jac, resid, dv)
-            base = _objective(m, v0, v, rhs, hs, t_brk, t_c, w_brk, f)
+            base = _objective(m, v0, v, rhs, hs, t_brk, t_c, w_brk, f, viscous)
             slope_dir = 0.0
             for i in range(n):
                 slope_dir -= resid[i] * dv[i] / hs
@@ -112,7 +120,7 @@ def plant_step_kernel(params, t_brk, t_c, w_brk, f, neg_slope, q, v, command, li
                     trial[i] = v[i] + alpha * dv[i]
                 # Armijo, allowing for rounding: near the solution the decrease Newton
                 # promises is below the objective's own rounding error.
-                if _objective(m, v0, trial, rhs, hs, t_brk, t_c, w_brk, f) <= \
+                if _objective(m, v0, trial, rhs, hs, t_brk, t_c, w_brk, f, viscous) <= \
                         base + 1e-4 * alpha * slope_dir + 1e-13 * (1.0 + abs(base)):
                     break
                 alpha *= 0.5
@@ -182,9 +190,14 @@ class Plant:
     dt : s; effort_limit : (7,) N m actuator saturation; substeps_min : fewest substeps
     reference_steps : if > 0, integrate instead with ``reference_step_kernel`` (RK4, that many
         steps per period): the slow accuracy reference used to validate the implicit plant
+    end_stops : model the joints' end stops (default): STOP_MARGIN beyond each range of
+        motion, a spring of effort_limit / STOP_PENETRATION (the actuator at full torque
+        presses 3 deg into the stop) with critical damping while moving into it. An unstable
+        or wrong command then gives bounded, physical motion.
     """
 
-    def __init__(self, model, friction, dt, effort_limit, substeps_min=1, reference_steps=0):
+    def __init__(self, model, friction, dt, effort_limit, substeps_min=1, reference_steps=0,
+                 end_stops=True):
         self.reference_steps = int(reference_steps)
         self.model = model
         self.friction = friction
@@ -198,7 +211,16 @@ class Plant:
         self._neg_slope = np.ascontiguousarray(friction.max_negative_slope())
         self.applied = np.zeros(N_JOINTS)
         self.friction_torque = np.zeros(N_JOINTS)
+        self.stop_torque = np.zeros(N_JOINTS)
+        self._stop_viscous = np.zeros(N_JOINTS)
         self.substeps = 0
+        lower, upper = position_limits()
+        margin = math.radians(STOP_MARGIN_DEG)
+        self.stop_lower, self.stop_upper = lower - margin, upper + margin
+        self.stop_stiffness = np.maximum(self.effort_limit, 10.0) / STOP_PENETRATION
+        inertia = np.diag(model.mass_matrix(np.zeros(N_JOINTS)))
+        self.stop_damping = 2.0 * np.sqrt(self.stop_stiffness * inertia)
+        self.end_stops = bool(end_stops)
         self.reset(np.zeros(N_JOINTS))
 
     def reset(self, q0, qd0=None):
@@ -214,15 +236,36 @@ class Plant:
         self.q, self.qd = state[0], state[1]
         self.applied[:], self.friction_torque[:] = state[2], state[3]
 
+    def _end_stops(self, h):
+        """The end stops over the coming period h, linear in the end velocity v+:
+        -k (q + h (v + v+) / 2 - stop) - c v+ (c while moving in), split into the held part
+        (self.stop_torque) and the implicit rate on v+ (self._stop_viscous)."""
+        below = np.minimum(self.q - self.stop_lower, 0.0)
+        above = np.maximum(self.q - self.stop_upper, 0.0)
+        inside = (below < 0) | (above > 0)
+        into = ((below < 0) & (self.qd < 0)) | ((above > 0) & (self.qd > 0))
+        k = np.where(inside, self.stop_stiffness, 0.0)
+        self.stop_torque[:] = -k * (below + above + 0.5 * h * self.qd)
+        self._stop_viscous[:] = 0.5 * h * k + np.where(into, self.stop_damping, 0.0)
+
     def step(self, tau, h=None):
         """Apply tau (7,) N m, saturated at the actuator limits, over h s (default: dt)."""
         h = self.dt if h is None else float(h)
         t_brk, t_c, w_brk, f = self._fric
+        if self.end_stops and (np.any(self.q < self.stop_lower) or
+                               np.any(self.q > self.stop_upper)):
+            self._end_stops(h)
+        else:
+            self.stop_torque[:] = 0.0
+            self._stop_viscous[:] = 0.0
         if self.reference_steps:
             np.clip(tau, -self.effort_limit, self.effort_limit, out=self.applied)
             qd0 = self.qd.copy()
+            # (the stops' implicit rate acts on the period-start velocity here: the RK4
+            # reference is for validation inside the range of motion)
             reference_step_kernel(self.model.params, t_brk, t_c, w_brk, f, self.q, self.qd,
-                                  self.applied, h, self.reference_steps)
+                                  self.applied + self.stop_torque - self._stop_viscous * self.qd,
+                                  h, self.reference_steps)
             # friction over the period from the RK4 trajectory's momentum balance is not
             # tracked; report the friction at the period's mean velocity instead
             self.friction_torque[:] = self.friction.torque(0.5 * (qd0 + self.qd))
@@ -231,5 +274,6 @@ class Plant:
         self.substeps = plant_step_kernel(self.model.params, t_brk, t_c, w_brk, f,
                                           self._neg_slope, self.q, self.qd, tau,
                                           self.effort_limit, h, self.substeps_min,
-                                          self.applied, self.friction_torque)
+                                          self.applied, self.friction_torque,
+                                          self.stop_torque, self._stop_viscous)
         return self.friction_torque

@@ -1,0 +1,180 @@
+"""What keeps a fault from becoming a torque (docs/safety.md).
+
+Input checks, watchdogs, the e-stop latch, the safe torque and the controller's resume ramp,
+as plain numpy with the caller's clock: the nodes use them, and so can a real driver.
+
+The safe torque is pure damping, ``tau = -D qd`` (clipped to the effort limits), on both the
+controller and the plant / driver side. It is passive (it only removes energy), needs nothing
+but a velocity, has no integrator to wind up and no set point that a stale or wrong state
+could make it chase; the leg settles slowly under gravity, as with a braked exoskeleton's
+short-circuited motors. Holding a position would need a trusted position and a gravity model
+exactly when the inputs are not trusted.
+"""
+import numpy as np
+
+__all__ = ['REASONS', 'Rejects', 'match_names', 'check_state', 'check_array', 'Watchdog',
+           'EStop', 'damping_torque', 'Supervisor', 'MAX_VELOCITY', 'MAX_POSITION']
+
+# Why an input was dropped: every reason has its own count in /diagnostics.
+REASONS = ('empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
+           'stamp_backwards', 'stamp_too_old')
+MAX_VELOCITY = 50.0         # rad/s: beyond any human joint (about 20 rad/s at most)
+MAX_POSITION = 2 * np.pi    # rad: beyond any range of motion, end stops included
+
+
+class Rejects:
+    """Counts of dropped inputs per reason."""
+
+    def __init__(self):
+        self.counts = dict.fromkeys(REASONS, 0)
+
+    def add(self, reason):
+        self.counts[reason] += 1
+
+    @property
+    def total(self):
+        return sum(self.counts.values())
+
+    def summary(self, prefix):
+        out = {f'{prefix}_rejected': self.total}
+        out.update({f'{prefix}_rejected_{k}': v for k, v in self.counts.items() if v})
+        return out
+
+
+def match_names(expected, names):
+    """Index of every expected joint in `names`, or None unless `names` holds each expected
+    joint exactly once and nothing else (a missing, unknown or repeated name)."""
+    names = list(names)
+    if len(names) != len(expected) or set(names) != set(expected):
+        return None
+    return [names.index(n) for n in expected]
+
+
+def check_state(expected, names, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns):
+    """(reason or None, order) for a joint state: names, lengths, finite, in range, a stamp
+    after the last accepted one and not older than max_age_ns (0: no age limit)."""
+    if len(names) == 0 and len(q) == 0:
+        return 'empty', None
+    order = match_names(expected, names)
+    if order is None:
+        return 'joint_names', None
+    q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    if q.shape != (len(expected),) or qd.shape != q.shape:
+        return 'wrong_length', None
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        return 'non_finite', None
+    if np.any(np.abs(q) > MAX_POSITION) or np.any(np.abs(qd) > MAX_VELOCITY):
+        return 'out_of_range', None
+    if last_stamp_ns is not None and stamp_ns <= last_stamp_ns:
+        return 'stamp_backwards', None
+    if max_age_ns and now_ns - stamp_ns > max_age_ns:
+        return 'stamp_too_old', None
+    return None, order
+
+
+def check_array(data, n, bound):
+    """Reason or None for an array input of n values, each finite and within +-bound."""
+    data = np.asarray(data, dtype=float)
+    if data.size == 0:
+        return 'empty'
+    if data.shape != (n,):
+        return 'wrong_length'
+    if not np.all(np.isfinite(data)):
+        return 'non_finite'
+    if np.any(np.abs(data) > bound):
+        return 'out_of_range'
+    return None
+
+
+class Watchdog:
+    """Expired when nothing was fed for longer than timeout (s), or never fed."""
+
+    def __init__(self, timeout):
+        if not timeout > 0:
+            raise ValueError(f'watchdog timeout must be > 0 s (timeout: {timeout})')
+        self.timeout = float(timeout)
+        self.last = None
+        self.expirations = 0
+        self._expired = True
+
+    def feed(self, t):
+        self.last = t
+
+    def expired(self, t):
+        now = self.last is None or t - self.last > self.timeout
+        if now and not self._expired:
+            self.expirations += 1
+        self._expired = now
+        return now
+
+    def age(self, t):
+        return None if self.last is None else t - self.last
+
+
+class EStop:
+    """Latched emergency stop. A true message engages it; it stays engaged until reset() is
+    called while the last message received is false (the stop button released)."""
+
+    def __init__(self):
+        self.engaged = False
+        self.asserted = False
+        self.engagements = 0
+
+    def on_message(self, value):
+        self.asserted = bool(value)
+        if self.asserted and not self.engaged:
+            self.engaged = True
+            self.engagements += 1
+
+    def reset(self):
+        """(done, why)."""
+        if self.asserted:
+            return False, 'e-stop still asserted: publish false on /exo/estop first'
+        if not self.engaged:
+            return True, 'e-stop was not engaged'
+        self.engaged = False
+        return True, 'e-stop reset'
+
+
+def damping_torque(qd, damping, effort_limit):
+    """The safe torque: -D qd, clipped to the effort limits (N m)."""
+    return np.clip(-np.asarray(damping) * np.asarray(qd), -np.asarray(effort_limit),
+                   np.asarray(effort_limit))
+
+
+class Supervisor:
+    """The joint controller's mode: 'running', 'safe' (an input timed out) or 'estop', with a
+    ramp back from the safe torque to control when the inputs return.
+
+    command(t, healthy, estop, control, qd): the torque to send at time t (s); `control` is
+    called for the control torque and only when it is used; when control resumes the
+    controller's integral is reset first (reset()) and the torque blends linearly from the
+    safe torque to the control torque over ramp_s.
+    """
+
+    def __init__(self, damping, effort_limit, ramp_s, reset):
+        self.damping = np.asarray(damping, dtype=float)
+        self.effort_limit = np.asarray(effort_limit, dtype=float)
+        self.ramp_s = float(ramp_s)
+        self._reset = reset
+        self.mode = 'safe'
+        self.resumed_at = None
+        self.safe_entries = 0
+
+    def command(self, t, healthy, estop, control, qd):
+        safe = damping_torque(qd, self.damping, self.effort_limit)
+        if estop or not healthy:
+            if self.mode == 'running':
+                self.safe_entries += 1
+            self.mode = 'estop' if estop else 'safe'
+            return safe
+        if self.mode != 'running':
+            self._reset()
+            self.resumed_at = t
+            self.mode = 'running'
+        tau = control()
+        alpha = 1.0 if self.ramp_s <= 0 else min(1.0, (t - self.resumed_at) / self.ramp_s)
+        if alpha < 1.0:
+            tau = alpha * tau + (1.0 - alpha) * safe
+        return tau
+

@@ -1,0 +1,156 @@
+"""The safety logic (core/safety.py) and the plant's end stops."""
+import math
+
+import numpy as np
+import pytest
+
+from exo_rmrctc.core import safety
+from exo_rmrctc.core.anthropometry import Subject
+from exo_rmrctc.core.dynamics import LowerLimbModel
+from exo_rmrctc.core.friction import FrictionModel
+from exo_rmrctc.core.kinematics import DEFAULT_EFFORT_LIMIT
+from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.plant import Plant
+
+NAMES = list(JOINT_NAMES)
+GOOD = (NAMES, np.zeros(7), np.zeros(7))
+
+
+@pytest.mark.parametrize('names, q, qd, stamp, reason', [
+    ([], [], [], 10, 'empty'),
+    (NAMES[:6], np.zeros(6), np.zeros(6), 10, 'joint_names'),          # missing
+    (NAMES[:6] + ['elbow'], np.zeros(7), np.zeros(7), 10, 'joint_names'),  # unknown
+    (NAMES[:6] + NAMES[:1], np.zeros(7), np.zeros(7), 10, 'joint_names'),  # repeated
+    (NAMES, np.zeros(6), np.zeros(7), 10, 'wrong_length'),
+    (NAMES, np.zeros(7), np.zeros(8), 10, 'wrong_length'),
+    (NAMES, [0, 0, math.nan, 0, 0, 0, 0], np.zeros(7), 10, 'non_finite'),
+    (NAMES, np.zeros(7), [0, 0, 0, math.inf, 0, 0, 0], 10, 'non_finite'),
+    (NAMES, [0, 0, 0, 1e6, 0, 0, 0], np.zeros(7), 10, 'out_of_range'),
+    (NAMES, np.zeros(7), np.full(7, 1e3), 10, 'out_of_range'),
+    (NAMES, np.zeros(7), np.zeros(7), 5, 'stamp_backwards'),
+    (NAMES, np.zeros(7), np.zeros(7), 6, 'stamp_backwards'),         # a repeat
+    (NAMES, np.zeros(7), np.zeros(7), -100, 'stamp_backwards'),
+])
+def test_bad_states_are_rejected_with_their_reason(names, q, qd, stamp, reason):
+    got, order = safety.check_state(NAMES, names, q, qd, stamp, 6, 10, 1000)
+    assert (got, order) == (reason, None)
+
+
+def test_a_permuted_state_is_matched_by_name_and_old_ones_are_rejected():
+    names = NAMES[::-1]
+    reason, order = safety.check_state(NAMES, names, np.arange(7.0), np.zeros(7), 100, 50,
+                                       120, 1000)
+    assert reason is None
+    np.testing.assert_array_equal(np.arange(7.0)[order], np.arange(7.0)[::-1])
+    assert safety.check_state(NAMES, *GOOD, 100, 50, 1200, 1000)[0] == 'stamp_too_old'
+    assert safety.check_state(NAMES, *GOOD, 100, 50, 10**12, 0)[0] is None   # no age limit
+
+
+@pytest.mark.parametrize('data, reason', [
+    ([], 'empty'), (np.zeros(6), 'wrong_length'), (np.zeros((7, 1)), 'wrong_length'),
+    ([0, 0, 0, math.nan, 0, 0, 0], 'non_finite'), ([0, 0, 0, 0, 0, 0, 1e9], 'out_of_range'),
+    (np.full(7, 10.0), None)])
+def test_arrays_are_checked(data, reason):
+    assert safety.check_array(data, 7, 1000.0) == reason
+
+
+def test_rejects_are_counted_per_reason():
+    r = safety.Rejects()
+    for reason in ('empty', 'non_finite', 'non_finite'):
+        r.add(reason)
+    assert r.summary('commands') == {'commands_rejected': 3, 'commands_rejected_empty': 1,
+                                     'commands_rejected_non_finite': 2}
+
+
+def test_watchdog_expires_after_its_timeout_and_counts_expirations():
+    w = safety.Watchdog(0.05)
+    assert w.expired(0.0)                # never fed
+    w.feed(1.0)
+    assert not w.expired(1.04)
+    assert w.expired(1.0501)
+    w.feed(2.0)
+    assert not w.expired(2.01)
+    assert w.expired(2.2) and w.expired(2.3)
+    assert w.expirations == 2            # one per episode, not per check
+    with pytest.raises(ValueError, match='timeout'):
+        safety.Watchdog(0.0)
+
+
+def test_estop_latches_until_released_and_reset():
+    e = safety.EStop()
+    e.on_message(True)
+    e.on_message(False)                  # releasing the button does not clear it ...
+    assert e.engaged
+    e.on_message(True)
+    done, why = e.reset()                # ... nor does a reset while it is asserted
+    assert not done and 'asserted' in why and e.engaged
+    e.on_message(False)
+    assert e.reset()[0] and not e.engaged
+    assert e.engagements == 1            # the second true came while engaged
+
+
+def test_safe_torque_is_clipped_damping():
+    tau = safety.damping_torque([1.0, -2.0, 100.0], [3.0, 3.0, 3.0], [50.0, 50.0, 50.0])
+    np.testing.assert_allclose(tau, [-3.0, 6.0, -50.0])
+
+
+def test_supervisor_goes_safe_and_ramps_back_with_the_integral_reset():
+    resets = []
+    sup = safety.Supervisor(np.full(7, 2.0), np.full(7, 100.0), 0.1,
+                            reset=lambda: resets.append(1))
+    qd = np.full(7, 0.5)
+    control = np.full(7, 10.0)
+    calls = []
+
+    def ctrl():
+        calls.append(1)
+        return control
+
+    np.testing.assert_allclose(sup.command(0.0, False, False, ctrl, qd), -1.0)
+    assert sup.mode == 'safe' and not calls          # control is not even computed
+    tau0 = sup.command(1.0, True, False, ctrl, qd)   # inputs back: reset, start the ramp
+    assert sup.mode == 'running' and resets == [1]
+    np.testing.assert_allclose(tau0, -1.0)           # no jump
+    np.testing.assert_allclose(sup.command(1.05, True, False, ctrl, qd), 4.5)
+    np.testing.assert_allclose(sup.command(1.2, True, False, ctrl, qd), 10.0)
+    # the ramp is monotone between the two torques
+    assert sup.command(1.3, True, True, ctrl, qd)[0] == -1.0 and sup.mode == 'estop'
+    assert sup.safe_entries == 1
+
+
+@pytest.fixture(scope='module')
+def plant():
+    model = LowerLimbModel(Subject.paper())
+    friction = FrictionModel.from_peak_torque(np.full(7, 5.0), 0.1)
+    return Plant(model, friction, 1e-3, DEFAULT_EFFORT_LIMIT)
+
+
+def test_end_stops_bound_a_runaway_command(plant):
+    # Full torque on every joint for 3 s: without the stops the leg would spin; with them
+    # every joint comes to rest within the stop's penetration of its end stop.
+    lower, upper = position_limits()
+    plant.reset(np.zeros(7))
+    limit = np.asarray(DEFAULT_EFFORT_LIMIT)
+    for _ in range(3000):
+        plant.step(limit)
+    beyond = plant.q - plant.stop_upper
+    assert np.all(plant.q > upper)                       # it did reach the stops ...
+    assert np.all(beyond < 0.1), np.degrees(beyond)      # ... and stayed in them
+    assert np.abs(plant.qd).max() < 0.5
+    assert np.all(np.isfinite(plant.q))
+    plant.reset(np.zeros(7))
+    for _ in range(3000):
+        plant.step(-limit)
+    assert np.all(plant.stop_lower - plant.q < 0.1)
+
+
+def test_end_stops_do_nothing_inside_the_range(plant):
+    model = plant.model
+    free = Plant(model, plant.friction, 1e-3, DEFAULT_EFFORT_LIMIT, end_stops=False)
+    for p in (plant, free):
+        p.reset(np.radians([10, 30, 5, -40, 5, 10, 5]))
+    for _ in range(200):
+        for p in (plant, free):
+            p.step(model.gravity(p.q) + 0.5)
+    np.testing.assert_array_equal(plant.q, free.q)
