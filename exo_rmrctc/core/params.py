@@ -60,6 +60,12 @@ DESIGNED_REALTIME = {
 }
 
 
+# The safe torque's damping, N m s/rad: enough to stop a swinging limb in well under a second,
+# low enough on the light distal joints (knee rotation, ankle) to stay stable with several
+# periods of delay along the leg's lightest inertia direction (docs/safety.md).
+SAFE_DAMPING = [10.0, 10.0, 2.0, 5.0, 0.3, 0.5, 0.2]
+
+
 def _f7(name, default, description, lo=-math.inf, hi=math.inf, unit='', allow_empty=False):
     return Param(name, 'float[]', list(default), description, lo=lo, hi=hi, length=7, unit=unit,
                  allow_empty=allow_empty)
@@ -118,6 +124,9 @@ NODES = {
             unit='1/s'),
         Param('include_coriolis', 'bool', False, 'add V to the model (MRCTC); RMRCTC omits it',
               read_only=True),
+        Param('reference_timeout_s', 'float', 0.1, 'real time: with no valid reference for '
+              'this long the model holds its last position at rest', lo=1e-3, hi=10,
+              read_only=True, unit='s'),
     ),
     'joint_controller': (
         _f7('kp', DESIGNED['joint_controller']['kp'], 'loop 2 PID proportional gain', lo=0,
@@ -129,6 +138,20 @@ NODES = {
         _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'command saturation (anti-windup)', lo=0,
             unit='N m'),
         Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54)'),
+        Param('max_state_age_s', 'float', 0.02, 'real time: a joint state older than this '
+              '(its stamp against this node clock) is dropped as stale', lo=1e-4, hi=1,
+              read_only=True, unit='s'),
+        Param('state_timeout_s', 'float', 0.05, 'real time: a gap this long between valid '
+              'joint states means safe mode, then a ramped resume', lo=1e-3, hi=1,
+              read_only=True, unit='s'),
+        Param('model_timeout_s', 'float', 0.05, 'a model tick older than this at the state '
+              'stamp means safe mode (the model node has stopped)', lo=1e-3, hi=10,
+              read_only=True, unit='s'),
+        _f7('safe_damping', SAFE_DAMPING, 'safe torque -D qd in safe mode and under e-stop '
+            '(docs/safety.md)', lo=0, unit='N m s/rad'),
+        Param('resume_ramp_s', 'float', 0.2, 'leaving safe mode: the torque blends from the '
+              'safe torque to control over this time, integral reset', lo=0, hi=10,
+              read_only=True, unit='s'),
     ),
     'plant_simulator': (
         Param('plant_subject', 'str', 'model', "'model': the controller's subject; or Table 5 "
@@ -155,6 +178,13 @@ NODES = {
               hi=1000, read_only=True),
         Param('start_paused', 'bool', True, 'hold still (publishing the state) until the '
               '~/start service is called, as brakes would', read_only=True),
+        Param('command_timeout_s', 'float', 0.05, 'real time: with no valid command for this '
+              'long the actuators apply the safe torque', lo=1e-3, hi=10, read_only=True,
+              unit='s'),
+        _f7('safe_damping', SAFE_DAMPING, 'safe torque -D qd on command timeout and under '
+            'e-stop (docs/safety.md)', lo=0, unit='N m s/rad'),
+        Param('end_stops', 'bool', True, 'model the joint end stops, 5 deg beyond each range '
+              'of motion', read_only=True),
     ),
     'recorder': (
         Param('path', 'str', '', 'MCAP file to write (required)', read_only=True),

@@ -72,16 +72,17 @@ def check_state(expected, names, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age
     return None, order
 
 
-def check_array(data, n, bound):
-    """Reason or None for an array input of n values, each finite and within +-bound."""
+def check_array(data, n, bound, stamped=False):
+    """Reason or None for an array input of n values, each finite and within +-bound; with
+    stamped, data[0] is a time stamp (s, finite, >= 0) and n counts the values after it."""
     data = np.asarray(data, dtype=float)
     if data.size == 0:
         return 'empty'
-    if data.shape != (n,):
+    if data.shape != (n + int(stamped),):
         return 'wrong_length'
     if not np.all(np.isfinite(data)):
         return 'non_finite'
-    if np.any(np.abs(data) > bound):
+    if np.any(np.abs(data[int(stamped):]) > bound) or (stamped and data[0] < 0):
         return 'out_of_range'
     return None
 
@@ -149,7 +150,8 @@ class Supervisor:
     command(t, healthy, estop, control, qd): the torque to send at time t (s); `control` is
     called for the control torque and only when it is used; when control resumes the
     controller's integral is reset first (reset()) and the torque blends linearly from the
-    safe torque to the control torque over ramp_s.
+    safe torque to the control torque over ramp_s. It starts running (the plant starts
+    braked, and lockstep runs must equal the offline simulator from the first step).
     """
 
     def __init__(self, damping, effort_limit, ramp_s, reset):
@@ -157,8 +159,8 @@ class Supervisor:
         self.effort_limit = np.asarray(effort_limit, dtype=float)
         self.ramp_s = float(ramp_s)
         self._reset = reset
-        self.mode = 'safe'
-        self.resumed_at = None
+        self.mode = 'running'
+        self.resumed_at = -np.inf
         self.safe_entries = 0
 
     def command(self, t, healthy, estop, control, qd):

@@ -168,12 +168,12 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0,
     params = out / 'params.yaml'
     params.write_text(config.to_yaml())
     env = ros_environment(domain_id, discovery_range)
-    recorder = ['-p', f'path:={bag}']
-    if lockstep:
-        # the graph then runs as fast as it can: the recorder must not be starved by the
-        # SCHED_FIFO control threads (in real time it keeps up, and priority would delay
-        # their DDS threads instead)
-        recorder += ['-p', f'realtime_priority:={LOCKSTEP_RECORDER_PRIORITY}']
+    # In lockstep the graph runs as fast as it can: the recorder must not be starved by the
+    # SCHED_FIFO control threads. In real time it keeps up at normal priority, and a priority
+    # would delay the control processes instead. Always explicit: the parameter file's "/**"
+    # realtime_priority (80, for the control loops) would otherwise reach the recorder too.
+    recorder = ['-p', f'path:={bag}', '-p', 'realtime_priority:='
+                f'{LOCKSTEP_RECORDER_PRIORITY if lockstep else 0}']
     graph = Graph(params, out / 'logs', env, lockstep=lockstep, extra={'recorder': recorder})
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     rclpy.init(args=None)

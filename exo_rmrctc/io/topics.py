@@ -45,6 +45,10 @@ TOPICS = (
           's; N m'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'every node', '1 Hz',
           'loop rate, period p50/p99/max, overruns, input ages, rejected messages, mode', '-'),
+    Topic('/exo/estop', 'std_msgs/msg/Bool', 'the operator (a button, a supervisor, '
+          '`exo-rmrctc estop`)', 'on change', 'data: true engages the e-stop (latched until '
+          '~/reset_estop on joint_controller and plant_simulator, with false published)', '-',
+          qos='reliable, transient local, keep last 1'),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
           'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's'),
 )

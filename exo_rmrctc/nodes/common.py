@@ -32,7 +32,8 @@ from exo_rmrctc.core.params import SHARED
 from exo_rmrctc.core.params import validate
 
 __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
-           'labelled_array', 'now_ns', 'gain_callbacks', 'set_realtime_priority', 'PeriodStats']
+           'labelled_array', 'now_ns', 'gain_callbacks', 'set_realtime_priority', 'PeriodStats',
+           'ESTOP_QOS', 'estop_interface']
 
 # Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
 # has not acknowledged once its keep-last history is full, and the recorder (five topics)
@@ -40,6 +41,10 @@ __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnosti
 # is one second at 1 kHz. A reliable publisher also matches best-effort subscribers.
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# /exo/estop: latched, so a node that starts (or restarts) after the stop was pressed sees it.
+ESTOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 _KINDS = {'float': 3, 'int': 2, 'bool': 1, 'str': 4, 'float[]': 8, 'str[]': 9}
 _EMPTY = {'float[]': [0.0], 'str[]': ['']}
@@ -112,15 +117,47 @@ def gain_callbacks(node, section, names, apply):
     node.add_post_set_parameters_callback(post_set)
 
 
-def set_realtime_priority(priority):
-    """SCHED_FIFO for the calling thread (Linux); returns the policy obtained, as text."""
+def estop_interface(node, estop):
+    """Subscribe `estop` (core.safety.EStop) to /exo/estop and offer ~/reset_estop
+    (std_srvs/Trigger): the reset succeeds only once false has been published."""
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+
+    def on_estop(msg):
+        was = estop.engaged
+        estop.on_message(msg.data)
+        if estop.engaged and not was:
+            node.get_logger().error('E-STOP engaged: safe torque until ~/reset_estop')
+
+    def on_reset(_request, response):
+        response.success, response.message = estop.reset()
+        node.get_logger().warning(f'reset_estop: {response.message}')
+        return response
+
+    node.create_subscription(Bool, '/exo/estop', on_estop, ESTOP_QOS)
+    node.create_service(Trigger, '~/reset_estop', on_reset)
+
+
+def set_realtime_priority(priority, all_threads=False):
+    """SCHED_FIFO for the calling thread (Linux), or with all_threads for every thread of the
+    process that exists now: the DDS middleware's receive and event threads too, which carry
+    every message to the executor and, left at normal priority next to the SCHED_FIFO loops
+    on two cores, delivered commands 50 ms late at times. Returns the policy obtained, as
+    text."""
     if priority <= 0:
         return 'normal (realtime_priority 0)'
+    threads = [0]
+    if all_threads:
+        try:
+            threads = [int(t) for t in os.listdir('/proc/self/task')]
+        except OSError:
+            pass
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        for tid in threads:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
     except (AttributeError, OSError) as exc:
         return f'normal (SCHED_FIFO {priority} refused: {exc})'
-    return f'SCHED_FIFO {priority}'
+    return f'SCHED_FIFO {priority}' + (f', all {len(threads)} threads' if all_threads else '')
 
 
 def now_ns(node):

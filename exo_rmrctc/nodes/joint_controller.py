@@ -5,6 +5,14 @@ soon as the state is in, which keeps the state-to-command latency at one round t
 latest /exo/model_state tick, evaluated at the state's stamp; in lockstep it waits for the
 tick that the state's step needs, so the graph computes exactly what the offline simulator
 does. Publishes /effort_controller/commands (N m, configured joint order).
+
+Safety, on its own so that it holds with a real driver (docs/safety.md): every input is
+checked (names, lengths, finite, in range, stamps forward and, in real time, not older than
+max_state_age_s) and dropped with a count per reason. Safe mode, the torque -D qd, when the
+model tick is older than model_timeout_s at the state's stamp, when valid states stopped
+for state_timeout_s, or under the e-stop (/exo/estop, latched until ~/reset_estop). Control
+resumes with the integral reset and the torque ramped from the safe torque over
+resume_ramp_s.
 """
 import time
 
@@ -13,13 +21,16 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from exo_rmrctc.core import safety
 from exo_rmrctc.core.controllers import JointController
 from exo_rmrctc.core.controllers import ModelSample
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.nodes.common import config_for
 from exo_rmrctc.nodes.common import declare_parameters
 from exo_rmrctc.nodes.common import Diagnostics
+from exo_rmrctc.nodes.common import estop_interface
 from exo_rmrctc.nodes.common import gain_callbacks
+from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import PeriodStats
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
@@ -42,7 +53,13 @@ class JointControllerNode(Node):
         self.sample = None
         self.sample_ns = None
         self.pending = None
-        self.rejected = {'joint_states': 0, 'model_state': 0}
+        self.last_state_ns = None
+        self.rejects = {'joint_states': safety.Rejects(), 'model_state': safety.Rejects()}
+        self.model_bound = 10.0 * max(float(np.max(p['effort_limit'])), safety.MAX_POSITION,
+                                      safety.MAX_VELOCITY)
+        self.estop = safety.EStop()
+        self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
+                                            p['resume_ramp_s'], self.controller.reset)
         self.received = {'joint_states': None, 'model_state': None}
         self.commands = 0
         self.stats = PeriodStats(p['base_period_s'])
@@ -51,18 +68,24 @@ class JointControllerNode(Node):
         self.create_subscription(Float64MultiArray, '/exo/model_state', self.on_model, QOS)
         gain_callbacks(self, 'joint_controller', ('kp', 'ki', 'kv'),
                        lambda updates: self.controller.set_gains(**updates))
+        estop_interface(self, self.estop)
         # the executor thread is the control loop: it runs once per state
-        self.scheduling = set_realtime_priority(p['realtime_priority'])
+        self.scheduling = set_realtime_priority(p['realtime_priority'], all_threads=True)
         if not self.scheduling.startswith('SCHED'):
             self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
 
+    def _reject(self, topic, reason):
+        self.rejects[topic].add(reason)
+        self.get_logger().warning(f'{topic} rejected: {reason}', throttle_duration_sec=1.0)
+
     def on_model(self, msg):
         data = np.asarray(msg.data, dtype=float)
-        if data.shape != (1 + 4 * self.n,) or not np.all(np.isfinite(data)):
-            self.rejected['model_state'] += 1
-            self.get_logger().warning('model state rejected', throttle_duration_sec=1.0)
-            return
+        reason = safety.check_array(data, 4 * self.n, self.model_bound, stamped=True)
+        if reason is None and self.sample is not None and data[0] <= self.sample.t:
+            reason = 'stamp_backwards'
+        if reason is not None:
+            return self._reject('model_state', reason)
         blocks = [data[1 + i * self.n:1 + (i + 1) * self.n].copy() for i in range(4)]
         self.sample = ModelSample(data[0], *blocks)
         self.received['model_state'] = time.monotonic()
@@ -70,18 +93,20 @@ class JointControllerNode(Node):
         self.try_command()
 
     def on_state(self, msg):
-        try:
-            order = [list(msg.name).index(name) for name in self.names]
-        except ValueError:
-            order = None
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        realtime = not self.params['lockstep']
+        reason, order = safety.check_state(
+            self.names, msg.name, msg.position, msg.velocity, stamp_ns, self.last_state_ns,
+            now_ns(self), int(self.params['max_state_age_s'] * 1e9) if realtime else 0)
+        if reason is not None:
+            return self._reject('joint_states', reason)
         q = np.asarray(msg.position, dtype=float)
         qd = np.asarray(msg.velocity, dtype=float)
-        if order is None or q.shape != (len(msg.name),) or qd.shape != q.shape \
-                or not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            self.rejected['joint_states'] += 1
-            self.get_logger().warning('joint state rejected', throttle_duration_sec=1.0)
-            return
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        gap = None if self.last_state_ns is None else (stamp_ns - self.last_state_ns) * 1e-9
+        self.last_state_ns = stamp_ns
+        if realtime and gap is not None and gap > self.params['state_timeout_s']:
+            # states stopped for a while: hold the safe torque for this one, ramp back after
+            self.supervisor.command(stamp_ns * 1e-9, False, self.estop.engaged, None, qd)
         self.received['joint_states'] = time.monotonic()
         self.pending = (stamp_ns, np.ascontiguousarray(q[order]),
                         np.ascontiguousarray(qd[order]))
@@ -96,7 +121,10 @@ class JointControllerNode(Node):
             if self.sample_ns != tick * self.base_ns:
                 return                      # the tick this step needs is still on its way
         self.pending = None
-        tau = self.controller.step(stamp_ns * 1e-9, self.sample, q, qd)
+        t = stamp_ns * 1e-9
+        fresh = t - self.sample.t <= self.params['model_timeout_s']
+        tau = self.supervisor.command(t, fresh, self.estop.engaged,
+                                      lambda: self.controller.step(t, self.sample, q, qd), qd)
         msg = Float64MultiArray()
         msg.data = tau.tolist()
         self.pub.publish(msg)
@@ -104,11 +132,13 @@ class JointControllerNode(Node):
         self.stats.record(stamp_ns * 1e-9, stamp_ns * 1e-9, stamp_ns * 1e-9)   # state periods
 
     def diagnostics(self):
-        values = {'mode': 'running' if self.sample is not None else 'waiting for the model',
-                  'commands': self.commands,
-                  'rejected_joint_states': self.rejected['joint_states'],
-                  'rejected_model_state': self.rejected['model_state'],
+        mode = self.supervisor.mode if self.sample is not None else 'waiting for the model'
+        values = {'mode': mode if mode in ('running', 'waiting for the model') else
+                  f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,
+                  'estop_engaged': self.estop.engaged, 'commands': self.commands,
                   'scheduling': self.scheduling}
+        for topic, rejects in self.rejects.items():
+            values.update(rejects.summary(topic))
         for name, when in self.received.items():
             values[f'{name}_age_ms'] = 'never' if when is None else \
                 1e3 * (time.monotonic() - when)

@@ -6,6 +6,12 @@ driver can take its place. Real time: an absolute-deadline loop integrates the t
 its last cycle with the latest command, then publishes the state. Lockstep (`lockstep: true`):
 publishes the state at t_k (and /clock), and when the command computed from it arrives,
 integrates [t_k, t_k+1] in that callback and publishes the next state.
+
+Safety, as a careful driver behaves (docs/safety.md): a command is used only if it has the
+configured length, is finite and within ten times the largest effort limit (else dropped and
+counted per reason); with no valid command for command_timeout_s (real time), or with the
+e-stop engaged (/exo/estop, latched until ~/reset_estop), the actuators apply the safe torque
+-D qd. The plant models the end stops.
 """
 import threading
 import time
@@ -18,12 +24,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from exo_rmrctc.core import safety
 from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.nodes.common import config_for
 from exo_rmrctc.nodes.common import DeadlineLoop
 from exo_rmrctc.nodes.common import declare_parameters
 from exo_rmrctc.nodes.common import Diagnostics
+from exo_rmrctc.nodes.common import estop_interface
 from exo_rmrctc.nodes.common import labelled_array
 from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
@@ -47,13 +55,18 @@ class PlantSimulator(Node):
         self.dt = p['base_period_s']
         self.dt_ns = int(round(self.dt * 1e9))
         self.plant = Plant(setup.plant_model, setup.plant_friction, self.dt, p['effort_limit'],
-                           p['substeps_min'])
+                           p['substeps_min'], end_stops=p['end_stops'])
         q0, qd0, _ = setup.trajectory.sample_at(0.0)
         self.plant.reset(q0, qd0)
         self.plant.warm_up()
         self.command = np.zeros(len(self.names))
         self.commands = 0
-        self.rejected = 0
+        self.rejects = safety.Rejects()
+        self.command_bound = 10.0 * float(np.max(p['effort_limit']))
+        self.watchdog = safety.Watchdog(p['command_timeout_s'])
+        self.estop = safety.EStop()
+        self.safe_damping = np.asarray(p['safe_damping'], dtype=float)
+        self.safe_reason = None
         self.waiting = False
         self.started = threading.Event()
         if not p['start_paused']:
@@ -71,6 +84,7 @@ class PlantSimulator(Node):
         self.create_subscription(Float64MultiArray, '/effort_controller/commands',
                                  self.on_command, QOS)
         self.create_service(Trigger, '~/start', self.on_start)
+        estop_interface(self, self.estop)
         self.step_k = 0
         self.end_ns = int(round(p['duration_s'] * 1e9))
         if p['lockstep']:
@@ -80,7 +94,7 @@ class PlantSimulator(Node):
                                      priority=p['realtime_priority'])
             self.loop.start()
         # the executor thread (commands in) matters as much as the loop thread (state out)
-        self.scheduling = set_realtime_priority(p['realtime_priority'])
+        self.scheduling = set_realtime_priority(p['realtime_priority'], all_threads=True)
         if not self.scheduling.startswith('SCHED'):
             self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
@@ -96,10 +110,10 @@ class PlantSimulator(Node):
 
     def on_command(self, msg):
         data = np.asarray(msg.data, dtype=float)
-        if data.shape != (len(self.names),) or not np.all(np.isfinite(data)):
-            self.rejected += 1
-            self.get_logger().warning(f'command rejected (shape {data.shape})',
-                                      throttle_duration_sec=1.0)
+        reason = safety.check_array(data, len(self.names), self.command_bound)
+        if reason is not None:
+            self.rejects.add(reason)
+            self.get_logger().warning(f'command rejected: {reason}', throttle_duration_sec=1.0)
             return
         if self._state_sent is not None:
             self.latency[self.latency_n % len(self.latency)] = time.monotonic() - \
@@ -108,9 +122,11 @@ class PlantSimulator(Node):
         self.command = data
         self.commands += 1
         self.command_received = time.monotonic()
+        self.watchdog.feed(self.command_received)
         if self.params['lockstep'] and self.started.is_set() and self.waiting:
             # lockstep: the command for step k is in, integrate [t_k, t_k+1], publish k + 1
-            self.plant.step(self.command)
+            # (time stands still without commands, so only the e-stop applies here)
+            self.plant.step(self.actuator_torque(self.command, timed_out=False))
             if self.step_k % self.params['friction_ratio'] == 0:
                 self.publish_friction(self.step_k * self.dt_ns)
             self.step_k += 1
@@ -130,14 +146,32 @@ class PlantSimulator(Node):
         self.friction_pub.publish(labelled_array(stamp_ns * 1e-9,
                                                  [self.plant.friction_torque], ()))
 
+    def actuator_torque(self, command, timed_out):
+        """The command, or the safe torque under the e-stop or a command timeout."""
+        reason = 'e-stop' if self.estop.engaged else 'command timeout' if timed_out else None
+        if reason != self.safe_reason:
+            if reason:
+                self.get_logger().warning(f'safe torque: {reason}')
+            else:
+                self.get_logger().info('commands valid again: applying them')
+            self.safe_reason = reason
+        if reason is None:
+            return command
+        return safety.damping_torque(self.plant.qd, self.safe_damping, self.plant.effort_limit)
+
     def cycle(self, k):
         """Real time: integrate the time since the last cycle with the latest command, held,
         and publish. After a stall the leg has moved for the whole stall, as a real one would
-        (capped at MAX_STEP periods), in one step: the controller sees one state per cycle."""
+        (capped at MAX_STEP periods), in steps of at most one period: the controller sees one
+        state per cycle."""
         stamp = now_ns(self)
         if self.started.is_set():
             elapsed = (stamp - self._last_ns) * 1e-9 if self._last_ns else self.dt
-            self.plant.step(self.command, min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt))
+            elapsed = min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt)
+            timed_out = self.watchdog.expired(time.monotonic())
+            steps = max(1, int(round(elapsed / self.dt)))
+            for _ in range(steps):
+                self.plant.step(self.actuator_torque(self.command, timed_out), elapsed / steps)
             if k % self.params['friction_ratio'] == 0:
                 self.publish_friction(self._last_ns or stamp - self.dt_ns)
         self._last_ns = stamp
@@ -156,8 +190,12 @@ class PlantSimulator(Node):
 
     def diagnostics(self):
         values = {'mode': ('lockstep' if self.params['lockstep'] else 'realtime')
-                  + ('' if self.started.is_set() else ', paused'),
-                  'commands_received': self.commands, 'rejected_messages': self.rejected,
+                  + ('' if self.started.is_set() else ', paused')
+                  + (f', SAFE TORQUE ({self.safe_reason})' if self.safe_reason else ''),
+                  'estop_engaged': self.estop.engaged, 'estop_engagements':
+                  self.estop.engagements, 'command_timeouts': self.watchdog.expirations,
+                  'commands_received': self.commands,
+                  'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
                   'plant_substeps': self.plant.substeps, 'scheduling': self.scheduling,
                   'command_age_ms': _age_ms(self.command_received)}
         if self.loop is not None:

@@ -13,6 +13,7 @@ from exo_rmrctc.io.bag import BagWriter
 from exo_rmrctc.io.topics import qos_yaml
 from exo_rmrctc.io.topics import TOPICS
 from exo_rmrctc.nodes.common import declare_parameters
+from exo_rmrctc.nodes.common import ESTOP_QOS
 from exo_rmrctc.nodes.common import Diagnostics
 from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
@@ -43,10 +44,12 @@ class Recorder(Node):
             'use_sim_time').value else 'wall'})
         self.counts = dict.fromkeys(topics, 0)
         for topic in topics:
-            self.bag.add_topic(topic, known[topic], qos_yaml())
+            latched = topic == '/exo/estop'
+            self.bag.add_topic(topic, known[topic], qos_yaml(depth=1, durability=1)
+                               if latched else qos_yaml())
             self.create_subscription(message_class(known[topic]), topic,
-                                     lambda data, t=topic: self.on_message(t, data), QOS,
-                                     raw=True)
+                                     lambda data, t=topic: self.on_message(t, data),
+                                     ESTOP_QOS if latched else QOS, raw=True)
         # In lockstep, starved by the SCHED_FIFO control threads, it fell behind by more than
         # the writers' history and lost messages; the launcher then gives it a priority.
         self.scheduling = set_realtime_priority(p['realtime_priority'])

@@ -36,7 +36,10 @@ class TrajectoryPublisher(Node):
             self.loop = None
             self.create_subscription(Clock, '/clock', self.on_clock, QOS)
         else:
-            self.loop = DeadlineLoop(p['base_period_s'] * p['rate_ratio'], self.cycle)
+            # below the model node and the 1 kHz loops, above everything else
+            self.loop = DeadlineLoop(p['base_period_s'] * p['rate_ratio'], self.cycle,
+                                     priority=max(0, p['realtime_priority'] - 10)
+                                     if p['realtime_priority'] else 0)
             self.loop.start()
         Diagnostics(self, self.diagnostics)
 

@@ -55,6 +55,12 @@ def test_arrays_are_checked(data, reason):
     assert safety.check_array(data, 7, 1000.0) == reason
 
 
+def test_stamped_arrays_carry_a_stamp_outside_the_bound():
+    assert safety.check_array([1.8e9] + [1.0] * 7, 7, 1000.0, stamped=True) is None
+    assert safety.check_array([-1.0] + [1.0] * 7, 7, 1000.0, stamped=True) == 'out_of_range'
+    assert safety.check_array([1.0] * 7, 7, 1000.0, stamped=True) == 'wrong_length'
+
+
 def test_rejects_are_counted_per_reason():
     r = safety.Rejects()
     for reason in ('empty', 'non_finite', 'non_finite'):
@@ -107,6 +113,8 @@ def test_supervisor_goes_safe_and_ramps_back_with_the_integral_reset():
         calls.append(1)
         return control
 
+    np.testing.assert_allclose(sup.command(-1.0, True, False, ctrl, qd), 10.0)   # no ramp
+    calls.clear()
     np.testing.assert_allclose(sup.command(0.0, False, False, ctrl, qd), -1.0)
     assert sup.mode == 'safe' and not calls          # control is not even computed
     tau0 = sup.command(1.0, True, False, ctrl, qd)   # inputs back: reset, start the ramp
@@ -116,7 +124,7 @@ def test_supervisor_goes_safe_and_ramps_back_with_the_integral_reset():
     np.testing.assert_allclose(sup.command(1.2, True, False, ctrl, qd), 10.0)
     # the ramp is monotone between the two torques
     assert sup.command(1.3, True, True, ctrl, qd)[0] == -1.0 and sup.mode == 'estop'
-    assert sup.safe_entries == 1
+    assert sup.safe_entries == 2      # the timeout, then the e-stop
 
 
 @pytest.fixture(scope='module')

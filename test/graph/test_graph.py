@@ -38,10 +38,10 @@ def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env):
 
 
 def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
-    # What real time reliably gives on two shared cores: the graph runs on the wall clock,
-    # every node answers, every topic is recorded at its rate, everything exits cleanly.
-    # Whether the plant then tracks is not reliable here (the loop saturates in some runs:
-    # docs/graph.md), so it is measured by bench/bench_graph.py, not asserted.
+    # Real time on two shared cores: the graph runs on the wall clock, every topic is
+    # recorded at its rate, everything exits cleanly, and the plant tracks the reference
+    # (with the coupled real-time gains and every thread of the control processes at
+    # SCHED_FIFO; docs/graph.md).
     config = load_config(_packaged_config('realtime.yaml'),
                          overrides={'/**': {'scenario': 'sequential'}})
     bag, memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 3.0,
@@ -58,8 +58,9 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     assert span > 2.5
     # rates: states and commands at about 1 kHz, reference, model and friction at 100 Hz
     assert counts['/joint_states'] > 0.9 * 1000 * span
-    answered = np.isfinite(result.tau_cmd[:, 0])[running]
-    assert answered.mean() > 0.5, answered.mean()   # the rest are answered a period late
+    # one command per state (their rows are matched by the recorder's log time, which a
+    # normal-priority recorder makes approximate, so they are counted, not matched)
+    assert counts['/effort_controller/commands'] > 0.9 * 1000 * span
     for topic in ('/exo/reference', '/exo/model_state', '/exo/plant/friction_torque'):
         assert counts[topic] > 0.9 * 100 * span, (topic, counts[topic])
     assert counts['/diagnostics'] >= 5
@@ -68,6 +69,12 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     moving = result.t >= result.t[running][0]
     gap = np.nanmax(np.abs(result.q_model[moving] - result.q_ref[moving]))
     assert gap < np.radians(0.5), np.degrees(gap)
+    # ... and the plant follows the model: measured 0.13 deg over the first 5 s of a run
+    # (offline, these gains give 0.13 deg over the whole scenario)
+    worst = np.degrees(np.nanmax(np.abs(result.error[moving])))
+    assert worst < 1.0, worst
+    limit = np.asarray(config['plant_simulator']['effort_limit'])
+    assert np.nanmax(np.abs(result.tau_applied) / limit) < 0.95      # never saturated
 
 
 def test_recorded_bag_reads_with_another_reader(tmp_path, ros_env):
