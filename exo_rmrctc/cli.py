@@ -252,6 +252,58 @@ def cmd_report(args):
     return 0
 
 
+def cmd_recover(args):
+    from exo_rmrctc.io.bag import recover
+    n = recover(args.bag, args.out)
+    print(f'wrote {args.out}: {n} messages recovered from {args.bag}')
+    return 0
+
+
+def cmd_estop(args):
+    """Publish /exo/estop (latched) or call every node's ~/reset_estop."""
+    import time
+
+    import rclpy
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+
+    from exo_rmrctc.graph.launcher import ros_environment
+    from exo_rmrctc.nodes.common import ESTOP_QOS
+    env = ros_environment(args.domain_id)
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    rclpy.init(args=None)
+    node = rclpy.create_node('exo_rmrctc_estop')
+    code = 0
+    try:
+        if args.action in ('on', 'off'):
+            pub = node.create_publisher(Bool, '/exo/estop', ESTOP_QOS)
+            end = time.monotonic() + args.wait
+            while time.monotonic() < end and pub.get_subscription_count() == 0:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            pub.publish(Bool(data=args.action == 'on'))
+            print(f'/exo/estop: {args.action == "on"} '
+                  f'({pub.get_subscription_count()} subscribers)')
+            end = time.monotonic() + 0.5          # latched: let the subscribers take it
+            while time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+        else:
+            for name in ('plant_simulator', 'joint_controller'):
+                client = node.create_client(Trigger, f'/{name}/reset_estop')
+                if not client.wait_for_service(timeout_sec=args.wait):
+                    print(f'{name}: no ~/reset_estop service')
+                    code = 1
+                    continue
+                future = client.call_async(Trigger.Request())
+                rclpy.spin_until_future_complete(node, future, timeout_sec=args.wait)
+                result = future.result()
+                print(f'{name}: {result.message if result else "no answer"}')
+                code |= 0 if result and result.success else 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='exo-rmrctc', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
@@ -312,6 +364,17 @@ def build_parser():
     p.add_argument('--out', required=True)
     p.add_argument('--no-figures', action='store_true')
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser('recover', help='rewrite a bag whose recorder was killed as a complete '
+                       'MCAP (every message up to the last complete chunk)')
+    p.add_argument('bag')
+    p.add_argument('out')
+    p.set_defaults(func=cmd_recover)
+    p = sub.add_parser('estop', help='engage (on) or release (off) /exo/estop, or reset it '
+                       'on every node once released (reset)')
+    p.add_argument('action', choices=('on', 'off', 'reset'))
+    p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0)))
+    p.add_argument('--wait', type=float, default=5.0, help='s to wait for the graph')
+    p.set_defaults(func=cmd_estop)
     return parser
 
 

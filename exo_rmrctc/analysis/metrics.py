@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-__all__ = ['summary', 'write_summary', 'PAPER_MAX_ERROR_DEG']
+__all__ = ['summary', 'write_summary', 'PAPER_MAX_ERROR_DEG', 'safe_torque_rows']
 
 # Section 5 of the paper: max |tracking error| per joint (deg), RMRCTC, nominal subject.
 PAPER_MAX_ERROR_DEG = {'sequential': (0.38, 0.68, 0.12, 0.29, 0.19, 0.17, 0.16),
@@ -41,3 +41,16 @@ def write_summary(result, path):
     with open(path, 'w') as f:
         json.dump(data, f, indent=2)
     return data
+
+
+def safe_torque_rows(result, damping, effort_limit):
+    """Per row k of a run (all but the last): whether the torque applied over [t_k, t_k+1]
+    was the safe torque -D qd (core.safety.damping_torque). The plant evaluates it with the
+    velocity at the start of each of its steps, and after a stall one row spans several, so
+    a row matches within D times the velocity change over it."""
+    from exo_rmrctc.core.safety import damping_torque
+    damping = np.asarray(damping, dtype=float)
+    qd = result.qd
+    expected = damping_torque(qd[:-1], damping, effort_limit)
+    slack = damping * np.abs(np.diff(qd, axis=0)) + 1e-6
+    return np.all(np.abs(result.tau_applied[:-1] - expected) <= slack, axis=1)

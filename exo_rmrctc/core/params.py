@@ -183,6 +183,9 @@ NODES = {
               unit='s'),
         _f7('safe_damping', SAFE_DAMPING, 'safe torque -D qd on command timeout and under '
             'e-stop (docs/safety.md)', lo=0, unit='N m s/rad'),
+        Param('resume_ramp_s', 'float', 0.2, 'commands returning after a timeout or an e-stop '
+              'reset blend in from the safe torque over this time', lo=0, hi=10,
+              read_only=True, unit='s'),
         Param('end_stops', 'bool', True, 'model the joint end stops, 5 deg beyond each range '
               'of motion', read_only=True),
     ),

@@ -34,6 +34,15 @@ STOP_PENETRATION = 0.05   # rad pressed into a stop by the actuator at full torq
 
 
 @njit(cache=True)
+def _outside(q, lower, upper):
+    """Whether any joint is beyond its end stop (numpy's two any() calls cost 6 us a step)."""
+    for i in range(q.shape[0]):
+        if q[i] < lower[i] or q[i] > upper[i]:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _objective(m, v0, v1, rhs, hs, t_brk, t_c, w_brk, f, viscous):
     n = v0.shape[0]
     quad = 0.0
@@ -213,6 +222,7 @@ class Plant:
         self.friction_torque = np.zeros(N_JOINTS)
         self.stop_torque = np.zeros(N_JOINTS)
         self._stop_viscous = np.zeros(N_JOINTS)
+        self._stops_active = False
         self.substeps = 0
         lower, upper = position_limits()
         margin = math.radians(STOP_MARGIN_DEG)
@@ -252,12 +262,13 @@ class Plant:
         """Apply tau (7,) N m, saturated at the actuator limits, over h s (default: dt)."""
         h = self.dt if h is None else float(h)
         t_brk, t_c, w_brk, f = self._fric
-        if self.end_stops and (np.any(self.q < self.stop_lower) or
-                               np.any(self.q > self.stop_upper)):
+        if self.end_stops and _outside(self.q, self.stop_lower, self.stop_upper):
             self._end_stops(h)
-        else:
+            self._stops_active = True
+        elif self._stops_active:
             self.stop_torque[:] = 0.0
             self._stop_viscous[:] = 0.0
+            self._stops_active = False
         if self.reference_steps:
             np.clip(tau, -self.effort_limit, self.effort_limit, out=self.applied)
             qd0 = self.qd.copy()

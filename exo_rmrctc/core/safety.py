@@ -13,7 +13,7 @@ exactly when the inputs are not trusted.
 import numpy as np
 
 __all__ = ['REASONS', 'Rejects', 'match_names', 'check_state', 'check_array', 'Watchdog',
-           'EStop', 'damping_torque', 'Supervisor', 'MAX_VELOCITY', 'MAX_POSITION']
+           'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION']
 
 # Why an input was dropped: every reason has its own count in /diagnostics.
 REASONS = ('empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
@@ -143,6 +143,27 @@ def damping_torque(qd, damping, effort_limit):
                    np.asarray(effort_limit))
 
 
+class Ramp:
+    """The plant / driver side's way back from the safe torque: after a timeout, commands
+    blend in linearly over ramp_s from the safe torque (no step when a controller returns)."""
+
+    def __init__(self, ramp_s):
+        self.ramp_s = float(ramp_s)
+        self.since = None
+
+    def restart(self, t):
+        self.since = t
+
+    def blend(self, t, command, safe):
+        if self.since is None or self.ramp_s <= 0:
+            return command
+        alpha = (t - self.since) / self.ramp_s
+        if alpha >= 1.0:
+            self.since = None
+            return command
+        return alpha * np.asarray(command) + (1.0 - alpha) * np.asarray(safe)
+
+
 class Supervisor:
     """The joint controller's mode: 'running', 'safe' (an input timed out) or 'estop', with a
     ramp back from the safe torque to control when the inputs return.
@@ -150,16 +171,20 @@ class Supervisor:
     command(t, healthy, estop, control, qd): the torque to send at time t (s); `control` is
     called for the control torque and only when it is used; when control resumes the
     controller's integral is reset first (reset()) and the torque blends linearly from the
-    safe torque to the control torque over ramp_s. It starts running (the plant starts
-    braked, and lockstep runs must equal the offline simulator from the first step).
+    safe torque to the control torque over ramp_s. It starts in `mode`: 'safe' for a
+    controller that may start (or restart) next to a moving leg, so that its first commands
+    ramp in; 'running' where the first step must be plain control (lockstep runs equal the
+    offline simulator).
     """
 
-    def __init__(self, damping, effort_limit, ramp_s, reset):
+    def __init__(self, damping, effort_limit, ramp_s, reset, mode='running'):
         self.damping = np.asarray(damping, dtype=float)
         self.effort_limit = np.asarray(effort_limit, dtype=float)
         self.ramp_s = float(ramp_s)
         self._reset = reset
-        self.mode = 'running'
+        if mode not in ('running', 'safe'):
+            raise ValueError(f"supervisor mode must be 'running' or 'safe' (mode: {mode!r})")
+        self.mode = mode
         self.resumed_at = -np.inf
         self.safe_entries = 0
 

@@ -69,8 +69,15 @@ class Graph:
     extra: dict = field(default_factory=dict)     # node -> ['-p', 'name:=value', ...]
     processes: list = field(default_factory=list)
 
-    def start(self, nodes=GRAPH_NODES):
+    def start(self, nodes=GRAPH_NODES, priority=0):
+        """Start node processes. priority > 0 starts them at SCHED_FIFO `priority`: a node
+        (re)started next to a running graph is otherwise starved by its SCHED_FIFO loops
+        (a restarted joint controller took over 14 s to import; docs/safety.md). The node
+        then sets its own scheduling."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
+
+        def fifo():
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         for name in nodes:
             log = self.log_dir / f'{name}.log'
             cmd = [sys.executable, '-m', f'exo_rmrctc.nodes.{name}', '--ros-args',
@@ -79,8 +86,16 @@ class Graph:
                    *self.extra.get(name, [])]
             with open(log, 'w') as out:
                 popen = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
-                                         env=self.env, start_new_session=True)
+                                         env=self.env, start_new_session=True,
+                                         preexec_fn=fifo if priority > 0 else None)
             self.processes.append(NodeProcess(name, popen, log))
+
+    def kill(self, name):
+        """SIGKILL one node (a crash); it is no longer part of the graph."""
+        for p in [p for p in self.processes if p.name == name]:
+            _signal(p.popen, signal.SIGKILL)
+            p.popen.wait(5.0)
+            self.processes.remove(p)
 
     def check_alive(self):
         for p in self.processes:
@@ -153,9 +168,11 @@ def call_start(node, service, timeout=10.0):
         raise RuntimeError(f'{service} failed')
 
 
-def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0,
+def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, during=None,
               discovery_range='LOCALHOST', connect_timeout=60.0, progress=print):
-    """Run the whole graph once; returns (bag path, {node: RSS MiB}, {node: exit code})."""
+    """Run the whole graph once; returns (bag path, {node: RSS MiB}, {node: exit code}).
+    during(graph, node, elapsed_s), if given, is called throughout the run with the graph, the
+    launcher's rclpy node and the seconds since the start (fault injection in the tests)."""
     import rclpy
     from rosgraph_msgs.msg import Clock
 
@@ -204,6 +221,8 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0,
                  f'({"sim time, lockstep" if lockstep else "real time"})')
         start = time.monotonic()
         while True:
+            if during is not None:
+                during(graph, node, time.monotonic() - start)   # fault injection (tests)
             graph.check_alive()
             rclpy.spin_once(node, timeout_sec=0.05)
             if lockstep and sim_ns[0] >= duration * 1e9:

@@ -13,14 +13,19 @@ import json
 import os
 import pathlib
 import re
+import struct
 import sys
 
 from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader
+from mcap.records import Metadata
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer
 import numpy as np
 
 from exo_rmrctc import __version__
+from exo_rmrctc.core import safety
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io.topics import by_name
@@ -29,7 +34,7 @@ from exo_rmrctc.io.topics import qos_yaml
 from exo_rmrctc.io.topics import REFERENCE_FIELDS
 
 __all__ = ['BagWriter', 'message_definition', 'type_hash', 'write_run', 'read_run',
-           'read_messages', 'DEFAULT_CHUNK_SIZE']
+           'read_messages', 'recover', 'DEFAULT_CHUNK_SIZE']
 
 DEFAULT_CHUNK_SIZE = 256 * 1024
 _BUILTINS = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
@@ -114,7 +119,9 @@ def type_hash(type_name):
 class BagWriter:
     """An MCAP file in rosbag2's layout. Messages are CDR bytes, written as given.
 
-    chunk_size bounds what a crash can lose: a chunk is written when it fills (docs/bags.md).
+    chunk_size bounds what a crash can lose: a chunk is written when it fills, and the file
+    is flushed to the operating system as soon as the writer has written anything, so a
+    killed process loses only the chunk it was filling (docs/bags.md).
     """
 
     def __init__(self, path, chunk_size=DEFAULT_CHUNK_SIZE, compression='zstd'):
@@ -159,6 +166,8 @@ class BagWriter:
                                  publish_time=int(log_time_ns if publish_time_ns is None
                                                   else publish_time_ns),
                                  sequence=self._sequence[channel])
+        # hand a completed chunk to the operating system at once (a no-op between chunks)
+        self._file.flush()
 
     def add_metadata(self, name, values):
         self._writer.add_metadata(name=name, data={k: str(v) for k, v in values.items()})
@@ -177,23 +186,97 @@ class BagWriter:
 
 
 def read_messages(path, topics=None):
-    """Yield (topic, type, log_time_ns, publish_time_ns, cdr bytes) in log-time order."""
+    """Yield (topic, type, log_time_ns, publish_time_ns, cdr bytes) in log-time order.
+
+    A bag whose recorder was killed (no summary, the last chunk cut short) is read in file
+    order, which is the recorder's log-time order, up to the last complete chunk."""
+    for schema, channel, message in _iter_records(path, topics):
+        yield (channel.topic, schema.name if schema else '', message.log_time,
+               message.publish_time, message.data)
+
+
+def _iter_records(path, topics=None):
+    """(schema, channel, message) of every readable message."""
     with open(path, 'rb') as f:
         reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
-            yield (channel.topic, schema.name if schema else '', message.log_time,
-                   message.publish_time, message.data)
+        try:
+            summary = reader.get_summary()
+        except Exception:          # noqa: BLE001 - a torn file may fail in many ways
+            summary = None
+        if summary is not None and summary.chunk_indexes:
+            yield from reader.iter_messages(topics=topics, log_time_order=True)
+            return
+        f.seek(0)
+        it = NonSeekingReader(f, validate_crcs=True).iter_messages(topics=topics,
+                                                                 log_time_order=False)
+        while True:
+            try:
+                yield next(it)
+            except StopIteration:
+                return
+            except Exception:      # noqa: BLE001 - the torn end of a killed recording
+                return
+
+
+def recover(path, out):
+    """Rewrite a bag that was not finalised (its recorder killed) as a complete MCAP: every
+    message up to the last complete chunk, with its schema, channel, QoS metadata and times.
+    Returns the number of messages written."""
+    n = 0
+    schemas, channels = {}, {}
+    with open(out, 'wb') as f:
+        writer = Writer(f, compression=CompressionType.ZSTD)
+        writer.start(profile='ros2', library=f'exo_rmrctc {__version__} (recover)')
+        for schema, channel, message in _iter_records(path):
+            if channel.id not in channels:
+                sid = 0
+                if schema is not None:
+                    if schema.id not in schemas:
+                        schemas[schema.id] = writer.register_schema(schema.name,
+                                                                    schema.encoding,
+                                                                    schema.data)
+                    sid = schemas[schema.id]
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, sid, dict(channel.metadata))
+            writer.add_message(channels[channel.id], message.log_time, message.data,
+                               message.publish_time, message.sequence)
+            n += 1
+        for name, values in _metadata_records(path):
+            writer.add_metadata(name, values)
+        writer.add_metadata('exo_rmrctc_recovery', {'source': str(path), 'messages': str(n)})
+        writer.finish()
+    return n
+
+
+def _metadata_records(path):
+    """Every readable Metadata record (name, dict), from the index or, for a bag that was
+    not finalised, by reading the stream up to its torn end."""
+    with open(path, 'rb') as f:
+        try:
+            if make_reader(f).get_summary() is not None:
+                f.seek(0)
+                return [(r.name, dict(r.metadata)) for r in make_reader(f).iter_metadata()]
+        except Exception:          # noqa: BLE001 - a torn file may fail in many ways
+            pass
+        f.seek(0)
+        out = []
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Metadata):
+                    out.append((record.name, dict(record.metadata)))
+        except Exception:          # noqa: BLE001 - the torn end of a killed recording
+            pass
+        return out
 
 
 def _read_metadata(path):
     """(run meta from an offline run, the recorder's metadata) of a bag."""
     meta, recording = {}, {}
-    with open(path, 'rb') as f:
-        for record in make_reader(f).iter_metadata():
-            if record.name == 'exo_rmrctc':
-                meta = json.loads(record.metadata.get('meta', '{}'))
-            elif record.name == 'exo_rmrctc_recording':
-                recording = dict(record.metadata)
+    for name, values in _metadata_records(path):
+        if name == 'exo_rmrctc':
+            meta = json.loads(values.get('meta', '{}'))
+        elif name == 'exo_rmrctc_recording':
+            recording = values
     return meta, recording
 
 
@@ -260,27 +343,47 @@ def read_run(path):
     """
     states, commands, refs, ticks, frictions = [], [], [], [], []
     names = None
+    dropped = 0
     for topic, _type, log_ns, _pub, data in read_messages(path):
         if topic == '/joint_states':
-            stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
-            if names is None:
+            try:
+                stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
+            except (ValueError, IndexError, struct.error):
+                dropped += 1
+                continue
+            if names is None and len(msg_names) and len(pos) == len(msg_names):
                 names = list(msg_names)
-            order = [msg_names.index(n) for n in names]
+            # what the joint controller would drop is not part of the run: a bag may hold
+            # garbage that was injected into the graph (test/graph/test_faults.py)
+            reason, order = (None, None) if names is None else safety.check_state(
+                names, msg_names, pos, vel, stamp, states[-1][0] if states else None, 0, 0)
+            if names is None or reason is not None or len(eff) != len(msg_names):
+                dropped += 1
+                continue
             states.append((stamp, pos[order], vel[order], eff[order]))
         elif topic == '/effort_controller/commands':
             commands.append((log_ns, cdr.decode_float64_multi_array(data)[2]))
         elif topic in ('/exo/reference', '/exo/model_state', '/exo/plant/friction_torque'):
             _dims, offset, values = cdr.decode_float64_multi_array(data)
+            if len(values) <= offset or not np.all(np.isfinite(values)):
+                dropped += 1
+                continue
             target = {'/exo/reference': refs, '/exo/model_state': ticks,
                       '/exo/plant/friction_torque': frictions}[topic]
             target.append((_ns(values[0]), values[offset:]))
     if not states:
-        raise ValueError(f'{path}: no /joint_states messages')
+        raise ValueError(f'{path}: no valid /joint_states messages')
+    n_j = len(names)
+    commands = [c for c in commands if len(c[1]) == n_j and np.all(np.isfinite(c[1]))]
+    refs = _valid_samples(refs, 3 * n_j)
+    ticks = _valid_samples(ticks, 4 * n_j)
+    frictions = _valid_samples(frictions, n_j)
     n_j = len(names)
     t_ns = np.array([s[0] for s in states], dtype=np.int64)
     meta, recording = _read_metadata(path)
     result = RunResult.allocate((t_ns - t_ns[0]) / 1e9, names, meta=meta)
     result.meta['bag'] = str(path)
+    result.meta['dropped_messages'] = dropped
     result.meta['recording_clock'] = recording.get('clock', 'offline')
     result.meta['t0_ns'] = int(t_ns[0])
     result.q[:] = [s[1] for s in states]
@@ -305,6 +408,16 @@ def read_run(path):
             fill(result, ok, np.array([s[1] for s in samples]), idx[ok],
                  (t_ns[ok] - s_t[idx[ok]]) / 1e9, n_j)
     return result
+
+
+def _valid_samples(samples, width):
+    """The (stamp, values) samples the nodes would accept: the right width, finite, in range
+    (the model node's bound) and stamps moving forward."""
+    out = []
+    for stamp, values in samples:
+        if safety.check_array(values, width, 1e6) is None and (not out or stamp > out[-1][0]):
+            out.append((stamp, values))
+    return out
 
 
 def _fill_reference(result, ok, values, idx, age, n):

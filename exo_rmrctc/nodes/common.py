@@ -117,9 +117,10 @@ def gain_callbacks(node, section, names, apply):
     node.add_post_set_parameters_callback(post_set)
 
 
-def estop_interface(node, estop):
+def estop_interface(node, estop, on_engage=None):
     """Subscribe `estop` (core.safety.EStop) to /exo/estop and offer ~/reset_estop
-    (std_srvs/Trigger): the reset succeeds only once false has been published."""
+    (std_srvs/Trigger): the reset succeeds only once false has been published. on_engage()
+    is called when it engages."""
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
@@ -128,6 +129,8 @@ def estop_interface(node, estop):
         estop.on_message(msg.data)
         if estop.engaged and not was:
             node.get_logger().error('E-STOP engaged: safe torque until ~/reset_estop')
+            if on_engage is not None:
+                on_engage()
 
     def on_reset(_request, response):
         response.success, response.message = estop.reset()

@@ -50,6 +50,12 @@ class JointControllerNode(Node):
         self.controller = JointController(
             p['kp'], p['ki'], p['kv'], p['effort_limit'], p['base_period_s'],
             friction=setup.friction if p['friction_feedforward'] else None)
+        # load the compiled kernel now, not inside the first real period (a restarted
+        # controller's first commands otherwise came 50+ ms apart and tripped the plant's
+        # command timeout on and off)
+        zero = np.zeros(self.n)
+        self.controller.step(0.0, ModelSample(0.0, zero, zero, zero, zero), zero, zero)
+        self.controller.reset()
         self.sample = None
         self.sample_ns = None
         self.pending = None
@@ -58,8 +64,10 @@ class JointControllerNode(Node):
         self.model_bound = 10.0 * max(float(np.max(p['effort_limit'])), safety.MAX_POSITION,
                                       safety.MAX_VELOCITY)
         self.estop = safety.EStop()
+        # in real time it may start next to a moving leg (a restart): its first commands ramp
         self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
-                                            p['resume_ramp_s'], self.controller.reset)
+                                            p['resume_ramp_s'], self.controller.reset,
+                                            mode='running' if p['lockstep'] else 'safe')
         self.received = {'joint_states': None, 'model_state': None}
         self.commands = 0
         self.stats = PeriodStats(p['base_period_s'])

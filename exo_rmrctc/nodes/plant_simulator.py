@@ -67,6 +67,7 @@ class PlantSimulator(Node):
         self.estop = safety.EStop()
         self.safe_damping = np.asarray(p['safe_damping'], dtype=float)
         self.safe_reason = None
+        self.ramp = safety.Ramp(p['resume_ramp_s'])
         self.waiting = False
         self.started = threading.Event()
         if not p['start_paused']:
@@ -84,7 +85,9 @@ class PlantSimulator(Node):
         self.create_subscription(Float64MultiArray, '/effort_controller/commands',
                                  self.on_command, QOS)
         self.create_service(Trigger, '~/start', self.on_start)
-        estop_interface(self, self.estop)
+        self.estop_step = None       # lockstep: the step at which the e-stop arrived
+        estop_interface(self, self.estop, on_engage=lambda: setattr(self, 'estop_step',
+                                                                    self.step_k))
         self.step_k = 0
         self.end_ns = int(round(p['duration_s'] * 1e9))
         if p['lockstep']:
@@ -147,17 +150,22 @@ class PlantSimulator(Node):
                                                  [self.plant.friction_torque], ()))
 
     def actuator_torque(self, command, timed_out):
-        """The command, or the safe torque under the e-stop or a command timeout."""
+        """The command, or the safe torque under the e-stop or a command timeout; commands
+        that return after either ramp in from the safe torque over resume_ramp_s."""
         reason = 'e-stop' if self.estop.engaged else 'command timeout' if timed_out else None
+        safe = safety.damping_torque(self.plant.qd, self.safe_damping, self.plant.effort_limit)
+        # the ramp runs on the plant's time: sim time in lockstep, so that it is deterministic
+        now = self.step_k * self.dt if self.params['lockstep'] else time.monotonic()
         if reason != self.safe_reason:
             if reason:
                 self.get_logger().warning(f'safe torque: {reason}')
             else:
-                self.get_logger().info('commands valid again: applying them')
+                self.get_logger().info('commands valid again: ramping them in')
+                self.ramp.restart(now)
             self.safe_reason = reason
-        if reason is None:
-            return command
-        return safety.damping_torque(self.plant.qd, self.safe_damping, self.plant.effort_limit)
+        if reason is not None:
+            return safe
+        return self.ramp.blend(now, command, safe)
 
     def cycle(self, k):
         """Real time: integrate the time since the last cycle with the latest command, held,
@@ -193,7 +201,9 @@ class PlantSimulator(Node):
                   + ('' if self.started.is_set() else ', paused')
                   + (f', SAFE TORQUE ({self.safe_reason})' if self.safe_reason else ''),
                   'estop_engaged': self.estop.engaged, 'estop_engagements':
-                  self.estop.engagements, 'command_timeouts': self.watchdog.expirations,
+                  self.estop.engagements, 'estop_step': self.estop_step
+                  if self.estop_step is not None and self.params['lockstep'] else 'n/a',
+                  'command_timeouts': self.watchdog.expirations,
                   'commands_received': self.commands,
                   'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
                   'plant_substeps': self.plant.substeps, 'scheduling': self.scheduling,

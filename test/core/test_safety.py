@@ -162,3 +162,22 @@ def test_end_stops_do_nothing_inside_the_range(plant):
         for p in (plant, free):
             p.step(model.gravity(p.q) + 0.5)
     np.testing.assert_array_equal(plant.q, free.q)
+
+
+def test_supervisor_can_start_safe_so_a_restarted_controller_ramps_in():
+    sup = safety.Supervisor(np.ones(7), np.full(7, 100.0), 0.1, reset=lambda: None,
+                            mode='safe')
+    qd = np.ones(7)
+    np.testing.assert_allclose(sup.command(5.0, True, False, lambda: np.full(7, 9.0), qd), -1.0)
+    np.testing.assert_allclose(sup.command(5.1, True, False, lambda: np.full(7, 9.0), qd), 9.0)
+    with pytest.raises(ValueError, match='mode'):
+        safety.Supervisor(np.ones(7), np.ones(7), 0.1, reset=lambda: None, mode='estop')
+
+
+def test_plant_side_ramp_blends_returning_commands():
+    ramp = safety.Ramp(0.2)
+    assert ramp.blend(0.0, 5.0, -1.0) == 5.0          # nothing to ramp from
+    ramp.restart(1.0)
+    assert ramp.blend(1.0, 5.0, -1.0) == -1.0
+    assert ramp.blend(1.1, 5.0, -1.0) == pytest.approx(2.0)
+    assert ramp.blend(1.2001, 5.0, -1.0) == 5.0 and ramp.since is None

@@ -76,7 +76,10 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
     # data[0] stamps (float s, ~1.7e9) resolve 0.24 us, which Kp turns into ~0.01 N m; and a
     # model tick now and then arrives just after its state (measured: median 0.002, 90 %
     # 0.008, max 0.17 N m).
-    diff = np.abs(got - recorded.tau_cmd[:len(got)]).max(axis=1)
+    # A real-time controller starts in safe mode and ramps in over resume_ramp_s (it may be
+    # starting next to a moving leg, docs/safety.md): compare from there on.
+    ramp = int(round(load_config()['joint_controller']['resume_ramp_s'] / setup.rates.base_period))
+    diff = np.abs(got - recorded.tau_cmd[:len(got)]).max(axis=1)[ramp + 1:]
     assert np.mean(diff < 0.02) > 0.9 and diff.max() < 0.5, np.percentile(diff, [50, 90, 100])
 
 
