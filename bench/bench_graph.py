@@ -24,7 +24,7 @@ from exo_rmrctc.io.bag import read_run
 
 KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'on_time_fraction',
         'overruns', 'skipped', 'state_to_command_p50_ms', 'state_to_command_p99_ms',
-        'scheduling', 'loop_scheduling')
+        'command_timeouts', 'scheduling', 'loop_scheduling')
 
 
 def realtime(duration, out, domain):
@@ -58,7 +58,9 @@ def main():
                 print(f'  plant {key}: {plant[key]}')
         ctrl = diag.get('joint_controller', {})
         print(f'  joint_controller: {ctrl.get("scheduling")}, state period p99 '
-              f'{ctrl.get("state_period_p99_ms")} ms')
+              f'{ctrl.get("state_period_p99_ms")} ms, safe-mode entries '
+              f'{ctrl.get("safe_mode_entries")}, stale states dropped '
+              f'{ctrl.get("joint_states_rejected_stamp_too_old", 0)}')
         print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in memory.items()
                                                    if v is not None))
         print(f'  bag: {size / 2**20:.1f} MiB')
