@@ -28,9 +28,9 @@ from exo_rmrctc.graph.launcher import run_graph  # noqa: E402
 from exo_rmrctc.io.bag import read_run  # noqa: E402
 
 
-def _realtime(scenario='sequential'):
+def _realtime():
     return load_config(_packaged_config('realtime.yaml'),
-                       overrides={'/**': {'scenario': scenario}})
+                       overrides={'/**': {'scenario': 'sequential'}})
 
 
 def _moving(result):

@@ -108,16 +108,15 @@ class JointControllerNode(Node):
             now_ns(self), int(self.params['max_state_age_s'] * 1e9) if realtime else 0)
         if reason is not None:
             return self._reject('joint_states', reason)
-        q = np.asarray(msg.position, dtype=float)
-        qd = np.asarray(msg.velocity, dtype=float)
+        q = np.asarray(msg.position, dtype=float)[order]
+        qd = np.asarray(msg.velocity, dtype=float)[order]
         gap = None if self.last_state_ns is None else (stamp_ns - self.last_state_ns) * 1e-9
         self.last_state_ns = stamp_ns
         if realtime and gap is not None and gap > self.params['state_timeout_s']:
             # states stopped for a while: hold the safe torque for this one, ramp back after
             self.supervisor.command(stamp_ns * 1e-9, False, self.estop.engaged, None, qd)
         self.received['joint_states'] = time.monotonic()
-        self.pending = (stamp_ns, np.ascontiguousarray(q[order]),
-                        np.ascontiguousarray(qd[order]))
+        self.pending = (stamp_ns, np.ascontiguousarray(q), np.ascontiguousarray(qd))
         self.try_command()
 
     def try_command(self):

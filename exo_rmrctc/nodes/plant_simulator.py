@@ -153,6 +153,8 @@ class PlantSimulator(Node):
         """The command, or the safe torque under the e-stop or a command timeout; commands
         that return after either ramp in from the safe torque over resume_ramp_s."""
         reason = 'e-stop' if self.estop.engaged else 'command timeout' if timed_out else None
+        if reason is None and self.safe_reason is None and self.ramp.since is None:
+            return command                    # the common case, on the hot path: no work
         safe = safety.damping_torque(self.plant.qd, self.safe_damping, self.plant.effort_limit)
         # the ramp runs on the plant's time: sim time in lockstep, so that it is deterministic
         now = self.step_k * self.dt if self.params['lockstep'] else time.monotonic()

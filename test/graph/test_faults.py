@@ -23,16 +23,9 @@ from exo_rmrctc.io.bag import read_run
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 
 
-def _realtime(scenario='sequential', **overrides):
-    sections = {'/**': {'scenario': scenario}}
-    for key, value in overrides.items():
-        node, name = key.split('__')
-        sections.setdefault(node, {})[name] = value
-    return load_config(_packaged_config('realtime.yaml'), overrides=sections)
-
-
-def _moving(result):
-    return result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0]
+def _realtime():
+    return load_config(_packaged_config('realtime.yaml'),
+                       overrides={'/**': {'scenario': 'sequential'}})
 
 
 @pytest.mark.parametrize('lockstep', [True, False])
