@@ -64,8 +64,10 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
     assert len(list(read_messages(bag, ['/exo/estop']))) == 2      # the e-stop is in the bag
     diag = last_diagnostics(bag)
     assert diag['plant_simulator']['estop_engagements'] == '1'
-    assert diag['plant_simulator']['estop_engaged'] == 'False'
-    assert diag['joint_controller']['estop_engaged'] == 'False'
+    if lockstep:
+        # (in real time the recorder may lose the last diagnostics: the torque shows it below)
+        assert diag['plant_simulator']['estop_engaged'] == 'False'
+        assert diag['joint_controller']['estop_engaged'] == 'False'
     result = read_run(bag)
     damping = np.asarray(config['plant_simulator']['safe_damping'])
     limit = np.asarray(config['plant_simulator']['effort_limit'])

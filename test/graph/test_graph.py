@@ -4,6 +4,7 @@ import collections
 import numpy as np
 import pytest
 
+from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
@@ -59,16 +60,19 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     running = np.abs(result.qd).max(axis=1) > 0
     span = result.t[running][-1] - result.t[running][0]
     assert span > 2.5
-    # rates: states and commands at about 1 kHz, reference, model and friction at 100 Hz
-    assert counts['/joint_states'] > 0.9 * 1000 * span
-    # about one command per state (their rows are matched by the recorder's log time, which a
-    # normal-priority recorder makes approximate, so they are counted, not matched). The
-    # recorder, at normal priority next to the SCHED_FIFO graph, can fall more than the
-    # writers' 1000-sample history behind and lose some (measured: 85 % of the commands in
-    # one run of five; at SCHED_FIFO 60 it kept up but cost the loops their tracking).
-    assert counts['/effort_controller/commands'] > 0.8 * 1000 * span
-    for topic in ('/exo/reference', '/exo/model_state', '/exo/plant/friction_torque'):
-        assert counts[topic] > 0.9 * 100 * span, (topic, counts[topic])
+    # rates, as the nodes measured them: the plant and the controller at about 1 kHz
+    diag = last_diagnostics(bag)
+    assert float(diag['plant_simulator']['rate_hz']) > 900
+    assert float(diag['joint_controller']['state_rate_hz']) > 900
+    # ... and in the bag, every topic at its rate less what the recorder lost. At normal
+    # priority next to the SCHED_FIFO graph it can fall more than the writers' 1000-sample
+    # history behind: measured 85-100 % of the messages on a quiet host, 55 % in one CI run
+    # on a loaded one (at SCHED_FIFO 60 it kept up but cost the loops their tracking;
+    # docs/graph.md). Commands are counted, not matched to rows, for the same reason.
+    for topic, rate in (('/joint_states', 1000), ('/effort_controller/commands', 1000),
+                        ('/exo/reference', 100), ('/exo/model_state', 100),
+                        ('/exo/plant/friction_torque', 100)):
+        assert counts[topic] > 0.5 * rate * span, (topic, counts[topic])
     assert counts['/diagnostics'] >= 5
     # the model follows the reference (it runs open loop, so real-time jitter cannot upset
     # it): the reference model really ran on the wall clock
