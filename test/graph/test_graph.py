@@ -4,7 +4,6 @@ import collections
 import numpy as np
 import pytest
 
-from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
@@ -60,11 +59,8 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     running = np.abs(result.qd).max(axis=1) > 0
     span = result.t[running][-1] - result.t[running][0]
     assert span > 2.5
-    # rates, as the nodes measured them: the plant and the controller at about 1 kHz
-    diag = last_diagnostics(bag)
-    assert float(diag['plant_simulator']['rate_hz']) > 900
-    assert float(diag['joint_controller']['state_rate_hz']) > 900
-    # ... and in the bag, every topic at its rate less what the recorder lost. At normal
+    # every topic in the bag at its rate, less what the recorder lost (the rates the nodes
+    # achieved are a benchmark figure, bench/bench_graph.py, not a test). At normal
     # priority next to the SCHED_FIFO graph it can fall more than the writers' 1000-sample
     # history behind: measured 85-100 % of the messages on a quiet host, 55 % in one CI run
     # on a loaded one (at SCHED_FIFO 60 it kept up but cost the loops their tracking;
