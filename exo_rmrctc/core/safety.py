@@ -144,8 +144,9 @@ def damping_torque(qd, damping, effort_limit):
 
 
 class Ramp:
-    """The plant / driver side's way back from the safe torque: after a timeout, commands
-    blend in linearly over ramp_s from the safe torque (no step when a controller returns)."""
+    """The way back from the safe torque: after restart(t), commands blend in linearly over
+    ramp_s from the safe torque (no step when inputs or a controller return). The plant /
+    driver side uses it directly, the controller through its Supervisor."""
 
     def __init__(self, ramp_s):
         self.ramp_s = float(ramp_s)
@@ -180,28 +181,25 @@ class Supervisor:
     def __init__(self, damping, effort_limit, ramp_s, reset, mode='running'):
         self.damping = np.asarray(damping, dtype=float)
         self.effort_limit = np.asarray(effort_limit, dtype=float)
-        self.ramp_s = float(ramp_s)
+        self.ramp = Ramp(ramp_s)
         self._reset = reset
         if mode not in ('running', 'safe'):
             raise ValueError(f"supervisor mode must be 'running' or 'safe' (mode: {mode!r})")
         self.mode = mode
-        self.resumed_at = -np.inf
         self.safe_entries = 0
 
     def command(self, t, healthy, estop, control, qd):
-        safe = damping_torque(qd, self.damping, self.effort_limit)
         if estop or not healthy:
             if self.mode == 'running':
                 self.safe_entries += 1
             self.mode = 'estop' if estop else 'safe'
-            return safe
+            return damping_torque(qd, self.damping, self.effort_limit)
         if self.mode != 'running':
             self._reset()
-            self.resumed_at = t
+            self.ramp.restart(t)
             self.mode = 'running'
         tau = control()
-        alpha = 1.0 if self.ramp_s <= 0 else min(1.0, (t - self.resumed_at) / self.ramp_s)
-        if alpha < 1.0:
-            tau = alpha * tau + (1.0 - alpha) * safe
-        return tau
+        if self.ramp.since is None:          # the 1 kHz common case: no safe torque to blend
+            return tau
+        return self.ramp.blend(t, tau, damping_torque(qd, self.damping, self.effort_limit))
 
