@@ -33,7 +33,7 @@ from exo_rmrctc.core.params import validate
 
 __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
            'labelled_array', 'now_ns', 'gain_callbacks', 'set_realtime_priority', 'PeriodStats',
-           'ESTOP_QOS', 'estop_interface']
+           'ESTOP_QOS', 'estop_interface', 'WarningThrottle']
 
 # Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
 # has not acknowledged once its keep-last history is full, and the recorder (five topics)
@@ -269,6 +269,27 @@ class DeadlineLoop:
                 print(f'deadline loop: cycle {k} failed: {exc!r}', file=sys.stderr, flush=True)
             self.stats.record(start, deadline, clock())
             k += 1
+
+
+class WarningThrottle:
+    """At most one warning per key and period from a node.
+
+    rclpy's own `throttle_duration_sec` finds its caller with `inspect` on every call, the
+    suppressed ones too: 1.2 ms per call measured here. A node that rejects a burst of
+    messages (stale states after a stall, a flood of garbage) then spent a quarter of its CPU
+    on log calls that printed nothing, and fell further behind.
+    """
+
+    def __init__(self, node, period_s=1.0):
+        self.logger = node.get_logger()
+        self.period_s = period_s
+        self._last = {}
+
+    def warning(self, key, text):
+        now = time.monotonic()
+        if now - self._last.get(key, -math.inf) >= self.period_s:
+            self._last[key] = now
+            self.logger.warning(text)
 
 
 class Diagnostics:

@@ -35,6 +35,8 @@ from exo_rmrctc.nodes.common import PeriodStats
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import set_realtime_priority
+from exo_rmrctc.nodes.common import WarningThrottle
+from exo_rmrctc.nodes.input_thread import InputThread
 
 
 class JointControllerNode(Node):
@@ -61,6 +63,7 @@ class JointControllerNode(Node):
         self.pending = None
         self.last_state_ns = None
         self.rejects = {'joint_states': safety.Rejects(), 'model_state': safety.Rejects()}
+        self.warn = WarningThrottle(self)
         self.model_bound = 10.0 * max(float(np.max(p['effort_limit'])), safety.MAX_POSITION,
                                       safety.MAX_VELOCITY)
         self.estop = safety.EStop()
@@ -72,20 +75,23 @@ class JointControllerNode(Node):
         self.commands = 0
         self.stats = PeriodStats(p['base_period_s'])
         self.pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', QOS)
-        self.create_subscription(JointState, '/joint_states', self.on_state, QOS)
-        self.create_subscription(Float64MultiArray, '/exo/model_state', self.on_model, QOS)
+        # states and model ticks: the control loop runs in this thread, once per state
+        self.inputs = InputThread(self, p['realtime_priority'])
+        self.inputs.add(JointState, '/joint_states', self.on_state, QOS)
+        self.inputs.add(Float64MultiArray, '/exo/model_state', self.on_model, QOS)
         gain_callbacks(self, 'joint_controller', ('kp', 'ki', 'kv'),
                        lambda updates: self.controller.set_gains(**updates))
         estop_interface(self, self.estop)
-        # the executor thread is the control loop: it runs once per state
+        # the executor thread (gains, e-stop, diagnostics) and the middleware's threads too
         self.scheduling = set_realtime_priority(p['realtime_priority'], all_threads=True)
         if not self.scheduling.startswith('SCHED'):
             self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
+        self.inputs.start()
 
     def _reject(self, topic, reason):
         self.rejects[topic].add(reason)
-        self.get_logger().warning(f'{topic} rejected: {reason}', throttle_duration_sec=1.0)
+        self.warn.warning((topic, reason), f'{topic} rejected: {reason}')
 
     def on_model(self, msg):
         data = np.asarray(msg.data, dtype=float)
@@ -153,6 +159,10 @@ class JointControllerNode(Node):
         values.update({f'state_{k}': v for k, v in summary.items()
                        if k in ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms')})
         return values
+
+
+    def close(self):
+        self.inputs.close()
 
 
 def main(args=None):

@@ -32,6 +32,7 @@ from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import set_realtime_priority
+from exo_rmrctc.nodes.common import WarningThrottle
 
 
 class ModelNode(Node):
@@ -47,6 +48,7 @@ class ModelNode(Node):
         self.next_tick_ns = None
         self.ticks = 0
         self.rejects = safety.Rejects()
+        self.warn = WarningThrottle(self)
         self.lower, self.upper = position_limits()
         self.clamped = 0
         self.last_stamp = None
@@ -75,8 +77,7 @@ class ModelNode(Node):
             reason = 'stamp_backwards'
         if reason is not None:
             self.rejects.add(reason)
-            self.get_logger().warning(f'reference rejected: {reason}',
-                                      throttle_duration_sec=1.0)
+            self.warn.warning(reason, f'reference rejected: {reason}')
             return
         self.last_stamp = data[0]
         self.received = time.monotonic()
@@ -88,8 +89,7 @@ class ModelNode(Node):
         outside = (ref[0] < self.lower - 1e-9) | (ref[0] > self.upper + 1e-9)
         if np.any(outside):
             self.clamped += 1
-            self.get_logger().warning('reference outside the range of motion: clamped',
-                                      throttle_duration_sec=1.0)
+            self.warn.warning('clamped', 'reference outside the range of motion: clamped')
             ref = [np.where(outside, np.clip(ref[0], self.lower, self.upper), ref[0]),
                    np.where(outside, 0.0, ref[1]), np.where(outside, 0.0, ref[2])]
         self.advance(ref, stamp_ns)

@@ -37,6 +37,8 @@ from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import set_realtime_priority
+from exo_rmrctc.nodes.common import WarningThrottle
+from exo_rmrctc.nodes.input_thread import InputThread
 
 MAX_STEP = 10   # periods: the longest stall integrated as elapsed time
 
@@ -62,6 +64,7 @@ class PlantSimulator(Node):
         self.command = np.zeros(len(self.names))
         self.commands = 0
         self.rejects = safety.Rejects()
+        self.warn = WarningThrottle(self)
         self.command_bound = 10.0 * float(np.max(p['effort_limit']))
         self.watchdog = safety.Watchdog(p['command_timeout_s'])
         self.estop = safety.EStop()
@@ -82,8 +85,9 @@ class PlantSimulator(Node):
         self.friction_pub = self.create_publisher(Float64MultiArray,
                                                   '/exo/plant/friction_torque', QOS)
         self.clock_pub = self.create_publisher(Clock, '/clock', QOS) if p['lockstep'] else None
-        self.create_subscription(Float64MultiArray, '/effort_controller/commands',
-                                 self.on_command, QOS)
+        # commands: in lockstep each one steps the plant in this thread
+        self.inputs = InputThread(self, p['realtime_priority'])
+        self.inputs.add(Float64MultiArray, '/effort_controller/commands', self.on_command, QOS)
         self.create_service(Trigger, '~/start', self.on_start)
         self.estop_step = None       # lockstep: the step at which the e-stop arrived
         estop_interface(self, self.estop, on_engage=lambda: setattr(self, 'estop_step',
@@ -96,11 +100,12 @@ class PlantSimulator(Node):
             self.loop = DeadlineLoop(self.dt, self.cycle, catch_up=False,
                                      priority=p['realtime_priority'])
             self.loop.start()
-        # the executor thread (commands in) matters as much as the loop thread (state out)
+        # the executor thread (start, e-stop, diagnostics) and the middleware's threads too
         self.scheduling = set_realtime_priority(p['realtime_priority'], all_threads=True)
         if not self.scheduling.startswith('SCHED'):
             self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
+        self.inputs.start()
 
     def on_start(self, _request, response):
         first = not self.started.is_set()
@@ -116,7 +121,7 @@ class PlantSimulator(Node):
         reason = safety.check_array(data, len(self.names), self.command_bound)
         if reason is not None:
             self.rejects.add(reason)
-            self.get_logger().warning(f'command rejected: {reason}', throttle_duration_sec=1.0)
+            self.warn.warning(reason, f'command rejected: {reason}')
             return
         if self._state_sent is not None:
             self.latency[self.latency_n % len(self.latency)] = time.monotonic() - \
@@ -225,6 +230,7 @@ class PlantSimulator(Node):
     def close(self):
         if self.loop is not None:
             self.loop.stop()
+        self.inputs.close()
 
 
 def main(args=None):

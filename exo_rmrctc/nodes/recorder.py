@@ -19,6 +19,7 @@ from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import set_realtime_priority
+from exo_rmrctc.nodes.input_thread import InputThread
 
 
 def message_class(type_name):
@@ -43,17 +44,19 @@ class Recorder(Node):
         self.bag.add_metadata('exo_rmrctc_recording', {'clock': 'sim' if self.get_parameter(
             'use_sim_time').value else 'wall'})
         self.counts = dict.fromkeys(topics, 0)
+        # In lockstep, starved by the SCHED_FIFO control threads, it fell behind by more than
+        # the writers' history and lost messages; the launcher then gives it a priority.
+        self.inputs = InputThread(self, p['realtime_priority'])
         for topic in topics:
             latched = topic == '/exo/estop'
             self.bag.add_topic(topic, known[topic], qos_yaml(depth=1, durability=1)
                                if latched else qos_yaml())
-            self.create_subscription(message_class(known[topic]), topic,
-                                     lambda data, t=topic: self.on_message(t, data),
-                                     ESTOP_QOS if latched else QOS, raw=True)
-        # In lockstep, starved by the SCHED_FIFO control threads, it fell behind by more than
-        # the writers' history and lost messages; the launcher then gives it a priority.
+            self.inputs.add(message_class(known[topic]), topic,
+                            lambda data, t=topic: self.on_message(t, data),
+                            ESTOP_QOS if latched else QOS, raw=True)
         self.scheduling = set_realtime_priority(p['realtime_priority'])
         Diagnostics(self, self.diagnostics)
+        self.inputs.start()
         self.get_logger().info(f'recording {len(topics)} topics to {p["path"]} '
                                f'({self.scheduling})')
 
@@ -69,6 +72,7 @@ class Recorder(Node):
         return values
 
     def close(self):
+        self.inputs.close()            # no message arrives after the file is finalised
         self.bag.close()
 
 
