@@ -20,8 +20,11 @@ from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.graph.launcher import run_graph
+from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run
 
+RATES = {'/joint_states': 1000, '/effort_controller/commands': 1000, '/exo/reference': 100,
+         '/exo/model_state': 100}
 KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'on_time_fraction',
         'overruns', 'skipped', 'state_to_command_p50_ms', 'state_to_command_p99_ms',
         'command_timeouts', 'scheduling', 'loop_scheduling')
@@ -40,7 +43,18 @@ def realtime(duration, out, domain):
     print(f'  tracking: max |error| per joint {np.round(worst, 2).tolist()} deg; '
           f'{saturated.mean() * 100:.1f} % of samples with an actuator at its limit '
           f'({"UNSTABLE episode" if saturated.any() else "stable"})')
+    print('  recorded: ' + ', '.join(f'{t} {100 * share:.1f} %'
+                                     for t, share in recorded_share(bag).items()))
     return last_diagnostics(bag), memory, codes, bag.stat().st_size
+
+
+def recorded_share(bag):
+    """Messages in the bag per topic over what its rate gives for the span it covers."""
+    stamps = {t: [] for t in RATES}
+    for topic, _type, log_ns, *_ in read_messages(bag, topics=list(RATES)):
+        stamps[topic].append(log_ns)
+    return {t: len(s) / (1 + RATES[t] * (max(s) - min(s)) * 1e-9) if s else 0.0
+            for t, s in stamps.items()}
 
 
 def main():

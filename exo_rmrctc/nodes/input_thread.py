@@ -45,7 +45,7 @@ class InputThread:
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     def add(self, msg_type, topic, callback, qos, raw=False):
-        if self._thread.is_alive():
+        if self._thread.ident is not None:     # the wait set is sized at the start
             raise RuntimeError('InputThread.add after start')
         check_is_valid_msg_type(msg_type)      # loads the type support, as create_subscription
         with self.node.handle:                 # rcl applies the node's remappings

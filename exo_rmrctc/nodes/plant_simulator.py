@@ -32,6 +32,7 @@ from exo_rmrctc.nodes.common import DeadlineLoop
 from exo_rmrctc.nodes.common import declare_parameters
 from exo_rmrctc.nodes.common import Diagnostics
 from exo_rmrctc.nodes.common import estop_interface
+from exo_rmrctc.nodes.common import Histogram
 from exo_rmrctc.nodes.common import labelled_array
 from exo_rmrctc.nodes.common import now_ns
 from exo_rmrctc.nodes.common import QOS
@@ -75,8 +76,7 @@ class PlantSimulator(Node):
         self.started = threading.Event()
         if not p['start_paused']:
             self.started.set()
-        self.latency = np.zeros(10000)
-        self.latency_n = 0
+        self.latency = Histogram()      # state published -> its command received (s)
         self._state_sent = None
         self._last_ns = 0
         self.command_received = None
@@ -124,9 +124,7 @@ class PlantSimulator(Node):
             self.warn.warning(reason, f'command rejected: {reason}')
             return
         if self._state_sent is not None:
-            self.latency[self.latency_n % len(self.latency)] = time.monotonic() - \
-                self._state_sent
-            self.latency_n += 1
+            self.latency.add(time.monotonic() - self._state_sent)
         self.command = data
         self.commands += 1
         self.command_received = time.monotonic()
@@ -220,11 +218,9 @@ class PlantSimulator(Node):
             values['loop_scheduling'] = self.loop.scheduling
         else:
             values['sim_time_s'] = self.sim_time_ns * 1e-9
-        n = min(self.latency_n, len(self.latency))
-        if n:
-            lat = self.latency[:n]
-            values['state_to_command_p50_ms'] = 1e3 * float(np.median(lat))
-            values['state_to_command_p99_ms'] = 1e3 * float(np.percentile(lat, 99))
+        if self.latency.n:
+            values['state_to_command_p50_ms'] = 1e3 * self.latency.percentile(50)
+            values['state_to_command_p99_ms'] = 1e3 * self.latency.percentile(99)
         return values
 
     def close(self):

@@ -1,0 +1,112 @@
+"""The nodes' shared machinery: loop statistics, the warning throttle, the input thread."""
+import time
+
+import numpy as np
+import pytest
+
+from exo_rmrctc.nodes.common import Histogram
+from exo_rmrctc.nodes.common import PeriodStats
+from exo_rmrctc.nodes.common import QOS
+from exo_rmrctc.nodes.common import WarningThrottle
+
+
+def test_histogram_percentiles_bound_the_exact_ones_within_a_bin(rng):
+    h = Histogram(resolution=1e-5, limit=0.05)
+    x = np.concatenate([rng.gamma(20.0, 5e-5, 20000), [0.0, 0.12]])   # one beyond the limit
+    for v in x:
+        h.add(float(v))
+    for q in (1, 50, 90, 99, 99.9):
+        exact = np.percentile(x, q)
+        assert exact - 1e-12 <= h.percentile(q) <= exact + 1e-5 + 1e-12, q
+    assert h.max == pytest.approx(0.12)
+    assert h.percentile(100) == pytest.approx(0.12)
+    assert h.total / h.n == pytest.approx(np.mean(x))
+    assert h.fraction_below(1e-3) == pytest.approx(np.mean(x < 1e-3), abs=1e-4)
+    assert np.isnan(Histogram().percentile(50))
+
+
+def test_period_stats_rate_lateness_and_overruns():
+    s = PeriodStats(1e-3)
+    t = 0.0
+    for k in range(1000):
+        deadline = k * 1e-3
+        late = 0.8e-3 if k % 100 == 0 else 0.05e-3      # 10 cycles more than half late
+        start = deadline + late
+        s.record(start, deadline, start + (1.5e-3 if k == 500 else 0.2e-3))
+        t = start
+    out = s.summary()
+    assert out['cycles'] == 1000
+    assert out['rate_hz'] == pytest.approx(999 / (t - 0.8e-3), rel=1e-9)
+    assert out['on_time_fraction'] == pytest.approx(0.99)
+    assert out['overruns'] == 1
+    assert out['period_max_ms'] == pytest.approx(1.75)
+    assert out['period_p50_ms'] == pytest.approx(1.0, abs=0.011)   # within one 10 us bin
+
+
+def test_warning_throttle_prints_each_key_once_per_period(monkeypatch):
+    printed = []
+
+    class Node:
+        def get_logger(self):
+            return type('L', (), {'warning': lambda _self, text: printed.append(text)})()
+    clock = [100.0]
+    monkeypatch.setattr(time, 'monotonic', lambda: clock[0])
+    w = WarningThrottle(Node(), period_s=1.0)
+    for _ in range(50):
+        w.warning('a', 'a bad')
+        w.warning('b', 'b bad')
+    assert printed == ['a bad', 'b bad']
+    clock[0] += 1.0
+    w.warning('a', 'a again')
+    assert printed[-1] == 'a again' and len(printed) == 3
+
+
+def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ros_env):
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import String
+
+    from exo_rmrctc.nodes.input_thread import InputThread
+    rclpy.init()
+    try:
+        sender = rclpy.create_node('input_thread_sender')
+        receiver = rclpy.create_node('input_thread_receiver')
+        got, strings = [], []
+
+        def on_array(msg):
+            if msg.data[0] == 3.0:
+                raise RuntimeError('a callback that fails once')
+            got.append(msg.data[0])
+        inputs = InputThread(receiver)
+        inputs.add(Float64MultiArray, '/input_thread/array', on_array, QOS)
+        inputs.add(String, '/input_thread/string', lambda m: strings.append(m.data), QOS)
+        inputs.start()
+        # it is the receiver's own subscription (the graph shows the node), and no executor
+        # sees it: the node's subscription list stays empty
+        assert list(receiver.subscriptions) == []
+        pubs = (sender.create_publisher(Float64MultiArray, '/input_thread/array', QOS),
+                sender.create_publisher(String, '/input_thread/string', QOS))
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not (
+                pubs[0].get_subscription_count() and pubs[1].get_subscription_count()):
+            time.sleep(0.05)
+        names = [n for n, _ns in sender.get_node_names_and_namespaces()]
+        assert 'input_thread_receiver' in names
+        subscribers = sender.get_subscriptions_info_by_topic('/input_thread/array')
+        assert [s.node_name for s in subscribers] == ['input_thread_receiver']
+        for i in range(200):
+            pubs[0].publish(Float64MultiArray(data=[float(i)]))
+            if i % 20 == 0:
+                pubs[1].publish(String(data=str(i)))
+        end = time.monotonic() + 10
+        while time.monotonic() < end and (len(got) < 199 or len(strings) < 10):
+            time.sleep(0.01)
+        assert got == [float(i) for i in range(200) if i != 3]
+        assert strings == [str(i) for i in range(0, 200, 20)]
+        assert inputs.failures == 1
+        inputs.close()
+        assert not inputs._thread.is_alive()
+        with pytest.raises(RuntimeError):
+            inputs.add(String, '/input_thread/late', lambda m: None, QOS)
+    finally:
+        rclpy.try_shutdown()
