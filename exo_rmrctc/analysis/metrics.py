@@ -46,11 +46,14 @@ def write_summary(result, path):
 def safe_torque_rows(result, damping, effort_limit):
     """Per row k of a run (all but the last): whether the torque applied over [t_k, t_k+1]
     was the safe torque -D qd (core.safety.damping_torque). The plant evaluates it with the
-    velocity at the start of each of its steps, and after a stall one row spans several, so
-    a row matches within D times the velocity change over it."""
+    velocity at the start of each of its steps, which the rows sample only once per period
+    (and after a stall one row spans several steps), so a row matches within D times the
+    range of the velocity over it and its two neighbours."""
     from exo_rmrctc.core.safety import damping_torque
     damping = np.asarray(damping, dtype=float)
     qd = result.qd
     expected = damping_torque(qd[:-1], damping, effort_limit)
-    slack = damping * np.abs(np.diff(qd, axis=0)) + 1e-6
+    padded = np.concatenate([qd[:1], qd, qd[-1:]])
+    around = np.stack([padded[:-3], padded[1:-2], padded[2:-1], padded[3:]])   # k-1 .. k+2
+    slack = damping * (around.max(axis=0) - around.min(axis=0)) + 1e-6
     return np.all(np.abs(result.tau_applied[:-1] - expected) <= slack, axis=1)

@@ -1,8 +1,11 @@
-"""Fault injection on the real node graph (issue 5, docs/safety.md): the e-stop and a killed
-recorder. Every test runs in its own domain and the launcher (or the processes fixture) stops
-every process it started. The garbage flood and the killed controller are not yet reliable
-on this 2-core host and run as bench/bench_faults.py (docs/safety.md says why)."""
+"""Fault injection on the real node graph (issue 5, docs/safety.md): the e-stop, a killed
+recorder, garbage on every input, and kill -9 of the joint controller with a restart. Every
+test runs in its own domain and the launcher (or the processes fixture) stops every process
+it started. The figures they print are collected, over several runs, by
+bench/bench_faults.py."""
+import json
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -12,6 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import node_command
+from flood import kinds as garbage_kinds
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
@@ -23,9 +27,19 @@ from exo_rmrctc.io.bag import read_run
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 
 
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+# The largest change of the applied torque per period while a restarted controller's
+# commands ramp in (docs/safety.md). Measured: 0.1-1.1 N m.
+RESUME_STEP_BOUND = 5.0      # N m per period
+
+
 def _realtime():
     return load_config(_packaged_config('realtime.yaml'),
                        overrides={'/**': {'scenario': 'sequential'}})
+
+
+def _moving(result):
+    return result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0]
 
 
 @pytest.mark.parametrize('lockstep', [True, False])
@@ -122,3 +136,113 @@ def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
     with open(recovered, 'rb') as f:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics.message_count >= len(messages)
+
+
+# Real processes in real time on two shared cores: reruns absorb a host stall.
+@pytest.mark.flaky(reruns=2, reruns_delay=2)
+def test_garbage_on_every_input_is_counted_and_control_continues(tmp_path, ros_env):
+    counts = tmp_path / 'sent.json'
+    flooder = subprocess.Popen([sys.executable, str(ROOT / 'test/graph/flood.py'), '--seconds',
+                                '3', '--rate', '4000', '--wait', '3', '--out', str(counts)],
+                               env=ros_env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        config = _realtime()
+        bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 10.0,
+                                        domain_id=int(ros_env['ROS_DOMAIN_ID']),
+                                        progress=lambda *_: None)
+        assert flooder.wait(30) == 0
+    finally:
+        if flooder.poll() is None:
+            os.killpg(flooder.pid, signal.SIGKILL)
+            flooder.wait(5)
+    assert all(code == 0 for code in codes.values()), codes     # nothing crashed
+    report = json.loads(counts.read_text())
+    print(f"garbage: {report['messages']} messages in {report['seconds']:.2f} s "
+          f"({report['messages'] / report['seconds']:.0f} per s; 4000 asked for)")
+    # every kind of garbage went out, each dropped and counted by the node it was sent to
+    sent_kinds = {(topic, reason) for topic, reasons in report['sent'].items()
+                  for reason, n in reasons.items() if n > 0}
+    assert sent_kinds == {(topic, reason) for topic, reason, _msg in garbage_kinds(0.0)}
+    diag = last_diagnostics(bag)
+    where = {'/effort_controller/commands': ('plant_simulator', 'commands'),
+             '/joint_states': ('joint_controller', 'joint_states'),
+             '/exo/model_state': ('joint_controller', 'model_state'),
+             '/exo/reference': ('model_node', 'reference')}
+    for topic, sent in report['sent'].items():
+        node, prefix = where[topic]
+        for reason, n in sent.items():
+            got = int(diag[node].get(f'{prefix}_rejected_{reason}', 0))
+            assert got == n, (topic, reason, got, n)
+    # control continued: the flood's bursts can delay the controller's valid states past
+    # max_state_age_s, so it may pass through its safe torque and ramp back; nothing
+    # saturates and it tracks again after the flood
+    result = read_run(bag)
+    error = np.degrees(np.abs(result.error)).max(axis=1)
+    print(f'garbage: worst error {np.nanmax(error[_moving(result)]):.2f} deg, '
+          f"{diag['joint_controller']['safe_mode_entries']} safe-mode entries")
+    limit = np.asarray(config['plant_simulator']['effort_limit'])
+    assert np.nanmax(np.abs(result.tau_applied) / limit) < 0.95
+    assert error[result.t > result.t[-1] - 1.0].max() < 1.0
+    assert result.meta['dropped_messages'] >= sum(report['sent']['/joint_states'].values())
+
+
+@pytest.mark.flaky(reruns=2, reruns_delay=2)
+def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
+    config = _realtime()
+    timeout = config['plant_simulator']['command_timeout_s']
+    ramp_s = max(config['plant_simulator']['resume_ramp_s'],
+                 config['joint_controller']['resume_ramp_s'])
+    events = {}
+
+    def during(graph, _node, elapsed):
+        if elapsed >= 2.0 and 'kill' not in events:
+            graph.kill('joint_controller')
+            events['kill'] = time.time_ns()
+        elif elapsed >= 4.0 and 'restart' not in events:
+            # at normal priority, as a supervisor would restart it: a priority for its
+            # start-up starves the recorder and brings the kernel's fair-server stalls
+            graph.start(['joint_controller'])
+            events['restart'] = time.time_ns()
+
+    bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 20.0,
+                                    domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
+                                    progress=lambda *_: None)
+    assert all(code == 0 for code in codes.values()), codes
+    result = read_run(bag)
+    t_abs = result.t + result.meta['t0_ns'] * 1e-9
+    kill, restart = events['kill'] * 1e-9, events['restart'] * 1e-9
+    damping = np.asarray(config['plant_simulator']['safe_damping'])
+    limit = np.asarray(config['plant_simulator']['effort_limit'])
+    safe = safe_torque_rows(result, damping, limit)
+    ts = t_abs[:-1]
+    after = np.flatnonzero((ts > kill) & safe)
+    assert after.size, 'the plant never applied the safe torque'
+    engaged = ts[after[0]] - kill
+    print(f'killed controller: safe torque {engaged * 1e3:.0f} ms after the kill')
+    # within the command timeout of the last command, plus the plant's next cycle
+    assert engaged <= timeout + 0.03, engaged
+    # ... and held until the restarted controller's commands arrive
+    resumed = np.flatnonzero((ts > restart) & ~safe)
+    assert resumed.size, 'the restarted controller never commanded'
+    first = resumed[0]
+    held = (ts > ts[after[0]]) & (ts < ts[first])
+    assert safe[held].all(), safe[held].mean()
+    print(f'killed controller: restarted process commanding {ts[first] - restart:.2f} s '
+          'after its start')
+    # the leg comes to rest under the damping
+    last = (t_abs > restart - 0.3) & (t_abs < restart)
+    early = (t_abs > kill) & (t_abs < kill + 0.3)
+    assert np.abs(result.qd[last]).max() < max(0.3, 0.5 * np.abs(result.qd[early]).max())
+    # the restart ramps in: no torque step while the commands blend in from the safe torque
+    step = np.abs(np.diff(result.tau_applied, axis=0)).max(axis=1)
+    ramp = (ts >= ts[first]) & (ts < ts[first] + ramp_s)
+    normal = np.nanmax(step[(ts > kill - 1.5) & (ts < kill)])
+    print(f'killed controller: largest torque step per period {np.nanmax(step[ramp]):.2f} N m '
+          f'during the resume ramp, {np.nanmax(step[ts >= ts[first]]):.2f} N m after it (the '
+          f'recovery; end-stop contacts), {normal:.2f} N m in normal tracking')
+    assert np.nanmax(step[ramp]) < RESUME_STEP_BOUND
+    # and the sagged leg is brought back to the reference
+    error = np.degrees(np.abs(result.error)).max(axis=1)
+    assert ts[first] < t_abs[-1] - 4.0, 'too late a restart to judge the tracking'
+    assert error[t_abs > t_abs[-1] - 2.0].max() < 5.0
