@@ -6,7 +6,7 @@ deadline), state-to-command latency (plant's state stamp to the command's arriva
 every node process at the end. --long S adds a run of S s for the recorder's memory over
 time (600 for the issue's 10 minutes). Then lockstep: simulated seconds per wall second on
 the sequential scenario.
-Usage: python bench/bench_graph.py [--duration 60] [--long 600]
+Usage: python bench/bench_graph.py [--duration 60] [--long 600] [--no-lockstep]
 """
 import argparse
 import os
@@ -57,32 +57,35 @@ def recorded_share(bag):
             for t, s in stamps.items()}
 
 
+def report(duration, diag, memory, codes, size):
+    plant = diag.get('plant_simulator', {})
+    print(f'real time, {duration:g} s, all nodes + recorder (exit codes {codes})')
+    for key in KEYS:
+        if key in plant:
+            print(f'  plant {key}: {plant[key]}')
+    ctrl = diag.get('joint_controller', {})
+    print(f'  joint_controller: {ctrl.get("scheduling")}, state period p99 '
+          f'{ctrl.get("state_period_p99_ms")} ms, max {ctrl.get("state_period_max_ms")} ms, '
+          f'safe-mode entries {ctrl.get("safe_mode_entries")}, stale states dropped '
+          f'{ctrl.get("joint_states_rejected_stamp_too_old", 0)}')
+    print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in memory.items()
+                                               if v is not None))
+    print(f'  bag: {size / 2**20:.1f} MiB')
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--long', type=float, default=0.0)
+    parser.add_argument('--no-lockstep', action='store_true')
     args = parser.parse_args()
     domain = 1 + os.getpid() % 100
     with tempfile.TemporaryDirectory() as tmp:
-        diag, memory, codes, size = realtime(args.duration, f'{tmp}/rt', domain)
-        plant = diag.get('plant_simulator', {})
-        print(f'real time, {args.duration:g} s, all nodes + recorder (exit codes {codes})')
-        for key in KEYS:
-            if key in plant:
-                print(f'  plant {key}: {plant[key]}')
-        ctrl = diag.get('joint_controller', {})
-        print(f'  joint_controller: {ctrl.get("scheduling")}, state period p99 '
-              f'{ctrl.get("state_period_p99_ms")} ms, safe-mode entries '
-              f'{ctrl.get("safe_mode_entries")}, stale states dropped '
-              f'{ctrl.get("joint_states_rejected_stamp_too_old", 0)}')
-        print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in memory.items()
-                                                   if v is not None))
-        print(f'  bag: {size / 2**20:.1f} MiB')
+        report(args.duration, *realtime(args.duration, f'{tmp}/rt', domain))
         if args.long:
-            diag, memory, codes, size = realtime(args.long, f'{tmp}/long', domain)
-            print(f'real time, {args.long:g} s: recorder RSS {memory.get("recorder"):.0f} MiB, '
-                  f'bag {size / 2**20:.1f} MiB, plant on time '
-                  f'{diag.get("plant_simulator", {}).get("on_time_fraction")}')
+            report(args.long, *realtime(args.long, f'{tmp}/long', domain))
+        if args.no_lockstep:
+            return
         config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
                                         'plant_simulator': {'duration_s': 28.0}})
         messages = []

@@ -42,10 +42,17 @@ from exo_rmrctc.nodes.common import WarningThrottle
 from exo_rmrctc.nodes.input_thread import InputThread
 
 MAX_STEP = 10   # periods: the longest stall integrated as elapsed time
+LOOP_PRIORITY_ABOVE = 5
 
 
 def _age_ms(received):
     return 'never' if received is None else 1e3 * (time.monotonic() - received)
+
+
+def loop_priority(priority):
+    """The deadline thread's SCHED_FIFO priority: LOOP_PRIORITY_ABOVE over the node's other
+    threads, which share the cores with the controller's at the same `priority`."""
+    return min(99, priority + LOOP_PRIORITY_ABOVE) if priority > 0 else 0
 
 
 class PlantSimulator(Node):
@@ -94,18 +101,19 @@ class PlantSimulator(Node):
                                                                     self.step_k))
         self.step_k = 0
         self.end_ns = int(round(p['duration_s'] * 1e9))
-        if p['lockstep']:
-            self.loop = None
-        else:
-            self.loop = DeadlineLoop(self.dt, self.cycle, catch_up=False,
-                                     priority=p['realtime_priority'])
-            self.loop.start()
-        # the executor thread (start, e-stop, diagnostics) and the middleware's threads too
+        # the executor thread (start, e-stop, diagnostics) and the middleware's threads
         self.scheduling = set_realtime_priority(p['realtime_priority'], all_threads=True)
         if not self.scheduling.startswith('SCHED'):
             self.get_logger().warning(f'scheduling: {self.scheduling}')
         Diagnostics(self, self.diagnostics)
         self.inputs.start()
+        if p['lockstep']:
+            self.loop = None
+        else:
+            # the leg's clock: above every other thread of the graph, as hardware would be
+            self.loop = DeadlineLoop(self.dt, self.cycle, catch_up=False,
+                                     priority=loop_priority(p['realtime_priority']))
+            self.loop.start()
 
     def on_start(self, _request, response):
         first = not self.started.is_set()
