@@ -70,10 +70,10 @@ class Graph:
     processes: list = field(default_factory=list)
 
     def start(self, nodes=GRAPH_NODES, priority=0):
-        """Start node processes. priority > 0 starts them at SCHED_FIFO `priority`: a node
-        (re)started next to a running graph is otherwise starved by its SCHED_FIFO loops
-        (a restarted joint controller took over 14 s to import; docs/safety.md). The node
-        then sets its own scheduling."""
+        """Start node processes, at normal priority; each node then sets its own scheduling.
+        priority > 0 starts them at SCHED_FIFO `priority` instead. A joint controller
+        restarted next to the running graph commands 1.2-5.9 s after its start at normal
+        priority; at SCHED_FIFO its start-up ran ahead of every normal task (docs/safety.md)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
 
         def fifo():

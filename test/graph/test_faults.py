@@ -200,8 +200,8 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
             graph.kill('joint_controller')
             events['kill'] = time.time_ns()
         elif elapsed >= 4.0 and 'restart' not in events:
-            # at normal priority, as a supervisor would restart it: a priority for its
-            # start-up starves the recorder and brings the kernel's fair-server stalls
+            # at normal priority, as a supervisor would restart it: started at SCHED_FIFO
+            # its CPU-bound start-up ran ahead of every normal task (docs/safety.md)
             graph.start(['joint_controller'])
             events['restart'] = time.time_ns()
 
