@@ -37,8 +37,8 @@ def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env):
                                    atol=1e-9, rtol=0, err_msg=name)
 
 
-# Real time on this shared host: about one 3 s run in four meets a host stall (up to 170 ms,
-# docs/graph.md) that trips the watchdogs or the recorder; two reruns, not one.
+# Real time on this shared host: a 3 s run can meet a host stall (80-170 ms, docs/graph.md,
+# item 8) that trips the watchdogs; two reruns, not one.
 @pytest.mark.flaky(reruns=2, reruns_delay=2)
 def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     # Real time on two shared cores: the graph runs on the wall clock, every topic is
@@ -59,16 +59,15 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     running = np.abs(result.qd).max(axis=1) > 0
     span = result.t[running][-1] - result.t[running][0]
     assert span > 2.5
-    # every topic in the bag at its rate, less what the recorder lost (the rates the nodes
-    # achieved are a benchmark figure, bench/bench_graph.py, not a test). At normal
-    # priority next to the SCHED_FIFO graph it can fall more than the writers' 1000-sample
-    # history behind: measured 85-100 % of the messages on a quiet host, 45-55 % in CI runs
-    # on a loaded one (at SCHED_FIFO 60 it kept up but cost the loops their tracking;
-    # docs/graph.md). Commands are counted, not matched to rows, for the same reason.
+    # every topic in the bag at its rate (the rates the nodes achieved are a benchmark
+    # figure, bench/bench_graph.py, not a test). The recorder, at normal priority next to
+    # the SCHED_FIFO graph, keeps up since the nodes' inputs stopped costing most of the
+    # CPU: 99.7-100 % in 60 s runs (before: 45-100 %; docs/graph.md). 10 % of slack for the
+    # cycles a host stall skips (up to 115 ms seen) and for the first and last messages.
     for topic, rate in (('/joint_states', 1000), ('/effort_controller/commands', 1000),
                         ('/exo/reference', 100), ('/exo/model_state', 100),
                         ('/exo/plant/friction_torque', 100)):
-        assert counts[topic] > 0.2 * rate * span, (topic, counts[topic])
+        assert counts[topic] > 0.9 * rate * span, (topic, counts[topic], rate * span)
     assert counts['/diagnostics'] >= 5
     # the model follows the reference (it runs open loop, so real-time jitter cannot upset
     # it): the reference model really ran on the wall clock
