@@ -27,7 +27,7 @@ RATES = {'/joint_states': 1000, '/effort_controller/commands': 1000, '/exo/refer
          '/exo/model_state': 100}
 KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'on_time_fraction',
         'overruns', 'skipped', 'state_to_command_p50_ms', 'state_to_command_p99_ms',
-        'command_timeouts', 'scheduling', 'loop_scheduling')
+        'command_timeouts', 'scheduling', 'loop_scheduling', 'input_scheduling')
 
 
 def realtime(duration, out, domain):

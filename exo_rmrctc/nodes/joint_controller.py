@@ -149,7 +149,7 @@ class JointControllerNode(Node):
         values = {'mode': mode if mode in ('running', 'waiting for the model') else
                   f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,
                   'estop_engaged': self.estop.engaged, 'commands': self.commands,
-                  'scheduling': self.scheduling}
+                  'scheduling': self.scheduling, 'input_scheduling': self.inputs.scheduling}
         for topic, rejects in self.rejects.items():
             values.update(rejects.summary(topic))
         for name, when in self.received.items():
@@ -159,7 +159,6 @@ class JointControllerNode(Node):
         values.update({f'state_{k}': v for k, v in summary.items()
                        if k in ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms')})
         return values
-
 
     def close(self):
         self.inputs.close()

@@ -220,7 +220,8 @@ class PlantSimulator(Node):
                   'commands_received': self.commands,
                   'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
                   'plant_substeps': self.plant.substeps, 'scheduling': self.scheduling,
-                  'command_age_ms': _age_ms(self.command_received)}
+                  'command_age_ms': _age_ms(self.command_received),
+                  'input_scheduling': self.inputs.scheduling}
         if self.loop is not None:
             values.update(self.loop.stats.summary())
             values['loop_scheduling'] = self.loop.scheduling
