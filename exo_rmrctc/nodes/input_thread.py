@@ -23,6 +23,8 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.type_support import check_is_valid_msg_type
 
+from exo_rmrctc.nodes.common import set_realtime_priority
+
 # per wake-up and topic: a flood on one topic cannot starve the others
 MAX_TAKES = 50
 WAIT_NS = 100_000_000     # wake at least this often to notice a shut-down context
@@ -68,7 +70,6 @@ class InputThread:
 
     def _run(self):
         # set here, by the thread itself: it must not depend on when the node sets the others
-        from exo_rmrctc.nodes.common import set_realtime_priority
         self.scheduling = set_realtime_priority(self.priority)
         context = self.node.context
         subs = list(self.subscriptions)
