@@ -1,16 +1,28 @@
-"""The node graph's timing and memory (issue 4, section 8).
+"""The node graph's headroom: CPU, timing, recording, start-up, lockstep speed.
 
-Real time, all nodes plus the recorder, simultaneous scenario repeated for --duration s:
-plant loop rate, period p50/p99/max, cycles on time (started within half a period of their
-deadline), state-to-command latency (plant's state stamp to the command's arrival), RSS of
-every node process at the end. --long S adds a run of S s for the recorder's memory over
-time (600 for the issue's 10 minutes). Then lockstep: simulated seconds per wall second on
-the sequential scenario.
-Usage: python bench/bench_graph.py [--duration 60] [--long 600] [--no-lockstep]
+Real time, all nodes plus the recorder, simultaneous scenario, --runs runs of --duration s in
+each arrangement (--arrangements: one container process, or each node its own), with an
+outside normal-priority subscriber counting /joint_states. Per run it prints:
+- CPU of the graph's processes over the run, in cores, and as a ratio to the offline
+  simulator's CPU for the same scenario and duration, measured in the same run;
+- the plant's loop rate, cycles on time (started within half a period of the deadline),
+  cycles skipped, period p99 and max, state-to-command latency p50 and p99;
+- each topic's coverage in the bag (the recorder's received / (received + lost)) and the
+  bag's /joint_states against the plant's cycles;
+- max |error| per joint against the offline simulator with the same gains;
+- seconds from run_graph's call to the first controlled step;
+- what the outside subscriber received, against the plant's rate.
+Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
+end. To see a small host, run it inside a 1-CPU cgroup without real-time rights.
+Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each]
 """
 import argparse
+import collections
 import os
 import pathlib
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -19,81 +31,108 @@ import numpy as np
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
+from exo_rmrctc.graph.launcher import COMPOSED
+from exo_rmrctc.graph.launcher import ros_environment
 from exo_rmrctc.graph.launcher import run_graph
+from exo_rmrctc.graph.launcher import SEPARATE
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run
 
-RATES = {'/joint_states': 1000, '/effort_controller/commands': 1000, '/exo/reference': 100,
-         '/exo/model_state': 100}
-KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'on_time_fraction',
-        'overruns', 'skipped', 'state_to_command_p50_ms', 'state_to_command_p99_ms',
-        'command_timeouts', 'scheduling', 'loop_scheduling', 'input_scheduling')
+ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE}
+HERE = pathlib.Path(__file__).resolve().parent
 
 
-def realtime(duration, out, domain):
+def offline(config, duration):
+    """(CPU s, max |error| per joint deg) of the offline simulator on the same run."""
+    setup = build_setup(config)
+    c0 = time.process_time()
+    result = simulate(setup, 'rmrctc', duration=duration)
+    return time.process_time() - c0, np.degrees(np.nanmax(np.abs(result.error), axis=0))
+
+
+def realtime(duration, out, domain, groups):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
     config = load_config(_packaged_config('realtime.yaml'),
                          overrides={'/**': {'scenario': 'simultaneous', 'cycles': cycles}})
-    bag, memory, codes = run_graph(config, out, pathlib.Path(out) / 'run.mcap', duration,
-                                   domain_id=domain, progress=lambda *_: None)
+    listen = max(1.0, duration - 2.0)
+    outside = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
+                                '--seconds', str(listen)], env=ros_environment(domain),
+                               stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        bag, info = run_graph(config, out, pathlib.Path(out) / 'run.mcap', duration,
+                              domain_id=domain, progress=lambda *_: None, groups=groups)
+        heard = outside.communicate(timeout=60)[0].split()
+    finally:
+        if outside.poll() is None:
+            outside.kill()
+    fig = {'startup_s': info.startup_s}
+    cpu = sum(info.cpu_s.values())
+    fig['cores'] = cpu / info.wall_s
+    off_cpu, off_err = offline(config, duration)
+    fig['cpu_ratio_to_offline'] = cpu / off_cpu
     result = read_run(bag)
-    limit = np.array(config['plant_simulator']['effort_limit'])
-    saturated = np.nanmax(np.abs(result.tau_applied) / limit, axis=1) >= 0.95
-    worst = np.degrees(np.nanmax(np.abs(result.error), axis=0))
-    print(f'  tracking: max |error| per joint {np.round(worst, 2).tolist()} deg; '
-          f'{saturated.mean() * 100:.1f} % of samples with an actuator at its limit '
-          f'({"UNSTABLE episode" if saturated.any() else "stable"})')
-    print('  recorded: ' + ', '.join(f'{t} {100 * share:.1f} %'
-                                     for t, share in recorded_share(bag).items()))
-    return last_diagnostics(bag), memory, codes, bag.stat().st_size
-
-
-def recorded_share(bag):
-    """Messages in the bag per topic over what its rate gives for the span it covers."""
-    stamps = {t: [] for t in RATES}
-    for topic, _type, log_ns, *_ in read_messages(bag, topics=list(RATES)):
-        stamps[topic].append(log_ns)
-    return {t: len(s) / (1 + RATES[t] * (max(s) - min(s)) * 1e-9) if s else 0.0
-            for t, s in stamps.items()}
-
-
-def report(duration, diag, memory, codes, size):
+    moving = result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0] + 0.5
+    err = np.degrees(np.nanmax(np.abs(result.error[moving]), axis=0))
+    fig['error_ratio_to_offline'] = float(np.max(err / np.maximum(off_err, 1e-3)))
+    diag = last_diagnostics(bag)
     plant = diag.get('plant_simulator', {})
-    print(f'real time, {duration:g} s, all nodes + recorder (exit codes {codes})')
-    for key in KEYS:
-        if key in plant:
-            print(f'  plant {key}: {plant[key]}')
-    ctrl = diag.get('joint_controller', {})
-    print(f'  joint_controller: {ctrl.get("scheduling")}, state period p99 '
-          f'{ctrl.get("state_period_p99_ms")} ms, max {ctrl.get("state_period_max_ms")} ms, '
-          f'safe-mode entries {ctrl.get("safe_mode_entries")}, stale states dropped '
-          f'{ctrl.get("joint_states_rejected_stamp_too_old", 0)}')
-    print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in memory.items()
-                                               if v is not None))
-    print(f'  bag: {size / 2**20:.1f} MiB')
+    for key in ('rate_hz', 'on_time_fraction', 'skipped', 'period_p99_ms', 'period_max_ms',
+                'state_to_command_p50_ms', 'state_to_command_p99_ms'):
+        fig[key] = float(plant.get(key, 'nan'))
+    coverage = {t: c['coverage'] for t, c in result.meta['recording'].items()}
+    counts = collections.Counter(t for t, *_ in read_messages(bag, ['/joint_states']))
+    fig['outside_share'] = int(heard[1]) / (listen * fig['rate_hz']) if heard else 0.0
+    print(f'  CPU {fig["cores"]:.3f} cores ({fig["cpu_ratio_to_offline"]:.1f}x the offline '
+          f'simulator); start-up {fig["startup_s"]:.1f} s; plant {fig["rate_hz"]:.1f} Hz, '
+          f'{100 * fig["on_time_fraction"]:.2f} % on time, {fig["skipped"]:.0f} skipped, '
+          f'p99 {fig["period_p99_ms"]} ms, max {fig["period_max_ms"]:.1f} ms; latency p50 '
+          f'{fig["state_to_command_p50_ms"]} ms, p99 {fig["state_to_command_p99_ms"]} ms')
+    print(f'  error per joint {np.round(err, 3).tolist()} deg (offline '
+          f'{np.round(off_err, 3).tolist()}; worst ratio {fig["error_ratio_to_offline"]:.2f})')
+    print(f'  bag: {counts["/joint_states"]} /joint_states; coverage {coverage}')
+    print(f'  outside subscriber: {" ".join(heard)} '
+          f'({100 * fig["outside_share"]:.1f} % of the plant rate)')
+    return fig
+
+
+def lockstep(out, domain, groups):
+    config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
+                                    'plant_simulator': {'duration_s': 28.0}})
+    bag, info = run_graph(config, out, f'{out}/run.mcap', 28.0, lockstep=True,
+                          domain_id=domain, progress=lambda *_: None, groups=groups)
+    rows = len(read_run(bag).t)
+    speed = 28.0 / info.wall_s
+    print(f'  lockstep, sequential 28 s: {speed:.2f} simulated s per wall s, {rows} states '
+          f'in the bag (28001 expected), start-up {info.startup_s:.1f} s')
+    return speed
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--duration', type=float, default=60.0)
-    parser.add_argument('--long', type=float, default=0.0)
+    parser.add_argument('--runs', type=int, default=3)
+    parser.add_argument('--arrangements', default='one,each')
     parser.add_argument('--no-lockstep', action='store_true')
     args = parser.parse_args()
     domain = 1 + os.getpid() % 100
+    figures = collections.defaultdict(list)
     with tempfile.TemporaryDirectory() as tmp:
-        report(args.duration, *realtime(args.duration, f'{tmp}/rt', domain))
-        if args.long:
-            report(args.long, *realtime(args.long, f'{tmp}/long', domain))
-        if args.no_lockstep:
-            return
-        config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
-                                        'plant_simulator': {'duration_s': 28.0}})
-        messages = []
-        start = time.monotonic()
-        run_graph(config, f'{tmp}/ls', f'{tmp}/ls/run.mcap', 28.0, lockstep=True,
-                  domain_id=domain, progress=messages.append)
-        print(f'lockstep, sequential 28 s: {[m for m in messages if m.startswith("ran")][0]}; '
-              f'{time.monotonic() - start:.1f} s including start-up')
+        for run in range(args.runs):
+            for name in args.arrangements.split(','):
+                print(f'real time, {args.duration:g} s, arrangement {name!r}, run {run + 1}')
+                fig = realtime(args.duration, f'{tmp}/{name}{run}', domain, ARRANGEMENTS[name])
+                for key, value in fig.items():
+                    figures[(name, key)].append(value)
+                if not args.no_lockstep:
+                    figures[(name, 'lockstep_speed')].append(
+                        lockstep(f'{tmp}/ls{name}{run}', domain, ARRANGEMENTS[name]))
+    print(f'medians of {args.runs} runs:')
+    for (name, key), values in sorted(figures.items()):
+        print(f'  {name:>4} {key}: {statistics.median(values):.4g} '
+              f'(runs: {", ".join(f"{v:.4g}" for v in values)})')
 
 
 if __name__ == '__main__':

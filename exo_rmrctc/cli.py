@@ -200,8 +200,10 @@ def cmd_run(args):
     import pathlib
 
     from exo_rmrctc.analysis.report import report
-    from exo_rmrctc.graph.launcher import run_graph
     from exo_rmrctc.core.simulator import trajectory_from
+    from exo_rmrctc.graph.launcher import COMPOSED
+    from exo_rmrctc.graph.launcher import run_graph
+    from exo_rmrctc.graph.launcher import SEPARATE
     shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
     config_path = args.config
     if config_path is None and not args.sim_time:
@@ -214,33 +216,46 @@ def cmd_run(args):
     if args.sim_time:
         config = _config(config_path, {'/**': shared, 'plant_simulator': {'duration_s': duration}})
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
-    bag, memory, codes = run_graph(config, out, args.bag, duration, lockstep=args.sim_time,
-                                   domain_id=args.domain_id,
-                                   discovery_range=args.discovery_range.upper())
+    bag, info = run_graph(config, out, args.bag, duration, lockstep=args.sim_time,
+                          domain_id=args.domain_id, discovery_range=args.discovery_range.upper(),
+                          groups=SEPARATE if args.separate else COMPOSED)
     data, diag = report(bag, out, with_figures=not args.no_figures)
     print(f'bag: {bag}; report: {out}/summary.json and figures; node logs: {out}/logs/')
     _print_joint_table(data)
-    _print_loops(diag, memory, codes)
-    bad = {name: code for name, code in codes.items() if code not in (0, -2)}
+    _print_loops(diag)
+    _print_coverage(data)
+    for name in info.codes:
+        cpu = info.cpu_s.get(name)
+        print(f'process {name}: RSS {info.memory.get(name) or 0:.0f} MiB, '
+              + (f'{cpu / info.wall_s:.2f} cores over the run, ' if cpu is not None else '')
+              + f'exit {info.codes[name]}')
+    bad = {name: code for name, code in info.codes.items() if code not in (0, -2)}
     if bad:
         print(f'error: nodes exited uncleanly: {bad}', file=sys.stderr)
         return 1
     return 0
 
 
-def _print_loops(diag, memory=None, codes=None):
+def _print_loops(diag):
     keys = ('mode', 'rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms',
-            'on_time_fraction', 'overruns', 'state_to_command_p50_ms', 'state_rate_hz',
-            'state_period_p99_ms', 'rejected_messages')
+            'on_time_fraction', 'overruns', 'skipped', 'state_to_command_p50_ms',
+            'state_rate_hz', 'state_period_p99_ms', 'rejected_messages')
     for name in sorted(diag):
         values = diag[name]
-        shown = ', '.join(f'{k} {values[k]}' for k in keys if k in values)
-        extra = ''
-        if memory and memory.get(name) is not None:
-            extra += f', RSS {memory[name]:.0f} MiB'
-        if codes and name in codes:
-            extra += f', exit {codes[name]}'
-        print(f'{name}: {shown}{extra}')
+        if name == 'recorder':
+            continue                     # its counts are the coverage below
+        print(f'{name}: ' + ', '.join(f'{k} {values[k]}' for k in keys if k in values))
+
+
+def _print_coverage(data):
+    coverage = data.get('recording', {})
+    if coverage:
+        print('recorded: ' + '; '.join(
+            f'{topic} {c["received"]} ({c["coverage"]})' for topic, c in coverage.items()))
+    rows = data.get('rows_without_fresh_reference')
+    if rows:
+        print(f'{rows} state rows had no fresh reference or model sample (a gap in the '
+              'recording): left out of the errors')
 
 
 def cmd_report(args):
@@ -249,6 +264,7 @@ def cmd_report(args):
     print(f'wrote {args.out}/summary.json' + ('' if args.no_figures else ' and figures'))
     _print_joint_table(data)
     _print_loops(diag)
+    _print_coverage(data)
     return 0
 
 
@@ -345,7 +361,8 @@ def build_parser():
     p = sub.add_parser('compare', help='Section 5 side by side with the paper (all controllers)')
     p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
     p.set_defaults(func=cmd_compare)
-    p = sub.add_parser('run', help='the ROS 2 node graph, each node its own process, bagged')
+    p = sub.add_parser('run', help='the ROS 2 node graph, bagged (one container process, or '
+                       'each node its own)')
     p.add_argument('--scenario', default='sequential',
                    choices=['sequential', 'simultaneous', 'csv'])
     p.add_argument('--duration', type=float, help='s (default: the trajectory, +0.5 s real time)')
@@ -356,6 +373,8 @@ def build_parser():
     p.add_argument('--discovery-range', default='localhost',
                    choices=['localhost', 'subnet', 'system_default'],
                    help='DDS discovery (default: this host only)')
+    p.add_argument('--separate', action='store_true',
+                   help='each node its own process (default: all in one container process)')
     p.add_argument('--out', help='report folder (default: beside the bag)')
     p.add_argument('--no-figures', action='store_true')
     p.set_defaults(func=cmd_run)

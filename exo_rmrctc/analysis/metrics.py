@@ -29,11 +29,12 @@ def summary(result):
             'peak_torque_nm': _finite_max_abs(result.tau_cmd[:, j]),
             'peak_friction_nm': _finite_max_abs(result.tau_friction[:, j]),
         }
-    meta = {k: v for k, v in result.meta.items() if isinstance(v, (str, int, float, bool, list))
-            or v is None}
+    meta = {k: v for k, v in result.meta.items() if (isinstance(v, (str, int, float, bool, list))
+            or v is None) and k != 'recording'}
     return {'scenario': result.meta.get('scenario'), 'controller': result.meta.get('controller'),
             'duration_s': result.duration, 'samples': int(len(result.t)), 'joints': joints,
-            'meta': meta}
+            'meta': meta, 'recording': result.meta.get('recording', {}),
+            'rows_without_fresh_reference': result.meta.get('rows_without_fresh_reference', 0)}
 
 
 def write_summary(result, path):

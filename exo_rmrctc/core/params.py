@@ -198,9 +198,13 @@ NODES = {
         Param('compression', 'str', 'zstd', 'chunk compression',
               choices=('zstd', 'lz4', 'none'), read_only=True),
         Param('realtime_priority', 'int', 0, 'SCHED_FIFO priority of the recorder (0: normal '
-              'scheduling); the launcher gives it 70 in lockstep, where the graph runs as fast '
-              'as it can and a starved recorder would lose messages', lo=0, hi=99,
+              'scheduling)', lo=0, hi=99, read_only=True),
+        Param('sim_time', 'bool', False, 'log times from the recorded /clock (lockstep), as '
+              'rosbag2 does with use_sim_time, without a clock subscription of its own',
               read_only=True),
+        Param('batch_s', 'float', 0.02, 'take what arrived every this often instead of waking '
+              'for every message (at most a second: the writers keep that much)', lo=0, hi=1,
+              read_only=True, unit='s'),
     ),
     'player': (
         Param('path', 'str', '', 'MCAP file to play (required)', read_only=True),

@@ -10,13 +10,15 @@ could make it chase; the leg settles slowly under gravity, as with a braked exos
 short-circuited motors. Holding a position would need a trusted position and a gravity model
 exactly when the inputs are not trusted.
 """
+from numba import njit
 import numpy as np
 
 __all__ = ['REASONS', 'Rejects', 'match_names', 'check_state', 'check_array', 'Watchdog',
-           'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION']
+           'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION',
+           'check_values']
 
 # Why an input was dropped: every reason has its own count in /diagnostics.
-REASONS = ('empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
+REASONS = ('malformed', 'empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
            'stamp_backwards', 'stamp_too_old')
 MAX_VELOCITY = 50.0         # rad/s: beyond any human joint (about 20 rad/s at most)
 MAX_POSITION = 2 * np.pi    # rad: beyond any range of motion, end stops included
@@ -58,33 +60,60 @@ def check_state(expected, names, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age
     order = match_names(expected, names)
     if order is None:
         return 'joint_names', None
+    reason = check_values(len(expected), q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns)
+    return reason, None if reason is not None else order
+
+
+@njit(cache=True)
+def _values_code(x, start, bound):
+    """0 when x[start:] is finite and within +-bound, 1 if any is not finite, 2 if any is
+    out of range (one pass: the 1 kHz path checks every input)."""
+    code = 0
+    for i in range(start, x.shape[0]):
+        v = x[i]
+        if not np.isfinite(v):
+            return 1
+        if abs(v) > bound:
+            code = 2
+    return code
+
+
+_CODES = (None, 'non_finite', 'out_of_range')
+
+
+def check_values(n, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns):
+    """Reason or None for a joint state whose names are known to match: n positions and
+    velocities, finite, in range, and its stamp as check_state checks it."""
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-    if q.shape != (len(expected),) or qd.shape != q.shape:
-        return 'wrong_length', None
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-        return 'non_finite', None
-    if np.any(np.abs(q) > MAX_POSITION) or np.any(np.abs(qd) > MAX_VELOCITY):
-        return 'out_of_range', None
+    if q.shape != (n,) or qd.shape != q.shape:
+        return 'wrong_length'
+    cq, cv = _values_code(q, 0, MAX_POSITION), _values_code(qd, 0, MAX_VELOCITY)
+    if cq == 1 or cv == 1:
+        return 'non_finite'
+    if cq or cv:
+        return 'out_of_range'
     if last_stamp_ns is not None and stamp_ns <= last_stamp_ns:
-        return 'stamp_backwards', None
+        return 'stamp_backwards'
     if max_age_ns and now_ns - stamp_ns > max_age_ns:
-        return 'stamp_too_old', None
-    return None, order
+        return 'stamp_too_old'
+    return None
 
 
 def check_array(data, n, bound, stamped=False):
     """Reason or None for an array input of n values, each finite and within +-bound; with
-    stamped, data[0] is a time stamp (s, finite, >= 0) and n counts the values after it."""
+    stamped, data[0] is a time stamp (s, finite, >= 0) and n counts the values after it;
+    None is a message that did not decode."""
+    if data is None:
+        return 'malformed'
     data = np.asarray(data, dtype=float)
     if data.size == 0:
         return 'empty'
     if data.shape != (n + int(stamped),):
         return 'wrong_length'
-    if not np.all(np.isfinite(data)):
-        return 'non_finite'
-    if np.any(np.abs(data[int(stamped):]) > bound) or (stamped and data[0] < 0):
-        return 'out_of_range'
-    return None
+    code = _values_code(data, 0, np.inf) or _values_code(data, int(stamped), bound)
+    if code == 0 and stamped and data[0] < 0:
+        code = 2
+    return _CODES[code]
 
 
 class Watchdog:

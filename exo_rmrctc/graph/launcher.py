@@ -1,10 +1,12 @@
-"""`exo-rmrctc run`: the node graph, each node its own process, as `ros2 launch` would start it.
+"""`exo-rmrctc run`: the node graph, as `ros2 launch` would start it.
 
 Starts recorder, plant_simulator, joint_controller, model_node and trajectory_publisher with
-one parameter file, waits until every topic has its publishers and subscribers, starts the
-plant and the trajectory (their ~/start services), runs for the duration (wall time, or sim
-time in lockstep), stops every process (SIGINT, then SIGKILL after a grace period, also on
-Ctrl-C or failure) and reports from the bag. Discovery stays on this host unless asked.
+one parameter file, in processes grouped as asked: by default all of them in one container
+process (nodes/container.py, docs/graph.md says why), or each in its own. It waits until
+every topic has its publishers and subscribers, starts the plant and the trajectory (their
+~/start services), runs for the duration (wall time, or sim time in lockstep), stops every
+process (SIGINT, then SIGKILL after a grace period, also on Ctrl-C or failure) and reports
+from the bag. Discovery stays on this host unless asked.
 """
 from dataclasses import dataclass
 from dataclasses import field
@@ -17,15 +19,18 @@ import time
 
 GRAPH_NODES = ('recorder', 'plant_simulator', 'joint_controller', 'model_node',
                'trajectory_publisher')
+COMPOSED = (GRAPH_NODES,)                      # the default: one container process
+SEPARATE = tuple((name,) for name in GRAPH_NODES)
 # topic -> (publishers, subscribers) a connected graph has (the recorder subscribes to all)
 EXPECTED = {'/joint_states': (1, 2), '/effort_controller/commands': (1, 2),
             '/exo/reference': (1, 2), '/exo/model_state': (1, 2),
             '/exo/plant/friction_torque': (1, 1)}
 START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
-SETTLE_S = 1.0
+# The graph shows an endpoint before every DDS writer has matched it across processes; within
+# one process the match is immediate.
+SETTLE_S = {True: 0.2, False: 1.0}      # by whether the graph is one process
 DRAIN_S = 0.5
 START_STAGGER_S = 0.5
-LOCKSTEP_RECORDER_PRIORITY = 70
 
 
 def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
@@ -38,9 +43,13 @@ def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
 
 @dataclass
 class NodeProcess:
-    name: str
+    nodes: tuple
     popen: subprocess.Popen
     log: pathlib.Path
+
+    @property
+    def name(self):
+        return '+'.join(self.nodes)
 
     def tail(self, lines=15):
         try:
@@ -57,42 +66,52 @@ class NodeProcess:
             return None
         return None
 
+    def cpu_s(self):
+        """User + system CPU seconds of the process so far."""
+        try:
+            fields = pathlib.Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)
+            utime, stime = fields[1].split()[11:13]
+            return (int(utime) + int(stime)) / os.sysconf('SC_CLK_TCK')
+        except (OSError, IndexError, ValueError):
+            return None
+
 
 @dataclass
 class Graph:
-    """A set of node processes sharing one parameter file, domain and discovery range."""
+    """Node processes sharing parameter files, domain and discovery range."""
 
-    params_file: pathlib.Path
+    params_files: list
     log_dir: pathlib.Path
     env: dict
-    lockstep: bool = False
-    extra: dict = field(default_factory=dict)     # node -> ['-p', 'name:=value', ...]
     processes: list = field(default_factory=list)
 
-    def start(self, nodes=GRAPH_NODES, priority=0):
-        """Start node processes, at normal priority; each node then sets its own scheduling.
-        priority > 0 starts them at SCHED_FIFO `priority` instead. A joint controller
-        restarted next to the running graph commands 1.2-5.9 s after its start at normal
-        priority; at SCHED_FIFO its start-up ran ahead of every normal task (docs/safety.md)."""
+    def start(self, groups=COMPOSED, priority=0):
+        """Start one process per group of node names (a group of one runs the node's own
+        executable, as `ros2 run` would), at normal priority; each node then sets its own
+        scheduling. priority > 0 starts them at SCHED_FIFO `priority` instead. A joint
+        controller restarted next to the running graph commands 1.2-5.9 s after its start at
+        normal priority; at SCHED_FIFO its start-up ran ahead of every normal task
+        (docs/safety.md)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
 
         def fifo():
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        for name in nodes:
-            log = self.log_dir / f'{name}.log'
-            cmd = [sys.executable, '-m', f'exo_rmrctc.nodes.{name}', '--ros-args',
-                   '--params-file', str(self.params_file),
-                   '-p', f'use_sim_time:={"true" if self.lockstep else "false"}',
-                   *self.extra.get(name, [])]
+        for group in groups:
+            group = tuple(group)
+            module = [f'exo_rmrctc.nodes.{group[0]}'] if len(group) == 1 else \
+                ['exo_rmrctc.nodes.container', *group]
+            log = self.log_dir / f'{"+".join(group)}.log'
+            files = [arg for f in self.params_files for arg in ('--params-file', str(f))]
+            cmd = [sys.executable, '-m', *module, '--ros-args', *files]
             with open(log, 'w') as out:
                 popen = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
                                          env=self.env, start_new_session=True,
                                          preexec_fn=fifo if priority > 0 else None)
-            self.processes.append(NodeProcess(name, popen, log))
+            self.processes.append(NodeProcess(group, popen, log))
 
     def kill(self, name):
-        """SIGKILL one node (a crash); it is no longer part of the graph."""
-        for p in [p for p in self.processes if p.name == name]:
+        """SIGKILL the process holding node `name` (a crash); it leaves the graph."""
+        for p in [p for p in self.processes if name in p.nodes]:
             _signal(p.popen, signal.SIGKILL)
             p.popen.wait(5.0)
             self.processes.remove(p)
@@ -106,12 +125,17 @@ class Graph:
     def memory(self):
         return {p.name: p.rss_mib() for p in self.processes}
 
+    def cpu(self):
+        return {p.name: p.cpu_s() for p in self.processes}
+
     def stop(self, grace=5.0):
-        """SIGINT everything but the recorder, then the recorder; SIGKILL what remains."""
+        """SIGINT the plant's process first (no uncontrolled leg left in the bag), then the
+        others but the recorder's, then the recorder's; SIGKILL what remains."""
         codes = {}
-        first = [p for p in self.processes if p.name != 'recorder']
-        last = [p for p in self.processes if p.name == 'recorder']
-        for group in (first, last):
+        plant = [p for p in self.processes if 'plant_simulator' in p.nodes]
+        last = [p for p in self.processes if 'recorder' in p.nodes and p not in plant]
+        middle = [p for p in self.processes if p not in plant and p not in last]
+        for group in (plant, middle, last):
             for p in group:
                 if p.popen.poll() is None:
                     _signal(p.popen, signal.SIGINT)
@@ -168,15 +192,41 @@ def call_start(node, service, timeout=10.0):
         raise RuntimeError(f'{service} failed')
 
 
+@dataclass
+class RunInfo:
+    """What the launcher measured of one run: {process: RSS MiB}, {process: exit code},
+    {process: CPU s over the run}, s from run_graph's call to the plant's start (the first
+    controlled step), and the run's wall time (s)."""
+
+    memory: dict
+    codes: dict
+    cpu_s: dict
+    startup_s: float
+    wall_s: float
+
+
 def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, during=None,
-              discovery_range='LOCALHOST', connect_timeout=60.0, progress=print):
-    """Run the whole graph once; returns (bag path, {node: RSS MiB}, {node: exit code}).
+              discovery_range='LOCALHOST', connect_timeout=60.0, progress=print,
+              groups=COMPOSED):
+    """Run the whole graph once; returns (bag path, RunInfo).
+    groups: the nodes of each process (COMPOSED: one container; SEPARATE: one each).
     during(graph, node, elapsed_s), if given, is called throughout the run with the graph, the
-    launcher's rclpy node and the seconds since the start (fault injection in the tests)."""
+    launcher's rclpy node and the seconds since the start, of sim time in lockstep, so that
+    what it does lands at the same point of the run at any host speed (fault injection in
+    the tests)."""
     import rclpy
+    from rclpy.qos import QoSProfile
+    from rclpy.qos import ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.io.topics import CLOCK
+    from exo_rmrctc.nodes.input_thread import RawSubscription
+    called = time.monotonic()
+    groups = tuple(tuple(g) for g in groups)
+    names = sorted(n for g in groups for n in g)
+    if names != sorted(GRAPH_NODES):
+        raise ValueError(f'groups must hold every graph node once (groups: {groups})')
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     bag = pathlib.Path(bag)
@@ -184,60 +234,71 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
         bag.unlink()
     params = out / 'params.yaml'
     params.write_text(config.to_yaml())
+    # The recorder's per-run parameters, in a section of their own: a `-p` would reach every
+    # node of a container. Always an explicit priority: the parameter file's "/**"
+    # realtime_priority (for the control loops) would otherwise reach it too.
+    per_run = out / 'recorder.yaml'
+    per_run.write_text(f'recorder:\n  ros__parameters:\n    path: "{bag}"\n'
+                       f'    realtime_priority: 0\n    sim_time: {str(lockstep).lower()}\n')
     env = ros_environment(domain_id, discovery_range)
-    # In lockstep the graph runs as fast as it can: the recorder must not be starved by the
-    # SCHED_FIFO control threads. In real time it keeps up at normal priority, and a priority
-    # would delay the control processes instead. Always explicit: the parameter file's "/**"
-    # realtime_priority (80, for the control loops) would otherwise reach the recorder too.
-    recorder = ['-p', f'path:={bag}', '-p', 'realtime_priority:='
-                f'{LOCKSTEP_RECORDER_PRIORITY if lockstep else 0}']
-    graph = Graph(params, out / 'logs', env, lockstep=lockstep, extra={'recorder': recorder})
+    graph = Graph([params, per_run], out / 'logs', env)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     rclpy.init(args=None)
     node = rclpy.create_node('exo_rmrctc_launcher')
-    sim_ns = [0]
-    if lockstep:
-        node.create_subscription(Clock, '/clock', lambda m: sim_ns.__setitem__(
-            0, m.clock.sec * 1_000_000_000 + m.clock.nanosec), QOS)
-    memory, codes = {}, {}
+    # sim time from the newest /clock, taken without an executor (it comes at 100 Hz of sim
+    # time, several hundred per wall second)
+    clock_in = RawSubscription(node, Clock, CLOCK, QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)) if lockstep else None
+    sim_ns = 0
+    info = RunInfo({}, {}, {}, float('nan'), float('nan'))
     try:
-        graph.start()
-        progress(f'started {len(graph.processes)} node processes (domain {domain_id}, '
-                 f'discovery {discovery_range}); waiting for the graph')
+        graph.start(groups)
+        progress(f'started {len(graph.processes)} processes for {len(GRAPH_NODES)} nodes '
+                 f'(domain {domain_id}, discovery {discovery_range}); waiting for the graph')
         wait_connected(node, graph, connect_timeout, lockstep)
-        # The graph shows an endpoint before every DDS writer has matched it; in lockstep the
-        # first 0.4 s of sim time can pass in that gap (seen: a recorder missing them).
-        settle_end = time.monotonic() + SETTLE_S
-        while time.monotonic() < settle_end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        _spin_for(node, SETTLE_S[len(groups) == 1])
         call_start(node, START_SERVICES[0])
+        info.startup_s = time.monotonic() - called
+        cpu0 = graph.cpu()
         # the leg settles under its gravity feed-forward before the reference moves: the
         # trajectory's first acceleration step then does not meet every node's start-up
-        settle_end = time.monotonic() + START_STAGGER_S
-        while time.monotonic() < settle_end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        _spin_for(node, START_STAGGER_S)
         call_start(node, START_SERVICES[1])
-        progress(f'graph connected and started; running {duration:g} s '
+        progress(f'graph connected and started ({info.startup_s:.1f} s to the first '
+                 f'controlled step); running {duration:g} s '
                  f'({"sim time, lockstep" if lockstep else "real time"})')
         start = time.monotonic()
         while True:
-            if during is not None:
-                during(graph, node, time.monotonic() - start)   # fault injection (tests)
+            if during is not None:                  # fault injection (tests)
+                during(graph, node, sim_ns * 1e-9 if lockstep else time.monotonic() - start)
             graph.check_alive()
-            rclpy.spin_once(node, timeout_sec=0.05)
-            if lockstep and sim_ns[0] >= duration * 1e9:
+            rclpy.spin_once(node, timeout_sec=0.01 if lockstep else 0.05)
+            if lockstep:
+                while (taken := clock_in.take()) is not None:
+                    sim_ns = cdr.decode_clock(taken[0])
+                if sim_ns >= duration * 1e9:
+                    break
+            elif time.monotonic() - start >= duration:
                 break
-            if not lockstep and time.monotonic() - start >= duration:
-                break
-        wall = time.monotonic() - start
-        progress(f'ran {duration:g} s in {wall:.2f} s wall '
-                 f'({duration / wall:.2f} simulated s per wall s)')
-        drain_end = time.monotonic() + DRAIN_S     # let the last messages reach the recorder
-        while time.monotonic() < drain_end:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        memory = graph.memory()
+        info.wall_s = time.monotonic() - start
+        progress(f'ran {duration:g} s in {info.wall_s:.2f} s wall '
+                 f'({duration / info.wall_s:.2f} simulated s per wall s)')
+        cpu1 = graph.cpu()
+        info.cpu_s = {k: cpu1[k] - cpu0[k] for k in cpu1
+                      if cpu1.get(k) is not None and cpu0.get(k) is not None}
+        _spin_for(node, DRAIN_S)              # let the last messages reach the recorder
+        info.memory = graph.memory()
     finally:
-        codes = graph.stop()
+        info.codes = graph.stop()
+        if clock_in is not None:
+            clock_in.destroy()
         node.destroy_node()
         rclpy.try_shutdown()
-    return bag, memory, codes
+    return bag, info
+
+
+def _spin_for(node, seconds):
+    import rclpy
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)

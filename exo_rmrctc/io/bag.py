@@ -29,6 +29,7 @@ from exo_rmrctc.core import safety
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io.topics import by_name
+from exo_rmrctc.io.topics import layout
 from exo_rmrctc.io.topics import MODEL_FIELDS
 from exo_rmrctc.io.topics import qos_yaml
 from exo_rmrctc.io.topics import REFERENCE_FIELDS
@@ -37,6 +38,9 @@ __all__ = ['BagWriter', 'message_definition', 'type_hash', 'write_run', 'read_ru
            'read_messages', 'recover', 'DEFAULT_CHUNK_SIZE']
 
 DEFAULT_CHUNK_SIZE = 256 * 1024
+# A reference or model sample older than this many periods of its stream is a gap: no row
+# is compared against its extrapolation.
+GAP_PERIODS = 1.5
 _BUILTINS = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
              'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
 _SEPARATOR = '=' * 80
@@ -284,11 +288,6 @@ def _ns(t):
     return int(round(float(t) * 1e9))
 
 
-def _labelled(fields, rows):
-    return [('field: ' + ','.join(fields), len(fields), len(fields) * rows),
-            ('joint', rows, rows)]
-
-
 def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE):
     """Write a RunResult as the node graph would have published it (docs/bags.md)."""
     names = list(result.joint_names)
@@ -302,9 +301,9 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE):
         topics.append('/exo/plant/friction_torque')
     base = result.meta.get('base_period_s', float(result.t[1] - result.t[0]))
     ratio = int(round(result.meta.get('model_period_s', base) / base))
-    ref_dims = _labelled(REFERENCE_FIELDS, n_j)
-    model_dims = _labelled(MODEL_FIELDS, n_j)
-    joint_dims = [('joint', n_j, n_j)]
+    ref_dims = layout(REFERENCE_FIELDS, n_j)
+    model_dims = layout(MODEL_FIELDS, n_j)
+    joint_dims = layout((), n_j)
     with BagWriter(path, chunk_size=chunk_size) as bag:
         for topic in topics:
             bag.add_topic(topic, by_name(topic).type)
@@ -339,7 +338,11 @@ def read_run(path):
     state, in order) the k-th command; otherwise the first command logged at or after the
     state's stamp and before the next state's. It takes the latest reference, model tick and
     friction sample at or before the stamp; references and ticks are extrapolated to the stamp
-    with their acceleration, as the joint controller does. Joints are matched by name.
+    with their acceleration, as the joint controller does, but never across a gap in their
+    stream: a row whose latest sample is older than GAP_PERIODS of the stream's own period
+    has no reference (NaN; counted in meta['rows_without_fresh_reference']). Joints are
+    matched by name. meta['recording'] holds each topic's coverage from the recorder's
+    counts, where the bag has them.
     """
     states, commands, refs, ticks, frictions = [], [], [], [], []
     names = None
@@ -399,15 +402,40 @@ def read_run(path):
         ok[:-1] &= idx[:-1] < np.searchsorted(c_t, t_ns[1:], side='left')
         values = np.array([c[1] for c in commands])
         result.tau_cmd[ok] = values[idx[ok]]
+    stale = np.zeros(len(t_ns), dtype=bool)
     for samples, fill in ((refs, _fill_reference), (ticks, _fill_model),
                           (frictions, _fill_friction)):
         if samples:
             s_t = np.array([s[0] for s in samples], dtype=np.int64)
             idx = np.searchsorted(s_t, t_ns, side='right') - 1
             ok = idx >= 0
+            if fill is not _fill_friction and len(s_t) > 1:
+                period = np.median(np.diff(s_t))
+                fresh = t_ns - s_t[np.maximum(idx, 0)] <= GAP_PERIODS * period
+                stale |= ok & ~fresh
+                ok &= fresh
             fill(result, ok, np.array([s[1] for s in samples]), idx[ok],
                  (t_ns[ok] - s_t[idx[ok]]) / 1e9, n_j)
+    result.meta['rows_without_fresh_reference'] = int(stale.sum())
+    result.meta['recording'] = _coverage(recording)
     return result
+
+
+def _coverage(recording):
+    """{topic: {received, lost, coverage}} from the recorder's counts ('received T', 'lost T')."""
+    out = {}
+    for key, value in recording.items():
+        if not key.startswith('received '):
+            continue
+        topic = key[len('received '):]
+        received = int(value)
+        lost = recording.get(f'lost {topic}', 'n/a')
+        if str(lost).isdigit() and received + int(lost):
+            share = f'{100.0 * received / (received + int(lost)):.2f} %'
+        else:
+            share = f'lost: {lost}'
+        out[topic] = {'received': received, 'lost': lost, 'coverage': share}
+    return out
 
 
 def _valid_samples(samples, width):

@@ -1,16 +1,24 @@
-"""CDR (XCDR1, little endian) for the message types the offline tools write and read.
+"""CDR (XCDR1, little endian) for the message types of the topic contract.
 
-The node graph serialises with rclpy; the offline simulator, which must run without a ROS
-graph, writes the same bytes with this module (test/io/test_cdr.py checks byte equality with
-``rclpy.serialization.serialize_message``). Alignment is relative to the end of the 4-byte
-encapsulation header, as in Fast CDR.
+The offline simulator writes its bags with this module, and the nodes' 1 kHz path takes and
+publishes serialized bytes through it, so that no Python message object is built per message
+(a JointState object costs about ten times its bytes to build and publish). test/io/test_cdr.py
+checks the bytes against ``rclpy.serialization`` field for field. Alignment is relative to the
+end of the 4-byte encapsulation header, as in Fast CDR.
+
+``JointStateCodec`` and ``ArrayCodec`` are the hot-path forms: a message layout fixed at
+construction (joint names, array dimensions) becomes a byte template, so encoding fills in the
+stamp and the numbers, and decoding a message with the same layout reads them at fixed offsets.
+A message with any other layout goes through the general decoder.
 """
 import struct
 
 import numpy as np
 
 __all__ = ['encode_joint_state', 'decode_joint_state', 'encode_float64_multi_array',
-           'decode_float64_multi_array', 'JOINT_STATE', 'FLOAT64_MULTI_ARRAY']
+           'decode_float64_multi_array', 'encode_clock', 'decode_clock', 'JointStateCodec',
+           'ArrayCodec', 'JOINT_STATE',
+           'FLOAT64_MULTI_ARRAY']
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
@@ -20,10 +28,12 @@ _HEADER = b'\x00\x01\x00\x00'
 class _Writer:
     def __init__(self):
         self.buf = bytearray(_HEADER)
+        self.padding = []            # byte positions that are alignment padding
 
     def align(self, n):
         pad = (-(len(self.buf) - 4)) % n
         if pad:
+            self.padding.extend(range(len(self.buf), len(self.buf) + pad))
             self.buf += b'\x00' * pad
 
     def u32(self, v):
@@ -45,11 +55,14 @@ class _Writer:
             self.string(s)
 
     def doubles(self, values):
+        """Append a sequence of doubles; returns the offset of its first value."""
         arr = np.ascontiguousarray(values, dtype='<f8')
         self.u32(arr.size)
         if arr.size:
             self.align(8)
-            self.buf += arr.tobytes()
+        start = len(self.buf)
+        self.buf += arr.tobytes()
+        return start
 
 
 class _Reader:
@@ -111,14 +124,18 @@ def encode_joint_state(stamp_ns, names, position, velocity, effort, frame_id='')
     return bytes(w.buf)
 
 
-def decode_joint_state(data):
-    """(stamp_ns, names, position, velocity, effort) from CDR bytes."""
+def decode_joint_state(data, with_frame_id=False):
+    """(stamp_ns, names, position, velocity, effort) from CDR bytes; with_frame_id, the
+    header's frame_id follows the stamp."""
     r = _Reader(data)
     sec = r.i32()
     nsec = r.u32()
-    r.string()
+    frame_id = r.string()
     names = r.strings()
-    return sec * 1_000_000_000 + nsec, names, r.doubles(), r.doubles(), r.doubles()
+    stamp = sec * 1_000_000_000 + nsec
+    if with_frame_id:
+        return stamp, frame_id, names, r.doubles(), r.doubles(), r.doubles()
+    return stamp, names, r.doubles(), r.doubles(), r.doubles()
 
 
 def encode_float64_multi_array(data, dims=(), data_offset=0):
@@ -140,3 +157,109 @@ def decode_float64_multi_array(data):
     dims = [(r.string(), r.u32(), r.u32()) for _ in range(r.u32())]
     offset = r.u32()
     return dims, offset, r.doubles()
+
+
+_STAMP = struct.Struct('<iI')
+
+
+def encode_clock(t_ns):
+    """CDR bytes of a rosgraph_msgs/Clock at t_ns (int, ns)."""
+    return _HEADER + _STAMP.pack(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+
+def decode_clock(data):
+    """t_ns of a rosgraph_msgs/Clock from CDR bytes."""
+    if len(data) < 12 or bytes(data[:2]) != b'\x00\x01':
+        raise ValueError(f'not a little-endian CDR Clock ({len(data)} bytes)')
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class JointStateCodec:
+    """sensor_msgs/JointState with fixed joint names, all three arrays full (n each).
+
+    encode(stamp_ns, position, velocity, effort) -> bytes. decode(data) -> (stamp_ns, names,
+    position, velocity, effort); `names` is None when the message carries exactly these
+    names in this order (the arrays are then in joint order already), else the list it
+    carries. Arrays are read-only views of `data`.
+    """
+
+    def __init__(self, names, frame_id=''):
+        self.names = list(names)
+        n = self._n = len(self.names)
+        w = _Writer()
+        w.i32(0)
+        w.u32(0)
+        w.string(frame_id)
+        w.strings(self.names)
+        offsets = [w.doubles(np.zeros(n)) for _ in range(3)]
+        self._start = offsets[0]
+        # every block is 8-aligned from the first, so the arrays and the counts between them
+        # are one float64 body: one view to decode, one buffer to encode
+        self._slices = [slice((o - offsets[0]) // 8, (o - offsets[0]) // 8 + n)
+                        for o in offsets]
+        self._head = bytes(w.buf[:self._start])
+        self._layout = self._head[12:]                 # frame_id, names, the first count
+        # Fast CDR leaves padding uninitialised: the layout is compared without it
+        keep = np.ones(len(self._head), dtype=bool)
+        keep[[i for i in w.padding if i < self._start]] = False
+        self._keep = keep[12:]
+        self._layout_kept = np.frombuffer(self._layout, dtype=np.uint8)[self._keep]
+        self._body = np.frombuffer(bytes(w.buf[self._start:]), dtype='<f8').copy()
+        self._size = len(w.buf)
+
+    def encode(self, stamp_ns, position, velocity, effort):
+        body = self._body
+        body[self._slices[0]] = position
+        body[self._slices[1]] = velocity
+        body[self._slices[2]] = effort
+        return b''.join((self._head[:4], _STAMP.pack(stamp_ns // 1_000_000_000,
+                                                     stamp_ns % 1_000_000_000),
+                         self._layout, body.tobytes()))
+
+    def _same_layout(self, data):
+        if data[12:self._start] == self._layout:
+            return True
+        got = np.frombuffer(data, dtype=np.uint8, count=self._start - 12, offset=12)
+        return np.array_equal(got[self._keep], self._layout_kept)
+
+    def decode(self, data):
+        if len(data) == self._size and data[:2] == b'\x00\x01' and self._same_layout(data):
+            sec, nsec = _STAMP.unpack_from(data, 4)
+            body = np.frombuffer(data, dtype='<f8', offset=self._start)
+            s = self._slices
+            return sec * 1_000_000_000 + nsec, None, body[s[0]], body[s[1]], body[s[2]]
+        return decode_joint_state(data)
+
+
+class ArrayCodec:
+    """std_msgs/Float64MultiArray with a fixed layout (dims, data_offset) and n values.
+
+    encode(values) -> bytes. decode(data) -> the (n,) values as a read-only view when the
+    message has this layout; otherwise the general decoder's values, whatever their length
+    (the caller checks it).
+    """
+
+    def __init__(self, n, dims=(), data_offset=0):
+        w = _Writer()
+        w.u32(len(dims))
+        for label, size, stride in dims:
+            w.string(label)
+            w.u32(int(size))
+            w.u32(int(stride))
+        w.u32(int(data_offset))
+        self._offset = w.doubles(np.zeros(n))
+        self._n = n
+        self._template = bytes(w.buf[:self._offset])
+        self._size = len(w.buf)
+
+    def encode(self, values):
+        data = np.ascontiguousarray(values, dtype='<f8')
+        if data.shape != (self._n,):
+            raise ValueError(f'values must have {self._n} elements (values: {data.shape})')
+        return self._template + data.tobytes()
+
+    def decode(self, data):
+        if len(data) == self._size and data[:self._offset] == self._template:
+            return np.frombuffer(data, dtype='<f8', count=self._n, offset=self._offset)
+        return decode_float64_multi_array(data)[2]

@@ -7,8 +7,24 @@ time stamp (s, the publisher's clock) in ``data[0]`` and declare ``layout.data_o
 """
 from dataclasses import dataclass
 
-__all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'REFERENCE_FIELDS',
-           'MODEL_FIELDS']
+__all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_FIELDS',
+           'MODEL_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE', 'FRICTION',
+           'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH', 'DIAGNOSTICS_DEPTH', 'layout']
+
+JOINT_STATES = '/joint_states'
+COMMANDS = '/effort_controller/commands'
+REFERENCE = '/exo/reference'
+MODEL_STATE = '/exo/model_state'
+FRICTION = '/exo/plant/friction_torque'
+DIAGNOSTICS = '/diagnostics'
+ESTOP = '/exo/estop'
+CLOCK = '/clock'
+# Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
+# has not acknowledged once its keep-last history is full, and a recorder falls behind in
+# bursts. 1000 samples is one second at 1 kHz. A reliable publisher also matches best-effort
+# subscribers.
+DEPTH = 1000
+DIAGNOSTICS_DEPTH = 10
 
 REFERENCE_FIELDS = ('position', 'velocity', 'acceleration')
 MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
@@ -44,7 +60,8 @@ TOPICS = (
           'data[0] t; then 7: mean friction torque over the period from t (simulator only)',
           's; N m'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'every node', '1 Hz',
-          'loop rate, period p50/p99/max, overruns, input ages, rejected messages, mode', '-'),
+          'loop rate, period p50/p99/max, overruns, cycles missed, input ages, rejected and '
+          'lost messages, mode', '-', qos='reliable, volatile, keep last 10'),
     Topic('/exo/estop', 'std_msgs/msg/Bool', 'the operator (a button, a supervisor, '
           '`exo-rmrctc estop`)', 'on change', 'data: true engages the e-stop (latched until '
           '~/reset_estop on joint_controller and plant_simulator, with false published)', '-',
@@ -52,6 +69,15 @@ TOPICS = (
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
           'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's'),
 )
+
+
+def layout(fields, n):
+    """layout.dim of a stamped Float64MultiArray: [(label, size, stride)] for its field and
+    joint axes (the joint axis alone when fields is empty); data_offset is 1."""
+    joint = ('joint', n, n)
+    if not fields:
+        return [joint]
+    return [('field: ' + ','.join(fields), len(fields), len(fields) * n), joint]
 
 
 def by_name(name):
@@ -72,3 +98,21 @@ def qos_yaml(history=1, depth=1000, reliability=1, durability=2):
             f'  durability: {durability}\n  deadline:\n{zero}  lifespan:\n{zero}'
             f'  liveliness: 1\n  liveliness_lease_duration:\n{zero}'
             '  avoid_ros_namespace_conventions: false')
+
+
+def qos_profile(name):
+    """The rclpy QoSProfile of a contract topic (rclpy imported here only: the offline tools
+    read this table without ROS)."""
+    from rclpy.qos import DurabilityPolicy
+    from rclpy.qos import HistoryPolicy
+    from rclpy.qos import QoSProfile
+    from rclpy.qos import ReliabilityPolicy
+    if name == ESTOP:
+        # latched, so a node that starts (or restarts) after the stop was pressed sees it
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                      depth=DIAGNOSTICS_DEPTH if name == DIAGNOSTICS else DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

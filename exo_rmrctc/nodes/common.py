@@ -1,4 +1,4 @@
-"""What every node shares: parameters from the tables, QoS, the deadline loop, diagnostics.
+"""What every node shares: parameters from the tables, the deadline loop, diagnostics, main.
 
 Kept apart from the nodes so that each node file is only its own wiring.
 """
@@ -12,40 +12,32 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
-import numpy as np
 from rcl_interfaces.msg import FloatingPointRange
 from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+import rclpy.executors
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import DurabilityPolicy
-from rclpy.qos import HistoryPolicy
-from rclpy.qos import QoSProfile
-from rclpy.qos import ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
-from std_msgs.msg import MultiArrayDimension
 
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.params import NODES
 from exo_rmrctc.core.params import SHARED
 from exo_rmrctc.core.params import validate
+from exo_rmrctc.core.timing import PeriodStats
+from exo_rmrctc.io.topics import DIAGNOSTICS
+from exo_rmrctc.io.topics import ESTOP
+from exo_rmrctc.io.topics import JOINT_STATES
+from exo_rmrctc.io.topics import qos_profile
 
 __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
-           'labelled_array', 'now_ns', 'gain_callbacks', 'set_realtime_priority', 'PeriodStats',
-           'ESTOP_QOS', 'estop_interface', 'WarningThrottle', 'Histogram']
+           'run_nodes', 'gain_callbacks', 'set_realtime_priority', 'ESTOP_QOS',
+           'estop_interface', 'WarningThrottle']
 
-# Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
-# has not acknowledged once its keep-last history is full, and the recorder (five topics)
-# falls behind in bursts (depth 10 lost 6 % of /joint_states in a lockstep run). 1000 samples
-# is one second at 1 kHz. A reliable publisher also matches best-effort subscribers.
-QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-# /exo/estop: latched, so a node that starts (or restarts) after the stop was pressed sees it.
-ESTOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS = qos_profile(JOINT_STATES)          # every contract topic but the e-stop and diagnostics
+ESTOP_QOS = qos_profile(ESTOP)
 
+SWITCH_INTERVAL_S = 2e-4
 _KINDS = {'float': 3, 'int': 2, 'bool': 1, 'str': 4, 'float[]': 8, 'str[]': 9}
 _EMPTY = {'float[]': [0.0], 'str[]': ['']}
 
@@ -137,120 +129,20 @@ def estop_interface(node, estop, on_engage=None):
         node.get_logger().warning(f'reset_estop: {response.message}')
         return response
 
-    node.create_subscription(Bool, '/exo/estop', on_estop, ESTOP_QOS)
+    node.create_subscription(Bool, ESTOP, on_estop, ESTOP_QOS)
     node.create_service(Trigger, '~/reset_estop', on_reset)
 
 
-def set_realtime_priority(priority, all_threads=False):
-    """SCHED_FIFO for the calling thread (Linux), or with all_threads for every thread of the
-    process that exists now: the DDS middleware's receive and event threads too, which carry
-    every message to the executor and, left at normal priority next to the SCHED_FIFO loops
-    on two cores, delivered commands 50 ms late at times. Returns the policy obtained, as
-    text."""
+def set_realtime_priority(priority):
+    """SCHED_FIFO `priority` for the calling thread (Linux); 0 leaves it at normal
+    scheduling. Returns the policy obtained, as text (a host may refuse it)."""
     if priority <= 0:
         return 'normal (realtime_priority 0)'
-    threads = [0]
-    if all_threads:
-        try:
-            threads = [int(t) for t in os.listdir('/proc/self/task')]
-        except OSError:
-            pass
     try:
-        for tid in threads:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
     except (AttributeError, OSError) as exc:
         return f'normal (SCHED_FIFO {priority} refused: {exc})'
-    return f'SCHED_FIFO {priority}' + (f', all {len(threads)} threads' if all_threads else '')
-
-
-def now_ns(node):
-    return node.get_clock().now().nanoseconds
-
-
-def labelled_array(t, blocks, fields):
-    """Float64MultiArray [t, *blocks] with data_offset 1 and labelled field and joint axes."""
-    msg = Float64MultiArray()
-    n = len(blocks[0])
-    if fields:
-        msg.layout.dim = [MultiArrayDimension(label='field: ' + ','.join(fields),
-                                              size=len(fields), stride=len(fields) * n),
-                          MultiArrayDimension(label='joint', size=n, stride=n)]
-    else:
-        msg.layout.dim = [MultiArrayDimension(label='joint', size=n, stride=n)]
-    msg.layout.data_offset = 1
-    msg.data = np.concatenate([[t], *blocks]).tolist()
-    return msg
-
-
-class Histogram:
-    """A duration's distribution (s) in fixed bins since the start: O(1) to add, and
-    O(bins) to summarise. np.percentile over a 60 000-sample window took tens of ms at each
-    1 Hz diagnostics, holding the GIL against the 1 kHz thread (seen in py-spy)."""
-
-    def __init__(self, resolution=1e-5, limit=0.2):
-        self.resolution = resolution
-        self.counts = np.zeros(int(round(limit / resolution)) + 1, dtype=np.int64)
-        self.n = 0
-        self.total = 0.0
-        self.max = -math.inf
-
-    def add(self, x):
-        i = int(x / self.resolution) if x > 0.0 else 0
-        self.counts[i if i < len(self.counts) else -1] += 1     # the last bin: beyond limit
-        self.n += 1
-        self.total += x
-        if x > self.max:
-            self.max = x
-
-    def percentile(self, q):
-        """The upper edge of the bin holding the q-th percentile (at most max): an upper
-        bound, within one resolution of the exact value."""
-        if self.n == 0:
-            return math.nan
-        k = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.n))
-        if k >= len(self.counts) - 1:
-            return self.max              # the last bin: everything beyond the limit
-        return min((k + 1) * self.resolution, self.max)
-
-    def fraction_below(self, x):
-        """Share of the values below x: exact when x is a multiple of the resolution."""
-        if self.n == 0:
-            return math.nan
-        return float(self.counts[:int(round(x / self.resolution))].sum()) / self.n
-
-
-class PeriodStats:
-    """Periods between cycle starts and lateness against the deadlines (s), since the start."""
-
-    def __init__(self, period):
-        self.period = period
-        self.periods = Histogram()
-        self.late = Histogram()
-        self.count = 0
-        self.overruns = 0      # cycles whose work ended after the next deadline
-        self.skipped = 0       # deadlines dropped because the loop fell too far behind
-        self._last = None
-
-    def record(self, start, deadline, end):
-        if self._last is not None:
-            self.periods.add(start - self._last)
-        self.late.add(start - deadline)
-        self._last = start
-        self.count += 1
-        if end > deadline + self.period:
-            self.overruns += 1
-
-    def summary(self):
-        p = self.periods
-        if p.n < 1:
-            return {'cycles': self.count}
-        return {'cycles': self.count, 'rate_hz': p.n / p.total,
-                'period_p50_ms': 1e3 * p.percentile(50),
-                'period_p99_ms': 1e3 * p.percentile(99),
-                'period_max_ms': 1e3 * p.max,
-                'late_p99_ms': 1e3 * self.late.percentile(99),
-                'on_time_fraction': self.late.fraction_below(0.5 * self.period),
-                'overruns': self.overruns, 'skipped': self.skipped}
+    return f'SCHED_FIFO {priority}'
 
 
 class DeadlineLoop:
@@ -332,7 +224,7 @@ class Diagnostics:
     def __init__(self, node, values):
         self.node = node
         self.values = values
-        self.pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_profile(DIAGNOSTICS))
         node.create_timer(1.0, self.publish)
 
     def publish(self):
@@ -355,15 +247,27 @@ def _fmt(v):
 
 def run_node(factory, args=None):
     """Jazzy's node main: init, spin, clean shutdown; a bad parameter exits 2, naming it."""
+    return run_nodes([factory], args)
+
+
+def run_nodes(factories, args=None):
+    """run_node for several nodes in one process, served by one executor (a container)."""
     rclpy.init(args=args)
-    node = None
+    # A 1 kHz thread that wakes while another thread of the process holds the GIL waits for
+    # the holder to reach the switch interval (5 ms by default): at most a fraction of a
+    # period instead.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    nodes = []
     code = 0
+    executor = rclpy.executors.SingleThreadedExecutor()
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
+            executor.add_node(nodes[-1])
         # Everything built so far lives for the whole run: keep it out of the collector's way,
         # so that collections inside the 1 kHz loops stay short.
         gc.freeze()
-        rclpy.spin(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:
@@ -376,10 +280,11 @@ def run_node(factory, args=None):
         if rclpy.ok():
             raise
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
+            executor.remove_node(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return code

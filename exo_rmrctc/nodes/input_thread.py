@@ -12,7 +12,9 @@ So the hot subscriptions (states, commands, model ticks, everything the recorder
 made here on the node's own handle, the way rclpy's `wait_for_message` waits for one: the
 node's graph entry, name and remappings are unchanged, but no executor sees them. One thread
 waits on them and calls each callback with the taken message, in arrival order per topic.
-Services, parameters, timers and the e-stop stay with the node's executor.
+Services, parameters, timers and the e-stop stay with the node's executor. Every hot input
+is taken as serialized bytes: the nodes decode them with numpy (io/cdr.py), with no message
+object built.
 """
 import contextlib
 import sys
@@ -25,35 +27,67 @@ from rclpy.type_support import check_is_valid_msg_type
 
 from exo_rmrctc.nodes.common import set_realtime_priority
 
-# per wake-up and topic: a flood on one topic cannot starve the others
+# per wake-up and topic: a flood on one topic cannot starve the others (a batching thread
+# takes a whole batch: at 1 kHz, a second's worth is the writers' history)
 MAX_TAKES = 50
+MAX_BATCH_TAKES = 1000
 WAIT_NS = 100_000_000     # wake at least this often to notice a shut-down context
+
+
+class RawSubscription:
+    """A subscription on `node`'s own handle that no executor sees, taking serialized bytes.
+
+    The node's graph entry, name and remappings are those of create_subscription. take()
+    returns (bytes, message info) or None without waiting: what a deadline loop needs to
+    collect the commands that arrived since its last cycle, with no thread woken for them.
+    """
+
+    def __init__(self, node, msg_type, topic, qos):
+        check_is_valid_msg_type(msg_type)      # loads the type support, as create_subscription
+        with node.handle:                      # rcl applies the node's remappings
+            self.handle = _rclpy.Subscription(node.handle, msg_type, topic,
+                                              qos.get_c_qos_profile())
+        self.msg_type = msg_type
+        self.topic = topic
+
+    def take(self):
+        return self.handle.take_message(self.msg_type, True)
+
+    def destroy(self):
+        self.handle.destroy_when_not_in_use()
 
 
 class InputThread:
     """Subscriptions of `node` whose callbacks run in one dedicated thread.
 
-    add() them all before start(); close() stops the thread and destroys them. `priority`
-    is the SCHED_FIFO priority the thread takes for itself (0: normal)."""
+    add() them all before start(); close() stops the thread and destroys them. Callbacks
+    take the serialized bytes (and, with info, rmw's message info: its received_timestamp
+    and publication_sequence_number). `priority` is the SCHED_FIFO priority the thread takes
+    for itself (0: normal). tick=(period_s, fn) calls fn() in the same thread at least that
+    often (a watchdog that must see the loop's own state). batch_s > 0 sleeps that long after
+    each round of takes, so that a consumer that needs no low latency (the recorder) wakes
+    once per batch instead of once per message; after_round() is called after each round.
+    """
 
-    def __init__(self, node, priority=0, name='inputs'):
+    def __init__(self, node, priority=0, name='inputs', tick=None, batch_s=0.0,
+                 after_round=None):
         self.node = node
         self.priority = priority
         self.scheduling = 'not started'
-        self.subscriptions = []          # (handle, msg_type, raw, callback, topic)
+        self.subscriptions = []          # (RawSubscription, callback, with_info)
         self.failures = 0
+        self.tick = tick
+        self.batch_s = batch_s
+        self.after_round = after_round
         self._stop = threading.Event()
         self._wake = GuardCondition(None, None, context=node.context)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
-    def add(self, msg_type, topic, callback, qos, raw=False):
+    def add(self, msg_type, topic, callback, qos, info=False):
         if self._thread.ident is not None:     # the wait set is sized at the start
             raise RuntimeError('InputThread.add after start')
-        check_is_valid_msg_type(msg_type)      # loads the type support, as create_subscription
-        with self.node.handle:                 # rcl applies the node's remappings
-            handle = _rclpy.Subscription(self.node.handle, msg_type, topic,
-                                         qos.get_c_qos_profile())
-        self.subscriptions.append((handle, msg_type, raw, callback, topic))
+        self.subscriptions.append((RawSubscription(self.node, msg_type, topic, qos), callback,
+                                   info))
 
     def start(self):
         self._thread.start()
@@ -63,8 +97,8 @@ class InputThread:
         self._wake.trigger()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
-        for handle, *_ in self.subscriptions:
-            handle.destroy_when_not_in_use()
+        for sub, *_ in self.subscriptions:
+            sub.destroy()
         self.subscriptions = []
         self._wake.destroy()
 
@@ -73,23 +107,32 @@ class InputThread:
         self.scheduling = set_realtime_priority(self.priority)
         context = self.node.context
         subs = list(self.subscriptions)
+        wait_ns = WAIT_NS if self.tick is None else min(WAIT_NS, int(self.tick[0] * 1e9))
+        next_tick = time.monotonic()
         with contextlib.ExitStack() as in_use:     # no handle is destroyed while we wait on it
-            for handle, *_ in subs:
-                in_use.enter_context(handle)
+            for sub, *_ in subs:
+                in_use.enter_context(sub.handle)
             in_use.enter_context(self._wake.handle)
             in_use.enter_context(context.handle)
             wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, context.handle)
             while not self._stop.is_set() and context.ok():
                 try:
                     wait_set.clear_entities()
-                    for handle, *_ in subs:
-                        wait_set.add_subscription(handle)
+                    for sub, *_ in subs:
+                        wait_set.add_subscription(sub.handle)
                     wait_set.add_guard_condition(self._wake.handle)
-                    wait_set.wait(WAIT_NS)
+                    wait_set.wait(wait_ns)
                     ready = wait_set.get_ready_entities('subscription')
-                    for handle, msg_type, raw, callback, topic in subs:
-                        if handle.pointer in ready:
-                            self._take(handle, msg_type, raw, callback, topic)
+                    for sub, callback, info in subs:
+                        if sub.handle.pointer in ready:
+                            self._take(sub, callback, info)
+                    if self.after_round is not None:
+                        self.after_round()
+                    if self.tick is not None and time.monotonic() >= next_tick:
+                        next_tick = time.monotonic() + self.tick[0]
+                        self.tick[1]()
+                    if self.batch_s:
+                        self._stop.wait(self.batch_s)
                 except Exception as exc:   # an input thread must never die silently
                     if self._stop.is_set() or not context.ok():
                         break
@@ -97,14 +140,17 @@ class InputThread:
                     print(f'input thread: {exc!r}', file=sys.stderr, flush=True)
                     time.sleep(0.001)
 
-    def _take(self, handle, msg_type, raw, callback, topic):
-        for _ in range(MAX_TAKES):
-            taken = handle.take_message(msg_type, raw)
+    def _take(self, sub, callback, info):
+        for _ in range(MAX_BATCH_TAKES if self.batch_s else MAX_TAKES):
+            taken = sub.take()
             if taken is None:
                 return
             try:
-                callback(taken[0])
+                if info:
+                    callback(*taken)
+                else:
+                    callback(taken[0])
             except Exception as exc:   # one bad callback must not stop the others
                 self.failures += 1
-                print(f'input thread: callback for {topic} failed: {exc!r}',
+                print(f'input thread: callback for {sub.topic} failed: {exc!r}',
                       file=sys.stderr, flush=True)

@@ -14,8 +14,7 @@ from exo_rmrctc.io import cdr
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.nodes.common import declare_parameters
 from exo_rmrctc.nodes.common import Diagnostics
-from exo_rmrctc.nodes.common import now_ns
-from exo_rmrctc.nodes.common import QOS
+from exo_rmrctc.io.topics import qos_profile
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.recorder import message_class
 
@@ -49,7 +48,8 @@ class Player(Node):
         self.pubs = {}
         for topic, type_name, *_ in self.messages:
             if topic not in self.pubs:
-                self.pubs[topic] = self.create_publisher(message_class(type_name), topic, QOS)
+                self.pubs[topic] = self.create_publisher(message_class(type_name), topic,
+                                                      qos_profile(topic))
         self.played = 0
         self.loops = 0
         self.done = False
@@ -74,7 +74,7 @@ class Player(Node):
         first_log = self.messages[0][2]
         while not self.stop_event.is_set():
             start_wall = time.monotonic()
-            shift = now_ns(self) - first_log
+            shift = time.time_ns() - first_log
             for topic, type_name, log_ns, _pub_ns, data in self.messages:
                 due = start_wall + (log_ns - first_log) * 1e-9 / p['rate']
                 delay = due - time.monotonic()

@@ -1,30 +1,54 @@
 """recorder: every topic of the contract into an MCAP bag, as rosbag2 would record it.
 
-Subscribes with raw=True and stores the CDR bytes as received (no deserialisation), log
-time = the node clock at receipt (sim time in lockstep). SIGINT and SIGTERM finalise the file
-(rclpy turns both into a clean shutdown); after SIGKILL the bag reads back up to the last
+Takes the CDR bytes as received (no deserialisation), in batches (batch_s): a round's
+messages are written in the order they arrived, with log time = their receive time (wall
+clock), or with sim_time the latest recorded /clock before them (lockstep). It never loses
+data silently: rmw's publication sequence numbers show every message a publisher sent that
+did not arrive, counted per topic in /diagnostics and in the bag's `exo_rmrctc_recording`
+metadata, which the report turns into each topic's coverage. SIGINT and SIGTERM finalise the
+file (rclpy turns both into a clean shutdown); after SIGKILL the bag reads back up to the last
 complete chunk (docs/bags.md).
 """
 import importlib
 
 from rclpy.node import Node
 
+from exo_rmrctc.io import cdr
+from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.bag import BagWriter
 from exo_rmrctc.io.topics import qos_yaml
 from exo_rmrctc.io.topics import TOPICS
 from exo_rmrctc.nodes.common import declare_parameters
-from exo_rmrctc.nodes.common import ESTOP_QOS
 from exo_rmrctc.nodes.common import Diagnostics
-from exo_rmrctc.nodes.common import now_ns
-from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
-from exo_rmrctc.nodes.common import set_realtime_priority
 from exo_rmrctc.nodes.input_thread import InputThread
 
 
 def message_class(type_name):
     pkg, _msg, name = type_name.split('/')
     return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
+class TopicCount:
+    """Messages received on one topic, and those its publisher sent that never arrived
+    (gaps in rmw's publication sequence numbers). With several publishers on the topic the
+    numbers interleave, and the gaps are not counted (lost = None)."""
+
+    def __init__(self):
+        self.received = 0
+        self.lost = 0
+        self._last = None
+
+    def add(self, sequence):
+        self.received += 1
+        if sequence is None or self.lost is None:
+            return
+        if self._last is not None:
+            if sequence <= self._last:
+                self.lost = None            # a second publisher
+                return
+            self.lost += sequence - self._last - 1
+        self._last = sequence
 
 
 class Recorder(Node):
@@ -41,38 +65,62 @@ class Recorder(Node):
             raise ValueError(f'parameter topics: not in the contract ({unknown[0]!r})')
         self.bag = BagWriter(p['path'], chunk_size=p['chunk_size_kib'] * 1024,
                              compression=p['compression'])
-        self.bag.add_metadata('exo_rmrctc_recording', {'clock': 'sim' if self.get_parameter(
-            'use_sim_time').value else 'wall'})
-        self.counts = dict.fromkeys(topics, 0)
-        # In lockstep, starved by the SCHED_FIFO control threads, it fell behind by more than
-        # the writers' history and lost messages; the launcher then gives it a priority.
-        self.inputs = InputThread(self, p['realtime_priority'])
+        self.sim_time = p['sim_time']
+        # written now, for a bag whose recorder is killed; close() adds the counts
+        self.bag.add_metadata('exo_rmrctc_recording', {'clock': 'sim' if self.sim_time
+                                                       else 'wall'})
+        self.sim_ns = 0
+        self.counts = {t: TopicCount() for t in topics}
+        self.batch = []
+        self.inputs = InputThread(self, p['realtime_priority'], batch_s=p['batch_s'],
+                                  after_round=self.flush)
         for topic in topics:
-            latched = topic == '/exo/estop'
-            self.bag.add_topic(topic, known[topic], qos_yaml(depth=1, durability=1)
-                               if latched else qos_yaml())
+            qos = contract.qos_profile(topic)
+            self.bag.add_topic(topic, known[topic], qos_yaml(
+                depth=qos.depth, durability=1 if topic == contract.ESTOP else 2))
             self.inputs.add(message_class(known[topic]), topic,
-                            lambda data, t=topic: self.on_message(t, data),
-                            ESTOP_QOS if latched else QOS, raw=True)
-        self.scheduling = set_realtime_priority(p['realtime_priority'])
+                            lambda data, info, t=topic: self.on_message(t, data, info), qos,
+                            info=True)
         Diagnostics(self, self.diagnostics)
         self.inputs.start()
         self.get_logger().info(f'recording {len(topics)} topics to {p["path"]} '
-                               f'({self.scheduling})')
+                               f'({self.inputs.scheduling})')
 
-    def on_message(self, topic, data):
-        if not self.bag.closed:
-            self.bag.write(topic, data, now_ns(self))
-            self.counts[topic] += 1
+    def on_message(self, topic, data, info):
+        self.batch.append((info['received_timestamp'], topic, data))
+        self.counts[topic].add(info.get('publication_sequence_number'))
+
+    def flush(self):
+        """Write the round's messages in the order they arrived."""
+        if not self.batch or self.bag.closed:
+            self.batch = []
+            return
+        self.batch.sort(key=lambda m: m[0])
+        for received, topic, data in self.batch:
+            if self.sim_time:
+                if topic == contract.CLOCK:
+                    self.sim_ns = cdr.decode_clock(data)
+                self.bag.write(topic, data, self.sim_ns)
+            else:
+                self.bag.write(topic, data, received)
+        self.batch = []
+
+    def summary(self):
+        return {f'{kind} {t}': ('n/a (several publishers)' if getattr(c, kind) is None
+                                else getattr(c, kind))
+                for t, c in self.counts.items() for kind in ('received', 'lost')}
 
     def diagnostics(self):
-        values = {'mode': 'recording' if not self.bag.closed else 'closed',
-                  'path': self.params['path'], 'scheduling': self.scheduling}
-        values.update({f'messages {t}': n for t, n in self.counts.items()})
-        return values
+        return {'mode': 'recording' if not self.bag.closed else 'closed',
+                'path': self.params['path'], 'input_scheduling': self.inputs.scheduling,
+                **self.summary()}
 
     def close(self):
         self.inputs.close()            # no message arrives after the file is finalised
+        self.flush()
+        if not self.bag.closed:
+            self.bag.add_metadata('exo_rmrctc_recording', {
+                'clock': 'sim' if self.sim_time else 'wall', **self.summary()})
         self.bag.close()
 
 

@@ -3,8 +3,11 @@
 Real time: an absolute-deadline loop at base_period * rate_ratio (the model rate by default);
 the scenario holds its first pose until ~/start is called, then runs once and holds its last
 pose. Lockstep: one sample per /clock message (plant_simulator's clock_ratio steps), at that
-sim time (the scenario starts at sim time 0).
+sim time (the scenario starts at sim time 0). Published as serialized bytes.
 """
+import threading
+import time
+
 import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -12,14 +15,16 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from exo_rmrctc.core.simulator import trajectory_from
-from exo_rmrctc.io.topics import REFERENCE_FIELDS
+from exo_rmrctc.io import cdr
+from exo_rmrctc.io import topics
 from exo_rmrctc.nodes.common import DeadlineLoop
 from exo_rmrctc.nodes.common import declare_parameters
 from exo_rmrctc.nodes.common import Diagnostics
-from exo_rmrctc.nodes.common import labelled_array
-from exo_rmrctc.nodes.common import now_ns
-from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import run_node
+from exo_rmrctc.nodes.input_thread import InputThread
+
+# below the model node and the 1 kHz loops, above everything else
+PRIORITY_BELOW = 10
 
 
 class TrajectoryPublisher(Node):
@@ -28,24 +33,30 @@ class TrajectoryPublisher(Node):
         super().__init__('trajectory_publisher')
         p = self.params = declare_parameters(self, 'trajectory_publisher')
         self.trajectory = trajectory_from(p)      # validates the range of motion at load
+        n = len(p['joints'])
+        self.codec = cdr.ArrayCodec(1 + 3 * n, topics.layout(topics.REFERENCE_FIELDS, n), 1)
+        self.started = threading.Event()
         self.start_ns = None
         self.published = 0
-        self.pub = self.create_publisher(Float64MultiArray, '/exo/reference', QOS)
+        qos = topics.qos_profile(topics.REFERENCE)
+        self.pub = self.create_publisher(Float64MultiArray, topics.REFERENCE, qos)
         self.create_service(Trigger, '~/start', self.on_start)
+        self.loop = self.inputs = None
         if p['lockstep']:
-            self.loop = None
-            self.create_subscription(Clock, '/clock', self.on_clock, QOS)
+            self.inputs = InputThread(self)
+            self.inputs.add(Clock, topics.CLOCK, self.on_clock, qos)
+            self.inputs.start()
         else:
-            # below the model node and the 1 kHz loops, above everything else
             self.loop = DeadlineLoop(p['base_period_s'] * p['rate_ratio'], self.cycle,
-                                     priority=max(0, p['realtime_priority'] - 10)
+                                     priority=max(0, p['realtime_priority'] - PRIORITY_BELOW)
                                      if p['realtime_priority'] else 0)
             self.loop.start()
         Diagnostics(self, self.diagnostics)
 
     def on_start(self, _request, response):
-        if self.start_ns is None:
-            self.start_ns = now_ns(self)
+        if not self.started.is_set():
+            self.start_ns = time.time_ns()
+            self.started.set()
         response.success = True
         response.message = f'trajectory of {self.trajectory.duration:g} s started'
         return response
@@ -58,20 +69,20 @@ class TrajectoryPublisher(Node):
         q, qd, qdd = self.trajectory.sample_at(t_traj)
         if held:
             qd, qdd = np.zeros_like(qd), np.zeros_like(qdd)
-        self.pub.publish(labelled_array(stamp_ns * 1e-9, [q, qd, qdd], REFERENCE_FIELDS))
+        self.pub.publish(self.codec.encode(np.concatenate(([stamp_ns * 1e-9], q, qd, qdd))))
         self.published += 1
 
     def cycle(self, _k):
-        stamp = now_ns(self)
-        self.publish(stamp, None if self.start_ns is None else (stamp - self.start_ns) * 1e-9)
+        stamp = time.time_ns()
+        self.publish(stamp, (stamp - self.start_ns) * 1e-9 if self.started.is_set() else None)
 
-    def on_clock(self, msg):
-        stamp = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+    def on_clock(self, data):
+        stamp = cdr.decode_clock(data)
         self.publish(stamp, stamp * 1e-9)
 
     def diagnostics(self):
         values = {'mode': ('lockstep' if self.loop is None else 'realtime')
-                  + (', running' if self.start_ns is not None or self.loop is None
+                  + (', running' if self.started.is_set() or self.loop is None
                      else ', holding the first pose'),
                   'published': self.published, 'duration_s': self.trajectory.duration}
         if self.loop is not None:
@@ -81,6 +92,8 @@ class TrajectoryPublisher(Node):
     def close(self):
         if self.loop is not None:
             self.loop.stop()
+        if self.inputs is not None:
+            self.inputs.close()
 
 
 def main(args=None):

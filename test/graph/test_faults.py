@@ -70,10 +70,10 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
             events['reset'] = time.time_ns()            # ... until the reset
             state['futures'] = [c.call_async(Trigger.Request()) for c in state['reset']]
 
-    bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 6.0,
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 6.0,
                                     lockstep=lockstep, domain_id=int(ros_env['ROS_DOMAIN_ID']),
                                     during=during, progress=lambda *_: None)
-    assert all(code == 0 for code in codes.values()), codes
+    assert all(code == 0 for code in info.codes.values()), info.codes
     assert all(f.done() and f.result().success for f in state['futures'])
     assert len(list(read_messages(bag, ['/exo/estop']))) == 2      # the e-stop is in the bag
     diag = last_diagnostics(bag)
@@ -148,7 +148,7 @@ def test_garbage_on_every_input_is_counted_and_control_continues(tmp_path, ros_e
                                stderr=subprocess.STDOUT, start_new_session=True)
     try:
         config = _realtime()
-        bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 10.0,
+        bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 10.0,
                                         domain_id=int(ros_env['ROS_DOMAIN_ID']),
                                         progress=lambda *_: None)
         assert flooder.wait(30) == 0
@@ -156,7 +156,7 @@ def test_garbage_on_every_input_is_counted_and_control_continues(tmp_path, ros_e
         if flooder.poll() is None:
             os.killpg(flooder.pid, signal.SIGKILL)
             flooder.wait(5)
-    assert all(code == 0 for code in codes.values()), codes     # nothing crashed
+    assert all(code == 0 for code in info.codes.values()), info.codes     # nothing crashed
     report = json.loads(counts.read_text())
     print(f"garbage: {report['messages']} messages in {report['seconds']:.2f} s "
           f"({report['messages'] / report['seconds']:.0f} per s; 4000 asked for)")
@@ -202,13 +202,16 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
         elif elapsed >= 4.0 and 'restart' not in events:
             # at normal priority, as a supervisor would restart it: started at SCHED_FIFO
             # its CPU-bound start-up ran ahead of every normal task (docs/safety.md)
-            graph.start(['joint_controller'])
+            graph.start([('joint_controller',)])
             events['restart'] = time.time_ns()
 
-    bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 20.0,
-                                    domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
-                                    progress=lambda *_: None)
-    assert all(code == 0 for code in codes.values()), codes
+    # the controller in a process of its own, which kill -9 takes down alone
+    groups = (('recorder', 'plant_simulator', 'model_node', 'trajectory_publisher'),
+              ('joint_controller',))
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 20.0,
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
+                          progress=lambda *_: None, groups=groups)
+    assert all(code == 0 for code in info.codes.values()), info.codes
     result = read_run(bag)
     t_abs = result.t + result.meta['t0_ns'] * 1e-9
     kill, restart = events['kill'] * 1e-9, events['restart'] * 1e-9

@@ -22,10 +22,10 @@ def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env):
     overrides = {'/**': {'scenario': 'simultaneous', 'lockstep': True},
                  'plant_simulator': {'duration_s': 8.0}}
     config = load_config(overrides=overrides)
-    bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 8.0,
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 8.0,
                                     lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
                                     progress=lambda *_: None)
-    assert all(code == 0 for code in codes.values()), codes
+    assert all(code == 0 for code in info.codes.values()), info.codes
     graph = read_run(bag)
     offline = simulate(build_setup(load_config(overrides={'/**': {
         'scenario': 'simultaneous'}})), 'rmrctc', duration=8.0)
@@ -47,11 +47,11 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     # SCHED_FIFO; docs/graph.md).
     config = load_config(_packaged_config('realtime.yaml'),
                          overrides={'/**': {'scenario': 'sequential'}})
-    bag, memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 3.0,
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 3.0,
                                    domain_id=int(ros_env['ROS_DOMAIN_ID']),
                                    progress=lambda *_: None)
-    assert all(code == 0 for code in codes.values()), codes
-    assert all(m and m > 20 for m in memory.values()), memory
+    assert all(code == 0 for code in info.codes.values()), info.codes
+    assert all(m and m > 20 for m in info.memory.values()), info.memory
     counts = collections.Counter()
     for topic, *_ in read_messages(bag):
         counts[topic] += 1
@@ -69,6 +69,11 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
                         ('/exo/plant/friction_torque', 100)):
         assert counts[topic] > 0.9 * rate * span, (topic, counts[topic], rate * span)
     assert counts['/diagnostics'] >= 5
+    # nothing is lost silently: the bag holds what the recorder counted as received, and it
+    # counted what the publishers sent and it never got (0 on a host that keeps up)
+    for topic, coverage in result.meta['recording'].items():
+        assert coverage['received'] == counts[topic], (topic, coverage, counts[topic])
+        assert coverage['lost'] == 'n/a (several publishers)' or int(coverage['lost']) >= 0
     # the model follows the reference (it runs open loop, so real-time jitter cannot upset
     # it): the reference model really ran on the wall clock
     moving = result.t >= result.t[running][0]
@@ -86,7 +91,7 @@ def test_recorded_bag_reads_with_another_reader(tmp_path, ros_env):
     rosbags = pytest.importorskip('rosbags.highlevel')
     config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': True},
                                     'plant_simulator': {'duration_s': 0.5}})
-    bag, _memory, codes = run_graph(config, tmp_path, tmp_path / 'run.mcap', 0.5,
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 0.5,
                                     lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
                                     progress=lambda *_: None)
     ours = read_run(bag)

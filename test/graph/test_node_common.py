@@ -4,8 +4,8 @@ import time
 import numpy as np
 import pytest
 
-from exo_rmrctc.nodes.common import Histogram
-from exo_rmrctc.nodes.common import PeriodStats
+from exo_rmrctc.core.timing import Histogram
+from exo_rmrctc.core.timing import PeriodStats
 from exo_rmrctc.nodes.common import QOS
 from exo_rmrctc.nodes.common import WarningThrottle
 
@@ -63,9 +63,11 @@ def test_warning_throttle_prints_each_key_once_per_period(monkeypatch):
 
 def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ros_env):
     import rclpy
+    from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
     from std_msgs.msg import String
 
+    from exo_rmrctc.io import cdr
     from exo_rmrctc.nodes.input_thread import InputThread
     rclpy.init()
     try:
@@ -73,13 +75,15 @@ def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ro
         receiver = rclpy.create_node('input_thread_receiver')
         got, strings = [], []
 
-        def on_array(msg):
-            if msg.data[0] == 3.0:
+        def on_array(data):              # serialized bytes
+            value = cdr.decode_float64_multi_array(data)[2][0]
+            if value == 3.0:
                 raise RuntimeError('a callback that fails once')
-            got.append(msg.data[0])
+            got.append(value)
         inputs = InputThread(receiver)
         inputs.add(Float64MultiArray, '/input_thread/array', on_array, QOS)
-        inputs.add(String, '/input_thread/string', lambda m: strings.append(m.data), QOS)
+        inputs.add(String, '/input_thread/string', lambda data: strings.append(
+            deserialize_message(data, String).data), QOS)
         inputs.start()
         # it is the receiver's own subscription (the graph shows the node), and no executor
         # sees it: the node's subscription list stays empty

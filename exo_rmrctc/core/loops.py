@@ -1,0 +1,398 @@
+"""The graph's runtime loops as plain objects: what each node decides, without ROS.
+
+A node decodes its inputs, hands them to its loop, and publishes what the loop returns; the
+loop owns the input checks, the timing decisions (stale inputs, gaps, timeouts, the lockstep
+grid), the modes and the safety supervisor. Every time is passed in (ns stamps on the
+messages' clock, s on a monotonic clock for watchdogs), so the tests drive the loops
+directly, and lockstep stays equal to the offline simulator.
+
+* ``ControllerLoop``: loop 2, the joint controller (one command per plant state).
+* ``PlantLoop``: the emulated leg and its actuators' safety side (watchdog, e-stop, ramp).
+* ``ModelLoop``: loop 1, the reference model on its tick grid.
+
+Each loop is driven by one thread. The e-stop latch (``safety.EStop``) is the one piece a
+second thread writes: the node's executor sets it, and the loop reads ``engaged`` each cycle.
+"""
+import numpy as np
+
+from exo_rmrctc.core import safety
+from exo_rmrctc.core.controllers import JointController
+from exo_rmrctc.core.controllers import ModelSample
+from exo_rmrctc.core.controllers import ReferenceModel
+from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.plant import Plant
+from exo_rmrctc.core.timing import Histogram
+from exo_rmrctc.core.timing import PeriodStats
+
+__all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP']
+
+MAX_STEP = 10   # base periods: the longest stall the plant integrates as elapsed time
+
+
+def _blocks(data, n, count, start=1):
+    return [data[start + i * n:start + (i + 1) * n] for i in range(count)]
+
+
+class ControllerLoop:
+    """Loop 2: the PID of Eq 54, once per valid plant state.
+
+    p : the joint_controller parameters (core.params); friction : FrictionModel for tau_f,
+    or None. on_state / on_model return (command or None, reject reason or None); a command
+    is (stamp_ns of the state it answers, (n,) torque N m). In lockstep a state waits for
+    the model tick its step needs, so the command may come from on_model.
+    """
+
+    def __init__(self, p, friction=None):
+        self.names = list(p['joints'])
+        self.n = len(self.names)
+        self.lockstep = bool(p['lockstep'])
+        self.base_ns = int(round(p['base_period_s'] * 1e9))
+        self.ratio = int(p['model_rate_ratio'])
+        self.max_age_ns = 0 if self.lockstep else int(p['max_state_age_s'] * 1e9)
+        self.state_timeout = p['state_timeout_s']
+        self.model_timeout = p['model_timeout_s']
+        self.controller = JointController(
+            p['kp'], p['ki'], p['kv'], p['effort_limit'], p['base_period_s'],
+            friction=friction if p['friction_feedforward'] else None)
+        # load the compiled kernel now, not inside the first real period
+        zero = np.zeros(self.n)
+        self.controller.step(0.0, ModelSample(0.0, zero, zero, zero, zero), zero, zero)
+        self.controller.reset()
+        self.estop = safety.EStop()
+        # in real time it may start next to a moving leg (a restart): its first commands ramp
+        self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
+                                            p['resume_ramp_s'], self.controller.reset,
+                                            mode='running' if self.lockstep else 'safe')
+        self.model_bound = 10.0 * max(float(np.max(p['effort_limit'])), safety.MAX_POSITION,
+                                      safety.MAX_VELOCITY)
+        self.rejects = {'joint_states': safety.Rejects(), 'model_state': safety.Rejects()}
+        self.stats = PeriodStats(p['base_period_s'])      # periods between answered states
+        self.sample = None
+        self.sample_ns = None
+        self.pending = None
+        self.last_state_ns = None
+        self.commands = 0
+        self._names_seen = None       # the last name list accepted, and its order
+        self._order = None
+
+    @property
+    def mode(self):
+        if self.sample is None:
+            return 'waiting for the model'
+        return self.supervisor.mode
+
+    def reject(self, topic, reason):
+        """Count a dropped input (e.g. 'malformed': it did not decode)."""
+        self.rejects[topic].add(reason)
+        return None, reason
+
+    def on_model(self, data):
+        """A /exo/model_state tick: data = [t, q, qd, qdd, tau_M] (s, then 4 x n)."""
+        reason = safety.check_array(data, 4 * self.n, self.model_bound, stamped=True)
+        if reason is None and self.sample is not None and data[0] <= self.sample.t:
+            reason = 'stamp_backwards'
+        if reason is not None:
+            return self.reject('model_state', reason)
+        data = np.asarray(data, dtype=float)
+        self.sample = ModelSample(float(data[0]), *(b.copy() for b in _blocks(data, self.n, 4)))
+        self.sample_ns = int(round(data[0] * 1e9))
+        return self._try_command(), None
+
+    def on_state(self, stamp_ns, names, q, qd, now_ns):
+        """A /joint_states message. names : None when the message is in joint order (the
+        codec checked its names), else the names it carries; now_ns : this node's clock (used
+        in real time only, for the state's age)."""
+        order = None
+        if names is not None:
+            if names != self._names_seen:
+                order = safety.match_names(self.names, names)
+                if order is None:
+                    return self.reject('joint_states', 'empty' if len(names) == 0
+                                        and len(q) == 0 else 'joint_names')
+                self._names_seen, self._order = list(names), order
+            order = self._order
+        reason = safety.check_values(self.n, q, qd, stamp_ns, self.last_state_ns, now_ns,
+                                     self.max_age_ns)
+        if reason is not None:
+            return self.reject('joint_states', reason)
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        if order is not None:
+            q, qd = q[order], qd[order]
+        gap = None if self.last_state_ns is None else (stamp_ns - self.last_state_ns) * 1e-9
+        self.last_state_ns = stamp_ns
+        if not self.lockstep and gap is not None and gap > self.state_timeout:
+            # states stopped for a while: hold the safe torque for this one, ramp back after
+            self.supervisor.command(stamp_ns * 1e-9, False, self.estop.engaged, None, qd)
+        self.pending = (stamp_ns, np.ascontiguousarray(q), np.ascontiguousarray(qd))
+        return self._try_command(), None
+
+    def _try_command(self):
+        if self.pending is None or self.sample is None:
+            return None
+        stamp_ns, q, qd = self.pending
+        if self.lockstep:
+            tick = (int(round(stamp_ns / self.base_ns)) // self.ratio) * self.ratio
+            if self.sample_ns != tick * self.base_ns:
+                return None                 # the tick this step needs is still on its way
+        self.pending = None
+        t = stamp_ns * 1e-9
+        fresh = t - self.sample.t <= self.model_timeout
+        sample = self.sample
+        tau = self.supervisor.command(t, fresh, self.estop.engaged,
+                                      lambda: self.controller.step(t, sample, q, qd), qd)
+        self.commands += 1
+        self.stats.record(t, t, t)
+        return stamp_ns, tau
+
+    def diagnostics(self):
+        mode = self.mode
+        values = {'mode': mode if mode in ('running', 'waiting for the model') else
+                  f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,
+                  'estop_engaged': self.estop.engaged, 'commands': self.commands}
+        for topic, rejects in self.rejects.items():
+            values.update(rejects.summary(topic))
+        summary = self.stats.summary()
+        values.update({f'state_{k}': v for k, v in summary.items()
+                       if k in ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms')})
+        return values
+
+
+class PlantLoop:
+    """The emulated leg at the base rate, with the safety of a careful driver.
+
+    p : the plant_simulator parameters; setup : core.simulator.Setup (the plant's model and
+    friction, the trajectory's first pose). Commands are checked (length, finite, within ten
+    times the largest effort limit); with no valid command for command_timeout_s (real time)
+    or under the e-stop, the actuators apply the safe torque through a safety.Supervisor,
+    and returning commands ramp in over resume_ramp_s.
+
+    Real time: cycle(stamp_ns, mono_s) integrates the time since the last cycle with the
+    latest command. Lockstep: on_command() integrates one period with each command while the
+    plant waits for one, and advances the step counter; the node publishes what it returns.
+    """
+
+    def __init__(self, p, setup):
+        self.names = list(p['joints'])
+        self.n = len(self.names)
+        self.lockstep = bool(p['lockstep'])
+        self.dt = p['base_period_s']
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.friction_ratio = int(p['friction_ratio'])
+        self.clock_ratio = int(p['clock_ratio'])
+        self.end_ns = int(round(p['duration_s'] * 1e9))
+        self.plant = Plant(setup.plant_model, setup.plant_friction, self.dt, p['effort_limit'],
+                           p['substeps_min'], end_stops=p['end_stops'])
+        q0, qd0, _ = setup.trajectory.sample_at(0.0)
+        self.plant.reset(q0, qd0)
+        self.plant.warm_up()
+        self.command = np.zeros(self.n)
+        self.command_bound = 10.0 * float(np.max(p['effort_limit']))
+        self.watchdog = safety.Watchdog(p['command_timeout_s'])
+        self.estop = safety.EStop()
+        # real time starts in the safe torque, until commands arrive and ramp in
+        self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
+                                            p['resume_ramp_s'], lambda: None,
+                                            mode='running' if self.lockstep else 'safe')
+        self.rejects = safety.Rejects()
+        self.started = not p['start_paused']
+        self.waiting = False          # lockstep: a state is out, its command not yet in
+        self.step_k = 0
+        self.commands = 0
+        self.latency = Histogram()    # state sent -> its command received (s)
+        self._state_sent_ns = None
+        self._last_ns = 0
+
+    @property
+    def mode(self):
+        return self.supervisor.mode
+
+    def start(self):
+        """Release the brakes; True the first time (lockstep: publish the first state)."""
+        first = not self.started
+        self.started = True
+        return first
+
+    def state_sent(self, wall_ns):
+        """The node published the state at wall_ns (for the latency to its command)."""
+        self._state_sent_ns = wall_ns
+
+    def _torque(self, t, timed_out):
+        command = self.command
+        return self.supervisor.command(t, not timed_out, self.estop.engaged, lambda: command,
+                                       self.plant.qd)
+
+    def on_command(self, data, received_wall_ns, mono_s):
+        """A command (n,) N m. Returns (reject reason or None, stepped): in lockstep, stepped
+        is the step just integrated (then publish_step()); else None."""
+        reason = safety.check_array(data, self.n, self.command_bound)
+        if reason is not None:
+            self.rejects.add(reason)
+            return reason, None
+        data = np.asarray(data, dtype=float)
+        if self._state_sent_ns is not None:
+            self.latency.add((received_wall_ns - self._state_sent_ns) * 1e-9)
+        self.command = data.copy()
+        self.commands += 1
+        self.watchdog.feed(mono_s)
+        if not (self.lockstep and self.started and self.waiting):
+            return None, None
+        # lockstep: the command for step k is in; integrate [t_k, t_k+1] (time stands still
+        # without commands, so only the e-stop applies here, on sim time: deterministic)
+        k = self.step_k
+        self.plant.step(self._torque(k * self.dt, False))
+        self.step_k += 1
+        return None, k
+
+    def friction_due(self, k):
+        return k % self.friction_ratio == 0
+
+    def publish_step(self):
+        """Lockstep: (state stamp ns, publish /clock) for the current step; afterwards the
+        plant waits for that state's command unless the run has reached duration_s."""
+        t_ns = self.step_k * self.dt_ns
+        self.waiting = not (self.end_ns and t_ns >= self.end_ns)
+        return t_ns, self.step_k % self.clock_ratio == 0
+
+    def cycle(self, stamp_ns, mono_s, k):
+        """Real time, cycle k at stamp_ns (the state's stamp): integrate since the last cycle
+        with the latest command held. After a stall the leg has moved for the whole stall, as
+        a real one would (capped at MAX_STEP periods), in steps of at most one period.
+        Returns the stamp of the friction sample to publish, or None."""
+        friction_ns = None
+        if self.started:
+            elapsed = (stamp_ns - self._last_ns) * 1e-9 if self._last_ns else self.dt
+            elapsed = min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt)
+            timed_out = self.watchdog.expired(mono_s)
+            steps = max(1, int(round(elapsed / self.dt)))
+            for _ in range(steps):
+                self.plant.step(self._torque(mono_s, timed_out), elapsed / steps)
+            if self.friction_due(k):
+                friction_ns = self._last_ns or stamp_ns - self.dt_ns
+        self._last_ns = stamp_ns
+        return friction_ns
+
+    def diagnostics(self, mono_s):
+        mode = self.mode
+        values = {'mode': ('lockstep' if self.lockstep else 'realtime')
+                  + ('' if self.started else ', paused')
+                  + ('' if mode == 'running' else
+                     f', SAFE TORQUE ({"e-stop" if mode == "estop" else "command timeout"})'),
+                  'estop_engaged': self.estop.engaged,
+                  'estop_engagements': self.estop.engagements,
+                  'command_timeouts': self.watchdog.expirations,
+                  'safe_mode_entries': self.supervisor.safe_entries,
+                  'commands_received': self.commands,
+                  'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
+                  'plant_substeps': self.plant.substeps}
+        age = self.watchdog.age(mono_s)
+        values['command_age_ms'] = 'never' if age is None else 1e3 * age
+        if self.lockstep:
+            values['sim_time_s'] = self.step_k * self.dt
+        if self.latency.n:
+            values['state_to_command_p50_ms'] = 1e3 * self.latency.percentile(50)
+            values['state_to_command_p99_ms'] = 1e3 * self.latency.percentile(99)
+        return values
+
+
+class ModelLoop:
+    """Loop 1: the reference model, ticking on its grid (model_rate_ratio base periods).
+
+    p : the model_node parameters; model : the controller's LowerLimbModel. A tick uses the
+    latest reference moved to the tick time with its own velocity and acceleration; ticks
+    missed in real time are stepped in turn, so the model's time never slips. References
+    are checked (length, finite, in range, newer than the last); positions outside the
+    ranges of motion are clamped to them. In real time, with no valid reference for
+    reference_timeout_s, watch() holds the model's last position at rest until references
+    return. Both return the ticks to publish: [(tick_ns, ModelSample)].
+    """
+
+    def __init__(self, p, model):
+        self.n = len(p['joints'])
+        self.lockstep = bool(p['lockstep'])
+        self.period_ns = int(round(p['base_period_s'] * p['model_rate_ratio'] * 1e9))
+        self.timeout = p['reference_timeout_s']
+        self.model = ReferenceModel(model, p['kp'], p['kv'], self.period_ns * 1e-9,
+                                    include_coriolis=p['include_coriolis'])
+        self.lower, self.upper = position_limits()
+        self.rejects = safety.Rejects()
+        self.next_tick_ns = None
+        self.ticks = 0
+        self.clamped = 0
+        self.last_stamp = None
+        self.received = None          # mono s of the last valid reference
+        self.holding = None           # the position held while the reference is stale
+        self.hold_episodes = 0
+
+    @property
+    def mode(self):
+        if self.holding is not None:
+            return 'HOLDING (reference stale)'
+        return 'running' if self.ticks else 'waiting for the reference'
+
+    def set_gains(self, updates):
+        for name, value in updates.items():
+            setattr(self.model, name, np.asarray(value, dtype=float))
+
+    def on_reference(self, data, mono_s):
+        """data = [t, q, qd, qdd] (s, then 3 x n). Returns (ticks, reject reason or None,
+        clamped)."""
+        reason = safety.check_array(data, 3 * self.n, 1e6, stamped=True)
+        if reason is None and self.last_stamp is not None and data[0] <= self.last_stamp:
+            reason = 'stamp_backwards'
+        if reason is not None:
+            self.rejects.add(reason)
+            return [], reason, False
+        data = np.asarray(data, dtype=float)
+        self.last_stamp = float(data[0])
+        self.received = mono_s
+        self.holding = None
+        ref = _blocks(data, self.n, 3)
+        outside = (ref[0] < self.lower - 1e-9) | (ref[0] > self.upper + 1e-9)
+        clamped = bool(np.any(outside))
+        if clamped:
+            self.clamped += 1
+            ref = [np.where(outside, np.clip(ref[0], self.lower, self.upper), ref[0]),
+                   np.where(outside, 0.0, ref[1]), np.where(outside, 0.0, ref[2])]
+        return self.advance(ref, int(round(data[0] * 1e9))), None, clamped
+
+    def watch(self, now_ns, mono_s):
+        """Real time: a stale reference means holding the model's position at rest."""
+        if self.lockstep or self.next_tick_ns is None or mono_s - self.received < self.timeout:
+            return []
+        if self.holding is None:
+            self.holding = self.model.q.copy()
+            self.hold_episodes += 1
+        zero = np.zeros(self.n)
+        return self.advance([self.holding, zero, zero], now_ns)
+
+    def advance(self, ref, stamp_ns):
+        """Step the model over every tick up to stamp_ns with the reference ref at stamp_ns."""
+        out = []
+        if self.next_tick_ns is None:
+            # the first tick: the model grid point at or after the first reference
+            self.next_tick_ns = -(-stamp_ns // self.period_ns) * self.period_ns
+            self.model.reset(*self.at(ref, stamp_ns, self.next_tick_ns)[:2],
+                             self.next_tick_ns * 1e-9)
+        while stamp_ns >= self.next_tick_ns:
+            out.append((self.next_tick_ns,
+                        self.model.step(*self.at(ref, stamp_ns, self.next_tick_ns))))
+            self.next_tick_ns += self.period_ns
+            self.ticks += 1
+        return out
+
+    @staticmethod
+    def at(ref, stamp_ns, tick_ns):
+        """The reference moved from its stamp to the tick time with its own acceleration
+        (exact in lockstep, where the two coincide)."""
+        q, qd, qdd = ref
+        dt = (tick_ns - stamp_ns) * 1e-9
+        return q + qd * dt + 0.5 * qdd * dt * dt, qd + qdd * dt, qdd
+
+    def diagnostics(self, mono_s):
+        return {'mode': self.mode, 'ticks': self.ticks, 'hold_episodes': self.hold_episodes,
+                'clamped_references': self.clamped, 'rejected_messages': self.rejects.total,
+                **self.rejects.summary('reference'),
+                'reference_age_ms': 'never' if self.received is None else
+                1e3 * (mono_s - self.received),
+                'model_period_ms': self.period_ns * 1e-6,
+                'include_coriolis': self.model.include_coriolis}

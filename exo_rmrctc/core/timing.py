@@ -1,0 +1,81 @@
+"""Loop timing statistics in fixed-bin histograms: periods, lateness, latencies (s).
+
+Pure numpy, no clock of their own: the loops pass every time in, so the same statistics
+serve the node graph and the plain tests of the runtime loops.
+"""
+import math
+
+import numpy as np
+
+__all__ = ['Histogram', 'PeriodStats']
+
+
+class Histogram:
+    """A duration's distribution (s) in fixed bins since the start: O(1) to add, and
+    O(bins) to summarise. np.percentile over a 60 000-sample window took tens of ms at each
+    1 Hz diagnostics, holding the GIL against the 1 kHz thread (seen in py-spy)."""
+
+    def __init__(self, resolution=1e-5, limit=0.2):
+        self.resolution = resolution
+        self.counts = np.zeros(int(round(limit / resolution)) + 1, dtype=np.int64)
+        self.n = 0
+        self.total = 0.0
+        self.max = -math.inf
+
+    def add(self, x):
+        i = int(x / self.resolution) if x > 0.0 else 0
+        self.counts[i if i < len(self.counts) else -1] += 1     # the last bin: beyond limit
+        self.n += 1
+        self.total += x
+        if x > self.max:
+            self.max = x
+
+    def percentile(self, q):
+        """The upper edge of the bin holding the q-th percentile (at most max): an upper
+        bound, within one resolution of the exact value."""
+        if self.n == 0:
+            return math.nan
+        k = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.n))
+        if k >= len(self.counts) - 1:
+            return self.max              # the last bin: everything beyond the limit
+        return min((k + 1) * self.resolution, self.max)
+
+    def fraction_below(self, x):
+        """Share of the values below x: exact when x is a multiple of the resolution."""
+        if self.n == 0:
+            return math.nan
+        return float(self.counts[:int(round(x / self.resolution))].sum()) / self.n
+
+
+class PeriodStats:
+    """Periods between cycle starts and lateness against the deadlines (s), since the start."""
+
+    def __init__(self, period):
+        self.period = period
+        self.periods = Histogram()
+        self.late = Histogram()
+        self.count = 0
+        self.overruns = 0      # cycles whose work ended after the next deadline
+        self.skipped = 0       # deadlines dropped because the loop fell too far behind
+        self._last = None
+
+    def record(self, start, deadline, end):
+        if self._last is not None:
+            self.periods.add(start - self._last)
+        self.late.add(start - deadline)
+        self._last = start
+        self.count += 1
+        if end > deadline + self.period:
+            self.overruns += 1
+
+    def summary(self):
+        p = self.periods
+        if p.n < 1:
+            return {'cycles': self.count}
+        return {'cycles': self.count, 'rate_hz': p.n / p.total,
+                'period_p50_ms': 1e3 * p.percentile(50),
+                'period_p99_ms': 1e3 * p.percentile(99),
+                'period_max_ms': 1e3 * p.max,
+                'late_p99_ms': 1e3 * self.late.percentile(99),
+                'on_time_fraction': self.late.fraction_below(0.5 * self.period),
+                'overruns': self.overruns, 'skipped': self.skipped}

@@ -1,0 +1,46 @@
+"""container: several of the graph's nodes in one process, as a ROS 2 component container.
+
+    container plant_simulator joint_controller model_node --ros-args --params-file FILE
+
+Each node is the class its own executable runs, with the same name, parameters and topics;
+they share one interpreter, one executor and one DDS participant, so messages between them
+go through the middleware's intra-process delivery instead of the loopback network, and the
+host runs one Python process instead of several. Outside subscribers and publishers see the
+same graph. Parameters given with `-p` reach every node of the container: per-node values
+belong in a parameter file section.
+"""
+import importlib
+import sys
+
+from rclpy.utilities import remove_ros_args
+
+from exo_rmrctc.nodes.common import run_nodes
+
+NODES = {'trajectory_publisher': 'TrajectoryPublisher', 'model_node': 'ModelNode',
+         'joint_controller': 'JointControllerNode', 'plant_simulator': 'PlantSimulator',
+         'recorder': 'Recorder', 'player': 'Player'}
+
+
+def node_class(name):
+    if name not in NODES:
+        raise ValueError(f'node must be one of {sorted(NODES)} (node: {name!r})')
+    return getattr(importlib.import_module(f'exo_rmrctc.nodes.{name}'), NODES[name])
+
+
+def main(args=None):
+    argv = sys.argv if args is None else args
+    names = remove_ros_args(argv)[1:]
+    if not names or len(set(names)) != len(names):
+        print(f'usage: container NODE [NODE ...] [--ros-args ...]; NODE one of '
+              f'{sorted(NODES)}, each at most once (nodes: {names})', file=sys.stderr)
+        return 2
+    try:
+        classes = [node_class(name) for name in names]
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    return run_nodes(classes, argv)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,235 @@
+"""The runtime loops without ROS: every behaviour the graph's process tests cover, driven
+directly with chosen times (stale input, gaps, timeouts, e-stop, garbage, resume ramp,
+lockstep stepping)."""
+import numpy as np
+import pytest
+
+from exo_rmrctc.core.loops import ControllerLoop
+from exo_rmrctc.core.loops import ModelLoop
+from exo_rmrctc.core.loops import PlantLoop
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.safety import damping_torque
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
+
+MS = 1_000_000
+
+
+def _config(lockstep, **plant):
+    return load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': lockstep},
+                                  'plant_simulator': plant})
+
+
+@pytest.fixture(scope='module')
+def setup():
+    return build_setup(_config(False))
+
+
+def _tick(loop, t):
+    """A model tick at t (s) holding the pose at rest: q = 0.1 rad, no torque."""
+    n = loop.n
+    return np.concatenate([[t], np.full(n, 0.1), np.zeros(3 * n)])
+
+
+def _controller(lockstep, setup):
+    return ControllerLoop(_config(lockstep)['joint_controller'], setup.friction)
+
+
+def test_controller_answers_each_state_and_rejects_garbage(setup):
+    loop = _controller(False, setup)
+    n, names = loop.n, loop.names
+    q, qd = np.zeros(n), np.zeros(n)
+    assert loop.on_state(10 * MS, None, q, qd, 10 * MS) == (None, None)   # no model yet
+    assert loop.mode == 'waiting for the model'
+    command, reason = loop.on_model(_tick(loop, 0.010))
+    assert reason is None and command[0] == 10 * MS           # the waiting state answered
+    # garbage of every kind is dropped and counted, nothing is answered
+    bad = [(names[:6] + ['elbow'], q, qd, 'joint_names'), ([], [], [], 'empty'),
+           (names, q[:6], qd, 'wrong_length'), (names, np.full(n, np.nan), qd, 'non_finite'),
+           (names, q, np.full(n, 1e6), 'out_of_range')]
+    for k, (nm, qq, vv, why) in enumerate(bad):
+        assert loop.on_state((11 + k) * MS, nm, qq, vv, (11 + k) * MS) == (None, why)
+    assert loop.on_state(9 * MS, None, q, qd, 20 * MS) == (None, 'stamp_backwards')
+    assert loop.on_state(20 * MS, None, q, qd, 60 * MS) == (None, 'stamp_too_old')
+    assert loop.on_model(None) == (None, 'malformed')
+    assert loop.on_model(_tick(loop, 0.005)) == (None, 'stamp_backwards')
+    assert loop.on_model(np.zeros(5)) == (None, 'wrong_length')
+    counts = loop.rejects['joint_states'].counts
+    assert [counts[r] for r in ('joint_names', 'empty', 'wrong_length', 'non_finite',
+                                'out_of_range', 'stamp_backwards', 'stamp_too_old')] == [1] * 7
+    # names in another order are matched, and the arrays reordered
+    order = list(reversed(names))
+    command, reason = loop.on_state(21 * MS, order, q[::-1], qd[::-1], 21 * MS)
+    assert reason is None and command is not None
+
+
+def test_controller_safe_torque_on_a_stale_model_and_a_ramped_resume(setup):
+    loop = _controller(False, setup)
+    n = loop.n
+    q, qd = np.zeros(n), np.full(n, 0.2)
+    safe = damping_torque(qd, loop.supervisor.damping, loop.supervisor.effort_limit)
+    loop.on_model(_tick(loop, 0.0))
+    # it starts in the safe torque (it may start next to a moving leg) and ramps in
+    first, _ = loop.on_state(1 * MS, None, q, qd, 1 * MS)
+    np.testing.assert_allclose(first[1], safe)
+    commands = [loop.on_state(k * MS, None, q, qd, k * MS)[0][1].copy() for k in range(2, 40)]
+    steps = np.abs(np.diff(commands, axis=0)).max()
+    assert loop.mode == 'running' and steps < 5.0
+    # the model tick ages past model_timeout_s: safe torque until a fresh one comes
+    stale_ms = int(loop.model_timeout * 1e3) + 5
+    command, _ = loop.on_state(stale_ms * MS, None, q, qd, stale_ms * MS)
+    assert loop.mode == 'safe'
+    np.testing.assert_allclose(command[1], safe)
+    entries = loop.supervisor.safe_entries
+    loop.on_model(_tick(loop, stale_ms * 1e-3))
+    loop.on_state((stale_ms + 1) * MS, None, q, qd, (stale_ms + 1) * MS)
+    assert loop.mode == 'running' and loop.supervisor.safe_entries == entries
+    assert loop.supervisor.ramp.since is not None                 # ramping back in
+
+
+def test_controller_gap_in_states_means_safe_then_ramp(setup):
+    loop = _controller(False, setup)
+    q, qd = np.zeros(loop.n), np.zeros(loop.n)
+    for k in range(0, 300):
+        if k % 10 == 0:
+            loop.on_model(_tick(loop, k * 1e-3))
+        loop.on_state(k * MS, None, q, qd, k * MS)
+    assert loop.mode == 'running'
+    loop.on_model(_tick(loop, 0.300))
+    entries = loop.supervisor.safe_entries
+    gap = 300 + int(loop.state_timeout * 1e3) + 10
+    loop.on_model(_tick(loop, gap * 1e-3))
+    loop.on_state(gap * MS, None, q, qd, gap * MS)
+    assert loop.supervisor.safe_entries == entries + 1
+    assert loop.supervisor.ramp.since is not None
+
+
+def test_controller_estop_latches_until_reset(setup):
+    loop = _controller(True, setup)
+    q, qd = np.zeros(loop.n), np.full(loop.n, 0.3)
+    loop.on_model(_tick(loop, 0.0))
+    loop.estop.on_message(True)
+    command, _ = loop.on_state(1 * MS, None, q, qd, 0)
+    assert loop.mode == 'estop'
+    np.testing.assert_allclose(command[1], damping_torque(qd, loop.supervisor.damping,
+                                                          loop.supervisor.effort_limit))
+    loop.estop.on_message(False)
+    loop.on_state(2 * MS, None, q, qd, 0)
+    assert loop.mode == 'estop'                                    # still latched
+    assert loop.estop.reset()[0]
+    loop.on_state(3 * MS, None, q, qd, 0)
+    assert loop.mode == 'running'
+
+
+def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):
+    loop = _controller(True, setup)
+    q, qd = np.zeros(loop.n), np.zeros(loop.n)
+    loop.on_model(_tick(loop, 0.0))
+    for k in range(1, 10):
+        assert loop.on_state(k * MS, None, q, qd, 0)[0][0] == k * MS
+    assert loop.on_state(10 * MS, None, q, qd, 0) == (None, None)   # needs the 10 ms tick
+    command, _ = loop.on_model(_tick(loop, 0.010))
+    assert command[0] == 10 * MS
+
+
+def _lockstep_run(setup, config, steps, estop_at=None):
+    """Plant, controller and model loops in lockstep, as the graph schedules them."""
+    plant = PlantLoop(config['plant_simulator'], setup)
+    ctrl = ControllerLoop(config['joint_controller'], setup.friction)
+    model = ModelLoop(config['model_node'], setup.model)
+    plant.start()
+    qs = []
+    for k in range(steps):
+        if k == estop_at:
+            plant.estop.on_message(True)
+        t_ns, _clock = plant.publish_step()
+        qs.append(plant.plant.q.copy())
+        if k % 10 == 0:
+            ref = setup.trajectory.sample_at(t_ns * 1e-9)
+            for tick_ns, s in model.on_reference(np.concatenate([[t_ns * 1e-9], *ref]), 0.0)[0]:
+                ctrl.on_model(np.concatenate([[tick_ns * 1e-9], s.q, s.qd, s.qdd, s.tau]))
+        command, _ = ctrl.on_state(t_ns, None, plant.plant.q, plant.plant.qd, 0)
+        assert plant.on_command(command[1], 0, 0.0) == (None, k)
+    return plant, np.array(qs)
+
+
+def test_lockstep_loops_equal_the_offline_simulator():
+    config = _config(True)
+    setup = build_setup(config)
+    _plant, qs = _lockstep_run(setup, config, 500)
+    offline = simulate(build_setup(_config(False)), 'rmrctc', duration=0.499)
+    np.testing.assert_allclose(qs, offline.q[:500], atol=1e-12, rtol=0)
+
+
+def test_plant_estop_in_lockstep_applies_the_safe_torque_from_that_step():
+    config = _config(True)
+    setup = build_setup(config)
+    plant, _ = _lockstep_run(setup, config, 300, estop_at=200)
+    assert plant.mode == 'estop' and plant.estop.engagements == 1
+    expected = damping_torque(plant.plant.qd, plant.supervisor.damping,
+                              plant.supervisor.effort_limit)
+    t_ns, _ = plant.publish_step()
+    plant.on_command(np.full(plant.n, 50.0), 0, 0.0)
+    np.testing.assert_allclose(plant.plant.applied, expected)
+
+
+def test_plant_command_timeout_safe_torque_then_ramp(setup):
+    config = _config(False, start_paused=False)
+    plant = PlantLoop(config['plant_simulator'], setup)
+    timeout = config['plant_simulator']['command_timeout_s']
+    assert plant.mode == 'safe'                          # no command yet
+    assert plant.on_command([1.0] * 6, 0, 0.0) == ('wrong_length', None)
+    assert plant.on_command([np.nan] * 7, 0, 0.0) == ('non_finite', None)
+    assert plant.on_command(None, 0, 0.0) == ('malformed', None)
+    t = 0.0
+    for k in range(100):
+        t = k * 1e-3
+        plant.on_command(np.zeros(plant.n), 0, t)
+        plant.cycle(int(t * 1e9) + 1, t, k)
+    assert plant.mode == 'running'
+    # commands stop: after the timeout, the safe torque
+    k = 100
+    while k * 1e-3 <= t + timeout + 0.01:
+        qd = plant.plant.qd.copy()
+        plant.cycle(k * MS + 1, k * 1e-3, k)
+        k += 1
+    late = k * 1e-3
+    assert plant.mode == 'safe' and plant.watchdog.expirations == 1
+    np.testing.assert_allclose(plant.plant.applied, damping_torque(
+        qd, plant.supervisor.damping, plant.supervisor.effort_limit), atol=1e-9)
+    # commands return: blended in from the safe torque
+    plant.on_command(np.zeros(plant.n), 0, late + 0.001)
+    plant.cycle(k * MS + 2 * MS, late + 0.002, k + 1)
+    assert plant.mode == 'running' and plant.supervisor.ramp.since is not None
+
+
+def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
+    config = _config(False, start_paused=False)
+    plant = PlantLoop(config['plant_simulator'], setup)
+    plant.cycle(1 * MS, 0.001, 0)
+    q0 = plant.plant.q.copy()
+    plant.cycle(200 * MS, 0.2, 1)                        # a 199 ms stall: 10 periods at most
+    moved = np.abs(plant.plant.q - q0).max()
+    assert 0 < moved
+
+
+def test_model_clamps_holds_a_stale_reference_and_ticks_on_its_grid(setup):
+    config = _config(False)
+    loop = ModelLoop(config['model_node'], setup.model)
+    n = loop.n
+    ref = np.concatenate([[0.0042], np.zeros(3 * n)])
+    ticks, reason, _ = loop.on_reference(ref, 0.0)
+    assert reason is None and ticks == [] and loop.next_tick_ns == 10 * MS
+    ticks, _, _ = loop.on_reference(np.concatenate([[0.0251], np.zeros(3 * n)]), 0.02)
+    assert [t for t, _s in ticks] == [10 * MS, 20 * MS]        # every tick passed, in turn
+    assert loop.on_reference(ref, 0.03)[1] == 'stamp_backwards'
+    assert loop.on_reference(None, 0.03)[1] == 'malformed'
+    outside = np.concatenate([[0.03], np.full(n, 10.0), np.zeros(2 * n)])
+    _, reason, clamped = loop.on_reference(outside, 0.03)
+    assert reason is None and clamped and loop.clamped == 1
+    # no reference for reference_timeout_s: the model holds its position at rest
+    assert loop.watch(40 * MS, 0.03 + loop.timeout / 2) == []
+    held = loop.watch(200 * MS, 0.03 + 2 * loop.timeout)
+    assert held and loop.mode == 'HOLDING (reference stale)' and loop.hold_episodes == 1
+    loop.on_reference(np.concatenate([[0.25], np.zeros(3 * n)]), 0.3)
+    assert loop.mode == 'running'
