@@ -189,10 +189,11 @@ class PlantLoop:
         self.command_bound = 10.0 * float(np.max(p['effort_limit']))
         self.watchdog = safety.Watchdog(p['command_timeout_s'])
         self.estop = safety.EStop()
-        # real time starts in the safe torque, until commands arrive and ramp in
+        # Commands that flow before the start are used as they are, from the first step (a
+        # ramp from the safe torque would let the leg sag under gravity while it lasts); with
+        # none in time the first step is already the safe torque, and commands ramp in later.
         self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
-                                            p['resume_ramp_s'], lambda: None,
-                                            mode='running' if self.lockstep else 'safe')
+                                            p['resume_ramp_s'], lambda: None, mode='running')
         self.rejects = safety.Rejects()
         self.started = not p['start_paused']
         self.waiting = False          # lockstep: a state is out, its command not yet in

@@ -177,6 +177,7 @@ def test_plant_command_timeout_safe_torque_then_ramp(setup):
     config = _config(False, start_paused=False)
     plant = PlantLoop(config['plant_simulator'], setup)
     timeout = config['plant_simulator']['command_timeout_s']
+    plant.cycle(0, 0.0, 0)
     assert plant.mode == 'safe'                          # no command yet
     assert plant.on_command([1.0] * 6, 0, 0.0) == ('wrong_length', None)
     assert plant.on_command([np.nan] * 7, 0, 0.0) == ('non_finite', None)
@@ -195,6 +196,7 @@ def test_plant_command_timeout_safe_torque_then_ramp(setup):
         k += 1
     late = k * 1e-3
     assert plant.mode == 'safe' and plant.watchdog.expirations == 1
+    assert plant.supervisor.safe_entries == 2
     np.testing.assert_allclose(plant.plant.applied, damping_torque(
         qd, plant.supervisor.damping, plant.supervisor.effort_limit), atol=1e-9)
     # commands return: blended in from the safe torque
