@@ -13,7 +13,6 @@ import json
 import os
 import pathlib
 import re
-import struct
 import sys
 
 from mcap.reader import make_reader
@@ -351,7 +350,7 @@ def read_run(path):
         if topic == '/joint_states':
             try:
                 stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
-            except (ValueError, IndexError, struct.error):
+            except cdr.MALFORMED:
                 dropped += 1
                 continue
             if names is None and len(msg_names) and len(pos) == len(msg_names):

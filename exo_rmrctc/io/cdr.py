@@ -17,7 +17,7 @@ import numpy as np
 
 __all__ = ['encode_joint_state', 'decode_joint_state', 'encode_float64_multi_array',
            'decode_float64_multi_array', 'encode_clock', 'decode_clock', 'JointStateCodec',
-           'ArrayCodec', 'JOINT_STATE',
+           'ArrayCodec', 'MALFORMED', 'JOINT_STATE',
            'FLOAT64_MULTI_ARRAY']
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -138,8 +138,8 @@ def decode_joint_state(data, with_frame_id=False):
     return stamp, names, r.doubles(), r.doubles(), r.doubles()
 
 
-def encode_float64_multi_array(data, dims=(), data_offset=0):
-    """CDR bytes of a std_msgs/Float64MultiArray; dims: [(label, size, stride), ...]."""
+def _array_layout(dims, data_offset):
+    """A writer holding a Float64MultiArray's layout, ready for its data."""
     w = _Writer()
     w.u32(len(dims))
     for label, size, stride in dims:
@@ -147,6 +147,12 @@ def encode_float64_multi_array(data, dims=(), data_offset=0):
         w.u32(int(size))
         w.u32(int(stride))
     w.u32(int(data_offset))
+    return w
+
+
+def encode_float64_multi_array(data, dims=(), data_offset=0):
+    """CDR bytes of a std_msgs/Float64MultiArray; dims: [(label, size, stride), ...]."""
+    w = _array_layout(dims, data_offset)
     w.doubles(data)
     return bytes(w.buf)
 
@@ -160,6 +166,28 @@ def decode_float64_multi_array(data):
 
 
 _STAMP = struct.Struct('<iI')
+# what the decoders raise on bytes that are not the message they expect
+MALFORMED = (ValueError, IndexError, struct.error, UnicodeDecodeError)
+
+
+class _Fixed:
+    """Bytes [start, end) of a template that a message with the same layout repeats,
+    compared without the alignment padding, which Fast CDR leaves uninitialised."""
+
+    def __init__(self, writer, start, end):
+        self.start, self.end = start, end
+        self.bytes = bytes(writer.buf[start:end])
+        keep = np.ones(end - start, dtype=bool)
+        keep[[i - start for i in writer.padding if start <= i < end]] = False
+        self._keep = keep
+        self._kept = np.frombuffer(self.bytes, dtype=np.uint8)[keep]
+
+    def matches(self, data):
+        if data[self.start:self.end] == self.bytes:      # our own encoders: no padding noise
+            return True
+        got = np.frombuffer(data, dtype=np.uint8, count=self.end - self.start,
+                            offset=self.start)
+        return np.array_equal(got[self._keep], self._kept)
 
 
 def encode_clock(t_ns):
@@ -185,26 +213,20 @@ class JointStateCodec:
     """
 
     def __init__(self, names, frame_id=''):
-        self.names = list(names)
-        n = self._n = len(self.names)
+        n = self._n = len(names)
         w = _Writer()
         w.i32(0)
         w.u32(0)
         w.string(frame_id)
-        w.strings(self.names)
+        w.strings(list(names))
         offsets = [w.doubles(np.zeros(n)) for _ in range(3)]
         self._start = offsets[0]
         # every block is 8-aligned from the first, so the arrays and the counts between them
         # are one float64 body: one view to decode, one buffer to encode
         self._slices = [slice((o - offsets[0]) // 8, (o - offsets[0]) // 8 + n)
                         for o in offsets]
-        self._head = bytes(w.buf[:self._start])
-        self._layout = self._head[12:]                 # frame_id, names, the first count
-        # Fast CDR leaves padding uninitialised: the layout is compared without it
-        keep = np.ones(len(self._head), dtype=bool)
-        keep[[i for i in w.padding if i < self._start]] = False
-        self._keep = keep[12:]
-        self._layout_kept = np.frombuffer(self._layout, dtype=np.uint8)[self._keep]
+        self._encapsulation = bytes(w.buf[:4])
+        self._layout = _Fixed(w, 12, self._start)      # frame_id, names, the first count
         self._body = np.frombuffer(bytes(w.buf[self._start:]), dtype='<f8').copy()
         self._size = len(w.buf)
 
@@ -213,18 +235,12 @@ class JointStateCodec:
         body[self._slices[0]] = position
         body[self._slices[1]] = velocity
         body[self._slices[2]] = effort
-        return b''.join((self._head[:4], _STAMP.pack(stamp_ns // 1_000_000_000,
-                                                     stamp_ns % 1_000_000_000),
-                         self._layout, body.tobytes()))
-
-    def _same_layout(self, data):
-        if data[12:self._start] == self._layout:
-            return True
-        got = np.frombuffer(data, dtype=np.uint8, count=self._start - 12, offset=12)
-        return np.array_equal(got[self._keep], self._layout_kept)
+        return b''.join((self._encapsulation, _STAMP.pack(stamp_ns // 1_000_000_000,
+                                                          stamp_ns % 1_000_000_000),
+                         self._layout.bytes, body.tobytes()))
 
     def decode(self, data):
-        if len(data) == self._size and data[:2] == b'\x00\x01' and self._same_layout(data):
+        if len(data) == self._size and data[:2] == b'\x00\x01' and self._layout.matches(data):
             sec, nsec = _STAMP.unpack_from(data, 4)
             body = np.frombuffer(data, dtype='<f8', offset=self._start)
             s = self._slices
@@ -241,25 +257,19 @@ class ArrayCodec:
     """
 
     def __init__(self, n, dims=(), data_offset=0):
-        w = _Writer()
-        w.u32(len(dims))
-        for label, size, stride in dims:
-            w.string(label)
-            w.u32(int(size))
-            w.u32(int(stride))
-        w.u32(int(data_offset))
+        w = _array_layout(dims, data_offset)
         self._offset = w.doubles(np.zeros(n))
         self._n = n
-        self._template = bytes(w.buf[:self._offset])
+        self._layout = _Fixed(w, 0, self._offset)
         self._size = len(w.buf)
 
     def encode(self, values):
         data = np.ascontiguousarray(values, dtype='<f8')
         if data.shape != (self._n,):
             raise ValueError(f'values must have {self._n} elements (values: {data.shape})')
-        return self._template + data.tobytes()
+        return self._layout.bytes + data.tobytes()
 
     def decode(self, data):
-        if len(data) == self._size and data[:self._offset] == self._template:
+        if len(data) == self._size and self._layout.matches(data):
             return np.frombuffer(data, dtype='<f8', count=self._n, offset=self._offset)
         return decode_float64_multi_array(data)[2]

@@ -12,7 +12,6 @@ every input is checked and dropped with a count per reason; safe mode (the torqu
 stale model tick, a gap in the states or the e-stop (/exo/estop, latched until
 ~/reset_estop); control resumes with the integral reset and the torque ramped in.
 """
-import struct
 import time
 
 from rclpy.node import Node
@@ -31,8 +30,6 @@ from exo_rmrctc.nodes.common import gain_callbacks
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import WarningThrottle
 from exo_rmrctc.nodes.input_thread import InputThread
-
-MALFORMED = (ValueError, IndexError, struct.error, UnicodeDecodeError)
 
 
 class JointControllerNode(Node):
@@ -69,14 +66,14 @@ class JointControllerNode(Node):
     def on_model(self, data):
         try:
             values = self.model_codec.decode(data)
-        except MALFORMED:
+        except cdr.MALFORMED:
             values = None
         self._answer('model_state', *self.loop.on_model(values))
 
     def on_state(self, data):
         try:
             stamp_ns, names, q, qd, _effort = self.state_codec.decode(data)
-        except MALFORMED:
+        except cdr.MALFORMED:
             return self._answer('joint_states', *self.loop.reject('joint_states', 'malformed'))
         self._answer('joint_states', *self.loop.on_state(stamp_ns, names, q, qd,
                                                          time.time_ns()))

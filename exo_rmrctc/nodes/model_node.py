@@ -13,7 +13,6 @@ are clamped to them (counted). In real time, with no valid reference for
 reference_timeout_s the model holds its last position at rest, on its own clock, until
 references return.
 """
-import struct
 import time
 
 import numpy as np
@@ -32,7 +31,6 @@ from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import WarningThrottle
 from exo_rmrctc.nodes.input_thread import InputThread
 
-MALFORMED = (ValueError, IndexError, struct.error, UnicodeDecodeError)
 # Loop 1 feeds the 1 kHz loop: its thread runs just below it, so that its ticks are not
 # queued behind normal work on a busy host.
 PRIORITY_BELOW = 5
@@ -69,7 +67,7 @@ class ModelNode(Node):
     def on_reference(self, data):
         try:
             values = self.reference_codec.decode(data)
-        except MALFORMED:
+        except cdr.MALFORMED:
             values = None
         ticks, reason, clamped = self.loop.on_reference(values, time.monotonic())
         if reason is not None:

@@ -12,7 +12,6 @@ serialized bytes.
 Safety, as a careful driver behaves (docs/safety.md), lives in the loop: checked commands,
 the command watchdog, the latched e-stop (/exo/estop, until ~/reset_estop) and the end stops.
 """
-import struct
 import time
 
 from rclpy.node import Node
@@ -94,7 +93,7 @@ class PlantSimulator(Node):
     def on_command(self, data, info):
         try:
             values = self.command_codec.decode(data)
-        except (ValueError, struct.error):
+        except cdr.MALFORMED:
             values = None
         reason, stepped = self.loop.on_command(values, info['received_timestamp'],
                                                time.monotonic())
