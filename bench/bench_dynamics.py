@@ -1,4 +1,4 @@
-"""Microseconds per call of the leg's dynamics (issue 2), median of several runs.
+"""Microseconds per call of the leg's dynamics, median of several runs.
 
 Also the same kernels with numba's JIT disabled (plain Python, run in a subprocess), the
 measured reason for the numba dependency (docs/dependencies.md).

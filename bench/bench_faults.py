@@ -15,10 +15,10 @@ import traceback
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'test/graph'))
 
-from test_faults import test_garbage_on_every_input_is_counted_and_control_continues  # noqa: E402,E501
+from test_faults import test_garbage_on_every_input_is_counted_and_changes_nothing  # noqa: E402,E501
 from test_faults import test_kill_9_of_the_joint_controller_then_a_restart  # noqa: E402
 
-SCENARIOS = {'garbage': test_garbage_on_every_input_is_counted_and_control_continues,
+SCENARIOS = {'garbage': test_garbage_on_every_input_is_counted_and_changes_nothing,
              'kill': test_kill_9_of_the_joint_controller_then_a_restart}
 
 

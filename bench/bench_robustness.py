@@ -1,4 +1,4 @@
-"""Wall time and peak memory of the whole robustness study (issue 3, section 8).
+"""Wall time and peak memory of the whole robustness study.
 
 Runs `exo-rmrctc robustness` (18 runs of the 28 s sequential scenario on 2 processes, plus
 tables and histograms) as a child process --runs times; prints the median wall time and the

@@ -1,4 +1,4 @@
-"""Offline simulator speed and each controller's own computation (issue 3, section 8).
+"""Offline simulator speed and each controller's own computation.
 
 Prints: simulated seconds per wall second of one RMRCTC run with friction (median of --runs),
 for omega_brk 0.1 and 0.01 rad/s; and, side by side in one process, the wall time each

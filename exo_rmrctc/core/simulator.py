@@ -3,7 +3,7 @@
 The loop is the node graph's lockstep schedule, step for step: at base step k the plant's
 state at t_k is measured, the controller computes the command (the reference model ticks first
 on every model_ratio-th step), and the plant integrates over [t_k, t_k+1] with that command
-held. The ROS 2 graph in lockstep mode reproduces this exactly (issue 4).
+held. The ROS 2 graph in lockstep mode reproduces this exactly.
 """
 from dataclasses import dataclass
 import time

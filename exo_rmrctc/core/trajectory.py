@@ -17,7 +17,7 @@ from exo_rmrctc.core.kinematics import position_limits
 __all__ = ['Trajectory', 'RaisedCosine', 'MinimumJerk', 'Spline', 'scenario', 'load_csv',
            'check_within_limits', 'PROTOCOL_AMPLITUDE_DEG', 'PROTOCOL_PERIOD_S', 'SCENARIOS']
 
-# The protocol (issue 3): joints 1..7 in the abduction / flexion / internal rotation / knee
+# The protocol: joints 1..7 in the abduction / flexion / internal rotation / knee
 # flexion / internal rotation / dorsiflexion / pronation direction.
 PROTOCOL_AMPLITUDE_DEG = (30.0, 60.0, 30.0, 60.0, 20.0, 20.0, 20.0)
 PROTOCOL_PERIOD_S = 4.0

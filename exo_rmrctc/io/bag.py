@@ -40,6 +40,8 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 # A reference or model sample older than this many periods of its stream is a gap: no row
 # is compared against its extrapolation.
 GAP_PERIODS = 1.5
+# N m: no actuator comes near it; a larger command is garbage (the plant drops it too)
+MAX_COMMAND = 1e6
 _BUILTINS = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
              'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
 _SEPARATOR = '=' * 80
@@ -376,7 +378,8 @@ def read_run(path):
     if not states:
         raise ValueError(f'{path}: no valid /joint_states messages')
     n_j = len(names)
-    commands = [c for c in commands if len(c[1]) == n_j and np.all(np.isfinite(c[1]))]
+    # what the plant would drop is not part of the run either
+    commands = [c for c in commands if safety.check_array(c[1], n_j, MAX_COMMAND) is None]
     refs = _valid_samples(refs, 3 * n_j)
     ticks = _valid_samples(ticks, 4 * n_j)
     frictions = _valid_samples(frictions, n_j)

@@ -1,4 +1,4 @@
-"""Fault injection on the real node graph (issue 5, docs/safety.md): the e-stop, a killed
+"""Fault injection on the real node graph (docs/safety.md): the e-stop, a killed
 recorder, garbage on every input, and kill -9 of the joint controller with a restart. Every
 test runs in its own domain and the launcher (or the processes fixture) stops every process
 it started. The figures they print are collected, over several runs, by
@@ -19,6 +19,8 @@ from flood import kinds as garbage_kinds
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.bag import read_messages
@@ -36,10 +38,6 @@ RESUME_STEP_BOUND = 5.0      # N m per period
 def _realtime():
     return load_config(_packaged_config('realtime.yaml'),
                        overrides={'/**': {'scenario': 'sequential'}})
-
-
-def _moving(result):
-    return result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0]
 
 
 @pytest.mark.parametrize('lockstep', [True, False])
@@ -138,19 +136,25 @@ def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
     assert summary is not None and summary.statistics.message_count >= len(messages)
 
 
-# Real processes in real time on two shared cores: reruns absorb a host stall.
-@pytest.mark.flaky(reruns=2, reruns_delay=2)
-def test_garbage_on_every_input_is_counted_and_control_continues(tmp_path, ros_env):
+def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env):
+    # In lockstep, so that the verdict does not depend on the host's speed: garbage is
+    # dropped before it reaches any computation, so the run equals the offline simulator
+    # as it does without the flood. The flood lasts 2 s of wall time after the first state;
+    # the 28 s scenario runs at most a few times faster than real time here, so the run
+    # outlasts it.
     counts = tmp_path / 'sent.json'
     flooder = subprocess.Popen([sys.executable, str(ROOT / 'test/graph/flood.py'), '--seconds',
-                                '3', '--rate', '4000', '--wait', '3', '--out', str(counts)],
+                                '2', '--rate', '4000', '--wait', '0', '--out', str(counts)],
                                env=ros_env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.STDOUT, start_new_session=True)
+    duration = 28.0
+    config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
+                                    'plant_simulator': {'duration_s': duration}})
     try:
-        config = _realtime()
-        bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 10.0,
-                                        domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                                        progress=lambda *_: None)
+        bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', duration,
+                              lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
+                              progress=lambda *_: None)
+        assert flooder.poll() is not None, 'the run ended before the flood did'
         assert flooder.wait(30) == 0
     finally:
         if flooder.poll() is None:
@@ -174,17 +178,15 @@ def test_garbage_on_every_input_is_counted_and_control_continues(tmp_path, ros_e
         for reason, n in sent.items():
             got = int(diag[node].get(f'{prefix}_rejected_{reason}', 0))
             assert got == n, (topic, reason, got, n)
-    # control continued: the flood's bursts can delay the controller's valid states past
-    # max_state_age_s, so it may pass through its safe torque and ramp back; nothing
-    # saturates and it tracks again after the flood
+    # ... and changed nothing: the run is the offline simulator's, step for step
     result = read_run(bag)
-    error = np.degrees(np.abs(result.error)).max(axis=1)
-    print(f'garbage: worst error {np.nanmax(error[_moving(result)]):.2f} deg, '
-          f"{diag['joint_controller']['safe_mode_entries']} safe-mode entries")
-    limit = np.asarray(config['plant_simulator']['effort_limit'])
-    assert np.nanmax(np.abs(result.tau_applied) / limit) < 0.95
-    assert error[result.t > result.t[-1] - 1.0].max() < 1.0
     assert result.meta['dropped_messages'] >= sum(report['sent']['/joint_states'].values())
+    offline = simulate(build_setup(load_config(overrides={'/**': {'scenario': 'sequential'}})),
+                       'rmrctc', duration=duration)
+    assert len(result.t) == len(offline.t)
+    for name in ('q', 'qd', 'q_model', 'tau_cmd'):
+        np.testing.assert_allclose(getattr(result, name)[:-1], getattr(offline, name)[:-1],
+                                   atol=1e-9, rtol=0, err_msg=name)
 
 
 @pytest.mark.flaky(reruns=2, reruns_delay=2)
