@@ -1,6 +1,6 @@
 """The node graph's headroom: CPU, timing, recording, start-up, lockstep speed.
 
-Real time, all nodes plus the recorder, simultaneous scenario, --runs runs of --duration s in
+Real time, all nodes plus the recorder, --scenario (simultaneous), --runs runs of --duration s in
 each arrangement (--arrangements: one container process, or each node its own), with an
 outside normal-priority subscriber counting /joint_states. Per run it prints:
 - CPU of the graph's processes over the run, in cores, and as a ratio to the offline
@@ -52,10 +52,10 @@ def offline(config, duration):
     return time.process_time() - c0, np.degrees(np.nanmax(np.abs(result.error), axis=0))
 
 
-def realtime(duration, out, domain, groups):
+def realtime(duration, out, domain, groups, scenario):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
     config = load_config(_packaged_config('realtime.yaml'),
-                         overrides={'/**': {'scenario': 'simultaneous', 'cycles': cycles}})
+                         overrides={'/**': {'scenario': scenario, 'cycles': cycles}})
     listen = max(1.0, duration - 2.0)
     outside = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
                                 '--seconds', str(listen)], env=ros_environment(domain),
@@ -115,6 +115,8 @@ def main():
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--runs', type=int, default=3)
     parser.add_argument('--arrangements', default='one,each')
+    parser.add_argument('--scenario', default='simultaneous',
+                        choices=['simultaneous', 'sequential'])
     parser.add_argument('--no-lockstep', action='store_true')
     args = parser.parse_args()
     domain = 1 + os.getpid() % 100
@@ -122,8 +124,10 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for run in range(args.runs):
             for name in args.arrangements.split(','):
-                print(f'real time, {args.duration:g} s, arrangement {name!r}, run {run + 1}')
-                fig = realtime(args.duration, f'{tmp}/{name}{run}', domain, ARRANGEMENTS[name])
+                print(f'real time, {args.scenario}, {args.duration:g} s, arrangement {name!r}, '
+                      f'run {run + 1}', flush=True)
+                fig = realtime(args.duration, f'{tmp}/{name}{run}', domain, ARRANGEMENTS[name],
+                               args.scenario)
                 for key, value in fig.items():
                     figures[(name, key)].append(value)
                 if not args.no_lockstep:
