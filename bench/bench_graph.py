@@ -1,8 +1,9 @@
 """The node graph's headroom: CPU, timing, recording, start-up, lockstep speed.
 
-Real time, all nodes plus the recorder, --scenario (simultaneous), --runs runs of --duration s in
-each arrangement (--arrangements: one container process, or each node its own), with an
-outside normal-priority subscriber counting /joint_states. Per run it prints:
+Real time, all nodes plus the recorder, --scenario (simultaneous), --runs runs of --duration
+s in each arrangement (--arrangements: one container process, each node its own, or two:
+the recorder apart), with an outside normal-priority subscriber counting /joint_states
+(--no-outside: none). Per run it prints:
 - CPU of the graph's processes over the run, in cores, and as a ratio to the offline
   simulator's CPU for the same scenario and duration, measured in the same run;
 - the plant's loop rate, cycles on time (started within half a period of the deadline),
@@ -14,7 +15,7 @@ outside normal-priority subscriber counting /joint_states. Per run it prints:
 - what the outside subscriber received, against the plant's rate.
 Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
 end. To see a small host, run it inside a 1-CPU cgroup without real-time rights.
-Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each]
+Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each,two]
 """
 import argparse
 import collections
@@ -40,7 +41,8 @@ from exo_rmrctc.graph.launcher import SEPARATE
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run
 
-ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE}
+ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE,
+                'two': (tuple(n for n in COMPOSED[0] if n != 'recorder'), ('recorder',))}
 HERE = pathlib.Path(__file__).resolve().parent
 
 
@@ -52,21 +54,22 @@ def offline(config, duration):
     return time.process_time() - c0, np.degrees(np.nanmax(np.abs(result.error), axis=0))
 
 
-def realtime(duration, out, domain, groups, scenario):
+def realtime(duration, out, domain, groups, scenario, outside=True):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
     config = load_config(_packaged_config('realtime.yaml'),
                          overrides={'/**': {'scenario': scenario, 'cycles': cycles}})
     listen = max(1.0, duration - 2.0)
-    outside = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
-                                '--seconds', str(listen)], env=ros_environment(domain),
-                               stdout=subprocess.PIPE, text=True, start_new_session=True)
+    listener = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
+                                 '--seconds', str(listen)], env=ros_environment(domain),
+                                stdout=subprocess.PIPE, text=True,
+                                start_new_session=True) if outside else None
     try:
         bag, info = run_graph(config, out, pathlib.Path(out) / 'run.mcap', duration,
                               domain_id=domain, progress=lambda *_: None, groups=groups)
-        heard = outside.communicate(timeout=60)[0].split()
+        heard = listener.communicate(timeout=60)[0].split() if listener else []
     finally:
-        if outside.poll() is None:
-            outside.kill()
+        if listener is not None and listener.poll() is None:
+            listener.kill()
     fig = {'startup_s': info.startup_s}
     cpu = sum(info.cpu_s.values())
     fig['cores'] = cpu / info.wall_s
@@ -83,7 +86,8 @@ def realtime(duration, out, domain, groups, scenario):
         fig[key] = float(plant.get(key, 'nan'))
     coverage = {t: c['coverage'] for t, c in result.meta['recording'].items()}
     counts = collections.Counter(t for t, *_ in read_messages(bag, ['/joint_states']))
-    fig['outside_share'] = int(heard[1]) / (listen * fig['rate_hz']) if heard else 0.0
+    if outside:
+        fig['outside_share'] = int(heard[1]) / (listen * fig['rate_hz']) if heard else 0.0
     print(f'  CPU {fig["cores"]:.3f} cores ({fig["cpu_ratio_to_offline"]:.1f}x the offline '
           f'simulator); start-up {fig["startup_s"]:.1f} s; plant {fig["rate_hz"]:.1f} Hz, '
           f'{100 * fig["on_time_fraction"]:.2f} % on time, {fig["skipped"]:.0f} skipped, '
@@ -92,8 +96,9 @@ def realtime(duration, out, domain, groups, scenario):
     print(f'  error per joint {np.round(err, 3).tolist()} deg (offline '
           f'{np.round(off_err, 3).tolist()}; worst ratio {fig["error_ratio_to_offline"]:.2f})')
     print(f'  bag: {counts["/joint_states"]} /joint_states; coverage {coverage}')
-    print(f'  outside subscriber: {" ".join(heard)} '
-          f'({100 * fig["outside_share"]:.1f} % of the plant rate)')
+    if outside:
+        print(f'  outside subscriber: {" ".join(heard)} '
+              f'({100 * fig["outside_share"]:.1f} % of the plant rate)')
     return fig
 
 
@@ -118,6 +123,8 @@ def main():
     parser.add_argument('--scenario', default='simultaneous',
                         choices=['simultaneous', 'sequential'])
     parser.add_argument('--no-lockstep', action='store_true')
+    parser.add_argument('--no-outside', action='store_true',
+                        help='no outside subscriber (a small host running the graph alone)')
     args = parser.parse_args()
     domain = 1 + os.getpid() % 100
     figures = collections.defaultdict(list)
@@ -127,7 +134,7 @@ def main():
                 print(f'real time, {args.scenario}, {args.duration:g} s, arrangement {name!r}, '
                       f'run {run + 1}', flush=True)
                 fig = realtime(args.duration, f'{tmp}/{name}{run}', domain, ARRANGEMENTS[name],
-                               args.scenario)
+                               args.scenario, outside=not args.no_outside)
                 for key, value in fig.items():
                     figures[(name, key)].append(value)
                 if not args.no_lockstep:

@@ -24,9 +24,12 @@ from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.timing import Histogram
 from exo_rmrctc.core.timing import PeriodStats
 
-__all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP']
+__all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP', 'RESTART_TOLERANCE']
 
 MAX_STEP = 10   # base periods: the longest stall the plant integrates as elapsed time
+# rad: leaving a long safe period with the leg this far from the model on some joint, the
+# model restarts from the leg's pose (closer, the model is where the leg is already)
+RESTART_TOLERANCE = np.radians(1.0)
 
 
 def _blocks(data, n, count, start=1):
@@ -40,6 +43,12 @@ class ControllerLoop:
     or None. on_state / on_model return (command or None, reject reason or None); a command
     is (stamp_ns of the state it answers, (n,) torque N m). In lockstep a state waits for
     the model tick its step needs, so the command may come from on_model.
+
+    Leaving a safe period of model_restart_after_s or longer with the leg away from the
+    model (RESTART_TOLERANCE), the loop asks the model to restart from the measured pose:
+    take_restart() then returns (stamp_ns, q, qd) once, for /exo/model_restart, and the safe
+    torque holds until a model tick stamped at or after it arrives. Control then resumes
+    as after any safe period, from a model that starts where the leg is.
     """
 
     def __init__(self, p, friction=None):
@@ -72,6 +81,10 @@ class ControllerLoop:
         self.pending = None
         self.last_state_ns = None
         self.commands = 0
+        self.restart_after = p['model_restart_after_s']
+        self.restart_t = None         # s: a restart was asked for at this state time
+        self._restart = None          # the request, until the node takes it
+        self.restarts = 0
         self._names_seen = None       # the last name list accepted, and its order
         self._order = None
 
@@ -136,18 +149,44 @@ class ControllerLoop:
                 return None                 # the tick this step needs is still on its way
         self.pending = None
         t = stamp_ns * 1e-9
-        fresh = t - self.sample.t <= self.model_timeout
         sample = self.sample
-        tau = self.supervisor.command(t, fresh, self.estop.engaged,
+        healthy = t - sample.t <= self.model_timeout and self._restarted(stamp_ns, t, q, qd)
+        tau = self.supervisor.command(t, healthy, self.estop.engaged,
                                       lambda: self.controller.step(t, sample, q, qd), qd)
         self.commands += 1
         self.stats.record(t, t, t)
         return stamp_ns, tau
 
+    def _restarted(self, stamp_ns, t, q, qd):
+        """False while a model restart is due or under way (hold the safe torque)."""
+        if self.restart_t is None:
+            if (self.supervisor.mode == 'running' or self.estop.engaged
+                    or not self.restart_after
+                    or t - self.supervisor.safe_since < self.restart_after):
+                return True
+            model_q = self.sample.q + self.sample.qd * (t - self.sample.t)
+            if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
+                return True
+            self.restart_t = t
+            self._restart = (stamp_ns, q.copy(), qd.copy())
+            self.restarts += 1
+        if self.sample.t < self.restart_t:
+            return False                     # the restarted model's first tick is not in
+        self.restart_t = None
+        return True
+
+    def take_restart(self):
+        """The model restart to publish, once: (stamp_ns, q, qd), or None."""
+        request, self._restart = self._restart, None
+        return request
+
     def diagnostics(self):
         mode = self.mode
+        if self.restart_t is not None:
+            mode = 'restarting the model'
         values = {'mode': mode if mode in ('running', 'waiting for the model') else
                   f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,
+                  'model_restarts': self.restarts,
                   'estop_engaged': self.estop.engaged, 'commands': self.commands}
         for topic, rejects in self.rejects.items():
             values.update(rejects.summary(topic))
@@ -305,6 +344,10 @@ class ModelLoop:
     ranges of motion are clamped to them. In real time, with no valid reference for
     reference_timeout_s, watch() holds the model's last position at rest until references
     return. Both return the ticks to publish: [(tick_ns, ModelSample)].
+
+    on_restart() (a /exo/model_restart request): at the first tick at or after its stamp
+    the model restarts from the measured pose and velocity, and rejoins the reference along
+    a minimum-jerk blend over rejoin_s, so the leg is led back instead of pulled.
     """
 
     def __init__(self, p, model):
@@ -323,11 +366,18 @@ class ModelLoop:
         self.received = None          # mono s of the last valid reference
         self.holding = None           # the position held while the reference is stale
         self.hold_episodes = 0
+        self.rejoin_ns = int(round(p['rejoin_s'] * 1e9))
+        self.restart = None           # a pending request (stamp_ns, q, qd)
+        self.rejoin = None            # (tick_ns, pose) of the last restart, while it blends
+        self.restarts = 0
+        self.restart_rejects = safety.Rejects()
 
     @property
     def mode(self):
         if self.holding is not None:
             return 'HOLDING (reference stale)'
+        if self.rejoin is not None:
+            return 'rejoining the reference'
         return 'running' if self.ticks else 'waiting for the reference'
 
     def set_gains(self, updates):
@@ -356,6 +406,33 @@ class ModelLoop:
                    np.where(outside, 0.0, ref[1]), np.where(outside, 0.0, ref[2])]
         return self.advance(ref, int(round(data[0] * 1e9))), None, clamped
 
+    def on_restart(self, data):
+        """data = [t, q, qd] (s, then 2 x n). Returns a reject reason or None."""
+        reason = safety.check_array(data, 2 * self.n, safety.MAX_VELOCITY, stamped=True)
+        if reason is not None:
+            self.restart_rejects.add(reason)
+            return reason
+        data = np.asarray(data, dtype=float)
+        q, qd = (b.copy() for b in _blocks(data, self.n, 2))
+        self.restart = (int(round(data[0] * 1e9)), np.clip(q, self.lower, self.upper), qd)
+        self.restarts += 1
+        return None
+
+    def _blend(self, tick_ns, q_r, qd_r, qdd_r):
+        """The reference as the model follows it after a restart: from the restart pose to
+        the reference with s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 over rejoin_s."""
+        start_ns, pose = self.rejoin
+        tau = (tick_ns - start_ns) / self.rejoin_ns
+        if tau >= 1.0:
+            self.rejoin = None
+            return q_r, qd_r, qdd_r
+        T = self.rejoin_ns * 1e-9
+        s = tau ** 3 * (10 + tau * (-15 + 6 * tau))
+        s1 = 30 * tau ** 2 * (1 - tau) ** 2 / T
+        s2 = 60 * tau * (1 - tau) * (1 - 2 * tau) / T ** 2
+        d = q_r - pose
+        return pose + s * d, s1 * d + s * qd_r, s2 * d + 2 * s1 * qd_r + s * qdd_r
+
     def watch(self, now_ns, mono_s):
         """Real time: a stale reference means holding the model's position at rest."""
         if self.lockstep or self.next_tick_ns is None or mono_s - self.received < self.timeout:
@@ -375,8 +452,16 @@ class ModelLoop:
             self.model.reset(*self.at(ref, stamp_ns, self.next_tick_ns)[:2],
                              self.next_tick_ns * 1e-9)
         while stamp_ns >= self.next_tick_ns:
-            out.append((self.next_tick_ns,
-                        self.model.step(*self.at(ref, stamp_ns, self.next_tick_ns))))
+            tick = self.next_tick_ns
+            if self.restart is not None and tick >= self.restart[0]:
+                _stamp, q, qd = self.restart
+                self.restart = None
+                self.model.reset(q, qd, tick * 1e-9)
+                self.rejoin = (tick, q)
+            target = self.at(ref, stamp_ns, tick)
+            if self.rejoin is not None:
+                target = self._blend(tick, *target)
+            out.append((tick, self.model.step(*target)))
             self.next_tick_ns += self.period_ns
             self.ticks += 1
         return out
@@ -391,8 +476,9 @@ class ModelLoop:
 
     def diagnostics(self, mono_s):
         return {'mode': self.mode, 'ticks': self.ticks, 'hold_episodes': self.hold_episodes,
+                'restarts': self.restarts,
                 'clamped_references': self.clamped, 'rejected_messages': self.rejects.total,
-                **self.rejects.summary('reference'),
+                **self.rejects.summary('reference'), **self.restart_rejects.summary('restart'),
                 'reference_age_ms': 'never' if self.received is None else
                 1e3 * (mono_s - self.received),
                 'model_period_ms': self.period_ns * 1e-6,

@@ -127,6 +127,9 @@ NODES = {
         Param('reference_timeout_s', 'float', 0.1, 'real time: with no valid reference for '
               'this long the model holds its last position at rest', lo=1e-3, hi=10,
               read_only=True, unit='s'),
+        Param('rejoin_s', 'float', 1.0, 'after a restart from the measured pose, the model '
+              'rejoins the reference along a minimum-jerk blend over this time', lo=1e-3,
+              hi=60, read_only=True, unit='s'),
     ),
     'joint_controller': (
         _f7('kp', DESIGNED['joint_controller']['kp'], 'loop 2 PID proportional gain', lo=0,
@@ -152,6 +155,9 @@ NODES = {
         Param('resume_ramp_s', 'float', 0.2, 'leaving safe mode: the torque blends from the '
               'safe torque to control over this time, integral reset', lo=0, hi=10,
               read_only=True, unit='s'),
+        Param('model_restart_after_s', 'float', 0.5, 'leaving a safe period at least this '
+              'long, the reference model first restarts from the measured pose '
+              '(/exo/model_restart); 0: never', lo=0, hi=600, read_only=True, unit='s'),
     ),
     'plant_simulator': (
         Param('plant_subject', 'str', 'model', "'model': the controller's subject; or Table 5 "

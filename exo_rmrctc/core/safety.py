@@ -204,7 +204,8 @@ class Supervisor:
     safe torque to the control torque over ramp_s. It starts in `mode`: 'safe' for a
     controller that may start (or restart) next to a moving leg, so that its first commands
     ramp in; 'running' where the first step must be plain control (lockstep runs equal the
-    offline simulator).
+    offline simulator). safe_since is the time the current safe period began (-inf for one
+    it started in: of unknown length).
     """
 
     def __init__(self, damping, effort_limit, ramp_s, reset, mode='running'):
@@ -216,11 +217,14 @@ class Supervisor:
             raise ValueError(f"supervisor mode must be 'running' or 'safe' (mode: {mode!r})")
         self.mode = mode
         self.safe_entries = 0
+        # when the current safe period began (s); one it starts in has lasted for ever
+        self.safe_since = -np.inf
 
     def command(self, t, healthy, estop, control, qd):
         if estop or not healthy:
             if self.mode == 'running':
                 self.safe_entries += 1
+                self.safe_since = t
             self.mode = 'estop' if estop else 'safe'
             return damping_torque(qd, self.damping, self.effort_limit)
         if self.mode != 'running':

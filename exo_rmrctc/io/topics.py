@@ -8,10 +8,12 @@ time stamp (s, the publisher's clock) in ``data[0]`` and declare ``layout.data_o
 from dataclasses import dataclass
 
 __all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_FIELDS',
-           'MODEL_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE', 'FRICTION',
-           'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH', 'DIAGNOSTICS_DEPTH', 'layout']
+           'MODEL_FIELDS', 'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE',
+           'MODEL_STATE', 'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
+           'DIAGNOSTICS_DEPTH', 'layout']
 
 JOINT_STATES = '/joint_states'
+MODEL_RESTART = '/exo/model_restart'
 COMMANDS = '/effort_controller/commands'
 REFERENCE = '/exo/reference'
 MODEL_STATE = '/exo/model_state'
@@ -28,6 +30,7 @@ DIAGNOSTICS_DEPTH = 10
 
 REFERENCE_FIELDS = ('position', 'velocity', 'acceleration')
 MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
+RESTART_FIELDS = ('position', 'velocity')
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,10 @@ TOPICS = (
           'model rate (100 Hz)', 'data[0] tick time; then 4 x 7: position, velocity, '
           'acceleration (held until the next tick), effort = tau_M', 's; rad, rad/s, rad/s^2, '
           'N m'),
+    Topic('/exo/model_restart', 'std_msgs/msg/Float64MultiArray', 'joint_controller',
+          'on leaving a safe period of model_restart_after_s or longer',
+          'data[0] t; then 2 x 7: the measured position and velocity the reference model '
+          'restarts from', 's; rad, rad/s'),
     Topic('/exo/plant/friction_torque', 'std_msgs/msg/Float64MultiArray', 'plant_simulator',
           '100 Hz (friction_ratio; offline bags: 1 kHz)',
           'data[0] t; then 7: mean friction torque over the period from t (simulator only)',

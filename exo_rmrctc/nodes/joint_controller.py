@@ -10,10 +10,12 @@ commands are taken and published as serialized bytes, in one input thread.
 Safety, on its own so that it holds with a real driver (docs/safety.md), lives in the loop:
 every input is checked and dropped with a count per reason; safe mode (the torque -D qd) on a
 stale model tick, a gap in the states or the e-stop (/exo/estop, latched until
-~/reset_estop); control resumes with the integral reset and the torque ramped in.
+~/reset_estop); control resumes with the integral reset and the torque ramped in, after a
+long safe period from a reference model restarted at the measured pose (/exo/model_restart).
 """
 import time
 
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -42,10 +44,13 @@ class JointControllerNode(Node):
         self.state_codec = cdr.JointStateCodec(p['joints'])
         self.model_codec = cdr.ArrayCodec(1 + 4 * n, topics.layout(topics.MODEL_FIELDS, n), 1)
         self.command_codec = cdr.ArrayCodec(n)
+        self.restart_codec = cdr.ArrayCodec(1 + 2 * n, topics.layout(topics.RESTART_FIELDS, n),
+                                            1)
         self.received = {'joint_states': None, 'model_state': None}
         self.warn = WarningThrottle(self)
         qos = topics.qos_profile(topics.COMMANDS)
         self.pub = self.create_publisher(Float64MultiArray, topics.COMMANDS, qos)
+        self.restart_pub = self.create_publisher(Float64MultiArray, topics.MODEL_RESTART, qos)
         self.inputs = InputThread(self, p['realtime_priority'])
         self.inputs.add(JointState, topics.JOINT_STATES, self.on_state, qos)
         self.inputs.add(Float64MultiArray, topics.MODEL_STATE, self.on_model, qos)
@@ -61,6 +66,13 @@ class JointControllerNode(Node):
             return
         self.received[topic] = time.monotonic()
         if command is not None:
+            restart = self.loop.take_restart()
+            if restart is not None:
+                stamp_ns, q, qd = restart
+                self.get_logger().warning('leaving a long safe period: the reference model '
+                                          'restarts from the measured pose')
+                self.restart_pub.publish(self.restart_codec.encode(
+                    np.concatenate(([stamp_ns * 1e-9], q, qd))))
             self.pub.publish(self.command_codec.encode(command[1]))
 
     def on_model(self, data):

@@ -11,7 +11,8 @@ Safety (docs/safety.md): a reference is dropped (counted per reason) unless it h
 length, is finite, in range and newer than the last; positions outside the ranges of motion
 are clamped to them (counted). In real time, with no valid reference for
 reference_timeout_s the model holds its last position at rest, on its own clock, until
-references return.
+references return. On /exo/model_restart (the joint controller, leaving a long safe period)
+it restarts from the measured pose and rejoins the reference over rejoin_s.
 """
 import time
 
@@ -46,6 +47,8 @@ class ModelNode(Node):
         self.reference_codec = cdr.ArrayCodec(1 + 3 * n,
                                               topics.layout(topics.REFERENCE_FIELDS, n), 1)
         self.tick_codec = cdr.ArrayCodec(1 + 4 * n, topics.layout(topics.MODEL_FIELDS, n), 1)
+        self.restart_codec = cdr.ArrayCodec(1 + 2 * n, topics.layout(topics.RESTART_FIELDS, n),
+                                            1)
         self.warn = WarningThrottle(self)
         self.holding = False
         qos = topics.qos_profile(topics.MODEL_STATE)
@@ -54,6 +57,8 @@ class ModelNode(Node):
             if p['realtime_priority'] else 0
         self.inputs = InputThread(self, priority, tick=None if p['lockstep'] else (
             self.loop.period_ns * 1e-9, self.watch_reference))
+        # restarts first: one that came with a reference applies to the ticks it makes
+        self.inputs.add(Float64MultiArray, topics.MODEL_RESTART, self.on_restart, qos)
         self.inputs.add(Float64MultiArray, topics.REFERENCE, self.on_reference, qos)
         gain_callbacks(self, 'model_node', ('kp', 'kv'), self.loop.set_gains)
         Diagnostics(self, self.diagnostics)
@@ -79,6 +84,18 @@ class ModelNode(Node):
             self.get_logger().info('reference back: following it')
             self.holding = False
         self.publish(ticks)
+
+    def on_restart(self, data):
+        try:
+            values = self.restart_codec.decode(data)
+        except cdr.MALFORMED:
+            values = None
+        reason = self.loop.on_restart(values)
+        if reason is not None:
+            self.warn.warning(reason, f'restart rejected: {reason}')
+        else:
+            self.get_logger().warning('restart from the measured pose: rejoining the '
+                                      'reference')
 
     def watch_reference(self):
         ticks = self.loop.watch(time.time_ns(), time.monotonic())

@@ -66,7 +66,7 @@ def test_controller_answers_each_state_and_rejects_garbage(setup):
 def test_controller_safe_torque_on_a_stale_model_and_a_ramped_resume(setup):
     loop = _controller(False, setup)
     n = loop.n
-    q, qd = np.zeros(n), np.full(n, 0.2)
+    q, qd = np.full(n, 0.1), np.full(n, 0.2)          # the leg where the model is
     safe = damping_torque(qd, loop.supervisor.damping, loop.supervisor.effort_limit)
     loop.on_model(_tick(loop, 0.0))
     # it starts in the safe torque (it may start next to a moving leg) and ramps in
@@ -235,3 +235,85 @@ def test_model_clamps_holds_a_stale_reference_and_ticks_on_its_grid(setup):
     assert held and loop.mode == 'HOLDING (reference stale)' and loop.hold_episodes == 1
     loop.on_reference(np.concatenate([[0.25], np.zeros(3 * n)]), 0.3)
     assert loop.mode == 'running'
+
+
+def _reference(setup, t):
+    return np.concatenate([[t], *setup.trajectory.sample_at(t)])
+
+
+def test_model_restarts_from_the_measured_pose_and_rejoins_smoothly(setup):
+    config = _config(False)
+    loop = ModelLoop(config['model_node'], setup.model)
+    for k in range(200):                                  # 2 s of ticks on the reference
+        loop.on_reference(_reference(setup, k * 0.01), k * 0.01)
+    pose, velocity = np.radians(np.linspace(-20, 20, loop.n)), np.full(loop.n, 0.1)
+    assert loop.on_restart(np.concatenate([[2.0005], pose, velocity])) is None
+    assert loop.on_restart(np.full(5, 0.0)) == 'wrong_length'
+    samples = []
+    for k in range(200, 500):
+        ticks = loop.on_reference(_reference(setup, k * 0.01), k * 0.01)[0]
+        samples += [s for _t, s in ticks]
+    first = samples[1]                                    # the tick at 2.01 s: restarted
+    assert first.t == pytest.approx(2.01)
+    np.testing.assert_allclose(first.q, pose, atol=1e-12)
+    np.testing.assert_allclose(first.qd, velocity, atol=1e-12)
+    assert loop.restarts == 1 and loop.mode == 'running'   # rejoined after rejoin_s
+    # led back, not pulled: no acceleration beyond what the blend itself asks for
+    rejoin = config['model_node']['rejoin_s']
+    distance = np.abs(np.array([setup.trajectory.sample_at(s.t)[0] for s in samples]) -
+                      pose).max()
+    peak = max(np.abs(s.qdd).max() for s in samples[1:int(rejoin / 0.01)])
+    assert peak < 10.0 * distance / rejoin ** 2 + 5.0, peak
+    # and back on the reference once the blend is over
+    last = samples[-1]
+    q_ref = setup.trajectory.sample_at(last.t)[0]
+    assert np.abs(last.q - q_ref).max() < np.radians(0.1)
+
+
+def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
+    config = _config(False)
+    loop = ControllerLoop(config['joint_controller'], setup.friction)
+    after = config['joint_controller']['model_restart_after_s']
+    n = loop.n
+    here = np.full(n, 0.1)                       # where the model is (_tick)
+    away = np.full(n, 0.5)                       # a leg that sagged away from it
+    zero = np.zeros(n)
+
+    def step(ms, q):
+        if ms % 10 == 0:
+            loop.on_model(_tick(loop, ms * 1e-3))
+        return loop.on_state(ms * MS, None, q, zero, ms * MS)[0]
+
+    for ms in range(0, 300):                     # the start: resumes, the leg at the model
+        step(ms, here)
+    assert loop.mode == 'running' and loop.take_restart() is None
+    # a short e-stop: no restart
+    loop.estop.on_message(True)
+    for ms in range(300, 300 + int(after * 500)):
+        step(ms, away)
+    loop.estop.on_message(False)
+    loop.estop.reset()
+    ms = 300 + int(after * 500)
+    step(ms, away)
+    assert loop.mode == 'running' and loop.take_restart() is None
+    # a long one, the leg away from the model: a restart from the measured pose, the safe
+    # torque until the restarted model's first tick, then control again
+    loop.estop.on_message(True)
+    start = ms + 1
+    for ms in range(start, start + int(after * 1e3) + 20):
+        step(ms, away)
+    loop.estop.on_message(False)
+    loop.estop.reset()
+    ms += 1
+    step(ms, away)
+    request = loop.take_restart()
+    assert request is not None and request[0] == ms * MS
+    np.testing.assert_allclose(request[1], away)
+    assert loop.take_restart() is None and loop.restarts == 1
+    assert 'restarting the model' in loop.diagnostics()['mode']
+    while (ms + 1) % 10:
+        ms += 1
+        step(ms, away)
+        assert loop.supervisor.mode != 'running'          # held until the new tick
+    step(ms + 1, away)                                    # the tick at or after the request
+    assert loop.mode == 'running' and loop.supervisor.ramp.since is not None
