@@ -10,7 +10,7 @@ from dataclasses import dataclass
 __all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_FIELDS',
            'MODEL_FIELDS', 'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE',
            'MODEL_STATE', 'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
-           'DIAGNOSTICS_DEPTH', 'layout']
+           'DIAGNOSTICS_DEPTH', 'layout', 'estop_any_publisher_profile']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -122,4 +122,17 @@ def qos_profile(name):
     return QoSProfile(history=HistoryPolicy.KEEP_LAST,
                       depth=DIAGNOSTICS_DEPTH if name == DIAGNOSTICS else DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def estop_any_publisher_profile():
+    """The e-stop subscription that matches a publisher of any QoS: best effort and volatile
+    ask the least of a writer (a dashboard's, `ros2 topic pub`'s). The nodes take it beside
+    the latched one, which a stop pressed before they started reaches."""
+    from rclpy.qos import DurabilityPolicy
+    from rclpy.qos import HistoryPolicy
+    from rclpy.qos import QoSProfile
+    from rclpy.qos import ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)

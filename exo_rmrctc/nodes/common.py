@@ -18,6 +18,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 import rclpy.executors
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 
 from exo_rmrctc.core.params import load_config
@@ -27,6 +28,7 @@ from exo_rmrctc.core.params import validate
 from exo_rmrctc.core.timing import PeriodStats
 from exo_rmrctc.io.topics import DIAGNOSTICS
 from exo_rmrctc.io.topics import ESTOP
+from exo_rmrctc.io.topics import estop_any_publisher_profile
 from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import qos_profile
 
@@ -129,7 +131,21 @@ def estop_interface(node, estop, on_engage=None):
         node.get_logger().warning(f'reset_estop: {response.message}')
         return response
 
-    node.create_subscription(Bool, ESTOP, on_estop, ESTOP_QOS)
+    def unmatched(info):
+        node.get_logger().error(
+            f'/exo/estop: a publisher offers QoS this node cannot match (policy '
+            f'{info.last_policy_kind}), so its e-stop would not arrive: publish with the '
+            'default deadline, lifespan and liveliness (reliability and durability may be '
+            'either), e.g. `exo-rmrctc estop on`')
+
+    # Two subscriptions: the latched one, which a stop pressed before this node started
+    # reaches (from a transient-local publisher), and one that matches a publisher of any
+    # QoS. A message may arrive on both; the latch takes it twice to the same state.
+    node.create_subscription(Bool, ESTOP, on_estop, ESTOP_QOS, event_callbacks=(
+        SubscriptionEventCallbacks(incompatible_qos=lambda _info: None)))   # the other serves
+    node.create_subscription(Bool, ESTOP, on_estop, estop_any_publisher_profile(),
+                             event_callbacks=SubscriptionEventCallbacks(
+                                 incompatible_qos=unmatched))
     node.create_service(Trigger, '~/reset_estop', on_reset)
 
 

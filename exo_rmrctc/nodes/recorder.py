@@ -78,6 +78,8 @@ class Recorder(Node):
             qos = contract.qos_profile(topic)
             self.bag.add_topic(topic, known[topic], qos_yaml(
                 depth=qos.depth, durability=1 if topic == contract.ESTOP else 2))
+            if topic == contract.ESTOP:       # an e-stop from a publisher of any QoS
+                qos = contract.estop_any_publisher_profile()
             self.inputs.add(message_class(known[topic]), topic,
                             lambda data, info, t=topic: self.on_message(t, data, info), qos,
                             info=True)
