@@ -346,35 +346,50 @@ def read_run(path):
     counts, where the bag has them.
     """
     states, commands, refs, ticks, frictions = [], [], [], [], []
+    stamped = {'/exo/reference': refs, '/exo/model_state': ticks,
+               '/exo/plant/friction_torque': frictions}
+    arrays = {topic: _ArrayStream() for topic in (*stamped, '/effort_controller/commands')}
     names = None
+    codec = None
     dropped = 0
     for topic, _type, log_ns, _pub, data in read_messages(path):
+        try:
+            if topic == '/joint_states':
+                if codec is None:
+                    stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
+                    if len(msg_names) and len(pos) == len(msg_names):
+                        names = list(msg_names)
+                        codec = cdr.JointStateCodec(names)
+                else:
+                    stamp, msg_names, pos, vel, eff = codec.decode(data)
+            elif topic in arrays:
+                offset, values = arrays[topic].decode(data)
+        except cdr.MALFORMED:
+            dropped += 1
+            continue
         if topic == '/joint_states':
-            try:
-                stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
-            except cdr.MALFORMED:
-                dropped += 1
-                continue
-            if names is None and len(msg_names) and len(pos) == len(msg_names):
-                names = list(msg_names)
             # what the joint controller would drop is not part of the run: a bag may hold
-            # garbage that was injected into the graph (test/graph/test_faults.py)
-            reason, order = (None, None) if names is None else safety.check_state(
-                names, msg_names, pos, vel, stamp, states[-1][0] if states else None, 0, 0)
-            if names is None or reason is not None or len(eff) != len(msg_names):
+            # garbage that was injected into the graph (test/graph/test_faults.py). Values
+            # and stamps are checked below for all rows at once.
+            if names is None:
                 dropped += 1
                 continue
-            states.append((stamp, pos[order], vel[order], eff[order]))
+            if msg_names is not None:         # not the codec's layout: match the names
+                order = safety.match_names(names, msg_names)
+                if order is None or not (len(pos) == len(vel) == len(eff) == len(names)):
+                    dropped += 1
+                    continue
+                pos, vel, eff = pos[order], vel[order], eff[order]
+            states.append((stamp, pos, vel, eff))
         elif topic == '/effort_controller/commands':
-            commands.append((log_ns, cdr.decode_float64_multi_array(data)[2]))
-        elif topic in ('/exo/reference', '/exo/model_state', '/exo/plant/friction_torque'):
-            _dims, offset, values = cdr.decode_float64_multi_array(data)
+            commands.append((log_ns, values))
+        elif topic in stamped:
             if len(values) <= offset or not np.all(np.isfinite(values)):
                 dropped += 1
                 continue
-            target = {'/exo/reference': refs, '/exo/model_state': ticks,
-                      '/exo/plant/friction_torque': frictions}[topic]
-            target.append((_ns(values[0]), values[offset:]))
+            stamped[topic].append((_ns(values[0]), values[offset:]))
+    states, rejected = _valid_states(states)
+    dropped += rejected
     if not states:
         raise ValueError(f'{path}: no valid /joint_states messages')
     n_j = len(names)
@@ -440,12 +455,51 @@ def _coverage(recording):
     return out
 
 
+def _valid_states(states):
+    """(the states the joint controller would accept, how many it would drop): finite, in
+    range (safety.check_values' bounds) and stamps moving forward."""
+    if not states:
+        return [], 0
+    q = np.array([s[1] for s in states])
+    qd = np.array([s[2] for s in states])
+    good = (np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
+            & (np.abs(q) <= safety.MAX_POSITION).all(axis=1)
+            & (np.abs(qd) <= safety.MAX_VELOCITY).all(axis=1))
+    out = []
+    for state, ok in zip(states, good):
+        if ok and (not out or state[0] > out[-1][0]):
+            out.append(state)
+    return out, len(states) - len(out)
+
+
+class _ArrayStream:
+    """Float64MultiArray messages of one topic: (data_offset, values), decoded through a byte
+    template of the layout the stream had last (one layout per stream, as a rule)."""
+
+    def __init__(self):
+        self.codec = None
+        self.offset = 0
+
+    def decode(self, data):
+        values = None if self.codec is None else self.codec.decode_same_layout(data)
+        if values is not None:
+            return self.offset, values
+        dims, self.offset, values = cdr.decode_float64_multi_array(data)
+        self.codec = cdr.ArrayCodec(len(values), dims, self.offset)
+        return self.offset, values
+
+
 def _valid_samples(samples, width):
     """The (stamp, values) samples the nodes would accept: the right width, finite, in range
     (the model node's bound) and stamps moving forward."""
+    sized = [(stamp, values) for stamp, values in samples if len(values) == width]
+    if not sized:
+        return []
+    block = np.array([values for _stamp, values in sized])
+    good = np.isfinite(block).all(axis=1) & (np.abs(block) <= 1e6).all(axis=1)
     out = []
-    for stamp, values in samples:
-        if safety.check_array(values, width, 1e6) is None and (not out or stamp > out[-1][0]):
+    for (stamp, values), ok in zip(sized, good):
+        if ok and (not out or stamp > out[-1][0]):
             out.append((stamp, values))
     return out
 

@@ -270,6 +270,11 @@ class ArrayCodec:
         return self._layout.bytes + data.tobytes()
 
     def decode(self, data):
+        values = self.decode_same_layout(data)
+        return decode_float64_multi_array(data)[2] if values is None else values
+
+    def decode_same_layout(self, data):
+        """The values of a message with this layout, or None for any other."""
         if len(data) == self._size and self._layout.matches(data):
             return np.frombuffer(data, dtype='<f8', count=self._n, offset=self._offset)
-        return decode_float64_multi_array(data)[2]
+        return None

@@ -22,8 +22,8 @@ from exo_rmrctc.nodes.recorder import message_class
 def restamped(type_name, data, shift_ns):
     """The message with its time stamp moved by shift_ns (unchanged if it carries none)."""
     if type_name == cdr.JOINT_STATE:
-        stamp, names, pos, vel, eff = cdr.decode_joint_state(data)
-        return cdr.encode_joint_state(stamp + shift_ns, names, pos, vel, eff)
+        stamp, frame_id, names, pos, vel, eff = cdr.decode_joint_state(data, with_frame_id=True)
+        return cdr.encode_joint_state(stamp + shift_ns, names, pos, vel, eff, frame_id=frame_id)
     if type_name == cdr.FLOAT64_MULTI_ARRAY:
         dims, offset, values = cdr.decode_float64_multi_array(data)
         if offset == 1 and values.size:

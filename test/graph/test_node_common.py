@@ -114,3 +114,14 @@ def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ro
             inputs.add(String, '/input_thread/late', lambda m: None, QOS)
     finally:
         rclpy.try_shutdown()
+
+
+def test_the_player_restamps_a_state_and_keeps_everything_else():
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.nodes.player import restamped
+    data = cdr.encode_joint_state(5_000, ['a', 'b'], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0],
+                                  frame_id='base_link')
+    stamp, frame_id, names, pos, vel, eff = cdr.decode_joint_state(
+        restamped(cdr.JOINT_STATE, data, 1_000), with_frame_id=True)
+    assert (stamp, frame_id, names) == (6_000, 'base_link', ['a', 'b'])
+    assert list(pos) + list(vel) + list(eff) == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
