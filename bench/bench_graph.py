@@ -16,6 +16,7 @@ the recorder apart), with an outside normal-priority subscriber counting /joint_
 Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
 end. To see a small host, run it inside a 1-CPU cgroup without real-time rights.
 Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each,two]
+       [--scenario S] [--no-outside] [--no-lockstep] [--long 600]
 """
 import argparse
 import collections
@@ -71,6 +72,9 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
         if listener is not None and listener.poll() is None:
             listener.kill()
     fig = {'startup_s': info.startup_s}
+    print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in info.memory.items()
+                                               if v is not None)
+          + f'; bag {pathlib.Path(bag).stat().st_size / 2**20:.1f} MiB')
     cpu = sum(info.cpu_s.values())
     fig['cores'] = cpu / info.wall_s
     off_cpu, off_err = offline(config, duration)
@@ -122,6 +126,9 @@ def main():
     parser.add_argument('--arrangements', default='one,each')
     parser.add_argument('--scenario', default='simultaneous',
                         choices=['simultaneous', 'sequential'])
+    parser.add_argument('--long', type=float, default=0.0,
+                        help='then one run of this many s in the first arrangement (memory '
+                        'over a long recording)')
     parser.add_argument('--no-lockstep', action='store_true')
     parser.add_argument('--no-outside', action='store_true',
                         help='no outside subscriber (a small host running the graph alone)')
@@ -140,6 +147,11 @@ def main():
                 if not args.no_lockstep:
                     figures[(name, 'lockstep_speed')].append(
                         lockstep(f'{tmp}/ls{name}{run}', domain, ARRANGEMENTS[name]))
+        if args.long:
+            name = args.arrangements.split(',')[0]
+            print(f'real time, {args.scenario}, {args.long:g} s, arrangement {name!r}, long run')
+            realtime(args.long, f'{tmp}/long', domain, ARRANGEMENTS[name], args.scenario,
+                     outside=not args.no_outside)
     print(f'medians of {args.runs} runs:')
     for (name, key), values in sorted(figures.items()):
         print(f'  {name:>4} {key}: {statistics.median(values):.4g} '
