@@ -58,7 +58,12 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
     received = []
     test_node.create_subscription(Float64MultiArray, '/effort_controller/commands',
                                   lambda m: received.append(np.array(m.data)), QOS)
-    params = _params_file(tmp_path, {'/**': {'scenario': 'simultaneous'}})   # as recorded
+    # As recorded, and in lockstep: the controller then waits for the model tick that each
+    # state's step needs, so it computes what the offline run did whatever the order in which
+    # the two topics arrive, at any host speed. The player keeps the recorded stamps, which
+    # lie on the lockstep grid, and plays at a fifth of the rate, so that a slow host does not
+    # queue one state behind the next (the controller answers the latest).
+    params = _params_file(tmp_path, {'/**': {'scenario': 'simultaneous', 'lockstep': True}})
     processes(node_command('joint_controller', '--params-file', str(params)), ros_env,
               tmp_path / 'controller.log')
     # only once the controller's command publisher exists (and has had a moment to match our
@@ -68,20 +73,12 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
     _spin_until(test_node, lambda: False, 1.0)
     processes(node_command('player', '-p', f'path:={bag}', '-p',
                            'topics:=[/exo/model_state, /joint_states]', '-p',
-                           'start_delay_s:=30.0'), ros_env, tmp_path / 'player.log')
+                           'start_delay_s:=30.0', '-p', 'restamp:=false', '-p', 'rate:=0.2'),
+              ros_env, tmp_path / 'player.log')
     n = len(recorded.t)
-    assert _spin_until(test_node, lambda: len(received) >= n - 5, 60.0), len(received)
-    got = np.array(received[:n])
-    # The controller recomputes the recorded commands. Not exactly: restamped to wall time,
-    # data[0] stamps (float s, ~1.7e9) resolve 0.24 us, which Kp turns into ~0.01 N m; and a
-    # model tick now and then arrives just after its state, the more often the slower the
-    # host (measured: median 0.002, 90 % 0.008 to 0.065, max 0.17 N m, the last on one CPU):
-    # most rows are recomputed, and none is off by more than a tick's change.
-    # A real-time controller starts in safe mode and ramps in over resume_ramp_s (it may be
-    # starting next to a moving leg, docs/safety.md): compare from there on.
-    ramp = int(round(load_config()['joint_controller']['resume_ramp_s'] / setup.rates.base_period))
-    diff = np.abs(got - recorded.tau_cmd[:len(got)]).max(axis=1)[ramp + 1:]
-    assert np.median(diff) < 0.02 and diff.max() < 0.5, np.percentile(diff, [50, 90, 100])
+    assert _spin_until(test_node, lambda: len(received) >= n, 90.0), len(received)
+    # the controller recomputes the recorded commands
+    np.testing.assert_allclose(np.array(received[:n]), recorded.tau_cmd, atol=1e-9, rtol=0)
 
 
 def test_bad_parameter_file_exits_naming_the_parameter(tmp_path, ros_env):
