@@ -1,8 +1,16 @@
 """URDF of the leg: the same chain, frames and inertial parameters as ``LowerLimbModel``.
 
-Each joint's origin is the modified-DH transform of its frame at q = 0 (RotX(alpha) TransX(a)
-RotZ(theta_offset) TransZ(d)), its axis z, so URDF joint positions equal q. Massless
-intermediate links (1, 2, 4, 6) carry no <inertial> element.
+The root is ``base_link`` (REP-103: x forward, y left, z up), fixed to the pelvis, which is the
+model's frame 0 (x0 up, z0 forward, y0 medial: to the right for this left leg); so consumers
+with the standard gravity along -z get the model's dynamics. ``base_link`` sits at the hip
+joint centre. Each joint's origin is the modified-DH transform of its frame at q = 0
+(RotX(alpha) TransX(a) RotZ(theta_offset) TransZ(d)), its axis z, so URDF joint positions
+equal q. Massless intermediate links (1, 2, 4, 6) carry no <inertial> element.
+
+Visual and collision geometry are drawn from the segment dimensions, for viewers only (the
+dynamics use the inertial elements): a cylinder along each of thigh and shank whose radius
+gives the segment's long-axis moment (I = m r^2 / 2), a box for the foot from sole to ankle
+height and the foot's length centred on its CoM, and a sphere at the hip.
 """
 import math
 from xml.sax.saxutils import quoteattr
@@ -13,11 +21,20 @@ from exo_rmrctc.core.kinematics import JOINTS
 from exo_rmrctc.core.kinematics import mdh_transform
 from exo_rmrctc.core.kinematics import position_limits
 
-__all__ = ['to_urdf', 'rpy_from_matrix', 'LINK_NAMES', 'BASE_LINK']
+__all__ = ['to_urdf', 'rpy_from_matrix', 'LINK_NAMES', 'BASE_LINK', 'PELVIS',
+           'BASE_TO_PELVIS_RPY']
 
-BASE_LINK = 'pelvis'
+BASE_LINK = 'base_link'
+PELVIS = 'pelvis'
+# pelvis axes in base_link: x0 = +z (up), y0 = -y (medial for a left leg), z0 = +x (forward)
+BASE_TO_PELVIS_RPY = (0.0, -0.5 * math.pi, math.pi)
 LINK_NAMES = ('hip_abduction_link', 'hip_flexion_link', 'thigh', 'knee_flexion_link', 'shank',
               'ankle_dorsiflexion_link', 'foot')
+# foot breadth / foot length, a typical adult ratio (viewer geometry only)
+FOOT_BREADTH_RATIO = 0.38
+HIP_SPHERE_RADIUS = 0.06   # m
+_COLOUR = {'thigh': '0.25 0.45 0.8 1', 'shank': '0.25 0.6 0.8 1', 'foot': '0.3 0.3 0.35 1',
+           PELVIS: '0.6 0.6 0.6 1'}
 
 
 def rpy_from_matrix(r):
@@ -36,6 +53,56 @@ def _fmt(values):
     return ' '.join(f'{0.0 if abs(v) < 1e-15 else v:.12g}' for v in values)
 
 
+def _geometry(name, xyz, shape):
+    """<visual> and <collision> elements of one shape at xyz (link frame, no rotation)."""
+    colour = _COLOUR[name]
+    return ['    <visual>',
+            f'      <origin xyz="{_fmt(xyz)}" rpy="0 0 0"/>',
+            f'      <geometry>{shape}</geometry>',
+            f'      <material name="{name}_colour"><color rgba="{colour}"/></material>',
+            '    </visual>',
+            '    <collision>',
+            f'      <origin xyz="{_fmt(xyz)}" rpy="0 0 0"/>',
+            f'      <geometry>{shape}</geometry>',
+            '    </collision>']
+
+
+def _segment_geometry(model, name):
+    """The viewer geometry of link `name` in its own frame (docs/model.md: link frames)."""
+    subject = model.subject
+    if name in ('thigh', 'shank'):
+        seg = getattr(subject, name)
+        radius = math.sqrt(2.0 * seg.inertia[0] / seg.mass)
+        return _geometry(name, (0.0, 0.0, 0.5 * seg.length),
+                         f'<cylinder radius="{radius:.6g}" length="{seg.length:.6g}"/>')
+    if name == 'foot':
+        foot, height = subject.foot, subject.ankle_height
+        size = (height, FOOT_BREADTH_RATIO * foot.length, foot.length)
+        return _geometry(name, (-0.5 * height, 0.0, foot.com),
+                         f'<box size="{_fmt(size)}"/>')
+    if name == PELVIS:
+        return _geometry(name, (0.0, 0.0, 0.0), f'<sphere radius="{HIP_SPHERE_RADIUS:g}"/>')
+    return []
+
+
+def _link(name, model=None, i=None):
+    body = []
+    if model is not None and i is not None and model.mass[i] > 0.0:
+        inertia = model.inertia[i]
+        body += ['    <inertial>',
+                 f'      <origin xyz="{_fmt(model.com[i])}" rpy="0 0 0"/>',
+                 f'      <mass value="{model.mass[i]:.12g}"/>',
+                 f'      <inertia ixx="{inertia[0, 0]:.12g}" ixy="{inertia[0, 1]:.12g}" '
+                 f'ixz="{inertia[0, 2]:.12g}" iyy="{inertia[1, 1]:.12g}" '
+                 f'iyz="{inertia[1, 2]:.12g}" izz="{inertia[2, 2]:.12g}"/>',
+                 '    </inertial>']
+    if model is not None:
+        body += _segment_geometry(model, name)
+    if not body:
+        return [f'  <link name="{name}"/>']
+    return [f'  <link name="{name}">', *body, '  </link>']
+
+
 def to_urdf(model, effort_limit, velocity_limit, robot_name='exo_rmrctc_leg'):
     """URDF text for a ``LowerLimbModel``.
 
@@ -52,8 +119,14 @@ def to_urdf(model, effort_limit, velocity_limit, robot_name='exo_rmrctc_leg'):
     lines = ['<?xml version="1.0"?>',
              f'<!-- {model.subject.label}; generated by exo_rmrctc, see docs/model.md -->',
              f'<robot name={quoteattr(robot_name)}>',
-             f'  <link name="{BASE_LINK}"/>']
-    parent = BASE_LINK
+             f'  <link name="{BASE_LINK}"/>',
+             '  <joint name="base_to_pelvis" type="fixed">',
+             f'    <parent link="{BASE_LINK}"/>',
+             f'    <child link="{PELVIS}"/>',
+             f'    <origin xyz="0 0 0" rpy="{_fmt(BASE_TO_PELVIS_RPY)}"/>',
+             '  </joint>',
+             *_link(PELVIS, model)]
+    parent = PELVIS
     for i, (joint, link) in enumerate(zip(JOINTS, LINK_NAMES)):
         t = mdh_transform(dh.alpha[i], dh.a[i], dh.theta_offset[i], dh.d[i])
         lines += [f'  <joint name="{joint.name}" type="revolute">',
@@ -63,20 +136,8 @@ def to_urdf(model, effort_limit, velocity_limit, robot_name='exo_rmrctc_leg'):
                   '    <axis xyz="0 0 1"/>',
                   f'    <limit lower="{lower[i]:.12g}" upper="{upper[i]:.12g}" '
                   f'effort="{effort[i]:.12g}" velocity="{velocity[i]:.12g}"/>',
-                  '  </joint>']
-        if model.mass[i] > 0.0:
-            inertia = model.inertia[i]
-            lines += [f'  <link name="{link}">',
-                      '    <inertial>',
-                      f'      <origin xyz="{_fmt(model.com[i])}" rpy="0 0 0"/>',
-                      f'      <mass value="{model.mass[i]:.12g}"/>',
-                      f'      <inertia ixx="{inertia[0, 0]:.12g}" ixy="{inertia[0, 1]:.12g}" '
-                      f'ixz="{inertia[0, 2]:.12g}" iyy="{inertia[1, 1]:.12g}" '
-                      f'iyz="{inertia[1, 2]:.12g}" izz="{inertia[2, 2]:.12g}"/>',
-                      '    </inertial>',
-                      '  </link>']
-        else:
-            lines.append(f'  <link name="{link}"/>')
+                  '  </joint>',
+                  *_link(link, model, i)]
         parent = link
     lines.append('</robot>')
     return '\n'.join(lines) + '\n'
