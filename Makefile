@@ -5,6 +5,9 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# Foxglove's reader stack for the bag test (test/js), where Node.js is installed
+JS := test/js
+JS_STAMP := $(JS)/node_modules/.installed
 OUT ?= out/demo
 
 .PHONY: demo test bench lint clean
@@ -19,7 +22,11 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: $(STAMP)
 	$(BIN)/python -m exo_rmrctc.demo --out $(OUT)
 
-test: $(STAMP)
+$(JS_STAMP): $(JS)/package.json $(JS)/package-lock.json
+	if command -v npm >/dev/null; then npm ci --prefix $(JS) --no-audit --no-fund --silent \
+		&& touch $(JS_STAMP); else echo 'npm not found: the Foxglove bag check will skip'; fi
+
+test: $(STAMP) $(JS_STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)  # not a set-up command: runs every benchmark once the venv exists
@@ -29,4 +36,4 @@ lint: $(STAMP)
 	$(BIN)/ruff check exo_rmrctc test bench
 
 clean:
-	rm -rf $(VENV) out build install log
+	rm -rf $(VENV) out build install log $(JS)/node_modules

@@ -136,6 +136,7 @@ def cmd_simulate(args):
     from exo_rmrctc.analysis.metrics import write_summary
     from exo_rmrctc.analysis.plots import figures
     from exo_rmrctc.core.simulator import build_setup
+    from exo_rmrctc.core.simulator import plant_description
     from exo_rmrctc.core.simulator import simulate
     from exo_rmrctc.io.bag import write_run
     shared = {'scenario': args.scenario}
@@ -147,11 +148,12 @@ def cmd_simulate(args):
         shared['friction_omega_brk'] = args.omega_brk
     config = _config(args.config, {'/**': shared, 'plant_simulator': _plant_overrides(args)})
     start = time.perf_counter()
-    result = simulate(build_setup(config), args.controller, duration=args.duration)
+    setup = build_setup(config)
+    result = simulate(setup, args.controller, duration=args.duration)
     wall = time.perf_counter() - start
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    write_run(result, out / 'run.mcap')
+    write_run(result, out / 'run.mcap', robot_description=plant_description(setup))
     data = write_summary(result, out / 'summary.json')
     if not args.no_figures:
         figures(result, out)

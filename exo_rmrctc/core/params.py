@@ -208,6 +208,9 @@ NODES = {
         Param('sim_time', 'bool', False, 'log times from the recorded /clock (lockstep), as '
               'rosbag2 does with use_sim_time, without a clock subscription of its own',
               read_only=True),
+        Param('tf_rate_hz', 'float', 100.0, 'rate of the /tf written from /joint_states and '
+              '/robot_description (0: no /tf, /tf_static)', lo=0, hi=10000, read_only=True,
+              unit='Hz'),
         Param('batch_s', 'float', 0.02, 'take what arrived every this often instead of waking '
               'for every message (at most a second: the writers keep that much)', lo=0, hi=1,
               read_only=True, unit='s'),

@@ -26,8 +26,8 @@ from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.trajectory import load_csv
 from exo_rmrctc.core.trajectory import scenario
 
-__all__ = ['Setup', 'build_setup', 'simulate', 'CONTROLLERS', 'peak_torques', 'trajectory_from',
-           'model_subject', 'plant_subject']
+__all__ = ['Setup', 'build_setup', 'simulate', 'plant_description', 'CONTROLLERS',
+           'peak_torques', 'trajectory_from', 'model_subject', 'plant_subject']
 
 CONTROLLERS = ('rmrctc', 'mrctc', 'ctc')
 
@@ -108,6 +108,11 @@ def build_setup(config=None):
                  friction.scaled(plant['friction_scale']), rates)
 
 
+def plant_description(setup):
+    """The plant's URDF (its subject, its actuator limits): what /robot_description carries."""
+    return setup.plant_model.to_urdf(effort_limit=setup.config['plant_simulator']['effort_limit'])
+
+
 def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
              reference_plant_steps=0):
     """Run one controller on the plant over the trajectory; returns a RunResult.
@@ -148,6 +153,7 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
                                 hold=hold_model)
     spent = 0.0
     substeps = 0
+    wall_start_ns = time.time_ns()
     clock = time.perf_counter
     for k in range(n):
         c0 = clock()
@@ -182,6 +188,6 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
         'friction_peak_torque_nm': (setup.friction.coulomb
                                     / cfg['/**']['friction_coulomb_ratio']).tolist()
         if cfg['/**']['friction_coulomb_ratio'] > 0 else None,
-        'config_source': cfg.source,
+        'config_source': cfg.source, 'wall_start_ns': wall_start_ns,
     })
     return res

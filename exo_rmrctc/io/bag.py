@@ -4,10 +4,13 @@ Format (what ``ros2 bag info/play`` on Jazzy and Foxglove read): profile ``ros2`
 per type, encoding ``ros2msg``, holding the type's .msg text followed by each dependency as a
 line of 80 ``=``, ``MSG: pkg/Type`` and its text; channels with message encoding ``cdr`` and
 metadata ``offered_qos_profiles`` (rosbag2's QoS YAML) and ``topic_type_hash`` (RIHS01); log
-time = receive time, publish time = send time, both ns. The message definitions come from the
+time = receive time, publish time = send time, both ns, and sequence 0, as rosbag2's MCAP
+storage writes them; at the end a ``rosbag2`` Metadata record (``serialized_metadata``: the
+bag's metadata.yaml content, and ``ROS_DISTRO``). The message definitions come from the
 installed interface packages (``<prefix>/share/<pkg>/msg/<Type>.msg``), found through
 AMENT_PREFIX_PATH and the running interpreter's prefix, so a ROS 2 install and the virtual
-environment give the same text.
+environment give the same text; tf2_msgs/TFMessage, which is not installable here, is
+defined in ``io/tf.py``.
 """
 import json
 import os
@@ -22,16 +25,23 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer
 import numpy as np
+import yaml
 
 from exo_rmrctc import __version__
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import tf
 from exo_rmrctc.io.topics import by_name
 from exo_rmrctc.io.topics import layout
 from exo_rmrctc.io.topics import MODEL_FIELDS
+from exo_rmrctc.io.topics import offered_qos_yaml
 from exo_rmrctc.io.topics import qos_yaml
 from exo_rmrctc.io.topics import REFERENCE_FIELDS
+from exo_rmrctc.io.topics import ROBOT_DESCRIPTION
+from exo_rmrctc.io.topics import TF
+from exo_rmrctc.io.topics import TF_RATE_HZ
+from exo_rmrctc.io.topics import TF_STATIC
 
 __all__ = ['BagWriter', 'message_definition', 'type_hash', 'write_run', 'read_run',
            'read_messages', 'recover', 'DEFAULT_CHUNK_SIZE']
@@ -45,11 +55,23 @@ MAX_COMMAND = 1e6
 _BUILTINS = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
              'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
 _SEPARATOR = '=' * 80
+# message definitions that no installed package provides
+_EMBEDDED = {('tf2_msgs', 'TFMessage'): tf.TF_MESSAGE_DEFINITION}
+# rosbag2's metadata format: version 8 keeps the QoS enums numeric, as the channels'
+# offered_qos_profiles are written; Jazzy reads it
+ROSBAG2_VERSION = 8
+ROS_DISTRO = 'jazzy'
 
 
 def _prefixes():
     paths = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     return paths + [sys.prefix]
+
+
+def _interface_text(pkg, name):
+    if (pkg, name) in _EMBEDDED:
+        return _EMBEDDED[(pkg, name)]
+    return _interface_file(pkg, name, '.msg').read_text()
 
 
 def _interface_file(pkg, name, suffix):
@@ -92,7 +114,7 @@ def _dependencies(pkg, text):
 def message_definition(type_name):
     """rosbag2's ros2msg schema text of a message type, dependencies appended depth-first."""
     pkg, name = _split(type_name)
-    text = _interface_file(pkg, name, '.msg').read_text()
+    text = _interface_text(pkg, name)
     parts = [text]
     seen = {(pkg, name)}
     stack = list(reversed(_dependencies(pkg, text)))
@@ -101,7 +123,7 @@ def message_definition(type_name):
         if dep in seen:
             continue
         seen.add(dep)
-        dep_text = _interface_file(dep[0], dep[1], '.msg').read_text()
+        dep_text = _interface_text(dep[0], dep[1])
         parts.append(f'{_SEPARATOR}\nMSG: {dep[0]}/{dep[1]}\n{dep_text}')
         stack.extend(reversed(_dependencies(dep[0], dep_text)))
     return '\n'.join(p.rstrip('\n') for p in parts) + '\n'
@@ -126,10 +148,12 @@ class BagWriter:
 
     chunk_size bounds what a crash can lose: a chunk is written when it fills, and the file
     is flushed to the operating system as soon as the writer has written anything, so a
-    killed process loses only the chunk it was filling (docs/bags.md).
+    killed process loses only the chunk it was filling (docs/bags.md). custom_data: strings
+    for the rosbag2 record's custom_data, as ``ros2 bag record --custom-data`` gives them.
     """
 
-    def __init__(self, path, chunk_size=DEFAULT_CHUNK_SIZE, compression='zstd'):
+    def __init__(self, path, chunk_size=DEFAULT_CHUNK_SIZE, compression='zstd',
+                 custom_data=None):
         self.path = pathlib.Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, 'wb')
@@ -142,7 +166,11 @@ class BagWriter:
         self._writer.start(profile='ros2', library=f'exo_rmrctc {__version__}')
         self._schemas = {}
         self._channels = {}
-        self._sequence = {}
+        self._topics = {}              # topic -> (type, qos yaml, type hash)
+        self._counts = {}
+        self._first_ns = None
+        self._last_ns = None
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self.closed = False
 
     def add_topic(self, topic, type_name, qos=None):
@@ -161,25 +189,60 @@ class BagWriter:
                                                 schema_id=self._schemas[type_name],
                                                 metadata=metadata)
         self._channels[topic] = channel
-        self._sequence[channel] = 0
+        self._topics[topic] = (type_name, metadata['offered_qos_profiles'], digest)
+        self._counts[topic] = 0
         return channel
 
     def write(self, topic, data, log_time_ns, publish_time_ns=None):
-        channel = self._channels[topic]
-        self._sequence[channel] += 1
-        self._writer.add_message(channel_id=channel, log_time=int(log_time_ns), data=data,
+        """One message: log time = when it was received, publish time = when it was sent
+        (default: the log time), both ns."""
+        log_time_ns = int(log_time_ns)
+        self._counts[topic] += 1
+        if self._first_ns is None or log_time_ns < self._first_ns:
+            self._first_ns = log_time_ns
+        if self._last_ns is None or log_time_ns > self._last_ns:
+            self._last_ns = log_time_ns
+        self._writer.add_message(channel_id=self._channels[topic], log_time=log_time_ns,
+                                 data=data,
                                  publish_time=int(log_time_ns if publish_time_ns is None
                                                   else publish_time_ns),
-                                 sequence=self._sequence[channel])
+                                 sequence=0)
         # hand a completed chunk to the operating system at once (a no-op between chunks)
         self._file.flush()
 
     def add_metadata(self, name, values):
         self._writer.add_metadata(name=name, data={k: str(v) for k, v in values.items()})
 
+    def rosbag2_metadata(self):
+        """The bag's metadata.yaml content (rosbag2_bagfile_information), as ``ros2 bag
+        info`` reads it from the rosbag2 record."""
+        start = self._first_ns or 0
+        duration = (self._last_ns or 0) - start
+        count = sum(self._counts.values())
+        name = self.path.name
+        topics = [{'topic_metadata': {'name': topic, 'type': type_name,
+                                      'serialization_format': 'cdr',
+                                      'offered_qos_profiles': qos,
+                                      'type_description_hash': digest},
+                   'message_count': self._counts[topic]}
+                  for topic, (type_name, qos, digest) in self._topics.items()]
+        return {'version': ROSBAG2_VERSION, 'storage_identifier': 'mcap',
+                'duration': {'nanoseconds': duration},
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'message_count': count, 'topics_with_message_count': topics,
+                'compression_format': '', 'compression_mode': '',
+                'relative_file_paths': [name],
+                'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                           'duration': {'nanoseconds': duration}, 'message_count': count}],
+                'custom_data': self.custom_data, 'ros_distro': ROS_DISTRO}
+
     def close(self):
         if not self.closed:
             self.closed = True
+            self.add_metadata('rosbag2', {
+                'serialized_metadata': yaml.safe_dump(self.rosbag2_metadata(),
+                                                      sort_keys=False),
+                'ROS_DISTRO': ROS_DISTRO})
             self._writer.finish()
             self._file.close()
 
@@ -289,8 +352,13 @@ def _ns(t):
     return int(round(float(t) * 1e9))
 
 
-def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE):
-    """Write a RunResult as the node graph would have published it (docs/bags.md)."""
+def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=None):
+    """Write a RunResult as the node graph would have published it (docs/bags.md).
+
+    robot_description: the plant's URDF; with it the bag also holds /robot_description,
+    /tf_static and /tf (TF_RATE_HZ), so that a viewer draws the leg. Stamps are the run's
+    simulation time, from 0, as in a lockstep recording (docs/bags.md says why).
+    """
     names = list(result.joint_names)
     n_j = len(names)
     topics = ['/joint_states', '/effort_controller/commands', '/exo/reference']
@@ -300,15 +368,26 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE):
         topics.append('/exo/model_state')
     if has_friction:
         topics.append('/exo/plant/friction_torque')
+    transforms = None
+    if robot_description is not None:
+        transforms = tf.JointStateTf(robot_description, TF_RATE_HZ)
+        topics += [ROBOT_DESCRIPTION, TF_STATIC, TF]
     base = result.meta.get('base_period_s', float(result.t[1] - result.t[0]))
     ratio = int(round(result.meta.get('model_period_s', base) / base))
     ref_dims = layout(REFERENCE_FIELDS, n_j)
     model_dims = layout(MODEL_FIELDS, n_j)
     joint_dims = layout((), n_j)
-    with BagWriter(path, chunk_size=chunk_size) as bag:
+    custom = {'exo_rmrctc_clock': 'offline'}
+    if 'wall_start_ns' in result.meta:
+        custom['wall_start_ns'] = result.meta['wall_start_ns']
+    with BagWriter(path, chunk_size=chunk_size, custom_data=custom) as bag:
         for topic in topics:
-            bag.add_topic(topic, by_name(topic).type)
+            bag.add_topic(topic, by_name(topic).type, offered_qos_yaml(topic))
         bag.add_metadata('exo_rmrctc', {'meta': json.dumps(result.meta, default=str)})
+        if transforms is not None:
+            start = _ns(result.t[0])
+            bag.write(ROBOT_DESCRIPTION, cdr.encode_string(robot_description), start)
+            bag.write(TF_STATIC, transforms.static_message(start), start)
         previous = np.zeros(n_j)
         for k, t in enumerate(result.t):
             stamp = _ns(t)
@@ -322,6 +401,10 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE):
                     model_dims, data_offset=1), stamp)
             bag.write('/joint_states', cdr.encode_joint_state(
                 stamp, names, result.q[k], result.qd[k], previous), stamp)
+            if transforms is not None:
+                message = transforms.message(stamp, names, result.q[k])
+                if message is not None:
+                    bag.write(TF, message, stamp)
             bag.write('/effort_controller/commands',
                       cdr.encode_float64_multi_array(result.tau_cmd[k]), stamp)
             if has_friction:

@@ -17,11 +17,14 @@ import numpy as np
 
 __all__ = ['encode_joint_state', 'decode_joint_state', 'encode_float64_multi_array',
            'decode_float64_multi_array', 'encode_clock', 'decode_clock', 'JointStateCodec',
-           'ArrayCodec', 'MALFORMED', 'JOINT_STATE',
-           'FLOAT64_MULTI_ARRAY']
+           'ArrayCodec', 'MALFORMED', 'JOINT_STATE', 'FLOAT64_MULTI_ARRAY', 'STRING',
+           'TF_MESSAGE', 'encode_string', 'decode_string', 'encode_tf_message',
+           'decode_tf_message']
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
+STRING = 'std_msgs/msg/String'
+TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
 _HEADER = b'\x00\x01\x00\x00'
 
 
@@ -165,6 +168,51 @@ def decode_float64_multi_array(data):
     return dims, offset, r.doubles()
 
 
+def encode_string(text):
+    """CDR bytes of a std_msgs/String."""
+    w = _Writer()
+    w.string(text)
+    return bytes(w.buf)
+
+
+def decode_string(data):
+    return _Reader(data).string()
+
+
+def encode_tf_message(transforms):
+    """CDR bytes of a tf2_msgs/TFMessage: transforms is a sequence of (stamp_ns, frame_id,
+    child_frame_id, translation (3,) m, rotation (4,) quaternion x, y, z, w)."""
+    w = _Writer()
+    w.u32(len(transforms))
+    for stamp_ns, frame_id, child, translation, rotation in transforms:
+        w.i32(int(stamp_ns // 1_000_000_000))
+        w.u32(int(stamp_ns % 1_000_000_000))
+        w.string(frame_id)
+        w.string(child)
+        w.align(8)
+        w.buf += np.concatenate((translation, rotation)).astype('<f8').tobytes()
+    return bytes(w.buf)
+
+
+def decode_tf_message(data):
+    """The transforms of a tf2_msgs/TFMessage, as encode_tf_message takes them."""
+    r = _Reader(data)
+    out = []
+    for _ in range(r.u32()):
+        sec = r.i32()
+        nsec = r.u32()
+        frame_id = r.string()
+        child = r.string()
+        r.align(8)
+        end = r.pos + 56
+        if end > len(r.data):
+            raise ValueError('CDR TransformStamped runs past the message end')
+        values = np.frombuffer(r.data[r.pos:end], dtype='<f8').copy()
+        r.pos = end
+        out.append((sec * 1_000_000_000 + nsec, frame_id, child, values[:3], values[3:]))
+    return out
+
+
 _STAMP = struct.Struct('<iI')
 # what the decoders raise on bytes that are not the message they expect
 MALFORMED = (ValueError, IndexError, struct.error, UnicodeDecodeError)
@@ -213,6 +261,7 @@ class JointStateCodec:
     """
 
     def __init__(self, names, frame_id=''):
+        self.names = list(names)
         n = self._n = len(names)
         w = _Writer()
         w.i32(0)

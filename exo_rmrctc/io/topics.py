@@ -10,7 +10,8 @@ from dataclasses import dataclass
 __all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_FIELDS',
            'MODEL_FIELDS', 'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE',
            'MODEL_STATE', 'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
-           'DIAGNOSTICS_DEPTH', 'layout', 'estop_any_publisher_profile']
+           'DIAGNOSTICS_DEPTH', 'layout', 'estop_any_publisher_profile', 'ROBOT_DESCRIPTION',
+           'TF', 'TF_STATIC', 'TF_RATE_HZ', 'BAG_ONLY', 'LATCHED', 'offered_qos_yaml']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -21,6 +22,14 @@ FRICTION = '/exo/plant/friction_torque'
 DIAGNOSTICS = '/diagnostics'
 ESTOP = '/exo/estop'
 CLOCK = '/clock'
+ROBOT_DESCRIPTION = '/robot_description'
+TF = '/tf'
+TF_STATIC = '/tf_static'
+# topics whose last message reaches late joiners (transient local, keep last 1)
+LATCHED = (ESTOP, ROBOT_DESCRIPTION)
+# /tf in the bags: one set of transforms per this many Hz of /joint_states stamps; a viewer
+# needs no more, and 1 kHz would make them the largest topic of a bag
+TF_RATE_HZ = 100.0
 # Reliable, and deep enough to be lossless: a reliable writer still drops what a slow reader
 # has not acknowledged once its keep-last history is full, and a recorder falls behind in
 # bursts. 1000 samples is one second at 1 kHz. A reliable publisher also matches best-effort
@@ -75,6 +84,21 @@ TOPICS = (
           qos='reliable, transient local, keep last 1'),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
           'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's'),
+    Topic('/robot_description', 'std_msgs/msg/String', 'plant_simulator (as '
+          'robot_state_publisher does)', 'once, latched', "the plant's URDF (z-up, viewer "
+          'geometry; docs/model.md)', 'm, kg', qos='reliable, transient local, keep last 1'),
+)
+
+# Written into every bag (by the recorder and the offline bag writer), not published: they
+# are computed from /robot_description and /joint_states (io/tf.py), as robot_state_publisher
+# would publish them on a live Jazzy host.
+BAG_ONLY = (
+    Topic('/tf', 'tf2_msgs/msg/TFMessage', 'bags only (recorder, offline runs)',
+          'TF_RATE_HZ (100 Hz) of /joint_states stamps', 'one transform per joint, parent -> '
+          'child link', 'm, quaternion', qos='reliable, volatile, keep last 100'),
+    Topic('/tf_static', 'tf2_msgs/msg/TFMessage', 'bags only (recorder, offline runs)',
+          'once', 'the fixed joints (base_link -> pelvis)', 'm, quaternion',
+          qos='reliable, transient local, keep last 1'),
 )
 
 
@@ -88,7 +112,7 @@ def layout(fields, n):
 
 
 def by_name(name):
-    for topic in TOPICS:
+    for topic in TOPICS + BAG_ONLY:
         if topic.name == name:
             return topic
     raise KeyError(name)
@@ -107,6 +131,15 @@ def qos_yaml(history=1, depth=1000, reliability=1, durability=2):
             '  avoid_ros_namespace_conventions: false')
 
 
+def offered_qos_yaml(name):
+    """The offered_qos_profiles text of a topic of the contract, as a bag records it."""
+    if name in LATCHED or name == TF_STATIC:
+        return qos_yaml(depth=1, durability=1)
+    if name == TF:
+        return qos_yaml(depth=100)
+    return qos_yaml(depth=DIAGNOSTICS_DEPTH if name == DIAGNOSTICS else DEPTH)
+
+
 def qos_profile(name):
     """The rclpy QoSProfile of a contract topic (rclpy imported here only: the offline tools
     read this table without ROS)."""
@@ -114,8 +147,9 @@ def qos_profile(name):
     from rclpy.qos import HistoryPolicy
     from rclpy.qos import QoSProfile
     from rclpy.qos import ReliabilityPolicy
-    if name == ESTOP:
-        # latched, so a node that starts (or restarts) after the stop was pressed sees it
+    if name in LATCHED:
+        # latched, so a node that starts (or restarts) after the stop was pressed, or after
+        # the description was published, sees it
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -1,6 +1,7 @@
 """plant_simulator: the emulated exoskeleton (core.loops.PlantLoop) at the base rate.
 
-Publishes /joint_states as a joint_state_broadcaster would and takes
+Publishes /joint_states as a joint_state_broadcaster would, its URDF on /robot_description
+(latched) as robot_state_publisher does, and takes
 /effort_controller/commands as a JointGroupEffortController's hardware would, so a real
 driver can take its place. Real time: an absolute-deadline thread collects the commands that
 arrived since its last cycle, integrates the time since then with the latest one, and
@@ -18,10 +19,12 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from exo_rmrctc.core.loops import PlantLoop
 from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import plant_description
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
 from exo_rmrctc.nodes.common import config_for
@@ -49,7 +52,8 @@ class PlantSimulator(Node):
     def __init__(self):
         super().__init__('plant_simulator')
         p = self.params = declare_parameters(self, 'plant_simulator')
-        self.loop = PlantLoop(p, build_setup(config_for('plant_simulator', p)))
+        setup = build_setup(config_for('plant_simulator', p))
+        self.loop = PlantLoop(p, setup)
         n = self.loop.n
         self.state_codec = cdr.JointStateCodec(p['joints'])
         self.command_codec = cdr.ArrayCodec(n)
@@ -62,6 +66,11 @@ class PlantSimulator(Node):
         self.friction_pub = self.create_publisher(Float64MultiArray, topics.FRICTION, qos)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos) \
             if p['lockstep'] else None
+        # the leg's URDF, latched, as robot_state_publisher offers it: viewers and the
+        # recorder's /tf take it from here
+        self.description_pub = self.create_publisher(
+            String, topics.ROBOT_DESCRIPTION, topics.qos_profile(topics.ROBOT_DESCRIPTION))
+        self.description_pub.publish(cdr.encode_string(plant_description(setup)))
         self.create_service(Trigger, '~/start', self.on_start)
         estop_interface(self, self.loop.estop, on_engage=self.on_estop)
         Diagnostics(self, self.diagnostics)

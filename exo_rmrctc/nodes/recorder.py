@@ -5,7 +5,9 @@ messages are written in the order they arrived, with log time = their receive ti
 clock), or with sim_time the latest recorded /clock before them (lockstep). It never loses
 data silently: rmw's publication sequence numbers show every message a publisher sent that
 did not arrive, counted per topic in /diagnostics and in the bag's `exo_rmrctc_recording`
-metadata, which the report turns into each topic's coverage. SIGINT and SIGTERM finalise the
+metadata, which the report turns into each topic's coverage. From /robot_description and
+/joint_states it also writes /tf_static and /tf (tf_rate_hz), as robot_state_publisher would
+publish them, so that a viewer draws the leg from the bag alone. SIGINT and SIGTERM finalise the
 file (rclpy turns both into a clean shutdown); after SIGKILL the bag reads back up to the last
 complete chunk (docs/bags.md).
 """
@@ -16,7 +18,7 @@ from rclpy.node import Node
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.bag import BagWriter
-from exo_rmrctc.io.topics import qos_yaml
+from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.topics import TOPICS
 from exo_rmrctc.nodes.common import declare_parameters
 from exo_rmrctc.nodes.common import Diagnostics
@@ -63,21 +65,25 @@ class Recorder(Node):
         unknown = [t for t in topics if t not in known]
         if unknown:
             raise ValueError(f'parameter topics: not in the contract ({unknown[0]!r})')
-        self.bag = BagWriter(p['path'], chunk_size=p['chunk_size_kib'] * 1024,
-                             compression=p['compression'])
         self.sim_time = p['sim_time']
+        self.bag = BagWriter(p['path'], chunk_size=p['chunk_size_kib'] * 1024,
+                             compression=p['compression'],
+                             custom_data={'exo_rmrctc_clock': 'sim' if self.sim_time
+                                          else 'wall'})
         # written now, for a bag whose recorder is killed; close() adds the counts
         self.bag.add_metadata('exo_rmrctc_recording', {'clock': 'sim' if self.sim_time
                                                        else 'wall'})
         self.sim_ns = 0
         self.counts = {t: TopicCount() for t in topics}
         self.batch = []
+        self.tf_rate = p['tf_rate_hz']
+        self.transforms = None         # JointStateTf, once /robot_description has arrived
+        self.state_codec = None
         self.inputs = InputThread(self, p['realtime_priority'], batch_s=p['batch_s'],
                                   after_round=self.flush)
         for topic in topics:
             qos = contract.qos_profile(topic)
-            self.bag.add_topic(topic, known[topic], qos_yaml(
-                depth=qos.depth, durability=1 if topic == contract.ESTOP else 2))
+            self.bag.add_topic(topic, known[topic], contract.offered_qos_yaml(topic))
             if topic == contract.ESTOP:       # an e-stop from a publisher of any QoS
                 qos = contract.estop_any_publisher_profile()
             self.inputs.add(message_class(known[topic]), topic,
@@ -89,7 +95,8 @@ class Recorder(Node):
                                f'({self.inputs.scheduling})')
 
     def on_message(self, topic, data, info):
-        self.batch.append((info['received_timestamp'], topic, data))
+        self.batch.append((info['received_timestamp'], info.get('source_timestamp'), topic,
+                           data))
         self.counts[topic].add(info.get('publication_sequence_number'))
 
     def flush(self):
@@ -98,14 +105,52 @@ class Recorder(Node):
             self.batch = []
             return
         self.batch.sort(key=lambda m: m[0])
-        for received, topic, data in self.batch:
+        for received, sent, topic, data in self.batch:
             if self.sim_time:
                 if topic == contract.CLOCK:
                     self.sim_ns = cdr.decode_clock(data)
-                self.bag.write(topic, data, self.sim_ns)
+                log_ns = self.sim_ns
             else:
-                self.bag.write(topic, data, received)
+                log_ns = received
+            self.bag.write(topic, data, log_ns, sent or log_ns)
+            if topic == contract.ROBOT_DESCRIPTION:
+                self.describe(data, log_ns)
+            elif topic == contract.JOINT_STATES and self.transforms is not None:
+                self.write_tf(data, log_ns)
         self.batch = []
+
+    def describe(self, data, log_ns):
+        """A robot description arrived: /tf_static now, /tf from the next states on."""
+        if self.tf_rate <= 0.0:
+            return
+        try:
+            self.transforms = JointStateTf(cdr.decode_string(data), self.tf_rate)
+        except (*cdr.MALFORMED, KeyError, AttributeError) as exc:
+            self.get_logger().error(f'/robot_description is not a URDF; no /tf recorded '
+                                    f'({exc})')
+            self.transforms = None
+            return
+        for topic in (contract.TF_STATIC, contract.TF):
+            self.bag.add_topic(topic, contract.by_name(topic).type,
+                               contract.offered_qos_yaml(topic))
+        self.bag.write(contract.TF_STATIC, self.transforms.static_message(log_ns), log_ns)
+
+    def write_tf(self, data, log_ns):
+        try:
+            if self.state_codec is None:
+                stamp, names, pos, _vel, _eff = cdr.decode_joint_state(data)
+                if len(names) == len(pos) and len(names):
+                    self.state_codec = cdr.JointStateCodec(names)
+            else:
+                stamp, names, pos, _vel, _eff = self.state_codec.decode(data)
+                names = self.state_codec.names if names is None else names
+        except cdr.MALFORMED:
+            return                     # recorded as it came; nothing to draw from it
+        if len(names) != len(pos):
+            return
+        message = self.transforms.message(stamp, names, pos)
+        if message is not None:
+            self.bag.write(contract.TF, message, log_ns)
 
     def summary(self):
         return {f'{kind} {t}': ('n/a (several publishers)' if getattr(c, kind) is None
