@@ -260,6 +260,8 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
         call_start(node, START_SERVICES[0])
         info.startup_s = time.monotonic() - called
         cpu0 = graph.cpu()
+        # lockstep: sim time runs from the plant's start, so the wall time does too
+        start = time.monotonic()
         # the leg settles under its gravity feed-forward before the reference moves: the
         # trajectory's first acceleration step then does not meet every node's start-up
         _spin_for(node, START_STAGGER_S)
@@ -267,7 +269,8 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
         progress(f'graph connected and started ({info.startup_s:.1f} s to the first '
                  f'controlled step); running {duration:g} s '
                  f'({"sim time, lockstep" if lockstep else "real time"})')
-        start = time.monotonic()
+        if not lockstep:
+            start = time.monotonic()
         while True:
             if during is not None:                  # fault injection (tests)
                 during(graph, node, sim_ns * 1e-9 if lockstep else time.monotonic() - start)
