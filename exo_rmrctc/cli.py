@@ -198,14 +198,10 @@ def cmd_compare(args):
     return 0
 
 
-def cmd_run(args):
-    import pathlib
-
-    from exo_rmrctc.analysis.report import report
+def _graph_config(args):
+    """(config, duration) of a graph run: --config or the built-in defaults (real time:
+    config/realtime.yaml), with the scenario and the clock asked for."""
     from exo_rmrctc.core.simulator import trajectory_from
-    from exo_rmrctc.graph.launcher import COMPOSED
-    from exo_rmrctc.graph.launcher import run_graph
-    from exo_rmrctc.graph.launcher import SEPARATE
     shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
     config_path = args.config
     if config_path is None and not args.sim_time:
@@ -217,10 +213,40 @@ def cmd_run(args):
         duration = trajectory_from(config['/**']).duration + (0.0 if args.sim_time else 0.5)
     if args.sim_time:
         config = _config(config_path, {'/**': shared, 'plant_simulator': {'duration_s': duration}})
+    return config, duration
+
+
+def cmd_params(args):
+    import pathlib
+    config, _duration = _graph_config(args)
+    text = config.to_yaml()
+    if args.output:
+        pathlib.Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_run(args):
+    import pathlib
+
+    from exo_rmrctc.analysis.report import report
+    from exo_rmrctc.graph.launcher import COMPOSED
+    from exo_rmrctc.graph.launcher import GRAPH_NODES
+    from exo_rmrctc.graph.launcher import local_groups
+    from exo_rmrctc.graph.launcher import run_graph
+    from exo_rmrctc.graph.launcher import SEPARATE
+    remote = tuple(n for n in (args.remote or '').split(',') if n)
+    unknown = [n for n in remote if n not in GRAPH_NODES]
+    if unknown or len(set(remote)) != len(remote) or len(remote) == len(GRAPH_NODES):
+        raise SystemExit(f'error: --remote must name some of {", ".join(GRAPH_NODES)}, each '
+                         f'once, not all (remote: {args.remote})')
+    config, duration = _graph_config(args)
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
     bag, info = run_graph(config, out, args.bag, duration, lockstep=args.sim_time,
                           domain_id=args.domain_id, discovery_range=args.discovery_range.upper(),
-                          groups=SEPARATE if args.separate else COMPOSED)
+                          groups=local_groups(SEPARATE if args.separate else COMPOSED, remote),
+                          remote=remote)
     data, diag = report(bag, out, with_figures=not args.no_figures)
     print(f'bag: {bag}; report: {out}/summary.json and figures; node logs: {out}/logs/')
     _print_joint_table(data)
@@ -375,11 +401,23 @@ def build_parser():
     p.add_argument('--discovery-range', default='localhost',
                    choices=['localhost', 'subnet', 'system_default'],
                    help='DDS discovery (default: this host only)')
+    p.add_argument('--remote', metavar='NODE[,NODE...]',
+                   help='nodes that run on another host (started there with `exo-rmrctc '
+                   'params` output); this host runs the rest (docs/graph.md)')
     p.add_argument('--separate', action='store_true',
                    help='each node its own process (default: all in one container process)')
     p.add_argument('--out', help='report folder (default: beside the bag)')
     p.add_argument('--no-figures', action='store_true')
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser('params', help="write the graph's parameter file, as `run` would use "
+                       'it (for nodes started by hand or on another host)')
+    p.add_argument('--scenario', default='sequential',
+                   choices=['sequential', 'simultaneous', 'csv'])
+    p.add_argument('--duration', type=float, help='s (default: the trajectory)')
+    p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
+    p.add_argument('--config', help='parameter YAML to start from (default: built-in defaults)')
+    p.add_argument('-o', '--output', help='file to write (default: standard output)')
+    p.set_defaults(func=cmd_params)
     p = sub.add_parser('report', help='summary.json, figures and loop statistics of a bag')
     p.add_argument('bag')
     p.add_argument('--out', required=True)

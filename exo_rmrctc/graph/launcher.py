@@ -205,11 +205,20 @@ class RunInfo:
     wall_s: float
 
 
+def local_groups(groups, remote):
+    """groups without the nodes in remote (and without groups left empty)."""
+    kept = (tuple(n for n in g if n not in remote) for g in groups)
+    return tuple(g for g in kept if g)
+
+
 def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, during=None,
               discovery_range='LOCALHOST', connect_timeout=60.0, progress=print,
-              groups=COMPOSED):
+              groups=COMPOSED, remote=()):
     """Run the whole graph once; returns (bag path, RunInfo).
     groups: the nodes of each process (COMPOSED: one container; SEPARATE: one each).
+    remote: nodes that run on another host, started there with the same parameters
+    (docs/graph.md, two hosts); the launcher waits for them and starts the run, but neither
+    starts nor stops them.
     during(graph, node, elapsed_s), if given, is called throughout the run with the graph, the
     launcher's rclpy node and the seconds since the start, of sim time in lockstep, so that
     what it does lands at the same point of the run at any host speed (fault injection in
@@ -224,9 +233,11 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     from exo_rmrctc.nodes.input_thread import RawSubscription
     called = time.monotonic()
     groups = tuple(tuple(g) for g in groups)
-    names = sorted(n for g in groups for n in g)
+    remote = tuple(remote)
+    names = sorted([n for g in groups for n in g] + list(remote))
     if names != sorted(GRAPH_NODES):
-        raise ValueError(f'groups must hold every graph node once (groups: {groups})')
+        raise ValueError(f'groups and remote must hold every graph node once (groups: '
+                         f'{groups}, remote: {remote})')
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     bag = pathlib.Path(bag)
@@ -253,10 +264,12 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     info = RunInfo({}, {}, {}, float('nan'), float('nan'))
     try:
         graph.start(groups)
-        progress(f'started {len(graph.processes)} processes for {len(GRAPH_NODES)} nodes '
-                 f'(domain {domain_id}, discovery {discovery_range}); waiting for the graph')
+        progress(f'started {len(graph.processes)} processes for '
+                 f'{len(GRAPH_NODES) - len(remote)} nodes (domain {domain_id}, discovery '
+                 f'{discovery_range}); waiting for the graph'
+                 + (f' and the remote {", ".join(remote)}' if remote else ''))
         wait_connected(node, graph, connect_timeout, lockstep)
-        _spin_for(node, SETTLE_S[len(groups) == 1])
+        _spin_for(node, SETTLE_S[len(groups) == 1 and not remote])
         call_start(node, START_SERVICES[0])
         info.startup_s = time.monotonic() - called
         cpu0 = graph.cpu()
