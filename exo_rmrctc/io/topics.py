@@ -26,7 +26,7 @@ ROBOT_DESCRIPTION = '/robot_description'
 TF = '/tf'
 TF_STATIC = '/tf_static'
 # topics whose last message reaches late joiners (transient local, keep last 1)
-LATCHED = (ESTOP, ROBOT_DESCRIPTION)
+LATCHED = (ESTOP, ROBOT_DESCRIPTION, TF_STATIC)
 # /tf in the bags: one set of transforms per this many Hz of /joint_states stamps; a viewer
 # needs no more, and 1 kHz would make them the largest topic of a bag
 TF_RATE_HZ = 100.0
@@ -133,7 +133,7 @@ def qos_yaml(history=1, depth=1000, reliability=1, durability=2):
 
 def offered_qos_yaml(name):
     """The offered_qos_profiles text of a topic of the contract, as a bag records it."""
-    if name in LATCHED or name == TF_STATIC:
+    if name in LATCHED:
         return qos_yaml(depth=1, durability=1)
     if name == TF:
         return qos_yaml(depth=100)
@@ -153,8 +153,8 @@ def qos_profile(name):
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                      depth=DIAGNOSTICS_DEPTH if name == DIAGNOSTICS else DEPTH,
+    depth = {DIAGNOSTICS: DIAGNOSTICS_DEPTH, TF: 100}.get(name, DEPTH)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 

@@ -1,9 +1,10 @@
 """player: republishes a bag with its original timing (rate factor, topic selection, loop).
 
-Messages go out as the stored CDR bytes. With `restamp` (default) the JointState header
-stamps and the data[0] stamps of the labelled arrays are shifted to the time of playing, so
-that e.g. the joint controller can be driven from a recorded model output, and Foxglove sees
-an old run as live.
+Messages go out as the stored CDR bytes. With `restamp` (default) the JointState and /tf
+header stamps and the data[0] stamps of the labelled arrays are shifted to the time of
+playing, so that e.g. the joint controller can be driven from a recorded model output, and
+Foxglove sees an old run as live. A topic whose message type is not installed (tf2_msgs in a
+plain virtual environment) is left out, with a warning.
 """
 import threading
 import time
@@ -24,6 +25,9 @@ def restamped(type_name, data, shift_ns):
     if type_name == cdr.JOINT_STATE:
         stamp, frame_id, names, pos, vel, eff = cdr.decode_joint_state(data, with_frame_id=True)
         return cdr.encode_joint_state(stamp + shift_ns, names, pos, vel, eff, frame_id=frame_id)
+    if type_name == cdr.TF_MESSAGE:
+        return cdr.encode_tf_message([(stamp + shift_ns, *rest)
+                                      for stamp, *rest in cdr.decode_tf_message(data)])
     if type_name == cdr.FLOAT64_MULTI_ARRAY:
         dims, offset, values = cdr.decode_float64_multi_array(data)
         if offset == 1 and values.size:
@@ -41,15 +45,23 @@ class Player(Node):
         if not p['path']:
             raise ValueError("parameter path: required (path: '')")
         wanted = set(p['topics'])
-        self.messages = [m for m in read_messages(p['path'])
-                         if not wanted or m[0] in wanted]
+        messages = [m for m in read_messages(p['path']) if not wanted or m[0] in wanted]
+        self.pubs = {}
+        missing = set()
+        for topic, type_name, *_ in messages:
+            if topic in self.pubs or topic in missing:
+                continue
+            try:
+                cls = message_class(type_name)
+            except (ImportError, AttributeError, ValueError):
+                missing.add(topic)
+                self.get_logger().warning(f'{topic}: {type_name} is not installed here; '
+                                          'not played')
+                continue
+            self.pubs[topic] = self.create_publisher(cls, topic, qos_profile(topic))
+        self.messages = [m for m in messages if m[0] in self.pubs]
         if not self.messages:
             raise ValueError(f'parameter path: no messages to play in {p["path"]}')
-        self.pubs = {}
-        for topic, type_name, *_ in self.messages:
-            if topic not in self.pubs:
-                self.pubs[topic] = self.create_publisher(message_class(type_name), topic,
-                                                      qos_profile(topic))
         self.played = 0
         self.loops = 0
         self.done = False

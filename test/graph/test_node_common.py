@@ -116,7 +116,7 @@ def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ro
         rclpy.try_shutdown()
 
 
-def test_the_player_restamps_a_state_and_keeps_everything_else():
+def test_the_player_restamps_states_and_transforms_and_keeps_everything_else():
     from exo_rmrctc.io import cdr
     from exo_rmrctc.nodes.player import restamped
     data = cdr.encode_joint_state(5_000, ['a', 'b'], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0],
@@ -125,3 +125,9 @@ def test_the_player_restamps_a_state_and_keeps_everything_else():
         restamped(cdr.JOINT_STATE, data, 1_000), with_frame_id=True)
     assert (stamp, frame_id, names) == (6_000, 'base_link', ['a', 'b'])
     assert list(pos) + list(vel) + list(eff) == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    transforms = [(5_000, 'pelvis', 'thigh', np.array([1.0, 2.0, 3.0]),
+                   np.array([0.0, 0.0, 0.0, 1.0]))]
+    back = cdr.decode_tf_message(restamped(cdr.TF_MESSAGE, cdr.encode_tf_message(transforms),
+                                           1_000))
+    assert [(b[0], b[1], b[2]) for b in back] == [(6_000, 'pelvis', 'thigh')]
+    assert list(back[0][3]) == [1.0, 2.0, 3.0] and list(back[0][4]) == [0.0, 0.0, 0.0, 1.0]

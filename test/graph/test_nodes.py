@@ -13,6 +13,7 @@ from conftest import node_command
 from conftest import ROOT
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.simulator import plant_description
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.bag import write_run
 
@@ -138,8 +139,10 @@ def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
                            env=ros_env, timeout=300)
     assert built.returncode == 0, built.stdout + built.stderr
     bag = tmp_path / 'b.mcap'
-    write_run(simulate(build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}})),
-                       'rmrctc', duration=0.2), bag)
+    # with /tf, whose type (tf2_msgs) the player cannot publish here: it leaves it out
+    setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
+    write_run(simulate(setup, 'rmrctc', duration=0.2), bag,
+              robot_description=plant_description(setup))
     params = _params_file(tmp_path)
     extra = {'recorder': f'-p path:={tmp_path / "rec.mcap"}', 'player': f'-p path:={bag}'}
     for exe in EXECUTABLES:
