@@ -78,6 +78,7 @@ class ControllerLoop:
         self.stats = PeriodStats(p['base_period_s'])      # periods between answered states
         self.sample = None
         self.sample_ns = None
+        self.previous, self.previous_ns = None, None
         self.pending = None
         self.last_state_ns = None
         self.commands = 0
@@ -107,6 +108,9 @@ class ControllerLoop:
         if reason is not None:
             return self.reject('model_state', reason)
         data = np.asarray(data, dtype=float)
+        # the tick before stays at hand: in a replay a tick can overtake the last state of
+        # the period before it, which still needs the older one
+        self.previous, self.previous_ns = self.sample, self.sample_ns
         self.sample = ModelSample(float(data[0]), *(b.copy() for b in _blocks(data, self.n, 4)))
         self.sample_ns = int(round(data[0] * 1e9))
         return self._try_command(), None
@@ -143,34 +147,39 @@ class ControllerLoop:
         if self.pending is None or self.sample is None:
             return None
         stamp_ns, q, qd = self.pending
+        sample = self.sample
         if self.lockstep:
-            tick = (int(round(stamp_ns / self.base_ns)) // self.ratio) * self.ratio
-            if self.sample_ns != tick * self.base_ns:
+            tick_ns = (int(round(stamp_ns / self.base_ns)) // self.ratio) * self.ratio \
+                * self.base_ns
+            if self.previous_ns == tick_ns and self.sample_ns > tick_ns:
+                sample = self.previous
+            elif self.sample_ns != tick_ns:
                 return None                 # the tick this step needs is still on its way
         self.pending = None
         t = stamp_ns * 1e-9
-        sample = self.sample
-        healthy = t - sample.t <= self.model_timeout and self._restarted(stamp_ns, t, q, qd)
+        healthy = (t - sample.t <= self.model_timeout
+                   and self._restarted(stamp_ns, t, q, qd, sample))
         tau = self.supervisor.command(t, healthy, self.estop.engaged,
                                       lambda: self.controller.step(t, sample, q, qd), qd)
         self.commands += 1
         self.stats.record(t, t, t)
         return stamp_ns, tau
 
-    def _restarted(self, stamp_ns, t, q, qd):
-        """False while a model restart is due or under way (hold the safe torque)."""
+    def _restarted(self, stamp_ns, t, q, qd, sample):
+        """False while a model restart is due or under way (hold the safe torque); sample:
+        the model tick this state's command uses."""
         if self.restart_t is None:
             if (self.supervisor.mode == 'running' or self.estop.engaged
                     or not self.restart_after
                     or t - self.supervisor.safe_since < self.restart_after):
                 return True
-            model_q = self.sample.q + self.sample.qd * (t - self.sample.t)
+            model_q = sample.q + sample.qd * (t - sample.t)
             if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
                 return True
             self.restart_t = t
             self._restart = (stamp_ns, q.copy(), qd.copy())
             self.restarts += 1
-        if self.sample.t < self.restart_t:
+        if sample.t < self.restart_t:
             return False                     # the restarted model's first tick is not in
         self.restart_t = None
         return True

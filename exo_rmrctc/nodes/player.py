@@ -20,6 +20,9 @@ from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.recorder import message_class
 
 
+MATCH_SETTLE_S = 1.0
+
+
 def restamped(type_name, data, shift_ns):
     """The message with its time stamp moved by shift_ns (unchanged if it carries none)."""
     if type_name == cdr.JOINT_STATE:
@@ -75,13 +78,14 @@ class Player(Node):
     def play(self):
         p = self.params
         # wait (at most start_delay_s) until every topic has a subscriber, then give the DDS
-        # matching a moment: what the graph shows first, a writer matches a little later
+        # matching a moment: the writer sees a reader before the reader has matched the
+        # writer, and a volatile reader drops what comes before
         end = time.monotonic() + p['start_delay_s']
         while time.monotonic() < end and not all(pub.get_subscription_count() > 0
                                                  for pub in self.pubs.values()):
             if self.stop_event.wait(0.05):
                 return
-        if self.stop_event.wait(min(0.5, p['start_delay_s'])):
+        if self.stop_event.wait(min(MATCH_SETTLE_S, p['start_delay_s'])):
             return
         first_log = self.messages[0][2]
         while not self.stop_event.is_set():

@@ -122,14 +122,30 @@ def test_controller_estop_latches_until_reset(setup):
 
 
 def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):
-    loop = _controller(True, setup)
-    q, qd = np.zeros(loop.n), np.zeros(loop.n)
-    loop.on_model(_tick(loop, 0.0))
-    for k in range(1, 10):
-        assert loop.on_state(k * MS, None, q, qd, 0)[0][0] == k * MS
-    assert loop.on_state(10 * MS, None, q, qd, 0) == (None, None)   # needs the 10 ms tick
-    command, _ = loop.on_model(_tick(loop, 0.010))
-    assert command[0] == 10 * MS
+    def history():
+        loop = _controller(True, setup)
+        loop.on_model(_tick(loop, 0.0))
+        for k in range(1, 10):
+            assert loop.on_state(k * MS, None, q, qd, 0)[0][0] == k * MS
+        assert loop.on_state(10 * MS, None, q, qd, 0) == (None, None)   # needs the 10 ms tick
+        command, _ = loop.on_model(_tick(loop, 0.010))
+        assert command[0] == 10 * MS
+        loop.on_model(_tick(loop, 0.020))
+        return loop
+    q, qd = np.zeros(7), np.zeros(7)
+    # in a replay the next period's tick can arrive before the last state of this one: that
+    # state still gets the tick of its own period, and is answered as if in order
+    later = _tick(history(), 0.030)
+    later[1:] = 0.2                       # another pose: shows which tick is used
+    overtaken, in_order = history(), history()
+    overtaken.on_model(later)
+    command, _ = overtaken.on_state(29 * MS, None, q, qd, 0)
+    expected, _ = in_order.on_state(29 * MS, None, q, qd, 0)
+    assert command[0] == expected[0] == 29 * MS
+    np.testing.assert_array_equal(command[1], expected[1])
+    in_order.on_model(later)
+    np.testing.assert_array_equal(overtaken.on_state(30 * MS, None, q, qd, 0)[0][1],
+                                  in_order.on_state(30 * MS, None, q, qd, 0)[0][1])
 
 
 def _lockstep_run(setup, config, steps, estop_at=None):

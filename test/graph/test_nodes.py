@@ -57,8 +57,8 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
     bag = tmp_path / 'recorded.mcap'
     write_run(recorded, bag)
     received = []
-    test_node.create_subscription(Float64MultiArray, '/effort_controller/commands',
-                                  lambda m: received.append(np.array(m.data)), QOS)
+    commands = test_node.create_subscription(Float64MultiArray, '/effort_controller/commands',
+                                             lambda m: received.append(np.array(m.data)), QOS)
     # As recorded, and in lockstep: the controller then waits for the model tick that each
     # state's step needs, so it computes what the offline run did whatever the order in which
     # the two topics arrive, at any host speed. The player keeps the recorded stamps, which
@@ -67,11 +67,9 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
     params = _params_file(tmp_path, {'/**': {'scenario': 'simultaneous', 'lockstep': True}})
     processes(node_command('joint_controller', '--params-file', str(params)), ros_env,
               tmp_path / 'controller.log')
-    # only once the controller's command publisher exists (and has had a moment to match our
-    # subscription) may the player start: volatile messages sent before matching are lost
-    assert _spin_until(test_node, lambda: test_node.count_publishers(
-        '/effort_controller/commands') >= 1, 60.0)
-    _spin_until(test_node, lambda: False, 1.0)
+    # only once our subscription has matched the controller's command publisher may the
+    # player start: volatile messages sent before matching are lost
+    assert _spin_until(test_node, lambda: commands.get_publisher_count() >= 1, 60.0)
     processes(node_command('player', '-p', f'path:={bag}', '-p',
                            'topics:=[/exo/model_state, /joint_states]', '-p',
                            'start_delay_s:=30.0', '-p', 'restamp:=false', '-p', 'rate:=0.2'),
