@@ -19,7 +19,7 @@ __all__ = ['encode_joint_state', 'decode_joint_state', 'encode_float64_multi_arr
            'decode_float64_multi_array', 'encode_clock', 'decode_clock', 'JointStateCodec',
            'ArrayCodec', 'MALFORMED', 'JOINT_STATE', 'FLOAT64_MULTI_ARRAY', 'STRING',
            'TF_MESSAGE', 'encode_string', 'decode_string', 'encode_tf_message',
-           'decode_tf_message']
+           'decode_tf_message', 'TfMessageCodec']
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
@@ -244,11 +244,45 @@ def encode_clock(t_ns):
 
 
 def decode_clock(data):
-    """t_ns of a rosgraph_msgs/Clock from CDR bytes."""
+    """t_ns of a rosgraph_msgs/Clock from CDR bytes; also the header stamp of any message
+    that starts with a std_msgs/Header (JointState, TFMessage's first transform aside)."""
     if len(data) < 12 or bytes(data[:2]) != b'\x00\x01':
         raise ValueError(f'not a little-endian CDR Clock ({len(data)} bytes)')
     sec, nsec = _STAMP.unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
+
+
+class TfMessageCodec:
+    """tf2_msgs/TFMessage with fixed frames: one transform per (parent, child), all with one
+    stamp. encode(stamp_ns, translations (n, 3), rotations (n, 4)) -> bytes, equal to
+    encode_tf_message's."""
+
+    def __init__(self, parents, children):
+        w = _Writer()
+        w.u32(len(parents))
+        self._pieces = []               # (bytes before the stamp, bytes stamp -> values)
+        last = 0
+        for parent, child in zip(parents, children):
+            w.i32(0)
+            w.u32(0)
+            at = len(w.buf) - 8
+            w.string(parent)
+            w.string(child)
+            w.align(8)
+            self._pieces.append((bytes(w.buf[last:at]), bytes(w.buf[at + 8:])))
+            w.buf += bytes(56)
+            last = len(w.buf)
+        self._n = len(parents)
+
+    def encode(self, stamp_ns, translations, rotations):
+        stamp = _STAMP.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+        values = np.concatenate((translations, rotations), axis=1).astype('<f8')
+        if values.shape != (self._n, 7):
+            raise ValueError(f'transforms must be {self._n} (values: {values.shape})')
+        parts = []
+        for (before, after), row in zip(self._pieces, values):
+            parts += (before, stamp, after, row.tobytes())
+        return b''.join(parts)
 
 
 class JointStateCodec:

@@ -122,9 +122,20 @@ class TransformTree:
         return out
 
 
+def _left_product_matrix(a):
+    """The matrix (4, 4) L with L @ b = a b (Hamilton product, quaternions as x, y, z, w)."""
+    x, y, z, w = a
+    return np.array([[w, -z, y, x], [z, w, -x, y], [-y, x, w, z], [-x, -y, -z, w]])
+
+
 class JointStateTf:
     """The /tf_static and /tf messages (CDR bytes) of a /joint_states stream, /tf at most
-    rate_hz: a state gets transforms when its stamp enters a new 1/rate_hz slot of time."""
+    rate_hz: a state gets transforms when its stamp enters a new 1/rate_hz slot of time
+    after the last one sent.
+
+    The recorder calls message() for every state it records, so the movable joints' fixed
+    parts (origins as quaternions, axes, the message's byte layout) are prepared once and a
+    state costs a few array operations; TransformTree.transforms gives the same numbers."""
 
     def __init__(self, urdf_text, rate_hz):
         if not rate_hz > 0.0:
@@ -132,14 +143,46 @@ class JointStateTf:
         self.tree = TransformTree(urdf_text)
         self.period_ns = int(round(1e9 / rate_hz))
         self._slot = None
+        joints = self.tree.movable
+        self._origin = np.array([_left_product_matrix(quaternion_from_matrix(j.rotation))
+                                 for j in joints])
+        self._origin_r = np.array([j.rotation for j in joints])
+        self._axis = np.array([j.axis for j in joints])
+        self._translation = np.array([j.translation for j in joints])
+        self._prismatic = np.array([j.kind == 'prismatic' for j in joints])
+        self._any_prismatic = bool(self._prismatic.any())
+        self._codec = cdr.TfMessageCodec([j.parent for j in joints], [j.child for j in joints])
+        self._names = None
+        self._index = None
 
     def static_message(self, stamp_ns):
         return cdr.encode_tf_message(self.tree.static_transforms(stamp_ns))
 
+    def due(self, stamp_ns):
+        """Whether a state stamped stamp_ns would get transforms."""
+        return self._slot is None or stamp_ns // self.period_ns > self._slot
+
     def message(self, stamp_ns, names, positions):
-        """The /tf message for this state, or None between slots."""
-        slot = stamp_ns // self.period_ns
-        if self._slot is not None and slot <= self._slot:
+        """The /tf message for this state (every movable joint named, in any order), or None
+        between slots or when the state does not name every movable joint."""
+        if not self.due(stamp_ns):
             return None
-        self._slot = slot
-        return cdr.encode_tf_message(self.tree.transforms(stamp_ns, names, positions))
+        if names is not self._names:
+            index = {name: i for i, name in enumerate(names)}
+            if any(name not in index for name in self.tree.joint_names):
+                return None
+            self._names = names
+            self._index = np.array([index[name] for name in self.tree.joint_names])
+        position = np.asarray(positions, dtype=float)[self._index]
+        self._slot = stamp_ns // self.period_ns
+        translation = self._translation
+        half = 0.5 * position
+        if self._any_prismatic:
+            half = np.where(self._prismatic, 0.0, half)
+            slide = np.einsum('jab,jb->ja', self._origin_r, self._axis * position[:, None])
+            translation = translation + np.where(self._prismatic[:, None], slide, 0.0)
+        turn = np.empty((len(half), 4))
+        turn[:, :3] = self._axis * np.sin(half)[:, None]
+        turn[:, 3] = np.cos(half)
+        rotation = np.einsum('jab,jb->ja', self._origin, turn)
+        return self._codec.encode(stamp_ns, translation, rotation)

@@ -11,7 +11,8 @@ __all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_F
            'MODEL_FIELDS', 'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE',
            'MODEL_STATE', 'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
            'DIAGNOSTICS_DEPTH', 'layout', 'estop_any_publisher_profile', 'ROBOT_DESCRIPTION',
-           'TF', 'TF_STATIC', 'TF_RATE_HZ', 'BAG_ONLY', 'LATCHED', 'offered_qos_yaml']
+           'TF', 'TF_STATIC', 'TF_RATE_HZ', 'BAG_ONLY', 'LATCHED', 'offered_qos_yaml',
+           'RECORDER_DEPTH', 'recorder_profile']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -36,6 +37,10 @@ TF_RATE_HZ = 100.0
 # subscribers.
 DEPTH = 1000
 DIAGNOSTICS_DEPTH = 10
+# The recorder's subscriptions, deeper than any writer: within one process a publisher hands
+# its message straight into the recorder's history, so what bounds a stall of the recorder
+# (a normal-priority thread beside the real-time loops) is this depth: 10 s at 1 kHz.
+RECORDER_DEPTH = 10 * DEPTH
 
 REFERENCE_FIELDS = ('position', 'velocity', 'acceleration')
 MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
@@ -157,6 +162,17 @@ def qos_profile(name):
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def recorder_profile(name):
+    """The recorder's subscription QoS for a contract topic: the topic's own, RECORDER_DEPTH
+    deep unless latched; the e-stop's matches a publisher of any QoS."""
+    if name == ESTOP:
+        return estop_any_publisher_profile()
+    qos = qos_profile(name)
+    if name not in LATCHED:
+        qos.depth = RECORDER_DEPTH
+    return qos
 
 
 def estop_any_publisher_profile():

@@ -13,7 +13,10 @@ complete chunk (docs/bags.md).
 """
 import importlib
 
+import numpy as np
 from rclpy.node import Node
+
+from exo_rmrctc.core import safety
 
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics as contract
@@ -78,16 +81,14 @@ class Recorder(Node):
         self.batch = []
         self.tf_rate = p['tf_rate_hz']
         self.transforms = None         # JointStateTf, once /robot_description has arrived
-        self.state_codec = None
+        self.state_codec = None        # the description's joints, in its order
         self.inputs = InputThread(self, p['realtime_priority'], batch_s=p['batch_s'],
                                   after_round=self.flush)
         for topic in topics:
-            qos = contract.qos_profile(topic)
             self.bag.add_topic(topic, known[topic], contract.offered_qos_yaml(topic))
-            if topic == contract.ESTOP:       # an e-stop from a publisher of any QoS
-                qos = contract.estop_any_publisher_profile()
             self.inputs.add(message_class(known[topic]), topic,
-                            lambda data, info, t=topic: self.on_message(t, data, info), qos,
+                            lambda data, info, t=topic: self.on_message(t, data, info),
+                            contract.recorder_profile(topic),
                             info=True)
         Diagnostics(self, self.diagnostics)
         self.inputs.start()
@@ -130,23 +131,28 @@ class Recorder(Node):
                                     f'({exc})')
             self.transforms = None
             return
+        self.state_codec = cdr.JointStateCodec(self.transforms.tree.joint_names)
         for topic in (contract.TF_STATIC, contract.TF):
             self.bag.add_topic(topic, contract.by_name(topic).type,
                                contract.offered_qos_yaml(topic))
         self.bag.write(contract.TF_STATIC, self.transforms.static_message(log_ns), log_ns)
 
     def write_tf(self, data, log_ns):
+        """/tf for a recorded state, at tf_rate_hz, from states the joint controller would
+        accept (garbage in the bag must not draw, nor hold back the next transforms)."""
         try:
-            if self.state_codec is None:
-                stamp, names, pos, _vel, _eff = cdr.decode_joint_state(data)
-                if len(names) == len(pos) and len(names):
-                    self.state_codec = cdr.JointStateCodec(names)
-            else:
-                stamp, names, pos, _vel, _eff = self.state_codec.decode(data)
-                names = self.state_codec.names if names is None else names
+            if not self.transforms.due(cdr.decode_clock(data)):   # the header's stamp
+                return
+            stamp, names, pos, vel, _eff = self.state_codec.decode(data)
         except cdr.MALFORMED:
-            return                     # recorded as it came; nothing to draw from it
-        if len(names) != len(pos):
+            return
+        if names is None:
+            names = self.state_codec.names
+        elif not (len(names) == len(pos) == len(vel)):
+            return
+        if not (np.isfinite(pos).all() and np.isfinite(vel).all()
+                and (np.abs(pos) <= safety.MAX_POSITION).all()
+                and (np.abs(vel) <= safety.MAX_VELOCITY).all()):
             return
         message = self.transforms.message(stamp, names, pos)
         if message is not None:

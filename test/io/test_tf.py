@@ -3,13 +3,17 @@ serializer's."""
 import numpy as np
 import pytest
 
-from conftest import random_pose
 from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.urdf import LINK_NAMES
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.tf import quaternion_from_matrix
 from exo_rmrctc.io.tf import TransformTree
+
+
+def random_pose(rng):
+    return rng.uniform(*position_limits())
 
 
 def _matrix(translation, quaternion):
@@ -106,3 +110,20 @@ def test_string_bytes_equal_rclpy():
     text = '<robot name="é"/>'
     assert cdr.encode_string(text) == serialize_message(String(data=text))
     assert cdr.decode_string(cdr.encode_string(text)) == text
+
+
+def test_joint_state_tf_equals_the_tree(tall_model, rng):
+    """The recorder's fast path gives the tree's transforms, in a message whose bytes an
+    independent decoder reads."""
+    tf = JointStateTf(tall_model.to_urdf(), rate_hz=100.0)
+    names = list(JOINT_NAMES)[::-1]                     # any order: matched by name
+    for k in range(5):
+        q = random_pose(rng)
+        data = tf.message((k + 1) * 10_000_000, names, q[::-1])
+        ours = cdr.decode_tf_message(data)
+        tree = tf.tree.transforms((k + 1) * 10_000_000, list(JOINT_NAMES), q)
+        assert [o[:3] for o in ours] == [t[:3] for t in tree]
+        for o, t in zip(ours, tree):
+            np.testing.assert_allclose(o[3], t[3], atol=1e-15)
+            np.testing.assert_allclose(_matrix(o[3], o[4]), _matrix(t[3], t[4]), atol=1e-12)
+    assert tf.message(10**9, names[:6], q[:6]) is None          # a joint missing: no /tf
