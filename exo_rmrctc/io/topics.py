@@ -12,7 +12,7 @@ __all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_F
            'MODEL_STATE', 'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
            'DIAGNOSTICS_DEPTH', 'layout', 'estop_any_publisher_profile', 'ROBOT_DESCRIPTION',
            'TF', 'TF_STATIC', 'TF_RATE_HZ', 'BAG_ONLY', 'LATCHED', 'offered_qos_yaml',
-           'RECORDER_DEPTH', 'recorder_profile']
+           'RECORDER_DEPTH', 'recorder_profile', 'depth']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -136,13 +136,16 @@ def qos_yaml(history=1, depth=1000, reliability=1, durability=2):
             '  avoid_ros_namespace_conventions: false')
 
 
+def depth(name):
+    """The keep-last depth a contract topic is published with."""
+    if name in LATCHED:
+        return 1
+    return {DIAGNOSTICS: DIAGNOSTICS_DEPTH, TF: 100}.get(name, DEPTH)
+
+
 def offered_qos_yaml(name):
     """The offered_qos_profiles text of a topic of the contract, as a bag records it."""
-    if name in LATCHED:
-        return qos_yaml(depth=1, durability=1)
-    if name == TF:
-        return qos_yaml(depth=100)
-    return qos_yaml(depth=DIAGNOSTICS_DEPTH if name == DIAGNOSTICS else DEPTH)
+    return qos_yaml(depth=depth(name), durability=1 if name in LATCHED else 2)
 
 
 def qos_profile(name):
@@ -155,11 +158,10 @@ def qos_profile(name):
     if name in LATCHED:
         # latched, so a node that starts (or restarts) after the stop was pressed, or after
         # the description was published, sees it
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth(name),
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    depth = {DIAGNOSTICS: DIAGNOSTICS_DEPTH, TF: 100}.get(name, DEPTH)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth(name),
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 

@@ -17,7 +17,6 @@ import numpy as np
 from rclpy.node import Node
 
 from exo_rmrctc.core import safety
-
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.bag import BagWriter
