@@ -10,8 +10,10 @@ by Newton's method on the convex function whose gradient is that residual
 (0.5 (v+ - v)' M (v+ - v) / h_s - (tau - V - G)' v+ + sum P_j(v+_j), P' = F), with a
 backtracking line search. The function is convex when M / h_s - diag(s_j) is positive
 definite, s_j being joint j's steepest falling friction slope (Stribeck); n doubles until it
-is, so the step is well posed even at omega_brk = 0.01 rad/s, where F rises at ~1e4 T_peak
-per rad/s near zero velocity, a stiffness no explicit 1 kHz scheme survives.
+is, so the step is well posed even at omega_brk = 0.01 rad/s, where F rises at about
+1.08 T_peak / omega_brk = 108 T_peak per rad/s near zero velocity (a few thousand N m s/rad
+on a leg of 0.1-1 kg m^2: time constants of microseconds), a stiffness no explicit 1 kHz
+scheme survives.
 """
 
 import math

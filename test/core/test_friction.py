@@ -68,6 +68,17 @@ def test_max_negative_slope_bounds_the_falling_slope(friction):
     np.testing.assert_allclose(worst, friction.max_negative_slope(), rtol=0.05)
 
 
+def test_slope_at_zero_speed_is_about_1_08_peak_over_breakaway_velocity(friction):
+    """With Table 5's rule the stiffness at rest is (0.05 sqrt(e) + 1) T_peak / w_brk + f,
+    almost all of it the Coulomb term's tanh (docs/model.md)."""
+    peak = np.array([40.0, 30.0, 5.0, 12.0, 2.0, 4.0, 1.0])
+    _torque, slope = friction.torque_and_slope(np.zeros(7))
+    expected = (0.05 * np.sqrt(np.e) + 1.0) * peak / friction.breakaway_velocity + 0.1
+    np.testing.assert_allclose(slope, expected, rtol=1e-12)
+    np.testing.assert_allclose((slope - 0.1) * friction.breakaway_velocity / peak, 1.0824,
+                               atol=1e-4)
+
+
 def test_table5_rule():
     f = FrictionModel.from_peak_torque([10.0, -20.0], breakaway_velocity=0.1)
     np.testing.assert_allclose(f.coulomb, [1.0, 2.0])
