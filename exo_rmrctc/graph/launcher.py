@@ -31,6 +31,9 @@ START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
 SETTLE_S = {True: 0.2, False: 1.0}      # by whether the graph is one process
 DRAIN_S = 0.5
 START_STAGGER_S = 0.5
+# lockstep: sim time that stands still this long (wall s) means the step chain is broken (a
+# node died or a message never arrived); fail naming the time instead of waiting for ever
+LOCKSTEP_STALL_S = 30.0
 
 
 def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
@@ -284,6 +287,7 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
                  f'({"sim time, lockstep" if lockstep else "real time"})')
         if not lockstep:
             start = time.monotonic()
+        moved_at, moved_ns = time.monotonic(), -1
         while True:
             if during is not None:                  # fault injection (tests)
                 during(graph, node, sim_ns * 1e-9 if lockstep else time.monotonic() - start)
@@ -294,6 +298,11 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
                     sim_ns = cdr.decode_clock(taken[0])
                 if sim_ns >= duration * 1e9:
                     break
+                if sim_ns != moved_ns:
+                    moved_at, moved_ns = time.monotonic(), sim_ns
+                elif time.monotonic() - moved_at > LOCKSTEP_STALL_S:
+                    raise RuntimeError(f'lockstep stalled: sim time has stood at '
+                                       f'{sim_ns * 1e-9:.3f} s for {LOCKSTEP_STALL_S:g} s')
             elif time.monotonic() - start >= duration:
                 break
         info.wall_s = time.monotonic() - start

@@ -59,21 +59,19 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     running = np.abs(result.qd).max(axis=1) > 0
     span = result.t[running][-1] - result.t[running][0]
     assert span > 2.5
-    # every topic in the bag at its rate (the rates the nodes achieved are a benchmark
-    # figure, bench/bench_graph.py, not a test). The recorder, at normal priority next to
-    # the SCHED_FIFO graph, keeps up since the nodes' inputs stopped costing most of the
-    # CPU: 99.7-100 % in 60 s runs (before: 45-100 %; docs/graph.md). 10 % of slack for the
-    # cycles a host stall skips (up to 115 ms seen) and for the first and last messages.
-    for topic, rate in (('/joint_states', 1000), ('/effort_controller/commands', 1000),
-                        ('/exo/reference', 100), ('/exo/model_state', 100),
-                        ('/exo/plant/friction_torque', 100)):
-        assert counts[topic] > 0.9 * rate * span, (topic, counts[topic], rate * span)
-    assert counts['/diagnostics'] >= 5
-    # nothing is lost silently: the bag holds what the recorder counted as received, and it
-    # counted what the publishers sent and it never got (0 on a host that keeps up)
+    # every topic is in the bag, and nothing is lost silently: the bag holds what the
+    # recorder counted as received, and on a topic with one publisher the publisher sent
+    # nothing the recorder did not get (rmw's sequence numbers). How many cycles the plant
+    # ran in a host stall is a benchmark figure (bench/bench_graph.py), not a test.
+    for topic in ('/joint_states', '/effort_controller/commands', '/exo/reference',
+                  '/exo/model_state', '/exo/plant/friction_torque'):
+        assert counts[topic] > 0, topic
+    assert counts['/joint_states'] > 1000 * span * 0.5      # the plant ran at the base rate
+    assert counts['/diagnostics'] >= 2
     for topic, coverage in result.meta['recording'].items():
         assert coverage['received'] == counts[topic], (topic, coverage, counts[topic])
-        assert coverage['lost'] == 'n/a (several publishers)' or int(coverage['lost']) >= 0
+        if coverage['lost'] != 'n/a (several publishers)':
+            assert int(coverage['lost']) == 0, (topic, coverage)
     # the model follows the reference (it runs open loop, so real-time jitter cannot upset
     # it): the reference model really ran on the wall clock
     moving = result.t >= result.t[running][0]

@@ -5,6 +5,7 @@ joined by a veth pair that the test makes and removes. DDS runs over UDP only (n
 memory between the namespaces), discovered as across real machines. In lockstep the run
 must equal the offline simulator."""
 import os
+import signal
 import subprocess
 import sys
 
@@ -49,8 +50,15 @@ def two_hosts():
             _ip('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', dev)
         yield onboard, station, f'{subnet}.1', f'{subnet}.2', f'exo_b{tag}'
     finally:
-        _ip('netns', 'del', station, check=False)
-        _ip('netns', 'del', onboard, check=False)
+        for ns in (station, onboard):
+            # whatever still runs there (a launcher killed on a timeout leaves its graph)
+            pids = _ip('netns', 'pids', ns, check=False).stdout.split()
+            for pid in pids:
+                try:
+                    os.kill(int(pid), signal.SIGKILL)
+                except (ProcessLookupError, ValueError):
+                    pass
+            _ip('netns', 'del', ns, check=False)
 
 
 def _host_env(domain, discovery, peer):
@@ -78,16 +86,25 @@ def test_graph_across_two_hosts_equals_offline(tmp_path, two_hosts, processes, d
                str(params)], _host_env(domain, discovery, station_ip),
               tmp_path / 'onboard.log')
     bag = tmp_path / 'run.mcap'
-    run = subprocess.run(['ip', 'netns', 'exec', station, *cli, 'run', '--sim-time',
-                          '--config', str(params), '--scenario', 'simultaneous',
-                          '--duration', str(DURATION_S), '--remote', ','.join(ONBOARD),
-                          '--domain-id', str(domain), '--discovery-range',
-                          'subnet' if discovery == 'subnet' else 'localhost',
-                          '--bag', str(bag), '--no-figures'],
-                         env=_host_env(domain, discovery, onboard_ip), capture_output=True,
-                         text=True, timeout=240)
+    station_run = subprocess.Popen(
+        ['ip', 'netns', 'exec', station, *cli, 'run', '--sim-time', '--config', str(params),
+         '--scenario', 'simultaneous', '--duration', str(DURATION_S), '--remote',
+         ','.join(ONBOARD), '--domain-id', str(domain), '--discovery-range',
+         'subnet' if discovery == 'subnet' else 'localhost', '--bag', str(bag),
+         '--no-figures'], env=_host_env(domain, discovery, onboard_ip),
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        # generous: the launcher itself gives up after 60 s without the remote nodes
+        output, _ = station_run.communicate(timeout=240)
+    except subprocess.TimeoutExpired:
+        os.killpg(station_run.pid, signal.SIGINT)      # its own clean-up stops its graph
+        try:
+            output, _ = station_run.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(station_run.pid, signal.SIGKILL)
+            output, _ = station_run.communicate()
     onboard_log = (tmp_path / 'onboard.log').read_text(errors='replace')[-2000:]
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:] + onboard_log
+    assert station_run.returncode == 0, output[-3000:] + onboard_log
     graph = read_run(bag)
     offline = simulate(build_setup(load_config(overrides={'/**': {
         'scenario': 'simultaneous'}})), 'rmrctc', duration=DURATION_S)
