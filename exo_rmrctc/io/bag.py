@@ -143,6 +143,34 @@ def type_hash(type_name):
     return ''
 
 
+def rosbag2_metadata(name, topics, counts, first_ns, last_ns, custom_data):
+    """rosbag2_bagfile_information of a one-file MCAP bag: topics {topic: (type, offered QoS
+    YAML, type hash)}, counts {topic: messages}, first and last log times (ns)."""
+    start = first_ns or 0
+    duration = (last_ns or 0) - start
+    count = sum(counts.values())
+    listed = [{'topic_metadata': {'name': topic, 'type': type_name,
+                                  'serialization_format': 'cdr',
+                                  'offered_qos_profiles': qos,
+                                  'type_description_hash': digest},
+               'message_count': counts.get(topic, 0)}
+              for topic, (type_name, qos, digest) in topics.items()]
+    return {'version': ROSBAG2_VERSION, 'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count, 'topics_with_message_count': listed,
+            'compression_format': '', 'compression_mode': '', 'relative_file_paths': [name],
+            'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': dict(custom_data), 'ros_distro': ROS_DISTRO}
+
+
+def rosbag2_record(info):
+    """The values of the ``rosbag2`` Metadata record for rosbag2_metadata's `info`."""
+    return {'serialized_metadata': yaml.safe_dump(info, sort_keys=False),
+            'ROS_DISTRO': ROS_DISTRO}
+
+
 class BagWriter:
     """An MCAP file in rosbag2's layout. Messages are CDR bytes, written as given.
 
@@ -216,33 +244,13 @@ class BagWriter:
     def rosbag2_metadata(self):
         """The bag's metadata.yaml content (rosbag2_bagfile_information), as ``ros2 bag
         info`` reads it from the rosbag2 record."""
-        start = self._first_ns or 0
-        duration = (self._last_ns or 0) - start
-        count = sum(self._counts.values())
-        name = self.path.name
-        topics = [{'topic_metadata': {'name': topic, 'type': type_name,
-                                      'serialization_format': 'cdr',
-                                      'offered_qos_profiles': qos,
-                                      'type_description_hash': digest},
-                   'message_count': self._counts[topic]}
-                  for topic, (type_name, qos, digest) in self._topics.items()]
-        return {'version': ROSBAG2_VERSION, 'storage_identifier': 'mcap',
-                'duration': {'nanoseconds': duration},
-                'starting_time': {'nanoseconds_since_epoch': start},
-                'message_count': count, 'topics_with_message_count': topics,
-                'compression_format': '', 'compression_mode': '',
-                'relative_file_paths': [name],
-                'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
-                           'duration': {'nanoseconds': duration}, 'message_count': count}],
-                'custom_data': self.custom_data, 'ros_distro': ROS_DISTRO}
+        return rosbag2_metadata(self.path.name, self._topics, self._counts, self._first_ns,
+                                self._last_ns, self.custom_data)
 
     def close(self):
         if not self.closed:
             self.closed = True
-            self.add_metadata('rosbag2', {
-                'serialized_metadata': yaml.safe_dump(self.rosbag2_metadata(),
-                                                      sort_keys=False),
-                'ROS_DISTRO': ROS_DISTRO})
+            self.add_metadata('rosbag2', rosbag2_record(self.rosbag2_metadata()))
             self._writer.finish()
             self._file.close()
 
@@ -288,10 +296,11 @@ def _iter_records(path, topics=None):
 
 def recover(path, out):
     """Rewrite a bag that was not finalised (its recorder killed) as a complete MCAP: every
-    message up to the last complete chunk, with its schema, channel, QoS metadata and times.
-    Returns the number of messages written."""
+    message up to the last complete chunk, with its schema, channel, QoS metadata and times,
+    and a rosbag2 record for what it holds. Returns the number of messages written."""
     n = 0
     schemas, channels = {}, {}
+    topics, counts, times = {}, {}, []
     with open(out, 'wb') as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile='ros2', library=f'exo_rmrctc {__version__} (recover)')
@@ -306,11 +315,24 @@ def recover(path, out):
                     sid = schemas[schema.id]
                 channels[channel.id] = writer.register_channel(
                     channel.topic, channel.message_encoding, sid, dict(channel.metadata))
+                topics[channel.topic] = (schema.name if schema else '',
+                                         channel.metadata.get('offered_qos_profiles', ''),
+                                         channel.metadata.get('topic_type_hash', ''))
             writer.add_message(channels[channel.id], message.log_time, message.data,
                                message.publish_time, message.sequence)
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            times.append(message.log_time)
             n += 1
+        custom = {}
         for name, values in _metadata_records(path):
+            if name == 'rosbag2':          # a finalised source: its record is rewritten below
+                custom = yaml.safe_load(values.get('serialized_metadata', '')) or {}
+                custom = custom.get('custom_data') or {}
+                continue
             writer.add_metadata(name, values)
+        writer.add_metadata('rosbag2', rosbag2_record(rosbag2_metadata(
+            pathlib.Path(out).name, topics, counts, min(times, default=None),
+            max(times, default=None), custom)))
         writer.add_metadata('exo_rmrctc_recovery', {'source': str(path), 'messages': str(n)})
         writer.finish()
     return n

@@ -133,7 +133,14 @@ def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
     assert done.returncode == 0, done.stderr
     with open(recovered, 'rb') as f:
         summary = make_reader(f).get_summary()
+        f.seek(0)
+        records = {r.name: dict(r.metadata) for r in make_reader(f).iter_metadata()}
     assert summary is not None and summary.statistics.message_count >= len(messages)
+    # a rosbag2 record for what the recovered file holds, as a finalised bag has
+    import yaml
+    info = yaml.safe_load(records['rosbag2']['serialized_metadata'])
+    assert info['message_count'] == summary.statistics.message_count
+    assert info['custom_data'] == {}              # the killed recorder never wrote its own
 
 
 def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env):
