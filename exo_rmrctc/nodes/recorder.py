@@ -13,7 +13,6 @@ complete chunk (docs/bags.md).
 """
 import importlib
 
-import numpy as np
 from rclpy.node import Node
 
 from exo_rmrctc.core import safety
@@ -147,11 +146,7 @@ class Recorder(Node):
             return
         if names is None:
             names = self.state_codec.names
-        elif not (len(names) == len(pos) == len(vel)):
-            return
-        if not (np.isfinite(pos).all() and np.isfinite(vel).all()
-                and (np.abs(pos) <= safety.MAX_POSITION).all()
-                and (np.abs(vel) <= safety.MAX_VELOCITY).all()):
+        if safety.check_values(len(names), pos, vel, stamp, None, stamp, 0) is not None:
             return
         message = self.transforms.message(stamp, names, pos)
         if message is not None:
