@@ -2,7 +2,7 @@
 
 Units: SI inside (kg, m, kg m^2). Imperial inputs only at the edge: ``weight_lb``, ``height_in``.
 
-Errata applied (see docs/model.md and ../shared/paper/NOTES.md):
+Errata applied (docs/model.md lists them, with the reasons):
 
 * Eq 1 gives the body density as a specific gravity (g/cm^3), not lb/ft^3.
 * Eqs 2-4 are used in the form ``T_d = 1.035 + 0.814 (B_d - 1)``, ``S_d = 1.065 + (B_d - 1)``,

@@ -164,7 +164,7 @@ def set_realtime_priority(priority):
 class DeadlineLoop:
     """Calls fn(cycle_index) in its own thread at absolute deadlines t0 + k * period.
 
-    Sleeps until each deadline (no rclpy timer: it drifts at 1 kHz, ../shared/ROS_ENV.md). A
+    Sleeps until each deadline (no rclpy timer: at 1 kHz its period drifts). A
     cycle that starts late runs at once. With catch_up, up to `max_behind` missed periods are
     run back to back; without it (the plant), any missed deadline is dropped and counted as
     skipped: a stalled emulator must not run several periods of physics while its controller
