@@ -4,7 +4,9 @@ import collections
 import numpy as np
 import pytest
 
+from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.core import safety
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
@@ -77,12 +79,27 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     moving = result.t >= result.t[running][0]
     gap = np.nanmax(np.abs(result.q_model[moving] - result.q_ref[moving]))
     assert gap < np.radians(0.5), np.degrees(gap)
-    # ... and the plant follows the model: measured 0.13 deg over the first 5 s of a run
-    # (offline, these gains give 0.13 deg over the whole scenario)
+    # ... and the plant follows the model, unless the host could not keep up. A host slower
+    # than the graph's budget (seen on this machine kind on slow days, and reproduced with a
+    # CPU quota of 0.4 core) makes commands time out; the safety layer then holds safe
+    # torque and the leg leaves the reference. That is correct behaviour, so the verdict
+    # cannot be "tracks" at any host speed: it is "tracks, or says in /diagnostics that it
+    # went to safe torque and why". Measured: 0.05-0.13 deg on a quiet host.
+    diag = last_diagnostics(bag)
+    plant, controller = diag['plant_simulator'], diag['joint_controller']
+    safe_entries = int(plant['safe_mode_entries']) + int(controller['safe_mode_entries'])
     worst = np.degrees(np.nanmax(np.abs(result.error[moving])))
-    assert worst < 1.0, worst
-    limit = np.asarray(config['plant_simulator']['effort_limit'])
-    assert np.nanmax(np.abs(result.tau_applied) / limit) < 0.95      # never saturated
+    if safe_entries == 0:
+        assert int(plant['command_timeouts']) == 0, plant
+        assert worst < 1.0, (worst, plant, controller)
+        limit = np.asarray(config['plant_simulator']['effort_limit'])
+        assert np.nanmax(np.abs(result.tau_applied) / limit) < 0.95      # never saturated
+    else:
+        # the host fell behind: the reason is reported (the plant's missed cycles or the
+        # timeouts that sent it to safe torque), and safe torque kept the leg in range
+        assert int(plant['skipped']) > 0 or int(plant['command_timeouts']) > 0, plant
+        assert np.isfinite(result.q).all()
+        assert np.abs(result.q).max() < safety.MAX_POSITION
 
 
 def test_recorded_bag_reads_with_another_reader(tmp_path, ros_env):
