@@ -1,9 +1,12 @@
-"""Wall time and peak memory of the whole robustness study.
+"""Wall time and memory of the robustness study, and Monte Carlo throughput.
 
-Runs `exo-rmrctc robustness` (18 runs of the 28 s sequential scenario on 2 processes, plus
-tables and histograms) as a child process --runs times; prints the median wall time and the
-peak resident memory of the parent and of the largest worker.
-Usage: python bench/bench_robustness.py [--runs 3]
+1. `exo-rmrctc robustness` over both scenarios (every sweep: Table 6's weights and heights,
+   payload, friction scale, delay; the realistic set) as a child process --runs times:
+   median wall time, peak resident memory of the parent and of the largest worker.
+2. Monte Carlo: --samples samples (both scenarios each) on 2 local processes and on a Dask
+   LocalCluster of 2 single-threaded worker processes, one after the other in one run:
+   samples per second each, and the time 1000 samples would take at that rate.
+Usage: python bench/bench_robustness.py [--runs 3] [--samples 20]
 """
 import argparse
 import statistics
@@ -23,12 +26,9 @@ sys.exit(code)
 """
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument('--runs', type=int, default=3)
-    args = parser.parse_args()
+def study(runs):
     walls, mems = [], []
-    for _ in range(args.runs):
+    for _ in range(runs):
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
             done = subprocess.run([sys.executable, '-c', CODE, out], capture_output=True,
@@ -36,11 +36,48 @@ def main():
             walls.append(time.perf_counter() - start)
         line = [x for x in done.stdout.splitlines() if x.startswith('MEM ')][-1]
         mems.append(tuple(int(v) / 1024 for v in line.split()[1:]))
-    print(f'robustness study (18 runs x 28 s, 2 processes), {args.runs} runs: median wall '
+    print(f'robustness study, both scenarios (every sweep), {runs} runs: median wall '
           f'{statistics.median(walls):.1f} s (min {min(walls):.1f}, max {max(walls):.1f}); '
           f'target <= 60 s')
     print(f'peak RSS: parent {max(m[0] for m in mems):.0f} MiB, largest worker '
           f'{max(m[1] for m in mems):.0f} MiB')
+
+
+def monte_carlo(samples):
+    from distributed import LocalCluster
+
+    from exo_rmrctc.analysis import robustness
+    from exo_rmrctc.cli import _packaged_config
+    path = _packaged_config('realistic.yaml')
+    rates = {}
+    with tempfile.TemporaryDirectory() as out:
+        robustness.monte_carlo(f'{out}/warm.jsonl', 2, path, processes=2, progress=False,
+                               duration=0.2)
+        start = time.perf_counter()
+        robustness.monte_carlo(f'{out}/local.jsonl', samples, path, processes=2,
+                               progress=False)
+        rates['local processes'] = samples / (time.perf_counter() - start)
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster:
+            robustness.monte_carlo(f'{out}/warm_dask.jsonl', 2, path,
+                                   scheduler=cluster.scheduler_address, progress=False,
+                                   duration=0.2)
+            start = time.perf_counter()
+            robustness.monte_carlo(f'{out}/dask.jsonl', samples, path,
+                                   scheduler=cluster.scheduler_address, progress=False)
+            rates['Dask LocalCluster'] = samples / (time.perf_counter() - start)
+    for name, rate in rates.items():
+        print(f'Monte Carlo on {name} (2 workers): {rate:.3f} samples/s; 1000 samples in '
+              f'{1000 / rate / 60:.1f} min (target <= 10 min)')
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--runs', type=int, default=3)
+    parser.add_argument('--samples', type=int, default=20)
+    args = parser.parse_args()
+    study(args.runs)
+    monte_carlo(args.samples)
 
 
 if __name__ == '__main__':

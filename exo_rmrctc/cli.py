@@ -2,6 +2,7 @@
 import argparse
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -89,7 +90,9 @@ def cmd_gains(args):
     import yaml
 
     from exo_rmrctc.analysis import gain_report
-    config = _config(args.config)
+    if args.config is not None and args.conditions is not None:
+        raise SystemExit('error: a configuration file and --conditions are alternatives')
+    config = _config(args.config if args.config is not None else _conditions_path(args))
     if args.design:
         doc = {node: {'ros__parameters': values}
                for node, values in gain_report.designed(config, args.delay).items()}
@@ -103,6 +106,9 @@ def cmd_gains(args):
     return 1 if (args.check and not stable) else 0
 
 
+CONDITIONS = ('realistic', 'ideal')
+
+
 def _plant_overrides(args):
     plant = {}
     if args.plant_weight_lb is not None or args.plant_height_in is not None:
@@ -112,21 +118,74 @@ def _plant_overrides(args):
                      plant_height_in=args.plant_height_in)
     if args.plant_paper:
         plant['plant_subject'] = 'paper'
-    if args.payload_kg is not None:
-        plant['payload_kg'] = args.payload_kg
-    if args.friction_scale is not None:
-        plant['friction_scale'] = args.friction_scale
+    if args.plant_model:
+        plant['plant_subject'] = 'model'
+    for flag, name in (('payload_kg', 'payload_kg'), ('friction_scale', 'friction_scale'),
+                       ('omega_brk_scale', 'omega_brk_scale'), ('encoder_bits', 'encoder_bits'),
+                       ('velocity_filter_hz', 'velocity_filter_hz')):
+        if getattr(args, flag, None) is not None:
+            plant[name] = getattr(args, flag)
     return plant
 
 
-def _add_plant_args(p):
-    p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
-    p.add_argument('--omega-brk', type=float, help='friction breakaway velocity, rad/s')
+def _condition_overrides(args):
+    """{section: {name: value}} of the condition flags given on the command line."""
+    overrides = {'plant_simulator': _plant_overrides(args), 'simulator': {}, '/**': {}}
+    if args.omega_brk is not None:
+        overrides['/**']['friction_omega_brk'] = args.omega_brk
+    if getattr(args, 'delay_periods', None) is not None:
+        overrides['simulator']['delay_periods'] = args.delay_periods
+    if getattr(args, 'delay_from', None) is not None:
+        overrides['simulator']['delay_from'] = args.delay_from
+    return overrides
+
+
+def _conditions_path(args):
+    """The parameter file a command starts from: --config, else the --conditions set
+    (realistic: config/realistic.yaml; ideal: the built-in defaults)."""
+    if args.config is not None:
+        if args.conditions is not None:
+            raise SystemExit('error: --config and --conditions are alternatives')
+        return args.config
+    return _packaged_config('realistic.yaml') if (args.conditions or 'realistic') == \
+        'realistic' else None
+
+
+def _conditions_config(args, shared=None):
+    overrides = _condition_overrides(args)
+    overrides['/**'].update(shared or {})
+    return _config(_conditions_path(args), overrides)
+
+
+def _add_plant_args(p, offline=True):
+    """The condition flags: who the plant is, its friction, its sensors; offline also the
+    command delay and the condition set to start from."""
+    p.add_argument('--config', help='parameter YAML (default: the --conditions set)')
+    if offline:
+        p.add_argument('--conditions', choices=CONDITIONS,
+                       help='realistic (default: config/realistic.yaml, docs/results.md) or '
+                            "ideal (the built-in defaults: the plant is the controller's "
+                            'model, no delay, exact sensors)')
+        p.add_argument('--delay-periods', type=int,
+                       help='base periods from a state to its command taking effect')
+        p.add_argument('--delay-from', metavar='BAG',
+                       help='replay the state-to-command delays a real-time bag measured')
+    p.add_argument('--omega-brk', type=float,
+                   help="friction breakaway velocity the controller's tau_f assumes, rad/s")
+    p.add_argument('--omega-brk-scale', type=float,
+                   help="the plant friction's breakaway velocity / the controller's")
     p.add_argument('--plant-weight-lb', type=float, help="plant subject's weight (Eqs 1-21)")
     p.add_argument('--plant-height-in', type=float, help="plant subject's height")
     p.add_argument('--plant-paper', action='store_true', help="plant subject: Table 5's")
+    p.add_argument('--plant-model', action='store_true',
+                   help="plant subject: the controller's model subject")
     p.add_argument('--payload-kg', type=float, help='payload at the foot of the plant, kg')
     p.add_argument('--friction-scale', type=float, help="plant friction / the model's")
+    p.add_argument('--encoder-bits', type=int,
+                   help='absolute encoder bits per revolution (0: exact positions)')
+    p.add_argument('--velocity-filter-hz', type=float,
+                   help='velocity from the read positions, low-passed at this cutoff (0: the '
+                        "plant's exact velocity)")
 
 
 def cmd_simulate(args):
@@ -144,9 +203,7 @@ def cmd_simulate(args):
         if not args.csv_path:
             raise SystemExit('error: --scenario csv needs --csv-path')
         shared['csv_path'] = args.csv_path
-    if args.omega_brk is not None:
-        shared['friction_omega_brk'] = args.omega_brk
-    config = _config(args.config, {'/**': shared, 'plant_simulator': _plant_overrides(args)})
+    config = _conditions_config(args, shared)
     start = time.perf_counter()
     setup = build_setup(config)
     result = simulate(setup, args.controller, duration=args.duration)
@@ -175,18 +232,39 @@ def _print_joint_table(data):
 def cmd_robustness(args):
     import pathlib
 
-    from exo_rmrctc.analysis.plots import histograms
-    from exo_rmrctc.analysis.robustness import run_study
-    study = run_study(args.config, scenario=args.scenario, controller=args.controller,
-                      processes=args.processes, progress=not args.quiet)
+    from exo_rmrctc.analysis import robustness
+    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    scenarios = robustness.SCENARIOS if args.scenario == 'both' else (args.scenario,)
+    path, overrides = _conditions_path(args), _condition_overrides(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.samples:
+        start = time.perf_counter()
+        try:
+            records = robustness.monte_carlo(
+                out / 'monte_carlo.jsonl', args.samples, path, overrides, scenarios,
+                args.controller, processes=args.processes, scheduler=args.scheduler,
+                seed=args.seed, progress=not args.quiet, duration=args.duration)
+        except ValueError as exc:
+            raise SystemExit(f'error: {exc}') from None
+        wall = time.perf_counter() - start
+        text = robustness.mc_summary(records, JOINT_NAMES)
+        (out / 'monte_carlo.md').write_text(text)
+        print(text)
+        print(f'{args.samples} samples ({len(scenarios)} scenario runs each) in {wall:.1f} s '
+              f'wall; wrote {out}/monte_carlo.jsonl, monte_carlo.md')
+        return 0
+    from exo_rmrctc.analysis.plots import histograms
+    study = robustness.run_study(path, overrides, scenarios=scenarios,
+                                 controller=args.controller, processes=args.processes,
+                                 progress=not args.quiet)
     (out / 'table7.md').write_text(study.table_markdown())
     (out / 'table7.csv').write_text(study.table_csv())
-    histograms(study, out)
+    figures = histograms(study, out)
     print(study.table_markdown())
-    print(f'{sum(len(v) for v in study.errors.values())} runs in {study.wall_s:.1f} s wall; '
-          f'wrote {out}/table7.md, table7.csv, histograms.png')
+    runs = sum(len(v) for sweeps in study.errors.values() for v in sweeps.values())
+    print(f'{runs} runs in {study.wall_s:.1f} s wall; wrote {out}/table7.md, table7.csv, '
+          + ', '.join(f.name for f in figures))
     return 0
 
 
@@ -194,7 +272,8 @@ def cmd_compare(args):
     from exo_rmrctc.analysis.paper_comparison import comparison
     from exo_rmrctc.analysis.paper_comparison import markdown
     from exo_rmrctc.core.kinematics import JOINT_NAMES
-    print(markdown(comparison(args.config), JOINT_NAMES))
+    print(markdown(comparison(_conditions_path(args), _condition_overrides(args)),
+                   JOINT_NAMES))
     return 0
 
 
@@ -359,14 +438,19 @@ def build_parser():
     p.add_argument('-o', '--output', help='file to write (default: stdout)')
     p.set_defaults(func=cmd_urdf)
     p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
-    p.add_argument('config', nargs='?', help='parameter YAML (default: built-in defaults)')
+    p.add_argument('config', nargs='?', help='parameter YAML (default: the --conditions set)')
+    p.add_argument('--conditions', choices=CONDITIONS,
+                   help='realistic (default: config/realistic.yaml) or ideal (built-in defaults)')
     p.add_argument('--design', action='store_true',
                    help='print gains designed for the sampled loops, as parameter YAML')
-    p.add_argument('--check', action='store_true', help='exit 1 if an RMRCTC loop is unstable')
+    p.add_argument('--check', action='store_true',
+                   help='exit 1 if an RMRCTC loop is unstable anywhere in the range of motion '
+                        '(every such pose is listed)')
     p.add_argument('--poles', action='store_true', help="also print every loop's poles")
-    p.add_argument('--delay', type=int, default=gains.DESIGN_DELAY,
-                   help=f'worst command delay, base periods, to check or design for '
-                        f'({gains.DESIGN_DELAY}; config/realtime.yaml: {gains.REALTIME_DELAY})')
+    p.add_argument('--delay', type=int,
+                   help=f'worst command delay, base periods, to check or design for (default: '
+                        f"the configuration's delay_periods; config/realtime.yaml is designed "
+                        f'for {gains.REALTIME_DELAY})')
     p.set_defaults(func=cmd_gains)
     p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
     p.add_argument('--scenario', default='sequential',
@@ -378,16 +462,27 @@ def build_parser():
     p.add_argument('--no-figures', action='store_true')
     _add_plant_args(p)
     p.set_defaults(func=cmd_simulate)
-    p = sub.add_parser('robustness', help='Section 6: plant subject and payload sweeps')
-    p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
-    p.add_argument('--scenario', default='sequential', choices=['sequential', 'simultaneous'])
+    p = sub.add_parser('robustness', help='Section 6: one factor at a time (Table 7), or a '
+                       'Monte Carlo over all of them')
+    p.add_argument('--scenario', default='both', choices=['both', 'sequential', 'simultaneous'])
     p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
-    p.add_argument('--processes', type=int, default=2)
+    p.add_argument('--processes', type=int, default=2, help='local worker processes')
+    p.add_argument('--samples', type=int, default=0,
+                   help='Monte Carlo: this many samples of subject, payload, friction and delay '
+                        'at once; written as they come to OUT/monte_carlo.jsonl, and a run '
+                        'given the same OUT resumes')
+    p.add_argument('--seed', type=int, default=0, help='Monte Carlo seed')
+    p.add_argument('--scheduler', metavar='ADDRESS',
+                   help='Monte Carlo on a dask.distributed cluster (tcp://host:8786) instead '
+                        'of local processes')
+    p.add_argument('--duration', type=float, help='Monte Carlo: s of each scenario (default: '
+                   'all of it)')
     p.add_argument('--out', default='out/robustness')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
+    _add_plant_args(p)
     p.set_defaults(func=cmd_robustness)
     p = sub.add_parser('compare', help='Section 5 side by side with the paper (all controllers)')
-    p.add_argument('--config', help='parameter YAML (default: built-in defaults)')
+    _add_plant_args(p)
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser('run', help='the ROS 2 node graph, bagged (one container process, or '
                        'each node its own)')

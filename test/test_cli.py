@@ -1,5 +1,7 @@
 import xml.etree.ElementTree as ET
 
+import pytest
+
 from exo_rmrctc.cli import main
 
 
@@ -47,3 +49,36 @@ def test_simulate_a_csv_trajectory(tmp_path):
                  '--no-figures']) == 0
     data = json.loads((out / 'summary.json').read_text())
     assert data['scenario'] == 'csv' and data['duration_s'] == 1.0
+
+
+def test_simulate_takes_every_condition_flag(tmp_path):
+    # the condition flags are the stable interface scripts use; each lands in the run's meta
+    import json
+    out = tmp_path / 'sim'
+    assert main(['simulate', '--scenario', 'simultaneous', '--duration', '0.2', '--out',
+                 str(out), '--no-figures', '--conditions', 'ideal', '--plant-weight-lb', '190',
+                 '--plant-height-in', '72', '--payload-kg', '2', '--friction-scale', '1.5',
+                 '--omega-brk', '0.05', '--omega-brk-scale', '0.5', '--delay-periods', '2',
+                 '--encoder-bits', '16', '--velocity-filter-hz', '150']) == 0
+    meta = json.loads((out / 'summary.json').read_text())['meta']
+    assert meta['plant_subject'].startswith('190 lb, 72 in') and '2 kg' in meta['plant_subject']
+    assert meta['plant_friction_scale'] == 1.5 and meta['friction_omega_brk'] == 0.05
+    assert meta['plant_friction_omega_brk'] == 0.025
+    assert meta['delay_periods'] == 2 and meta['encoder_bits'] == 16
+    assert meta['velocity_filter_hz'] == 150.0
+    # the default is the realistic set
+    assert main(['simulate', '--scenario', 'simultaneous', '--duration', '0.2', '--out',
+                 str(out), '--no-figures']) == 0
+    meta = json.loads((out / 'summary.json').read_text())['meta']
+    assert meta['config_source'].endswith('realistic.yaml') and meta['delay_periods'] == 1
+    with pytest.raises(SystemExit, match='alternatives'):
+        main(['simulate', '--config', 'x.yaml', '--conditions', 'ideal'])
+
+
+def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
+    # the shipped ideal gains (designed for the protocol's poses, no delay) are unstable
+    # somewhere in the range of motion once a command is one period late
+    assert main(['gains', '--conditions', 'ideal', '--delay', '1', '--check']) == 1
+    out = capsys.readouterr().out
+    assert 'unstable cases' in out and 'UNSTABLE' in out
+    assert main(['gains', '--check']) == 0        # the realistic set's gains hold everywhere

@@ -2,15 +2,54 @@
 import numpy as np
 
 from exo_rmrctc.core import gains
+from exo_rmrctc.core.hardware import filter_alpha
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.trajectory import scenario
 
 
 def workspace(setup):
-    """gains.Workspace over the configured trajectory and both protocol scenarios."""
+    """gains.Workspace over the whole range of motion (gains.range_of_motion_poses), the
+    configured trajectory and both protocol scenarios."""
     trajectories = [setup.trajectory, scenario('sequential'), scenario('simultaneous')]
-    return gains.design_workspace(setup.model.subject, trajectories)
+    return gains.design_workspace(setup.model.subject, trajectories,
+                                  poses=gains.range_of_motion_poses())
+
+
+def velocity_alpha(config):
+    """The velocity filter gain of the configuration's encoder (None: exact velocity)."""
+    p = config['plant_simulator']
+    if p['velocity_filter_hz'] <= 0:
+        return None
+    return filter_alpha(p['velocity_filter_hz'], p['base_period_s'])
+
+
+def config_delay(config):
+    """The worst command delay (base periods) a configuration's loops must tolerate: its
+    simulator's delay_periods, or the largest delay its delay_from bag measured."""
+    from exo_rmrctc.core.simulator import command_delay
+    return command_delay(config).max_delay
+
+
+def unstable_cases(config, ws, delay):
+    """[(case, subject, pose q (7,) rad, gain factor, delay, |z|)] of every workspace case
+    where the coupled loop 2 is unstable at nominal gains or within the gain margin (the
+    margin only where the workspace asks for it)."""
+    jc = config['joint_controller']
+    h = config['/**']['base_period_s']
+    alpha = velocity_alpha(config)
+    nominal = set(ws.nominal)
+    found = []
+    for i, m_inv in enumerate(ws.inverse):
+        for k in (1.0,) if i in nominal else (1.0 / gains.GAIN_MARGIN, 1.0, gains.GAIN_MARGIN):
+            for d in range(delay + 1):
+                r = gains.spectral_radius(gains.coupled_closed_loop(
+                    k * np.asarray(jc['kp']), k * np.asarray(jc['ki']),
+                    k * np.asarray(jc['kv']), m_inv, h, d, alpha))
+                if r >= 1.0:
+                    found.append((i, ws.subjects[i // len(ws.poses)],
+                                  ws.poses[i % len(ws.poses)], k, d, r))
+    return found
 
 
 def _poles(a):
@@ -30,17 +69,21 @@ def pole_lines(config):
     lines = ['', 'closed-loop poles z (loop 2 at J_min / J_max, delay 0; loop 1)']
     for j, name in enumerate(JOINT_NAMES):
         for label, jj in (('J_min', j_min[j]), ('J_max', j_max[j])):
-            a = gains.pid_closed_loop(jc['kp'][j], jc['ki'][j], jc['kv'][j], jj, h, 0)
+            a = gains.pid_closed_loop(jc['kp'][j], jc['ki'][j], jc['kv'][j], jj, h, 0,
+                                      velocity_alpha(config))
             lines.append(f'{name:19s} loop 2 {label}: {_poles(a)}')
         a = gains.model_closed_loop(mn['kp'][j], mn['kv'][j], h_model)
         lines.append(f'{name:19s} loop 1      : {_poles(a)}')
     return lines
 
 
-def report(config, delay=gains.DESIGN_DELAY):
+def report(config, delay=None):
     """(lines of text, all_stable) for the configuration's three loops, the base-rate loops
-    checked for command delays of 0..delay periods."""
+    checked for command delays of 0..delay periods (None: the configuration's delay) with
+    the configuration's velocity estimate; every unstable range-of-motion case is listed."""
     setup = build_setup(config)
+    delay = config_delay(config) if delay is None else delay
+    alpha = velocity_alpha(config)
     h = setup.rates.base_period
     h_model = setup.rates.model_period
     ws = workspace(setup)
@@ -48,7 +91,10 @@ def report(config, delay=gains.DESIGN_DELAY):
     jc, mn, ctc = config['joint_controller'], config['model_node'], config['ctc']
     lines = [f'configuration: {config.source}',
              f'base period {h * 1e3:g} ms, model period {h_model * 1e3:g} ms; joint inertia '
-             f'range over the protocol workspace, 150-200 lb x 50-75 in, 0-{5:g} kg payload',
+             f'range over the range of motion ({len(ws.poses)} poses), 150-200 lb x 50-75 in, '
+             f'0-{5:g} kg payload; velocity '
+             + ('exact' if alpha is None else
+                f'estimated ({config["plant_simulator"]["velocity_filter_hz"]:g} Hz filter)'),
              '|z| = largest closed-loop pole magnitude (stable < 1); margins: factors on all '
              'gains that keep every case stable',
              '', f'loop 2: PID of Eq 54 at the base rate (J_min/J_max x delay 0..{delay} samples)',
@@ -57,12 +103,12 @@ def report(config, delay=gains.DESIGN_DELAY):
     all_stable = True
     for j, name in enumerate(JOINT_NAMES):
         r = gains.analyse_pid(name, jc['kp'][j], jc['ki'][j], jc['kv'][j], j_min[j], j_max[j], h,
-                              delay)
+                              delay, alpha)
         all_stable &= r.stable
         lines.append(f'{name:19s} {j_min[j]:7.4f} {j_max[j]:7.3f} {jc["kp"][j]:9.4g} '
                      f'{jc["ki"][j]:9.4g} {jc["kv"][j]:8.4g} {max(r.cases.values()):9.4g} '
                      f'{_margin(r):>15s}  {_verdict(r)}')
-    c = gains.coupled_check(jc['kp'], jc['ki'], jc['kv'], ws, h, delay)
+    c = gains.coupled_check(jc['kp'], jc['ki'], jc['kv'], ws, h, delay, alpha)
     all_stable &= c.stable
     lines += ['', f'loop 2, all joints at once: the coupled loop through M(q) over '
               f'{len(ws.mass_matrices)} subject x pose cases, gains x {1 / gains.GAIN_MARGIN:g}..'
@@ -71,6 +117,14 @@ def report(config, delay=gains.DESIGN_DELAY):
               f'{c.frequency / (2 * np.pi):.3g} Hz; mode '
               + ' '.join(f'{v:.2f}' for v in c.mode) + ')  '
               + ('ok' if c.stable else 'UNSTABLE')]
+    if not c.stable:
+        cases = unstable_cases(config, ws, delay)
+        lines += [f'{len(cases)} unstable cases (subject, pose in deg, gains x, delay, |z|):']
+        lines += [f'  {subject}: ' + ' '.join(f'{v:.0f}' for v in np.degrees(q))
+                  + f'  x{k:g} delay {d}  |z| {r:.4f}'
+                  for _i, subject, q, k, d, r in cases[:50]]
+        if len(cases) > 50:
+            lines.append(f'  ... and {len(cases) - 50} more')
     lines += ['', f'loop 1: reference model at the model rate ({h_model * 1e3:g} ms, '
               'constant-acceleration update)',
               f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z|":>9s} {"margin":>15s}  verdict']
@@ -89,11 +143,14 @@ def report(config, delay=gains.DESIGN_DELAY):
     return lines, all_stable
 
 
-def designed(config, delay=gains.DESIGN_DELAY):
-    """Designed gains for the configuration's rates and workspace, as parameter overrides."""
+def designed(config, delay=None):
+    """Designed gains for the configuration's rates, delay (None: its own), velocity estimate
+    and workspace, as parameter overrides."""
     setup = build_setup(config)
+    delay = config_delay(config) if delay is None else delay
     return gains.design_all(workspace(setup), setup.rates.base_period,
-                            setup.rates.model_period, delay=delay)
+                            setup.rates.model_period, delay=delay,
+                            velocity_alpha=velocity_alpha(config))
 
 
 def _margin(r):

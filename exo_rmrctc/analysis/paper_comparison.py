@@ -1,6 +1,8 @@
 """Section 5 side by side: our max |error| per joint next to the paper's, for RMRCTC, MRCTC
-and CTC on the same plant (nominal subject, full V, friction), both scenarios, both
-breakaway velocities. `exo-rmrctc compare` prints it; docs/results.md quotes it."""
+and CTC on the same plant and conditions (a configuration: the realistic set, or the ideal
+one), both scenarios, both breakaway velocities of the controller's friction model (the
+plant's follow through omega_brk_scale). `exo-rmrctc compare` prints it; docs/results.md
+quotes it."""
 import numpy as np
 
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
@@ -12,13 +14,14 @@ from exo_rmrctc.core.simulator import simulate
 __all__ = ['comparison', 'markdown']
 
 
-def comparison(config_path=None, omegas=(0.1, 0.01)):
+def comparison(config_path=None, overrides=None, omegas=(0.1, 0.01)):
     """{(scenario, omega_brk, controller): max |error| per joint (7,) deg}."""
     table = {}
     for scenario in PAPER_MAX_ERROR_DEG:
         for omega in omegas:
-            setup = build_setup(load_config(config_path, {'/**': {
-                'scenario': scenario, 'friction_omega_brk': omega}}))
+            layer = {section: dict(values) for section, values in (overrides or {}).items()}
+            layer.setdefault('/**', {}).update(scenario=scenario, friction_omega_brk=omega)
+            setup = build_setup(load_config(config_path, layer))
             for controller in CONTROLLERS:
                 result = simulate(setup, controller)
                 table[scenario, omega, controller] = np.degrees(np.abs(result.error).max(0))

@@ -67,22 +67,27 @@ def _save(fig, path):
     return path
 
 
-def histograms(study, out_dir, sweeps=('weight', 'height', 'payload')):
-    """Fig. 20's analogue: per joint, the error histogram of each sweep (all its runs)."""
+def histograms(study, out_dir):
+    """Fig. 20's analogue: per joint, the error histogram of each sweep (all its runs), one
+    figure per scenario (histograms_<scenario>.png); returns the paths."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = study.joint_names
-    fig, axes = plt.subplots(len(names), len(sweeps), figsize=(4 * len(sweeps), 1.7 * len(names)
-                                                               + 1.0), squeeze=False)
-    fig.suptitle(f'Tracking error histograms, plant subject sweeps ({study.controller}, '
-                 f'{study.scenario})')
-    for c, sweep in enumerate(sweeps):
-        pooled = np.concatenate(list(study.errors[sweep].values()), axis=0)
-        for j, name in enumerate(names):
-            ax = axes[j, c]
-            ax.hist(pooled[:, j], bins=80, color=f'C{c}')
-            ax.set_yscale('log')
-            ax.set_title(f'{name}, {sweep}', fontsize=8, loc='left')
-            ax.tick_params(labelsize=7)
-        axes[-1, c].set_xlabel('error [deg]')
-    return _save(fig, out / 'histograms.png')
+    paths = []
+    for scenario in study.scenarios:
+        sweeps = study.sweeps(scenario)
+        fig, axes = plt.subplots(len(names), len(sweeps), figsize=(3.2 * len(sweeps),
+                                                                   1.7 * len(names) + 1.0),
+                                 squeeze=False)
+        fig.suptitle(f'Tracking error histograms per sweep ({study.controller}, {scenario})')
+        for c, sweep in enumerate(sweeps):
+            pooled = np.concatenate(list(study.errors[scenario][sweep].values()), axis=0)
+            for j, name in enumerate(names):
+                ax = axes[j, c]
+                ax.hist(pooled[:, j], bins=80, color=f'C{c}')
+                ax.set_yscale('log')
+                ax.set_title(f'{name}, {sweep}', fontsize=8, loc='left')
+                ax.tick_params(labelsize=7)
+            axes[-1, c].set_xlabel('error [deg]')
+        paths.append(_save(fig, out / f'histograms_{scenario}.png'))
+    return paths

@@ -1,12 +1,18 @@
-"""Section 6's robustness study: the plant's subject sweeps Table 6 (and a foot payload) while
-the controller's model stays nominal; statistics per joint as Table 7, histograms as Fig. 20.
+"""Section 6's robustness study, and a Monte Carlo over the same factors.
+
+The study varies one factor of the condition set at a time while the controller's model stays
+nominal: the plant's weight and height over Table 6, a foot payload, the plant's friction and
+the command delay; statistics per joint as Table 7, histograms as Fig. 20. The Monte Carlo
+mode samples subjects, payloads, friction and delays jointly.
 
 Table 7's statistics are read as: over every error sample (plant - reference, deg, every
 time step) of every run in a sweep, the median, the standard deviation, and
 |median| + 3 std ("Max Error (99.70 % coverage)").
 """
 from dataclasses import dataclass
+import json
 import multiprocessing
+import pathlib
 import sys
 import time
 
@@ -16,113 +22,327 @@ from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
 
-__all__ = ['SWEEPS', 'PAPER_TABLE7_BOUND_DEG', 'run_study', 'Study', 'sweep_cases']
+__all__ = ['SWEEPS', 'SCENARIOS', 'PAPER_TABLE7_BOUND_DEG', 'run_study', 'Study',
+           'sweep_cases', 'monte_carlo', 'mc_sample', 'mc_summary', 'MC_RANGES']
 
 TABLE6_WEIGHTS_LB = (150.0, 160.0, 170.0, 180.0, 190.0, 200.0)
 TABLE6_HEIGHTS_IN = (50.0, 55.0, 60.0, 65.0, 70.0, 75.0)
 PAYLOADS_KG = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+FRICTION_SCALES = (0.5, 0.75, 1.0, 1.25, 1.5)
+DELAYS = (1, 2, 3, 4)
 NOMINAL_WEIGHT_LB, NOMINAL_HEIGHT_IN = 163.0, 67.0
-SWEEPS = ('weight', 'height', 'payload')
+SWEEPS = ('weight', 'height', 'payload', 'friction', 'delay')
+SCENARIOS = ('sequential', 'simultaneous')
 
 # Table 7, mu + 3 sigma per joint (deg).
 PAPER_TABLE7_BOUND_DEG = {'weight': (1.16, 4.54, 1.14, 4.58, 0.13, 0.97, 0.55),
                           'height': (0.113, 0.094, 0.070, 0.238, 0.073, 0.238, 0.0136)}
 
+# The Monte Carlo's joint distribution: independent uniforms over Table 6, the payload range,
+# friction +-50 % (torques and breakaway velocity each), and 1..3 periods of delay.
+MC_RANGES = {'plant_weight_lb': (150.0, 200.0), 'plant_height_in': (50.0, 75.0),
+             'payload_kg': (0.0, 5.0), 'friction_scale': (0.5, 1.5),
+             'omega_brk_scale': (0.5, 1.5), 'delay_periods': (1, 3)}
 
-def sweep_cases():
-    """(sweep, label, plant_simulator overrides) for every run of the study."""
+
+def _base_person(config):
+    plant = config['plant_simulator']
+    if plant['plant_subject'] == 'weight_height':
+        return plant['plant_weight_lb'], plant['plant_height_in']
+    return NOMINAL_WEIGHT_LB, NOMINAL_HEIGHT_IN
+
+
+def sweep_cases(config=None):
+    """(sweep, label, overrides) for every run of the study: each run changes one factor of
+    the condition set `config` (a Config; None: the built-in defaults). Weight sweeps keep
+    the plant's height, height sweeps its weight (the nominal subject's where the plant is
+    not given by weight and height)."""
+    config = load_config() if config is None else config
+    weight0, height0 = _base_person(config)
     cases = []
     for w in TABLE6_WEIGHTS_LB:
-        cases.append(('weight', f'{w:g} lb', {'plant_subject': 'weight_height',
-                                              'plant_weight_lb': w,
-                                              'plant_height_in': NOMINAL_HEIGHT_IN}))
+        cases.append(('weight', f'{w:g} lb', {'plant_simulator': {
+            'plant_subject': 'weight_height', 'plant_weight_lb': w,
+            'plant_height_in': height0}}))
     for h in TABLE6_HEIGHTS_IN:
-        cases.append(('height', f'{h:g} in', {'plant_subject': 'weight_height',
-                                              'plant_weight_lb': NOMINAL_WEIGHT_LB,
-                                              'plant_height_in': h}))
+        cases.append(('height', f'{h:g} in', {'plant_simulator': {
+            'plant_subject': 'weight_height', 'plant_weight_lb': weight0,
+            'plant_height_in': h}}))
     for p in PAYLOADS_KG:
-        cases.append(('payload', f'{p:g} kg', {'plant_subject': 'model', 'payload_kg': p}))
+        cases.append(('payload', f'{p:g} kg', {'plant_simulator': {'payload_kg': p}}))
+    for s in FRICTION_SCALES:
+        cases.append(('friction', f'x{s:g}', {'plant_simulator': {'friction_scale': s}}))
+    for d in DELAYS:
+        cases.append(('delay', f'{d} periods', {'simulator': {'delay_periods': d,
+                                                              'delay_from': ''}}))
     return cases
 
 
+def _merge(*layers):
+    out = {}
+    for layer in layers:
+        for section, values in (layer or {}).items():
+            out.setdefault(section, {}).update(values)
+    return out
+
+
+def _run(config_path, overrides, controller, duration=None):
+    setup = build_setup(load_config(config_path, overrides))
+    return setup, simulate(setup, controller, duration=duration)
+
+
 def _run_case(job):
-    config_path, shared, controller, (sweep, label, plant) = job
-    setup = build_setup(load_config(config_path, {'/**': shared, 'plant_simulator': plant}))
-    result = simulate(setup, controller)
+    config_path, overrides, scenario, controller, (sweep, label, case) = job
+    setup, result = _run(config_path, _merge(overrides, {'/**': {'scenario': scenario}}, case),
+                         controller)
     err = np.degrees(result.error).astype(np.float32)
-    return sweep, label, err, setup.plant_model.subject.label
+    return scenario, sweep, label, err, setup.plant_model.subject.label
 
 
 @dataclass
 class Study:
-    """Errors (deg, float32, (n, 7)) per sweep and label, and the statistics derived."""
+    """Errors (deg, float32, (n, 7)) per scenario, sweep and label, and their statistics."""
 
-    errors: dict          # sweep -> {label: (n, 7)}
+    errors: dict          # scenario -> sweep -> {label: (n, 7)}
     joint_names: tuple
-    scenario: str
     controller: str
     wall_s: float
+    conditions: str = ''
 
-    def stats(self, sweep):
+    @property
+    def scenarios(self):
+        return tuple(self.errors)
+
+    def sweeps(self, scenario):
+        return tuple(s for s in SWEEPS if self.errors[scenario].get(s))
+
+    def stats(self, scenario, sweep):
         """(median (7,), std (7,), |median| + 3 std (7,)) over all samples of a sweep."""
-        pooled = np.concatenate(list(self.errors[sweep].values()), axis=0).astype(float)
+        pooled = np.concatenate(list(self.errors[scenario][sweep].values()),
+                                axis=0).astype(float)
         med = np.median(pooled, axis=0)
         std = pooled.std(axis=0)
         return med, std, np.abs(med) + 3 * std
 
     def table_markdown(self):
-        lines = [f'Scenario {self.scenario}, controller {self.controller}; statistics of every '
-                 'error sample (plant - reference, deg) of every run in a sweep.', '',
-                 '| joint | sweep | median | std | \\|median\\| + 3 std | paper (Table 7) |',
-                 '|---|---|---|---|---|---|']
-        for sweep in SWEEPS:
-            med, std, bound = self.stats(sweep)
-            paper = PAPER_TABLE7_BOUND_DEG.get(sweep)
+        lines = []
+        for scenario in self.scenarios:
+            sweeps = self.sweeps(scenario)
+            header = ['joint']
+            for sweep in sweeps:
+                header.append(sweep)
+                if sweep in PAPER_TABLE7_BOUND_DEG:
+                    header.append(f'paper ({sweep})')
+            lines += [f'**{scenario}**, {self.controller}: |median| + 3 std of every error '
+                      'sample (plant - reference, deg) of every run in a sweep',
+                      '', '| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+            bounds = {s: self.stats(scenario, s)[2] for s in sweeps}
             for j, name in enumerate(self.joint_names):
-                ref = f'{paper[j]:g}' if paper else '-'
-                lines.append(f'| {name} | {sweep} | {med[j]:.2e} | {std[j]:.2e} | '
-                             f'{bound[j]:.2e} | {ref} |')
-        return '\n'.join(lines) + '\n'
+                cells = [name]
+                for sweep in sweeps:
+                    v = bounds[sweep][j]
+                    paper = PAPER_TABLE7_BOUND_DEG.get(sweep)
+                    mark = ' (over)' if paper and v > paper[j] else ''
+                    cells.append(f'{v:.3g}{mark}')
+                    if paper:
+                        cells.append(f'{paper[j]:g}')
+                lines.append('| ' + ' | '.join(cells) + ' |')
+            lines.append('')
+        return '\n'.join(lines)
 
     def table_csv(self):
-        rows = ['joint,sweep,median_deg,std_deg,bound_deg,paper_bound_deg']
-        for sweep in SWEEPS:
-            med, std, bound = self.stats(sweep)
-            paper = PAPER_TABLE7_BOUND_DEG.get(sweep)
-            for j, name in enumerate(self.joint_names):
-                ref = f'{paper[j]:g}' if paper else ''
-                rows.append(f'{name},{sweep},{med[j]:.6g},{std[j]:.6g},{bound[j]:.6g},{ref}')
+        rows = ['scenario,joint,sweep,median_deg,std_deg,bound_deg,paper_bound_deg']
+        for scenario in self.scenarios:
+            for sweep in self.sweeps(scenario):
+                med, std, bound = self.stats(scenario, sweep)
+                paper = PAPER_TABLE7_BOUND_DEG.get(sweep)
+                for j, name in enumerate(self.joint_names):
+                    ref = f'{paper[j]:g}' if paper else ''
+                    rows.append(f'{scenario},{name},{sweep},{med[j]:.6g},{std[j]:.6g},'
+                                f'{bound[j]:.6g},{ref}')
         return '\n'.join(rows) + '\n'
 
 
-def _progress(done, total, start, stream):
-    width = 30
-    filled = int(width * done / total)
-    elapsed = time.perf_counter() - start
-    stream.write(f'\r[{"#" * filled}{"." * (width - filled)}] {done}/{total} runs, '
-                 f'{elapsed:5.1f} s')
-    stream.flush()
+class _Progress:
+    """A one-line progress bar on stderr: done/total, elapsed, and the time left at the
+    rate so far."""
+
+    def __init__(self, total, unit, enabled=True, done=0, stream=None):
+        self.total, self.unit, self.enabled = total, unit, enabled
+        self.done, self.first = done, done
+        self.start = time.perf_counter()
+        self.stream = stream or sys.stderr
+        self.show()
+
+    def show(self):
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * self.done / self.total) if self.total else width
+        elapsed = time.perf_counter() - self.start
+        rate = (self.done - self.first) / elapsed if elapsed > 0 else 0.0
+        left = f', {(self.total - self.done) / rate:5.0f} s left' if rate > 0 else ''
+        self.stream.write(f'\r[{"#" * filled}{"." * (width - filled)}] {self.done}/'
+                          f'{self.total} {self.unit}, {elapsed:5.1f} s{left}')
+        self.stream.flush()
+
+    def step(self):
+        self.done += 1
+        self.show()
+
+    def close(self):
+        if self.enabled:
+            self.stream.write('\n')
 
 
-def run_study(config_path=None, scenario='sequential', controller='rmrctc', processes=2,
-              progress=True, cases=None):
-    """Run every case of the study on `processes` worker processes; returns a Study."""
+def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller='rmrctc',
+              processes=2, progress=True, cases=None):
+    """Run every case of the study for each scenario on `processes` worker processes;
+    returns a Study. overrides : {section: {name: value}} on top of config_path."""
     from exo_rmrctc.core.kinematics import JOINT_NAMES
-    shared = {'scenario': scenario}
-    jobs = [(config_path, shared, controller, case) for case in (cases or sweep_cases())]
-    errors = {sweep: {} for sweep in SWEEPS}
+    base = load_config(config_path, overrides)
+    cases = sweep_cases(base) if cases is None else cases
+    jobs = [(config_path, overrides, scenario, controller, case)
+            for scenario in scenarios for case in cases]
+    errors = {scenario: {sweep: {} for sweep in SWEEPS} for scenario in scenarios}
     start = time.perf_counter()
-    stream = sys.stderr
-    if progress:
-        _progress(0, len(jobs), start, stream)
+    bar = _Progress(len(jobs), 'runs', progress)
     ctx = multiprocessing.get_context('fork')
     with ctx.Pool(processes) as pool:
-        for done, (sweep, label, err, _subject) in enumerate(
-                pool.imap_unordered(_run_case, jobs), 1):
-            errors[sweep][label] = err
-            if progress:
-                _progress(done, len(jobs), start, stream)
-    if progress:
-        stream.write('\n')
-    return Study(errors, tuple(JOINT_NAMES), scenario, controller,
-                 time.perf_counter() - start)
+        for scenario, sweep, label, err, _subject in pool.imap_unordered(_run_case, jobs):
+            errors[scenario][sweep][label] = err
+            bar.step()
+    bar.close()
+    return Study(errors, tuple(JOINT_NAMES), controller, time.perf_counter() - start,
+                 conditions=base.source)
+
+
+def mc_parameters(seed, index):
+    """The factors of Monte Carlo sample `index` (its own random stream, so any sample can
+    be recomputed alone, in any order, on any worker)."""
+    rng = np.random.default_rng([int(seed), int(index)])
+    out = {}
+    for name, (lo, hi) in MC_RANGES.items():
+        out[name] = int(rng.integers(lo, hi + 1)) if name == 'delay_periods' else \
+            round(float(rng.uniform(lo, hi)), 6)
+    return out
+
+
+def mc_sample(job):
+    """One Monte Carlo sample on every scenario: a JSON-ready record."""
+    config_path, overrides, scenarios, controller, seed, index, duration = job
+    factors = mc_parameters(seed, index)
+    case = {'plant_simulator': {'plant_subject': 'weight_height',
+                                'plant_weight_lb': factors['plant_weight_lb'],
+                                'plant_height_in': factors['plant_height_in'],
+                                'payload_kg': factors['payload_kg'],
+                                'friction_scale': factors['friction_scale'],
+                                'omega_brk_scale': factors['omega_brk_scale']},
+            'simulator': {'delay_periods': factors['delay_periods'], 'delay_from': ''}}
+    record = {'sample': int(index), 'factors': factors, 'scenarios': {}}
+    for scenario in scenarios:
+        _setup, result = _run(config_path, _merge(overrides, {'/**': {'scenario': scenario}},
+                                                  case), controller, duration)
+        err = np.degrees(result.error)
+        med = np.median(err, axis=0)
+        record['scenarios'][scenario] = {
+            'max_abs_error_deg': np.abs(err).max(axis=0).round(6).tolist(),
+            'bound_deg': (np.abs(med) + 3 * err.std(axis=0)).round(6).tolist()}
+    return record
+
+
+def _read_results(path, header):
+    """The records already in a results file written for the same header; a torn last line
+    (an interrupted run) is dropped and rewritten."""
+    records = {}
+    if not path.exists():
+        return records
+    lines = path.read_text().splitlines()
+    if lines:
+        first = json.loads(lines[0])
+        if first.get('header') != header:
+            raise ValueError(f'{path} holds another Monte Carlo (header: {first.get("header")})'
+                             '; give another --out or delete it')
+    good = lines[:1]
+    for line in lines[1:]:
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            break
+        records[record['sample']] = record
+        good.append(line)
+    path.write_text(''.join(g + '\n' for g in good))
+    return records
+
+
+def monte_carlo(out_path, samples, config_path=None, overrides=None, scenarios=SCENARIOS,
+                controller='rmrctc', processes=2, scheduler=None, seed=0, progress=True,
+                duration=None):
+    """Run Monte Carlo samples 0..samples-1, appending each record to out_path (JSON lines,
+    a header first) as it completes. Samples already in the file are kept, so a run that
+    was interrupted resumes where it stopped. Local worker processes by default; with
+    `scheduler` (a dask.distributed scheduler address, or a Client), on that cluster.
+    Returns the records of every sample, by index."""
+    path = pathlib.Path(out_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = {'samples_of': 'exo_rmrctc monte carlo', 'seed': int(seed),
+              'controller': controller, 'scenarios': list(scenarios),
+              'conditions': load_config(config_path, overrides).to_yaml(),
+              'duration_s': duration, 'ranges': {k: list(v) for k, v in MC_RANGES.items()}}
+    records = _read_results(path, header)
+    if not path.exists() or path.stat().st_size == 0:
+        path.write_text(json.dumps({'header': header}) + '\n')
+    todo = [i for i in range(samples) if i not in records]
+    jobs = [(config_path, overrides, tuple(scenarios), controller, seed, i, duration)
+            for i in todo]
+    bar = _Progress(samples, 'samples', progress, done=samples - len(todo))
+    with open(path, 'a') as f:
+        for record in _map(jobs, processes, scheduler):
+            f.write(json.dumps(record) + '\n')
+            f.flush()
+            records[record['sample']] = record
+            bar.step()
+    bar.close()
+    return {i: records[i] for i in range(samples)}
+
+
+def _map(jobs, processes, scheduler):
+    """mc_sample over jobs, yielding records as they complete."""
+    if not jobs:
+        return
+    if scheduler is None:
+        ctx = multiprocessing.get_context('fork')
+        with ctx.Pool(processes) as pool:
+            yield from pool.imap_unordered(mc_sample, jobs)
+        return
+    from distributed import as_completed
+    from distributed import Client
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        futures = client.map(mc_sample, jobs, pure=False)
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def mc_summary(records, joint_names):
+    """Markdown: per scenario and joint, the median, 99th percentile and largest of the
+    samples' max |error|, and the share of samples at or under the paper's Section 5."""
+    from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
+    records = list(records.values()) if isinstance(records, dict) else list(records)
+    lines = []
+    for scenario in records[0]['scenarios']:
+        maxes = np.array([r['scenarios'][scenario]['max_abs_error_deg'] for r in records])
+        paper = np.array(PAPER_MAX_ERROR_DEG[scenario])
+        lines += [f'**{scenario}**: max |error| per sample over {len(records)} samples (deg)',
+                  '', '| joint | median | p99 | largest | paper (Section 5) | samples at or '
+                  'under the paper |', '|---|---|---|---|---|---|']
+        for j, name in enumerate(joint_names):
+            col = maxes[:, j]
+            lines.append(f'| {name} | {np.median(col):.3g} | {np.percentile(col, 99):.3g} | '
+                         f'{col.max():.3g} | {paper[j]:g} | '
+                         f'{100 * np.mean(col <= paper[j]):.1f} % |')
+        lines.append('')
+    return '\n'.join(lines)

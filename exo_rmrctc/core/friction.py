@@ -114,6 +114,12 @@ class FrictionModel:
         return FrictionModel(self.breakaway * factor, self.coulomb * factor,
                              self.breakaway_velocity, self.viscous * factor)
 
+    def with_breakaway_velocity(self, breakaway_velocity):
+        """The same torques with another w_brk, rad/s (scalar or (n,))."""
+        return FrictionModel(self.breakaway, self.coulomb,
+                             np.broadcast_to(breakaway_velocity, self.breakaway.shape),
+                             self.viscous)
+
     def torque(self, omega):
         """Friction torque, N m, for omega (..., n) rad/s."""
         return self.torque_and_slope(omega)[0]

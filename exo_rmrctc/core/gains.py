@@ -29,7 +29,8 @@ import numpy as np
 __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'design_pid',
            'design_pd', 'design_model', 'JointReport', 'analyse_pid', 'analyse_pd',
            'analyse_model', 'coupled_closed_loop', 'coupled_worst', 'coupled_check',
-           'design_coupled', 'CoupledReport', 'Workspace', 'GAIN_MARGIN']
+           'design_coupled', 'CoupledReport', 'Workspace', 'GAIN_MARGIN',
+           'range_of_motion_poses']
 
 GAIN_MARGIN = 2.0
 # Worst command delay (base periods) the base-rate loops must tolerate: 0 for the shipped
@@ -43,19 +44,24 @@ REALTIME_DELAY = 4
 SAFETY = 0.9
 
 
-def pid_closed_loop(kp, ki, kv, inertia, h, delay):
+def pid_closed_loop(kp, ki, kv, inertia, h, delay, velocity_alpha=None):
     """Closed-loop matrix of the sampled PID on an inertia, the command taking effect `delay`
     periods after the state it was computed from (0: within the same period)."""
-    return coupled_closed_loop([kp], [ki], [kv], [[1.0 / float(inertia)]], h, delay)
+    return coupled_closed_loop([kp], [ki], [kv], [[1.0 / float(inertia)]], h, delay,
+                               velocity_alpha)
 
 
-def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay):
+def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=None):
     """Closed-loop matrix of n decentralised sampled PIDs on a coupled inertia M (given as
     M^-1, n x n), linearised at one pose: the loop every joint controller runs at once.
 
     States, each a block of n: position error p, velocity w, integral z (before this step),
-    then the commands computed 1..delay steps ago; u = Kp e + Ki (z + h e) + Kv e_dot with
-    e = -p, and the oldest command drives p+ = p + h w + h^2/2 M^-1 u, w+ = w + h M^-1 u.
+    with a velocity estimate also the previous position error and the previous estimate, then
+    the commands computed 1..delay steps ago; u = Kp e + Ki (z + h e) + Kv e_dot with e = -p,
+    and the oldest command drives p+ = p + h w + h^2/2 M^-1 u, w+ = w + h M^-1 u.
+    velocity_alpha : None, the velocity is measured exactly (e_dot = -w); else the PID's
+        e_dot is the estimate of core.hardware.Encoder with this filter gain a:
+        v = (1 - a) v_prev + a (p - p_prev) / h.
     One joint (n = 1, M^-1 = 1/J) is pid_closed_loop.
     """
     d = int(delay)
@@ -65,22 +71,39 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay):
     m_inv = np.atleast_2d(np.asarray(inverse_inertia, dtype=float))
     n = kp.size
     eye = np.eye(n)
-    u_row = np.hstack([-np.diag(kp + ki * h), -np.diag(kv), np.diag(ki)])
-    size = (3 + d) * n
+    filtered = velocity_alpha is not None
+    blocks = 5 if filtered else 3               # p, w, z[, p_prev, v_prev]
+    state = blocks * n
+    u_row = np.zeros((n, state))
+    u_row[:, :n] = -np.diag(kp + ki * h)
+    u_row[:, 2 * n:3 * n] = np.diag(ki)
+    if filtered:
+        a_v = float(velocity_alpha)
+        u_row[:, :n] -= np.diag(kv) * a_v / h
+        u_row[:, 3 * n:4 * n] = np.diag(kv) * a_v / h
+        u_row[:, 4 * n:5 * n] = -np.diag(kv) * (1.0 - a_v)
+    else:
+        u_row[:, n:2 * n] = -np.diag(kv)
+    size = (blocks + d) * n
     a = np.zeros((size, size))
     a[:n, :n] = eye
     a[:n, n:2 * n] = h * eye
     a[n:2 * n, n:2 * n] = eye
     a[2 * n:3 * n, :n] = -h * eye
     a[2 * n:3 * n, 2 * n:3 * n] = eye
+    if filtered:
+        a[3 * n:4 * n, :n] = eye                                   # p_prev+ = p
+        a[4 * n:5 * n, :n] = (a_v / h) * eye                       # v_prev+ = the estimate
+        a[4 * n:5 * n, 3 * n:4 * n] = -(a_v / h) * eye
+        a[4 * n:5 * n, 4 * n:5 * n] = (1.0 - a_v) * eye
     if d == 0:
-        a[:n, :3 * n] += (0.5 * h * h) * m_inv @ u_row
-        a[n:2 * n, :3 * n] += h * m_inv @ u_row
+        a[:n, :state] += (0.5 * h * h) * m_inv @ u_row
+        a[n:2 * n, :state] += h * m_inv @ u_row
         return a
     a[:n, size - n:] = (0.5 * h * h) * m_inv    # the oldest held command acts over this period
     a[n:2 * n, size - n:] = h * m_inv
-    a[3 * n:4 * n, :3 * n] = u_row               # the command computed now ...
-    for i in range(4, 3 + d):                    # ... ages by one period per step
+    a[state:state + n, :state] = u_row           # the command computed now ...
+    for i in range(blocks + 1, blocks + d):      # ... ages by one period per step
         a[i * n:(i + 1) * n, (i - 1) * n:i * n] = eye
     return a
 
@@ -134,7 +157,8 @@ def pid_gains(omega, inertia):
     return 3 * inertia * omega ** 2, inertia * omega ** 3, 3 * inertia * omega
 
 
-def design_pid(j_min, j_max, h, delay=DESIGN_DELAY, omega_max=math.inf, grid=16):
+def design_pid(j_min, j_max, h, delay=DESIGN_DELAY, omega_max=math.inf, grid=16,
+               velocity_alpha=None):
     """(kp, ki, kv, omega, j_design) for one joint, robust over [J_min, J_max].
 
     The gains place a triple pole at -omega for a design inertia J_d in [J_min, J_max]; J_d is
@@ -146,7 +170,7 @@ def design_pid(j_min, j_max, h, delay=DESIGN_DELAY, omega_max=math.inf, grid=16)
     for j_d in np.geomspace(j_min, j_max, grid) if j_max > j_min else [j_min]:
         def mats(omega, j_d=j_d):
             kp, ki, kv = pid_gains(omega, j_d)
-            return lambda k: [pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d)
+            return lambda k: [pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d, velocity_alpha)
                               for jj in (j_min, j_max) for d in range(delay + 1)]
         try:
             omega = min(_bisect(lambda w: _robustly_stable(mats(w))), omega_max)
@@ -178,7 +202,7 @@ class CoupledReport:
 
 
 def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=None,
-                  first_unstable=False, nominal=()):
+                  first_unstable=False, nominal=(), velocity_alpha=None):
     """CoupledReport of the worst pole of coupled_closed_loop over inverse_inertias (the
     indices in `poses`, all by default) x gain factors (1/GAIN_MARGIN, 1, GAIN_MARGIN; only 1
     for the indices in `nominal`) x delays; with first_unstable, the first unstable case
@@ -191,7 +215,8 @@ def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=N
     for i in range(len(inverse_inertias)) if poses is None else poses:
         for k in (1.0,) if i in nominal else factors:
             for d in delays:
-                a = coupled_closed_loop(k * kp, k * ki, k * kv, inverse_inertias[i], h, d)
+                a = coupled_closed_loop(k * kp, k * ki, k * kv, inverse_inertias[i], h, d,
+                                        velocity_alpha)
                 z, v = np.linalg.eig(a)
                 j = int(np.argmax(np.abs(z)))
                 r = float(abs(z[j]))
@@ -205,7 +230,7 @@ def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=N
 
 
 def design_coupled(j_min, j_max, inverse_inertias, h, delay=DESIGN_DELAY, step=0.9,
-                   max_iterations=400, nominal=()):
+                   max_iterations=400, nominal=(), velocity_alpha=None):
     """Decentralised PIDs (kp, ki, kv arrays) whose coupled loop is robustly stable.
 
     Each joint starts from design_pid on [J_min, J_max]. Every joint's loop being stable is
@@ -221,17 +246,18 @@ def design_coupled(j_min, j_max, inverse_inertias, h, delay=DESIGN_DELAY, step=0
     Poses that have been worst are kept in an active set, so the full set is swept only to
     confirm. Cases listed in `nominal` are checked at nominal gains only.
     """
-    des = [design_pid(j_min[j], j_max[j], h, delay=delay) for j in range(len(j_min))]
+    des = [design_pid(j_min[j], j_max[j], h, delay=delay, velocity_alpha=velocity_alpha)
+           for j in range(len(j_min))]
     omega = np.array([x[3] for x in des])
     kp, ki, kv = (np.array([x[i] for x in des]) for i in range(3))
     delays = range(delay + 1)
     active = []
     for _ in range(max_iterations):
         worst = coupled_worst(kp, ki, kv, inverse_inertias, h, delays, poses=active,
-                              nominal=nominal) if active else None
+                              nominal=nominal, velocity_alpha=velocity_alpha) if active else None
         if worst is None or worst.stable:
             worst = coupled_worst(kp, ki, kv, inverse_inertias, h, delays, first_unstable=True,
-                                  nominal=nominal)
+                                  nominal=nominal, velocity_alpha=velocity_alpha)
             if worst.stable:
                 return kp, ki, kv
             active.append(worst.pose)
@@ -298,14 +324,16 @@ def _margins(stable_k):
     return upper, lower
 
 
-def analyse_pid(joint, kp, ki, kv, j_min, j_max, h, delay=DESIGN_DELAY):
+def analyse_pid(joint, kp, ki, kv, j_min, j_max, h, delay=DESIGN_DELAY, velocity_alpha=None):
     cases = {}
     for label, jj in (('J_min', j_min), ('J_max', j_max)):
         for d in range(delay + 1):
-            cases[f'{label} delay {d}'] = spectral_radius(pid_closed_loop(kp, ki, kv, jj, h, d))
+            cases[f'{label} delay {d}'] = spectral_radius(
+                pid_closed_loop(kp, ki, kv, jj, h, d, velocity_alpha))
 
     def stable_k(k):
-        return all(spectral_radius(pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d)) < 1.0
+        return all(spectral_radius(pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d,
+                                                   velocity_alpha)) < 1.0
                    for jj in (j_min, j_max) for d in range(delay + 1))
     upper, lower = _margins(stable_k)
     return JointReport(joint, (kp, ki, kv), cases, upper, lower)
@@ -341,10 +369,23 @@ class Workspace:
         self.inverse = [np.linalg.inv(m) for m in self.mass_matrices]
 
 
-def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25):
-    """Workspace of the distinct poses the trajectories visit (every step_s), for the model
-    subject, the model subject carrying payload_kg at the foot, and the corners of Table 6
-    (150-200 lb x 50-75 in). The gain margin covers model error on the subject the
+def range_of_motion_poses(levels=3):
+    """Poses spanning the whole range of motion: every combination of `levels` evenly spaced
+    angles from each joint's lower to its upper limit (kinematics.position_limits), for every
+    joint but hip abduction, which no inertia depends on (it turns the whole chain about
+    the base axis), held at 0."""
+    import itertools
+
+    from exo_rmrctc.core.kinematics import position_limits
+    lower, upper = position_limits()
+    axes = [np.linspace(lower[j], upper[j], levels) for j in range(1, len(lower))]
+    return [np.array([0.0, *combo]) for combo in itertools.product(*axes)]
+
+
+def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25, poses=()):
+    """Workspace of the distinct poses the trajectories visit (every step_s) and `poses`, for
+    the model subject, the model subject carrying payload_kg at the foot, and the corners of
+    Table 6 (150-200 lb x 50-75 in). The gain margin covers model error on the subject the
     controller is tuned for (and its payload); the other subjects' coupled loops must be
     stable at nominal gains (docs/gains.md)."""
     from exo_rmrctc.core.anthropometry import Subject
@@ -352,32 +393,36 @@ def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25):
     subjects = [model_subject, model_subject.with_payload(payload_kg)]
     subjects += [Subject.from_weight_height(weight_lb=w, height_in=h)
                  for w in (150.0, 200.0) for h in (50.0, 75.0)]
-    poses, seen = [], set()
+    unique, seen = [], set()
     for q in [np.zeros(7)] + [q for traj in trajectories
                               for q in traj.sample(np.arange(0.0, traj.duration + 0.5 * step_s,
-                                                             step_s))[0]]:
+                                                             step_s))[0]] + list(poses):
         if q.tobytes() not in seen:      # a trajectory given twice adds nothing
             seen.add(q.tobytes())
-            poses.append(q)
+            unique.append(q)
     models = [LowerLimbModel(s) for s in subjects]
-    return Workspace([m.mass_matrix(q) for m in models for q in poses],
-                     nominal=tuple(range(2 * len(poses), len(models) * len(poses))))
+    workspace = Workspace([m.mass_matrix(q) for m in models for q in unique],
+                          nominal=tuple(range(2 * len(unique), len(models) * len(unique))))
+    workspace.poses = unique                     # case i: subject i // n, pose i % n
+    workspace.subjects = [s.label for s in subjects]
+    return workspace
 
 
-def coupled_check(kp, ki, kv, workspace, h, delay=DESIGN_DELAY):
+def coupled_check(kp, ki, kv, workspace, h, delay=DESIGN_DELAY, velocity_alpha=None):
     """CoupledReport of the joint controllers' coupled loop over the workspace, gains x
     [1/GAIN_MARGIN, GAIN_MARGIN] (nominal only on workspace.nominal) and delays 0..delay."""
     return coupled_worst(kp, ki, kv, workspace.inverse, h, range(int(delay) + 1),
-                         nominal=workspace.nominal)
+                         nominal=workspace.nominal, velocity_alpha=velocity_alpha)
 
 
-def design_all(workspace, base_period, model_period, delay=DESIGN_DELAY):
+def design_all(workspace, base_period, model_period, delay=DESIGN_DELAY, velocity_alpha=None):
     """Designed gains: {'joint_controller': {kp, ki, kv}, 'model_node': {kp, kv},
     'ctc': {kp, kv}} as lists of 7, rounded to 4 significant digits."""
     def r(x):
         return [float(f'{v:.4g}') for v in x]
     kp, ki, kv = design_coupled(workspace.j_min, workspace.j_max, workspace.inverse,
-                                base_period, delay=delay, nominal=workspace.nominal)
+                                base_period, delay=delay, nominal=workspace.nominal,
+                                velocity_alpha=velocity_alpha)
     m_kp, m_kv, _ = design_model(model_period)
     c_kp, c_kv, _ = design_pd(base_period, delay=delay)
     return {'joint_controller': {'kp': r(kp), 'ki': r(ki), 'kv': r(kv)},

@@ -19,6 +19,7 @@ from exo_rmrctc.core import safety
 from exo_rmrctc.core.controllers import JointController
 from exo_rmrctc.core.controllers import ModelSample
 from exo_rmrctc.core.controllers import ReferenceModel
+from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.timing import Histogram
@@ -233,6 +234,8 @@ class PlantLoop:
         q0, qd0, _ = setup.trajectory.sample_at(0.0)
         self.plant.reset(q0, qd0)
         self.plant.warm_up()
+        self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
+        self.encoder.reset(self.plant.q, self.plant.qd)
         self.command = np.zeros(self.n)
         self.command_bound = 10.0 * float(np.max(p['effort_limit']))
         self.watchdog = safety.Watchdog(p['command_timeout_s'])
@@ -260,6 +263,13 @@ class PlantLoop:
         first = not self.started
         self.started = True
         return first
+
+    def measured(self):
+        """(q, qd) of the state to publish now, as the plant's encoder reads them (call once
+        per published state: the velocity estimate steps with it)."""
+        if self.encoder.exact:
+            return self.plant.q, self.plant.qd
+        return self.encoder.measure(self.plant.q, self.plant.qd)
 
     def state_sent(self, wall_ns):
         """The node published the state at wall_ns (for the latency to its command)."""

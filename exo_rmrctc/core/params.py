@@ -170,6 +170,13 @@ NODES = {
               read_only=True, unit='kg'),
         Param('friction_scale', 'float', 1.0, "plant friction torques / the model's", lo=0,
               hi=100, read_only=True),
+        Param('omega_brk_scale', 'float', 1.0, "plant friction's breakaway velocity / the "
+              "model's (friction_omega_brk)", lo=1e-3, hi=1e3, read_only=True),
+        Param('encoder_bits', 'int', 0, 'absolute encoder resolution: positions are read to '
+              '2 pi / 2^bits (0: exactly)', lo=0, hi=64, read_only=True),
+        Param('velocity_filter_hz', 'float', 0.0, 'velocities estimated from the read '
+              'positions: backward difference through a first-order low-pass of this cutoff '
+              "(0: the plant's exact velocity)", lo=0, hi=1e5, read_only=True, unit='Hz'),
         _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'actuator saturation', lo=0, unit='N m'),
         Param('substeps_min', 'int', 1, 'fewest implicit substeps per base period (more are '
               'taken automatically when the friction needs them)', lo=1, hi=256,
@@ -224,6 +231,14 @@ NODES = {
               'arrays) to the time of playing, so consumers see fresh data', read_only=True),
         Param('start_delay_s', 'float', 5.0, 'wait at most this long for a subscriber on every '
               'topic before the first message', lo=0, hi=600, read_only=True, unit='s'),
+    ),
+    # Offline simulator only: what the graph gets from its host instead.
+    'simulator': (
+        Param('delay_periods', 'int', 0, 'the command computed from the state at step k '
+              'takes effect at step k + delay_periods (0: within the same period)', lo=0,
+              hi=1000, read_only=True),
+        Param('delay_from', 'str', '', 'a real-time bag whose measured state-to-command '
+              'delays are replayed instead of delay_periods', read_only=True),
     ),
     # Offline simulator only: the computed-torque baseline on the plant.
     'ctc': (

@@ -18,6 +18,9 @@ from exo_rmrctc.core.controllers import Rates
 from exo_rmrctc.core.controllers import ReferenceModel
 from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.friction import FrictionModel
+from exo_rmrctc.core.hardware import CommandDelay
+from exo_rmrctc.core.hardware import delays_from_latencies
+from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.params import load_config
@@ -27,7 +30,8 @@ from exo_rmrctc.core.trajectory import load_csv
 from exo_rmrctc.core.trajectory import scenario
 
 __all__ = ['Setup', 'build_setup', 'simulate', 'plant_description', 'CONTROLLERS',
-           'peak_torques', 'trajectory_from', 'model_subject', 'plant_subject']
+           'peak_torques', 'trajectory_from', 'model_subject', 'plant_subject', 'command_delay',
+           'encoder']
 
 CONTROLLERS = ('rmrctc', 'mrctc', 'ctc')
 
@@ -104,8 +108,29 @@ def build_setup(config=None):
         breakaway_ratio=shared['friction_breakaway_ratio'])
     plant = config['plant_simulator']
     rates = Rates(base_period=shared['base_period_s'], model_ratio=shared['model_rate_ratio'])
+    plant_friction = friction.scaled(plant['friction_scale'])
+    if plant['omega_brk_scale'] != 1.0:
+        plant_friction = plant_friction.with_breakaway_velocity(
+            friction.breakaway_velocity * plant['omega_brk_scale'])
     return Setup(config, trajectory, model, LowerLimbModel(plant_subject(plant)), friction,
-                 friction.scaled(plant['friction_scale']), rates)
+                 plant_friction, rates)
+
+
+def command_delay(config):
+    """The CommandDelay of a configuration's simulator section: delay_periods, or the
+    delays measured in the real-time bag delay_from."""
+    sim = config['simulator']
+    if not sim['delay_from']:
+        return CommandDelay(sim['delay_periods'])
+    from exo_rmrctc.io.bag import state_to_command_latencies
+    return CommandDelay(delays_from_latencies(state_to_command_latencies(sim['delay_from']),
+                                              sim['base_period_s']))
+
+
+def encoder(config):
+    """The plant's Encoder (its encoder_bits and velocity_filter_hz)."""
+    p = config['plant_simulator']
+    return Encoder(p['encoder_bits'], p['velocity_filter_hz'], p['base_period_s'])
 
 
 def plant_description(setup):
@@ -133,10 +158,14 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
     q_ref, qd_ref, qdd_ref = setup.trajectory.sample(t)
     res = RunResult.allocate(t, JOINT_NAMES)
     res.q_ref[:], res.qd_ref[:], res.qdd_ref[:] = q_ref, qd_ref, qdd_ref
-    plant_cfg = cfg['plant_simulator']
+    plant_cfg, sim_cfg = cfg['plant_simulator'], cfg['simulator']
     plant = Plant(setup.plant_model, setup.plant_friction, dt, plant_cfg['effort_limit'],
                   plant_cfg['substeps_min'], reference_steps=reference_plant_steps)
     plant.reset(q_ref[0], qd_ref[0])
+    sensor = encoder(cfg)
+    sensor.reset(plant.q, plant.qd)
+    delay = command_delay(cfg)
+    exact_sensor, no_delay = sensor.exact, delay.max_delay == 0
     jc_cfg = cfg['joint_controller']
     ratio = setup.rates.model_ratio if controller == 'rmrctc' else 1
     if controller == 'ctc':
@@ -156,22 +185,24 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
     wall_start_ns = time.time_ns()
     clock = time.perf_counter
     for k in range(n):
+        q_meas, qd_meas = (plant.q, plant.qd) if exact_sensor else sensor.measure(plant.q,
+                                                                                 plant.qd)
         c0 = clock()
         if controller == 'ctc':
-            tau = ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], plant.q, plant.qd)
+            tau = ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], q_meas, qd_meas)
         else:
             if k % ratio == 0:
                 sample = ref_model.step(q_ref[k], qd_ref[k], qdd_ref[k])
                 res.tau_model[k:k + ratio] = sample.tau
                 res.qdd_model[k:k + ratio] = sample.qdd
-            tau = joint.step(t[k], sample, plant.q, plant.qd)
+            tau = joint.step(t[k], sample, q_meas, qd_meas)
             res.q_model[k] = joint.model_position
             res.qd_model[k] = joint.model_velocity
         spent += clock() - c0
         res.q[k] = plant.q
         res.qd[k] = plant.qd
         res.tau_cmd[k] = tau
-        res.tau_friction[k] = plant.step(tau)
+        res.tau_friction[k] = plant.step(tau if no_delay else delay.step(tau))
         res.tau_applied[k] = plant.applied
         substeps = max(substeps, plant.substeps)
     model_calls = (n + ratio - 1) // ratio if controller != 'ctc' else n
@@ -184,7 +215,14 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
         'plant_max_substeps': substeps, 'hold_model': bool(hold_model),
         'model_subject': setup.model.subject.label,
         'plant_subject': setup.plant_model.subject.label,
-        'friction_omega_brk': float(setup.plant_friction.breakaway_velocity[0]),
+        'friction_omega_brk': float(setup.friction.breakaway_velocity[0]),
+        'plant_friction_omega_brk': float(setup.plant_friction.breakaway_velocity[0]),
+        'plant_friction_scale': plant_cfg['friction_scale'],
+        'plant_omega_brk_scale': plant_cfg['omega_brk_scale'],
+        'delay_periods': (f'from {sim_cfg["delay_from"]}' if sim_cfg['delay_from']
+                          else sim_cfg['delay_periods']),
+        'encoder_bits': plant_cfg['encoder_bits'],
+        'velocity_filter_hz': plant_cfg['velocity_filter_hz'],
         'friction_peak_torque_nm': (setup.friction.coulomb
                                     / cfg['/**']['friction_coulomb_ratio']).tolist()
         if cfg['/**']['friction_coulomb_ratio'] > 0 else None,

@@ -33,6 +33,8 @@ from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import tf
 from exo_rmrctc.io.topics import by_name
+from exo_rmrctc.io.topics import COMMANDS
+from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import layout
 from exo_rmrctc.io.topics import MODEL_FIELDS
 from exo_rmrctc.io.topics import offered_qos_yaml
@@ -44,7 +46,7 @@ from exo_rmrctc.io.topics import TF_RATE_HZ
 from exo_rmrctc.io.topics import TF_STATIC
 
 __all__ = ['BagWriter', 'message_definition', 'type_hash', 'write_run', 'read_run',
-           'read_messages', 'recover', 'DEFAULT_CHUNK_SIZE']
+           'read_messages', 'recover', 'state_to_command_latencies', 'DEFAULT_CHUNK_SIZE']
 
 DEFAULT_CHUNK_SIZE = 256 * 1024
 # A reference or model sample older than this many periods of its stream is a gap: no row
@@ -541,6 +543,31 @@ def read_run(path):
     result.meta['rows_without_fresh_reference'] = int(stale.sum())
     result.meta['recording'] = _coverage(recording)
     return result
+
+
+def state_to_command_latencies(path):
+    """The state-to-command latencies (s, one per command) a real-time bag records.
+
+    Each message's publish time is its sender's source timestamp (the clock of the host it
+    ran on), so a command's latency is its publish time minus that of the newest
+    /joint_states published before it: the time from the plant sending a state to the
+    joint controller sending the command it computed. Bags on simulated time (offline,
+    lockstep) have no such delays: ValueError.
+    """
+    _meta, recording = _read_metadata(path)
+    if recording.get('clock') != 'wall':
+        raise ValueError(f'delays come from a real-time bag only (clock: '
+                         f'{recording.get("clock", "offline")!r} in {path})')
+    sent = {JOINT_STATES: [], COMMANDS: []}
+    for topic, _type, _log, pub_ns, _data in read_messages(path, topics=list(sent)):
+        sent[topic].append(pub_ns)
+    states = np.sort(np.asarray(sent[JOINT_STATES], dtype=np.int64))
+    commands = np.sort(np.asarray(sent[COMMANDS], dtype=np.int64))
+    newest = np.searchsorted(states, commands, side='right') - 1
+    answered = newest >= 0
+    if not answered.any():
+        raise ValueError(f'no command after a state in {path} (commands: {commands.size})')
+    return (commands[answered] - states[newest[answered]]) * 1e-9
 
 
 def _coverage(recording):

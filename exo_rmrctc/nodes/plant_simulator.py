@@ -114,8 +114,8 @@ class PlantSimulator(Node):
             self.publish_step()
 
     def publish_state(self, stamp_ns):
-        plant = self.loop.plant
-        data = self.state_codec.encode(stamp_ns, plant.q, plant.qd, plant.applied)
+        q, qd = self.loop.measured()
+        data = self.state_codec.encode(stamp_ns, q, qd, self.loop.plant.applied)
         self.loop.state_sent(time.time_ns())
         self.state_pub.publish(data)
 

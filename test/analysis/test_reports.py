@@ -60,17 +60,27 @@ def test_simulate_command_writes_bag_summary_and_figures(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_robustness_study_on_two_processes(tmp_path):
-    cases = [c for c in robustness.sweep_cases() if c[1] in ('150 lb', '200 lb', '50 in',
-                                                           '75 in', '0 kg', '5 kg')]
-    study = robustness.run_study(scenario='simultaneous', processes=2, progress=False,
-                                 cases=cases)
-    assert {s: len(v) for s, v in study.errors.items()} == {'weight': 2, 'height': 2,
-                                                            'payload': 2}
-    for sweep in robustness.SWEEPS:
-        med, std, bound = study.stats(sweep)
-        np.testing.assert_allclose(bound, np.abs(med) + 3 * std)
-        assert np.all(std > 0)
+    # every sweep of the study on both scenarios, two cases each, from the ideal set
+    keep = ('150 lb', '200 lb', '50 in', '75 in', '0 kg', '5 kg', 'x0.5', 'x1.5', '1 periods',
+            '4 periods')
+    cases = [c for c in robustness.sweep_cases() if c[1] in keep]
+    study = robustness.run_study(processes=2, progress=False, cases=cases)
+    assert study.scenarios == robustness.SCENARIOS
+    for scenario in robustness.SCENARIOS:
+        assert {s: len(v) for s, v in study.errors[scenario].items()} == {
+            s: 2 for s in robustness.SWEEPS}
+        for sweep in robustness.SWEEPS:
+            med, std, bound = study.stats(scenario, sweep)
+            np.testing.assert_allclose(bound, np.abs(med) + 3 * std)
+            assert np.all(std > 0)
+    # each case changed its factor only: the delay sweep's plant is the base plant
+    delays = study.errors['simultaneous']['delay']
+    assert not np.array_equal(delays['1 periods'], delays['4 periods'])
     md = study.table_markdown()
-    assert md.count('\n| ') == 1 + 3 * 7
-    assert study.table_csv().count('\n') == 1 + 3 * 7
-    assert histograms(study, tmp_path).stat().st_size > 10_000
+    assert md.count('\n| ') == 2 * (1 + 7)
+    assert md.count('(over)') == sum(
+        int(b > p) for sc in robustness.SCENARIOS for sw, paper in
+        robustness.PAPER_TABLE7_BOUND_DEG.items()
+        for b, p in zip(study.stats(sc, sw)[2], paper))
+    assert study.table_csv().count('\n') == 1 + 2 * 5 * 7
+    assert all(p.stat().st_size > 10_000 for p in histograms(study, tmp_path))

@@ -75,6 +75,42 @@ def test_coupled_model_matches_the_controllers_on_a_coupled_inertia(delay):
         np.testing.assert_allclose(x[7:14], w, atol=1e-10)
 
 
+@pytest.mark.parametrize('delay', [0, 1, 3])
+def test_filtered_velocity_model_matches_encoder_delay_and_controllers(delay):
+    # The realistic loop: positions read by core.hardware.Encoder with its velocity estimate
+    # (no quantisation, so the loop is linear), the commands through CommandDelay, all seven
+    # controllers on one exact zero-order-hold inertia: coupled_closed_loop step for step.
+    from exo_rmrctc.core.dynamics import LowerLimbModel
+    from exo_rmrctc.core.hardware import CommandDelay
+    from exo_rmrctc.core.hardware import Encoder
+    h = 1e-3
+    m_inv = np.linalg.inv(LowerLimbModel(Subject.paper()).mass_matrix(
+        np.radians([10, 30, 5, 40, 5, 10, 5])))
+    kp, ki, kv = (DESIGNED_REALTIME['joint_controller'][k] for k in ('kp', 'ki', 'kv'))
+    encoder = Encoder(0, 150.0, h)
+    a = gains.coupled_closed_loop(kp, ki, kv, m_inv, h, delay, velocity_alpha=encoder.alpha)
+    p = np.linspace(-0.01, 0.01, 7)
+    w = np.zeros(7)
+    x = np.zeros(a.shape[0])
+    x[:7] = x[21:28] = p                          # at rest off the model: p_prev = p, v = 0
+    encoder.reset(p, w)
+    commands = CommandDelay(delay)
+    jc = JointController(kp, ki, kv, [1e9] * 7, h)
+    zero = np.zeros(7)
+    sample = ModelSample(0.0, zero, zero, zero, zero)
+    for k in range(300):
+        u = jc.step(0.0, sample, *encoder.measure(p, w))
+        applied = commands.step(u)
+        if k < delay:
+            applied = zero          # the matrix starts with no held commands; CommandDelay
+            #                         holds its first one (brakes), which the test skips
+        acc = m_inv @ applied
+        p, w = p + h * w + 0.5 * h * h * acc, w + h * acc
+        x = a @ x
+        np.testing.assert_allclose(x[:7], p, atol=1e-12)
+        np.testing.assert_allclose(x[7:14], w, atol=1e-10)
+
+
 def test_per_joint_stability_does_not_imply_coupled_stability(workspace):
     # The previous real-time gains: designed joint by joint for 8 periods of delay, every
     # joint's loop stable with a gain margin of 2 - and the coupled loop unstable at nominal

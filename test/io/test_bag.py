@@ -58,3 +58,38 @@ def test_another_reader_reads_the_bag(tmp_path, run):
     model = first['/exo/model_state']
     assert model.layout.data_offset == 1 and model.layout.dim[1].label == 'joint'
     np.testing.assert_allclose(model.data[1:8], run.q_model[0])
+
+
+def test_state_to_command_latencies_of_a_real_time_bag(tmp_path):
+    # states every 1 ms and commands 0.2 ms after (0.3 ms, and 2.5 ms after one stall):
+    # each latency is the command's publish time minus the newest state's before it
+    from exo_rmrctc.core.hardware import delays_from_latencies
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.io.bag import BagWriter
+    from exo_rmrctc.io.bag import state_to_command_latencies
+    from exo_rmrctc.io.topics import COMMANDS
+    from exo_rmrctc.io.topics import JOINT_STATES
+    names = [f'j{i}' for i in range(7)]
+    path = tmp_path / 'rt.mcap'
+    t0 = 1_800_000_000_000_000_000
+    lat_us = [200, 300, 2500, 200]
+    with BagWriter(path) as bag:
+        bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
+        bag.add_topic(COMMANDS, 'std_msgs/msg/Float64MultiArray')
+        bag.add_metadata('exo_rmrctc_recording', {'clock': 'wall'})
+        for k, lat in enumerate(lat_us):
+            stamp = t0 + k * 4_000_000
+            bag.write(JOINT_STATES, cdr.encode_joint_state(stamp, names, [0.0] * 7, [0.0] * 7,
+                                                           [0.0] * 7), stamp + 50_000, stamp)
+            bag.write(COMMANDS, cdr.encode_float64_multi_array([0.0] * 7),
+                      stamp + lat * 1000 + 50_000, stamp + lat * 1000)
+    lat = state_to_command_latencies(path)
+    np.testing.assert_allclose(lat, np.array(lat_us) * 1e-6, atol=1e-12)
+    np.testing.assert_array_equal(delays_from_latencies(lat, 1e-3), [1, 1, 3, 1])
+
+
+def test_latencies_need_a_real_time_bag(tmp_path, run):
+    from exo_rmrctc.io.bag import state_to_command_latencies
+    write_run(run, tmp_path / 'offline.mcap')
+    with pytest.raises(ValueError, match='real-time bag'):
+        state_to_command_latencies(tmp_path / 'offline.mcap')

@@ -1,0 +1,126 @@
+"""What real hardware puts between the controller and the leg: a command that takes effect
+some periods after the state it answers, and positions read by an absolute encoder with the
+velocity estimated from them.
+
+Both are small stateful objects stepped once per base period, used by the offline simulator
+(and the encoder by the plant simulator node), so that offline runs meet the conditions a
+controller meets on an exoskeleton.
+"""
+import math
+
+import numpy as np
+
+__all__ = ['Encoder', 'CommandDelay', 'delays_from_latencies']
+
+
+class Encoder:
+    """Absolute encoder of `bits` per revolution and a velocity estimate from its readings.
+
+    bits : 0 reads the position exactly; else positions are rounded to 2 pi / 2^bits rad.
+    velocity_filter_hz : 0 takes the velocity exactly from the plant (a simulation
+        idealisation); else the velocity is the backward difference of the read positions,
+        (q_k - q_k-1) / dt, through a first-order low-pass of this cutoff, discretised
+        exactly for a held input: v_k = v_k-1 + a (diff_k - v_k-1), a = 1 - exp(-2 pi f dt).
+        The analysis of the sampled loops models the same filter (core/gains.py).
+    dt : s, the period at which measure() is called.
+    """
+
+    def __init__(self, bits, velocity_filter_hz, dt):
+        if bits < 0 or bits > 64:
+            raise ValueError(f'bits must be 0 (exact) or 1..64 (bits: {bits})')
+        if velocity_filter_hz < 0:
+            raise ValueError(f'velocity_filter_hz must be >= 0 (velocity_filter_hz: '
+                             f'{velocity_filter_hz})')
+        self.resolution = 2.0 * math.pi / 2.0 ** bits if bits else 0.0     # rad
+        self.cutoff_hz = float(velocity_filter_hz)
+        self.dt = float(dt)
+        self.alpha = filter_alpha(self.cutoff_hz, self.dt)
+        self._q = None
+        self._v = None
+
+    @property
+    def exact(self):
+        return self.resolution == 0.0 and self.cutoff_hz == 0.0
+
+    def reset(self, q, qd):
+        """Start from a pose (rad) and velocity (rad/s), as if read for a long time."""
+        self._q = self.position(np.asarray(q, dtype=float))
+        self._v = np.asarray(qd, dtype=float).copy()
+
+    def position(self, q):
+        if self.resolution == 0.0:
+            return np.array(q, dtype=float)
+        return np.round(np.asarray(q) / self.resolution) * self.resolution
+
+    def measure(self, q, qd):
+        """One period's reading of the plant's q (rad), qd (rad/s): (q read, qd estimated)."""
+        q_read = self.position(q)
+        if self.cutoff_hz == 0.0:
+            self._q = q_read
+            return q_read, np.array(qd, dtype=float)
+        if self._q is None:
+            self.reset(q, qd)
+        diff = (q_read - self._q) / self.dt
+        self._v = self._v + self.alpha * (diff - self._v)
+        self._q = q_read
+        return q_read, self._v.copy()
+
+
+def filter_alpha(cutoff_hz, dt):
+    """The first-order low-pass update gain a of Encoder (1: no filtering)."""
+    return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt) if cutoff_hz > 0 else 1.0
+
+
+class CommandDelay:
+    """Commands taking effect some base periods after the state they were computed from.
+
+    delays : a fixed number of periods (int >= 0), or a sequence of per-command delays
+        (periods, each >= 0) replayed in order and from the start again when it runs out.
+    A command computed at step k from the state at t_k takes effect at step k + d_k and stays
+    until a command computed later takes effect; one that is overtaken by a later command
+    before it takes effect never acts (as when two arrive in one period). Before the first
+    command takes effect the first command is held, as brakes hold the leg before start.
+    """
+
+    def __init__(self, delays):
+        if np.ndim(delays) == 0:
+            delays = [delays]
+        delays = np.asarray(delays)
+        if delays.size == 0 or not np.all(np.isfinite(delays)) or delays.min() < 0 \
+                or np.any(delays != np.round(delays)):
+            raise ValueError(f'delays must be integers >= 0 (delays: {delays[:8].tolist()})')
+        self.delays = delays.astype(int)
+        self.max_delay = int(self.delays.max())
+        self._k = 0
+        self._pending = []           # (effective step, computed step, command)
+        self._current = None
+        self._current_k = -1
+
+    def step(self, command):
+        """The command computed now (N m, copied); returns the one that acts over this
+        period."""
+        d = int(self.delays[self._k % len(self.delays)])
+        self._pending.append((self._k + d, self._k, np.array(command, dtype=float)))
+        if self._current is None:
+            self._current = self._pending[0][2]
+        keep = []
+        for effective, computed, tau in self._pending:
+            if effective <= self._k:
+                if computed > self._current_k:
+                    self._current, self._current_k = tau, computed
+            elif computed > self._current_k:
+                keep.append((effective, computed, tau))
+        self._pending = keep
+        self._k += 1
+        return self._current
+
+
+def delays_from_latencies(latencies_s, dt):
+    """Measured state-to-command latencies (s) as delays in periods for CommandDelay: a
+    command that arrives after its state is applied at the first period boundary after it,
+    so a latency in (0, dt] is one period, (dt, 2 dt] two, and so on."""
+    lat = np.asarray(latencies_s, dtype=float)
+    lat = lat[np.isfinite(lat) & (lat >= 0)]
+    if lat.size == 0:
+        raise ValueError('latencies must hold at least one finite value >= 0 (latencies: [])')
+    return np.maximum(1, np.ceil(lat / dt - 1e-9)).astype(int)
