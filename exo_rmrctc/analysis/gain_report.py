@@ -13,7 +13,8 @@ def workspace(setup):
     configured trajectory and both protocol scenarios."""
     trajectories = [setup.trajectory, scenario('sequential'), scenario('simultaneous')]
     return gains.design_workspace(setup.model.subject, trajectories,
-                                  poses=gains.range_of_motion_poses())
+                                  poses=gains.range_of_motion_poses(),
+                                  weighting=setup.config['joint_controller']['pid_inertia'])
 
 
 def velocity_alpha(config):

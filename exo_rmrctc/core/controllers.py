@@ -65,13 +65,15 @@ class Rates:
 
 @dataclass
 class ModelSample:
-    """What loop 1 hands loop 2 at each tick: time (s), q, qd, qdd (rad...), tau_M (N m)."""
+    """What loop 1 hands loop 2 at each tick: time (s), q, qd, qdd (rad...), tau_M (N m), and
+    with an inertia-weighted PID the model's mass matrix M(q_M) (7, 7) kg m^2."""
 
     t: float
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
     tau: np.ndarray
+    mass: np.ndarray = None
 
 
 def _gain(name, value):
@@ -88,13 +90,15 @@ class ReferenceModel:
     kp, kv : (7,) 1/s^2, 1/s
     period : s
     include_coriolis : False for RMRCTC (Eq 54's model), True for MRCTC
+    with_mass : also hand M(q_M) to loop 2 (for an inertia-weighted PID)
     """
 
-    def __init__(self, model, kp, kv, period, include_coriolis=False):
+    def __init__(self, model, kp, kv, period, include_coriolis=False, with_mass=False):
         self.model = model
         self.kp, self.kv = _gain('kp', kp), _gain('kv', kv)
         self.period = float(period)
         self.include_coriolis = bool(include_coriolis)
+        self.with_mass = bool(with_mass)
         self.reset(np.zeros(N_JOINTS))
 
     def reset(self, q0, qd0=None, t0=0.0):
@@ -115,7 +119,8 @@ class ReferenceModel:
         # Newton-Euler with qd = 0 gives M a + G exactly; with qd it adds V.
         qd_for_v = self.qd if self.include_coriolis else np.zeros(N_JOINTS)
         rigid_body.inverse_dynamics(self.model.params, self.q, qd_for_v, a, 1.0, tau)
-        sample = ModelSample(self.t, self.q.copy(), self.qd.copy(), a, tau)
+        sample = ModelSample(self.t, self.q.copy(), self.qd.copy(), a, tau,
+                             self.model.mass_matrix(self.q) if self.with_mass else None)
         h = self.period
         self.q = self.q + self.qd * h + 0.5 * a * h * h
         self.qd = self.qd + a * h
@@ -158,6 +163,50 @@ def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp,
             integral[j] = i_new
 
 
+@njit(cache=True)
+def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, kp, ki,
+                                kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
+    """Eq 54 with the PID's output an acceleration through the model's mass matrix:
+    tau_P = tau_M + tau_f + M_hat (K_P e + K_I int(e) + K_V e_dot). Rows of out as in
+    _joint_controller_kernel; a joint's integral holds while its torque saturates in the
+    direction its error pushes."""
+    n = mq.shape[0]
+    for j in range(n):
+        out[1, j] = mq[j] + mqd[j] * dt_since_tick + 0.5 * mqdd[j] * dt_since_tick ** 2
+        out[2, j] = mqd[j] + mqdd[j] * dt_since_tick
+    slope = np.empty(n)
+    if fric_on:
+        friction_kernel(out[2], t_brk, t_c, w_brk, f, out[3], slope)
+    else:
+        for j in range(n):
+            out[3, j] = 0.0
+    acc = np.empty(n)
+    i_new = np.empty(n)
+    for j in range(n):
+        e = out[1, j] - q_p[j]
+        i_new[j] = integral[j] + e * dt
+        acc[j] = kp[j] * e + ki[j] * i_new[j] + kv[j] * (out[2, j] - qd_p[j])
+    for j in range(n):
+        u = tau_m[j] + out[3, j]
+        for k in range(n):
+            u += mass[j, k] * acc[k]
+        e = out[1, j] - q_p[j]
+        out[4, j] = 0.0
+        if u > limit[j]:
+            out[0, j] = limit[j]
+            out[4, j] = 1.0
+            if e < 0.0:
+                integral[j] = i_new[j]
+        elif u < -limit[j]:
+            out[0, j] = -limit[j]
+            out[4, j] = 1.0
+            if e > 0.0:
+                integral[j] = i_new[j]
+        else:
+            out[0, j] = u
+            integral[j] = i_new[j]
+
+
 class JointController:
     """Loop 2: the fast PID of Eq 54 on (model - plant), with tau_M and tau_f feed-forward.
 
@@ -167,10 +216,15 @@ class JointController:
     friction : FrictionModel for tau_f, or None (MRCTC: no friction feed-forward)
     hold : use the model tick's values unchanged until the next tick instead of the model's
         own motion over the period (the alternative docs/results.md measures; not the default)
+    inertia_weighted : the PID's output is an acceleration (gains 1/s^2, 1/s^3, 1/s) that
+        the model tick's mass matrix turns into torque (samples must carry `mass`): the
+        loop then sees about the same unit inertia at every pose (docs/results.md)
     """
 
-    def __init__(self, kp, ki, kv, effort_limit, dt, friction=None, hold=False):
+    def __init__(self, kp, ki, kv, effort_limit, dt, friction=None, hold=False,
+                 inertia_weighted=False):
         self.hold = bool(hold)
+        self.inertia_weighted = bool(inertia_weighted)
         self.kp, self.ki, self.kv = _gain('kp', kp), _gain('ki', ki), _gain('kv', kv)
         self.effort_limit = _gain('effort_limit', effort_limit)
         self.dt = float(dt)
@@ -197,6 +251,15 @@ class JointController:
         """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""
         t_brk, t_c, w_brk, f = self._fric
         since_tick = 0.0 if self.hold else t - sample.t
+        if self.inertia_weighted:
+            if sample.mass is None:
+                raise ValueError('an inertia-weighted PID needs the model mass matrix in '
+                                 'each sample (mass: None)')
+            _weighted_controller_kernel(
+                since_tick, sample.q, sample.qd, sample.qdd, sample.tau, sample.mass, q_p,
+                qd_p, self.kp, self.ki, self.kv, self.effort_limit, self.dt,
+                self.friction is not None, t_brk, t_c, w_brk, f, self.integral, self.out)
+            return self.out[0]
         _joint_controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
                                  q_p, qd_p, self.kp, self.ki, self.kv, self.effort_limit,
                                  self.dt, self.friction is not None, t_brk, t_c, w_brk, f,

@@ -382,12 +382,15 @@ def range_of_motion_poses(levels=3):
     return [np.array([0.0, *combo]) for combo in itertools.product(*axes)]
 
 
-def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25, poses=()):
+def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25, poses=(),
+                     weighting='none'):
     """Workspace of the distinct poses the trajectories visit (every step_s) and `poses`, for
     the model subject, the model subject carrying payload_kg at the foot, and the corners of
     Table 6 (150-200 lb x 50-75 in). The gain margin covers model error on the subject the
     controller is tuned for (and its payload); the other subjects' coupled loops must be
-    stable at nominal gains (docs/gains.md)."""
+    stable at nominal gains (docs/gains.md).
+    weighting : 'none', the PID's torque drives M(q); 'model', the PID's acceleration goes
+        through the model's mass matrix first, so the loop's inertia is M_model(q)^-1 M(q)."""
     from exo_rmrctc.core.anthropometry import Subject
     from exo_rmrctc.core.dynamics import LowerLimbModel
     subjects = [model_subject, model_subject.with_payload(payload_kg)]
@@ -401,8 +404,21 @@ def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25, p
             seen.add(q.tobytes())
             unique.append(q)
     models = [LowerLimbModel(s) for s in subjects]
-    workspace = Workspace([m.mass_matrix(q) for m in models for q in unique],
+    matrices = [m.mass_matrix(q) for m in models for q in unique]
+    if weighting == 'model':
+        own = [models[0].mass_matrix(q) for q in unique]
+        matrices = [np.linalg.solve(own[i % len(unique)], m) for i, m in enumerate(matrices)]
+    elif weighting != 'none':
+        raise ValueError(f"weighting must be 'none' or 'model' (weighting: {weighting!r})")
+    workspace = Workspace(matrices,
                           nominal=tuple(range(2 * len(unique), len(models) * len(unique))))
+    if weighting == 'model':
+        # M_model^-1 M is similar to a symmetric positive matrix: its eigenvalues, not its
+        # diagonal (which can go negative between unlike subjects), bound what each joint's
+        # loop sees
+        eig = np.concatenate([np.linalg.eigvals(m).real for m in matrices])
+        workspace.j_min = np.full(7, eig.min())
+        workspace.j_max = np.full(7, eig.max())
     workspace.poses = unique                     # case i: subject i // n, pose i % n
     workspace.subjects = [s.label for s in subjects]
     return workspace

@@ -53,6 +53,11 @@ class ControllerLoop:
     """
 
     def __init__(self, p, friction=None):
+        if p['pid_inertia'] != 'none':
+            # /exo/model_state carries no mass matrix: the weighted PID is offline only
+            raise ValueError(f"parameter pid_inertia: must be 'none' in the graph; 'model' "
+                             f"runs in the offline simulator only (pid_inertia: "
+                             f"{p['pid_inertia']!r})")
         self.names = list(p['joints'])
         self.n = len(self.names)
         self.lockstep = bool(p['lockstep'])

@@ -141,6 +141,10 @@ NODES = {
         _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'command saturation (anti-windup)', lo=0,
             unit='N m'),
         Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54)'),
+        Param('pid_inertia', 'str', 'none', "'none': Eq 54's PID torque; 'model': the PID "
+              "gives an acceleration (kp 1/s^2, ki 1/s^3, kv 1/s) times the model's mass "
+              'matrix at its latest tick (offline simulator; docs/results.md)',
+              choices=('none', 'model'), read_only=True),
         Param('max_state_age_s', 'float', 0.02, 'real time: a joint state older than this '
               '(its stamp against this node clock) is dropped as stale', lo=1e-4, hi=1,
               read_only=True, unit='s'),

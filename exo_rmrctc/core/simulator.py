@@ -173,13 +173,16 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
                              jc_cfg['effort_limit'])
     else:
         mcfg = cfg['model_node']
+        weighted = jc_cfg['pid_inertia'] == 'model'
         ref_model = ReferenceModel(setup.model, mcfg['kp'], mcfg['kv'], ratio * dt,
-                                   include_coriolis=(controller == 'mrctc'))
+                                   include_coriolis=(controller == 'mrctc'
+                                                     or mcfg['include_coriolis']),
+                                   with_mass=weighted)
         ref_model.reset(q_ref[0], qd_ref[0], t[0])
         use_ff = controller == 'rmrctc' and jc_cfg['friction_feedforward']
         joint = JointController(jc_cfg['kp'], jc_cfg['ki'], jc_cfg['kv'], jc_cfg['effort_limit'],
                                 dt, friction=setup.friction if use_ff else None,
-                                hold=hold_model)
+                                hold=hold_model, inertia_weighted=weighted)
     spent = 0.0
     substeps = 0
     wall_start_ns = time.time_ns()

@@ -111,6 +111,34 @@ def test_filtered_velocity_model_matches_encoder_delay_and_controllers(delay):
         np.testing.assert_allclose(x[7:14], w, atol=1e-10)
 
 
+def test_inertia_weighted_model_matches_the_weighted_controllers():
+    # pid_inertia 'model': the PID's acceleration through the model's M_hat, on a plant of
+    # another subject (M): the loop coupled_closed_loop sees is M^-1 M_hat, step for step
+    from exo_rmrctc.core.dynamics import LowerLimbModel
+    h, q = 1e-3, np.radians([10, 30, 5, 40, 5, 10, 5])
+    m_hat = LowerLimbModel(Subject.paper()).mass_matrix(q)
+    m = LowerLimbModel(Subject.from_weight_height(weight_lb=190, height_in=72).with_payload(
+        2.0)).mass_matrix(q)
+    kp, ki, kv = [6855.0] * 7, [93140.0] * 7, [168.2] * 7
+    a = gains.coupled_closed_loop(kp, ki, kv, np.linalg.solve(m, m_hat), h, 1)
+    p, w = np.linspace(-0.01, 0.01, 7), np.zeros(7)
+    x = np.zeros(a.shape[0])
+    x[:7] = p
+    jc = JointController(kp, ki, kv, [1e9] * 7, h, inertia_weighted=True)
+    zero = np.zeros(7)
+    sample = ModelSample(0.0, zero, zero, zero, zero, m_hat)
+    held = zero
+    for _ in range(300):
+        u = jc.step(0.0, sample, p, w).copy()
+        acc = np.linalg.solve(m, held)
+        p, w = p + h * w + 0.5 * h * h * acc, w + h * acc
+        held = u
+        x = a @ x
+        np.testing.assert_allclose(x[:7], p, atol=1e-12)
+    with pytest.raises(ValueError, match='mass matrix'):
+        jc.step(0.0, ModelSample(0.0, zero, zero, zero, zero), p, w)
+
+
 def test_per_joint_stability_does_not_imply_coupled_stability(workspace):
     # The previous real-time gains: designed joint by joint for 8 periods of delay, every
     # joint's loop stable with a gain margin of 2 - and the coupled loop unstable at nominal

@@ -164,7 +164,7 @@ def _lockstep_run(setup, config, steps, estop_at=None):
             ref = setup.trajectory.sample_at(t_ns * 1e-9)
             for tick_ns, s in model.on_reference(np.concatenate([[t_ns * 1e-9], *ref]), 0.0)[0]:
                 ctrl.on_model(np.concatenate([[tick_ns * 1e-9], s.q, s.qd, s.qdd, s.tau]))
-        command, _ = ctrl.on_state(t_ns, None, plant.plant.q, plant.plant.qd, 0)
+        command, _ = ctrl.on_state(t_ns, None, *plant.measured(), 0)
         assert plant.on_command(command[1], 0, 0.0) == (None, k)
     return plant, np.array(qs)
 
@@ -175,6 +175,24 @@ def test_lockstep_loops_equal_the_offline_simulator():
     _plant, qs = _lockstep_run(setup, config, 500)
     offline = simulate(build_setup(_config(False)), 'rmrctc', duration=0.499)
     np.testing.assert_allclose(qs, offline.q[:500], atol=1e-12, rtol=0)
+
+
+def test_lockstep_loops_with_encoders_equal_the_offline_simulator():
+    # the plant loop reads its state through the same encoder and velocity estimate as the
+    # offline simulator does
+    sensors = {'encoder_bits': 12, 'velocity_filter_hz': 100.0}
+    config = _config(True, **sensors)
+    _plant, qs = _lockstep_run(build_setup(config), config, 500)
+    offline = simulate(build_setup(_config(False, **sensors)), 'rmrctc', duration=0.499)
+    exact = simulate(build_setup(_config(False)), 'rmrctc', duration=0.499)
+    np.testing.assert_allclose(qs, offline.q[:500], atol=1e-12, rtol=0)
+    assert np.abs(offline.q - exact.q).max() > 1e-5
+
+
+def test_the_graph_refuses_the_offline_only_weighted_pid(setup):
+    config = load_config(overrides={'joint_controller': {'pid_inertia': 'model'}})
+    with pytest.raises(ValueError, match='pid_inertia'):
+        ControllerLoop(config['joint_controller'], setup.friction)
 
 
 def test_plant_estop_in_lockstep_applies_the_safe_torque_from_that_step():
