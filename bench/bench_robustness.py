@@ -4,8 +4,9 @@
    payload, friction scale, delay; the realistic set) as a child process --runs times:
    median wall time, peak resident memory of the parent and of the largest worker.
 2. Monte Carlo: --samples samples (both scenarios each) on 2 local processes and on a Dask
-   LocalCluster of 2 single-threaded worker processes, one after the other in one run:
-   samples per second each, and the time 1000 samples would take at that rate.
+   LocalCluster of 2 single-threaded worker processes (with Dask's profiler on, its default,
+   and off), one after the other in one run: samples per second each, and the time 1000
+   samples would take at that rate.
 Usage: python bench/bench_robustness.py [--runs 3] [--samples 20]
 """
 import argparse
@@ -44,6 +45,7 @@ def study(runs):
 
 
 def monte_carlo(samples):
+    import dask
     from distributed import LocalCluster
 
     from exo_rmrctc.analysis import robustness
@@ -57,15 +59,19 @@ def monte_carlo(samples):
         robustness.monte_carlo(f'{out}/local.jsonl', samples, path, processes=2,
                                progress=False)
         rates['local processes'] = samples / (time.perf_counter() - start)
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster:
-            robustness.monte_carlo(f'{out}/warm_dask.jsonl', 2, path,
-                                   scheduler=cluster.scheduler_address, progress=False,
-                                   duration=0.2)
-            start = time.perf_counter()
-            robustness.monte_carlo(f'{out}/dask.jsonl', samples, path,
-                                   scheduler=cluster.scheduler_address, progress=False)
-            rates['Dask LocalCluster'] = samples / (time.perf_counter() - start)
+        for profile in (True, False):
+            # Dask's statistical profiler samples every worker thread's stack every 10 ms
+            with dask.config.set({'distributed.worker.profile.enabled': profile}), \
+                    LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                 dashboard_address=None) as cluster:
+                address = cluster.scheduler_address
+                robustness.monte_carlo(f'{out}/warm_dask{profile}.jsonl', 2, path,
+                                       scheduler=address, progress=False, duration=0.2)
+                start = time.perf_counter()
+                robustness.monte_carlo(f'{out}/dask{profile}.jsonl', samples, path,
+                                       scheduler=address, progress=False)
+                name = 'Dask LocalCluster, profiler ' + ('on (default)' if profile else 'off')
+                rates[name] = samples / (time.perf_counter() - start)
     for name, rate in rates.items():
         print(f'Monte Carlo on {name} (2 workers): {rate:.3f} samples/s; 1000 samples in '
               f'{1000 / rate / 60:.1f} min (target <= 10 min)')
@@ -76,7 +82,8 @@ def main():
     parser.add_argument('--runs', type=int, default=3)
     parser.add_argument('--samples', type=int, default=20)
     args = parser.parse_args()
-    study(args.runs)
+    if args.runs:
+        study(args.runs)
     monte_carlo(args.samples)
 
 

@@ -90,9 +90,7 @@ def cmd_gains(args):
     import yaml
 
     from exo_rmrctc.analysis import gain_report
-    if args.config is not None and args.conditions is not None:
-        raise SystemExit('error: a configuration file and --conditions are alternatives')
-    config = _config(args.config if args.config is not None else _conditions_path(args))
+    config = _config(_conditions_path(args))
     if args.design:
         doc = {node: {'ros__parameters': values}
                for node, values in gain_report.designed(config, args.delay).items()}
@@ -141,14 +139,14 @@ def _condition_overrides(args):
 
 
 def _conditions_path(args):
-    """The parameter file a command starts from: --config, else the --conditions set
-    (realistic: config/realistic.yaml; ideal: the built-in defaults)."""
-    if args.config is not None:
-        if args.conditions is not None:
-            raise SystemExit('error: --config and --conditions are alternatives')
-        return args.config
-    return _packaged_config('realistic.yaml') if (args.conditions or 'realistic') == \
-        'realistic' else None
+    """The parameter files a command layers: the --conditions set (realistic:
+    config/realistic.yaml; ideal: the built-in defaults) and the --config files on top; with
+    --config alone, just those files."""
+    files = list(args.config or [])
+    conditions = args.conditions or ('realistic' if not files else None)
+    if conditions == 'realistic':
+        files.insert(0, _packaged_config('realistic.yaml'))
+    return files or None
 
 
 def _conditions_config(args, shared=None):
@@ -159,9 +157,12 @@ def _conditions_config(args, shared=None):
 
 def _add_plant_args(p, offline=True):
     """The condition flags: who the plant is, its friction, its sensors; offline also the
-    command delay and the condition set to start from."""
-    p.add_argument('--config', help='parameter YAML (default: the --conditions set)')
+    command delay, the condition set to start from and layered --config files (the graph's
+    commands keep their own --config and real delays)."""
     if offline:
+        p.add_argument('--config', action='append',
+                       help='parameter YAML; repeat to layer files, a later one winning '
+                            '(default: the --conditions set; with --conditions, on top of it)')
         p.add_argument('--conditions', choices=CONDITIONS,
                        help='realistic (default: config/realistic.yaml, docs/results.md) or '
                             "ideal (the built-in defaults: the plant is the controller's "
@@ -277,21 +278,49 @@ def cmd_compare(args):
     return 0
 
 
+def cmd_results(args):
+    import pathlib
+
+    from exo_rmrctc.analysis import results
+    start = time.perf_counter()
+    blocks = results.generate(processes=args.processes, progress=not args.quiet)
+    wall = time.perf_counter() - start
+    path = pathlib.Path(args.check or args.update) if (args.check or args.update) else None
+    if path is None:
+        for name in results.BLOCKS:
+            print(f'<!-- generated: {name} -->\n{blocks[name]}\n<!-- end: {name} -->\n')
+    elif args.update:
+        path.write_text(results.update(path.read_text(), blocks))
+        print(f'updated {path} ({len(blocks)} blocks, {wall:.0f} s)')
+    else:
+        differ = results.stale(path.read_text(), blocks)
+        if differ:
+            print(f'{path}: stale blocks: {", ".join(differ)} (exo-rmrctc results --update '
+                  f'{path})')
+            return 1
+        print(f'{path}: every generated block is current ({wall:.0f} s)')
+    return 0
+
+
 def _graph_config(args):
     """(config, duration) of a graph run: --config or the built-in defaults (real time:
-    config/realtime.yaml), with the scenario and the clock asked for."""
+    config/realtime.yaml), with the scenario, the clock and the plant's condition flags
+    asked for."""
     from exo_rmrctc.core.simulator import trajectory_from
     shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
     config_path = args.config
     if config_path is None and not args.sim_time:
         # real time on a shared host: gains designed for commands up to 4 periods late
         config_path = _packaged_config('realtime.yaml')
-    config = _config(config_path, {'/**': shared})
+    overrides = _condition_overrides(args)
+    overrides['/**'].update(shared)
+    config = _config(config_path, overrides)
     duration = args.duration
     if duration is None:
         duration = trajectory_from(config['/**']).duration + (0.0 if args.sim_time else 0.5)
     if args.sim_time:
-        config = _config(config_path, {'/**': shared, 'plant_simulator': {'duration_s': duration}})
+        overrides['plant_simulator']['duration_s'] = duration
+        config = _config(config_path, overrides)
     return config, duration
 
 
@@ -438,7 +467,9 @@ def build_parser():
     p.add_argument('-o', '--output', help='file to write (default: stdout)')
     p.set_defaults(func=cmd_urdf)
     p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
-    p.add_argument('config', nargs='?', help='parameter YAML (default: the --conditions set)')
+    p.add_argument('config', nargs='*',
+                   help='parameter YAML files, layered (default: the --conditions set; with '
+                        '--conditions, on top of it)')
     p.add_argument('--conditions', choices=CONDITIONS,
                    help='realistic (default: config/realistic.yaml) or ideal (built-in defaults)')
     p.add_argument('--design', action='store_true',
@@ -484,6 +515,14 @@ def build_parser():
     p = sub.add_parser('compare', help='Section 5 side by side with the paper (all controllers)')
     _add_plant_args(p)
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser('results', help='every figure docs/results.md quotes, computed afresh')
+    group = p.add_mutually_exclusive_group()
+    group.add_argument('--update', metavar='FILE', help="rewrite FILE's generated blocks")
+    group.add_argument('--check', metavar='FILE',
+                       help='exit 1 if a generated block of FILE is not what the code gives')
+    p.add_argument('--processes', type=int, default=2)
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=cmd_results)
     p = sub.add_parser('run', help='the ROS 2 node graph, bagged (one container process, or '
                        'each node its own)')
     p.add_argument('--scenario', default='sequential',
@@ -503,6 +542,7 @@ def build_parser():
                    help='each node its own process (default: all in one container process)')
     p.add_argument('--out', help='report folder (default: beside the bag)')
     p.add_argument('--no-figures', action='store_true')
+    _add_plant_args(p, offline=False)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser('params', help="write the graph's parameter file, as `run` would use "
                        'it (for nodes started by hand or on another host)')
@@ -512,6 +552,7 @@ def build_parser():
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
     p.add_argument('--config', help='parameter YAML to start from (default: built-in defaults)')
     p.add_argument('-o', '--output', help='file to write (default: standard output)')
+    _add_plant_args(p, offline=False)
     p.set_defaults(func=cmd_params)
     p = sub.add_parser('report', help='summary.json, figures and loop statistics of a bag')
     p.add_argument('bag')

@@ -1,7 +1,8 @@
 """The README's main job (`make demo`): the best end-to-end run the package offers.
 
-Model summary, URDF, the gain report, an offline RMRCTC run of the sequential scenario, and
-then the same scenario on the ROS 2 node graph (every node its own process, lockstep sim
+Model summary, URDF, the gain report, offline RMRCTC runs of the sequential scenario under the
+realistic conditions (Eq 54's PID, then the inertia-weighted PID), and then the scenario on
+the ROS 2 node graph (every node its own process, lockstep sim
 time, recorded to MCAP, localhost discovery on a domain of its own), reported from the bag.
 All into --out.
 """
@@ -10,6 +11,7 @@ import os
 import pathlib
 import sys
 
+from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.cli import main as cli_main
 
 
@@ -26,6 +28,9 @@ def main(argv=None):
              ['gains', '--check'],
              ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
               '--out', str(out / 'simulate')],
+             ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
+              '--conditions', 'realistic', '--config', _packaged_config('weighted_pid.yaml'),
+              '--out', str(out / 'simulate_weighted')],
              ['run', '--scenario', 'sequential', '--sim-time', '--domain-id',
               str(args.domain_id), '--bag', str(out / 'graph' / 'run.mcap')]]
     for step in steps:

@@ -1,8 +1,9 @@
+import pathlib
 import xml.etree.ElementTree as ET
 
-import pytest
-
 from exo_rmrctc.cli import main
+
+CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
 
 
 def test_model_prints_segment_table(capsys):
@@ -24,9 +25,7 @@ def test_urdf_written_to_file(tmp_path):
 
 
 def test_gains_flags_the_paper_gains(capsys):
-    import pathlib
-    paper = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'paper_table5.yaml'
-    assert main(['gains', str(paper), '--check']) == 1
+    assert main(['gains', str(CONFIG / 'paper_table5.yaml'), '--check']) == 1
     out = capsys.readouterr().out
     assert out.count('UNSTABLE') >= 14
     assert main(['gains', '--check', '--poles']) == 0
@@ -71,8 +70,12 @@ def test_simulate_takes_every_condition_flag(tmp_path):
                  str(out), '--no-figures']) == 0
     meta = json.loads((out / 'summary.json').read_text())['meta']
     assert meta['config_source'].endswith('realistic.yaml') and meta['delay_periods'] == 1
-    with pytest.raises(SystemExit, match='alternatives'):
-        main(['simulate', '--config', 'x.yaml', '--conditions', 'ideal'])
+    # files layer on top of the condition set, a later one winning
+    assert main(['simulate', '--scenario', 'simultaneous', '--duration', '0.2', '--out',
+                 str(out), '--no-figures', '--conditions', 'realistic', '--config',
+                 str(CONFIG / 'weighted_pid.yaml')]) == 0
+    meta = json.loads((out / 'summary.json').read_text())['meta']
+    assert meta['config_source'].endswith(f'realistic.yaml + {CONFIG / "weighted_pid.yaml"}')
 
 
 def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
@@ -82,3 +85,5 @@ def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
     out = capsys.readouterr().out
     assert 'unstable cases' in out and 'UNSTABLE' in out
     assert main(['gains', '--check']) == 0        # the realistic set's gains hold everywhere
+    assert main(['gains', '--conditions', 'realistic', str(CONFIG / 'weighted_pid.yaml'),
+                 '--check']) == 0                 # ... and the weighted PID's

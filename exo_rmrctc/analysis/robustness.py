@@ -108,6 +108,7 @@ class Study:
     controller: str
     wall_s: float
     conditions: str = ''
+    label: str = ''       # what the tables call the controller (default: its name)
 
     @property
     def scenarios(self):
@@ -133,8 +134,9 @@ class Study:
                 header.append(sweep)
                 if sweep in PAPER_TABLE7_BOUND_DEG:
                     header.append(f'paper ({sweep})')
-            lines += [f'**{scenario}**, {self.controller}: |median| + 3 std of every error '
-                      'sample (plant - reference, deg) of every run in a sweep',
+            who = self.label or self.controller
+            lines += [f'**{scenario}**, {who}: |median| + 3 std of every error sample '
+                      '(plant - reference, deg) of every run in a sweep',
                       '', '| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
             bounds = {s: self.stats(scenario, s)[2] for s in sweeps}
             for j, name in enumerate(self.joint_names):
@@ -196,7 +198,7 @@ class _Progress:
 
 
 def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller='rmrctc',
-              processes=2, progress=True, cases=None):
+              processes=2, progress=True, cases=None, label=''):
     """Run every case of the study for each scenario on `processes` worker processes;
     returns a Study. overrides : {section: {name: value}} on top of config_path."""
     from exo_rmrctc.core.kinematics import JOINT_NAMES
@@ -209,12 +211,12 @@ def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller=
     bar = _Progress(len(jobs), 'runs', progress)
     ctx = multiprocessing.get_context('fork')
     with ctx.Pool(processes) as pool:
-        for scenario, sweep, label, err, _subject in pool.imap_unordered(_run_case, jobs):
-            errors[scenario][sweep][label] = err
+        for scenario, sweep, case, err, _subject in pool.imap_unordered(_run_case, jobs):
+            errors[scenario][sweep][case] = err
             bar.step()
     bar.close()
     return Study(errors, tuple(JOINT_NAMES), controller, time.perf_counter() - start,
-                 conditions=base.source)
+                 conditions=base.source, label=label)
 
 
 def mc_parameters(seed, index):

@@ -8,6 +8,7 @@ controller meets on an exoskeleton.
 """
 import math
 
+from numba import njit
 import numpy as np
 
 __all__ = ['Encoder', 'CommandDelay', 'delays_from_latencies']
@@ -45,7 +46,7 @@ class Encoder:
     def reset(self, q, qd):
         """Start from a pose (rad) and velocity (rad/s), as if read for a long time."""
         self._q = self.position(np.asarray(q, dtype=float))
-        self._v = np.asarray(qd, dtype=float).copy()
+        self._v = np.array(qd, dtype=float)
 
     def position(self, q):
         if self.resolution == 0.0:
@@ -53,17 +54,30 @@ class Encoder:
         return np.round(np.asarray(q) / self.resolution) * self.resolution
 
     def measure(self, q, qd):
-        """One period's reading of the plant's q (rad), qd (rad/s): (q read, qd estimated)."""
-        q_read = self.position(q)
-        if self.cutoff_hz == 0.0:
-            self._q = q_read
-            return q_read, np.array(qd, dtype=float)
+        """One period's reading of the plant's q (rad), qd (rad/s): (q read, qd estimated),
+        fresh arrays."""
         if self._q is None:
             self.reset(q, qd)
-        diff = (q_read - self._q) / self.dt
-        self._v = self._v + self.alpha * (diff - self._v)
-        self._q = q_read
-        return q_read, self._v.copy()
+        q_read, v = np.empty(len(q)), np.empty(len(q))
+        _measure_kernel(np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
+                        self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt, self._q,
+                        self._v, q_read, v)
+        return q_read, v
+
+
+@njit(cache=True)
+def _measure_kernel(q, qd, resolution, estimate, alpha, dt, q_prev, v_prev, q_out, v_out):
+    """Encoder.measure in one pass (a dozen numpy calls cost more than the plant's step);
+    updates q_prev and v_prev in place."""
+    for j in range(q.shape[0]):
+        read = np.round(q[j] / resolution) * resolution if resolution > 0.0 else q[j]
+        if estimate:
+            v_prev[j] += alpha * ((read - q_prev[j]) / dt - v_prev[j])
+            v_out[j] = v_prev[j]
+        else:
+            v_out[j] = qd[j]
+        q_prev[j] = read
+        q_out[j] = read
 
 
 def filter_alpha(cutoff_hz, dt):
@@ -91,6 +105,8 @@ class CommandDelay:
             raise ValueError(f'delays must be integers >= 0 (delays: {delays[:8].tolist()})')
         self.delays = delays.astype(int)
         self.max_delay = int(self.delays.max())
+        self._fixed = len(self.delays) == 1
+        self._ring = [None] * (self.max_delay + 1)     # fixed delay: command of step k at k % n
         self._k = 0
         self._pending = []           # (effective step, computed step, command)
         self._current = None
@@ -99,6 +115,12 @@ class CommandDelay:
     def step(self, command):
         """The command computed now (N m, copied); returns the one that acts over this
         period."""
+        if self._fixed:
+            n = len(self._ring)
+            self._ring[self._k % n] = np.array(command, dtype=float)
+            oldest = self._k - self.max_delay
+            self._k += 1
+            return self._ring[(oldest if oldest >= 0 else 0) % n]
         d = int(self.delays[self._k % len(self.delays)])
         self._pending.append((self._k + d, self._k, np.array(command, dtype=float)))
         if self._current is None:

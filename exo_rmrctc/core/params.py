@@ -8,6 +8,7 @@ value fails the same way offline and in the graph, naming the parameter and the 
 from dataclasses import dataclass
 from dataclasses import field
 import math
+import os
 
 import yaml
 
@@ -324,28 +325,31 @@ class Config:
 
 
 def load_config(path=None, overrides=None):
-    """Read a ROS 2 parameter YAML (None: defaults) and validate it against the tables.
+    """Read ROS 2 parameter YAML (None: defaults) and validate it against the tables.
 
+    path : a file, or a list of files layered in order, a later file's parameters replacing
+        an earlier one's (as several --params-file do for a ROS 2 node).
     overrides : {section: {name: value}} applied on top (the CLI's options).
     Unknown sections or parameters are errors: a typo must not silently keep a default.
     """
-    doc = {}
-    source = '<defaults>'
-    if path is not None:
-        source = str(path)
-        with open(path) as f:
+    paths = [] if path is None else [path] if isinstance(path, (str, os.PathLike)) \
+        else list(path)
+    source = ' + '.join(str(p) for p in paths) if paths else '<defaults>'
+    raw = {}
+    for one in paths:
+        with open(one) as f:
             doc = yaml.safe_load(f) or {}
         if not isinstance(doc, dict):
-            raise ValueError(f'{source}: not a ROS 2 parameter file (top level is not a map)')
-    raw = {}
-    for section, body in doc.items():
-        if section not in TABLES:
-            raise ValueError(f'{source}: unknown section {section!r} '
-                             f'(known: {sorted(TABLES)})')
-        params = (body or {}).get('ros__parameters', {}) if isinstance(body, dict) else None
-        if not isinstance(params, dict):
-            raise ValueError(f'{source}: section {section!r} needs a ros__parameters map')
-        raw[section] = dict(params)
+            raise ValueError(f'{one}: not a ROS 2 parameter file (top level is not a map)')
+        for section, body in doc.items():
+            if section not in TABLES:
+                raise ValueError(f'{one}: unknown section {section!r} '
+                                 f'(known: {sorted(TABLES)})')
+            params = (body or {}).get('ros__parameters', {}) if isinstance(body, dict) \
+                else None
+            if not isinstance(params, dict):
+                raise ValueError(f'{one}: section {section!r} needs a ros__parameters map')
+            raw.setdefault(section, {}).update(params)
     for section, values in (overrides or {}).items():
         raw.setdefault(section, {}).update(values)
     shared = _resolve('/**', SHARED, raw.get('/**', {}), source)

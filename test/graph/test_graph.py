@@ -13,6 +13,7 @@ from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run
+from exo_rmrctc.io.bag import state_to_command_latencies
 
 # Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
 # fails twice fails (docs/dependencies.md).
@@ -74,6 +75,15 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
         assert coverage['received'] == counts[topic], (topic, coverage, counts[topic])
         if coverage['lost'] != 'n/a (several publishers)':
             assert int(coverage['lost']) == 0, (topic, coverage)
+    # the bag records every command's state-to-command delay (publish times), which offline
+    # runs replay (--delay-from)
+    latencies = state_to_command_latencies(bag)
+    assert len(latencies) == counts['/effort_controller/commands']
+    assert np.all(latencies >= 0) and np.median(latencies) < 0.05
+    replay = simulate(build_setup(load_config(overrides={
+        '/**': {'scenario': 'sequential'}, 'simulator': {'delay_from': str(bag)}})),
+        'rmrctc', duration=0.2)
+    assert replay.meta['delay_periods'] == f'from {bag}'
     # the model follows the reference (it runs open loop, so real-time jitter cannot upset
     # it): the reference model really ran on the wall clock
     moving = result.t >= result.t[running][0]
