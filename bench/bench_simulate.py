@@ -1,12 +1,14 @@
 """Offline simulator speed and each controller's own computation.
 
 Prints: simulated seconds per wall second of one RMRCTC run with friction (median of --runs),
-for omega_brk 0.1 and 0.01 rad/s; and, side by side in one process, the wall time each
-controller spends per simulated second on its own work (not the plant's), with its rate of
-dynamics evaluations.
+for omega_brk 0.1 and 0.01 rad/s; the realistic set's speed against the same file with its
+encoder and delay off, interleaved (what the sensors and the delay cost per step); and, side
+by side in one process, the wall time each controller spends per simulated second on its own
+work (not the plant's), with its rate of dynamics evaluations.
 Usage: python bench/bench_simulate.py [--runs 5]
 """
 import argparse
+import pathlib
 import statistics
 import time
 
@@ -31,6 +33,25 @@ def main():
         print(f'  omega_brk {omega:5.2f} rad/s: {statistics.median(speeds):6.1f} simulated s '
               f'per wall s (min {min(speeds):.1f}, max {max(speeds):.1f}); plant substeps '
               f'<= {result.meta["plant_max_substeps"]}')
+    realistic = str(pathlib.Path(__file__).resolve().parents[1] / 'config' / 'realistic.yaml')
+    variants = {'realistic set': {},
+                'without its encoder and delay': {
+                    'plant_simulator': {'encoder_bits': 0, 'velocity_filter_hz': 0.0},
+                    'simulator': {'delay_periods': 0}}}
+    setups = {name: build_setup(load_config(realistic, ov)) for name, ov in variants.items()}
+    speeds = {name: [] for name in setups}
+    for setup in setups.values():
+        simulate(setup, 'rmrctc', duration=0.1)
+    for _ in range(args.runs):
+        for name, setup in setups.items():
+            start = time.perf_counter()
+            result = simulate(setup, 'rmrctc')
+            speeds[name].append(result.duration / (time.perf_counter() - start))
+    med = {name: statistics.median(v) for name, v in speeds.items()}
+    print(f'offline RMRCTC, sequential, config/realistic.yaml, median of {args.runs} interleaved '
+          f'runs: {med["realistic set"]:.1f} simulated s per wall s, '
+          f'{med["without its encoder and delay"]:.1f} without its encoder and delay '
+          f'({med["without its encoder and delay"] / med["realistic set"]:.2f}x)')
     setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
     print(f'controller work per simulated second, simultaneous scenario, median of '
           f'{args.runs} interleaved runs')
