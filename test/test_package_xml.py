@@ -17,6 +17,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PYTHON_KEYS = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'mcap': 'python3-mcap-pip'}
 RUNTIME = ('exec_depend', 'depend')
+# optional modules, imported only inside the function that needs them: not run-time
+# dependencies, so package.xml leaves them out (docs/dependencies.md)
+OPTIONAL = {'distributed': 'exo-rmrctc robustness --scheduler (a Dask cluster)'}
 
 
 def _declared():
@@ -44,6 +47,18 @@ def _imports():
     return found
 
 
+def _module_level_imports():
+    """Top-level modules imported at the top level of a file (run on importing it)."""
+    found = set()
+    for path in sorted((ROOT / 'exo_rmrctc').rglob('*.py')):
+        for node in ast.parse(path.read_text(), str(path)).body:
+            if isinstance(node, ast.Import):
+                found.update(alias.name.split('.')[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                found.add(node.module.split('.')[0])
+    return found
+
+
 def _is_ros_package(name):
     return (pathlib.Path(sys.prefix) / 'share' / name / 'package.xml').is_file()
 
@@ -63,6 +78,10 @@ def test_every_import_and_message_package_is_declared_with_its_kind():
     missing = []
     for module, where in sorted(_imports().items()):
         if module == 'exo_rmrctc' or module in sys.stdlib_module_names:
+            continue
+        if module in OPTIONAL:
+            assert module not in _module_level_imports(), (
+                f'{module} is optional ({OPTIONAL[module]}) but imported at module level')
             continue
         if _is_ros_package(module):
             key = module

@@ -103,7 +103,13 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
         print(f'e-stop: engaged {delay * 1e3:.1f} ms after it was published')
         latched = (t_abs > t_abs[first]) & (t_abs < reset)
         assert safe[latched].mean() > 0.95     # through the release, until the reset
-        assert not safe[t_abs > reset + 0.5].any()
+        # control again after the reset, unless the host then fell so far behind that the
+        # watchdogs sent the leg to safe torque again (seen on slow days: the plant at a
+        # third of its rate); such safe torque must be reported as a watchdog's
+        if safe[t_abs > reset + 0.5].any():
+            plant, ctrl = diag['plant_simulator'], diag['joint_controller']
+            assert (int(plant['command_timeouts']) > 0 or int(plant['safe_mode_entries']) > 1
+                    or int(ctrl['safe_mode_entries']) > 1), (plant, ctrl)
 
 
 def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
