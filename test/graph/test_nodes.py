@@ -75,9 +75,21 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
                            'start_delay_s:=30.0', '-p', 'restamp:=false', '-p', 'rate:=0.2'),
               ros_env, tmp_path / 'player.log')
     n = len(recorded.t)
-    assert _spin_until(test_node, lambda: len(received) >= n, 90.0), len(received)
-    # the controller recomputes the recorded commands
-    np.testing.assert_allclose(np.array(received[:n]), recorded.tau_cmd, atol=1e-9, rtol=0)
+    growth = {'count': 0, 'since': time.monotonic()}
+
+    def finished():
+        if len(received) != growth['count']:
+            growth.update(count=len(received), since=time.monotonic())
+        return len(received) >= n or (received and time.monotonic() - growth['since'] > 10.0)
+    assert _spin_until(test_node, finished, 120.0), len(received)
+    # the controller recomputes the recorded commands. The player waits for every topic's
+    # subscriber and then a settling second, yet a fresh-clone run still lost the very first
+    # message once in a while: a volatile reader drops what arrives before it has matched the
+    # writer on its side (the writer's match count cannot show that). State 0's error is zero,
+    # so losing it changes no later command: at most that one may be missing.
+    lost = n - len(received)
+    assert lost <= 1, lost
+    np.testing.assert_allclose(np.array(received), recorded.tau_cmd[lost:], atol=1e-9, rtol=0)
 
 
 def test_bad_parameter_file_exits_naming_the_parameter(tmp_path, ros_env):
