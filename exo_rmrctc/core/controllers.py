@@ -129,9 +129,10 @@ class ReferenceModel:
 
 
 @njit(cache=True)
-def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp, ki, kv,
-                             limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
-    """Eq 54 for all joints. out rows: 0 tau_P, 1 q_M(t), 2 qd_M(t), 3 tau_f, 4 saturated."""
+def _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, fric_on, t_brk, t_c, w_brk, f,
+                               out):
+    """Rows 1-3 of out: the model's own motion at dt_since_tick after its tick (constant
+    acceleration) and tau_f at the model's velocity (zero without friction)."""
     n = mq.shape[0]
     for j in range(n):
         out[1, j] = mq[j] + mqd[j] * dt_since_tick + 0.5 * mqdd[j] * dt_since_tick ** 2
@@ -142,25 +143,40 @@ def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp,
     else:
         for j in range(n):
             out[3, j] = 0.0
-    for j in range(n):
+
+
+@njit(cache=True)
+def _saturate(j, u, e, i_new, limit, integral, out):
+    """Joint j's command u into rows 0 and 4 of out, clipped at its limit; the integral takes
+    i_new unless the output saturates in the direction the error e pushes (anti-windup)."""
+    out[4, j] = 0.0
+    if u > limit[j]:
+        out[0, j] = limit[j]
+        out[4, j] = 1.0
+        if e < 0.0:
+            integral[j] = i_new
+    elif u < -limit[j]:
+        out[0, j] = -limit[j]
+        out[4, j] = 1.0
+        if e > 0.0:
+            integral[j] = i_new
+    else:
+        out[0, j] = u
+        integral[j] = i_new
+
+
+@njit(cache=True)
+def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp, ki, kv,
+                             limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
+    """Eq 54 for all joints. out rows: 0 tau_P, 1 q_M(t), 2 qd_M(t), 3 tau_f, 4 saturated."""
+    _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, fric_on, t_brk, t_c, w_brk, f,
+                               out)
+    for j in range(mq.shape[0]):
         e = out[1, j] - q_p[j]
         e_dot = out[2, j] - qd_p[j]
         i_new = integral[j] + e * dt
         u = tau_m[j] + out[3, j] + kp[j] * e + ki[j] * i_new + kv[j] * e_dot
-        out[4, j] = 0.0
-        if u > limit[j]:
-            out[0, j] = limit[j]
-            out[4, j] = 1.0
-            if e < 0.0:
-                integral[j] = i_new
-        elif u < -limit[j]:
-            out[0, j] = -limit[j]
-            out[4, j] = 1.0
-            if e > 0.0:
-                integral[j] = i_new
-        else:
-            out[0, j] = u
-            integral[j] = i_new
+        _saturate(j, u, e, i_new, limit, integral, out)
 
 
 @njit(cache=True)
@@ -170,16 +186,9 @@ def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, 
     tau_P = tau_M + tau_f + M_hat (K_P e + K_I int(e) + K_V e_dot). Rows of out as in
     _joint_controller_kernel; a joint's integral holds while its torque saturates in the
     direction its error pushes."""
+    _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, fric_on, t_brk, t_c, w_brk, f,
+                               out)
     n = mq.shape[0]
-    for j in range(n):
-        out[1, j] = mq[j] + mqd[j] * dt_since_tick + 0.5 * mqdd[j] * dt_since_tick ** 2
-        out[2, j] = mqd[j] + mqdd[j] * dt_since_tick
-    slope = np.empty(n)
-    if fric_on:
-        friction_kernel(out[2], t_brk, t_c, w_brk, f, out[3], slope)
-    else:
-        for j in range(n):
-            out[3, j] = 0.0
     acc = np.empty(n)
     i_new = np.empty(n)
     for j in range(n):
@@ -190,21 +199,7 @@ def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, 
         u = tau_m[j] + out[3, j]
         for k in range(n):
             u += mass[j, k] * acc[k]
-        e = out[1, j] - q_p[j]
-        out[4, j] = 0.0
-        if u > limit[j]:
-            out[0, j] = limit[j]
-            out[4, j] = 1.0
-            if e < 0.0:
-                integral[j] = i_new[j]
-        elif u < -limit[j]:
-            out[0, j] = -limit[j]
-            out[4, j] = 1.0
-            if e > 0.0:
-                integral[j] = i_new[j]
-        else:
-            out[0, j] = u
-            integral[j] = i_new[j]
+        _saturate(j, u, out[1, j] - q_p[j], i_new[j], limit, integral, out)
 
 
 class JointController:
