@@ -2,9 +2,10 @@
 
 Prints: simulated seconds per wall second of one RMRCTC run with friction (median of --runs),
 for omega_brk 0.1 and 0.01 rad/s; the realistic set's speed against the same file with its
-encoder and delay off, interleaved (what the sensors and the delay cost per step); and, side
-by side in one process, the wall time each controller spends per simulated second on its own
-work (not the plant's), with its rate of dynamics evaluations.
+encoder and delay off, and the compiled loop against each step driven from Python, all
+interleaved; and, side by side in one process, the wall time each controller spends per
+simulated second on its own work (not the plant's; timed in the stepped loop), with its rate
+of dynamics evaluations.
 Usage: python bench/bench_simulate.py [--runs 5]
 """
 import argparse
@@ -34,34 +35,39 @@ def main():
               f'per wall s (min {min(speeds):.1f}, max {max(speeds):.1f}); plant substeps '
               f'<= {result.meta["plant_max_substeps"]}')
     realistic = str(pathlib.Path(__file__).resolve().parents[1] / 'config' / 'realistic.yaml')
-    variants = {'realistic set': {},
-                'without its encoder and delay': {
+    variants = {'realistic set': ({}, True),
+                'without its encoder and delay': ({
                     'plant_simulator': {'encoder_bits': 0, 'velocity_filter_hz': 0.0},
-                    'simulator': {'delay_periods': 0}}}
-    setups = {name: build_setup(load_config(realistic, ov)) for name, ov in variants.items()}
+                    'simulator': {'delay_periods': 0}}, True),
+                'stepped from Python': ({}, False)}
+    setups = {name: (build_setup(load_config(realistic, ov)), compiled)
+              for name, (ov, compiled) in variants.items()}
     speeds = {name: [] for name in setups}
-    for setup in setups.values():
-        simulate(setup, 'rmrctc', duration=0.1)
+    for setup, compiled in setups.values():
+        simulate(setup, 'rmrctc', duration=0.1, compiled=compiled)
     for _ in range(args.runs):
-        for name, setup in setups.items():
+        for name, (setup, compiled) in setups.items():
             start = time.perf_counter()
-            result = simulate(setup, 'rmrctc')
+            result = simulate(setup, 'rmrctc', compiled=compiled)
             speeds[name].append(result.duration / (time.perf_counter() - start))
     med = {name: statistics.median(v) for name, v in speeds.items()}
+    base = med['realistic set']
     print(f'offline RMRCTC, sequential, config/realistic.yaml, median of {args.runs} interleaved '
-          f'runs: {med["realistic set"]:.1f} simulated s per wall s, '
+          f'runs: {base:.1f} simulated s per wall s; '
           f'{med["without its encoder and delay"]:.1f} without its encoder and delay '
-          f'({med["without its encoder and delay"] / med["realistic set"]:.2f}x)')
+          f'({med["without its encoder and delay"] / base:.2f}x); '
+          f'{med["stepped from Python"]:.1f} stepped from Python '
+          f'(compiled {base / med["stepped from Python"]:.2f}x faster)')
     setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
     print(f'controller work per simulated second, simultaneous scenario, median of '
           f'{args.runs} interleaved runs')
     own = {c: [] for c in ('rmrctc', 'mrctc', 'ctc')}
     evals = {}
     for c in own:
-        simulate(setup, c, duration=0.1)
+        simulate(setup, c, duration=0.1, compiled=False)
     for _ in range(args.runs):
         for c in own:
-            r = simulate(setup, c)
+            r = simulate(setup, c, compiled=False)
             own[c].append(r.meta['controller_seconds_per_sim_second'])
             evals[c] = r.meta['dynamics_evaluations_per_sim_second']
     base = statistics.median(own['rmrctc'])

@@ -31,7 +31,7 @@ from exo_rmrctc.core.friction import FrictionModel
 from exo_rmrctc.core.kinematics import N_JOINTS
 
 __all__ = ['Rates', 'ModelSample', 'ReferenceModel', 'JointController', 'ComputedTorque',
-           'integer_ratio']
+           'integer_ratio', 'controller_kernel', 'model_tick_kernel']
 
 
 def integer_ratio(name, period, base_period):
@@ -112,20 +112,43 @@ class ReferenceModel:
         """Time of the next tick (s), as t0 + ticks * period (no accumulated rounding)."""
         return self.t0 + self.ticks * self.period
 
+    def kernel_args(self):
+        """The arguments of model_tick_kernel after the reference: the model, gains, period,
+        options and this model's state arrays (advanced in place), for compiled loops."""
+        return (self.model.params, self.kp, self.kv, self.period, self.include_coriolis,
+                self.with_mass, self.q, self.qd)
+
     def step(self, q_d, qd_d, qdd_d):
         """Advance one period from the reference at the current tick; returns the tick's sample."""
-        a = qdd_d + self.kv * (qd_d - self.qd) + self.kp * (q_d - self.q)
-        tau = np.empty(N_JOINTS)
-        # Newton-Euler with qd = 0 gives M a + G exactly; with qd it adds V.
-        qd_for_v = self.qd if self.include_coriolis else np.zeros(N_JOINTS)
-        rigid_body.inverse_dynamics(self.model.params, self.q, qd_for_v, a, 1.0, tau)
-        sample = ModelSample(self.t, self.q.copy(), self.qd.copy(), a, tau,
-                             self.model.mass_matrix(self.q) if self.with_mass else None)
-        h = self.period
-        self.q = self.q + self.qd * h + 0.5 * a * h * h
-        self.qd = self.qd + a * h
+        sample = ModelSample(self.t, self.q.copy(), self.qd.copy(), np.empty(N_JOINTS),
+                             np.empty(N_JOINTS),
+                             np.empty((N_JOINTS, N_JOINTS)) if self.with_mass else None)
+        model_tick_kernel(np.asarray(q_d, dtype=float), np.asarray(qd_d, dtype=float),
+                          np.asarray(qdd_d, dtype=float), *self.kernel_args(), sample.qdd,
+                          sample.tau, _NO_MASS if sample.mass is None else sample.mass)
         self.ticks += 1
         return sample
+
+
+_NO_MASS = np.zeros((N_JOINTS, N_JOINTS))
+
+
+@njit(cache=True)
+def model_tick_kernel(q_d, qd_d, qdd_d, params, kp, kv, h, include_coriolis, with_mass, q, qd,
+                      a, tau, mass):
+    """One ReferenceModel tick: its acceleration a and torque tau_M (and M(q_M) into mass if
+    with_mass) at the state (q, qd), which then advances exactly over h under the held a."""
+    n = q.shape[0]
+    for j in range(n):
+        a[j] = qdd_d[j] + kv[j] * (qd_d[j] - qd[j]) + kp[j] * (q_d[j] - q[j])
+    # Newton-Euler with qd = 0 gives M a + G exactly; with qd it adds V.
+    qd_for_v = qd.copy() if include_coriolis else np.zeros(n)
+    rigid_body.inverse_dynamics(params, q, qd_for_v, a, 1.0, tau)
+    if with_mass:
+        rigid_body.mass_matrix(params, q, mass)
+    for j in range(n):
+        q[j] = q[j] + qd[j] * h + 0.5 * a[j] * h * h
+        qd[j] = qd[j] + a[j] * h
 
 
 @njit(cache=True)
@@ -202,6 +225,20 @@ def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, 
         _saturate(j, u, out[1, j] - q_p[j], i_new[j], limit, integral, out)
 
 
+@njit(cache=True)
+def controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, weighted, kp, ki, kv,
+                      limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
+    """One JointController step, since_tick s after the model tick (mq, mqd, mqdd, tau_m and,
+    for an inertia-weighted PID, its mass matrix) from the plant's q_p, qd_p. Rows of out as
+    in _joint_controller_kernel."""
+    if weighted:
+        _weighted_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, kp, ki,
+                                    kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
+    else:
+        _joint_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp, ki, kv,
+                                 limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
+
+
 class JointController:
     """Loop 2: the fast PID of Eq 54 on (model - plant), with tau_M and tau_f feed-forward.
 
@@ -241,6 +278,14 @@ class JointController:
             self.ki = _gain('ki', ki)
         if kv is not None:
             self.kv = _gain('kv', kv)
+
+    def kernel_args(self):
+        """The arguments of controller_kernel after q_p, qd_p: the gains, limits, tau_f's
+        friction and this controller's integral and output arrays (updated in place), for
+        compiled loops that step the controller without a Python call."""
+        t_brk, t_c, w_brk, f = self._fric
+        return (self.inertia_weighted, self.kp, self.ki, self.kv, self.effort_limit, self.dt,
+                self.friction is not None, t_brk, t_c, w_brk, f, self.integral, self.out)
 
     def step(self, t, sample, q_p, qd_p):
         """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""

@@ -11,7 +11,8 @@ import math
 from numba import njit
 import numpy as np
 
-__all__ = ['Encoder', 'CommandDelay', 'delays_from_latencies']
+__all__ = ['Encoder', 'CommandDelay', 'delays_from_latencies', 'delay_kernel',
+           'measure_kernel']
 
 
 class Encoder:
@@ -58,15 +59,24 @@ class Encoder:
         fresh arrays."""
         if self._q is None:
             self.reset(q, qd)
+        if self._q is None:
+            self.reset(q, qd)
         q_read, v = np.empty(len(q)), np.empty(len(q))
-        _measure_kernel(np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
-                        self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt, self._q,
-                        self._v, q_read, v)
+        measure_kernel(np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
+                       self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt, self._q,
+                       self._v, q_read, v)
         return q_read, v
+
+    def kernel_args(self, q, qd):
+        """The arguments of measure_kernel after q and qd, starting from (q, qd) if never
+        read: its state arrays are this encoder's, updated in place (for compiled loops)."""
+        if self._q is None:
+            self.reset(q, qd)
+        return self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt, self._q, self._v
 
 
 @njit(cache=True)
-def _measure_kernel(q, qd, resolution, estimate, alpha, dt, q_prev, v_prev, q_out, v_out):
+def measure_kernel(q, qd, resolution, estimate, alpha, dt, q_prev, v_prev, q_out, v_out):
     """Encoder.measure in one pass (a dozen numpy calls cost more than the plant's step);
     updates q_prev and v_prev in place."""
     for j in range(q.shape[0]):
@@ -105,9 +115,9 @@ class CommandDelay:
             raise ValueError(f'delays must be integers >= 0 (delays: {delays[:8].tolist()})')
         self.delays = delays.astype(int)
         self.max_delay = int(self.delays.max())
-        self._fixed = len(self.delays) == 1
-        self._ring = [None] * (self.max_delay + 1)     # fixed delay: command of step k at k % n
-        self._k = 0
+        self.fixed = len(self.delays) == 1
+        self.ring = None        # fixed delay: (max_delay + 1, n) commands, step k's at k % rows
+        self.k = 0              # steps so far
         self._pending = []           # (effective step, computed step, command)
         self._current = None
         self._current_k = -1
@@ -115,26 +125,47 @@ class CommandDelay:
     def step(self, command):
         """The command computed now (N m, copied); returns the one that acts over this
         period."""
-        if self._fixed:
-            n = len(self._ring)
-            self._ring[self._k % n] = np.array(command, dtype=float)
-            oldest = self._k - self.max_delay
-            self._k += 1
-            return self._ring[(oldest if oldest >= 0 else 0) % n]
-        d = int(self.delays[self._k % len(self.delays)])
-        self._pending.append((self._k + d, self._k, np.array(command, dtype=float)))
+        if self.fixed:
+            acting = np.empty(len(command))
+            delay_kernel(self.ring_for(len(command)), self.k,
+                         np.asarray(command, dtype=float), acting)
+            self.k += 1
+            return acting
+        d = int(self.delays[self.k % len(self.delays)])
+        self._pending.append((self.k + d, self.k, np.array(command, dtype=float)))
         if self._current is None:
             self._current = self._pending[0][2]
         keep = []
         for effective, computed, tau in self._pending:
-            if effective <= self._k:
+            if effective <= self.k:
                 if computed > self._current_k:
                     self._current, self._current_k = tau, computed
             elif computed > self._current_k:
                 keep.append((effective, computed, tau))
         self._pending = keep
-        self._k += 1
+        self.k += 1
         return self._current
+
+    def ring_for(self, n):
+        """The fixed delay's ring of commands for n joints (allocated on first use), which
+        delay_kernel steps in place: for compiled loops that delay without a Python call."""
+        if not self.fixed:
+            raise ValueError('only a fixed delay has a ring (delays: '
+                             f'{self.delays[:8].tolist()})')
+        if self.ring is None:
+            self.ring = np.zeros((self.max_delay + 1, n))
+        return self.ring
+
+
+@njit(cache=True)
+def delay_kernel(ring, k, command, acting):
+    """CommandDelay.step for a fixed delay of ring.shape[0] - 1 periods at step k: stores
+    the command and writes the one that acts into `acting` (the first command until the
+    delay has passed)."""
+    rows = ring.shape[0]
+    ring[k % rows, :] = command
+    oldest = k - (rows - 1)
+    acting[:] = ring[(oldest if oldest >= 0 else 0) % rows]
 
 
 def delays_from_latencies(latencies_s, dt):

@@ -27,7 +27,7 @@ from exo_rmrctc.core.friction import friction_potential_kernel
 from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.kinematics import position_limits
 
-__all__ = ['Plant', 'plant_step_kernel', 'reference_step_kernel']
+__all__ = ['Plant', 'plant_step_kernel', 'end_stop_kernel', 'reference_step_kernel']
 
 _MAX_SUBSTEPS = 1024
 RESIDUAL_TOL = 1e-9   # N m
@@ -42,6 +42,22 @@ def _outside(q, lower, upper):
         if q[i] < lower[i] or q[i] > upper[i]:
             return True
     return False
+
+
+@njit(cache=True)
+def end_stop_kernel(q, v, lower, upper, stiffness, damping, h, stop_torque, stop_viscous):
+    """The end stops over the coming period h, linear in the end velocity v+:
+    -k (q + h (v + v+) / 2 - stop) - c v+ (c while moving in), split into the held part
+    (stop_torque) and the implicit rate on v+ (stop_viscous); both zero inside the stops.
+    Returns whether any joint is beyond its stop."""
+    for i in range(q.shape[0]):
+        below = min(q[i] - lower[i], 0.0)
+        above = max(q[i] - upper[i], 0.0)
+        k = stiffness[i] if (below < 0.0 or above > 0.0) else 0.0
+        into = (below < 0.0 and v[i] < 0.0) or (above > 0.0 and v[i] > 0.0)
+        stop_torque[i] = -k * (below + above + 0.5 * h * v[i])
+        stop_viscous[i] = 0.5 * h * k + (damping[i] if into else 0.0)
+    return _outside(q, lower, upper)
 
 
 @njit(cache=True)
@@ -248,29 +264,28 @@ class Plant:
         self.q, self.qd = state[0], state[1]
         self.applied[:], self.friction_torque[:] = state[2], state[3]
 
-    def _end_stops(self, h):
-        """The end stops over the coming period h, linear in the end velocity v+:
-        -k (q + h (v + v+) / 2 - stop) - c v+ (c while moving in), split into the held part
-        (self.stop_torque) and the implicit rate on v+ (self._stop_viscous)."""
-        below = np.minimum(self.q - self.stop_lower, 0.0)
-        above = np.maximum(self.q - self.stop_upper, 0.0)
-        inside = (below < 0) | (above > 0)
-        into = ((below < 0) & (self.qd < 0)) | ((above > 0) & (self.qd > 0))
-        k = np.where(inside, self.stop_stiffness, 0.0)
-        self.stop_torque[:] = -k * (below + above + 0.5 * h * self.qd)
-        self._stop_viscous[:] = 0.5 * h * k + np.where(into, self.stop_damping, 0.0)
+    def kernel_args(self):
+        """What a compiled loop needs to step this plant as step() does (end_stop_kernel,
+        then plant_step_kernel): its model, friction, limits, end stops and its state and
+        output arrays, which the kernels update in place."""
+        t_brk, t_c, w_brk, f = self._fric
+        return (self.model.params, t_brk, t_c, w_brk, f, self._neg_slope, self.q, self.qd,
+                self.effort_limit, self.substeps_min, self.applied, self.friction_torque,
+                self.end_stops, self.stop_lower, self.stop_upper, self.stop_stiffness,
+                self.stop_damping, self.stop_torque, self._stop_viscous)
 
     def step(self, tau, h=None):
         """Apply tau (7,) N m, saturated at the actuator limits, over h s (default: dt)."""
         h = self.dt if h is None else float(h)
+        # (the stops' kernel only while a joint is or was just beyond its stop: each compiled
+        # call's dispatch costs more than the check)
+        if self.end_stops and (self._stops_active
+                               or _outside(self.q, self.stop_lower, self.stop_upper)):
+            self._stops_active = end_stop_kernel(self.q, self.qd, self.stop_lower,
+                                                 self.stop_upper, self.stop_stiffness,
+                                                 self.stop_damping, h, self.stop_torque,
+                                                 self._stop_viscous)
         t_brk, t_c, w_brk, f = self._fric
-        if self.end_stops and _outside(self.q, self.stop_lower, self.stop_upper):
-            self._end_stops(h)
-            self._stops_active = True
-        elif self._stops_active:
-            self.stop_torque[:] = 0.0
-            self._stop_viscous[:] = 0.0
-            self._stops_active = False
         if self.reference_steps:
             np.clip(tau, -self.effort_limit, self.effort_limit, out=self.applied)
             qd0 = self.qd.copy()

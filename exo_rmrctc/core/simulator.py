@@ -8,23 +8,30 @@ held. The ROS 2 graph in lockstep mode reproduces this exactly.
 from dataclasses import dataclass
 import time
 
+from numba import njit
 import numpy as np
 
 from exo_rmrctc.core import rigid_body
 from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.controllers import ComputedTorque
+from exo_rmrctc.core.controllers import controller_kernel
 from exo_rmrctc.core.controllers import JointController
+from exo_rmrctc.core.controllers import model_tick_kernel
 from exo_rmrctc.core.controllers import Rates
 from exo_rmrctc.core.controllers import ReferenceModel
 from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.friction import FrictionModel
 from exo_rmrctc.core.hardware import CommandDelay
+from exo_rmrctc.core.hardware import delay_kernel
 from exo_rmrctc.core.hardware import delays_from_latencies
 from exo_rmrctc.core.hardware import Encoder
+from exo_rmrctc.core.hardware import measure_kernel
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.plant import Plant
+from exo_rmrctc.core.plant import end_stop_kernel
+from exo_rmrctc.core.plant import plant_step_kernel
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.trajectory import load_csv
 from exo_rmrctc.core.trajectory import scenario
@@ -138,8 +145,68 @@ def plant_description(setup):
     return setup.plant_model.to_urdf(effort_limit=setup.config['plant_simulator']['effort_limit'])
 
 
+@njit(cache=True)
+def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, ctrl, sensor, ring, plant, h,
+                rec):
+    """simulate()'s loop for RMRCTC and MRCTC, compiled: every base step measures, ticks the
+    reference model on every ratio-th step, steps the JointController, the CommandDelay
+    (fixed) and the Plant, each by the kernel its class steps with, and fills the result's
+    rows. Returns the most plant substeps of a step."""
+    params_m, kp_m, kv_m, period, coriolis, with_mass, model_q, model_qd, t0 = model
+    weighted, kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out = ctrl
+    exact, resolution, estimate, alpha, dt_s, q_prev, v_prev = sensor
+    (params, pt_brk, pt_c, pw_brk, pf, neg_slope, q, v, p_limit, n_min, applied, friction_out,
+     end_stops, lower, upper, stiffness, damping, stop_torque, stop_viscous) = plant
+    r_q, r_qd, r_cmd, r_fric, r_applied, r_qm, r_qdm, r_tau_m, r_qdd_m = rec
+    n = q.shape[0]
+    q_read = np.empty(n)
+    v_read = np.empty(n)
+    acting = np.empty(n)
+    mq = np.empty(n)
+    mqd = np.empty(n)
+    mqdd = np.empty(n)
+    tau_m = np.empty(n)
+    mass = np.zeros((n, n))
+    sample_t = t0
+    most = 0
+    for k in range(t.shape[0]):
+        if k % ratio == 0:
+            sample_t = t0 + (k // ratio) * period
+            mq[:] = model_q
+            mqd[:] = model_qd
+            model_tick_kernel(q_ref[k], qd_ref[k], qdd_ref[k], params_m, kp_m, kv_m, period,
+                              coriolis, with_mass, model_q, model_qd, mqdd, tau_m, mass)
+            r_tau_m[k:k + ratio] = tau_m
+            r_qdd_m[k:k + ratio] = mqdd
+        if exact:
+            q_read[:] = q
+            v_read[:] = v
+        else:
+            measure_kernel(q, v, resolution, estimate, alpha, dt_s, q_prev, v_prev, q_read,
+                           v_read)
+        since_tick = 0.0 if hold else t[k] - sample_t
+        controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_read, v_read, weighted,
+                          kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
+        r_q[k, :] = q
+        r_qd[k, :] = v
+        r_cmd[k, :] = out[0]
+        r_qm[k, :] = out[1]
+        r_qdm[k, :] = out[2]
+        delay_kernel(ring, k, out[0], acting)
+        if end_stops:
+            end_stop_kernel(q, v, lower, upper, stiffness, damping, h, stop_torque,
+                            stop_viscous)
+        substeps = plant_step_kernel(params, pt_brk, pt_c, pw_brk, pf, neg_slope, q, v, acting,
+                                     p_limit, h, n_min, applied, friction_out, stop_torque,
+                                     stop_viscous)
+        r_fric[k, :] = friction_out
+        r_applied[k, :] = applied
+        most = max(most, substeps)
+    return most
+
+
 def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
-             reference_plant_steps=0):
+             reference_plant_steps=0, compiled=True):
     """Run one controller on the plant over the trajectory; returns a RunResult.
 
     controller : 'rmrctc' (Eq 54: model without V at the model rate, PID + tau_f at the base
@@ -147,6 +214,10 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
     hold_model : RMRCTC only, hold the model tick's values between ticks (for comparison).
     duration : s, default the trajectory's.
     reference_plant_steps : > 0 replaces the implicit plant by fine RK4 (validation only).
+    compiled : run the loop compiled (RMRCTC and MRCTC with a fixed delay and the implicit
+        plant): the same kernels in the same order as the objects' own steps, so the same
+        result to the last bit, about twice as fast. False steps each object from Python and
+        also times the controller's own work (meta controller_seconds_per_sim_second).
     """
     if controller not in CONTROLLERS:
         raise ValueError(f'controller must be one of {CONTROLLERS} (controller: {controller!r})')
@@ -183,11 +254,22 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
         joint = JointController(jc_cfg['kp'], jc_cfg['ki'], jc_cfg['kv'], jc_cfg['effort_limit'],
                                 dt, friction=setup.friction if use_ff else None,
                                 hold=hold_model, inertia_weighted=weighted)
+    compiled = (compiled and controller != 'ctc' and delay.fixed
+                and not reference_plant_steps)
     spent = 0.0
     substeps = 0
     wall_start_ns = time.time_ns()
     clock = time.perf_counter
-    for k in range(n):
+    if compiled:
+        rec = (res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied, res.q_model,
+               res.qd_model, res.tau_model, res.qdd_model)
+        substeps = _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, bool(hold_model),
+                               ref_model.kernel_args() + (ref_model.t0,), joint.kernel_args(),
+                               (exact_sensor,) + sensor.kernel_args(plant.q, plant.qd),
+                               delay.ring_for(N_JOINTS), plant.kernel_args(), dt, rec)
+        ref_model.ticks += (n + ratio - 1) // ratio
+        delay.k += n
+    for k in range(0 if not compiled else n, n):
         q_meas, qd_meas = (plant.q, plant.qd) if exact_sensor else sensor.measure(plant.q,
                                                                                  plant.qd)
         c0 = clock()
@@ -213,7 +295,8 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
         'scenario': cfg['/**']['scenario'], 'controller': controller,
         'duration_s': duration, 'base_period_s': dt,
         'model_period_s': ratio * dt if controller != 'ctc' else dt,
-        'controller_seconds_per_sim_second': spent / duration if duration > 0 else 0.0,
+        'controller_seconds_per_sim_second': (None if compiled else spent / duration
+                                              if duration > 0 else 0.0),
         'dynamics_evaluations_per_sim_second': model_calls / duration if duration else 0.0,
         'plant_max_substeps': substeps, 'hold_model': bool(hold_model),
         'model_subject': setup.model.subject.label,

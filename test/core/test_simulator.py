@@ -3,7 +3,9 @@ import pathlib
 import numpy as np
 import pytest
 
+from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.plant import STOP_MARGIN_DEG
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
 
@@ -85,3 +87,30 @@ def test_plant_may_differ_from_the_model():
     worst = np.degrees(np.abs(result.error).max(axis=0))
     assert worst.max() < 5.0
     assert np.delete(worst, 2).max() < 0.5
+
+
+@pytest.mark.parametrize('files, controller, hold, scenario', [
+    (['realistic.yaml'], 'rmrctc', False, 'sequential'),        # encoder, filter, delay 1
+    (['realistic.yaml', 'weighted_pid.yaml'], 'rmrctc', False, 'simultaneous'),
+    ([], 'rmrctc', True, 'simultaneous'),                        # ideal set, held model
+    (['realistic.yaml'], 'mrctc', False, 'simultaneous'),
+    (['paper_table5.yaml'], 'rmrctc', False, 'simultaneous'),    # diverges into the stops
+])
+def test_compiled_loop_equals_the_stepped_one_to_the_last_bit(files, controller, hold,
+                                                             scenario):
+    cfg = load_config([CONFIG / f for f in files] or None,
+                      overrides={'/**': {'scenario': scenario}})
+    setup = build_setup(cfg)
+    fast = simulate(setup, controller, hold_model=hold, duration=1.0)
+    stepped = simulate(setup, controller, hold_model=hold, duration=1.0, compiled=False)
+    assert fast.meta['controller_seconds_per_sim_second'] is None
+    assert stepped.meta['controller_seconds_per_sim_second'] > 0
+    for field in ('q', 'qd', 'tau_cmd', 'tau_applied', 'tau_friction', 'q_model', 'qd_model',
+                  'tau_model', 'qdd_model'):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(stepped, field),
+                                      err_msg=field)
+    assert fast.meta['plant_max_substeps'] == stepped.meta['plant_max_substeps']
+    if files == ['paper_table5.yaml']:
+        lower, upper = position_limits()
+        margin = np.radians(STOP_MARGIN_DEG)
+        assert np.any((fast.q < lower - margin) | (fast.q > upper + margin))  # in the stops
