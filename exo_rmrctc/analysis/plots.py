@@ -5,6 +5,9 @@ import matplotlib
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import LogLocator  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.ticker import NullLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = ['figures']
@@ -60,8 +63,9 @@ def figures(result, out_dir):
     return paths
 
 
-def _save(fig, path):
-    fig.tight_layout()
+def _save(fig, path, tight=True):
+    if tight:
+        fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
@@ -84,10 +88,20 @@ def histograms(study, out_dir):
             pooled = np.concatenate(list(study.errors[scenario][sweep].values()), axis=0)
             for j, name in enumerate(names):
                 ax = axes[j, c]
-                ax.hist(pooled[:, j], bins=80, color=f'C{c}')
+                # one artist per histogram (bars would be 80 patches each, whose layout
+                # and drawing cost most of the robustness command's time)
+                counts, edges = np.histogram(pooled[:, j], bins=80)
+                ax.stairs(counts, edges, fill=True, baseline=0.5, color=f'C{c}')
                 ax.set_yscale('log')
+                # a log axis' default minor ticks are hundreds of artists per figure
+                ax.yaxis.set_major_locator(LogLocator(numticks=4))
+                ax.yaxis.set_minor_locator(NullLocator())
+                ax.xaxis.set_major_locator(MaxNLocator(4))
                 ax.set_title(f'{name}, {sweep}', fontsize=8, loc='left')
                 ax.tick_params(labelsize=7)
             axes[-1, c].set_xlabel('error [deg]')
-        paths.append(_save(fig, out / f'histograms_{scenario}.png'))
+        # fixed spacing: tight_layout measures every tick label of the 70 axes again
+        fig.subplots_adjust(left=0.05, right=0.98, bottom=0.05, top=0.94, wspace=0.3,
+                            hspace=0.65)
+        paths.append(_save(fig, out / f'histograms_{scenario}.png', tight=False))
     return paths
