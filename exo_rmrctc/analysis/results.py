@@ -40,8 +40,16 @@ ALTERNATIVES = (
     ('V at 100 Hz', 'rmrctc', V_100HZ),
     ('inertia-weighted PID', 'rmrctc', 'weighted'),
     ('weighted PID + V at 100 Hz', 'rmrctc', ('weighted', V_100HZ)),
+    ('observer 10 Hz', 'rmrctc', {'joint_controller': {'observer_hz': 10.0}}),
+    ('observer 80 Hz', 'rmrctc', {'joint_controller': {'observer_hz': 80.0}}),
     ('CTC', 'ctc', {}),
 )
+# The observer's robustness: bandwidths (Hz; 0 = Eq 54 alone) x delays (periods) x Table 6's
+# weight-height corners (lb, in) with and without a 5 kg payload, simultaneous scenario.
+OBSERVER_HZ = (0.0, 10.0, 40.0, 80.0)
+OBSERVER_DELAYS = (1, 2, 3)
+OBSERVER_SUBJECTS = tuple((w, h, p) for w in (150.0, 200.0) for h in (50.0, 75.0)
+                          for p in (0.0, 5.0))
 
 
 def _packaged(name):
@@ -91,7 +99,30 @@ def _jobs(realistic):
                 overrides = _overrides(spec)
                 overrides.setdefault('/**', {})['scenario'] = scenario
                 jobs.append(((table, scenario, label), realistic, overrides, controller))
+    for hz in OBSERVER_HZ:
+        for delay in OBSERVER_DELAYS:
+            for w, h, p in OBSERVER_SUBJECTS:
+                jobs.append((('observer', hz, delay, w, h, p), realistic, {
+                    '/**': {'scenario': 'simultaneous'},
+                    'joint_controller': {'observer_hz': hz},
+                    'simulator': {'delay_periods': delay},
+                    'plant_simulator': {'plant_subject': 'weight_height', 'plant_weight_lb': w,
+                                        'plant_height_in': h, 'payload_kg': p}}, 'rmrctc'))
     return jobs
+
+
+def _observer_table(runs):
+    header = ['bandwidth'] + [f'delay {d}' for d in OBSERVER_DELAYS]
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for hz in OBSERVER_HZ:
+        cells = [f'{hz:g} Hz' if hz else 'none (Eq 54)']
+        for delay in OBSERVER_DELAYS:
+            worst = {(w, h, p): runs['observer', hz, delay, w, h, p][0].max()
+                     for w, h, p in OBSERVER_SUBJECTS}
+            (w, h, p), value = max(worst.items(), key=lambda item: item[1])
+            cells.append(f'{value:.3g} ({w:g} lb, {h:g} in, {p:g} kg)')
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
 
 
 def _cell(value, paper):
@@ -162,7 +193,8 @@ def generate(processes=2, progress=False):
     bar.close()
     blocks = {'conditions': _conditions_table(realistic),
               'compare-realistic': _compare_table(runs, 'realistic'),
-              'compare-ideal': _compare_table(runs, 'ideal'), 'hold': _hold_table(runs)}
+              'compare-ideal': _compare_table(runs, 'ideal'), 'hold': _hold_table(runs),
+              'observer-robustness': _observer_table(runs)}
     for table, variants in (('ablation', ABLATION), ('alternatives', ALTERNATIVES)):
         for scenario in SCENARIOS:
             blocks[f'{table}-{scenario}'] = _variant_table(runs, table, variants, scenario)
@@ -185,7 +217,7 @@ def generate(processes=2, progress=False):
 BLOCKS = ('conditions', 'compare-realistic', 'compare-ideal', 'hold', 'ablation-sequential',
           'ablation-simultaneous', 'alternatives-sequential', 'alternatives-simultaneous',
           'alternatives-sequential-after-start', 'alternatives-simultaneous-after-start',
-          'table7', 'table7-weighted', 'monte-carlo-weighted')
+          'observer-robustness', 'table7', 'table7-weighted', 'monte-carlo-weighted')
 _BLOCK = re.compile(r'(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(\n<!-- end: '
                     r'(?P=name) -->)', re.S)
 

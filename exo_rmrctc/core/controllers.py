@@ -226,17 +226,46 @@ def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, 
 
 
 @njit(cache=True)
+def _observer_kernel(mass, qd_p, tau_m, gain, alpha, state, limit, out):
+    """The disturbance observer on out's command: w_hat = g M_hat x - z, x = qd_P - qd_M(t),
+    z += alpha (g M_hat x + tau_c - z), with tau_c the command of the previous period beyond
+    the feed-forward (tau_M + tau_f). The command becomes clip(tau - w_hat). state rows:
+    0 z, 1 tau_c, 2 w_hat, 3 [0] whether z has started."""
+    n = qd_p.shape[0]
+    gx = np.empty(n)
+    for j in range(n):
+        s = 0.0
+        for k in range(n):
+            s += mass[j, k] * (qd_p[k] - out[2, k])
+        gx[j] = gain * s
+    if state[3, 0] == 0.0:
+        for j in range(n):
+            state[0, j] = gx[j] + state[1, j]
+        state[3, 0] = 1.0
+    for j in range(n):
+        state[0, j] += alpha * (gx[j] + state[1, j] - state[0, j])
+        state[2, j] = gx[j] - state[0, j]
+        u = min(max(out[0, j] - state[2, j], -limit[j]), limit[j])
+        out[4, j] = 1.0 if abs(u) >= limit[j] else 0.0
+        out[0, j] = u
+        state[1, j] = u - tau_m[j] - out[3, j]
+
+
+@njit(cache=True)
 def controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, weighted, kp, ki, kv,
-                      limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
+                      limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out, obs_gain,
+                      obs_alpha, obs_state):
     """One JointController step, since_tick s after the model tick (mq, mqd, mqdd, tau_m and,
-    for an inertia-weighted PID, its mass matrix) from the plant's q_p, qd_p. Rows of out as
-    in _joint_controller_kernel."""
+    for an inertia-weighted PID or the observer, its mass matrix) from the plant's q_p, qd_p.
+    Rows of out as in _joint_controller_kernel."""
     if weighted:
         _weighted_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, kp, ki,
                                     kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
     else:
         _joint_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp, ki, kv,
                                  limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
+    if obs_gain > 0.0:
+        _observer_kernel(mass, qd_p, tau_m, obs_gain, obs_alpha, obs_state, limit, out)
 
 
 class JointController:
@@ -251,12 +280,24 @@ class JointController:
     inertia_weighted : the PID's output is an acceleration (gains 1/s^2, 1/s^3, 1/s) that
         the model tick's mass matrix turns into torque (samples must carry `mass`): the
         loop then sees about the same unit inertia at every pose (docs/results.md)
+    observer_hz : > 0 adds a disturbance observer of this bandwidth g (Hz): the torque the
+        plant takes beyond what the model explains, w = M_hat (qdd_P - qdd_M) - tau_c (tau_c
+        the command beyond tau_M + tau_f), estimated without an acceleration as
+        w_hat = Q(s) [M_hat s x] - Q(s) tau_c with x = qd_P - qd_M and Q = g / (s + g), and
+        subtracted from the command. M_hat is the model tick's (samples must carry `mass`).
+        Not in Eq 54; docs/results.md measures it and its limits.
     """
 
     def __init__(self, kp, ki, kv, effort_limit, dt, friction=None, hold=False,
-                 inertia_weighted=False):
+                 inertia_weighted=False, observer_hz=0.0):
         self.hold = bool(hold)
         self.inertia_weighted = bool(inertia_weighted)
+        if not (math.isfinite(observer_hz) and observer_hz >= 0):
+            raise ValueError(f'observer_hz must be >= 0 (observer_hz: {observer_hz})')
+        self.observer_hz = float(observer_hz)
+        self._obs_gain = 2.0 * math.pi * self.observer_hz
+        self._obs_alpha = 1.0 - math.exp(-self._obs_gain * float(dt))
+        self.observer = np.zeros((4, N_JOINTS))     # rows as _observer_kernel's state
         self.kp, self.ki, self.kv = _gain('kp', kp), _gain('ki', ki), _gain('kv', kv)
         self.effort_limit = _gain('effort_limit', effort_limit)
         self.dt = float(dt)
@@ -269,6 +310,17 @@ class JointController:
 
     def reset(self):
         self.integral[:] = 0.0
+        self.observer[:] = 0.0
+
+    @property
+    def needs_mass(self):
+        """Whether each model sample must carry the model's mass matrix."""
+        return self.inertia_weighted or self.observer_hz > 0
+
+    @property
+    def disturbance_estimate(self):
+        """The observer's latest w_hat (7,) N m (zero without an observer)."""
+        return self.observer[2]
 
     def set_gains(self, kp=None, ki=None, kv=None):
         """Run-time gain change (validated); the integral state is kept."""
@@ -281,25 +333,26 @@ class JointController:
 
     def kernel_args(self):
         """The arguments of controller_kernel after q_p, qd_p: the gains, limits, tau_f's
-        friction and this controller's integral and output arrays (updated in place), for
-        compiled loops that step the controller without a Python call."""
+        friction, the observer's and this controller's integral, output and observer arrays
+        (updated in place), for compiled loops that step the controller without a Python
+        call."""
         t_brk, t_c, w_brk, f = self._fric
         return (self.inertia_weighted, self.kp, self.ki, self.kv, self.effort_limit, self.dt,
-                self.friction is not None, t_brk, t_c, w_brk, f, self.integral, self.out)
+                self.friction is not None, t_brk, t_c, w_brk, f, self.integral, self.out,
+                self._obs_gain, self._obs_alpha, self.observer)
 
     def step(self, t, sample, q_p, qd_p):
         """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""
-        t_brk, t_c, w_brk, f = self._fric
         since_tick = 0.0 if self.hold else t - sample.t
-        if self.inertia_weighted:
-            if sample.mass is None:
-                raise ValueError('an inertia-weighted PID needs the model mass matrix in '
-                                 'each sample (mass: None)')
-            _weighted_controller_kernel(
-                since_tick, sample.q, sample.qd, sample.qdd, sample.tau, sample.mass, q_p,
-                qd_p, self.kp, self.ki, self.kv, self.effort_limit, self.dt,
-                self.friction is not None, t_brk, t_c, w_brk, f, self.integral, self.out)
+        if self.needs_mass and sample.mass is None:
+            raise ValueError('an inertia-weighted PID or an observer needs the model mass '
+                             'matrix in each sample (mass: None)')
+        if self.needs_mass:
+            controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
+                              sample.mass, q_p, qd_p, *self.kernel_args())
             return self.out[0]
+        # Eq 54 alone: the plain kernel, whose dispatch costs less than the general one's
+        t_brk, t_c, w_brk, f = self._fric
         _joint_controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
                                  q_p, qd_p, self.kp, self.ki, self.kv, self.effort_limit,
                                  self.dt, self.friction is not None, t_brk, t_c, w_brk, f,

@@ -58,6 +58,10 @@ class ControllerLoop:
             raise ValueError(f"parameter pid_inertia: must be 'none' in the graph; 'model' "
                              f"runs in the offline simulator only (pid_inertia: "
                              f"{p['pid_inertia']!r})")
+        if p['observer_hz'] != 0.0:
+            raise ValueError(f"parameter observer_hz: must be 0 in the graph; the observer "
+                             f"needs the model's mass matrix, which /exo/model_state does not "
+                             f"carry (observer_hz: {p['observer_hz']})")
         self.names = list(p['joints'])
         self.n = len(self.names)
         self.lockstep = bool(p['lockstep'])

@@ -146,6 +146,9 @@ NODES = {
               "gives an acceleration (kp 1/s^2, ki 1/s^3, kv 1/s) times the model's mass "
               'matrix at its latest tick (offline simulator; docs/results.md)',
               choices=('none', 'model'), read_only=True),
+        Param('observer_hz', 'float', 0.0, '> 0: a disturbance observer of this bandwidth '
+              "on the PID's command, through the model's mass matrix (offline simulator; "
+              'not in Eq 54; docs/results.md)', lo=0.0, hi=500.0, read_only=True, unit='Hz'),
         Param('max_state_age_s', 'float', 0.02, 'real time: a joint state older than this '
               '(its stamp against this node clock) is dropped as stale', lo=1e-4, hi=1,
               read_only=True, unit='s'),

@@ -153,7 +153,8 @@ def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, ctrl, sensor, rin
     (fixed) and the Plant, each by the kernel its class steps with, and fills the result's
     rows. Returns the most plant substeps of a step."""
     params_m, kp_m, kv_m, period, coriolis, with_mass, model_q, model_qd, t0 = model
-    weighted, kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out = ctrl
+    (weighted, kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out, obs_gain,
+     obs_alpha, obs_state) = ctrl
     exact, resolution, estimate, alpha, dt_s, q_prev, v_prev = sensor
     (params, pt_brk, pt_c, pw_brk, pf, neg_slope, q, v, p_limit, n_min, applied, friction_out,
      end_stops, lower, upper, stiffness, damping, stop_torque, stop_viscous) = plant
@@ -186,7 +187,8 @@ def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, ctrl, sensor, rin
                            v_read)
         since_tick = 0.0 if hold else t[k] - sample_t
         controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_read, v_read, weighted,
-                          kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
+                          kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out,
+                          obs_gain, obs_alpha, obs_state)
         r_q[k, :] = q
         r_qd[k, :] = v
         r_cmd[k, :] = out[0]
@@ -248,12 +250,13 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
         ref_model = ReferenceModel(setup.model, mcfg['kp'], mcfg['kv'], ratio * dt,
                                    include_coriolis=(controller == 'mrctc'
                                                      or mcfg['include_coriolis']),
-                                   with_mass=weighted)
+                                   with_mass=weighted or jc_cfg['observer_hz'] > 0)
         ref_model.reset(q_ref[0], qd_ref[0], t[0])
         use_ff = controller == 'rmrctc' and jc_cfg['friction_feedforward']
         joint = JointController(jc_cfg['kp'], jc_cfg['ki'], jc_cfg['kv'], jc_cfg['effort_limit'],
                                 dt, friction=setup.friction if use_ff else None,
-                                hold=hold_model, inertia_weighted=weighted)
+                                hold=hold_model, inertia_weighted=weighted,
+                                observer_hz=jc_cfg['observer_hz'])
     compiled = (compiled and controller != 'ctc' and delay.fixed
                 and not reference_plant_steps)
     spent = 0.0
@@ -308,6 +311,7 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
         'delay_periods': (f'from {sim_cfg["delay_from"]}' if sim_cfg['delay_from']
                           else sim_cfg['delay_periods']),
         'encoder_bits': plant_cfg['encoder_bits'],
+        'pid_inertia': jc_cfg['pid_inertia'], 'observer_hz': jc_cfg['observer_hz'],
         'velocity_filter_hz': plant_cfg['velocity_filter_hz'],
         'friction_peak_torque_nm': (setup.friction.coulomb
                                     / cfg['/**']['friction_coulomb_ratio']).tolist()

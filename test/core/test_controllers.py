@@ -106,3 +106,33 @@ def test_gains_are_validated():
     jc = JointController(np.ones(7), np.ones(7), np.ones(7), LIMIT, 0.001)
     with pytest.raises(ValueError, match='kp'):
         jc.set_gains(kp=[np.nan] * 7)
+
+
+def test_observer_estimates_and_cancels_an_unknown_torque():
+    # Unit inertia on every joint, no PID and no feed-forward: the only control is the
+    # observer's, so the command must converge to minus the unknown constant torque d at the
+    # observer's time constant 1 / g (g = 2 pi 20 Hz, 8 ms). The uncancelled part d exp(-g t)
+    # leaves the plant drifting at d / g, which only a PID would bring back.
+    dt, d = 1e-3, np.array([3.0, -1.0, 0.5, 0.0, 2.0, -4.0, 1.0])
+    zero = np.zeros(7)
+    jc = JointController(zero, zero, zero, np.full(7, 100.0), dt, observer_hz=20.0)
+    sample = ModelSample(0.0, zero, zero, zero, zero, np.eye(7))
+    v = np.zeros(7)
+    for k in range(500):
+        tau = jc.step(k * dt, sample, zero, v).copy()
+        v = v + (tau + d) * dt
+    np.testing.assert_allclose(jc.disturbance_estimate, d, atol=1e-6)
+    np.testing.assert_allclose(tau, -d, atol=1e-6)
+    # (discrete: tau_c is the previous period's command, which adds about g dt = 13 %)
+    np.testing.assert_allclose(v, d / (2 * np.pi * 20.0), rtol=0.2)
+    without = JointController(zero, zero, zero, np.full(7, 100.0), dt)
+    np.testing.assert_array_equal(without.step(0.0, sample, zero, v), zero)
+
+
+def test_observer_and_weighted_pid_need_the_model_mass():
+    zero = np.zeros(7)
+    with pytest.raises(ValueError, match='mass'):
+        JointController(zero, zero, zero, np.ones(7), 1e-3, observer_hz=5.0).step(
+            0.0, ModelSample(0.0, zero, zero, zero, zero), zero, zero)
+    with pytest.raises(ValueError, match='observer_hz must be >= 0'):
+        JointController(zero, zero, zero, np.ones(7), 1e-3, observer_hz=-1.0)

@@ -189,9 +189,10 @@ def test_lockstep_loops_with_encoders_equal_the_offline_simulator():
     assert np.abs(offline.q - exact.q).max() > 1e-5
 
 
-def test_the_graph_refuses_the_offline_only_weighted_pid(setup):
-    config = load_config(overrides={'joint_controller': {'pid_inertia': 'model'}})
-    with pytest.raises(ValueError, match='pid_inertia'):
+@pytest.mark.parametrize('name, value', [('pid_inertia', 'model'), ('observer_hz', 10.0)])
+def test_the_graph_refuses_what_needs_the_model_mass(setup, name, value):
+    config = load_config(overrides={'joint_controller': {name: value}})
+    with pytest.raises(ValueError, match=name):
         ControllerLoop(config['joint_controller'], setup.friction)
 
 

@@ -94,6 +94,7 @@ def test_plant_may_differ_from_the_model():
     (['realistic.yaml', 'weighted_pid.yaml'], 'rmrctc', False, 'simultaneous'),
     ([], 'rmrctc', True, 'simultaneous'),                        # ideal set, held model
     (['realistic.yaml'], 'mrctc', False, 'simultaneous'),
+    (['realistic.yaml', 'observer.yaml'], 'rmrctc', False, 'simultaneous'),
     (['paper_table5.yaml'], 'rmrctc', False, 'simultaneous'),    # diverges into the stops
 ])
 def test_compiled_loop_equals_the_stepped_one_to_the_last_bit(files, controller, hold,
