@@ -59,8 +59,6 @@ class Encoder:
         fresh arrays."""
         if self._q is None:
             self.reset(q, qd)
-        if self._q is None:
-            self.reset(q, qd)
         q_read, v = np.empty(len(q)), np.empty(len(q))
         measure_kernel(np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
                        self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt, self._q,
