@@ -257,10 +257,15 @@ class Plant:
 
     def warm_up(self):
         """One step from the current state, then the state restored: loads the compiled
-        kernel now (10-20 ms from numba's cache) instead of inside the first real period."""
+        kernels now (10-20 ms each from numba's cache) instead of inside a real period. The
+        end stops' kernel runs only at a first contact, which a real-time loop must not
+        stall on, so it is loaded here too, on scratch arrays."""
         state = (self.q.copy(), self.qd.copy(), self.applied.copy(),
                  self.friction_torque.copy())
         self.step(np.zeros(N_JOINTS))
+        end_stop_kernel(self.stop_upper + 1.0, np.ones(N_JOINTS), self.stop_lower,
+                        self.stop_upper, self.stop_stiffness, self.stop_damping, self.dt,
+                        np.zeros(N_JOINTS), np.zeros(N_JOINTS))
         self.q, self.qd = state[0], state[1]
         self.applied[:], self.friction_torque[:] = state[2], state[3]
 
