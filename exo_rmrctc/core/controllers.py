@@ -344,10 +344,10 @@ class JointController:
     def step(self, t, sample, q_p, qd_p):
         """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""
         since_tick = 0.0 if self.hold else t - sample.t
-        if self.needs_mass and sample.mass is None:
-            raise ValueError('an inertia-weighted PID or an observer needs the model mass '
-                             'matrix in each sample (mass: None)')
         if self.needs_mass:
+            if sample.mass is None:
+                raise ValueError('an inertia-weighted PID or an observer needs the model mass '
+                                 'matrix in each sample (mass: None)')
             controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
                               sample.mass, q_p, qd_p, *self.kernel_args())
             return self.out[0]

@@ -218,7 +218,7 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
     reference_plant_steps : > 0 replaces the implicit plant by fine RK4 (validation only).
     compiled : run the loop compiled (RMRCTC and MRCTC with a fixed delay and the implicit
         plant): the same kernels in the same order as the objects' own steps, so the same
-        result to the last bit, about twice as fast. False steps each object from Python and
+        result to the last bit, about three times as fast. False steps each object from Python and
         also times the controller's own work (meta controller_seconds_per_sim_second).
     """
     if controller not in CONTROLLERS:
@@ -272,27 +272,28 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
                                delay.ring_for(N_JOINTS), plant.kernel_args(), dt, rec)
         ref_model.ticks += (n + ratio - 1) // ratio
         delay.k += n
-    for k in range(0 if not compiled else n, n):
-        q_meas, qd_meas = (plant.q, plant.qd) if exact_sensor else sensor.measure(plant.q,
-                                                                                 plant.qd)
-        c0 = clock()
-        if controller == 'ctc':
-            tau = ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], q_meas, qd_meas)
-        else:
-            if k % ratio == 0:
-                sample = ref_model.step(q_ref[k], qd_ref[k], qdd_ref[k])
-                res.tau_model[k:k + ratio] = sample.tau
-                res.qdd_model[k:k + ratio] = sample.qdd
-            tau = joint.step(t[k], sample, q_meas, qd_meas)
-            res.q_model[k] = joint.model_position
-            res.qd_model[k] = joint.model_velocity
-        spent += clock() - c0
-        res.q[k] = plant.q
-        res.qd[k] = plant.qd
-        res.tau_cmd[k] = tau
-        res.tau_friction[k] = plant.step(tau if no_delay else delay.step(tau))
-        res.tau_applied[k] = plant.applied
-        substeps = max(substeps, plant.substeps)
+    else:
+        for k in range(n):
+            q_meas, qd_meas = (plant.q, plant.qd) if exact_sensor else sensor.measure(plant.q,
+                                                                                     plant.qd)
+            c0 = clock()
+            if controller == 'ctc':
+                tau = ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], q_meas, qd_meas)
+            else:
+                if k % ratio == 0:
+                    sample = ref_model.step(q_ref[k], qd_ref[k], qdd_ref[k])
+                    res.tau_model[k:k + ratio] = sample.tau
+                    res.qdd_model[k:k + ratio] = sample.qdd
+                tau = joint.step(t[k], sample, q_meas, qd_meas)
+                res.q_model[k] = joint.model_position
+                res.qd_model[k] = joint.model_velocity
+            spent += clock() - c0
+            res.q[k] = plant.q
+            res.qd[k] = plant.qd
+            res.tau_cmd[k] = tau
+            res.tau_friction[k] = plant.step(tau if no_delay else delay.step(tau))
+            res.tau_applied[k] = plant.applied
+            substeps = max(substeps, plant.substeps)
     model_calls = (n + ratio - 1) // ratio if controller != 'ctc' else n
     res.meta.update({
         'scenario': cfg['/**']['scenario'], 'controller': controller,
