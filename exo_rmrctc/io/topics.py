@@ -12,7 +12,7 @@ __all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_F
            'MODEL_STATE', 'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
            'DIAGNOSTICS_DEPTH', 'layout', 'estop_any_publisher_profile', 'ROBOT_DESCRIPTION',
            'TF', 'TF_STATIC', 'TF_RATE_HZ', 'BAG_ONLY', 'LATCHED', 'offered_qos_yaml',
-           'RECORDER_DEPTH', 'recorder_profile', 'depth']
+           'RECORDER_DEPTH', 'recorder_profile', 'depth', 'graph_entry_profile']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -174,6 +174,19 @@ def recorder_profile(name):
     qos = qos_profile(name)
     if name not in LATCHED:
         qos.depth = RECORDER_DEPTH
+    return qos
+
+
+def graph_entry_profile(name):
+    """The QoS of a container node's DDS subscription to a topic it takes from the container's
+    bus (nodes/local_bus.py): the topic's own, but transient local, which no publisher of the
+    graph offers. It puts the subscription in the ROS graph, as `ros2 topic info` and the
+    launcher see it, without DDS delivering the container's own messages to it a second
+    time."""
+    from rclpy.qos import DurabilityPolicy
+    qos = qos_profile(name)
+    qos.depth = 1
+    qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
     return qos
 
 

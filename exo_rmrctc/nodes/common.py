@@ -31,6 +31,7 @@ from exo_rmrctc.io.topics import ESTOP
 from exo_rmrctc.io.topics import estop_any_publisher_profile
 from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import qos_profile
+from exo_rmrctc.nodes import local_bus
 
 __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
            'run_nodes', 'gain_callbacks', 'set_realtime_priority', 'ESTOP_QOS',
@@ -249,6 +250,9 @@ class Diagnostics:
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.node.get_name(),
                                   hardware_id='exo_rmrctc')
         values = self.values()
+        bus = local_bus.current()
+        if bus is not None and bus.unheard:
+            values['outside_publishers_not_heard'] = ', '.join(sorted(bus.unheard))
         status.message = str(values.get('mode', 'ok'))
         status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
         msg.status = [status]
@@ -267,8 +271,11 @@ def run_node(factory, args=None):
 
 
 def run_nodes(factories, args=None):
-    """run_node for several nodes in one process, served by one executor (a container)."""
+    """run_node for several nodes in one process, served by one executor (a container):
+    the topics they publish to each other go through the process's bus (local_bus)."""
     rclpy.init(args=args)
+    bus = local_bus.install({t for f in factories for t in getattr(f, 'BUS_TOPICS', ())}) \
+        if len(factories) > 1 else None
     # A 1 kHz thread that wakes while another thread of the process holds the GIL waits for
     # the holder to reach the switch interval (5 ms by default): at most a fraction of a
     # period instead.
@@ -280,6 +287,8 @@ def run_nodes(factories, args=None):
         for factory in factories:
             nodes.append(factory())
             executor.add_node(nodes[-1])
+        if bus is not None:
+            nodes[0].create_timer(1.0, lambda: _check_outside(bus, nodes[0]))
         # Everything built so far lives for the whole run: keep it out of the collector's way,
         # so that collections inside the 1 kHz loops stay short.
         gc.freeze()
@@ -303,4 +312,13 @@ def run_nodes(factories, args=None):
             executor.remove_node(node)
             node.destroy_node()
         rclpy.try_shutdown()
+        local_bus.uninstall()
     return code
+
+
+def _check_outside(bus, node):
+    for topic in bus.check_outside(node.count_publishers):
+        node.get_logger().error(
+            f'{topic} has a publisher outside this container: its nodes do not hear it (the '
+            "container's own messages go in-process); run the nodes that must hear it in a "
+            'process of their own')

@@ -14,7 +14,8 @@ node's graph entry, name and remappings are unchanged, but no executor sees them
 waits on them and calls each callback with the taken message, in arrival order per topic.
 Services, parameters, timers and the e-stop stay with the node's executor. Every hot input
 is taken as serialized bytes: the nodes decode them with numpy (io/cdr.py), with no message
-object built.
+object built. In a container, a topic its own nodes publish comes from the process's bus
+(nodes/local_bus.py) instead of DDS: the thread wakes on the bus's guard condition.
 """
 import contextlib
 import sys
@@ -25,6 +26,8 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.type_support import check_is_valid_msg_type
 
+from exo_rmrctc.io import topics
+from exo_rmrctc.nodes import local_bus
 from exo_rmrctc.nodes.common import set_realtime_priority
 
 # per wake-up and topic: a flood on one topic cannot starve the others (a batching thread
@@ -57,6 +60,18 @@ class RawSubscription:
         self.handle.destroy_when_not_in_use()
 
 
+def subscribe_raw(node, msg_type, topic, qos, wake=None):
+    """A RawSubscription, or in a container whose bus serves the resolved name, the bus's
+    LocalSubscription (same take()); wake() is called on each bus delivery. The latter keeps
+    a DDS subscription that matches none of the graph's publishers, as its graph entry."""
+    bus = local_bus.current()
+    resolved = node.resolve_topic_name(topic)
+    if bus is not None and bus.serves(resolved):
+        entry = RawSubscription(node, msg_type, topic, topics.graph_entry_profile(resolved))
+        return bus.subscribe(resolved, qos.depth, wake, graph_entry=entry)
+    return RawSubscription(node, msg_type, topic, qos)
+
+
 class InputThread:
     """Subscriptions of `node` whose callbacks run in one dedicated thread.
 
@@ -67,18 +82,27 @@ class InputThread:
     often (a watchdog that must see the loop's own state). batch_s > 0 sleeps that long after
     each round of takes, so that a consumer that needs no low latency (the recorder) wakes
     once per batch instead of once per message; after_round() is called after each round.
+
+    inline=True: when every subscription comes from the container's bus, no thread is
+    started; each delivery runs a round in the publisher's thread instead, one round at a
+    time (a lock). A consumer that answers each message at once (the joint controller in
+    real time) then costs no thread wake-up per message, which on a virtual machine is the
+    largest part of a 1 kHz hand-over. Callbacks must not publish back into a consumer
+    that is itself inline on the same thread (the lock is not reentrant).
     """
 
     def __init__(self, node, priority=0, name='inputs', tick=None, batch_s=0.0,
-                 after_round=None):
+                 after_round=None, inline=False):
         self.node = node
         self.priority = priority
         self.scheduling = 'not started'
-        self.subscriptions = []          # (RawSubscription, callback, with_info)
+        self.subscriptions = []          # (Raw or LocalSubscription, callback, with_info)
         self.failures = 0
         self.tick = tick
         self.batch_s = batch_s
         self.after_round = after_round
+        self.inline = inline and tick is None and not batch_s
+        self._inline_lock = threading.Lock()
         self._stop = threading.Event()
         self._wake = GuardCondition(None, None, context=node.context)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
@@ -86,13 +110,41 @@ class InputThread:
     def add(self, msg_type, topic, callback, qos, info=False):
         if self._thread.ident is not None:     # the wait set is sized at the start
             raise RuntimeError('InputThread.add after start')
-        self.subscriptions.append((RawSubscription(self.node, msg_type, topic, qos), callback,
-                                   info))
+        # a batching thread wakes on its own schedule: a delivery need not wake it; an
+        # inline one is given its wake-up at the start
+        wake = None if self.batch_s or self.inline else self._bus_wake
+        self.subscriptions.append((subscribe_raw(self.node, msg_type, topic, qos, wake),
+                                   callback, info))
 
     def start(self):
+        if self.inline and all(isinstance(sub, local_bus.LocalSubscription)
+                               for sub, *_ in self.subscriptions):
+            self.scheduling = "inline (each publisher's thread)"
+            for sub, *_ in self.subscriptions:
+                sub.wake = self._inline_round
+            self._inline_round()            # what was delivered before the start
+            return
+        for sub, *_ in self.subscriptions:
+            if isinstance(sub, local_bus.LocalSubscription) and not self.batch_s:
+                sub.wake = self._bus_wake
         self._thread.start()
 
+    def _inline_round(self):
+        with self._inline_lock:
+            for sub, callback, info in self.subscriptions:
+                if sub.queue:
+                    self._take(sub, callback, info)
+
+    def _bus_wake(self):
+        try:
+            self._wake.trigger()
+        except Exception:   # noqa: BLE001 - closed meanwhile: nobody waits any more
+            pass
+
     def close(self):
+        for sub, *_ in self.subscriptions:
+            if isinstance(sub, local_bus.LocalSubscription):
+                sub.wake = None
         self._stop.set()
         self._wake.trigger()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
@@ -106,25 +158,31 @@ class InputThread:
         # set here, by the thread itself: it must not depend on when the node sets the others
         self.scheduling = set_realtime_priority(self.priority)
         context = self.node.context
-        subs = list(self.subscriptions)
+        subs = [(sub, callback, info, not isinstance(sub, RawSubscription))
+                for sub, callback, info in self.subscriptions]
+        dds = [sub for sub, _, _, on_bus in subs if not on_bus]
+        local = [sub for sub, _, _, on_bus in subs if on_bus]
         wait_ns = WAIT_NS if self.tick is None else min(WAIT_NS, int(self.tick[0] * 1e9))
+        if self.batch_s and len(dds) < len(subs):      # bus deliveries do not wake it
+            wait_ns = min(wait_ns, int(self.batch_s * 1e9))
         next_tick = time.monotonic()
         with contextlib.ExitStack() as in_use:     # no handle is destroyed while we wait on it
-            for sub, *_ in subs:
+            for sub in dds:
                 in_use.enter_context(sub.handle)
             in_use.enter_context(self._wake.handle)
             in_use.enter_context(context.handle)
-            wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, context.handle)
+            wait_set = _rclpy.WaitSet(len(dds), 1, 0, 0, 0, 0, context.handle)
             while not self._stop.is_set() and context.ok():
                 try:
                     wait_set.clear_entities()
-                    for sub, *_ in subs:
+                    for sub in dds:
                         wait_set.add_subscription(sub.handle)
                     wait_set.add_guard_condition(self._wake.handle)
-                    wait_set.wait(wait_ns)
+                    # what a round left on the bus (MAX_TAKES) is taken at once
+                    wait_set.wait(0 if any(sub.queue for sub in local) else wait_ns)
                     ready = wait_set.get_ready_entities('subscription')
-                    for sub, callback, info in subs:
-                        if sub.handle.pointer in ready:
+                    for sub, callback, info, on_bus in subs:
+                        if sub.queue if on_bus else sub.handle.pointer in ready:
                             self._take(sub, callback, info)
                     if self.after_round is not None:
                         self.after_round()

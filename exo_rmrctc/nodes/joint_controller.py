@@ -32,9 +32,11 @@ from exo_rmrctc.nodes.common import gain_callbacks
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import WarningThrottle
 from exo_rmrctc.nodes.input_thread import InputThread
+from exo_rmrctc.nodes.local_bus import BusPublisher
 
 
 class JointControllerNode(Node):
+    BUS_TOPICS = (topics.COMMANDS, topics.MODEL_RESTART)
 
     def __init__(self):
         super().__init__('joint_controller')
@@ -49,9 +51,12 @@ class JointControllerNode(Node):
         self.received = {'joint_states': None, 'model_state': None}
         self.warn = WarningThrottle(self)
         qos = topics.qos_profile(topics.COMMANDS)
-        self.pub = self.create_publisher(Float64MultiArray, topics.COMMANDS, qos)
-        self.restart_pub = self.create_publisher(Float64MultiArray, topics.MODEL_RESTART, qos)
-        self.inputs = InputThread(self, p['realtime_priority'])
+        self.pub = BusPublisher(self, Float64MultiArray, topics.COMMANDS, qos)
+        self.restart_pub = BusPublisher(self, Float64MultiArray, topics.MODEL_RESTART, qos)
+        # in a container with the plant and the model node, each state is answered in the
+        # thread that published it (no wake-up per state), and a model tick in the model
+        # node's thread (in lockstep, the tick a waiting state needs answers it there)
+        self.inputs = InputThread(self, p['realtime_priority'], inline=True)
         self.inputs.add(JointState, topics.JOINT_STATES, self.on_state, qos)
         self.inputs.add(Float64MultiArray, topics.MODEL_STATE, self.on_model, qos)
         gain_callbacks(self, 'joint_controller', ('kp', 'ki', 'kv'),

@@ -31,6 +31,7 @@ from exo_rmrctc.nodes.common import gain_callbacks
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import WarningThrottle
 from exo_rmrctc.nodes.input_thread import InputThread
+from exo_rmrctc.nodes.local_bus import BusPublisher
 
 # Loop 1 feeds the 1 kHz loop: its thread runs just below it, so that its ticks are not
 # queued behind normal work on a busy host.
@@ -38,6 +39,7 @@ PRIORITY_BELOW = 5
 
 
 class ModelNode(Node):
+    BUS_TOPICS = (topics.MODEL_STATE,)
 
     def __init__(self):
         super().__init__('model_node')
@@ -52,7 +54,7 @@ class ModelNode(Node):
         self.warn = WarningThrottle(self)
         self.holding = False
         qos = topics.qos_profile(topics.MODEL_STATE)
-        self.pub = self.create_publisher(Float64MultiArray, topics.MODEL_STATE, qos)
+        self.pub = BusPublisher(self, Float64MultiArray, topics.MODEL_STATE, qos)
         priority = max(0, p['realtime_priority'] - PRIORITY_BELOW) \
             if p['realtime_priority'] else 0
         self.inputs = InputThread(self, priority, tick=None if p['lockstep'] else (

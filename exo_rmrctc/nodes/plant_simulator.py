@@ -36,7 +36,8 @@ from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.common import WarningThrottle
 from exo_rmrctc.nodes.input_thread import InputThread
 from exo_rmrctc.nodes.input_thread import MAX_TAKES
-from exo_rmrctc.nodes.input_thread import RawSubscription
+from exo_rmrctc.nodes.input_thread import subscribe_raw
+from exo_rmrctc.nodes.local_bus import BusPublisher
 
 LOOP_PRIORITY_ABOVE = 5
 
@@ -48,6 +49,7 @@ def loop_priority(priority):
 
 
 class PlantSimulator(Node):
+    BUS_TOPICS = (topics.JOINT_STATES, topics.FRICTION, topics.CLOCK)
 
     def __init__(self):
         super().__init__('plant_simulator')
@@ -62,9 +64,9 @@ class PlantSimulator(Node):
         self.estop_step = None       # lockstep: the step at which the e-stop arrived
         self.safe_mode = self.loop.mode
         qos = topics.qos_profile(topics.JOINT_STATES)
-        self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos)
-        self.friction_pub = self.create_publisher(Float64MultiArray, topics.FRICTION, qos)
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos) \
+        self.state_pub = BusPublisher(self, JointState, topics.JOINT_STATES, qos)
+        self.friction_pub = BusPublisher(self, Float64MultiArray, topics.FRICTION, qos)
+        self.clock_pub = BusPublisher(self, Clock, topics.CLOCK, qos) \
             if p['lockstep'] else None
         # the leg's URDF, latched, as robot_state_publisher offers it: viewers and the
         # recorder's /tf take it from here
@@ -84,7 +86,7 @@ class PlantSimulator(Node):
             # the leg's clock: above every other thread of the graph, as hardware would be;
             # it takes the commands itself at each cycle, so no thread wakes per command
             self.inputs = None
-            self.commands_in = RawSubscription(self, Float64MultiArray, topics.COMMANDS, qos)
+            self.commands_in = subscribe_raw(self, Float64MultiArray, topics.COMMANDS, qos)
             self.deadline = DeadlineLoop(self.loop.dt, self.cycle, catch_up=False,
                                          priority=loop_priority(p['realtime_priority']))
             self.deadline.start()

@@ -22,12 +22,14 @@ from exo_rmrctc.nodes.common import declare_parameters
 from exo_rmrctc.nodes.common import Diagnostics
 from exo_rmrctc.nodes.common import run_node
 from exo_rmrctc.nodes.input_thread import InputThread
+from exo_rmrctc.nodes.local_bus import BusPublisher
 
 # below the model node and the 1 kHz loops, above everything else
 PRIORITY_BELOW = 10
 
 
 class TrajectoryPublisher(Node):
+    BUS_TOPICS = (topics.REFERENCE,)
 
     def __init__(self):
         super().__init__('trajectory_publisher')
@@ -39,7 +41,7 @@ class TrajectoryPublisher(Node):
         self.start_ns = None
         self.published = 0
         qos = topics.qos_profile(topics.REFERENCE)
-        self.pub = self.create_publisher(Float64MultiArray, topics.REFERENCE, qos)
+        self.pub = BusPublisher(self, Float64MultiArray, topics.REFERENCE, qos)
         self.create_service(Trigger, '~/start', self.on_start)
         self.loop = self.inputs = None
         if p['lockstep']:

@@ -1,0 +1,162 @@
+"""LocalBus: the serialized topics between the nodes of one container, handed over in-process.
+
+Within one process the middleware still delivers each message through its own machinery: a
+reader history, a listener, a wait set woken through the DDS layer, a take that copies. For
+the 1 kHz topics that cost several times what a Python queue does, and the graph's CPU and
+its lockstep speed are made of those hand-overs. So in a container the topics that its own
+nodes publish as bytes (BUS_TOPICS of each node class) go from publisher to subscriber
+through a queue per subscription, with a sequence number per publisher, as rmw would number
+them. The publisher also publishes on DDS, when anything outside the process subscribes
+(a recorder of its own, a viewer), so outside tools see the same graph.
+
+The contract this gives (docs/graph.md): a subscriber in a container takes a bus topic from
+its container's publisher only; a publisher of that topic outside the process is not heard.
+Nothing in the graph publishes its topics twice; when something does (a second driver, a
+test's garbage), every node of the container reports it (`outside_publishers_not_heard` in
+/diagnostics, and an error in the log), and the nodes that must hear it belong in a process
+of their own. A name remapped away from the contract goes through DDS as before.
+"""
+import collections
+import threading
+import time
+
+__all__ = ['LocalBus', 'LocalSubscription', 'BusPublisher', 'current', 'install', 'uninstall']
+
+_CURRENT = None
+
+
+def current():
+    """The bus of this process's container, or None (a node run on its own)."""
+    return _CURRENT
+
+
+def install(topics):
+    """Make a bus for `topics` (contract names the container's nodes publish) current."""
+    global _CURRENT
+    _CURRENT = LocalBus(topics)
+    return _CURRENT
+
+
+def uninstall():
+    global _CURRENT
+    _CURRENT = None
+
+
+class LocalSubscription:
+    """One subscriber's queue of (bytes, message info), at most `depth` deep (keep last, as
+    the topic's QoS): take() returns the oldest, or None. `wake()`, if given, is called after
+    each delivery (an input thread's guard condition); a consumer that polls needs none."""
+
+    def __init__(self, bus, topic, depth, wake=None, graph_entry=None):
+        self.bus = bus
+        self.graph_entry = graph_entry
+        self.topic = topic
+        self.queue = collections.deque(maxlen=depth)
+        self.wake = wake
+
+    def take(self):
+        try:
+            return self.queue.popleft()
+        except IndexError:
+            return None
+
+    def destroy(self):
+        self.bus.unsubscribe(self)
+        self.queue.clear()
+        if self.graph_entry is not None:
+            self.graph_entry.destroy()
+
+
+class LocalBus:
+    """Routes of the container's bus topics: publishers count, subscribers queue.
+
+    deliver() runs in the publisher's thread; deques are safe for one appending and one
+    popping thread, so no lock is taken on the 1 kHz path.
+    """
+
+    def __init__(self, topics):
+        self.topics = frozenset(topics)
+        self.subscriptions = {t: [] for t in self.topics}
+        self.publishers = collections.Counter()
+        self.unheard = set()          # bus topics with a publisher outside the process
+        self._lock = threading.Lock()  # creation only
+
+    def serves(self, topic):
+        """Whether a publisher or subscriber on this resolved name uses the bus."""
+        return topic in self.topics
+
+    def subscribe(self, topic, depth, wake=None, graph_entry=None):
+        sub = LocalSubscription(self, topic, depth, wake, graph_entry)
+        with self._lock:
+            self.subscriptions[topic] = self.subscriptions[topic] + [sub]
+        return sub
+
+    def unsubscribe(self, sub):
+        with self._lock:
+            self.subscriptions[sub.topic] = [s for s in self.subscriptions[sub.topic]
+                                             if s is not sub]
+
+    def add_publisher(self, topic):
+        with self._lock:
+            self.publishers[topic] += 1
+
+    def deliver(self, topic, data, sequence):
+        now = time.time_ns()
+        info = {'source_timestamp': now, 'received_timestamp': now,
+                'publication_sequence_number': sequence}
+        for sub in self.subscriptions[topic]:
+            sub.queue.append((data, info))
+            if sub.wake is not None:
+                sub.wake()
+
+    def check_outside(self, count_publishers):
+        """Topics newly found with a publisher outside the process: count_publishers(topic)
+        is the graph's count, which includes this container's own publishers."""
+        found = [t for t in sorted(self.topics)
+                 if t not in self.unheard and self.subscriptions[t]
+                 and count_publishers(t) > self.publishers[t]]
+        self.unheard.update(found)
+        return found
+
+
+class BusPublisher:
+    """A node's publisher of serialized messages on a contract topic: on the bus, when the
+    container serves its resolved name, and on DDS whenever a subscriber outside the
+    process (or any subscriber, without a bus) is matched."""
+
+    def __init__(self, node, msg_type, topic, qos):
+        from rclpy.event_handler import PublisherEventCallbacks
+        from rclpy.qos import QoSPolicyKind
+        bus = current()
+        self.topic = node.resolve_topic_name(topic)
+        self.bus = bus if bus is not None and bus.serves(self.topic) else None
+        self.sequence = 0
+        events = None
+        if self.bus is not None:
+            self.bus.add_publisher(self.topic)
+
+            def incompatible(info):
+                # the container's graph entries do not match by design (durability)
+                if info.last_policy_kind != QoSPolicyKind.DURABILITY:
+                    node.get_logger().warning(
+                        f'{self.topic}: a subscriber requests QoS this publisher does not '
+                        f'offer (policy {info.last_policy_kind.name}); it receives nothing')
+
+            events = PublisherEventCallbacks(incompatible_qos=incompatible,
+                                             matched=self._matched)
+        self.outside = 0               # DDS subscribers matched (the graph entries never are)
+        self.dds = node.create_publisher(msg_type, topic, qos, event_callbacks=events)
+
+    def publish(self, data):
+        if self.bus is None:
+            self.dds.publish(data)
+            return
+        self.sequence += 1
+        self.bus.deliver(self.topic, data, self.sequence)
+        if self.outside:
+            self.dds.publish(data)
+
+    def _matched(self, info):
+        # from the executor, as subscribers come and go: asking DDS on every publish would
+        # cost more than the bus's delivery
+        self.outside = info.current_count

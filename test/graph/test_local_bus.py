@@ -1,0 +1,145 @@
+"""The container's bus (nodes/local_bus.py): delivery, loss accounting, outside publishers,
+and, through rclpy, the graph entries and the DDS copy for outside subscribers."""
+import time
+
+import pytest
+
+from exo_rmrctc.nodes.local_bus import LocalBus
+from exo_rmrctc.nodes.recorder import TopicCount
+
+
+def test_the_bus_delivers_in_order_numbered_and_only_on_its_topics():
+    bus = LocalBus(['/joint_states'])
+    assert bus.serves('/joint_states') and not bus.serves('/exo/reference')
+    woken = []
+    a = bus.subscribe('/joint_states', 10, wake=lambda: woken.append('a'))
+    b = bus.subscribe('/joint_states', 10)
+    for i in range(3):
+        bus.deliver('/joint_states', bytes([i]), i + 1)
+    assert woken == ['a'] * 3
+    for sub in (a, b):
+        got = [sub.take() for _ in range(4)]
+        assert [g[0] for g in got[:3]] == [b'\x00', b'\x01', b'\x02'] and got[3] is None
+        assert [g[1]['publication_sequence_number'] for g in got[:3]] == [1, 2, 3]
+        assert all(g[1]['received_timestamp'] > 0 for g in got[:3])
+    b.destroy()
+    bus.deliver('/joint_states', b'x', 4)
+    assert a.take()[0] == b'x' and b.take() is None      # b left the route
+
+
+def test_a_full_queue_drops_the_oldest_and_the_recorder_counts_them():
+    bus = LocalBus(['/joint_states'])
+    sub = bus.subscribe('/joint_states', 5)
+    for i in range(1, 9):                # 8 published into a queue 5 deep
+        bus.deliver('/joint_states', b's', i)
+    count = TopicCount()
+    while (taken := sub.take()) is not None:
+        count.add(taken[1]['publication_sequence_number'])
+    assert (count.received, count.lost) == (5, 0)       # the loss is before the first ...
+    bus.deliver('/joint_states', b's', 9)
+    for i in range(10, 20):
+        bus.deliver('/joint_states', b's', i)
+    while (taken := sub.take()) is not None:
+        count.add(taken[1]['publication_sequence_number'])
+    assert (count.received, count.lost) == (10, 6)      # ... and counted after it: 9-14
+
+
+def test_an_outside_publisher_is_reported_once_per_topic_that_has_subscribers():
+    bus = LocalBus(['/joint_states', '/exo/reference'])
+    bus.add_publisher('/joint_states')
+    bus.add_publisher('/exo/reference')
+    bus.subscribe('/joint_states', 10)
+    graph = {'/joint_states': 1, '/exo/reference': 2}
+    assert bus.check_outside(graph.get) == []           # only its own publisher
+    graph['/joint_states'] = 2
+    assert bus.check_outside(graph.get) == ['/joint_states']
+    assert bus.check_outside(graph.get) == []           # reported once
+    assert bus.unheard == {'/joint_states'}            # /exo/reference: nobody here hears it
+
+
+def test_in_a_container_the_bus_carries_the_topic_and_dds_only_outside(ros_env):
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.nodes import local_bus
+    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.nodes.input_thread import InputThread
+    from exo_rmrctc.nodes.input_thread import RawSubscription
+    rclpy.init()
+    local_bus.install(['/joint_states'])
+    try:
+        sender = rclpy.create_node('bus_sender')
+        receiver = rclpy.create_node('bus_receiver')
+        pub = local_bus.BusPublisher(sender, JointState, '/joint_states', QOS)
+        got = []
+        inputs = InputThread(receiver)
+        inputs.add(JointState, '/joint_states', lambda data, info: got.append(
+            (cdr.decode_clock(data), info['publication_sequence_number'])), QOS, info=True)
+        inputs.start()
+        # the receiver is in the graph as the topic's subscriber, and DDS delivers nothing
+        # to that entry: the writer has no matched reader
+        subscribers = sender.get_subscriptions_info_by_topic('/joint_states')
+        assert [s.node_name for s in subscribers] == ['bus_receiver']
+        time.sleep(0.5)
+        assert pub.dds.get_subscription_count() == 0 and pub.outside == 0
+        data = [cdr.encode_joint_state(i, ['a'], [0.0], [0.0], [0.0]) for i in range(1, 101)]
+        for d in data[:50]:
+            pub.publish(d)
+        # an outside subscriber (here: a plain DDS one) gets the rest over DDS
+        outside = RawSubscription(sender, JointState, '/joint_states', QOS)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not pub.outside:    # the matched event
+            rclpy.spin_once(sender, timeout_sec=0.05)
+        for d in data[50:]:
+            pub.publish(d)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and len(got) < 100:
+            time.sleep(0.01)
+        assert got == [(i, i) for i in range(1, 101)]       # each once, in order, numbered
+        heard = []
+        end = time.monotonic() + 10
+        while time.monotonic() < end and len(heard) < 50:
+            taken = outside.take()
+            if taken is None:
+                time.sleep(0.01)
+            else:
+                heard.append(taken[0])
+        assert heard == data[50:]
+        # a second publisher outside the bus: the container reports it
+        bus = local_bus.current()
+        assert bus.check_outside(receiver.count_publishers) == []
+        stray = receiver.create_publisher(JointState, '/joint_states', QOS)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and receiver.count_publishers('/joint_states') < 2:
+            time.sleep(0.05)
+        assert bus.check_outside(receiver.count_publishers) == ['/joint_states']
+        receiver.destroy_publisher(stray)
+        inputs.close()
+        outside.destroy()
+    finally:
+        local_bus.uninstall()
+        rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize('remapped', [False, True])
+def test_a_name_remapped_off_the_contract_goes_through_dds(ros_env, remapped):
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from exo_rmrctc.nodes import local_bus
+    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.nodes.input_thread import subscribe_raw
+    rclpy.init(args=['x', '--ros-args', '-r', '/joint_states:=/other/joint_states']
+               if remapped else None)
+    local_bus.install(['/joint_states'])
+    try:
+        node = rclpy.create_node('bus_remap')
+        pub = local_bus.BusPublisher(node, JointState, '/joint_states', QOS)
+        sub = subscribe_raw(node, JointState, '/joint_states', QOS)
+        assert (pub.bus is None) == remapped
+        assert isinstance(sub, local_bus.LocalSubscription) != remapped
+        sub.destroy()
+    finally:
+        local_bus.uninstall()
+        rclpy.try_shutdown()
