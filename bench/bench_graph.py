@@ -5,7 +5,9 @@ s in each arrangement (--arrangements: one container process, each node its own,
 the recorder apart), with an outside normal-priority subscriber counting /joint_states
 (--no-outside: none). Per run it prints:
 - CPU of the graph's processes over the run, in cores, and as a ratio to the offline
-  simulator's CPU for the same scenario and duration, measured in the same run;
+  simulator's CPU for the same scenario and duration, measured in the same run: its
+  compiled loop (the default), and its stepped loop, which runs the same loop objects as
+  the nodes, from Python;
 - the plant's loop rate, cycles on time (started within half a period of the deadline),
   cycles skipped, period p99 and max, state-to-command latency p50 and p99;
 - each topic's coverage in the bag (the recorder's received / (received + lost)) and the
@@ -47,11 +49,11 @@ ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE,
 HERE = pathlib.Path(__file__).resolve().parent
 
 
-def offline(config, duration):
+def offline(config, duration, compiled=True):
     """(CPU s, max |error| per joint deg) of the offline simulator on the same run."""
     setup = build_setup(config)
     c0 = time.process_time()
-    result = simulate(setup, 'rmrctc', duration=duration)
+    result = simulate(setup, 'rmrctc', duration=duration, compiled=compiled)
     return time.process_time() - c0, np.degrees(np.nanmax(np.abs(result.error), axis=0))
 
 
@@ -79,6 +81,7 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     fig['cores'] = cpu / info.wall_s
     off_cpu, off_err = offline(config, duration)
     fig['cpu_ratio_to_offline'] = cpu / off_cpu
+    fig['cpu_ratio_to_stepped'] = cpu / offline(config, duration, compiled=False)[0]
     result = read_run(bag)
     moving = result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0] + 0.5
     err = np.degrees(np.nanmax(np.abs(result.error[moving]), axis=0))
@@ -93,7 +96,8 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     if outside:
         fig['outside_share'] = int(heard[1]) / (listen * fig['rate_hz']) if heard else 0.0
     print(f'  CPU {fig["cores"]:.3f} cores ({fig["cpu_ratio_to_offline"]:.1f}x the offline '
-          f'simulator); start-up {fig["startup_s"]:.1f} s; plant {fig["rate_hz"]:.1f} Hz, '
+          f'simulator, {fig["cpu_ratio_to_stepped"]:.1f}x its stepped loop); start-up '
+          f'{fig["startup_s"]:.1f} s; plant {fig["rate_hz"]:.1f} Hz, '
           f'{100 * fig["on_time_fraction"]:.2f} % on time, {fig["skipped"]:.0f} skipped, '
           f'p99 {fig["period_p99_ms"]} ms, max {fig["period_max_ms"]:.1f} ms; latency p50 '
           f'{fig["state_to_command_p50_ms"]} ms, p99 {fig["state_to_command_p99_ms"]} ms')

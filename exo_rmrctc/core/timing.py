@@ -1,8 +1,9 @@
 """Loop timing statistics in fixed-bin histograms: periods, lateness, latencies (s).
 
-Pure numpy, no clock of their own: the loops pass every time in, so the same statistics
+Pure Python and numpy, no clock of their own: the loops pass every time in, so the same statistics
 serve the node graph and the plain tests of the runtime loops.
 """
+import array
 import math
 
 import numpy as np
@@ -13,11 +14,13 @@ __all__ = ['Histogram', 'PeriodStats']
 class Histogram:
     """A duration's distribution (s) in fixed bins since the start: O(1) to add, and
     O(bins) to summarise. np.percentile over a 60 000-sample window took tens of ms at each
-    1 Hz diagnostics, holding the GIL against the 1 kHz thread (seen in py-spy)."""
+    1 Hz diagnostics, holding the GIL against the 1 kHz thread (seen in py-spy). The counts
+    are a machine-integer array.array, not numpy: a 1 kHz loop adds to several histograms
+    per cycle, and one numpy element update costs several times a Python one."""
 
     def __init__(self, resolution=1e-5, limit=0.2):
         self.resolution = resolution
-        self.counts = np.zeros(int(round(limit / resolution)) + 1, dtype=np.int64)
+        self.counts = array.array('q', bytes(8 * (int(round(limit / resolution)) + 1)))
         self.n = 0
         self.total = 0.0
         self.max = -math.inf
@@ -35,7 +38,8 @@ class Histogram:
         bound, within one resolution of the exact value."""
         if self.n == 0:
             return math.nan
-        k = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.n))
+        k = int(np.searchsorted(np.cumsum(np.frombuffer(self.counts, dtype=np.int64)),
+                                q / 100.0 * self.n))
         if k >= len(self.counts) - 1:
             return self.max              # the last bin: everything beyond the limit
         return min((k + 1) * self.resolution, self.max)
@@ -44,7 +48,8 @@ class Histogram:
         """Share of the values below x: exact when x is a multiple of the resolution."""
         if self.n == 0:
             return math.nan
-        return float(self.counts[:int(round(x / self.resolution))].sum()) / self.n
+        counts = np.frombuffer(self.counts, dtype=np.int64)
+        return float(counts[:int(round(x / self.resolution))].sum()) / self.n
 
 
 class PeriodStats:
