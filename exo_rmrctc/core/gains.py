@@ -217,10 +217,13 @@ def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=N
             for d in delays:
                 a = coupled_closed_loop(k * kp, k * ki, k * kv, inverse_inertias[i], h, d,
                                         velocity_alpha)
-                z, v = np.linalg.eig(a)
-                j = int(np.argmax(np.abs(z)))
-                r = float(abs(z[j]))
+                # eigenvalues alone for the sweep: the eigenvectors, which cost as much
+                # again, only for a new worst case
+                r = float(np.max(np.abs(np.linalg.eigvals(a))))
                 if worst is None or r > worst.radius:
+                    z, v = np.linalg.eig(a)
+                    j = int(np.argmax(np.abs(z)))
+                    r = float(abs(z[j]))
                     mode = np.abs(v[:n, j])
                     mode = mode / mode.max() if mode.max() > 0 else mode
                     worst = CoupledReport(r, i, k, d, mode, abs(float(np.angle(z[j]))) / h)
