@@ -3,11 +3,12 @@
     container plant_simulator joint_controller model_node --ros-args --params-file FILE
 
 Each node is the class its own executable runs, with the same name, parameters and topics;
-they share one interpreter, one executor and one DDS participant, so messages between them
-go through the middleware's intra-process delivery instead of the loopback network, and the
-host runs one Python process instead of several. Outside subscribers and publishers see the
-same graph. Parameters given with `-p` reach every node of the container: per-node values
-belong in a parameter file section.
+they share one interpreter, one executor and one DDS participant, and the topics they
+publish to each other go through the container's bus (nodes/local_bus.py) instead of DDS.
+Outside subscribers see the same graph and every message; a publisher outside the container
+of a topic the container publishes itself is reported, not heard. Parameters given with
+`-p` reach every node of the container: per-node values belong in a parameter file
+section.
 """
 import importlib
 import sys
