@@ -85,10 +85,10 @@ class InputThread:
 
     inline=True: when every subscription comes from the container's bus, no thread is
     started; each delivery runs a round in the publisher's thread instead, one round at a
-    time (a lock). A consumer that answers each message at once (the joint controller in
-    real time) then costs no thread wake-up per message, which on a virtual machine is the
-    largest part of a 1 kHz hand-over. Callbacks must not publish back into a consumer
-    that is itself inline on the same thread (the lock is not reentrant).
+    time (a lock). A consumer that answers each message at once (the joint controller) then
+    costs no thread wake-up per message, which on a virtual machine is the largest part of
+    a 1 kHz hand-over. Callbacks must not publish back into a consumer that is itself
+    inline on the same thread (the lock is not reentrant).
     """
 
     def __init__(self, node, priority=0, name='inputs', tick=None, batch_s=0.0,
@@ -110,11 +110,9 @@ class InputThread:
     def add(self, msg_type, topic, callback, qos, info=False):
         if self._thread.ident is not None:     # the wait set is sized at the start
             raise RuntimeError('InputThread.add after start')
-        # a batching thread wakes on its own schedule: a delivery need not wake it; an
-        # inline one is given its wake-up at the start
-        wake = None if self.batch_s or self.inline else self._bus_wake
-        self.subscriptions.append((subscribe_raw(self.node, msg_type, topic, qos, wake),
-                                   callback, info))
+        # bus deliveries before the start wait in the queue: start() decides how they wake
+        self.subscriptions.append((subscribe_raw(self.node, msg_type, topic, qos), callback,
+                                   info))
 
     def start(self):
         if self.inline and all(isinstance(sub, local_bus.LocalSubscription)
@@ -125,6 +123,7 @@ class InputThread:
             self._inline_round()            # what was delivered before the start
             return
         for sub, *_ in self.subscriptions:
+            # a batching thread wakes on its own schedule: a delivery need not wake it
             if isinstance(sub, local_bus.LocalSubscription) and not self.batch_s:
                 sub.wake = self._bus_wake
         self._thread.start()

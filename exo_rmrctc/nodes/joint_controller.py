@@ -5,7 +5,8 @@ soon as the state is in, which keeps the state-to-command latency at one round t
 latest /exo/model_state tick, evaluated at the state's stamp; in lockstep it waits for the
 tick that the state's step needs, so the graph computes exactly what the offline simulator
 does. Publishes /effort_controller/commands (N m, configured joint order). States, ticks and
-commands are taken and published as serialized bytes, in one input thread.
+commands are taken and published as serialized bytes, in one input thread, or in a
+container with the plant and the model node in the threads that publish them.
 
 Safety, on its own so that it holds with a real driver (docs/safety.md), lives in the loop:
 every input is checked and dropped with a count per reason; safe mode (the torque -D qd) on a
