@@ -86,6 +86,7 @@ class Graph:
     params_files: list
     log_dir: pathlib.Path
     env: dict
+    bus: bool = True               # containers hand their own topics over in-process
     processes: list = field(default_factory=list)
 
     def start(self, groups=COMPOSED, priority=0):
@@ -102,7 +103,7 @@ class Graph:
         for group in groups:
             group = tuple(group)
             module = [f'exo_rmrctc.nodes.{group[0]}'] if len(group) == 1 else \
-                ['exo_rmrctc.nodes.container', *group]
+                ['exo_rmrctc.nodes.container', *group, *(() if self.bus else ('--no-bus',))]
             log = self.log_dir / f'{"+".join(group)}.log'
             files = [arg for f in self.params_files for arg in ('--params-file', str(f))]
             cmd = [sys.executable, '-m', *module, '--ros-args', *files]
@@ -216,9 +217,11 @@ def local_groups(groups, remote):
 
 def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, during=None,
               discovery_range='LOCALHOST', connect_timeout=60.0, progress=print,
-              groups=COMPOSED, remote=()):
+              groups=COMPOSED, remote=(), bus=True):
     """Run the whole graph once; returns (bag path, RunInfo).
     groups: the nodes of each process (COMPOSED: one container; SEPARATE: one each).
+    bus=False: containers deliver their own topics through DDS too (`container --no-bus`),
+    so that their nodes also hear outside publishers of them.
     remote: nodes that run on another host, started there with the same parameters
     (docs/graph.md, two hosts); the launcher waits for them and starts the run, but neither
     starts nor stops them.
@@ -255,7 +258,7 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     per_run.write_text(f'recorder:\n  ros__parameters:\n    path: "{bag}"\n'
                        f'    realtime_priority: 0\n    sim_time: {str(lockstep).lower()}\n')
     env = ros_environment(domain_id, discovery_range)
-    graph = Graph([params, per_run], out / 'logs', env)
+    graph = Graph([params, per_run], out / 'logs', env, bus)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     rclpy.init(args=None)
     node = rclpy.create_node('exo_rmrctc_launcher')

@@ -270,12 +270,13 @@ def run_node(factory, args=None):
     return run_nodes([factory], args)
 
 
-def run_nodes(factories, args=None):
+def run_nodes(factories, args=None, bus=True):
     """run_node for several nodes in one process, served by one executor (a container):
-    the topics they publish to each other go through the process's bus (local_bus)."""
+    the topics they publish to each other go through the process's bus (local_bus), unless
+    bus is False."""
     rclpy.init(args=args)
     bus = local_bus.install({t for f in factories for t in getattr(f, 'BUS_TOPICS', ())}) \
-        if len(factories) > 1 else None
+        if bus and len(factories) > 1 else None
     # A 1 kHz thread that wakes while another thread of the process holds the GIL waits for
     # the holder to reach the switch interval (5 ms by default): at most a fraction of a
     # period instead.

@@ -1,14 +1,15 @@
 """container: several of the graph's nodes in one process, as a ROS 2 component container.
 
-    container plant_simulator joint_controller model_node --ros-args --params-file FILE
+    container plant_simulator joint_controller model_node [--no-bus] --ros-args --params-file FILE
 
 Each node is the class its own executable runs, with the same name, parameters and topics;
 they share one interpreter, one executor and one DDS participant, and the topics they
 publish to each other go through the container's bus (nodes/local_bus.py) instead of DDS.
 Outside subscribers see the same graph and every message; a publisher outside the container
-of a topic the container publishes itself is reported, not heard. Parameters given with
-`-p` reach every node of the container: per-node values belong in a parameter file
-section.
+of a topic the container publishes itself is reported, not heard; --no-bus delivers through
+DDS instead, as separate processes would, at the cost of the bus's savings. Parameters
+given with `-p` reach every node of the container: per-node values belong in a parameter
+file section.
 """
 import importlib
 import sys
@@ -31,8 +32,10 @@ def node_class(name):
 def main(args=None):
     argv = sys.argv if args is None else args
     names = remove_ros_args(argv)[1:]
+    bus = '--no-bus' not in names
+    names = [n for n in names if n != '--no-bus']
     if not names or len(set(names)) != len(names):
-        print(f'usage: container NODE [NODE ...] [--ros-args ...]; NODE one of '
+        print(f'usage: container NODE [NODE ...] [--no-bus] [--ros-args ...]; NODE one of '
               f'{sorted(NODES)}, each at most once (nodes: {names})', file=sys.stderr)
         return 2
     try:
@@ -40,7 +43,7 @@ def main(args=None):
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    return run_nodes(classes, argv)
+    return run_nodes(classes, argv, bus=bus)
 
 
 if __name__ == '__main__':

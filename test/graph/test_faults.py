@@ -23,7 +23,6 @@ from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.graph.launcher import run_graph
-from exo_rmrctc.graph.launcher import SEPARATE
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run
 
@@ -153,9 +152,9 @@ def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
 def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env):
     # In lockstep, so that the verdict does not depend on the host's speed: garbage is
     # dropped before it reaches any computation, so the run equals the offline simulator
-    # as it does without the flood. Each node in its own process: in a container, a topic
-    # the container publishes itself is taken from its bus, and the flood's would not be
-    # heard (nodes/local_bus.py). The flood lasts 2 s of wall time after the first state;
+    # as it does without the flood. The container without its bus: with it, a topic the
+    # container publishes itself is taken from the bus, and the flood's would not be heard
+    # (nodes/local_bus.py). The flood lasts 2 s of wall time after the first state;
     # the 28 s scenario runs at most a few times faster than real time here, so the run
     # outlasts it.
     counts = tmp_path / 'sent.json'
@@ -169,7 +168,7 @@ def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env
     try:
         bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', duration,
                               lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                              progress=lambda *_: None, groups=SEPARATE)
+                              progress=lambda *_: None, bus=False)
         assert flooder.poll() is not None, 'the run ended before the flood did'
         assert flooder.wait(30) == 0
     finally:
