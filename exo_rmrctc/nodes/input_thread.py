@@ -60,15 +60,16 @@ class RawSubscription:
         self.handle.destroy_when_not_in_use()
 
 
-def subscribe_raw(node, msg_type, topic, qos, wake=None):
+def subscribe_raw(node, msg_type, topic, qos):
     """A RawSubscription, or in a container whose bus serves the resolved name, the bus's
-    LocalSubscription (same take()); wake() is called on each bus delivery. The latter keeps
-    a DDS subscription that matches none of the graph's publishers, as its graph entry."""
+    LocalSubscription (same take(); its `wake` is set by whoever waits on it). The latter
+    keeps a DDS subscription that matches none of the graph's publishers, as its graph
+    entry."""
     bus = local_bus.current()
     resolved = node.resolve_topic_name(topic)
     if bus is not None and bus.serves(resolved):
         entry = RawSubscription(node, msg_type, topic, topics.graph_entry_profile(resolved))
-        return bus.subscribe(resolved, qos.depth, wake, graph_entry=entry)
+        return bus.subscribe(resolved, qos.depth, graph_entry=entry)
     return RawSubscription(node, msg_type, topic, qos)
 
 

@@ -13,8 +13,9 @@ The contract this gives (docs/graph.md): a subscriber in a container takes a bus
 its container's publisher only; a publisher of that topic outside the process is not heard.
 Nothing in the graph publishes its topics twice; when something does (a second driver, a
 test's garbage), every node of the container reports it (`outside_publishers_not_heard` in
-/diagnostics, and an error in the log), and the nodes that must hear it belong in a process
-of their own. A name remapped away from the contract goes through DDS as before.
+/diagnostics, and an error in the log). Nodes that must hear it run in a container without
+the bus (`container --no-bus`) or in processes of their own. A name remapped away from the
+contract goes through DDS as before.
 """
 import collections
 import threading
