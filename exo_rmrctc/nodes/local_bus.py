@@ -24,6 +24,8 @@ import time
 __all__ = ['LocalBus', 'LocalSubscription', 'BusPublisher', 'current', 'install', 'uninstall']
 
 _CURRENT = None
+# s: how often a bus publisher asks DDS whether a subscriber outside the process is matched
+COUNT_EVERY_S = 0.01
 
 
 def current():
@@ -143,9 +145,9 @@ class BusPublisher:
                         f'{self.topic}: a subscriber requests QoS this publisher does not '
                         f'offer (policy {info.last_policy_kind.name}); it receives nothing')
 
-            events = PublisherEventCallbacks(incompatible_qos=incompatible,
-                                             matched=self._matched)
+            events = PublisherEventCallbacks(incompatible_qos=incompatible)
         self.outside = 0               # DDS subscribers matched (the graph entries never are)
+        self._counted = -float('inf')  # monotonic s of the last count
         self.dds = node.create_publisher(msg_type, topic, qos, event_callbacks=events)
 
     def publish(self, data):
@@ -154,10 +156,13 @@ class BusPublisher:
             return
         self.sequence += 1
         self.bus.deliver(self.topic, data, self.sequence)
+        # DDS is asked who is matched at most every COUNT_EVERY_S, from this thread: on
+        # every publish it would cost more than the bus's delivery, and a matched event
+        # would come through the executor, late enough for a lockstep chain's first state
+        # to miss a subscriber that DDS had already matched
+        now = time.monotonic()
+        if now - self._counted >= COUNT_EVERY_S:
+            self._counted = now
+            self.outside = self.dds.get_subscription_count()
         if self.outside:
             self.dds.publish(data)
-
-    def _matched(self, info):
-        # from the executor, as subscribers come and go: asking DDS on every publish would
-        # cost more than the bus's delivery
-        self.outside = info.current_count

@@ -89,8 +89,9 @@ def test_in_a_container_the_bus_carries_the_topic_and_dds_only_outside(ros_env):
         # an outside subscriber (here: a plain DDS one) gets the rest over DDS
         outside = RawSubscription(sender, JointState, '/joint_states', QOS)
         end = time.monotonic() + 10
-        while time.monotonic() < end and not pub.outside:    # the matched event
-            rclpy.spin_once(sender, timeout_sec=0.05)
+        while time.monotonic() < end and not pub.dds.get_subscription_count():
+            time.sleep(0.05)
+        time.sleep(local_bus.COUNT_EVERY_S)      # the publisher's next count sees it
         for d in data[50:]:
             pub.publish(d)
         end = time.monotonic() + 10
