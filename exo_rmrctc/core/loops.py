@@ -25,12 +25,17 @@ from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.timing import Histogram
 from exo_rmrctc.core.timing import PeriodStats
 
-__all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP', 'RESTART_TOLERANCE']
+__all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP', 'RESTART_TOLERANCE',
+           'RESTART_REPEAT_S']
 
 MAX_STEP = 10   # base periods: the longest stall the plant integrates as elapsed time
 # rad: leaving a long safe period with the leg this far from the model on some joint, the
 # model restarts from the leg's pose (closer, the model is where the leg is already)
 RESTART_TOLERANCE = np.radians(1.0)
+# s: a restart request not answered this long after it was sent is sent again, from the pose
+# the leg has then. A request published before the model's reader has matched a just-started
+# controller's writer is lost (the topic is volatile), or repaired late.
+RESTART_REPEAT_S = 0.2
 
 
 def _blocks(data, n, count, start=1):
@@ -48,8 +53,12 @@ class ControllerLoop:
     Leaving a safe period of model_restart_after_s or longer with the leg away from the
     model (RESTART_TOLERANCE), the loop asks the model to restart from the measured pose:
     take_restart() then returns (stamp_ns, q, qd) once, for /exo/model_restart, and the safe
-    torque holds until a model tick stamped at or after it arrives. Control then resumes
-    as after any safe period, from a model that starts where the leg is.
+    torque holds until the restarted model's tick arrives: stamped at or after the request,
+    and within RESTART_TOLERANCE of the requested pose as the model takes it (clipped to the
+    ranges of motion; a sagged leg can rest on its end stop, beyond them). Ticks of the model
+    that has not restarted yet (the request is late) do not count. A request that no such
+    tick answers within RESTART_REPEAT_S is sent again from the leg's pose then. Control
+    then resumes as after any safe period, from a model that starts where the leg is.
     """
 
     def __init__(self, p, friction=None):
@@ -94,8 +103,13 @@ class ControllerLoop:
         self.commands = 0
         self.restart_after = p['model_restart_after_s']
         self.restart_t = None         # s: a restart was asked for at this state time
+        self.restart_ns = None        # ns: the same, as the state's stamp
+        self.restart_q = None         # rad: the pose the model restarts from (clipped)
+        self.repeat_ns = int(round(RESTART_REPEAT_S * 1e9))
         self._restart = None          # the request, until the node takes it
         self.restarts = 0
+        self.restart_requests = 0     # restarts plus the requests sent again
+        self.lower, self.upper = position_limits()
         self._names_seen = None       # the last name list accepted, and its order
         self._order = None
 
@@ -186,13 +200,22 @@ class ControllerLoop:
             model_q = sample.q + sample.qd * (t - sample.t)
             if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
                 return True
-            self.restart_t = t
-            self._restart = (stamp_ns, q.copy(), qd.copy())
             self.restarts += 1
-        if sample.t < self.restart_t:
-            return False                     # the restarted model's first tick is not in
-        self.restart_t = None
+            self._ask_restart(stamp_ns, t, q, qd)
+        if (sample.t < self.restart_t
+                or np.abs(sample.q - self.restart_q).max() > RESTART_TOLERANCE):
+            # not the restarted model yet
+            if stamp_ns - self.restart_ns >= self.repeat_ns:
+                self._ask_restart(stamp_ns, t, q, qd)
+            return False
+        self.restart_t = self.restart_q = None
         return True
+
+    def _ask_restart(self, stamp_ns, t, q, qd):
+        self.restart_t, self.restart_ns = t, stamp_ns
+        self.restart_q = np.clip(q, self.lower, self.upper)
+        self._restart = (stamp_ns, q.copy(), qd.copy())
+        self.restart_requests += 1
 
     def take_restart(self):
         """The model restart to publish, once: (stamp_ns, q, qd), or None."""
@@ -206,6 +229,7 @@ class ControllerLoop:
         values = {'mode': mode if mode in ('running', 'waiting for the model') else
                   f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,
                   'model_restarts': self.restarts,
+                  'model_restart_requests': self.restart_requests,
                   'estop_engaged': self.estop.engaged, 'commands': self.commands}
         for topic, rejects in self.rejects.items():
             values.update(rejects.summary(topic))

@@ -75,8 +75,12 @@ class JointControllerNode(Node):
             restart = self.loop.take_restart()
             if restart is not None:
                 stamp_ns, q, qd = restart
-                self.get_logger().warning('leaving a long safe period: the reference model '
-                                          'restarts from the measured pose')
+                if self.loop.restart_requests == self.loop.restarts:
+                    self.get_logger().warning('leaving a long safe period: the reference '
+                                              'model restarts from the measured pose')
+                else:
+                    self.warn.warning('model_restart', 'the reference model has not '
+                                      'restarted yet: asking again')
                 self.restart_pub.publish(self.restart_codec.encode(
                     np.concatenate(([stamp_ns * 1e-9], q, qd))))
             self.pub.publish(self.command_codec.encode(command[1]))

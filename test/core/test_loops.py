@@ -7,6 +7,7 @@ import pytest
 from exo_rmrctc.core.loops import ControllerLoop
 from exo_rmrctc.core.loops import ModelLoop
 from exo_rmrctc.core.loops import PlantLoop
+from exo_rmrctc.core.loops import RESTART_REPEAT_S
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.safety import damping_torque
 from exo_rmrctc.core.simulator import build_setup
@@ -89,7 +90,7 @@ def test_controller_safe_torque_on_a_stale_model_and_a_ramped_resume(setup):
 
 def test_controller_gap_in_states_means_safe_then_ramp(setup):
     loop = _controller(False, setup)
-    q, qd = np.zeros(loop.n), np.zeros(loop.n)
+    q, qd = np.full(loop.n, 0.1), np.zeros(loop.n)          # the leg where the model is
     for k in range(0, 300):
         if k % 10 == 0:
             loop.on_model(_tick(loop, k * 1e-3))
@@ -346,9 +347,62 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
     np.testing.assert_allclose(request[1], away)
     assert loop.take_restart() is None and loop.restarts == 1
     assert 'restarting the model' in loop.diagnostics()['mode']
+    # the request is late: the ticks after it still come from the model that has not
+    # restarted (at `here`), and do not count; after RESTART_REPEAT_S it is sent again
+    asked = ms
+    while ms - asked < RESTART_REPEAT_S * 1e3:
+        ms += 1
+        step(ms, away)
+        assert loop.supervisor.mode != 'running', ms     # held for the restarted tick
+        if ms - asked < RESTART_REPEAT_S * 1e3:
+            assert loop.take_restart() is None
+    again = loop.take_restart()
+    assert again is not None and again[0] == ms * MS and loop.restarts == 1
+    assert loop.diagnostics()['model_restart_requests'] == 2
+    # the restarted model's first tick starts at the pose asked for
     while (ms + 1) % 10:
         ms += 1
         step(ms, away)
-        assert loop.supervisor.mode != 'running'          # held until the new tick
-    step(ms + 1, away)                                    # the tick at or after the request
+        assert loop.supervisor.mode != 'running'
+    ms += 1
+    restarted = np.clip(away, loop.lower, loop.upper)    # as ModelLoop takes the request
+    loop.on_model(np.concatenate([[ms * 1e-3], restarted, np.zeros(3 * n)]))
+    loop.on_state(ms * MS, None, away, zero, ms * MS)
     assert loop.mode == 'running' and loop.supervisor.ramp.since is not None
+    assert loop.take_restart() is None
+
+
+def test_controller_resumes_on_the_model_restarted_at_the_clipped_pose(setup):
+    """A sagged leg resting on its end stop, beyond the range of motion: the model restarts
+    from the pose clipped to the range, and that tick is the one to resume on."""
+    config = _config(False)
+    loop = ControllerLoop(config['joint_controller'], setup.friction)
+    after = config['joint_controller']['model_restart_after_s']
+    n = loop.n
+    zero = np.zeros(n)
+    beyond = loop.upper + np.radians(3.0)
+    for ms in range(0, 100):
+        if ms % 10 == 0:
+            loop.on_model(_tick(loop, ms * 1e-3))
+        loop.on_state(ms * MS, None, np.full(n, 0.1), zero, ms * MS)
+    loop.estop.on_message(True)
+    for ms in range(100, 100 + int(after * 1e3) + 20):
+        if ms % 10 == 0:
+            loop.on_model(_tick(loop, ms * 1e-3))
+        loop.on_state(ms * MS, None, beyond, zero, ms * MS)
+    loop.estop.on_message(False)
+    loop.estop.reset()
+    ms += 1
+    loop.on_state(ms * MS, None, beyond, zero, ms * MS)
+    np.testing.assert_allclose(loop.take_restart()[1], beyond)
+    tick = (ms // 10 + 1) * 10                     # the model's next tick
+    for k in range(ms + 1, tick):
+        loop.on_state(k * MS, None, beyond, zero, k * MS)
+    # what ModelLoop.on_restart makes of the request
+    model = ModelLoop(config['model_node'], setup.model)
+    model.on_restart(np.concatenate([[tick * 1e-3 - 0.005], beyond, zero]))
+    clipped = model.restart[1]
+    assert np.all(clipped < beyond - np.radians(2.0))
+    loop.on_model(np.concatenate([[tick * 1e-3], clipped, np.zeros(3 * n)]))
+    loop.on_state(tick * MS, None, beyond, zero, tick * MS)
+    assert loop.mode == 'running' and loop.diagnostics()['model_restart_requests'] == 1
