@@ -150,6 +150,18 @@ def estop_interface(node, estop, on_engage=None):
     node.create_service(Trigger, '~/reset_estop', on_reset)
 
 
+def name_os_thread(name):
+    """Give the calling thread `name` (at most 15 bytes) where the OS shows it (`top -H`,
+    /proc/<pid>/task/*/comm): in a container every node's threads are otherwise `python`.
+    Linux only; elsewhere a no-op."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)        # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
 def set_realtime_priority(priority):
     """SCHED_FIFO `priority` for the calling thread (Linux); 0 leaves it at normal
     scheduling. Returns the policy obtained, as text (a host may refuse it)."""
@@ -172,8 +184,9 @@ class DeadlineLoop:
     cannot answer, which no real leg does.
     """
 
-    def __init__(self, period, fn, catch_up=True, max_behind=5, priority=0):
+    def __init__(self, period, fn, catch_up=True, max_behind=5, priority=0, name='deadline'):
         self.period = float(period)
+        self.name = name
         self.fn = fn
         self.priority = priority
         self.scheduling = 'normal'
@@ -191,6 +204,7 @@ class DeadlineLoop:
             self._thread.join(timeout=2.0)
 
     def _run(self):
+        name_os_thread(self.name)
         self.scheduling = set_realtime_priority(self.priority)
         clock = time.monotonic
         t0 = clock()

@@ -28,6 +28,7 @@ from rclpy.type_support import check_is_valid_msg_type
 
 from exo_rmrctc.io import topics
 from exo_rmrctc.nodes import local_bus
+from exo_rmrctc.nodes.common import name_os_thread
 from exo_rmrctc.nodes.common import set_realtime_priority
 
 # per wake-up and topic: a flood on one topic cannot starve the others (a batching thread
@@ -92,7 +93,7 @@ class InputThread:
     inline on the same thread (the lock is not reentrant).
     """
 
-    def __init__(self, node, priority=0, name='inputs', tick=None, batch_s=0.0,
+    def __init__(self, node, priority=0, name=None, tick=None, batch_s=0.0,
                  after_round=None, inline=False):
         self.node = node
         self.priority = priority
@@ -106,7 +107,8 @@ class InputThread:
         self._inline_lock = threading.Lock()
         self._stop = threading.Event()
         self._wake = GuardCondition(None, None, context=node.context)
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.name = name or f'{node.get_name()[:12]} in'
+        self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
 
     def add(self, msg_type, topic, callback, qos, info=False):
         if self._thread.ident is not None:     # the wait set is sized at the start
@@ -155,6 +157,7 @@ class InputThread:
         self._wake.destroy()
 
     def _run(self):
+        name_os_thread(self.name)
         # set here, by the thread itself: it must not depend on when the node sets the others
         self.scheduling = set_realtime_priority(self.priority)
         context = self.node.context

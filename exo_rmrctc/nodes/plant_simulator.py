@@ -88,7 +88,8 @@ class PlantSimulator(Node):
             self.inputs = None
             self.commands_in = subscribe_raw(self, Float64MultiArray, topics.COMMANDS, qos)
             self.deadline = DeadlineLoop(self.loop.dt, self.cycle, catch_up=False,
-                                         priority=loop_priority(p['realtime_priority']))
+                                         priority=loop_priority(p['realtime_priority']),
+                                         name='plant cycles')
             self.deadline.start()
 
     def on_start(self, _request, response):

@@ -51,7 +51,8 @@ class TrajectoryPublisher(Node):
         else:
             self.loop = DeadlineLoop(p['base_period_s'] * p['rate_ratio'], self.cycle,
                                      priority=max(0, p['realtime_priority'] - PRIORITY_BELOW)
-                                     if p['realtime_priority'] else 0)
+                                     if p['realtime_priority'] else 0,
+                                     name='trajectory')
             self.loop.start()
         Diagnostics(self, self.diagnostics)
 
