@@ -27,7 +27,7 @@ $(JS_STAMP): $(JS)/package.json $(JS)/package-lock.json
 		&& touch $(JS_STAMP); else echo 'npm not found: the Foxglove bag check will skip'; fi
 
 test: $(STAMP) $(JS_STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
 
 bench: $(STAMP)  # not a set-up command: runs every benchmark once the venv exists
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done

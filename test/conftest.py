@@ -1,4 +1,6 @@
-"""Shared fixtures: fixed seeds and the two standard subjects."""
+"""Shared fixtures: fixed seeds and the two standard subjects; the suite's split over workers."""
+import pathlib
+
 import numpy as np
 import pytest
 
@@ -25,3 +27,17 @@ def tall_model():
 def random_pose(rng):
     lower, upper = position_limits()
     return rng.uniform(lower, upper)
+
+
+_GRAPH = pathlib.Path(__file__).parent / 'graph'
+
+
+def pytest_collection_modifyitems(config, items):
+    """With pytest-xdist (`make test` runs two workers, --dist loadgroup), the tests that
+    start node processes run one after another on one worker, as they would alone: most of
+    their time is waiting on processes, and two graphs at once would share the host's cores
+    between two sets of real-time loops. The CPU-bound tests run on the other worker
+    meanwhile, as any other load on the host would."""
+    for item in items:
+        if _GRAPH in pathlib.Path(str(item.path)).parents:
+            item.add_marker(pytest.mark.xdist_group('node_processes'))
