@@ -18,6 +18,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 import rclpy.executors
+import rclpy.logging
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 
@@ -32,6 +33,7 @@ from exo_rmrctc.io.topics import estop_any_publisher_profile
 from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import qos_profile
 from exo_rmrctc.nodes import local_bus
+from exo_rmrctc.nodes.cpu_quota import fit_to_quota
 
 __all__ = ['QOS', 'declare_parameters', 'config_for', 'DeadlineLoop', 'Diagnostics', 'run_node',
            'run_nodes', 'gain_callbacks', 'set_realtime_priority', 'ESTOP_QOS',
@@ -288,7 +290,10 @@ def run_nodes(factories, args=None, bus=True):
     """run_node for several nodes in one process, served by one executor (a container):
     the topics they publish to each other go through the process's bus (local_bus), unless
     bus is False."""
+    pinned = fit_to_quota()                 # before rclpy.init starts the middleware's threads
     rclpy.init(args=args)
+    if pinned is not None:
+        rclpy.logging.get_logger('exo_rmrctc').info(pinned)
     bus = local_bus.install({t for f in factories for t in getattr(f, 'BUS_TOPICS', ())}) \
         if bus and len(factories) > 1 else None
     # A 1 kHz thread that wakes while another thread of the process holds the GIL waits for
