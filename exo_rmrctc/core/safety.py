@@ -66,14 +66,14 @@ def check_state(expected, names, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age
 
 @njit(cache=True)
 def _values_code(x, start, bound):
-    """0 when x[start:] is finite and within +-bound, 1 if any is not finite, 2 if any is
+    """0 when x is finite and x[start:] within +-bound, 1 if any is not finite, 2 if any is
     out of range (one pass: the 1 kHz path checks every input)."""
     code = 0
-    for i in range(start, x.shape[0]):
+    for i in range(x.shape[0]):
         v = x[i]
         if not np.isfinite(v):
             return 1
-        if abs(v) > bound:
+        if i >= start and abs(v) > bound:
             code = 2
     return code
 
@@ -110,7 +110,7 @@ def check_array(data, n, bound, stamped=False):
         return 'empty'
     if data.shape != (n + int(stamped),):
         return 'wrong_length'
-    code = _values_code(data, 0, np.inf) or _values_code(data, int(stamped), bound)
+    code = _values_code(data, int(stamped), bound)
     if code == 0 and stamped and data[0] < 0:
         code = 2
     return _CODES[code]

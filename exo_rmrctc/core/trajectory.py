@@ -59,6 +59,17 @@ class RaisedCosine(Trajectory):
             raise ValueError(f'period must be > 0 (period: {self.period})')
         self.duration = float(np.max(self.start + self.cycles * self.period))
 
+    def sample_at(self, t):
+        """sample() at one time, with the same arithmetic in fewer array operations: the
+        trajectory publisher calls it at every publish."""
+        w = 2.0 * math.pi / self.period
+        tau = float(t) - self.start
+        wt = w * tau
+        half = np.where((tau >= 0.0) & (tau < self.cycles * self.period),
+                        0.5 * self.amplitude, 0.0)
+        c = np.cos(wt)
+        return half * (1.0 - c), half * w * np.sin(wt), half * w * w * c
+
     def sample(self, t):
         t = np.asarray(t, dtype=float)[:, None]
         w = 2.0 * math.pi / self.period

@@ -93,3 +93,18 @@ def test_out_of_range_amplitude_rejected_naming_joint_time_value():
         scenario('sequential', amplitude_deg=[30, 60, 30, 60, 20, 30, 20])
     with pytest.raises(ValueError, match='scenario'):
         scenario('zigzag')
+
+
+@pytest.mark.parametrize('name', ['sequential', 'simultaneous'])
+def test_raised_cosine_sample_at_is_sample_bit_for_bit(name, rng):
+    """The publisher's one-time path must give what the offline simulator's array path
+    gives, to the last bit, also at the window edges (lockstep equals offline)."""
+    traj = scenario(name)
+    edges = np.concatenate([traj.start, traj.start + traj.cycles * traj.period])
+    times = np.concatenate([edges, np.nextafter(edges, -np.inf), [-1.0, traj.duration + 1.0],
+                            rng.uniform(0.0, traj.duration, 200)])
+    q, qd, qdd = traj.sample(times)
+    for k, t in enumerate(times):
+        one = traj.sample_at(t)
+        for name_, whole, got in zip(('q', 'qd', 'qdd'), (q, qd, qdd), one):
+            assert np.array_equal(whole[k], got), (name_, t)
