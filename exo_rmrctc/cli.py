@@ -375,7 +375,8 @@ def cmd_run(args):
 def _print_loops(diag):
     keys = ('mode', 'rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms',
             'on_time_fraction', 'overruns', 'skipped', 'state_to_command_p50_ms',
-            'state_rate_hz', 'state_period_p99_ms', 'rejected_messages')
+            'state_rate_hz', 'state_period_p99_ms', 'rejected_messages', 'safe_mode_entries',
+            'command_timeouts', 'following_error_faults')
     for name in sorted(diag):
         values = diag[name]
         if name == 'recorder':

@@ -26,7 +26,7 @@ from exo_rmrctc.core.timing import Histogram
 from exo_rmrctc.core.timing import PeriodStats
 
 __all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP', 'RESTART_TOLERANCE',
-           'RESTART_REPEAT_S']
+           'RESTART_REPEAT_S', 'FOLLOWING_ERROR_HOLD_S']
 
 MAX_STEP = 10   # base periods: the longest stall the plant integrates as elapsed time
 # rad: leaving a long safe period with the leg this far from the model on some joint, the
@@ -36,6 +36,8 @@ RESTART_TOLERANCE = np.radians(1.0)
 # the leg has then. A request published before the model's reader has matched a just-started
 # controller's writer is lost (the topic is volatile), or repaired late.
 RESTART_REPEAT_S = 0.2
+# s: the shortest safe period after a following-error fault, where restarts are disabled
+FOLLOWING_ERROR_HOLD_S = 0.5
 
 
 def _blocks(data, n, count, start=1):
@@ -59,6 +61,12 @@ class ControllerLoop:
     that has not restarted yet (the request is late) do not count. A request that no such
     tick answers within RESTART_REPEAT_S is sent again from the leg's pose then. Control
     then resumes as after any safe period, from a model that starts where the leg is.
+
+    A joint further than max_following_error_deg from the model, while the PID drives the
+    leg, is a following-error fault: on a host too slow for the loop, the delays outgrow what
+    the gains tolerate and the loop oscillates ever wider. That state's command is already
+    the safe torque, which then holds for model_restart_after_s (FOLLOWING_ERROR_HOLD_S if
+    that is 0); control resumes as after any long safe period, from a restarted model.
     """
 
     def __init__(self, p, friction=None):
@@ -110,6 +118,10 @@ class ControllerLoop:
         self.restarts = 0
         self.restart_requests = 0     # restarts plus the requests sent again
         self.lower, self.upper = position_limits()
+        self.max_error = np.radians(p['max_following_error_deg'])
+        self.fault_hold = self.restart_after or FOLLOWING_ERROR_HOLD_S
+        self.fault_until = -np.inf    # s: the safe torque holds until then after a fault
+        self.following_faults = 0
         self._names_seen = None       # the last name list accepted, and its order
         self._order = None
 
@@ -181,10 +193,16 @@ class ControllerLoop:
                 return None                 # the tick this step needs is still on its way
         self.pending = None
         t = stamp_ns * 1e-9
-        healthy = (t - sample.t <= self.model_timeout
+        healthy = (t - sample.t <= self.model_timeout and t >= self.fault_until
                    and self._restarted(stamp_ns, t, q, qd, sample))
         tau = self.supervisor.command(t, healthy, self.estop.engaged,
                                       lambda: self.controller.step(t, sample, q, qd), qd)
+        # (running after the command: the PID ran, and its model position is this state's)
+        if (self.max_error and self.supervisor.mode == 'running'
+                and np.max(np.abs(self.controller.model_position - q)) > self.max_error):
+            self.following_faults += 1
+            self.fault_until = t + self.fault_hold
+            tau = self.supervisor.command(t, False, self.estop.engaged, None, qd)
         self.commands += 1
         self.stats.record(t, t, t)
         return stamp_ns, tau
@@ -226,10 +244,14 @@ class ControllerLoop:
         mode = self.mode
         if self.restart_t is not None:
             mode = 'restarting the model'
+        elif (self.last_state_ns is not None and self.supervisor.mode != 'running'
+              and self.last_state_ns * 1e-9 < self.fault_until):
+            mode = 'following error'
         values = {'mode': mode if mode in ('running', 'waiting for the model') else
                   f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,
                   'model_restarts': self.restarts,
                   'model_restart_requests': self.restart_requests,
+                  'following_error_faults': self.following_faults,
                   'estop_engaged': self.estop.engaged, 'commands': self.commands}
         for topic, rejects in self.rejects.items():
             values.update(rejects.summary(topic))

@@ -166,6 +166,11 @@ NODES = {
         Param('model_restart_after_s', 'float', 0.5, 'leaving a safe period at least this '
               'long, the reference model first restarts from the measured pose '
               '(/exo/model_restart); 0: never', lo=0, hi=600, read_only=True, unit='s'),
+        Param('max_following_error_deg', 'float', 10.0, 'a joint this far from the reference '
+              'model means a following-error fault: the safe torque for at least '
+              'model_restart_after_s (0.5 s if that is 0), then the resume of any long safe '
+              'period (a loop whose delays outgrew its gains must not keep driving the '
+              'leg); 0: no limit', lo=0, hi=360, read_only=True, unit='deg'),
     ),
     'plant_simulator': (
         Param('plant_subject', 'str', 'model', "'model': the controller's subject; or Table 5 "

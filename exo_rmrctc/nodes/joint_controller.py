@@ -51,6 +51,7 @@ class JointControllerNode(Node):
                                             1)
         self.received = {'joint_states': None, 'model_state': None}
         self.warn = WarningThrottle(self)
+        self.faults = 0               # the loop's following-error faults already logged
         qos = topics.qos_profile(topics.COMMANDS)
         self.pub = BusPublisher(self, Float64MultiArray, topics.COMMANDS, qos)
         self.restart_pub = BusPublisher(self, Float64MultiArray, topics.MODEL_RESTART, qos)
@@ -72,6 +73,12 @@ class JointControllerNode(Node):
             return
         self.received[topic] = time.monotonic()
         if command is not None:
+            if self.loop.following_faults != self.faults:
+                self.faults = self.loop.following_faults
+                self.get_logger().error(
+                    'following error beyond max_following_error_deg: the safe torque holds, '
+                    'then the model restarts from the measured pose (a host too slow for '
+                    "the loop's gains?)")
             restart = self.loop.take_restart()
             if restart is not None:
                 stamp_ns, q, qd = restart

@@ -312,7 +312,8 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
     after = config['joint_controller']['model_restart_after_s']
     n = loop.n
     here = np.full(n, 0.1)                       # where the model is (_tick)
-    away = np.full(n, 0.5)                       # a leg that sagged away from it
+    # a leg that sagged away from it, at most 3 deg beyond its range (its end stops are 5)
+    away = np.minimum(np.full(n, 0.5), loop.upper + np.radians(3.0))
     zero = np.zeros(n)
 
     def step(ms, q):
@@ -323,14 +324,15 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
     for ms in range(0, 300):                     # the start: resumes, the leg at the model
         step(ms, here)
     assert loop.mode == 'running' and loop.take_restart() is None
-    # a short e-stop: no restart
+    # a short e-stop: no restart (the leg sagged less than max_following_error_deg)
+    sagged = here + np.radians(5.0)
     loop.estop.on_message(True)
     for ms in range(300, 300 + int(after * 500)):
-        step(ms, away)
+        step(ms, sagged)
     loop.estop.on_message(False)
     loop.estop.reset()
     ms = 300 + int(after * 500)
-    step(ms, away)
+    step(ms, sagged)
     assert loop.mode == 'running' and loop.take_restart() is None
     # a long one, the leg away from the model: a restart from the measured pose, the safe
     # torque until the restarted model's first tick, then control again
@@ -406,3 +408,60 @@ def test_controller_resumes_on_the_model_restarted_at_the_clipped_pose(setup):
     loop.on_model(np.concatenate([[tick * 1e-3], clipped, np.zeros(3 * n)]))
     loop.on_state(tick * MS, None, beyond, zero, tick * MS)
     assert loop.mode == 'running' and loop.diagnostics()['model_restart_requests'] == 1
+
+
+def test_a_following_error_fault_holds_the_safe_torque_then_restarts_the_model(setup):
+    """A leg further than max_following_error_deg from the model while the PID drives it (a
+    loop whose delays outgrew its gains): safe torque from that state on, for
+    model_restart_after_s, then the restart of any long safe period."""
+    config = _config(False)
+    p = config['joint_controller']
+    loop = ControllerLoop(p, setup.friction)
+    n = loop.n
+    zero = np.zeros(n)
+    here = np.full(n, 0.1)                       # where the model is (_tick)
+
+    def step(ms, q, qd=zero):
+        if ms % 10 == 0:
+            loop.on_model(_tick(loop, ms * 1e-3))
+        return loop.on_state(ms * MS, None, q, qd, ms * MS)[0]
+
+    for ms in range(0, 400):
+        step(ms, here)
+    assert loop.mode == 'running'
+    limit = np.radians(p['max_following_error_deg'])
+    near = here.copy()
+    near[3] += 0.8 * limit                       # within the limit: control goes on
+    step(400, near)
+    assert loop.supervisor.mode == 'running' and loop.following_faults == 0
+    away = here.copy()
+    away[3] += 1.2 * limit
+    moving = np.full(n, 0.5)
+    _stamp, tau = step(401, away, moving)
+    assert loop.following_faults == 1 and loop.supervisor.mode == 'safe'
+    np.testing.assert_allclose(tau, damping_torque(moving, p['safe_damping'],
+                                                   p['effort_limit']))
+    assert loop.diagnostics()['mode'] == 'SAFE TORQUE (following error)'
+    hold = p['model_restart_after_s']
+    ms = 401
+    while (ms + 1 - 401) * 1e-3 < hold:
+        ms += 1
+        step(ms, away)
+        assert loop.supervisor.mode == 'safe' and loop.take_restart() is None, ms
+    step(ms + 1, away)                           # the hold is over: restart from the leg
+    request = loop.take_restart()
+    assert request is not None
+    np.testing.assert_allclose(request[1], away)
+    assert loop.following_faults == 1
+
+
+def test_no_following_error_limit_when_it_is_zero(setup):
+    config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': False},
+                                    'joint_controller': {'max_following_error_deg': 0.0}})
+    loop = ControllerLoop(config['joint_controller'], setup.friction)
+    zero = np.zeros(loop.n)
+    for ms in range(0, 400):
+        if ms % 10 == 0:
+            loop.on_model(_tick(loop, ms * 1e-3))
+        loop.on_state(ms * MS, None, np.full(loop.n, 0.1 if ms < 300 else 1.0), zero, ms * MS)
+    assert loop.mode == 'running' and loop.following_faults == 0

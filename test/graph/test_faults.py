@@ -122,7 +122,17 @@ def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
                     ros_env, tmp_path / 'recorder.log')
     processes(node_command('plant_simulator', '--params-file', str(params)), ros_env,
               tmp_path / 'plant.log')
-    time.sleep(8.0)                       # both up; the plant publishes its paused state
+    # Kill it once its bag holds complete chunks of states (the plant publishes its paused
+    # state), not after a fixed time: on a slow host the start-up alone took more than 8 s.
+    # The deadline only ends a test whose recorder never records.
+    seen, deadline = 0, time.monotonic() + 120.0
+    while seen <= 500 and time.monotonic() < deadline:
+        time.sleep(0.5)
+        try:
+            seen = sum(1 for _ in read_messages(bag, ['/joint_states']))
+        except Exception:         # noqa: BLE001 - not yet a file, or not yet its header
+            seen = 0
+    assert seen > 500, f'the recorder wrote {seen} /joint_states in 120 s'
     os.killpg(rec.pid, signal.SIGKILL)
     rec.wait(10)
     with open(bag, 'rb') as f:
@@ -132,7 +142,7 @@ def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
             summary = None
     assert summary is None                                # not finalised ...
     messages = list(read_messages(bag, ['/joint_states']))
-    assert len(messages) > 500                            # ... yet it reads back
+    assert len(messages) >= seen                          # ... yet it reads back
     recovered = tmp_path / 'recovered.mcap'
     done = subprocess.run([sys.executable, '-m', 'exo_rmrctc.cli', 'recover', str(bag),
                            str(recovered)], capture_output=True, text=True, timeout=120)
