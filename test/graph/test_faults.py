@@ -282,6 +282,8 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     error = np.degrees(np.abs(result.error)).max(axis=1)
     assert ts[first] < t_abs[-1] - 4.0, 'too late a restart to judge the tracking'
     if int(plant['command_timeouts']) <= 1:
-        assert error[t_abs > t_abs[-1] - 2.0].max() < 5.0, plant
+        # (rows across a gap in the recording carry no error: NaN, left out)
+        late = error[(t_abs > t_abs[-1] - 2.0) & ~np.isnan(error)]
+        assert late.size > 200 and late.max() < 5.0, plant
     else:
         assert int(plant['safe_mode_entries']) >= int(plant['command_timeouts']), plant
