@@ -91,6 +91,9 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     for key in ('rate_hz', 'on_time_fraction', 'skipped', 'period_p99_ms', 'period_max_ms',
                 'state_to_command_p50_ms', 'state_to_command_p99_ms'):
         fig[key] = float(plant.get(key, 'nan'))
+    ctrl = diag.get('joint_controller', {})
+    for key in ('safe_mode_entries', 'following_error_faults', 'model_restarts'):
+        fig[key] = float(ctrl.get(key, 'nan'))
     coverage = {t: c['coverage'] for t, c in result.meta['recording'].items()}
     counts = collections.Counter(t for t, *_ in read_messages(bag, ['/joint_states']))
     if outside:
@@ -103,6 +106,9 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
           f'{fig["state_to_command_p50_ms"]} ms, p99 {fig["state_to_command_p99_ms"]} ms')
     print(f'  error per joint {np.round(err, 3).tolist()} deg (offline '
           f'{np.round(off_err, 3).tolist()}; worst ratio {fig["error_ratio_to_offline"]:.2f})')
+    print(f'  joint controller: {fig["safe_mode_entries"]:.0f} safe-mode entries, '
+          f'{fig["following_error_faults"]:.0f} following-error faults, '
+          f'{fig["model_restarts"]:.0f} model restarts')
     print(f'  bag: {counts["/joint_states"]} /joint_states; coverage {coverage}')
     if outside:
         print(f'  outside subscriber: {" ".join(heard)} '
