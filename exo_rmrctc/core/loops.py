@@ -36,7 +36,8 @@ RESTART_TOLERANCE = np.radians(1.0)
 # the leg has then. A request published before the model's reader has matched a just-started
 # controller's writer is lost (the topic is volatile), or repaired late.
 RESTART_REPEAT_S = 0.2
-# s: the shortest safe period after a following-error fault, where restarts are disabled
+# s: the safe period after a following-error fault when model restarts are off
+# (model_restart_after_s 0); otherwise that one, so that the model restarts
 FOLLOWING_ERROR_HOLD_S = 0.5
 
 

@@ -34,18 +34,23 @@ def _read_lines(path):
     return [line for line in text.splitlines() if line.count(':') >= 2]
 
 
-def _v2_limit(directory):
-    fields = _read(directory / 'cpu.max')
-    if not fields or fields[0] == 'max' or len(fields) < 2:
+def _ratio(quota, period):
+    """quota / period from the files' first fields; None for no limit or unreadable text
+    (a node must start whatever a host's cgroup files hold)."""
+    try:
+        quota, period = int(quota[0]), int(period[0])
+    except (TypeError, IndexError, ValueError):
         return None
-    return int(fields[0]) / int(fields[1])
+    return quota / period if quota > 0 and period > 0 else None
+
+
+def _v2_limit(directory):
+    fields = _read(directory / 'cpu.max')                 # 'max 100000' or '50000 100000'
+    return _ratio(fields, fields[1:]) if fields else None
 
 
 def _v1_limit(directory):
-    quota, period = _read(directory / 'cpu.cfs_quota_us'), _read(directory / 'cpu.cfs_period_us')
-    if not quota or not period or int(quota[0]) <= 0:
-        return None
-    return int(quota[0]) / int(period[0])
+    return _ratio(_read(directory / 'cpu.cfs_quota_us'), _read(directory / 'cpu.cfs_period_us'))
 
 
 def cpu_quota(proc_cgroup='/proc/self/cgroup', root='/sys/fs/cgroup'):

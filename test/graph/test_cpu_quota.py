@@ -67,3 +67,13 @@ def test_fit_to_quota_pins_the_process_to_whole_cpus_of_its_quota():
                          check=True).stdout.splitlines()
     assert out[0] == 'None'                          # a quota above its CPUs: left alone
     assert 'running on CPU' in out[1] and out[2] == 'True'
+
+
+def test_unreadable_limits_are_no_limit(tmp_path):
+    proc = tmp_path / 'cgroup'
+    _write(proc, '0::/a\n')
+    root = tmp_path / 'fs'
+    _write(root / 'cgroup.controllers', 'cpu\n')
+    for text in ('', 'garbage\n', '100000\n', '-5 100000\n', '100000 0\n'):
+        _write(root / 'a/cpu.max', text)
+        assert cpu_quota(proc, root) is None, text
