@@ -118,6 +118,7 @@ class ControllerLoop:
         self._restart = None          # the request, until the node takes it
         self.restarts = 0
         self.restart_requests = 0     # restarts plus the requests sent again
+        self.restart_repeat = False   # the last request is one sent again
         self.lower, self.upper = position_limits()
         self.max_error = np.radians(p['max_following_error_deg'])
         self.fault_hold = self.restart_after or FOLLOWING_ERROR_HOLD_S
@@ -220,24 +221,26 @@ class ControllerLoop:
             if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
                 return True
             self.restarts += 1
-            self._ask_restart(stamp_ns, t, q, qd)
+            self._ask_restart(stamp_ns, t, q, qd, repeat=False)
         if (sample.t < self.restart_t
                 or np.abs(sample.q - self.restart_q).max() > RESTART_TOLERANCE):
             # not the restarted model yet
             if stamp_ns - self.restart_ns >= self.repeat_ns:
-                self._ask_restart(stamp_ns, t, q, qd)
+                self._ask_restart(stamp_ns, t, q, qd, repeat=True)
             return False
         self.restart_t = self.restart_q = None
         return True
 
-    def _ask_restart(self, stamp_ns, t, q, qd):
+    def _ask_restart(self, stamp_ns, t, q, qd, repeat):
         self.restart_t, self.restart_ns = t, stamp_ns
+        self.restart_repeat = repeat
         self.restart_q = np.clip(q, self.lower, self.upper)
         self._restart = (stamp_ns, q.copy(), qd.copy())
         self.restart_requests += 1
 
     def take_restart(self):
-        """The model restart to publish, once: (stamp_ns, q, qd), or None."""
+        """The model restart to publish, once: (stamp_ns, q, qd), or None (restart_repeat
+        tells a request sent again from a new restart)."""
         request, self._restart = self._restart, None
         return request
 

@@ -82,7 +82,7 @@ class JointControllerNode(Node):
             restart = self.loop.take_restart()
             if restart is not None:
                 stamp_ns, q, qd = restart
-                if self.loop.restart_requests == self.loop.restarts:
+                if not self.loop.restart_repeat:
                     self.get_logger().warning('leaving a long safe period: the reference '
                                               'model restarts from the measured pose')
                 else:

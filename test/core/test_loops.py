@@ -345,7 +345,7 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
     ms += 1
     step(ms, away)
     request = loop.take_restart()
-    assert request is not None and request[0] == ms * MS
+    assert request is not None and request[0] == ms * MS and not loop.restart_repeat
     np.testing.assert_allclose(request[1], away)
     assert loop.take_restart() is None and loop.restarts == 1
     assert 'restarting the model' in loop.diagnostics()['mode']
@@ -360,6 +360,7 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
             assert loop.take_restart() is None
     again = loop.take_restart()
     assert again is not None and again[0] == ms * MS and loop.restarts == 1
+    assert loop.restart_repeat
     assert loop.diagnostics()['model_restart_requests'] == 2
     # the restarted model's first tick starts at the pose asked for
     while (ms + 1) % 10:
