@@ -64,10 +64,11 @@ class ControllerLoop:
     then resumes as after any safe period, from a model that starts where the leg is.
 
     A joint further than max_following_error_deg from the model, while the PID drives the
-    leg, is a following-error fault: on a host too slow for the loop, the delays outgrow what
-    the gains tolerate and the loop oscillates ever wider. That state's command is already
-    the safe torque, which then holds for model_restart_after_s (FOLLOWING_ERROR_HOLD_S if
-    that is 0); control resumes as after any long safe period, from a restarted model.
+    leg, is a following-error fault: on a host too slow for the loop, the delays can outgrow
+    what the gains tolerate, and the loop then oscillates ever wider. That state's command is
+    already the safe torque, which then holds for model_restart_after_s
+    (FOLLOWING_ERROR_HOLD_S if that is 0); control resumes as after any long safe period,
+    from a restarted model.
     """
 
     def __init__(self, p, friction=None):
