@@ -41,3 +41,23 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if _GRAPH in pathlib.Path(str(item.path)).parents:
             item.add_marker(pytest.mark.xdist_group('node_processes'))
+
+
+_RERUNS = []
+
+
+def pytest_runtest_logreport(report):
+    """Keep why a test was rerun (pytest-rerunfailures marks the failed try 'rerun'), so
+    that a green run with reruns says what failed first, not only which test."""
+    if report.outcome == 'rerun' and report.longrepr is not None:
+        lines = [line for line in report.longreprtext.splitlines() if line.startswith('E ')]
+        _RERUNS.append((report.nodeid, lines[:6] or report.longreprtext.splitlines()[-3:]))
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _RERUNS:
+        terminalreporter.section('why tests were rerun')
+        for nodeid, lines in _RERUNS:
+            terminalreporter.write_line(nodeid)
+            for line in lines:
+                terminalreporter.write_line(f'    {line}')
