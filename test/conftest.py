@@ -1,4 +1,5 @@
-"""Shared fixtures: fixed seeds and the two standard subjects; the suite's split over workers."""
+"""Shared fixtures (fixed seeds, the two standard subjects) and the suite's hooks: its split
+over workers, and why a rerun test failed first."""
 import pathlib
 
 import numpy as np
