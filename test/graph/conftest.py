@@ -54,3 +54,18 @@ def processes():
 
 def node_command(name, *ros_args):
     return [sys.executable, '-m', f'exo_rmrctc.nodes.{name}', '--ros-args', *ros_args]
+
+
+def wait_recorded(bag, count=500, timeout=120.0):
+    """/joint_states in the bag a recorder is still writing, once it holds more than `count`
+    in complete chunks (or `timeout` s passed): tests that stop a recorder wait for what it
+    recorded, not for a fixed time, which a slow host's start-up alone outlasted."""
+    from exo_rmrctc.io.bag import read_messages
+    seen, deadline = 0, time.monotonic() + timeout
+    while seen <= count and time.monotonic() < deadline:
+        time.sleep(0.5)
+        try:
+            seen = sum(1 for _ in read_messages(bag, ['/joint_states']))
+        except Exception:         # noqa: BLE001 - not yet a file, or not yet its header
+            seen = 0
+    return seen

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import node_command
+from conftest import wait_recorded
 from flood import kinds as garbage_kinds
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
@@ -122,16 +123,9 @@ def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
                     ros_env, tmp_path / 'recorder.log')
     processes(node_command('plant_simulator', '--params-file', str(params)), ros_env,
               tmp_path / 'plant.log')
-    # Kill it once its bag holds complete chunks of states (the plant publishes its paused
-    # state), not after a fixed time: on a slow host the start-up alone took more than 8 s.
-    # The deadline only ends a test whose recorder never records.
-    seen, deadline = 0, time.monotonic() + 120.0
-    while seen <= 500 and time.monotonic() < deadline:
-        time.sleep(0.5)
-        try:
-            seen = sum(1 for _ in read_messages(bag, ['/joint_states']))
-        except Exception:         # noqa: BLE001 - not yet a file, or not yet its header
-            seen = 0
+    # killed once its bag holds complete chunks of states (the plant publishes its paused
+    # state); the deadline only ends a test whose recorder never records
+    seen = wait_recorded(bag)
     assert seen > 500, f'the recorder wrote {seen} /joint_states in 120 s'
     os.killpg(rec.pid, signal.SIGKILL)
     rec.wait(10)

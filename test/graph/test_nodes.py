@@ -11,6 +11,7 @@ import yaml
 
 from conftest import node_command
 from conftest import ROOT
+from conftest import wait_recorded
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import plant_description
@@ -166,7 +167,10 @@ def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
         p = subprocess.Popen(['bash', '-c', script], env=ros_env, stdout=subprocess.PIPE,
                              stderr=subprocess.STDOUT, start_new_session=True, text=True)
         try:
-            time.sleep(4.0)
+            # up, then stopped with SIGINT: a fixed 4 s once caught a node still importing
+            # on a slow host (its KeyboardInterrupt then exits -2)
+            assert _wait_in_graph(exe, p), f'{exe} never joined the graph: {p.stdout.read()}'
+            time.sleep(1.0)
             assert p.poll() is None, f'{exe} exited early: {p.stdout.read()}'
         finally:
             if p.poll() is None:
@@ -180,6 +184,25 @@ def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
     assert pathlib.Path(ws / 'install/exo_rmrctc/share/exo_rmrctc/config/default.yaml').is_file()
 
 
+def _wait_in_graph(name, process, timeout=60.0):
+    """Whether a node called `name` joined the graph (its imports done, rclpy started)
+    before `process` exited or `timeout` s passed; the deadline only ends a test whose node
+    never starts."""
+    import rclpy
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        probe = rclpy.create_node('start_probe', context=context)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and process.poll() is None:
+            if name in probe.get_node_names():
+                return True
+            time.sleep(0.2)
+        return False
+    finally:
+        rclpy.shutdown(context=context)
+
+
 @pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
 def test_recorder_finalises_the_bag_on_signal(tmp_path, ros_env, processes, sig):
     import signal as signals
@@ -190,7 +213,8 @@ def test_recorder_finalises_the_bag_on_signal(tmp_path, ros_env, processes, sig)
                     tmp_path / 'recorder.log')
     plant = processes(node_command('plant_simulator', '--params-file',
                                    str(_params_file(tmp_path))), ros_env, tmp_path / 'plant.log')
-    time.sleep(8.0)                         # both up; the plant publishes its paused state
+    # both up, the plant publishing its paused state, and its states recorded
+    assert wait_recorded(bag) > 500
     os.killpg(rec.pid, getattr(signals, sig))
     assert rec.wait(15) == 0
     del plant
