@@ -112,8 +112,7 @@ class ControllerLoop:
         self.last_state_ns = None
         self.commands = 0
         self.restart_after = p['model_restart_after_s']
-        self.restart_t = None         # s: a restart was asked for at this state time
-        self.restart_ns = None        # ns: the same, as the state's stamp
+        self.restart_ns = None        # a restart was asked for at this state stamp
         self.restart_q = None         # rad: the pose the model restarts from (clipped)
         self.repeat_ns = int(round(RESTART_REPEAT_S * 1e9))
         self._restart = None          # the request, until the node takes it
@@ -213,7 +212,7 @@ class ControllerLoop:
     def _restarted(self, stamp_ns, t, q, qd, sample):
         """False while a model restart is due or under way (hold the safe torque); sample:
         the model tick this state's command uses."""
-        if self.restart_t is None:
+        if self.restart_ns is None:
             if (self.supervisor.mode == 'running' or self.estop.engaged
                     or not self.restart_after
                     or t - self.supervisor.safe_since < self.restart_after):
@@ -222,18 +221,18 @@ class ControllerLoop:
             if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
                 return True
             self.restarts += 1
-            self._ask_restart(stamp_ns, t, q, qd, repeat=False)
-        if (sample.t < self.restart_t
+            self._ask_restart(stamp_ns, q, qd, repeat=False)
+        if (sample.t < self.restart_ns * 1e-9
                 or np.abs(sample.q - self.restart_q).max() > RESTART_TOLERANCE):
             # not the restarted model yet
             if stamp_ns - self.restart_ns >= self.repeat_ns:
-                self._ask_restart(stamp_ns, t, q, qd, repeat=True)
+                self._ask_restart(stamp_ns, q, qd, repeat=True)
             return False
-        self.restart_t = self.restart_q = None
+        self.restart_ns = self.restart_q = None
         return True
 
-    def _ask_restart(self, stamp_ns, t, q, qd, repeat):
-        self.restart_t, self.restart_ns = t, stamp_ns
+    def _ask_restart(self, stamp_ns, q, qd, repeat):
+        self.restart_ns = stamp_ns
         self.restart_repeat = repeat
         self.restart_q = np.clip(q, self.lower, self.upper)
         self._restart = (stamp_ns, q.copy(), qd.copy())
@@ -247,7 +246,7 @@ class ControllerLoop:
 
     def diagnostics(self):
         mode = self.mode
-        if self.restart_t is not None:
+        if self.restart_ns is not None:
             mode = 'restarting the model'
         elif (self.last_state_ns is not None and self.supervisor.mode != 'running'
               and self.last_state_ns * 1e-9 < self.fault_until):
