@@ -53,6 +53,7 @@ class RawSubscription:
                                               qos.get_c_qos_profile())
         self.msg_type = msg_type
         self.topic = topic
+        self.depth = qos.depth
 
     def take(self):
         return self.handle.take_message(self.msg_type, True)
@@ -72,6 +73,11 @@ def subscribe_raw(node, msg_type, topic, qos):
         entry = RawSubscription(node, msg_type, topic, topics.graph_entry_profile(resolved))
         return bus.subscribe(resolved, qos.depth, graph_entry=entry)
     return RawSubscription(node, msg_type, topic, qos)
+
+
+def queue_depth(sub):
+    """How many messages a Raw or LocalSubscription can hold."""
+    return sub.queue.maxlen if isinstance(sub, local_bus.LocalSubscription) else sub.depth
 
 
 class InputThread:
@@ -143,7 +149,12 @@ class InputThread:
         except Exception:   # noqa: BLE001 - closed meanwhile: nobody waits any more
             pass
 
-    def close(self):
+    def close(self, drain=False):
+        """Stop the thread and destroy the subscriptions. drain=True first hands the
+        callbacks what is still queued: a consumer that lags behind (the recorder, at normal
+        priority and batching) would otherwise lose the tail its publishers sent before they
+        stopped. The middleware keeps a subscription's history after the context has shut
+        down (SIGINT), so the messages can still be taken then."""
         for sub, *_ in self.subscriptions:
             if isinstance(sub, local_bus.LocalSubscription):
                 sub.wake = None
@@ -151,6 +162,12 @@ class InputThread:
         self._wake.trigger()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
+        if drain and not self._thread.is_alive():
+            with self._inline_lock:
+                for sub, callback, info in self.subscriptions:
+                    # at most one history's worth: a publisher still running cannot hold
+                    # the close up
+                    self._take(sub, callback, info, limit=queue_depth(sub))
         for sub, *_ in self.subscriptions:
             sub.destroy()
         self.subscriptions = []
@@ -201,8 +218,10 @@ class InputThread:
                     print(f'input thread: {exc!r}', file=sys.stderr, flush=True)
                     time.sleep(0.001)
 
-    def _take(self, sub, callback, info):
-        for _ in range(MAX_BATCH_TAKES if self.batch_s else MAX_TAKES):
+    def _take(self, sub, callback, info, limit=None):
+        if limit is None:
+            limit = MAX_BATCH_TAKES if self.batch_s else MAX_TAKES
+        for _ in range(limit):
             taken = sub.take()
             if taken is None:
                 return

@@ -8,7 +8,8 @@ did not arrive, counted per topic in /diagnostics and in the bag's `exo_rmrctc_r
 metadata, which the report turns into each topic's coverage. From /robot_description and
 /joint_states it also writes /tf_static and /tf (tf_rate_hz), as robot_state_publisher would
 publish them, so that a viewer draws the leg from the bag alone. SIGINT and SIGTERM finalise the
-file (rclpy turns both into a clean shutdown); after SIGKILL the bag reads back up to the last
+file (rclpy turns both into a clean shutdown), after the messages still queued have been
+written; after SIGKILL the bag reads back up to the last
 complete chunk (docs/bags.md).
 """
 import importlib
@@ -163,7 +164,9 @@ class Recorder(Node):
                 **self.summary()}
 
     def close(self):
-        self.inputs.close()            # no message arrives after the file is finalised
+        # what the publishers sent before they stopped is recorded; nothing arrives after the
+        # file is finalised
+        self.inputs.close(drain=True)
         self.flush()
         if not self.bag.closed:
             self.bag.add_metadata('exo_rmrctc_recording', {

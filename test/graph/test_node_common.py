@@ -116,6 +116,41 @@ def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ro
         rclpy.try_shutdown()
 
 
+def test_a_lagging_input_thread_hands_its_queued_messages_over_at_a_close_after_shutdown(
+        ros_env):
+    # The recorder's case at a clean stop: its batching thread is asleep while the publishers
+    # send their last messages, then SIGINT shuts the context down before it closes.
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.nodes.input_thread import InputThread
+    rclpy.init()
+    try:
+        sender = rclpy.create_node('input_thread_sender')
+        receiver = rclpy.create_node('input_thread_receiver')
+        got = []
+        rounds = []
+        inputs = InputThread(receiver, batch_s=60.0, after_round=lambda: rounds.append(1))
+        inputs.add(Float64MultiArray, '/input_thread/array',
+                   lambda data: got.append(cdr.decode_float64_multi_array(data)[2][0]), QOS)
+        inputs.start()
+        pub = sender.create_publisher(Float64MultiArray, '/input_thread/array', QOS)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not (pub.get_subscription_count() and rounds):
+            time.sleep(0.05)
+        assert rounds and pub.get_subscription_count() == 1
+        for i in range(300):                     # QOS keeps 1000: none is overwritten
+            pub.publish(Float64MultiArray(data=[float(i)]))
+        assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+        assert got == [] and len(rounds) == 1    # the thread sleeps through them
+        rclpy.shutdown()
+        inputs.close(drain=True)
+        assert got == [float(i) for i in range(300)]
+    finally:
+        rclpy.try_shutdown()
+
+
 def test_the_player_restamps_states_and_transforms_and_keeps_everything_else():
     from exo_rmrctc.io import cdr
     from exo_rmrctc.nodes.player import restamped
