@@ -9,8 +9,7 @@ metadata, which the report turns into each topic's coverage. From /robot_descrip
 /joint_states it also writes /tf_static and /tf (tf_rate_hz), as robot_state_publisher would
 publish them, so that a viewer draws the leg from the bag alone. SIGINT and SIGTERM finalise the
 file (rclpy turns both into a clean shutdown), after the messages still queued have been
-written; after SIGKILL the bag reads back up to the last
-complete chunk (docs/bags.md).
+written; after SIGKILL the bag reads back up to the last complete chunk (docs/bags.md).
 """
 import importlib
 
