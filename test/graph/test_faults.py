@@ -158,12 +158,15 @@ def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env
     # dropped before it reaches any computation, so the run equals the offline simulator
     # as it does without the flood. The container without its bus: with it, a topic the
     # container publishes itself is taken from the bus, and the flood's would not be heard
-    # (nodes/local_bus.py). The flood lasts 2 s of wall time after the first state;
-    # the 28 s scenario runs at most a few times faster than real time here, so the run
-    # outlasts it.
+    # (nodes/local_bus.py). The flood lasts 0.6 s of wall time after the first state, at
+    # 4000 messages/s at most: 2400 messages, of which about 760 on the busiest topic
+    # (/joint_states takes 6 of the 19 kinds). That is fewer than the 1000 a subscription
+    # keeps, so however far behind a slow host leaves a node, no message is overwritten in
+    # its queue before the node takes it, and every one can be counted. The 28 s scenario
+    # runs at most a few times faster than real time, so the run outlasts the flood.
     counts = tmp_path / 'sent.json'
     flooder = subprocess.Popen([sys.executable, str(ROOT / 'test/graph/flood.py'), '--seconds',
-                                '2', '--rate', '4000', '--wait', '0', '--out', str(counts)],
+                                '0.6', '--rate', '4000', '--wait', '0', '--out', str(counts)],
                                env=ros_env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.STDOUT, start_new_session=True)
     duration = 28.0
