@@ -211,6 +211,22 @@ def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env
                                    atol=1e-9, rtol=0, err_msg=name)
 
 
+def _rows_off_safe_torque(result, rows, kill, damping, limit):
+    """What a failure needs to be traced: each row that is not the safe torque, with its
+    time after the kill, its span, the torque applied, the damping law's, and the velocity
+    around it."""
+    from exo_rmrctc.core.safety import damping_torque
+    t_abs = result.t + result.meta['t0_ns'] * 1e-9
+    lines = [f'{rows.sum()} of the held rows are not the safe torque:']
+    for k in np.flatnonzero(rows)[:5]:
+        lines.append(
+            f'  row {k}: {t_abs[k] - kill:.4f} s after the kill, spans '
+            f'{(t_abs[k + 1] - t_abs[k]) * 1e3:.2f} ms; applied {result.tau_applied[k]}, '
+            f'law {damping_torque(result.qd[k], damping, limit)}; qd k-1..k+2 '
+            f'{result.qd[max(0, k - 1):k + 3].tolist()}')
+    return '\n'.join(lines)
+
+
 @pytest.mark.flaky(reruns=2, reruns_delay=2)
 def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     config = _realtime()
@@ -258,7 +274,7 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     assert resumed.size, 'the restarted controller never commanded'
     first = resumed[0]
     held = (ts > ts[after[0]]) & (ts < ts[first])
-    assert safe[held].all(), safe[held].mean()
+    assert safe[held].all(), _rows_off_safe_torque(result, held & ~safe, kill, damping, limit)
     print(f'killed controller: restarted process commanding {ts[first] - restart:.2f} s '
           'after its start')
     # the leg comes to rest under the damping
