@@ -21,6 +21,8 @@ import collections
 import threading
 import time
 
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
 __all__ = ['LocalBus', 'LocalSubscription', 'BusPublisher', 'current', 'install', 'uninstall']
 
 _CURRENT = None
@@ -132,6 +134,7 @@ class BusPublisher:
         from rclpy.qos import QoSPolicyKind
         bus = current()
         self.topic = node.resolve_topic_name(topic)
+        self.context = node.context
         self.bus = bus if bus is not None and bus.serves(self.topic) else None
         self.sequence = 0
         events = None
@@ -152,7 +155,7 @@ class BusPublisher:
 
     def publish(self, data):
         if self.bus is None:
-            self.dds.publish(data)
+            self._publish_dds(data)
             return
         self.sequence += 1
         self.bus.deliver(self.topic, data, self.sequence)
@@ -163,6 +166,23 @@ class BusPublisher:
         now = time.monotonic()
         if now - self._counted >= COUNT_EVERY_S:
             self._counted = now
-            self.outside = self.dds.get_subscription_count()
+            try:
+                self.outside = self.dds.get_subscription_count()
+            except _rclpy.RCLError as exc:
+                self._shut_down(exc)
         if self.outside:
+            self._publish_dds(data)
+
+    def _publish_dds(self, data):
+        try:
             self.dds.publish(data)
+        except _rclpy.RCLError as exc:
+            self._shut_down(exc)
+
+    def _shut_down(self, exc):
+        # At a shutdown (SIGINT) the context goes first, while the loops still run until
+        # their nodes close: their last messages still go on the bus (the recorder takes
+        # them), but DDS has nobody left to tell, and each publish would raise.
+        if self.context.ok():
+            raise exc
+        self.outside = 0

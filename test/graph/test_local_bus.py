@@ -123,6 +123,55 @@ def test_in_a_container_the_bus_carries_the_topic_and_dds_only_outside(ros_env):
         rclpy.try_shutdown()
 
 
+@pytest.mark.parametrize('on_bus', [False, True])
+def test_a_publisher_goes_quiet_on_dds_once_the_context_has_shut_down(ros_env, on_bus):
+    # A node's loop runs on until the node closes, after SIGINT has shut the context down:
+    # its publishes must not raise then (the log filled with one error per cycle), but
+    # must while the context is up.
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from sensor_msgs.msg import JointState
+
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.nodes import local_bus
+    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.nodes.input_thread import RawSubscription
+    rclpy.init()
+    if on_bus:
+        local_bus.install(['/joint_states'])
+    try:
+        node = rclpy.create_node('quiet_sender')
+        pub = local_bus.BusPublisher(node, JointState, '/joint_states', QOS)
+        taken = local_bus.current().subscribe('/joint_states', 10) if on_bus else None
+        outside = RawSubscription(node, JointState, '/joint_states', QOS)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not pub.dds.get_subscription_count():
+            time.sleep(0.05)
+        time.sleep(local_bus.COUNT_EVERY_S)
+        data = cdr.encode_joint_state(1, ['a'], [0.0], [0.0], [0.0])
+        pub.publish(data)
+        assert pub.outside == (1 if on_bus else 0)     # counted on the bus path only
+
+        class Failing:                  # the middleware failing while the context is up
+            def publish(self, _data):
+                raise _rclpy.RCLError('failed')
+        dds, pub.dds = pub.dds, Failing()
+        with pytest.raises(_rclpy.RCLError):
+            pub.publish(data)
+        pub.dds = dds
+        rclpy.shutdown()
+        time.sleep(local_bus.COUNT_EVERY_S)       # the next publish counts again, and fails
+        pub.publish(data)
+        pub.publish(data)
+        assert pub.outside == 0
+        if on_bus:                                # the bus still carries them
+            assert [taken.take()[0] for _ in range(4)] == [data] * 4
+        outside.destroy()
+    finally:
+        local_bus.uninstall()
+        rclpy.try_shutdown()
+
+
 @pytest.mark.parametrize('remapped', [False, True])
 def test_a_name_remapped_off_the_contract_goes_through_dds(ros_env, remapped):
     import rclpy
