@@ -64,6 +64,8 @@ def main():
     ap.add_argument('--seconds', type=float, default=2.0)
     ap.add_argument('--rate', type=float, default=4000.0, help='messages per second, total')
     ap.add_argument('--wait', type=float, default=1.0, help='s after the first state')
+    ap.add_argument('--ack-timeout', type=float, default=60.0,
+                    help='s to wait for every reader to acknowledge the last messages')
     ap.add_argument('--out', required=True)
     args = ap.parse_args()
     rclpy.init()
@@ -98,12 +100,14 @@ def main():
             if delay > 0:
                 time.sleep(delay)
     seconds = time.monotonic() - start
-    # reliable delivery of the last samples needs the writers alive until they are acked
-    end = time.monotonic() + 1.5
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    # Reliable delivery of the last samples needs the writers alive until every reader has
+    # acknowledged them: a fixed wait lost the flood's tail when a slow host held the graph's
+    # process back longer than that.
+    from rclpy.duration import Duration
+    acked = all(pub.wait_for_all_acked(Duration(seconds=args.ack_timeout))
+                for pub in pubs.values())
     with open(args.out, 'w') as f:
-        json.dump({'sent': sent, 'seconds': seconds, 'messages': n}, f)
+        json.dump({'sent': sent, 'seconds': seconds, 'messages': n, 'acked': acked}, f)
     node.destroy_node()
     rclpy.try_shutdown()
 

@@ -184,6 +184,7 @@ def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env
             flooder.wait(5)
     assert all(code == 0 for code in info.codes.values()), info.codes     # nothing crashed
     report = json.loads(counts.read_text())
+    assert report['acked'], 'the graph never acknowledged all of the flood'
     print(f"garbage: {report['messages']} messages in {report['seconds']:.2f} s "
           f"({report['messages'] / report['seconds']:.0f} per s; 4000 asked for)")
     # every kind of garbage went out, each dropped and counted by the node it was sent to
