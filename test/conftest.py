@@ -39,6 +39,8 @@ def pytest_collection_modifyitems(config, items):
     their time is waiting on processes, and two graphs at once would share the host's cores
     between two sets of real-time loops. The CPU-bound tests run on the other worker
     meanwhile, as any other load on the host would."""
+    if not config.pluginmanager.hasplugin('xdist'):      # `-p no:xdist`: one process anyway
+        return
     for item in items:
         if _GRAPH in pathlib.Path(str(item.path)).parents:
             item.add_marker(pytest.mark.xdist_group('node_processes'))
