@@ -92,10 +92,11 @@ class ControllerLoop:
         self.controller = JointController(
             p['kp'], p['ki'], p['kv'], p['effort_limit'], p['base_period_s'],
             friction=friction if p['friction_feedforward'] else None)
-        # load the compiled kernel now, not inside the first real period
+        # load the compiled kernels now, not inside the first real period
         zero = np.zeros(self.n)
         self.controller.step(0.0, ModelSample(0.0, zero, zero, zero, zero), zero, zero)
         self.controller.reset()
+        safety.warm_up()
         self.estop = safety.EStop()
         # in real time it may start next to a moving leg (a restart): its first commands ramp
         self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
@@ -170,7 +171,9 @@ class ControllerLoop:
                                      self.max_age_ns)
         if reason is not None:
             return self.reject('joint_states', reason)
-        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        # writable copies: the codecs decode read-only views of the message's bytes, a second
+        # array type for which the compiled kernels would compile (or load) again
+        q, qd = np.array(q, dtype=float), np.array(qd, dtype=float)
         if order is not None:
             q, qd = q[order], qd[order]
         gap = None if self.last_state_ns is None else (stamp_ns - self.last_state_ns) * 1e-9
@@ -293,6 +296,7 @@ class PlantLoop:
         q0, qd0, _ = setup.trajectory.sample_at(0.0)
         self.plant.reset(q0, qd0)
         self.plant.warm_up()
+        safety.warm_up()
         self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
         self.encoder.reset(self.plant.q, self.plant.qd)
         self.command = np.zeros(self.n)
@@ -435,6 +439,12 @@ class ModelLoop:
         self.timeout = p['reference_timeout_s']
         self.model = ReferenceModel(model, p['kp'], p['kv'], self.period_ns * 1e-9,
                                     include_coriolis=p['include_coriolis'])
+        # load the compiled kernels now, not at the first reference: a scratch model's tick
+        scratch = ReferenceModel(model, p['kp'], p['kv'], self.period_ns * 1e-9,
+                                 include_coriolis=p['include_coriolis'])
+        scratch.reset(np.zeros(self.n))
+        scratch.step(np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
+        safety.warm_up()
         self.lower, self.upper = position_limits()
         self.rejects = safety.Rejects()
         self.next_tick_ns = None
@@ -471,7 +481,7 @@ class ModelLoop:
         if reason is not None:
             self.rejects.add(reason)
             return [], reason, False
-        data = np.asarray(data, dtype=float)
+        data = np.array(data, dtype=float)      # writable: see on_state
         self.last_stamp = float(data[0])
         self.received = mono_s
         self.holding = None

@@ -15,7 +15,7 @@ import numpy as np
 
 __all__ = ['REASONS', 'Rejects', 'match_names', 'check_state', 'check_array', 'Watchdog',
            'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION',
-           'check_values']
+           'check_values', 'warm_up']
 
 # Why an input was dropped: every reason has its own count in /diagnostics.
 REASONS = ('malformed', 'empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
@@ -79,6 +79,17 @@ def _values_code(x, start, bound):
 
 
 _CODES = (None, 'non_finite', 'out_of_range')
+
+
+def warm_up():
+    """Load the compiled check now, in both forms the inputs take: the read-only views of
+    a message's bytes that the codecs decode, and writable arrays. From numba's cache each
+    form costs a few ms at its first call, and without the cache (a fresh install) a compile
+    of 50-250 ms: a loop must not pay that at its first input."""
+    x = np.zeros(1)
+    _values_code(x, 0, 1.0)
+    x.flags.writeable = False
+    _values_code(x, 0, 1.0)
 
 
 def check_values(n, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns):

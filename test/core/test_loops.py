@@ -170,6 +170,68 @@ def _lockstep_run(setup, config, steps, estop_at=None):
     return plant, np.array(qs)
 
 
+def _compiled_forms():
+    """Every compiled kernel of the core, with the number of argument-type forms loaded."""
+    import importlib
+    import pkgutil
+
+    import exo_rmrctc.core as core
+    from numba.core.registry import CPUDispatcher
+    forms = {}
+    for info in pkgutil.iter_modules(core.__path__):
+        for obj in vars(importlib.import_module(f'exo_rmrctc.core.{info.name}')).values():
+            if isinstance(obj, CPUDispatcher):
+                forms[f'{obj.py_func.__module__}.{obj.__name__}'] = len(obj.signatures)
+    return forms
+
+
+@pytest.mark.parametrize('lockstep', [True, False])
+def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
+    # Each loop loads its kernels when it is built, for the inputs as the nodes decode them
+    # (read-only views of the message bytes). A kernel first met at the first message would
+    # stall the loop there: a few ms from numba's cache, and without it (a fresh install)
+    # hundreds of ms of compiling, during which the controller fell 40 states behind.
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.io import topics
+    config = _config(lockstep)
+    plant = PlantLoop(config['plant_simulator'], setup)
+    ctrl = ControllerLoop(config['joint_controller'], setup.friction)
+    model = ModelLoop(config['model_node'], setup.model)
+    n = plant.n
+    states = cdr.JointStateCodec(plant.names)
+    references = cdr.ArrayCodec(1 + 3 * n, topics.layout(topics.REFERENCE_FIELDS, n), 1)
+    ticks = cdr.ArrayCodec(1 + 4 * n, topics.layout(topics.MODEL_FIELDS, n), 1)
+    commands = cdr.ArrayCodec(n)
+    before = _compiled_forms()
+    plant.start()
+    answered = 0
+    for k in range(25):
+        t_ns = k * MS
+        if lockstep:
+            plant.publish_step()
+        else:
+            plant.cycle(t_ns, t_ns * 1e-9, k)
+        if k % 10 == 0:
+            ref = np.concatenate([[t_ns * 1e-9], *setup.trajectory.sample_at(t_ns * 1e-9)])
+            out, reason, _ = model.on_reference(references.decode(references.encode(ref)),
+                                                t_ns * 1e-9)
+            assert reason is None
+            for tick_ns, s in out:
+                tick = np.concatenate([[tick_ns * 1e-9], s.q, s.qd, s.qdd, s.tau])
+                ctrl.on_model(ticks.decode(ticks.encode(tick)))
+        q, qd = plant.measured()
+        stamp, names, q, qd, _ = states.decode(cdr.encode_joint_state(
+            t_ns, plant.names, q, qd, np.zeros(n)))
+        command, reason = ctrl.on_state(stamp, names, q, qd, t_ns)
+        assert reason is None and command is not None
+        reason, _ = plant.on_command(commands.decode(commands.encode(command[1])), t_ns,
+                                     t_ns * 1e-9)
+        assert reason is None
+        answered += 1
+    assert answered == 25
+    assert _compiled_forms() == before
+
+
 def test_lockstep_loops_equal_the_offline_simulator():
     config = _config(True)
     setup = build_setup(config)
