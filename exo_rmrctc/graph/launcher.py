@@ -228,7 +228,8 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     during(graph, node, elapsed_s), if given, is called throughout the run with the graph, the
     launcher's rclpy node and the seconds since the start, of sim time in lockstep, so that
     what it does lands at the same point of the run at any host speed (fault injection in
-    the tests)."""
+    the tests). Its first call comes once the graph is connected, before the plant starts
+    (elapsed 0): endpoints it creates then can match the graph's while the graph settles."""
     import rclpy
     from rclpy.qos import QoSProfile
     from rclpy.qos import ReliabilityPolicy
@@ -275,15 +276,20 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
                  f'{discovery_range}); waiting for the graph'
                  + (f' and the remote {", ".join(remote)}' if remote else ''))
         wait_connected(node, graph, connect_timeout, lockstep)
+        if during is not None:
+            during(graph, node, 0.0)
         _spin_for(node, SETTLE_S[len(groups) == 1 and not remote])
         call_start(node, START_SERVICES[0])
         info.startup_s = time.monotonic() - called
         cpu0 = graph.cpu()
         # lockstep: sim time runs from the plant's start, so the wall time does too
         start = time.monotonic()
-        # the leg settles under its gravity feed-forward before the reference moves: the
-        # trajectory's first acceleration step then does not meet every node's start-up
-        _spin_for(node, START_STAGGER_S)
+        # Real time: the leg settles under its gravity feed-forward before the reference
+        # moves, so that the trajectory's first acceleration step does not meet every node's
+        # start-up. In lockstep the scenario runs on sim time from the plant's start, and a
+        # wall-clock wait would only let a host-speed-dependent stretch of it pass unseen.
+        if not lockstep:
+            _spin_for(node, START_STAGGER_S)
         call_start(node, START_SERVICES[1])
         progress(f'graph connected and started ({info.startup_s:.1f} s to the first '
                  f'controlled step); running {duration:g} s '

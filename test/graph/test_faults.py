@@ -43,6 +43,7 @@ def _realtime():
 
 @pytest.mark.parametrize('lockstep', [True, False])
 def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
+    import rclpy
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
@@ -54,20 +55,39 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
         config = _realtime()
     events, state = {}, {}
 
+    def ready(node):
+        # every subscriber of the e-stop and both reset services matched: on a fast host a
+        # lockstep second of sim time passes in a fraction of a wall second, less than
+        # discovery may take
+        matched = state['pub'].get_subscription_count()
+        return (matched > 0 and matched == node.count_subscribers('/exo/estop')
+                and all(c.service_is_ready() for c in state['reset']))
+
     def during(graph, node, elapsed):
-        if 'pub' not in state:
+        if 'pub' not in state:          # first called before the plant starts
             state['pub'] = node.create_publisher(Bool, '/exo/estop', ESTOP_QOS)
             state['reset'] = [node.create_client(Trigger, f'/{n}/reset_estop')
                               for n in ('plant_simulator', 'joint_controller')]
-        if elapsed >= 1.0 and 'on' not in events:
-            events['on'] = time.time_ns()
-            state['pub'].publish(Bool(data=True))
-        elif elapsed >= 1.5 and 'off' not in events:
+        if 'on' not in events:
+            if elapsed >= 1.0 and ready(node):
+                events['on'], state['on_s'] = time.time_ns(), elapsed
+                state['pub'].publish(Bool(data=True))
+        elif elapsed >= state['on_s'] + 0.5 and 'off' not in events:
             state['pub'].publish(Bool(data=False))      # released, but still latched ...
             events['off'] = time.time_ns()
-        elif elapsed >= 2.5 and 'reset' not in events:
+        elif elapsed >= state['on_s'] + 1.5 and 'reset' not in events:
             events['reset'] = time.time_ns()            # ... until the reset
             state['futures'] = [c.call_async(Trigger.Request()) for c in state['reset']]
+            if lockstep:
+                # /diagnostics come once a wall second, and a fast host runs the rest of the
+                # run in less: wait here (the plant stops at its duration) for the answers
+                # and a round of diagnostics that follows them
+                end = time.monotonic() + 10.0
+                while time.monotonic() < end and not all(f.done() for f in state['futures']):
+                    rclpy.spin_once(node, timeout_sec=0.05)
+                end = time.monotonic() + 1.5
+                while time.monotonic() < end:
+                    rclpy.spin_once(node, timeout_sec=0.05)
 
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 6.0,
                                     lockstep=lockstep, domain_id=int(ros_env['ROS_DOMAIN_ID']),
