@@ -299,12 +299,15 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     # damping law at the velocity that step started from (core.loops.PlantLoop.cycle). The
     # last of those velocities is not in the bag, and in an end-stop impact it can lie
     # outside the recorded ones around it. Such a row is judged by the law's bound over the
-    # held period instead: no more than the damping at the fastest recorded velocity.
+    # held period instead: no more than the damping at the fastest recorded velocity, give
+    # or take 0.1 % (a leg that falls at its terminal velocity under the damping holds it to
+    # a few parts in a million, and a step between two samples can be that much faster
+    # than both); a controller's command differs from the damping law by far more.
     period = config['plant_simulator']['base_period_s']
     one_step = np.diff(t_abs) < 1.5 * period
     assert safe[held & one_step].all(), _rows_off_safe_torque(
         result, held & one_step & ~safe, kill, damping, limit)
-    bound = damping * np.abs(result.qd[:-1][held]).max(axis=0) + 1e-6
+    bound = damping * np.abs(result.qd[:-1][held]).max(axis=0) * 1.001 + 1e-6
     over = held & ~one_step & np.any(np.abs(result.tau_applied[:-1]) > bound, axis=1)
     assert not over.any(), _rows_off_safe_torque(result, over, kill, damping, limit)
     print(f'killed controller: restarted process commanding {ts[first] - restart:.2f} s '
