@@ -27,8 +27,11 @@ EXPECTED = {'/joint_states': (1, 2), '/effort_controller/commands': (1, 2),
             '/exo/plant/friction_torque': (1, 1)}
 START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
 # The graph shows an endpoint before every DDS writer has matched it across processes; within
-# one process the match is immediate.
-SETTLE_S = {True: 0.2, False: 1.0}      # by whether the graph is one process
+# one process the match is immediate. With nodes on another host, a participant that missed
+# the other side's first announcements (it was not up yet) learns of it only at the next
+# periodic one, every 3 s in Fast DDS's defaults, although the launcher already sees both:
+# the plant's first state and /clock were then lost, and a lockstep run never stepped.
+SETTLE_S = {'one process': 0.2, 'processes': 1.0, 'hosts': 4.0}
 DRAIN_S = 0.5
 START_STAGGER_S = 0.5
 # lockstep: sim time that stands still this long (wall s) means the step chain is broken (a
@@ -278,7 +281,8 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
         wait_connected(node, graph, connect_timeout, lockstep)
         if during is not None:
             during(graph, node, 0.0)
-        _spin_for(node, SETTLE_S[len(groups) == 1 and not remote])
+        _spin_for(node, SETTLE_S['hosts' if remote else
+                                 'one process' if len(groups) == 1 else 'processes'])
         call_start(node, START_SERVICES[0])
         info.startup_s = time.monotonic() - called
         cpu0 = graph.cpu()
