@@ -127,10 +127,13 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
         # control again after the reset, unless the host then fell so far behind that the
         # watchdogs sent the leg to safe torque again (seen on slow days: the plant at a
         # third of its rate); such safe torque must be reported as a watchdog's
-        if safe[t_abs > reset + 0.5].any():
+        late = np.flatnonzero(safe & (t_abs > reset + 0.5))
+        if late.size:
             plant, ctrl = diag['plant_simulator'], diag['joint_controller']
             assert (int(plant['command_timeouts']) > 0 or int(plant['safe_mode_entries']) > 1
-                    or int(ctrl['safe_mode_entries']) > 1), (plant, ctrl)
+                    or int(ctrl['safe_mode_entries']) > 1), (
+                f'{late.size} rows of safe torque from 0.5 s after the reset, the first at '
+                f'{[round(t_abs[k] - reset, 4) for k in late[:5]]} s', plant, ctrl)
 
 
 def test_bag_survives_sigkill_of_the_recorder(tmp_path, ros_env, processes):
