@@ -93,6 +93,7 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
                                     lockstep=lockstep, domain_id=int(ros_env['ROS_DOMAIN_ID']),
                                     during=during, progress=lambda *_: None)
     assert all(code == 0 for code in info.codes.values()), info.codes
+    assert 'futures' in state, f'the e-stop sequence did not finish: {sorted(events)}'
     assert all(f.done() and f.result().success for f in state['futures'])
     assert len(list(read_messages(bag, ['/exo/estop']))) == 2      # the e-stop is in the bag
     diag = last_diagnostics(bag)
