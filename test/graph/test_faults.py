@@ -300,18 +300,23 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     first = resumed[0]
     held = (ts > ts[after[0]]) & (ts < ts[first])
     # A row that spans a stall of the plant's loop holds several of its steps, each with the
-    # damping law at the velocity that step started from (core.loops.PlantLoop.cycle). The
-    # last of those velocities is not in the bag, and in an end-stop impact it can lie
-    # outside the recorded ones around it. Such a row is judged by the law's bound over the
-    # held period instead: no more than the damping at the fastest recorded velocity, give
-    # or take 0.1 % (a leg that falls at its terminal velocity under the damping holds it to
-    # a few parts in a million, and a step between two samples can be that much faster
-    # than both); a controller's command differs from the damping law by far more.
+    # damping law at the velocity that step started from (core.loops.PlantLoop.cycle). Those
+    # velocities are not in the bag and can lie beyond the recorded ones: in an end-stop
+    # impact, or at a turn of the velocity within the stall (a 3.7 ms stall on one CPU: 0.5 %
+    # beyond every recorded sample). Such a row is judged by the law's bound instead, at the
+    # fastest velocity the row can have reached: the fastest recorded in the held period, or
+    # around the row (k-1 .. k+2) that plus the change over those samples. A controller's
+    # command differs from the damping law by far more.
     period = config['plant_simulator']['base_period_s']
     one_step = np.diff(t_abs) < 1.5 * period
     assert safe[held & one_step].all(), _rows_off_safe_torque(
         result, held & one_step & ~safe, kill, damping, limit)
-    bound = damping * np.abs(result.qd[:-1][held]).max(axis=0) * 1.001 + 1e-6
+    qd = result.qd
+    padded = np.concatenate([qd[:1], qd, qd[-1:]])
+    around = np.stack([padded[:-3], padded[1:-2], padded[2:-1], padded[3:]])   # k-1 .. k+2
+    reach = np.maximum(np.abs(qd[:-1][held]).max(axis=0),
+                       np.abs(around).max(axis=0) + np.ptp(around, axis=0))
+    bound = damping * reach + 1e-6
     over = held & ~one_step & np.any(np.abs(result.tau_applied[:-1]) > bound, axis=1)
     assert not over.any(), _rows_off_safe_torque(result, over, kill, damping, limit)
     print(f'killed controller: restarted process commanding {ts[first] - restart:.2f} s '
