@@ -7,7 +7,13 @@ preempted by normal ones, the kernel's fair-server / RT throttling).
 --burn N adds N normal-priority busy loops: a load that cannot delay a FIFO 99 thread in
 the guest. Run it alone (quiet host), with --burn 2, and next to the graph
 (`bench_graph.py`) to tell the causes apart. Needs root (SCHED_FIFO; tracing if available).
-Usage: python bench/bench_host_stalls.py [--seconds 60] [--burn 0]
+
+--empty-loop S then runs, for S seconds, the plant's 1 kHz deadline loop (the nodes'
+DeadlineLoop, at the plant's SCHED_FIFO 85, without catching up) with nothing to do, in a
+process of its own: its cycles on time (started within half a period of the deadline) are
+the most a Python 1 kHz loop gets on this host, whatever the graph does. Compare them with
+the plant's on_time_fraction in `bench_graph.py`, measured in the same hour.
+Usage: python bench/bench_host_stalls.py [--seconds 60] [--burn 0] [--empty-loop 0]
 """
 import argparse
 import multiprocessing
@@ -46,6 +52,15 @@ def burn(seconds):
         pass
 
 
+def empty_loop(seconds, out):
+    from exo_rmrctc.nodes.common import DeadlineLoop
+    loop = DeadlineLoop(0.001, lambda _k: None, catch_up=False, priority=85, name='empty')
+    loop.start()
+    time.sleep(seconds)
+    loop.stop()
+    out.update(loop.stats.summary(), scheduling=loop.scheduling)
+
+
 def _trace(path, text):
     try:
         with open(f'{TRACING}/{path}', 'w') as f:
@@ -59,6 +74,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--seconds', type=float, default=60.0)
     ap.add_argument('--burn', type=int, default=0)
+    ap.add_argument('--empty-loop', type=float, default=0.0, metavar='S')
     args = ap.parse_args()
     cpus = sorted(os.sched_getaffinity(0))
     burners = [multiprocessing.Process(target=burn, args=(args.seconds,))
@@ -89,6 +105,17 @@ def main():
               f' longest: {worst or "-"}')
     print('  SCHED_FIFO threads preempted by normal ones: '
           + ('no tracing here' if preempted is None else str(preempted)))
+    if args.empty_loop > 0:
+        with multiprocessing.Manager() as manager:
+            out = manager.dict()
+            child = multiprocessing.Process(target=empty_loop, args=(args.empty_loop, out))
+            child.start()
+            child.join()
+            stats = dict(out)
+        print(f'empty 1 kHz deadline loop, {args.empty_loop:g} s ({stats["scheduling"]}): '
+              f'{100 * stats["on_time_fraction"]:.2f} % of cycles on time, '
+              f'{stats["skipped"]} skipped, late p99 {stats["late_p99_ms"]:.2f} ms, '
+              f'longest period {stats["period_max_ms"]:.1f} ms')
 
 
 if __name__ == '__main__':
