@@ -12,7 +12,8 @@ the recorder apart), with an outside normal-priority subscriber counting /joint_
   cycles skipped, period p99 and max, state-to-command latency p50 and p99;
 - each topic's coverage in the bag (the recorder's received / (received + lost)) and the
   bag's /joint_states against the plant's cycles;
-- max |error| per joint against the offline simulator with the same gains;
+- max |error| per joint against the offline simulator with the same gains, without command
+  delay and with the run's own state-to-command delays (the simulator's delay_from);
 - seconds from run_graph's call to the first controlled step;
 - what the outside subscriber received, against the plant's rate.
 Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
@@ -86,6 +87,12 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     moving = result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0] + 0.5
     err = np.degrees(np.nanmax(np.abs(result.error[moving]), axis=0))
     fig['error_ratio_to_offline'] = float(np.max(err / np.maximum(off_err, 1e-3)))
+    # the same against the offline run with this run's own state-to-command delays (taken
+    # from the bag): what is left is the graph's doing beyond its delays
+    delayed = load_config(_packaged_config('realtime.yaml'), overrides={
+        '/**': {'scenario': scenario, 'cycles': cycles}, 'simulator': {'delay_from': str(bag)}})
+    delayed_err = offline(delayed, duration)[1]
+    fig['error_ratio_to_delayed'] = float(np.max(err / np.maximum(delayed_err, 1e-3)))
     diag = last_diagnostics(bag)
     plant = diag.get('plant_simulator', {})
     for key in ('rate_hz', 'on_time_fraction', 'skipped', 'period_p99_ms', 'period_max_ms',
@@ -105,7 +112,9 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
           f'p99 {fig["period_p99_ms"]} ms, max {fig["period_max_ms"]:.1f} ms; latency p50 '
           f'{fig["state_to_command_p50_ms"]} ms, p99 {fig["state_to_command_p99_ms"]} ms')
     print(f'  error per joint {np.round(err, 3).tolist()} deg (offline '
-          f'{np.round(off_err, 3).tolist()}; worst ratio {fig["error_ratio_to_offline"]:.2f})')
+          f'{np.round(off_err, 3).tolist()}; worst ratio {fig["error_ratio_to_offline"]:.2f}; '
+          f'offline with the measured delays {np.round(delayed_err, 3).tolist()}, '
+          f'worst ratio {fig["error_ratio_to_delayed"]:.2f})')
     print(f'  joint controller: {fig["safe_mode_entries"]:.0f} safe-mode entries, '
           f'{fig["following_error_faults"]:.0f} following-error faults, '
           f'{fig["model_restarts"]:.0f} model restarts')
