@@ -27,10 +27,11 @@ EXPECTED = {'/joint_states': (1, 2), '/effort_controller/commands': (1, 2),
             '/exo/plant/friction_torque': (1, 1)}
 START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
 # The graph shows an endpoint before every DDS writer has matched it across processes; within
-# one process the match is immediate. With nodes on another host, a participant that missed
-# the other side's first announcements (it was not up yet) learns of it only at the next
-# periodic one, every 3 s in Fast DDS's defaults, although the launcher already sees both:
-# the plant's first state and /clock were then lost, and a lockstep run never stepped.
+# one process the match is immediate. With nodes on another host, the announcements a
+# participant sends as it starts are lost when the other host's is not up yet, and the other
+# host then learns of it only at its next periodic one, every 3 s in Fast DDS's defaults,
+# although the launcher already sees both: the plant's first state and /clock were then
+# lost, and a lockstep run never stepped.
 SETTLE_S = {'one process': 0.2, 'processes': 1.0, 'hosts': 4.0}
 DRAIN_S = 0.5
 START_STAGGER_S = 0.5
