@@ -181,7 +181,7 @@ class ControllerLoop:
         if not self.lockstep and gap is not None and gap > self.state_timeout:
             # states stopped for a while: hold the safe torque for this one, ramp back after
             self.supervisor.command(stamp_ns * 1e-9, False, self.estop.engaged, None, qd)
-        self.pending = (stamp_ns, np.ascontiguousarray(q), np.ascontiguousarray(qd))
+        self.pending = (stamp_ns, q, qd)
         return self._try_command(), None
 
     def _try_command(self):
@@ -439,11 +439,11 @@ class ModelLoop:
         self.timeout = p['reference_timeout_s']
         self.model = ReferenceModel(model, p['kp'], p['kv'], self.period_ns * 1e-9,
                                     include_coriolis=p['include_coriolis'])
-        # load the compiled kernels now, not at the first reference: a scratch model's tick
-        scratch = ReferenceModel(model, p['kp'], p['kv'], self.period_ns * 1e-9,
-                                 include_coriolis=p['include_coriolis'])
-        scratch.reset(np.zeros(self.n))
-        scratch.step(np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
+        # load the compiled kernels now, not at the first reference (which resets the model)
+        zero = np.zeros(self.n)
+        self.model.reset(zero)
+        self.model.step(zero, zero, zero)
+        self.model.reset(zero)
         safety.warm_up()
         self.lower, self.upper = position_limits()
         self.rejects = safety.Rejects()
