@@ -7,7 +7,8 @@ the recorder apart), with an outside normal-priority subscriber counting /joint_
 - CPU of the graph's processes over the run, in cores, and as a ratio to the offline
   simulator's CPU for the same scenario and duration, measured in the same run: its
   compiled loop (the default), and its stepped loop, which runs the same loop objects as
-  the nodes, from Python;
+  the nodes, from Python; and to the graph's own loops and codecs woken once per 1 ms
+  period without ROS (bench_floor.py), measured after the run;
 - the plant's loop rate, cycles on time (started within half a period of the deadline),
   cycles skipped, period p99 and max, state-to-command latency p50 and p99;
 - each topic's coverage in the bag (the recorder's received / (received + lost)) and the
@@ -33,6 +34,8 @@ import time
 
 import numpy as np
 
+from bench_floor import loops_at_rate
+
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
@@ -48,6 +51,7 @@ from exo_rmrctc.io.bag import read_run
 ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE,
                 'two': (tuple(n for n in COMPOSED[0] if n != 'recorder'), ('recorder',))}
 HERE = pathlib.Path(__file__).resolve().parent
+FLOOR_S = 20.0          # s: the loops at 1 kHz without ROS, after each run
 
 
 def offline(config, duration, compiled=True):
@@ -83,6 +87,9 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     off_cpu, off_err = offline(config, duration)
     fig['cpu_ratio_to_offline'] = cpu / off_cpu
     fig['cpu_ratio_to_stepped'] = cpu / offline(config, duration, compiled=False)[0]
+    # the same loops woken once per period without ROS (bench_floor.py): what their work
+    # costs at 1 kHz on this host, where each cycle starts on cold caches
+    fig['cpu_ratio_to_loops'] = fig['cores'] / (loops_at_rate(min(duration, FLOOR_S)) * 1e-3)
     result = read_run(bag)
     moving = result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0] + 0.5
     err = np.degrees(np.nanmax(np.abs(result.error[moving]), axis=0))
@@ -106,7 +113,8 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     if outside:
         fig['outside_share'] = int(heard[1]) / (listen * fig['rate_hz']) if heard else 0.0
     print(f'  CPU {fig["cores"]:.3f} cores ({fig["cpu_ratio_to_offline"]:.1f}x the offline '
-          f'simulator, {fig["cpu_ratio_to_stepped"]:.1f}x its stepped loop); start-up '
+          f'simulator, {fig["cpu_ratio_to_stepped"]:.1f}x its stepped loop, '
+          f'{fig["cpu_ratio_to_loops"]:.2f}x its loops at 1 kHz without ROS); start-up '
           f'{fig["startup_s"]:.1f} s; plant {fig["rate_hz"]:.1f} Hz, '
           f'{100 * fig["on_time_fraction"]:.2f} % on time, {fig["skipped"]:.0f} skipped, '
           f'p99 {fig["period_p99_ms"]} ms, max {fig["period_max_ms"]:.1f} ms; latency p50 '
