@@ -4,8 +4,8 @@ The graph's CPU target is a ratio to the offline simulator, whose compiled loop 
 1 ms period (plant, delay, controller, the model every tenth) in one call, back to back. A
 real-time loop also pays for sleeping to each deadline and waking (a timer interrupt, a
 switch into the thread and out, through the hypervisor on a virtual machine), and the same
-work done once per millisecond can cost more per cycle than back to back (other work runs
-in between, on the caches too). This bench measures both, each in a process of its own,
+work done once per millisecond can cost more per cycle than back to back (whatever runs in
+between uses the caches too). This bench measures both, each in a process of its own,
 interleaved with the offline loop, --runs times:
 - offline: CPU per simulated 1 ms period of the compiled offline simulator (the
   simultaneous scenario with config/realtime.yaml, as bench_graph.py compares against);
