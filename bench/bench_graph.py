@@ -88,7 +88,7 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     fig['cpu_ratio_to_offline'] = cpu / off_cpu
     fig['cpu_ratio_to_stepped'] = cpu / offline(config, duration, compiled=False)[0]
     # the same loops woken once per period without ROS (bench_floor.py): what their work
-    # costs at 1 kHz on this host, where each cycle starts on cold caches
+    # costs at 1 kHz on this host, which is more per cycle than back to back
     fig['cpu_ratio_to_loops'] = fig['cores'] / (loops_at_rate(min(duration, FLOOR_S)) * 1e-3)
     result = read_run(bag)
     moving = result.t >= result.t[np.abs(result.qd).max(axis=1) > 0][0] + 0.5
