@@ -421,6 +421,7 @@ def cmd_estop(args):
     from std_srvs.srv import Trigger
 
     from exo_rmrctc.graph.launcher import ros_environment
+    from exo_rmrctc.io import topics
     from exo_rmrctc.nodes.common import ESTOP_QOS
     env = ros_environment(args.domain_id)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
@@ -429,12 +430,12 @@ def cmd_estop(args):
     code = 0
     try:
         if args.action in ('on', 'off'):
-            pub = node.create_publisher(Bool, '/exo/estop', ESTOP_QOS)
+            pub = node.create_publisher(Bool, topics.ESTOP, ESTOP_QOS)
             end = time.monotonic() + args.wait
             while time.monotonic() < end and pub.get_subscription_count() == 0:
                 rclpy.spin_once(node, timeout_sec=0.05)
             pub.publish(Bool(data=args.action == 'on'))
-            print(f'/exo/estop: {args.action == "on"} '
+            print(f'{topics.ESTOP}: {args.action == "on"} '
                   f'({pub.get_subscription_count()} subscribers)')
             end = time.monotonic() + 0.5          # latched: let the subscribers take it
             while time.monotonic() < end:

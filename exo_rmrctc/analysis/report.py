@@ -6,6 +6,7 @@ from exo_rmrctc.analysis.metrics import write_summary
 from exo_rmrctc.analysis.plots import figures
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run
+from exo_rmrctc.io.topics import DIAGNOSTICS
 
 __all__ = ['report', 'last_diagnostics']
 
@@ -21,7 +22,7 @@ def last_diagnostics(bag):
     except ImportError:
         return {}
     found = {}
-    for _topic, _type, _log, _pub, data in read_messages(bag, topics=['/diagnostics']):
+    for _topic, _type, _log, _pub, data in read_messages(bag, topics=[DIAGNOSTICS]):
         for status in deserialize_message(data, DiagnosticArray).status:
             found[status.name] = {kv.key: kv.value for kv in status.values}
     return found

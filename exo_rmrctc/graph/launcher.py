@@ -17,14 +17,15 @@ import subprocess
 import sys
 import time
 
+from exo_rmrctc.io import topics
+
 GRAPH_NODES = ('recorder', 'plant_simulator', 'joint_controller', 'model_node',
                'trajectory_publisher')
 COMPOSED = (GRAPH_NODES,)                      # the default: one container process
 SEPARATE = tuple((name,) for name in GRAPH_NODES)
 # topic -> (publishers, subscribers) a connected graph has (the recorder subscribes to all)
-EXPECTED = {'/joint_states': (1, 2), '/effort_controller/commands': (1, 2),
-            '/exo/reference': (1, 2), '/exo/model_state': (1, 2),
-            '/exo/plant/friction_torque': (1, 1)}
+EXPECTED = {topics.JOINT_STATES: (1, 2), topics.COMMANDS: (1, 2), topics.REFERENCE: (1, 2),
+            topics.MODEL_STATE: (1, 2), topics.FRICTION: (1, 1)}
 START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
 # The graph shows an endpoint before every DDS writer has matched it across processes; within
 # one process the match is immediate. With nodes on another host, the announcements a
@@ -170,7 +171,7 @@ def wait_connected(node, graph, timeout, lockstep):
     import rclpy
     expected = dict(EXPECTED)
     if lockstep:
-        expected['/clock'] = (1, 2)
+        expected[topics.CLOCK] = (1, 2)
     deadline = time.monotonic() + timeout
     missing = []
     while time.monotonic() < deadline:
@@ -240,7 +241,6 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     from rosgraph_msgs.msg import Clock
 
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.io.topics import CLOCK
     from exo_rmrctc.nodes.input_thread import RawSubscription
     called = time.monotonic()
     groups = tuple(tuple(g) for g in groups)
@@ -269,7 +269,7 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     node = rclpy.create_node('exo_rmrctc_launcher')
     # sim time from the newest /clock, taken without an executor (it comes at 100 Hz of sim
     # time, several hundred per wall second)
-    clock_in = RawSubscription(node, Clock, CLOCK, QoSProfile(
+    clock_in = RawSubscription(node, Clock, topics.CLOCK, QoSProfile(
         depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)) if lockstep else None
     sim_ns = 0
     info = RunInfo({}, {}, {}, float('nan'), float('nan'))

@@ -34,11 +34,14 @@ from exo_rmrctc.io import cdr
 from exo_rmrctc.io import tf
 from exo_rmrctc.io.topics import by_name
 from exo_rmrctc.io.topics import COMMANDS
+from exo_rmrctc.io.topics import FRICTION
 from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import layout
 from exo_rmrctc.io.topics import MODEL_FIELDS
+from exo_rmrctc.io.topics import MODEL_STATE
 from exo_rmrctc.io.topics import offered_qos_yaml
 from exo_rmrctc.io.topics import qos_yaml
+from exo_rmrctc.io.topics import REFERENCE
 from exo_rmrctc.io.topics import REFERENCE_FIELDS
 from exo_rmrctc.io.topics import ROBOT_DESCRIPTION
 from exo_rmrctc.io.topics import TF
@@ -385,17 +388,17 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
     """
     names = list(result.joint_names)
     n_j = len(names)
-    topics = ['/joint_states', '/effort_controller/commands', '/exo/reference']
+    written = [JOINT_STATES, COMMANDS, REFERENCE]
     has_model = bool(np.isfinite(result.tau_model).any())
     has_friction = bool(np.isfinite(result.tau_friction).any())
     if has_model:
-        topics.append('/exo/model_state')
+        written.append(MODEL_STATE)
     if has_friction:
-        topics.append('/exo/plant/friction_torque')
+        written.append(FRICTION)
     transforms = None
     if robot_description is not None:
         transforms = tf.JointStateTf(robot_description, TF_RATE_HZ)
-        topics += [ROBOT_DESCRIPTION, TF_STATIC, TF]
+        written += [ROBOT_DESCRIPTION, TF_STATIC, TF]
     base = result.meta.get('base_period_s', float(result.t[1] - result.t[0]))
     ratio = int(round(result.meta.get('model_period_s', base) / base))
     ref_dims = layout(REFERENCE_FIELDS, n_j)
@@ -405,7 +408,7 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
     if 'wall_start_ns' in result.meta:
         custom['wall_start_ns'] = result.meta['wall_start_ns']
     with BagWriter(path, chunk_size=chunk_size, custom_data=custom) as bag:
-        for topic in topics:
+        for topic in written:
             bag.add_topic(topic, by_name(topic).type, offered_qos_yaml(topic))
         bag.add_metadata('exo_rmrctc', {'meta': json.dumps(result.meta, default=str)})
         if transforms is not None:
@@ -415,24 +418,24 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
         previous = np.zeros(n_j)
         for k, t in enumerate(result.t):
             stamp = _ns(t)
-            bag.write('/exo/reference', cdr.encode_float64_multi_array(
+            bag.write(REFERENCE, cdr.encode_float64_multi_array(
                 np.concatenate([[t], result.q_ref[k], result.qd_ref[k], result.qdd_ref[k]]),
                 ref_dims, data_offset=1), stamp)
             if has_model and k % ratio == 0:
-                bag.write('/exo/model_state', cdr.encode_float64_multi_array(
+                bag.write(MODEL_STATE, cdr.encode_float64_multi_array(
                     np.concatenate([[t], result.q_model[k], result.qd_model[k],
                                     result.qdd_model[k], result.tau_model[k]]),
                     model_dims, data_offset=1), stamp)
-            bag.write('/joint_states', cdr.encode_joint_state(
+            bag.write(JOINT_STATES, cdr.encode_joint_state(
                 stamp, names, result.q[k], result.qd[k], previous), stamp)
             if transforms is not None:
                 message = transforms.message(stamp, names, result.q[k])
                 if message is not None:
                     bag.write(TF, message, stamp)
-            bag.write('/effort_controller/commands',
+            bag.write(COMMANDS,
                       cdr.encode_float64_multi_array(result.tau_cmd[k]), stamp)
             if has_friction:
-                bag.write('/exo/plant/friction_torque', cdr.encode_float64_multi_array(
+                bag.write(FRICTION, cdr.encode_float64_multi_array(
                     np.concatenate([[t], result.tau_friction[k]]), joint_dims, data_offset=1),
                     stamp)
             applied = result.tau_applied[k]
@@ -453,15 +456,15 @@ def read_run(path):
     counts, where the bag has them.
     """
     states, commands, refs, ticks, frictions = [], [], [], [], []
-    stamped = {'/exo/reference': refs, '/exo/model_state': ticks,
-               '/exo/plant/friction_torque': frictions}
-    arrays = {topic: _ArrayStream() for topic in (*stamped, '/effort_controller/commands')}
+    stamped = {REFERENCE: refs, MODEL_STATE: ticks,
+               FRICTION: frictions}
+    arrays = {topic: _ArrayStream() for topic in (*stamped, COMMANDS)}
     names = None
     codec = None
     dropped = 0
     for topic, _type, log_ns, _pub, data in read_messages(path):
         try:
-            if topic == '/joint_states':
+            if topic == JOINT_STATES:
                 if codec is None:
                     stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
                     if len(msg_names) and len(pos) == len(msg_names):
@@ -474,7 +477,7 @@ def read_run(path):
         except cdr.MALFORMED:
             dropped += 1
             continue
-        if topic == '/joint_states':
+        if topic == JOINT_STATES:
             # what the joint controller would drop is not part of the run: a bag may hold
             # garbage that was injected into the graph (test/graph/test_faults.py). Values
             # and stamps are checked below for all rows at once.
@@ -488,7 +491,7 @@ def read_run(path):
                     continue
                 pos, vel, eff = pos[order], vel[order], eff[order]
             states.append((stamp, pos, vel, eff))
-        elif topic == '/effort_controller/commands':
+        elif topic == COMMANDS:
             commands.append((log_ns, values))
         elif topic in stamped:
             if len(values) <= offset or not np.all(np.isfinite(values)):

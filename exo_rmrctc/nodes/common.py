@@ -136,7 +136,7 @@ def estop_interface(node, estop, on_engage=None):
 
     def unmatched(info):
         node.get_logger().error(
-            f'/exo/estop: a publisher offers QoS this node cannot match (policy '
+            f'{ESTOP}: a publisher offers QoS this node cannot match (policy '
             f'{info.last_policy_kind}), so its e-stop would not arrive: publish with the '
             'default deadline, lifespan and liveliness (reliability and durability may be '
             'either), e.g. `exo-rmrctc estop on`')
