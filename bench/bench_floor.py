@@ -141,7 +141,7 @@ def _compiled_child(seconds, out):
 
 
 def _python_child(seconds, out, work=None):
-    from exo_rmrctc.nodes.common import DeadlineLoop
+    from exo_rmrctc.nodes.scheduling import DeadlineLoop
     loop = DeadlineLoop(PERIOD_NS * 1e-9, work or (lambda _k: None), catch_up=False,
                         priority=PRIORITY, name='empty' if work is None else 'loops')
     c0, t0 = _cpu_s(), time.monotonic()

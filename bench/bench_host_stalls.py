@@ -53,7 +53,7 @@ def burn(seconds):
 
 
 def empty_loop(seconds, out):
-    from exo_rmrctc.nodes.common import DeadlineLoop
+    from exo_rmrctc.nodes.scheduling import DeadlineLoop
     loop = DeadlineLoop(0.001, lambda _k: None, catch_up=False, priority=85, name='empty')
     loop.start()
     time.sleep(seconds)

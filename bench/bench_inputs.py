@@ -24,7 +24,11 @@ def publisher(domain, stop):
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.io.topics import JOINT_STATES
+
+    from exo_rmrctc.io.topics import qos_profile
+
+    QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     node = rclpy.create_node('bench_inputs_publisher')
     pub = node.create_publisher(JointState, '/bench/joint_states', QOS)
@@ -48,7 +52,11 @@ def subscriber(domain, mode, seconds, out):
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.io.topics import JOINT_STATES
+
+    from exo_rmrctc.io.topics import qos_profile
+
+    QOS = qos_profile(JOINT_STATES)
     from exo_rmrctc.nodes.input_thread import InputThread
     rclpy.init()
     node = rclpy.create_node('bench_inputs_subscriber')

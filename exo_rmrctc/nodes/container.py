@@ -16,7 +16,7 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from exo_rmrctc.nodes.common import run_nodes
+from exo_rmrctc.nodes.run import run_nodes
 
 NODES = {'trajectory_publisher': 'TrajectoryPublisher', 'model_node': 'ModelNode',
          'joint_controller': 'JointControllerNode', 'plant_simulator': 'PlantSimulator',

@@ -28,8 +28,8 @@ from rclpy.type_support import check_is_valid_msg_type
 
 from exo_rmrctc.io import topics
 from exo_rmrctc.nodes import local_bus
-from exo_rmrctc.nodes.common import name_os_thread
-from exo_rmrctc.nodes.common import set_realtime_priority
+from exo_rmrctc.nodes.scheduling import name_os_thread
+from exo_rmrctc.nodes.scheduling import set_realtime_priority
 
 # per wake-up and topic: a flood on one topic cannot starve the others (a batching thread
 # takes a whole batch: at 1 kHz, a second's worth is the writers' history)

@@ -21,9 +21,9 @@ from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.bag import BagWriter
 from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.topics import TOPICS
-from exo_rmrctc.nodes.common import declare_parameters
-from exo_rmrctc.nodes.common import Diagnostics
-from exo_rmrctc.nodes.common import run_node
+from exo_rmrctc.nodes.parameters import declare_parameters
+from exo_rmrctc.nodes.diagnostics import Diagnostics
+from exo_rmrctc.nodes.run import run_node
 from exo_rmrctc.nodes.input_thread import InputThread
 
 

@@ -17,10 +17,10 @@ from std_srvs.srv import Trigger
 from exo_rmrctc.core.simulator import trajectory_from
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
-from exo_rmrctc.nodes.common import DeadlineLoop
-from exo_rmrctc.nodes.common import declare_parameters
-from exo_rmrctc.nodes.common import Diagnostics
-from exo_rmrctc.nodes.common import run_node
+from exo_rmrctc.nodes.scheduling import DeadlineLoop
+from exo_rmrctc.nodes.parameters import declare_parameters
+from exo_rmrctc.nodes.diagnostics import Diagnostics
+from exo_rmrctc.nodes.run import run_node
 from exo_rmrctc.nodes.input_thread import InputThread
 from exo_rmrctc.nodes.local_bus import BusPublisher
 

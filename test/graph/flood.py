@@ -14,7 +14,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from exo_rmrctc.core.kinematics import JOINT_NAMES
-from exo_rmrctc.nodes.common import QOS
+from exo_rmrctc.io.topics import JOINT_STATES
+from exo_rmrctc.io.topics import qos_profile
+
+QOS = qos_profile(JOINT_STATES)
 
 NAMES = list(JOINT_NAMES)
 

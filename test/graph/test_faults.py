@@ -47,7 +47,7 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
-    from exo_rmrctc.nodes.common import ESTOP_QOS
+    from exo_rmrctc.nodes.estop import ESTOP_QOS
     if lockstep:
         config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
                                         'plant_simulator': {'duration_s': 6.0}})

@@ -63,7 +63,9 @@ def test_in_a_container_the_bus_carries_the_topic_and_dds_only_outside(ros_env):
 
     from exo_rmrctc.io import cdr
     from exo_rmrctc.nodes import local_bus
-    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.io.topics import JOINT_STATES
+    from exo_rmrctc.io.topics import qos_profile
+    QOS = qos_profile(JOINT_STATES)
     from exo_rmrctc.nodes.input_thread import InputThread
     from exo_rmrctc.nodes.input_thread import RawSubscription
     rclpy.init()
@@ -134,7 +136,9 @@ def test_a_publisher_goes_quiet_on_dds_once_the_context_has_shut_down(ros_env, o
 
     from exo_rmrctc.io import cdr
     from exo_rmrctc.nodes import local_bus
-    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.io.topics import JOINT_STATES
+    from exo_rmrctc.io.topics import qos_profile
+    QOS = qos_profile(JOINT_STATES)
     from exo_rmrctc.nodes.input_thread import RawSubscription
     rclpy.init()
     if on_bus:
@@ -178,7 +182,9 @@ def test_a_name_remapped_off_the_contract_goes_through_dds(ros_env, remapped):
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.nodes import local_bus
-    from exo_rmrctc.nodes.common import QOS
+    from exo_rmrctc.io.topics import JOINT_STATES
+    from exo_rmrctc.io.topics import qos_profile
+    QOS = qos_profile(JOINT_STATES)
     from exo_rmrctc.nodes.input_thread import subscribe_raw
     rclpy.init(args=['x', '--ros-args', '-r', '/joint_states:=/other/joint_states']
                if remapped else None)

@@ -6,8 +6,11 @@ import pytest
 
 from exo_rmrctc.core.timing import Histogram
 from exo_rmrctc.core.timing import PeriodStats
-from exo_rmrctc.nodes.common import QOS
-from exo_rmrctc.nodes.common import WarningThrottle
+from exo_rmrctc.io.topics import JOINT_STATES
+from exo_rmrctc.io.topics import qos_profile
+from exo_rmrctc.nodes.diagnostics import WarningThrottle
+
+QOS = qos_profile(JOINT_STATES)
 
 
 def test_histogram_percentiles_bound_the_exact_ones_within_a_bin(rng):

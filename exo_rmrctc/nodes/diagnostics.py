@@ -1,0 +1,64 @@
+"""What a node reports: 1 Hz /diagnostics, and warnings at most once per period each."""
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+
+from exo_rmrctc.io.topics import DIAGNOSTICS
+from exo_rmrctc.io.topics import qos_profile
+from exo_rmrctc.nodes import local_bus
+
+__all__ = ['Diagnostics', 'WarningThrottle']
+
+
+class WarningThrottle:
+    """At most one warning per key and period from a node.
+
+    rclpy's own `throttle_duration_sec` finds its caller with `inspect` on every call, the
+    suppressed ones too: 1.2 ms per call measured here. A node that rejects a burst of
+    messages (stale states after a stall, a flood of garbage) then spent a quarter of its CPU
+    on log calls that printed nothing, and fell further behind.
+    """
+
+    def __init__(self, node, period_s=1.0):
+        self.logger = node.get_logger()
+        self.period_s = period_s
+        self._last = {}
+
+    def warning(self, key, text):
+        now = time.monotonic()
+        if now - self._last.get(key, -math.inf) >= self.period_s:
+            self._last[key] = now
+            self.logger.warning(text)
+
+
+class Diagnostics:
+    """1 Hz /diagnostics from a node: its loop statistics and whatever `values()` adds."""
+
+    def __init__(self, node, values):
+        self.node = node
+        self.values = values
+        self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_profile(DIAGNOSTICS))
+        node.create_timer(1.0, self.publish)
+
+    def publish(self):
+        msg = DiagnosticArray()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.node.get_name(),
+                                  hardware_id='exo_rmrctc')
+        values = self.values()
+        bus = local_bus.current()
+        if bus is not None and bus.unheard:
+            values['outside_publishers_not_heard'] = ', '.join(sorted(bus.unheard))
+        status.message = str(values.get('mode', 'ok'))
+        status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+        msg.status = [status]
+        self.pub.publish(msg)
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f'{v:.6g}'
+    return str(v)

@@ -1,0 +1,79 @@
+"""The one Jazzy main of the nodes: a node on its own, or several in one process (a container)."""
+import gc
+import sys
+import time
+
+import rclpy
+import rclpy.executors
+import rclpy.logging
+from rclpy.executors import ExternalShutdownException
+
+from exo_rmrctc.nodes import local_bus
+from exo_rmrctc.nodes.cpu_quota import fit_to_quota
+
+__all__ = ['run_node', 'run_nodes']
+
+SWITCH_INTERVAL_S = 2e-4
+
+
+def run_node(factory, args=None):
+    """Jazzy's node main: init, spin, clean shutdown; a bad parameter exits 2, naming it."""
+    return run_nodes([factory], args)
+
+
+def run_nodes(factories, args=None, bus=True):
+    """run_node for several nodes in one process, served by one executor (a container):
+    the topics they publish to each other go through the process's bus (local_bus), unless
+    bus is False."""
+    pinned = fit_to_quota()                 # before rclpy.init starts the middleware's threads
+    rclpy.init(args=args)
+    if pinned is not None:
+        rclpy.logging.get_logger('exo_rmrctc').info(pinned)
+    bus = local_bus.install({t for f in factories for t in getattr(f, 'BUS_TOPICS', ())}) \
+        if bus and len(factories) > 1 else None
+    # A 1 kHz thread that wakes while another thread of the process holds the GIL waits for
+    # the holder to reach the switch interval (5 ms by default): at most a fraction of a
+    # period instead.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    nodes = []
+    code = 0
+    executor = rclpy.executors.SingleThreadedExecutor()
+    try:
+        for factory in factories:
+            nodes.append(factory())
+            executor.add_node(nodes[-1])
+        if bus is not None:
+            nodes[0].create_timer(1.0, lambda: _check_outside(bus, nodes[0]))
+        # Everything built so far lives for the whole run: keep it out of the collector's way,
+        # so that collections inside the 1 kHz loops stay short.
+        gc.freeze()
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr, flush=True)
+        code = 2
+    except RuntimeError:
+        # A signal that lands inside rclpy's take_message makes it raise before the context
+        # is marked shut down (seen here at SIGINT); give the shutdown a moment to show.
+        time.sleep(0.2)
+        if rclpy.ok():
+            raise
+    finally:
+        for node in reversed(nodes):
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            executor.remove_node(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+        local_bus.uninstall()
+    return code
+
+
+def _check_outside(bus, node):
+    for topic in bus.check_outside(node.count_publishers):
+        node.get_logger().error(
+            f'{topic} has a publisher outside this container: its nodes do not hear it (the '
+            "container's own messages go in-process); run the nodes that must hear it in a "
+            'process of their own')
