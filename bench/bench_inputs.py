@@ -25,9 +25,7 @@ def publisher(domain, stop):
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.io.topics import JOINT_STATES
-
     from exo_rmrctc.io.topics import qos_profile
-
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     node = rclpy.create_node('bench_inputs_publisher')
@@ -53,11 +51,9 @@ def subscriber(domain, mode, seconds, out):
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.io.topics import JOINT_STATES
-
     from exo_rmrctc.io.topics import qos_profile
-
-    QOS = qos_profile(JOINT_STATES)
     from exo_rmrctc.nodes.input_thread import InputThread
+    QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     node = rclpy.create_node('bench_inputs_subscriber')
     node.create_timer(1.0, lambda: None)

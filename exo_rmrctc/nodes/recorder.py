@@ -21,10 +21,10 @@ from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.bag import BagWriter
 from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.topics import TOPICS
-from exo_rmrctc.nodes.parameters import declare_parameters
 from exo_rmrctc.nodes.diagnostics import Diagnostics
-from exo_rmrctc.nodes.run import run_node
 from exo_rmrctc.nodes.input_thread import InputThread
+from exo_rmrctc.nodes.parameters import declare_parameters
+from exo_rmrctc.nodes.run import run_node
 
 
 def message_class(type_name):

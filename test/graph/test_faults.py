@@ -17,12 +17,12 @@ import pytest
 from conftest import node_command
 from conftest import wait_recorded
 from flood import kinds as garbage_kinds
+from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.cli import _packaged_config
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.bag import read_messages
 from exo_rmrctc.io.bag import read_run

@@ -62,12 +62,12 @@ def test_in_a_container_the_bus_carries_the_topic_and_dds_only_outside(ros_env):
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.nodes import local_bus
     from exo_rmrctc.io.topics import JOINT_STATES
     from exo_rmrctc.io.topics import qos_profile
-    QOS = qos_profile(JOINT_STATES)
+    from exo_rmrctc.nodes import local_bus
     from exo_rmrctc.nodes.input_thread import InputThread
     from exo_rmrctc.nodes.input_thread import RawSubscription
+    QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     local_bus.install(['/joint_states'])
     try:
@@ -135,11 +135,11 @@ def test_a_publisher_goes_quiet_on_dds_once_the_context_has_shut_down(ros_env, o
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.nodes import local_bus
     from exo_rmrctc.io.topics import JOINT_STATES
     from exo_rmrctc.io.topics import qos_profile
-    QOS = qos_profile(JOINT_STATES)
+    from exo_rmrctc.nodes import local_bus
     from exo_rmrctc.nodes.input_thread import RawSubscription
+    QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     if on_bus:
         local_bus.install(['/joint_states'])
@@ -181,11 +181,11 @@ def test_a_name_remapped_off_the_contract_goes_through_dds(ros_env, remapped):
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from exo_rmrctc.nodes import local_bus
     from exo_rmrctc.io.topics import JOINT_STATES
     from exo_rmrctc.io.topics import qos_profile
-    QOS = qos_profile(JOINT_STATES)
+    from exo_rmrctc.nodes import local_bus
     from exo_rmrctc.nodes.input_thread import subscribe_raw
+    QOS = qos_profile(JOINT_STATES)
     rclpy.init(args=['x', '--ros-args', '-r', '/joint_states:=/other/joint_states']
                if remapped else None)
     local_bus.install(['/joint_states'])
