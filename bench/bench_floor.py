@@ -140,7 +140,9 @@ def _compiled_child(seconds, out):
     out['us_per_cycle'] = (_cpu_s() - c0) / cycles * 1e6
 
 
-def _python_child(seconds, out, work=None):
+def deadline_loop_child(seconds, out, work=None):
+    """Run work (default: nothing) in the plant's 1 kHz deadline loop for `seconds`; out
+    gets its CPU per cycle, its scheduling and its loop statistics (run it in_child)."""
     from exo_rmrctc.nodes.scheduling import DeadlineLoop
     loop = DeadlineLoop(PERIOD_NS * 1e-9, work or (lambda _k: None), catch_up=False,
                         priority=PRIORITY, name='empty' if work is None else 'loops')
@@ -151,6 +153,7 @@ def _python_child(seconds, out, work=None):
     cycles = (time.monotonic() - t0) * 1e9 / PERIOD_NS
     out['scheduling'] = loop.scheduling
     out['us_per_cycle'] = (_cpu_s() - c0) / cycles * 1e6
+    out['stats'] = loop.stats.summary()
 
 
 def _cycle_child(seconds, out):
@@ -170,11 +173,11 @@ def _cycle_child(seconds, out):
             pass
     out['spinning'] = work / cycles * 1e6
     cycle = LoopsCycle()            # the same again, from rest, once per period
-    _python_child(seconds, out, cycle)
+    deadline_loop_child(seconds, out, cycle)
 
 
 def _at_rate_child(seconds, out):
-    _python_child(seconds, out, LoopsCycle())
+    deadline_loop_child(seconds, out, LoopsCycle())
 
 
 def loops_at_rate(seconds):
@@ -184,6 +187,7 @@ def loops_at_rate(seconds):
 
 
 def in_child(target, seconds):
+    """target(seconds, out) in a process of its own; returns what it put in out."""
     with multiprocessing.Manager() as manager:
         out = manager.dict()
         child = multiprocessing.Process(target=target, args=(seconds, out))
@@ -214,7 +218,7 @@ def main():
     scheduling = {}
     for run in range(args.runs):
         rows['offline'].append(offline_us_per_period(setup, args.seconds))
-        for name, target in (('compiled', _compiled_child), ('python', _python_child),
+        for name, target in (('compiled', _compiled_child), ('python', deadline_loop_child),
                              ('cycle', _cycle_child)):
             out = in_child(target, args.seconds)
             scheduling[name] = out['scheduling']

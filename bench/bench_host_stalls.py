@@ -52,15 +52,6 @@ def burn(seconds):
         pass
 
 
-def empty_loop(seconds, out):
-    from exo_rmrctc.nodes.scheduling import DeadlineLoop
-    loop = DeadlineLoop(0.001, lambda _k: None, catch_up=False, priority=85, name='empty')
-    loop.start()
-    time.sleep(seconds)
-    loop.stop()
-    out.update(loop.stats.summary(), scheduling=loop.scheduling)
-
-
 def _trace(path, text):
     try:
         with open(f'{TRACING}/{path}', 'w') as f:
@@ -106,13 +97,11 @@ def main():
     print('  SCHED_FIFO threads preempted by normal ones: '
           + ('no tracing here' if preempted is None else str(preempted)))
     if args.empty_loop > 0:
-        with multiprocessing.Manager() as manager:
-            out = manager.dict()
-            child = multiprocessing.Process(target=empty_loop, args=(args.empty_loop, out))
-            child.start()
-            child.join()
-            stats = dict(out)
-        print(f'empty 1 kHz deadline loop, {args.empty_loop:g} s ({stats["scheduling"]}): '
+        from bench_floor import deadline_loop_child
+        from bench_floor import in_child
+        out = in_child(deadline_loop_child, args.empty_loop)
+        stats = out['stats']
+        print(f'empty 1 kHz deadline loop, {args.empty_loop:g} s ({out["scheduling"]}): '
               f'{100 * stats["on_time_fraction"]:.2f} % of cycles on time, '
               f'{stats["skipped"]} skipped, late p99 {stats["late_p99_ms"]:.2f} ms, '
               f'longest period {stats["period_max_ms"]:.1f} ms')
