@@ -13,6 +13,8 @@ directly, and lockstep stays equal to the offline simulator.
 Each loop is driven by one thread. The e-stop latch (``safety.EStop``) is the one piece a
 second thread writes: the node's executor sets it, and the loop reads ``engaged`` each cycle.
 """
+import collections
+
 import numpy as np
 
 from exo_rmrctc.core import safety
@@ -26,7 +28,8 @@ from exo_rmrctc.core.timing import Histogram
 from exo_rmrctc.core.timing import PeriodStats
 
 __all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP', 'RESTART_TOLERANCE',
-           'RESTART_REPEAT_S', 'FOLLOWING_ERROR_HOLD_S']
+           'RESTART_REPEAT_S', 'FOLLOWING_ERROR_HOLD_S', 'LOCKSTEP_TICKS_KEPT',
+           'LOCKSTEP_STATES_KEPT']
 
 MAX_STEP = 10   # base periods: the longest stall the plant integrates as elapsed time
 # rad: leaving a long safe period with the leg this far from the model on some joint, the
@@ -39,6 +42,13 @@ RESTART_REPEAT_S = 0.2
 # s: the safe period after a following-error fault when model restarts are off
 # (model_restart_after_s 0); otherwise that one, so that the model restarts
 FOLLOWING_ERROR_HOLD_S = 0.5
+# Lockstep: the model ticks the controller keeps at hand, and the states that may wait for
+# theirs. In the graph one state waits at a time (the plant waits for each command); a
+# replay does not wait, and a controller that lags behind it then takes a run of states
+# before the ticks that came between them, or a tick before the last states of the period
+# before it. Kept in order, each is still answered with its own step's tick.
+LOCKSTEP_TICKS_KEPT = 100         # model periods: one second at 100 Hz
+LOCKSTEP_STATES_KEPT = 1000       # base periods: one second at 1 kHz, the topics' depth
 
 
 def _blocks(data, n, count, start=1):
@@ -49,9 +59,16 @@ class ControllerLoop:
     """Loop 2: the PID of Eq 54, once per valid plant state.
 
     p : the joint_controller parameters (core.params); friction : FrictionModel for tau_f,
-    or None. on_state / on_model return (command or None, reject reason or None); a command
-    is (stamp_ns of the state it answers, (n,) torque N m). In lockstep a state waits for
-    the model tick its step needs, so the command may come from on_model.
+    or None. A command is (stamp_ns of the state it answers, (n,) torque N m). on_state
+    returns (command or None, reject reason or None); on_model returns (commands, reject
+    reason or None), commands a list in the order of the states they answer.
+
+    Real time: each state is answered at once with the newest model tick (a state that came
+    before the first tick is answered by it). Lockstep: a state waits, in order, for the
+    model tick its step needs (of LOCKSTEP_TICKS_KEPT kept), so a tick can answer several
+    states. A state whose tick has passed without it (lost, or older than the ticks kept),
+    or one pushed out of LOCKSTEP_STATES_KEPT waiting states, is dropped and counted
+    (no_model_tick).
 
     Leaving a safe period of model_restart_after_s or longer with the leg away from the
     model (RESTART_TOLERANCE), the loop asks the model to restart from the measured pose:
@@ -108,8 +125,9 @@ class ControllerLoop:
         self.stats = PeriodStats(p['base_period_s'])      # periods between answered states
         self.sample = None
         self.sample_ns = None
-        self.previous, self.previous_ns = None, None
-        self.pending = None
+        self.ticks = collections.OrderedDict()   # lockstep: stamp_ns -> ModelSample, in order
+        # states still to answer (stamp_ns, q, qd): in real time only the newest
+        self.pending = collections.deque(maxlen=LOCKSTEP_STATES_KEPT if self.lockstep else 1)
         self.last_state_ns = None
         self.commands = 0
         self.restart_after = p['model_restart_after_s']
@@ -145,14 +163,23 @@ class ControllerLoop:
         if reason is None and self.sample is not None and data[0] <= self.sample.t:
             reason = 'stamp_backwards'
         if reason is not None:
-            return self.reject('model_state', reason)
+            self.rejects['model_state'].add(reason)
+            return [], reason
         data = np.asarray(data, dtype=float)
-        # the tick before stays at hand: in a replay a tick can overtake the last state of
-        # the period before it, which still needs the older one
-        self.previous, self.previous_ns = self.sample, self.sample_ns
         self.sample = ModelSample(float(data[0]), *(b.copy() for b in _blocks(data, self.n, 4)))
         self.sample_ns = int(round(data[0] * 1e9))
-        return self._try_command(), None
+        if self.lockstep:
+            self.ticks[self.sample_ns] = self.sample
+            if len(self.ticks) > LOCKSTEP_TICKS_KEPT:
+                self.ticks.popitem(last=False)
+        commands = []
+        while self.pending:
+            command = self._try_command()
+            if command is None:
+                break
+            # a copy: the controller computes each torque into the same array
+            commands.append((command[0], command[1].copy()))
+        return commands, None
 
     def on_state(self, stamp_ns, names, q, qd, now_ns):
         """A /joint_states message. names : None when the message is in joint order (the
@@ -181,22 +208,31 @@ class ControllerLoop:
         if not self.lockstep and gap is not None and gap > self.state_timeout:
             # states stopped for a while: hold the safe torque for this one, ramp back after
             self.supervisor.command(stamp_ns * 1e-9, False, self.estop.engaged, None, qd)
-        self.pending = (stamp_ns, q, qd)
+        if self.lockstep and self.pending and len(self.pending) == self.pending.maxlen:
+            self.rejects['joint_states'].add('no_model_tick')   # the oldest is pushed out
+        self.pending.append((stamp_ns, q, qd))
         return self._try_command(), None
 
     def _try_command(self):
-        if self.pending is None or self.sample is None:
-            return None
-        stamp_ns, q, qd = self.pending
+        """The command for the oldest waiting state, or None while it must wait (lockstep:
+        for its tick, dropping on the way the states whose tick has passed)."""
         sample = self.sample
-        if self.lockstep:
+        while True:
+            if not self.pending or sample is None:
+                return None
+            stamp_ns, q, qd = self.pending[0]
+            if not self.lockstep:
+                break
             tick_ns = (int(round(stamp_ns / self.base_ns)) // self.ratio) * self.ratio \
                 * self.base_ns
-            if self.previous_ns == tick_ns and self.sample_ns > tick_ns:
-                sample = self.previous
-            elif self.sample_ns != tick_ns:
+            if tick_ns in self.ticks:
+                sample = self.ticks[tick_ns]
+                break
+            if tick_ns > self.sample_ns:
                 return None                 # the tick this step needs is still on its way
-        self.pending = None
+            self.pending.popleft()
+            self.rejects['joint_states'].add('no_model_tick')
+        self.pending.popleft()
         t = stamp_ns * 1e-9
         healthy = (t - sample.t <= self.model_timeout and t >= self.fault_until
                    and self._restarted(stamp_ns, t, q, qd, sample))

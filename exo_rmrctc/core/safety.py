@@ -17,9 +17,10 @@ __all__ = ['REASONS', 'Rejects', 'match_names', 'check_state', 'check_array', 'W
            'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION',
            'check_values', 'warm_up']
 
-# Why an input was dropped: every reason has its own count in /diagnostics.
+# Why an input was dropped: every reason has its own count in /diagnostics. no_model_tick:
+# a lockstep state whose model tick never came (core.loops.ControllerLoop).
 REASONS = ('malformed', 'empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
-           'stamp_backwards', 'stamp_too_old')
+           'stamp_backwards', 'stamp_too_old', 'no_model_tick')
 MAX_VELOCITY = 50.0         # rad/s: beyond any human joint (about 20 rad/s at most)
 MAX_POSITION = 2 * np.pi    # rad: beyond any range of motion, end stops included
 

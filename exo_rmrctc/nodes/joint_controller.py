@@ -2,11 +2,12 @@
 
 Runs once per plant state (/joint_states, joints matched by name): the command goes out as
 soon as the state is in, which keeps the state-to-command latency at one round trip. Uses the
-latest /exo/model_state tick, evaluated at the state's stamp; in lockstep it waits for the
-tick that the state's step needs, so the graph computes exactly what the offline simulator
-does. Publishes /effort_controller/commands (N m, configured joint order). States, ticks and
-commands are taken and published as serialized bytes, in one input thread, or in a
-container with the plant and the model node in the threads that publish them.
+latest /exo/model_state tick, evaluated at the state's stamp; in lockstep each state waits,
+in order, for the tick that its step needs, so the graph computes exactly what the offline
+simulator does. Publishes /effort_controller/commands (N m, configured joint order).
+States, ticks and commands are taken and published as serialized bytes, in one input
+thread, or in a container with the plant and the model node in the threads that publish
+them.
 
 Safety, on its own so that it holds with a real driver (docs/safety.md), lives in the loop:
 every input is checked and dropped with a count per reason; safe mode (the torque -D qd) on a
@@ -52,6 +53,7 @@ class JointControllerNode(Node):
         self.received = {'joint_states': None, 'model_state': None}
         self.warn = WarningThrottle(self)
         self.faults = 0               # the loop's following-error faults already logged
+        self.unanswered = 0           # and its lockstep states dropped (no_model_tick)
         qos = topics.qos_profile(topics.COMMANDS)
         self.pub = BusPublisher(self, Float64MultiArray, topics.COMMANDS, qos)
         self.restart_pub = BusPublisher(self, Float64MultiArray, topics.MODEL_RESTART, qos)
@@ -67,12 +69,17 @@ class JointControllerNode(Node):
         Diagnostics(self, self.diagnostics)
         self.inputs.start()
 
-    def _answer(self, topic, command, reason):
+    def _answer(self, topic, commands, reason):
         if reason is not None:
             self.warn.warning((topic, reason), f'{topic} rejected: {reason}')
             return
         self.received[topic] = time.monotonic()
-        if command is not None:
+        unanswered = self.loop.rejects['joint_states'].counts['no_model_tick']
+        if unanswered != self.unanswered:
+            self.unanswered = unanswered
+            self.warn.warning('no_model_tick', f'{unanswered} joint states dropped in all: '
+                              'the model tick of their step never came (lockstep)')
+        for _stamp_ns, tau in commands:
             if self.loop.following_faults != self.faults:
                 self.faults = self.loop.following_faults
                 self.get_logger().error(
@@ -90,7 +97,7 @@ class JointControllerNode(Node):
                                       'restarted yet: asking again')
                 self.restart_pub.publish(self.restart_codec.encode(
                     np.concatenate(([stamp_ns * 1e-9], q, qd))))
-            self.pub.publish(self.command_codec.encode(command[1]))
+            self.pub.publish(self.command_codec.encode(tau))
 
     def on_model(self, data):
         try:
@@ -104,8 +111,8 @@ class JointControllerNode(Node):
             stamp_ns, names, q, qd, _effort = self.state_codec.decode(data)
         except cdr.MALFORMED:
             return self._answer('joint_states', *self.loop.reject('joint_states', 'malformed'))
-        self._answer('joint_states', *self.loop.on_state(stamp_ns, names, q, qd,
-                                                         time.time_ns()))
+        command, reason = self.loop.on_state(stamp_ns, names, q, qd, time.time_ns())
+        self._answer('joint_states', [] if command is None else [command], reason)
 
     def diagnostics(self):
         values = self.loop.diagnostics()

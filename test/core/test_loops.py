@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.core.loops import ControllerLoop
+from exo_rmrctc.core.loops import LOCKSTEP_STATES_KEPT
 from exo_rmrctc.core.loops import ModelLoop
 from exo_rmrctc.core.loops import PlantLoop
 from exo_rmrctc.core.loops import RESTART_REPEAT_S
@@ -42,8 +43,8 @@ def test_controller_answers_each_state_and_rejects_garbage(setup):
     q, qd = np.zeros(n), np.zeros(n)
     assert loop.on_state(10 * MS, None, q, qd, 10 * MS) == (None, None)   # no model yet
     assert loop.mode == 'waiting for the model'
-    command, reason = loop.on_model(_tick(loop, 0.010))
-    assert reason is None and command[0] == 10 * MS           # the waiting state answered
+    commands, reason = loop.on_model(_tick(loop, 0.010))
+    assert reason is None and [c[0] for c in commands] == [10 * MS]   # the waiting state
     # garbage of every kind is dropped and counted, nothing is answered
     bad = [(names[:6] + ['elbow'], q, qd, 'joint_names'), ([], [], [], 'empty'),
            (names, q[:6], qd, 'wrong_length'), (names, np.full(n, np.nan), qd, 'non_finite'),
@@ -52,9 +53,9 @@ def test_controller_answers_each_state_and_rejects_garbage(setup):
         assert loop.on_state((11 + k) * MS, nm, qq, vv, (11 + k) * MS) == (None, why)
     assert loop.on_state(9 * MS, None, q, qd, 20 * MS) == (None, 'stamp_backwards')
     assert loop.on_state(20 * MS, None, q, qd, 60 * MS) == (None, 'stamp_too_old')
-    assert loop.on_model(None) == (None, 'malformed')
-    assert loop.on_model(_tick(loop, 0.005)) == (None, 'stamp_backwards')
-    assert loop.on_model(np.zeros(5)) == (None, 'wrong_length')
+    assert loop.on_model(None) == ([], 'malformed')
+    assert loop.on_model(_tick(loop, 0.005)) == ([], 'stamp_backwards')
+    assert loop.on_model(np.zeros(5)) == ([], 'wrong_length')
     counts = loop.rejects['joint_states'].counts
     assert [counts[r] for r in ('joint_names', 'empty', 'wrong_length', 'non_finite',
                                 'out_of_range', 'stamp_backwards', 'stamp_too_old')] == [1] * 7
@@ -129,8 +130,8 @@ def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):
         for k in range(1, 10):
             assert loop.on_state(k * MS, None, q, qd, 0)[0][0] == k * MS
         assert loop.on_state(10 * MS, None, q, qd, 0) == (None, None)   # needs the 10 ms tick
-        command, _ = loop.on_model(_tick(loop, 0.010))
-        assert command[0] == 10 * MS
+        commands, _ = loop.on_model(_tick(loop, 0.010))
+        assert [c[0] for c in commands] == [10 * MS]
         loop.on_model(_tick(loop, 0.020))
         return loop
     q, qd = np.zeros(7), np.zeros(7)
@@ -147,6 +148,69 @@ def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):
     in_order.on_model(later)
     np.testing.assert_array_equal(overtaken.on_state(30 * MS, None, q, qd, 0)[0][1],
                                   in_order.on_state(30 * MS, None, q, qd, 0)[0][1])
+
+
+def _replay(setup, events):
+    """A lockstep controller fed ('tick' | 'state', step) events; its commands in order."""
+    loop = _controller(True, setup)
+    commands = []
+    for kind, k in events:
+        if kind == 'tick':
+            tick = _tick(loop, k * 1e-3)
+            tick[1:1 + loop.n] += 0.01 * k / loop.ratio          # each tick its own pose
+            commands += loop.on_model(tick)[0]
+        else:
+            q, qd = np.full(loop.n, 0.1 + 1e-4 * k), np.full(loop.n, 0.01)
+            command, reason = loop.on_state(k * MS, None, q, qd, 0)
+            assert reason is None
+            commands += [] if command is None else [(command[0], command[1].copy())]
+    return loop, commands
+
+
+def _events(order, steps=100, ratio=10):
+    """A replay's arrival orders: as stepped; a lagging controller's, which takes a run of
+    states and then the ticks that came meanwhile; and ticks that overtake the states."""
+    if order == 'in step':
+        return [e for k in range(steps)
+                for e in ([('tick', k)] if k % ratio == 0 else []) + [('state', k)]]
+    run = 3 * ratio
+    events = []
+    for start in range(0, steps, run):
+        end = min(start + run, steps)
+        states = [('state', k) for k in range(start, end)]
+        ticks = [('tick', k) for k in range(start, end, ratio)]
+        if order == 'states first':
+            events += states + ticks
+        else:
+            ahead = [('tick', end)] if end < steps else []
+            events += [e for e in ticks + ahead if e not in events] + states
+    return events
+
+
+@pytest.mark.parametrize('order', ['states first', 'ticks ahead'])
+def test_controller_lockstep_answers_a_replay_in_any_arrival_order(setup, order):
+    # a replay does not wait for the commands: a controller that lags takes many states at
+    # once, and each must still be answered, in order, with its own step's tick
+    _, expected = _replay(setup, _events('in step'))
+    loop, commands = _replay(setup, _events(order))
+    assert [c[0] for c in commands] == [c[0] for c in expected] == [k * MS
+                                                                    for k in range(100)]
+    np.testing.assert_array_equal([c[1] for c in commands], [c[1] for c in expected])
+    assert len({c[1].tobytes() for c in commands}) == len(commands)      # 100 torques
+    assert loop.rejects['joint_states'].total == 0
+
+
+def test_controller_lockstep_drops_and_counts_states_whose_tick_never_came(setup):
+    events = [e for e in _events('in step', steps=40) if e != ('tick', 10)]     # lost
+    loop, commands = _replay(setup, events)
+    assert [c[0] // MS for c in commands] == list(range(10)) + list(range(20, 40))
+    assert loop.rejects['joint_states'].counts['no_model_tick'] == 10
+    # states that wait longer than LOCKSTEP_STATES_KEPT for their tick: the oldest go
+    extra = 5
+    loop, commands = _replay(setup, [('state', k) for k in range(
+        LOCKSTEP_STATES_KEPT + extra)] + [('tick', 0)])
+    assert loop.rejects['joint_states'].counts['no_model_tick'] == extra
+    assert [c[0] // MS for c in commands] == list(range(extra, 10))
 
 
 def _lockstep_run(setup, config, steps, estop_at=None):

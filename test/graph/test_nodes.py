@@ -62,11 +62,12 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
     received = []
     commands = test_node.create_subscription(Float64MultiArray, '/effort_controller/commands',
                                              lambda m: received.append(np.array(m.data)), QOS)
-    # As recorded, and in lockstep: the controller then waits for the model tick that each
-    # state's step needs, so it computes what the offline run did whatever the order in which
-    # the two topics arrive, at any host speed. The player keeps the recorded stamps, which
-    # lie on the lockstep grid, and plays at a fifth of the rate, so that a slow host does not
-    # queue one state behind the next (the controller answers the latest).
+    # As recorded, and in lockstep: the controller then answers each state, in order, with
+    # the model tick that its step needs, so it computes what the offline run did whatever
+    # the order in which the two topics arrive, at any host speed. The player keeps the
+    # recorded stamps, which lie on the lockstep grid. A controller that lags behind answers
+    # what it queued meanwhile; only a lag longer than the ticks it keeps (a second) could
+    # lose a state, and playing at a fifth of the rate keeps that far off.
     params = _params_file(tmp_path, {'/**': {'scenario': 'simultaneous', 'lockstep': True}})
     processes(node_command('joint_controller', '--params-file', str(params)), ros_env,
               tmp_path / 'controller.log')
