@@ -7,7 +7,6 @@ import pytest
 
 from exo_rmrctc.core import LowerLimbModel
 from exo_rmrctc.core import Subject
-from exo_rmrctc.core.kinematics import position_limits
 
 
 @pytest.fixture
@@ -23,11 +22,6 @@ def paper_model():
 @pytest.fixture(scope='session')
 def tall_model():
     return LowerLimbModel(Subject.from_weight_height(weight_lb=200, height_in=75))
-
-
-def random_pose(rng):
-    lower, upper = position_limits()
-    return rng.uniform(lower, upper)
 
 
 _GRAPH = pathlib.Path(__file__).parent / 'graph'

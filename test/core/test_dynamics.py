@@ -4,12 +4,12 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import random_pose
 from core import lagrange_reference as ref
 from exo_rmrctc.core import LowerLimbModel
 from exo_rmrctc.core import Subject
 from exo_rmrctc.core.kinematics import anatomical_sign
 from exo_rmrctc.core.kinematics import GRAVITY
+from poses import random_pose
 
 MODELS = ['paper_model', 'tall_model']
 
