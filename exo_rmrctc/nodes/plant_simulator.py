@@ -50,6 +50,7 @@ def loop_priority(priority):
 
 class PlantSimulator(Node):
     BUS_TOPICS = (topics.JOINT_STATES, topics.FRICTION, topics.CLOCK)
+    CLOSES_FIRST = True         # in a container: the leg stops before what controls it
 
     def __init__(self):
         super().__init__('plant_simulator')

@@ -1,5 +1,6 @@
 """The one Jazzy main of the nodes: a node on its own, or several in one process (a container)."""
 import gc
+import signal
 import sys
 import time
 
@@ -11,7 +12,7 @@ from rclpy.executors import ExternalShutdownException
 from exo_rmrctc.nodes import local_bus
 from exo_rmrctc.nodes.cpu_quota import fit_to_quota
 
-__all__ = ['run_node', 'run_nodes']
+__all__ = ['run_node', 'run_nodes', 'close_order', 'StartupInterrupts']
 
 SWITCH_INTERVAL_S = 2e-4
 
@@ -26,6 +27,7 @@ def run_nodes(factories, args=None, bus=True):
     the topics they publish to each other go through the process's bus (local_bus), unless
     bus is False."""
     pinned = fit_to_quota()                 # before rclpy.init starts the middleware's threads
+    interrupts = StartupInterrupts()       # before rclpy.init, whose handler chains to it
     rclpy.init(args=args)
     if pinned is not None:
         rclpy.logging.get_logger('exo_rmrctc').info(pinned)
@@ -42,6 +44,7 @@ def run_nodes(factories, args=None, bus=True):
         for factory in factories:
             nodes.append(factory())
             executor.add_node(nodes[-1])
+        interrupts.started()
         if bus is not None:
             nodes[0].create_timer(1.0, lambda: _check_outside(bus, nodes[0]))
         # Everything built so far lives for the whole run: keep it out of the collector's way,
@@ -60,7 +63,7 @@ def run_nodes(factories, args=None, bus=True):
         if rclpy.ok():
             raise
     finally:
-        for node in reversed(nodes):
+        for node in close_order(nodes):
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
@@ -68,7 +71,53 @@ def run_nodes(factories, args=None, bus=True):
             node.destroy_node()
         rclpy.try_shutdown()
         local_bus.uninstall()
+        interrupts.restore()
     return code
+
+
+class StartupInterrupts:
+    """A SIGINT while the nodes are built is not lost.
+
+    Building a node loads (from a cold cache, compiles) its compiled kernels, and a
+    KeyboardInterrupt raised inside the compiler's ctypes callbacks is printed and dropped:
+    the node then started and ran on, deaf to the SIGINT it had been sent. So a SIGINT during
+    start-up raises KeyboardInterrupt at once, as by default, and is also kept: should it be
+    dropped, it is raised again once the nodes are built.
+    """
+
+    def __init__(self):
+        self.building = True
+        self.pending = False
+        try:
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        except ValueError:                  # not the main thread: signals are not ours
+            self.previous = None
+
+    def _handle(self, _signum, _frame):
+        self.pending = self.building
+        raise KeyboardInterrupt
+
+    def started(self):
+        self.building = False
+        if self.pending:
+            raise KeyboardInterrupt
+
+    def restore(self):
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
+
+
+def close_order(nodes):
+    """The order in which a container closes its nodes: those that say CLOSES_FIRST (the
+    plant), then the rest in the reverse of their start. A container's nodes close one after
+    another, and on a loaded host that takes longer than the watchdogs wait: were the plant
+    still running while its controller and reference model closed, it would step the leg
+    under the safe torque, and those uncontrolled steps would end the bag. The launcher stops
+    the plant's process first for the same reason."""
+    nodes = list(reversed(nodes))
+    return ([n for n in nodes if getattr(n, 'CLOSES_FIRST', False)]
+            + [n for n in nodes if not getattr(n, 'CLOSES_FIRST', False)])
 
 
 def _check_outside(bus, node):

@@ -1,4 +1,5 @@
-"""The nodes' shared machinery: loop statistics, the warning throttle, the input thread."""
+"""The nodes' shared machinery: loop statistics, the warning throttle, the input thread,
+the container's close order and its start-up's SIGINT."""
 import time
 
 import numpy as np
@@ -62,6 +63,47 @@ def test_warning_throttle_prints_each_key_once_per_period(monkeypatch):
     clock[0] += 1.0
     w.warning('a', 'a again')
     assert printed[-1] == 'a again' and len(printed) == 3
+
+
+def test_a_container_closes_the_plant_first_then_the_rest_in_reverse_of_their_start():
+    # the plant's loop must stop before its controller and reference model go: a loaded host
+    # closes one node after another more slowly than the watchdogs wait
+    from exo_rmrctc.graph.launcher import GRAPH_NODES
+    from exo_rmrctc.nodes.container import node_class
+    from exo_rmrctc.nodes.run import close_order
+    started = [node_class(name) for name in GRAPH_NODES]
+    assert [c.__name__ for c in close_order(started)] == [
+        'PlantSimulator', 'TrajectoryPublisher', 'ModelNode', 'JointControllerNode',
+        'Recorder']
+
+
+def test_a_sigint_that_start_up_drops_is_raised_once_the_nodes_are_built():
+    import os
+    import signal
+    import threading
+
+    from exo_rmrctc.nodes.run import StartupInterrupts
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip('signal handlers belong to the main thread')
+    before = signal.getsignal(signal.SIGINT)
+    interrupts = StartupInterrupts()
+    try:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)               # the handler raises at the next bytecode
+            raise AssertionError('no KeyboardInterrupt')
+        except KeyboardInterrupt:
+            pass                          # what the compiler's ctypes callbacks do with it
+        with pytest.raises(KeyboardInterrupt):
+            interrupts.started()
+        # once started, a SIGINT is a KeyboardInterrupt as by default, and nothing is kept
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+        interrupts.started()
+    finally:
+        interrupts.restore()
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ros_env):

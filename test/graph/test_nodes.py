@@ -171,8 +171,10 @@ def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
                              stderr=subprocess.STDOUT, start_new_session=True, text=True)
         try:
             # up, then stopped with SIGINT: a fixed 4 s once caught a node still importing
-            # on a slow host (its KeyboardInterrupt then exits -2)
-            assert _wait_in_graph(exe, p), f'{exe} never joined the graph: {p.stdout.read()}'
+            # on a slow host (its KeyboardInterrupt then exits -2). Up is built: the install
+            # is new to numba's cache, so a node compiles its kernels while it is already in
+            # the graph, and a SIGINT the compiler drops is only raised once it is built
+            assert _wait_built(exe, p), f'{exe} never started: {p.stdout.read()}'
             time.sleep(1.0)
             assert p.poll() is None, f'{exe} exited early: {p.stdout.read()}'
         finally:
@@ -187,10 +189,10 @@ def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
     assert pathlib.Path(ws / 'install/exo_rmrctc/share/exo_rmrctc/config/default.yaml').is_file()
 
 
-def _wait_in_graph(name, process, timeout=60.0):
-    """Whether a node called `name` joined the graph (its imports done, rclpy started)
-    before `process` exited or `timeout` s passed; the deadline only ends a test whose node
-    never starts."""
+def _wait_built(name, process, timeout=120.0):
+    """Whether a node called `name` was built (it publishes /diagnostics, which every node
+    of the package sets up after its loop and compiled kernels) before `process` exited or
+    `timeout` s passed; the deadline only ends a test whose node never starts."""
     import rclpy
     context = rclpy.context.Context()
     rclpy.init(context=context)
@@ -198,7 +200,9 @@ def _wait_in_graph(name, process, timeout=60.0):
         probe = rclpy.create_node('start_probe', context=context)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and process.poll() is None:
-            if name in probe.get_node_names():
+            if name in probe.get_node_names() and any(
+                    topic == '/diagnostics' for topic, _ in
+                    probe.get_publisher_names_and_types_by_node(name, '/')):
                 return True
             time.sleep(0.2)
         return False
