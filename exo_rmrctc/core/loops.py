@@ -208,7 +208,7 @@ class ControllerLoop:
         if not self.lockstep and gap is not None and gap > self.state_timeout:
             # states stopped for a while: hold the safe torque for this one, ramp back after
             self.supervisor.command(stamp_ns * 1e-9, False, self.estop.engaged, None, qd)
-        if self.lockstep and self.pending and len(self.pending) == self.pending.maxlen:
+        if self.lockstep and len(self.pending) == self.pending.maxlen:
             self.rejects['joint_states'].add('no_model_tick')   # the oldest is pushed out
         self.pending.append((stamp_ns, q, qd))
         return self._try_command(), None
@@ -218,7 +218,7 @@ class ControllerLoop:
         for its tick, dropping on the way the states whose tick has passed)."""
         sample = self.sample
         while True:
-            if not self.pending or sample is None:
+            if not self.pending or self.sample is None:
                 return None
             stamp_ns, q, qd = self.pending[0]
             if not self.lockstep:
