@@ -115,9 +115,7 @@ def close_order(nodes):
     still running while its controller and reference model closed, it would step the leg
     under the safe torque, and those uncontrolled steps would end the bag. The launcher stops
     the plant's process first for the same reason."""
-    nodes = list(reversed(nodes))
-    return ([n for n in nodes if getattr(n, 'CLOSES_FIRST', False)]
-            + [n for n in nodes if not getattr(n, 'CLOSES_FIRST', False)])
+    return sorted(reversed(nodes), key=lambda n: not getattr(n, 'CLOSES_FIRST', False))
 
 
 def _check_outside(bus, node):

@@ -80,11 +80,8 @@ def test_a_container_closes_the_plant_first_then_the_rest_in_reverse_of_their_st
 def test_a_sigint_that_start_up_drops_is_raised_once_the_nodes_are_built():
     import os
     import signal
-    import threading
 
     from exo_rmrctc.nodes.run import StartupInterrupts
-    if threading.current_thread() is not threading.main_thread():
-        pytest.skip('signal handlers belong to the main thread')
     before = signal.getsignal(signal.SIGINT)
     interrupts = StartupInterrupts()
     try:
