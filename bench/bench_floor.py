@@ -34,7 +34,7 @@ import time
 import numba
 import numpy as np
 
-from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.config import packaged
 from exo_rmrctc.core.loops import ControllerLoop
 from exo_rmrctc.core.loops import ModelLoop
 from exo_rmrctc.core.loops import PlantLoop
@@ -73,7 +73,7 @@ def _sleep_to_deadlines(timespec, cycles, period_ns):
 
 
 def _config(lockstep=False):
-    return load_config(_packaged_config('realtime.yaml'),
+    return load_config(packaged('realtime.yaml'),
                        overrides={'/**': {'scenario': 'simultaneous', 'lockstep': lockstep}})
 
 

@@ -37,7 +37,7 @@ import numpy as np
 from bench_floor import loops_at_rate
 
 from exo_rmrctc.analysis.report import last_diagnostics
-from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
@@ -64,7 +64,7 @@ def offline(config, duration, compiled=True):
 
 def realtime(duration, out, domain, groups, scenario, outside=True):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
-    config = load_config(_packaged_config('realtime.yaml'),
+    config = load_config(packaged('realtime.yaml'),
                          overrides={'/**': {'scenario': scenario, 'cycles': cycles}})
     listen = max(1.0, duration - 2.0)
     listener = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
@@ -96,7 +96,7 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     fig['error_ratio_to_offline'] = float(np.max(err / np.maximum(off_err, 1e-3)))
     # the same against the offline run with this run's own state-to-command delays (taken
     # from the bag): what is left is the graph's doing beyond its delays
-    delayed = load_config(_packaged_config('realtime.yaml'), overrides={
+    delayed = load_config(packaged('realtime.yaml'), overrides={
         '/**': {'scenario': scenario, 'cycles': cycles}, 'simulator': {'delay_from': str(bag)}})
     delayed_err = offline(delayed, duration)[1]
     fig['error_ratio_to_delayed'] = float(np.max(err / np.maximum(delayed_err, 1e-3)))

@@ -49,8 +49,8 @@ def monte_carlo(samples):
     from distributed import LocalCluster
 
     from exo_rmrctc.analysis import robustness
-    from exo_rmrctc.cli import _packaged_config
-    path = _packaged_config('realistic.yaml')
+    from exo_rmrctc.config import packaged
+    path = packaged('realistic.yaml')
     rates = {}
     with tempfile.TemporaryDirectory() as out:
         robustness.monte_carlo(f'{out}/warm.jsonl', 2, path, processes=2, progress=False,

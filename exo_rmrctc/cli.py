@@ -6,6 +6,9 @@ import time
 
 import numpy as np
 
+from exo_rmrctc.config import CONDITIONS
+from exo_rmrctc.config import graph_files
+from exo_rmrctc.config import offline_files
 from exo_rmrctc.core import gains
 from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.dynamics import LowerLimbModel
@@ -71,16 +74,6 @@ def cmd_urdf(args):
     return 0
 
 
-def _packaged_config(name):
-    """A file of config/: beside the package in a source tree, else the ament share folder."""
-    import pathlib
-    here = pathlib.Path(__file__).resolve().parent.parent / 'config' / name
-    if here.is_file():
-        return str(here)
-    from ament_index_python.packages import get_package_share_directory
-    return str(pathlib.Path(get_package_share_directory('exo_rmrctc')) / 'config' / name)
-
-
 def _config(path, overrides=None):
     from exo_rmrctc.core.params import load_config
     return load_config(path, overrides)
@@ -102,9 +95,6 @@ def cmd_gains(args):
         lines += gain_report.pole_lines(config)
     print('\n'.join(lines))
     return 1 if (args.check and not stable) else 0
-
-
-CONDITIONS = ('realistic', 'ideal')
 
 
 def _plant_overrides(args):
@@ -139,14 +129,8 @@ def _condition_overrides(args):
 
 
 def _conditions_path(args):
-    """The parameter files a command layers: the --conditions set (realistic:
-    config/realistic.yaml; ideal: the built-in defaults) and the --config files on top; with
-    --config alone, just those files."""
-    files = list(args.config or [])
-    conditions = args.conditions or ('realistic' if not files else None)
-    if conditions == 'realistic':
-        files.insert(0, _packaged_config('realistic.yaml'))
-    return files or None
+    """The parameter files an offline command layers (exo_rmrctc.config.offline_files)."""
+    return offline_files(args.conditions, args.config)
 
 
 def _conditions_config(args, shared=None):
@@ -308,10 +292,7 @@ def _graph_config(args):
     asked for."""
     from exo_rmrctc.core.simulator import trajectory_from
     shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
-    config_path = args.config
-    if config_path is None and not args.sim_time:
-        # real time on a shared host: gains designed for commands up to 4 periods late
-        config_path = _packaged_config('realtime.yaml')
+    config_path = graph_files(args.config, args.sim_time)
     overrides = _condition_overrides(args)
     overrides['/**'].update(shared)
     config = _config(config_path, overrides)

@@ -11,7 +11,7 @@ import os
 import pathlib
 import sys
 
-from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.config import packaged
 from exo_rmrctc.cli import main as cli_main
 
 
@@ -29,7 +29,7 @@ def main(argv=None):
              ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
               '--out', str(out / 'simulate')],
              ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
-              '--conditions', 'realistic', '--config', _packaged_config('weighted_pid.yaml'),
+              '--conditions', 'realistic', '--config', packaged('weighted_pid.yaml'),
               '--out', str(out / 'simulate_weighted')],
              ['run', '--scenario', 'sequential', '--sim-time', '--domain-id',
               str(args.domain_id), '--bag', str(out / 'graph' / 'run.mcap')]]

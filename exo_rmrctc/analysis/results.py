@@ -14,6 +14,7 @@ import yaml
 
 from exo_rmrctc.analysis import robustness
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
+from exo_rmrctc.config import packaged
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
@@ -52,18 +53,13 @@ OBSERVER_SUBJECTS = tuple((w, h, p) for w in (150.0, 200.0) for h in (50.0, 75.0
                           for p in (0.0, 5.0))
 
 
-def _packaged(name):
-    from exo_rmrctc.cli import _packaged_config
-    return _packaged_config(name)
-
-
 def _overrides(spec):
     """A variant's overrides as a dict ('weighted': the weighted PID's file's section)."""
     parts = spec if isinstance(spec, tuple) else (spec,)
     out = {}
     for part in parts:
         if part == 'weighted':
-            with open(_packaged('weighted_pid.yaml')) as f:
+            with open(packaged('weighted_pid.yaml')) as f:
                 doc = yaml.safe_load(f)
             part = {s: dict(b['ros__parameters']) for s, b in doc.items()}
         for section, values in part.items():
@@ -182,7 +178,7 @@ def _conditions_table(realistic):
 
 def generate(processes=2, progress=False):
     """{block name: markdown} of every block docs/results.md holds."""
-    realistic = _packaged('realistic.yaml')
+    realistic = packaged('realistic.yaml')
     jobs = _jobs(realistic)
     runs = {}
     bar = robustness._Progress(len(jobs), 'runs', progress)

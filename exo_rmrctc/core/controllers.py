@@ -31,16 +31,7 @@ from exo_rmrctc.core.friction import FrictionModel
 from exo_rmrctc.core.kinematics import N_JOINTS
 
 __all__ = ['Rates', 'ModelSample', 'ReferenceModel', 'JointController', 'ComputedTorque',
-           'integer_ratio', 'controller_kernel', 'model_tick_kernel']
-
-
-def integer_ratio(name, period, base_period):
-    """period / base_period as an int; ValueError naming `name` unless it is an integer >= 1."""
-    n = period / base_period
-    if not (math.isfinite(n) and n >= 1.0 - 1e-9 and abs(n - round(n)) < 1e-9 * max(1.0, n)):
-        raise ValueError(f'{name} must be an integer multiple >= 1 of the base period '
-                         f'({name}: {period!r}, base period: {base_period!r})')
-    return int(round(n))
+           'controller_kernel', 'model_tick_kernel']
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,8 @@ class ControllerLoop:
         self.lockstep = bool(p['lockstep'])
         self.base_ns = int(round(p['base_period_s'] * 1e9))
         self.ratio = int(p['model_rate_ratio'])
-        self.max_age_ns = 0 if self.lockstep else int(p['max_state_age_s'] * 1e9)
+        self.states = safety.StateCheck(self.names, 0 if self.lockstep
+                                        else int(p['max_state_age_s'] * 1e9))
         self.state_timeout = p['state_timeout_s']
         self.model_timeout = p['model_timeout_s']
         self.controller = JointController(
@@ -128,7 +129,6 @@ class ControllerLoop:
         self.ticks = collections.OrderedDict()   # lockstep: stamp_ns -> ModelSample, in order
         # states still to answer (stamp_ns, q, qd): in real time only the newest
         self.pending = collections.deque(maxlen=LOCKSTEP_STATES_KEPT if self.lockstep else 1)
-        self.last_state_ns = None
         self.commands = 0
         self.restart_after = p['model_restart_after_s']
         self.restart_ns = None        # a restart was asked for at this state stamp
@@ -143,8 +143,6 @@ class ControllerLoop:
         self.fault_hold = self.restart_after or FOLLOWING_ERROR_HOLD_S
         self.fault_until = -np.inf    # s: the safe torque holds until then after a fault
         self.following_faults = 0
-        self._names_seen = None       # the last name list accepted, and its order
-        self._order = None
 
     @property
     def mode(self):
@@ -185,26 +183,11 @@ class ControllerLoop:
         """A /joint_states message. names : None when the message is in joint order (the
         codec checked its names), else the names it carries; now_ns : this node's clock (used
         in real time only, for the state's age)."""
-        order = None
-        if names is not None:
-            if names != self._names_seen:
-                order = safety.match_names(self.names, names)
-                if order is None:
-                    return self.reject('joint_states', 'empty' if len(names) == 0
-                                        and len(q) == 0 else 'joint_names')
-                self._names_seen, self._order = list(names), order
-            order = self._order
-        reason = safety.check_values(self.n, q, qd, stamp_ns, self.last_state_ns, now_ns,
-                                     self.max_age_ns)
+        last_ns = self.states.last_ns
+        reason, q, qd = self.states.check(stamp_ns, names, q, qd, now_ns)
         if reason is not None:
             return self.reject('joint_states', reason)
-        # writable copies: the codecs decode read-only views of the message's bytes, a second
-        # array type for which the compiled kernels would compile (or load) again
-        q, qd = np.array(q, dtype=float), np.array(qd, dtype=float)
-        if order is not None:
-            q, qd = q[order], qd[order]
-        gap = None if self.last_state_ns is None else (stamp_ns - self.last_state_ns) * 1e-9
-        self.last_state_ns = stamp_ns
+        gap = None if last_ns is None else (stamp_ns - last_ns) * 1e-9
         if not self.lockstep and gap is not None and gap > self.state_timeout:
             # states stopped for a while: hold the safe torque for this one, ramp back after
             self.supervisor.command(stamp_ns * 1e-9, False, self.estop.engaged, None, qd)
@@ -287,8 +270,8 @@ class ControllerLoop:
         mode = self.mode
         if self.restart_ns is not None:
             mode = 'restarting the model'
-        elif (self.last_state_ns is not None and self.supervisor.mode != 'running'
-              and self.last_state_ns * 1e-9 < self.fault_until):
+        elif (self.states.last_ns is not None and self.supervisor.mode != 'running'
+              and self.states.last_ns * 1e-9 < self.fault_until):
             mode = 'following error'
         values = {'mode': mode if mode in ('running', 'waiting for the model') else
                   f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,

@@ -18,7 +18,7 @@ from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
 from exo_rmrctc.core.trajectory import PROTOCOL_PERIOD_S
 
 __all__ = ['Param', 'TABLES', 'SHARED', 'NODES', 'load_config', 'Config', 'validate',
-           'DESIGNED', 'DESIGNED_REALTIME']
+           'DESIGNED']
 
 
 @dataclass(frozen=True)
@@ -48,19 +48,6 @@ DESIGNED = {
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
     'ctc': {'kp': [202500.0] * 7, 'kv': [900.0] * 7},
 }
-# The same design for up to gains.REALTIME_DELAY (4) periods of command delay, which at nominal
-# gains holds for 8 on the tuned subject: for real-time runs of the graph on a loaded 2-core
-# host (docs/gains.md); config/realtime.yaml.
-DESIGNED_REALTIME = {
-    'joint_controller': {
-        'kp': [67.26, 190.9, 1.297, 32.81, 6.3, 21.5, 3.317],
-        'ki': [69.81, 208.5, 0.5577, 29.66, 18.81, 131.5, 12.89],
-        'kv': [17.5, 30.98, 1.006, 6.429, 0.7032, 1.172, 0.2847]},
-    'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
-    'ctc': {'kp': [5126.0] * 7, 'kv': [143.2] * 7},
-}
-
-
 # The safe torque's damping, N m s/rad: enough to stop a swinging limb in well under a second,
 # low enough on the light distal joints (knee rotation, ankle) to stay stable with several
 # periods of delay along the leg's lightest inertia direction (docs/safety.md).

@@ -29,11 +29,6 @@ def _add(a, b):
 
 
 @njit(cache=True, inline='always')
-def _scale(s, a):
-    return (s * a[0], s * a[1], s * a[2])
-
-
-@njit(cache=True, inline='always')
 def _mv(m, v):
     return (m[0, 0] * v[0] + m[0, 1] * v[1] + m[0, 2] * v[2],
             m[1, 0] * v[0] + m[1, 1] * v[1] + m[1, 2] * v[2],

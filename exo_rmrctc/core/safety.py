@@ -13,7 +13,7 @@ exactly when the inputs are not trusted.
 from numba import njit
 import numpy as np
 
-__all__ = ['REASONS', 'Rejects', 'match_names', 'check_state', 'check_array', 'Watchdog',
+__all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'check_array', 'Watchdog',
            'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION',
            'check_values', 'warm_up']
 
@@ -53,18 +53,6 @@ def match_names(expected, names):
     return [names.index(n) for n in expected]
 
 
-def check_state(expected, names, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns):
-    """(reason or None, order) for a joint state: names, lengths, finite, in range, a stamp
-    after the last accepted one and not older than max_age_ns (0: no age limit)."""
-    if len(names) == 0 and len(q) == 0:
-        return 'empty', None
-    order = match_names(expected, names)
-    if order is None:
-        return 'joint_names', None
-    reason = check_values(len(expected), q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns)
-    return reason, None if reason is not None else order
-
-
 @njit(cache=True)
 def _values_code(x, start, bound):
     """0 when x is finite and x[start:] within +-bound, 1 if any is not finite, 2 if any is
@@ -95,7 +83,8 @@ def warm_up():
 
 def check_values(n, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns):
     """Reason or None for a joint state whose names are known to match: n positions and
-    velocities, finite, in range, and its stamp as check_state checks it."""
+    velocities, finite, within MAX_POSITION and MAX_VELOCITY, its stamp after last_stamp_ns
+    (None: the first) and, with max_age_ns, no older than that at now_ns."""
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
     if q.shape != (n,) or qd.shape != q.shape:
         return 'wrong_length'
@@ -109,6 +98,45 @@ def check_values(n, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns):
     if max_age_ns and now_ns - stamp_ns > max_age_ns:
         return 'stamp_too_old'
     return None
+
+
+class StateCheck:
+    """The checks of a joint state before it is used: the expected joints by name (each
+    exactly once, nothing else), then check_values with the stamp of the last state it
+    accepted. The order of the last name list seen is kept: a publisher sends the same list
+    every time.
+
+    check(stamp_ns, names, q, qd, now_ns) -> (reason, None, None), or (None, q, qd) in the
+    expected order as writable copies (the codecs decode read-only views of a message's
+    bytes, a second array type for which the compiled kernels would load again). names None:
+    the arrays are in the expected order already (the codec matched the names)."""
+
+    def __init__(self, expected, max_age_ns=0):
+        self.expected = list(expected)
+        self.n = len(self.expected)
+        self.max_age_ns = int(max_age_ns)
+        self.last_ns = None          # the stamp of the last accepted state
+        self._names = None
+        self._order = None
+
+    def check(self, stamp_ns, names, q, qd, now_ns):
+        order = None
+        if names is not None:
+            if names != self._names:
+                order = match_names(self.expected, names)
+                if order is None:
+                    why = 'empty' if len(names) == 0 and len(q) == 0 else 'joint_names'
+                    return why, None, None
+                self._names, self._order = list(names), order
+            order = self._order
+        reason = check_values(self.n, q, qd, stamp_ns, self.last_ns, now_ns, self.max_age_ns)
+        if reason is not None:
+            return reason, None, None
+        q, qd = np.array(q, dtype=float), np.array(qd, dtype=float)
+        if order is not None:
+            q, qd = q[order], qd[order]
+        self.last_ns = stamp_ns
+        return None, q, qd
 
 
 def check_array(data, n, bound, stamped=False):

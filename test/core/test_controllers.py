@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.core.controllers import ComputedTorque
-from exo_rmrctc.core.controllers import integer_ratio
 from exo_rmrctc.core.controllers import JointController
 from exo_rmrctc.core.controllers import ModelSample
 from exo_rmrctc.core.controllers import Rates
@@ -13,10 +12,7 @@ from exo_rmrctc.core.trajectory import scenario
 LIMIT = np.full(7, 1e6)
 
 
-def test_rates_are_integer_ratios():
-    assert integer_ratio('model_period', 0.01, 0.001) == 10
-    with pytest.raises(ValueError, match='model_period'):
-        integer_ratio('model_period', 0.0105, 0.001)
+def test_rates_are_a_base_period_and_an_integer_ratio():
     with pytest.raises(ValueError, match='model_ratio'):
         Rates(0.001, 2.5)
     assert Rates(0.001, 10).model_period == pytest.approx(0.01)

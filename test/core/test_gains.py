@@ -8,11 +8,12 @@ from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.controllers import JointController
 from exo_rmrctc.core.controllers import ModelSample
 from exo_rmrctc.core.params import DESIGNED
-from exo_rmrctc.core.params import DESIGNED_REALTIME
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.trajectory import scenario
 
 CONFIG = pathlib.Path(__file__).resolve().parents[2] / 'config'
+# the shipped real-time gains (config/realtime.yaml): the design for REALTIME_DELAY periods
+REALTIME = load_config(CONFIG / 'realtime.yaml')
 PAPER_PID = ([1e4] * 7, [250.0] * 7, [55e3, 50e3, 5500.0, 300.0, 5500.0, 5500.0, 5500.0])
 
 
@@ -86,7 +87,7 @@ def test_filtered_velocity_model_matches_encoder_delay_and_controllers(delay):
     h = 1e-3
     m_inv = np.linalg.inv(LowerLimbModel(Subject.paper()).mass_matrix(
         np.radians([10, 30, 5, 40, 5, 10, 5])))
-    kp, ki, kv = (DESIGNED_REALTIME['joint_controller'][k] for k in ('kp', 'ki', 'kv'))
+    kp, ki, kv = (REALTIME['joint_controller'][k] for k in ('kp', 'ki', 'kv'))
     encoder = Encoder(0, 150.0, h)
     a = gains.coupled_closed_loop(kp, ki, kv, m_inv, h, delay, velocity_alpha=encoder.alpha)
     p = np.linspace(-0.01, 0.01, 7)
@@ -162,22 +163,22 @@ def test_small_step_poles_map_to_continuous_ones():
     np.testing.assert_allclose(np.abs(z), np.exp(-omega * h), rtol=1e-4)
 
 
-@pytest.mark.parametrize('delay, shipped, path', [
-    (gains.DESIGN_DELAY, DESIGNED, 'default.yaml'),
-    (gains.REALTIME_DELAY, DESIGNED_REALTIME, 'realtime.yaml')])
-def test_shipped_gains_are_the_design(workspace, delay, shipped, path):
+@pytest.mark.parametrize('delay, path', [(gains.DESIGN_DELAY, 'default.yaml'),
+                                         (gains.REALTIME_DELAY, 'realtime.yaml')])
+def test_shipped_gains_are_the_design(workspace, delay, path):
     designed = gains.design_all(workspace, 1e-3, 1e-2, delay=delay)
     config = load_config(CONFIG / path)
     for node, values in designed.items():
         for name, value in values.items():
-            np.testing.assert_allclose(shipped[node][name], value, rtol=1e-3,
-                                       err_msg=f'{node}.{name}')
+            if path == 'default.yaml':             # the built-in defaults are that file's
+                np.testing.assert_allclose(DESIGNED[node][name], value, rtol=1e-3,
+                                           err_msg=f'{node}.{name}')
             np.testing.assert_allclose(config[node][name], value, rtol=1e-3,
                                        err_msg=f'{path} {node}.{name}')
 
 
 def test_realtime_gains_tolerate_the_real_time_delays(workspace):
-    rt, fast = DESIGNED_REALTIME['joint_controller'], DESIGNED['joint_controller']
+    rt, fast = REALTIME['joint_controller'], DESIGNED['joint_controller']
     gain = [rt[k] for k in ('kp', 'ki', 'kv')]
     assert gains.coupled_check(*gain, workspace, 1e-3, delay=gains.REALTIME_DELAY).stable
     # at nominal gains, up to 8 periods late on the subject the gains are tuned for

@@ -33,18 +33,21 @@ GOOD = (NAMES, np.zeros(7), np.zeros(7))
     (NAMES, np.zeros(7), np.zeros(7), -100, 'stamp_backwards'),
 ])
 def test_bad_states_are_rejected_with_their_reason(names, q, qd, stamp, reason):
-    got, order = safety.check_state(NAMES, names, q, qd, stamp, 6, 10, 1000)
-    assert (got, order) == (reason, None)
+    check = safety.StateCheck(NAMES, max_age_ns=1000)
+    check.last_ns = 6
+    assert check.check(stamp, names, q, qd, 10) == (reason, None, None)
+    assert check.last_ns == 6                            # nothing accepted
 
 
 def test_a_permuted_state_is_matched_by_name_and_old_ones_are_rejected():
-    names = NAMES[::-1]
-    reason, order = safety.check_state(NAMES, names, np.arange(7.0), np.zeros(7), 100, 50,
-                                       120, 1000)
-    assert reason is None
-    np.testing.assert_array_equal(np.arange(7.0)[order], np.arange(7.0)[::-1])
-    assert safety.check_state(NAMES, *GOOD, 100, 50, 1200, 1000)[0] == 'stamp_too_old'
-    assert safety.check_state(NAMES, *GOOD, 100, 50, 10**12, 0)[0] is None   # no age limit
+    check = safety.StateCheck(NAMES, max_age_ns=1000)
+    reason, q, _qd = check.check(100, NAMES[::-1], np.arange(7.0), np.zeros(7), 120)
+    assert reason is None and check.last_ns == 100
+    np.testing.assert_array_equal(q, np.arange(7.0)[::-1])
+    assert q.flags.writeable
+    assert check.check(200, *GOOD, 1201)[0] == 'stamp_too_old'
+    assert check.check(200, None, *GOOD[1:], 10**12)[0] == 'stamp_too_old'
+    assert safety.StateCheck(NAMES).check(200, *GOOD, 10**12)[0] is None   # no age limit
 
 
 @pytest.mark.parametrize('data, reason', [

@@ -19,7 +19,7 @@ from conftest import wait_recorded
 from flood import kinds as garbage_kinds
 from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.analysis.report import last_diagnostics
-from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
@@ -37,7 +37,7 @@ RESUME_STEP_BOUND = 5.0      # N m per period
 
 
 def _realtime():
-    return load_config(_packaged_config('realtime.yaml'),
+    return load_config(packaged('realtime.yaml'),
                        overrides={'/**': {'scenario': 'sequential'}})
 
 

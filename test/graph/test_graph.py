@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.analysis.report import last_diagnostics
-from exo_rmrctc.cli import _packaged_config
+from exo_rmrctc.config import packaged
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import build_setup
@@ -48,7 +48,7 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     # recorded at its rate, everything exits cleanly, and the plant tracks the reference
     # (with the coupled real-time gains and every thread of the control processes at
     # SCHED_FIFO; docs/graph.md).
-    config = load_config(_packaged_config('realtime.yaml'),
+    config = load_config(packaged('realtime.yaml'),
                          overrides={'/**': {'scenario': 'sequential'}})
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 3.0,
                                    domain_id=int(ros_env['ROS_DOMAIN_ID']),
