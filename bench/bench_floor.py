@@ -39,7 +39,7 @@ from exo_rmrctc.core.loops import ControllerLoop
 from exo_rmrctc.core.loops import ModelLoop
 from exo_rmrctc.core.loops import PlantLoop
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics

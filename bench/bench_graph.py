@@ -38,8 +38,8 @@ from bench_floor import loops_at_rate
 
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.config import packaged
+from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import COMPOSED
 from exo_rmrctc.graph.launcher import ros_environment
@@ -56,7 +56,7 @@ FLOOR_S = 20.0          # s: the loops at 1 kHz without ROS, after each run
 
 def offline(config, duration, compiled=True):
     """(CPU s, max |error| per joint deg) of the offline simulator on the same run."""
-    setup = build_setup(config)
+    setup = load_setup(config)
     c0 = time.process_time()
     result = simulate(setup, 'rmrctc', duration=duration, compiled=compiled)
     return time.process_time() - c0, np.degrees(np.nanmax(np.abs(result.error), axis=0))

@@ -179,8 +179,8 @@ def cmd_simulate(args):
 
     from exo_rmrctc.analysis.metrics import write_summary
     from exo_rmrctc.analysis.plots import figures
-    from exo_rmrctc.core.simulator import build_setup
-    from exo_rmrctc.core.simulator import plant_description
+    from exo_rmrctc.config import load_setup
+    from exo_rmrctc.core.setup import plant_description
     from exo_rmrctc.core.simulator import simulate
     from exo_rmrctc.io.bag import write_run
     shared = {'scenario': args.scenario}
@@ -190,7 +190,7 @@ def cmd_simulate(args):
         shared['csv_path'] = args.csv_path
     config = _conditions_config(args, shared)
     start = time.perf_counter()
-    setup = build_setup(config)
+    setup = load_setup(config)
     result = simulate(setup, args.controller, duration=args.duration)
     wall = time.perf_counter() - start
     out = pathlib.Path(args.out)
@@ -290,7 +290,7 @@ def _graph_config(args):
     """(config, duration) of a graph run: --config or the built-in defaults (real time:
     config/realtime.yaml), with the scenario, the clock and the plant's condition flags
     asked for."""
-    from exo_rmrctc.core.simulator import trajectory_from
+    from exo_rmrctc.core.setup import trajectory_from
     shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
     config_path = graph_files(args.config, args.sim_time)
     overrides = _condition_overrides(args)

@@ -11,7 +11,7 @@ is a policy of its own, decided here once for every command:
 """
 import pathlib
 
-__all__ = ['CONDITIONS', 'packaged', 'offline_files', 'graph_files']
+__all__ = ['CONDITIONS', 'packaged', 'offline_files', 'graph_files', 'load_setup']
 
 CONDITIONS = ('realistic', 'ideal')
 
@@ -43,3 +43,14 @@ def graph_files(config=None, lockstep=False):
     if config is not None:
         return config
     return None if lockstep else packaged('realtime.yaml')
+
+
+def load_setup(config):
+    """core.setup.build_setup of a configuration, with the state-to-command latencies of the
+    real-time bag its simulator.delay_from names read from that bag (core reads no bags)."""
+    from exo_rmrctc.core.setup import build_setup
+    path = config['simulator']['delay_from']
+    if not path:
+        return build_setup(config)
+    from exo_rmrctc.io.bag import state_to_command_latencies
+    return build_setup(config, state_to_command_latencies(path))

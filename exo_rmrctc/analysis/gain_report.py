@@ -1,10 +1,10 @@
 """`exo-rmrctc gains`: discrete closed-loop poles and margins of a configuration's loops."""
 import numpy as np
 
+from exo_rmrctc.config import load_setup
 from exo_rmrctc.core import gains
 from exo_rmrctc.core.hardware import filter_alpha
 from exo_rmrctc.core.kinematics import JOINT_NAMES
-from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.trajectory import scenario
 
 
@@ -28,8 +28,7 @@ def velocity_alpha(config):
 def config_delay(config):
     """The worst command delay (base periods) a configuration's loops must tolerate: its
     simulator's delay_periods, or the largest delay its delay_from bag measured."""
-    from exo_rmrctc.core.simulator import command_delay
-    return command_delay(config).max_delay
+    return load_setup(config).command_delay().max_delay
 
 
 def unstable_cases(config, ws, delay):
@@ -62,7 +61,7 @@ def _poles(a):
 
 def pole_lines(config):
     """Every joint's discrete closed-loop poles, per loop and case (largest |z| first)."""
-    setup = build_setup(config)
+    setup = load_setup(config)
     h, h_model = setup.rates.base_period, setup.rates.model_period
     ws = workspace(setup)
     j_min, j_max = ws.j_min, ws.j_max
@@ -82,7 +81,7 @@ def report(config, delay=None):
     """(lines of text, all_stable) for the configuration's three loops, the base-rate loops
     checked for command delays of 0..delay periods (None: the configuration's delay) with
     the configuration's velocity estimate; every unstable range-of-motion case is listed."""
-    setup = build_setup(config)
+    setup = load_setup(config)
     delay = config_delay(config) if delay is None else delay
     alpha = velocity_alpha(config)
     h = setup.rates.base_period
@@ -147,7 +146,7 @@ def report(config, delay=None):
 def designed(config, delay=None):
     """Designed gains for the configuration's rates, delay (None: its own), velocity estimate
     and workspace, as parameter overrides."""
-    setup = build_setup(config)
+    setup = load_setup(config)
     delay = config_delay(config) if delay is None else delay
     return gains.design_all(workspace(setup), setup.rates.base_period,
                             setup.rates.model_period, delay=delay,

@@ -6,8 +6,8 @@ quotes it."""
 import numpy as np
 
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
+from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import CONTROLLERS
 from exo_rmrctc.core.simulator import simulate
 
@@ -21,7 +21,7 @@ def comparison(config_path=None, overrides=None, omegas=(0.1, 0.01)):
         for omega in omegas:
             layer = {section: dict(values) for section, values in (overrides or {}).items()}
             layer.setdefault('/**', {}).update(scenario=scenario, friction_omega_brk=omega)
-            setup = build_setup(load_config(config_path, layer))
+            setup = load_setup(load_config(config_path, layer))
             for controller in CONTROLLERS:
                 result = simulate(setup, controller)
                 table[scenario, omega, controller] = np.degrees(np.abs(result.error).max(0))

@@ -15,9 +15,9 @@ import yaml
 from exo_rmrctc.analysis import robustness
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
 from exo_rmrctc.config import packaged
+from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 __all__ = ['generate', 'update', 'stale', 'BLOCKS', 'MC_SAMPLES']
@@ -70,7 +70,7 @@ def _overrides(spec):
 def _max_errors(job):
     """(key, max |error| per joint over the run, and after START_S), deg."""
     key, path, overrides, controller, *hold = job
-    result = simulate(build_setup(load_config(path, overrides)), controller,
+    result = simulate(load_setup(load_config(path, overrides)), controller,
                       hold_model=bool(hold and hold[0]))
     err = np.degrees(np.abs(result.error))
     return key, err.max(axis=0), err[result.t >= START_S].max(axis=0)
@@ -161,7 +161,7 @@ def _hold_table(runs):
 def _conditions_table(realistic):
     cfg = load_config(realistic)
     plant, sim = cfg['plant_simulator'], cfg['simulator']
-    setup = build_setup(cfg)
+    setup = load_setup(cfg)
     rows = [('controller model', setup.model.subject.label),
             ('plant', setup.plant_model.subject.label),
             ('friction (tau_f)', f'Table 5 rule, w_brk = {cfg["/**"]["friction_omega_brk"]:g} '

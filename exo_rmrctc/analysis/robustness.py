@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
+from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 __all__ = ['SWEEPS', 'SCENARIOS', 'PAPER_TABLE7_BOUND_DEG', 'run_study', 'Study',
@@ -87,7 +87,7 @@ def _merge(*layers):
 
 
 def _run(config_path, overrides, controller, duration=None):
-    setup = build_setup(load_config(config_path, overrides))
+    setup = load_setup(load_config(config_path, overrides))
     return setup, simulate(setup, controller, duration=duration)
 
 

@@ -290,7 +290,7 @@ class ControllerLoop:
 class PlantLoop:
     """The emulated leg at the base rate, with the safety of a careful driver.
 
-    p : the plant_simulator parameters; setup : core.simulator.Setup (the plant's model and
+    p : the plant_simulator parameters; setup : core.setup.Setup (the plant's model and
     friction, the trajectory's first pose). Commands are checked (length, finite, within ten
     times the largest effort limit); with no valid command for command_timeout_s (real time)
     or under the e-stop, the actuators apply the safe torque through a safety.Supervisor,

@@ -5,144 +5,29 @@ state at t_k is measured, the controller computes the command (the reference mod
 on every model_ratio-th step), and the plant integrates over [t_k, t_k+1] with that command
 held. The ROS 2 graph in lockstep mode reproduces this exactly.
 """
-from dataclasses import dataclass
 import time
 
 from numba import njit
 import numpy as np
 
-from exo_rmrctc.core import rigid_body
-from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.controllers import ComputedTorque
 from exo_rmrctc.core.controllers import controller_kernel
 from exo_rmrctc.core.controllers import JointController
 from exo_rmrctc.core.controllers import model_tick_kernel
-from exo_rmrctc.core.controllers import Rates
 from exo_rmrctc.core.controllers import ReferenceModel
-from exo_rmrctc.core.dynamics import LowerLimbModel
-from exo_rmrctc.core.friction import FrictionModel
-from exo_rmrctc.core.hardware import CommandDelay
 from exo_rmrctc.core.hardware import delay_kernel
-from exo_rmrctc.core.hardware import delays_from_latencies
-from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.hardware import measure_kernel
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.kinematics import N_JOINTS
-from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.plant import end_stop_kernel
+from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.plant import plant_step_kernel
 from exo_rmrctc.core.result import RunResult
-from exo_rmrctc.core.trajectory import load_csv
-from exo_rmrctc.core.trajectory import scenario
+from exo_rmrctc.core.setup import encoder
 
-__all__ = ['Setup', 'build_setup', 'simulate', 'plant_description', 'CONTROLLERS',
-           'peak_torques', 'trajectory_from', 'model_subject', 'plant_subject', 'command_delay',
-           'encoder']
+__all__ = ['simulate', 'CONTROLLERS']
 
 CONTROLLERS = ('rmrctc', 'mrctc', 'ctc')
-
-
-def trajectory_from(shared):
-    """The reference trajectory named by the shared (/**) parameters."""
-    if shared['scenario'] == 'csv':
-        if not shared['csv_path']:
-            raise ValueError("parameter csv_path: required when scenario is 'csv' (csv_path: '')")
-        return load_csv(shared['csv_path'])
-    return scenario(shared['scenario'], amplitude_deg=shared['amplitude_deg'],
-                    period=shared['period_s'], cycles=shared['cycles'])
-
-
-def model_subject(shared):
-    if shared['model_subject'] == 'paper':
-        return Subject.paper()
-    return Subject.from_weight_height(weight_lb=shared['model_weight_lb'],
-                                      height_in=shared['model_height_in'])
-
-
-def plant_subject(plant_params):
-    kind = plant_params['plant_subject']
-    if kind == 'model':
-        subject = model_subject(plant_params)
-    elif kind == 'paper':
-        subject = Subject.paper()
-    else:
-        subject = Subject.from_weight_height(weight_lb=plant_params['plant_weight_lb'],
-                                             height_in=plant_params['plant_height_in'])
-    return subject.with_payload(plant_params['payload_kg'])
-
-
-def peak_torques(model, trajectory, dt=0.01):
-    """Peak |tau| per joint (N m) the model needs on the trajectory (Table 5's T_peak)."""
-    t = np.arange(0.0, trajectory.duration + 0.5 * dt, dt)
-    q, qd, qdd = trajectory.sample(t)
-    tau = np.empty(N_JOINTS)
-    peak = np.zeros(N_JOINTS)
-    for k in range(len(t)):
-        rigid_body.inverse_dynamics(model.params, q[k], qd[k], qdd[k], 1.0, tau)
-        np.maximum(peak, np.abs(tau), out=peak)
-    return peak
-
-
-@dataclass
-class Setup:
-    """Everything one run needs, resolved from a configuration."""
-
-    config: object
-    trajectory: object
-    model: LowerLimbModel          # the controller's model
-    plant_model: LowerLimbModel    # the plant's (possibly other subject, payload)
-    friction: FrictionModel        # the controller's friction estimate (tau_f)
-    plant_friction: FrictionModel
-    rates: Rates
-
-
-def build_setup(config=None):
-    """Resolve a Config (None: the defaults) into models, friction and trajectory."""
-    config = load_config() if config is None else config
-    shared = config['/**']
-    if list(shared['joints']) != list(JOINT_NAMES):
-        raise ValueError(f'parameter joints: must be {list(JOINT_NAMES)} '
-                         f'(joints: {shared["joints"]})')
-    trajectory = trajectory_from(shared)
-    model = LowerLimbModel(model_subject(shared))
-    peak = np.asarray(shared['friction_peak_torque_nm'], dtype=float)
-    if peak.size == 0:
-        peak = peak_torques(model, trajectory)
-    friction = FrictionModel.from_peak_torque(
-        peak, breakaway_velocity=shared['friction_omega_brk'],
-        viscous=shared['friction_viscous'], coulomb_ratio=shared['friction_coulomb_ratio'],
-        breakaway_ratio=shared['friction_breakaway_ratio'])
-    plant = config['plant_simulator']
-    rates = Rates(base_period=shared['base_period_s'], model_ratio=shared['model_rate_ratio'])
-    plant_friction = friction.scaled(plant['friction_scale'])
-    if plant['omega_brk_scale'] != 1.0:
-        plant_friction = plant_friction.with_breakaway_velocity(
-            friction.breakaway_velocity * plant['omega_brk_scale'])
-    return Setup(config, trajectory, model, LowerLimbModel(plant_subject(plant)), friction,
-                 plant_friction, rates)
-
-
-def command_delay(config):
-    """The CommandDelay of a configuration's simulator section: delay_periods, or the
-    delays measured in the real-time bag delay_from."""
-    sim = config['simulator']
-    if not sim['delay_from']:
-        return CommandDelay(sim['delay_periods'])
-    from exo_rmrctc.io.bag import state_to_command_latencies
-    return CommandDelay(delays_from_latencies(state_to_command_latencies(sim['delay_from']),
-                                              sim['base_period_s']))
-
-
-def encoder(config):
-    """The plant's Encoder (its encoder_bits and velocity_filter_hz)."""
-    p = config['plant_simulator']
-    return Encoder(p['encoder_bits'], p['velocity_filter_hz'], p['base_period_s'])
-
-
-def plant_description(setup):
-    """The plant's URDF (its subject, its actuator limits): what /robot_description carries."""
-    return setup.plant_model.to_urdf(effort_limit=setup.config['plant_simulator']['effort_limit'])
 
 
 @njit(cache=True)
@@ -237,7 +122,7 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
     plant.reset(q_ref[0], qd_ref[0])
     sensor = encoder(cfg)
     sensor.reset(plant.q, plant.qd)
-    delay = command_delay(cfg)
+    delay = setup.command_delay()
     exact_sensor, no_delay = sensor.exact, delay.max_delay == 0
     jc_cfg = cfg['joint_controller']
     ratio = setup.rates.model_ratio if controller == 'rmrctc' else 1

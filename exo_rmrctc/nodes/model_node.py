@@ -21,7 +21,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from exo_rmrctc.core.loops import ModelLoop
-from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
 from exo_rmrctc.nodes.diagnostics import Diagnostics

@@ -23,8 +23,8 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from exo_rmrctc.core.loops import PlantLoop
-from exo_rmrctc.core.simulator import build_setup
-from exo_rmrctc.core.simulator import plant_description
+from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
 from exo_rmrctc.nodes.diagnostics import Diagnostics

@@ -14,7 +14,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from exo_rmrctc.core.simulator import trajectory_from
+from exo_rmrctc.core.setup import trajectory_from
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
 from exo_rmrctc.nodes.diagnostics import Diagnostics

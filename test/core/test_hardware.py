@@ -8,7 +8,7 @@ from exo_rmrctc.core.hardware import CommandDelay
 from exo_rmrctc.core.hardware import delays_from_latencies
 from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 

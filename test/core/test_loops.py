@@ -11,7 +11,7 @@ from exo_rmrctc.core.loops import PlantLoop
 from exo_rmrctc.core.loops import RESTART_REPEAT_S
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.safety import damping_torque
-from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 MS = 1_000_000

@@ -40,7 +40,7 @@ def test_closed_loop_matches_the_reference_plant(omega_brk):
     # (100 steps per period) give the same motion to 3e-4 rad, a tenth of the tracking error
     # they measure (measured: 2.6e-4 / 2.0e-4 rad, 5.1 / 3.9 % of the 5.0e-3 rad error).
     from exo_rmrctc.core.params import load_config
-    from exo_rmrctc.core.simulator import build_setup
+    from exo_rmrctc.core.setup import build_setup
     from exo_rmrctc.core.simulator import simulate
     setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous',
                                                        'friction_omega_brk': omega_brk}}))

@@ -16,8 +16,8 @@ import yaml
 from conftest import fresh_domain
 from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
-from exo_rmrctc.core.simulator import plant_description
+from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.bag import write_run

@@ -21,7 +21,7 @@ from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.bag import read_messages

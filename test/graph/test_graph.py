@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.analysis.report import last_diagnostics
+from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.bag import read_messages
@@ -80,7 +81,7 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     latencies = state_to_command_latencies(bag)
     assert len(latencies) == counts['/effort_controller/commands']
     assert np.all(latencies >= 0) and np.median(latencies) < 0.05
-    replay = simulate(build_setup(load_config(overrides={
+    replay = simulate(load_setup(load_config(overrides={
         '/**': {'scenario': 'sequential'}, 'simulator': {'delay_from': str(bag)}})),
         'rmrctc', duration=0.2)
     assert replay.meta['delay_periods'] == f'from {bag}'

@@ -13,8 +13,8 @@ from conftest import node_command
 from conftest import ROOT
 from conftest import wait_recorded
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.simulator import build_setup
-from exo_rmrctc.core.simulator import plant_description
+from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.bag import write_run
 

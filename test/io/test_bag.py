@@ -3,7 +3,7 @@ import pytest
 
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.result import FIELDS
-from exo_rmrctc.core.simulator import build_setup
+from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.bag import message_definition
 from exo_rmrctc.io.bag import read_run
