@@ -45,8 +45,8 @@ from exo_rmrctc.graph.launcher import COMPOSED
 from exo_rmrctc.graph.launcher import ros_environment
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.graph.launcher import SEPARATE
-from exo_rmrctc.io.bag import read_messages
-from exo_rmrctc.io.bag import read_run
+from exo_rmrctc.io.mcap_ros2 import read_messages
+from exo_rmrctc.io.run_bag import read_run
 
 ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE,
                 'two': (tuple(n for n in COMPOSED[0] if n != 'recorder'), ('recorder',))}

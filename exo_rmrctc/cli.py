@@ -182,7 +182,7 @@ def cmd_simulate(args):
     from exo_rmrctc.config import load_setup
     from exo_rmrctc.core.setup import plant_description
     from exo_rmrctc.core.simulator import simulate
-    from exo_rmrctc.io.bag import write_run
+    from exo_rmrctc.io.run_bag import write_run
     shared = {'scenario': args.scenario}
     if args.scenario == 'csv':
         if not args.csv_path:
@@ -387,7 +387,7 @@ def cmd_report(args):
 
 
 def cmd_recover(args):
-    from exo_rmrctc.io.bag import recover
+    from exo_rmrctc.io.mcap_ros2 import recover
     n = recover(args.bag, args.out)
     print(f'wrote {args.out}: {n} messages recovered from {args.bag}')
     return 0

@@ -52,5 +52,5 @@ def load_setup(config):
     path = config['simulator']['delay_from']
     if not path:
         return build_setup(config)
-    from exo_rmrctc.io.bag import state_to_command_latencies
+    from exo_rmrctc.io.run_bag import state_to_command_latencies
     return build_setup(config, state_to_command_latencies(path))

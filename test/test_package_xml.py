@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from exo_rmrctc.io.bag import message_definition
+from exo_rmrctc.io.mcap_ros2 import message_definition
 from exo_rmrctc.io.topics import TOPICS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

@@ -4,27 +4,25 @@ import pathlib
 
 from exo_rmrctc.analysis.metrics import write_summary
 from exo_rmrctc.analysis.plots import figures
-from exo_rmrctc.io.bag import read_messages
-from exo_rmrctc.io.bag import read_run
+from exo_rmrctc.io import cdr
+from exo_rmrctc.io.mcap_ros2 import read_messages
+from exo_rmrctc.io.run_bag import read_run
 from exo_rmrctc.io.topics import DIAGNOSTICS
 
 __all__ = ['report', 'last_diagnostics']
 
 
 def last_diagnostics(bag):
-    """{node name: {key: value}} from the last /diagnostics message of each node in a bag.
-
-    Needs the diagnostic_msgs type support (rclpy); returns {} without it.
-    """
-    try:
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.serialization import deserialize_message
-    except ImportError:
-        return {}
+    """{node name: {key: value}} from the last /diagnostics message of each node in a bag
+    (a message that does not decode is skipped)."""
     found = {}
     for _topic, _type, _log, _pub, data in read_messages(bag, topics=[DIAGNOSTICS]):
-        for status in deserialize_message(data, DiagnosticArray).status:
-            found[status.name] = {kv.key: kv.value for kv in status.values}
+        try:
+            _stamp, statuses = cdr.decode_diagnostic_array(data)
+        except cdr.MALFORMED:
+            continue
+        for _level, name, _message, _hardware_id, values in statuses:
+            found[name] = dict(values)
     return found
 
 

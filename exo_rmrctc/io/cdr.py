@@ -19,12 +19,14 @@ __all__ = ['encode_joint_state', 'decode_joint_state', 'encode_float64_multi_arr
            'decode_float64_multi_array', 'encode_clock', 'decode_clock', 'JointStateCodec',
            'ArrayCodec', 'MALFORMED', 'JOINT_STATE', 'FLOAT64_MULTI_ARRAY', 'STRING',
            'TF_MESSAGE', 'encode_string', 'decode_string', 'encode_tf_message',
-           'decode_tf_message', 'TfMessageCodec']
+           'decode_tf_message', 'TfMessageCodec', 'DIAGNOSTIC_ARRAY', 'encode_diagnostic_array',
+           'decode_diagnostic_array']
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
 STRING = 'std_msgs/msg/String'
 TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 _HEADER = b'\x00\x01\x00\x00'
 
 
@@ -38,6 +40,9 @@ class _Writer:
         if pad:
             self.padding.extend(range(len(self.buf), len(self.buf) + pad))
             self.buf += b'\x00' * pad
+
+    def u8(self, v):
+        self.buf += struct.pack('<B', v)
 
     def u32(self, v):
         self.align(4)
@@ -77,6 +82,11 @@ class _Reader:
 
     def align(self, n):
         self.pos += (-(self.pos - 4)) % n
+
+    def u8(self):
+        v = struct.unpack_from('<B', self.data, self.pos)[0]
+        self.pos += 1
+        return v
 
     def u32(self):
         self.align(4)
@@ -211,6 +221,41 @@ def decode_tf_message(data):
         r.pos = end
         out.append((sec * 1_000_000_000 + nsec, frame_id, child, values[:3], values[3:]))
     return out
+
+
+def encode_diagnostic_array(stamp_ns, statuses):
+    """CDR bytes of a diagnostic_msgs/DiagnosticArray: statuses is a sequence of (level,
+    name, message, hardware_id, [(key, value), ...])."""
+    w = _Writer()
+    w.i32(int(stamp_ns // 1_000_000_000))
+    w.u32(int(stamp_ns % 1_000_000_000))
+    w.string('')
+    w.u32(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        w.u8(int(level))
+        for text in (name, message, hardware_id):
+            w.string(text)
+        w.u32(len(values))
+        for key, value in values:
+            w.string(key)
+            w.string(value)
+    return bytes(w.buf)
+
+
+def decode_diagnostic_array(data):
+    """(stamp_ns, statuses) of a diagnostic_msgs/DiagnosticArray, as encode_diagnostic_array
+    takes them: what a report needs of /diagnostics without rclpy."""
+    r = _Reader(data)
+    sec = r.i32()
+    nsec = r.u32()
+    r.string()                                   # frame_id
+    statuses = []
+    for _ in range(r.u32()):
+        level = r.u8()
+        name, message, hardware_id = r.string(), r.string(), r.string()
+        values = [(r.string(), r.string()) for _ in range(r.u32())]
+        statuses.append((level, name, message, hardware_id, values))
+    return sec * 1_000_000_000 + nsec, statuses
 
 
 _STAMP = struct.Struct('<iI')

@@ -12,7 +12,7 @@ import time
 from rclpy.node import Node
 
 from exo_rmrctc.io import cdr
-from exo_rmrctc.io.bag import read_messages
+from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.topics import qos_profile
 from exo_rmrctc.nodes.diagnostics import Diagnostics
 from exo_rmrctc.nodes.parameters import declare_parameters

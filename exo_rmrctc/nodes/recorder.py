@@ -18,7 +18,7 @@ from rclpy.node import Node
 from exo_rmrctc.core import safety
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics as contract
-from exo_rmrctc.io.bag import BagWriter
+from exo_rmrctc.io.mcap_ros2 import BagWriter
 from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.topics import TOPICS
 from exo_rmrctc.nodes.diagnostics import Diagnostics

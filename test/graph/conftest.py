@@ -60,7 +60,7 @@ def wait_recorded(bag, count=500, timeout=120.0):
     """/joint_states in the bag a recorder is still writing, once it holds more than `count`
     in complete chunks (or `timeout` s passed): tests that stop a recorder wait for what it
     recorded, not for a fixed time, which a slow host's start-up alone outlasted."""
-    from exo_rmrctc.io.bag import read_messages
+    from exo_rmrctc.io.mcap_ros2 import read_messages
     seen, deadline = 0, time.monotonic() + timeout
     while seen <= count and time.monotonic() < deadline:
         time.sleep(0.5)

@@ -20,7 +20,7 @@ from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
-from exo_rmrctc.io.bag import write_run
+from exo_rmrctc.io.run_bag import write_run
 
 pytestmark = [pytest.mark.process]
 JS = pathlib.Path(__file__).resolve().parents[1] / 'js'

@@ -24,8 +24,8 @@ from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
-from exo_rmrctc.io.bag import read_messages
-from exo_rmrctc.io.bag import read_run
+from exo_rmrctc.io.mcap_ros2 import read_messages
+from exo_rmrctc.io.run_bag import read_run
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 

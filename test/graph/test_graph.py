@@ -12,9 +12,9 @@ from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
-from exo_rmrctc.io.bag import read_messages
-from exo_rmrctc.io.bag import read_run
-from exo_rmrctc.io.bag import state_to_command_latencies
+from exo_rmrctc.io.mcap_ros2 import read_messages
+from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_bag import state_to_command_latencies
 
 # Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
 # fails twice fails (docs/dependencies.md).

@@ -16,7 +16,7 @@ from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.io.bag import write_run
+from exo_rmrctc.io.run_bag import write_run
 
 # Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
 # fails twice fails (docs/dependencies.md).

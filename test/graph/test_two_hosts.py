@@ -15,7 +15,7 @@ import pytest
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.io.bag import read_run
+from exo_rmrctc.io.run_bag import read_run
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 ONBOARD = ('trajectory_publisher', 'model_node', 'joint_controller')

@@ -46,6 +46,25 @@ def test_multi_array_matches_rclpy_both_ways(rng, dims):
     np.testing.assert_array_equal(data2, data)
 
 
+def test_diagnostic_array_matches_rclpy_both_ways():
+    from diagnostic_msgs.msg import DiagnosticArray
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from diagnostic_msgs.msg import KeyValue
+    statuses = [(2, 'plant_simulator', 'SAFE TORQUE (e-stop)', 'exo_rmrctc',
+                 [('mode', 'x'), ('rate_hz', '999.8')]), (0, 'recorder', '', 'h', [])]
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 3, 7
+    msg.status = [DiagnosticStatus(level=bytes([level]), name=name, message=text,
+                                   hardware_id=hw,
+                                   values=[KeyValue(key=k, value=v) for k, v in values])
+                  for level, name, text, hw, values in statuses]
+    ours = cdr.encode_diagnostic_array(3_000_000_007, statuses)
+    assert serialization.deserialize_message(ours, DiagnosticArray) == msg
+    stamp, decoded = cdr.decode_diagnostic_array(serialization.serialize_message(msg))
+    assert stamp == 3_000_000_007
+    assert decoded == [(lv, nm, tx, hw, list(vs)) for lv, nm, tx, hw, vs in statuses]
+
+
 def test_truncated_message_is_rejected():
     good = cdr.encode_float64_multi_array(np.arange(7.0))
     with pytest.raises(ValueError):

@@ -5,9 +5,9 @@ from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.result import FIELDS
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.io.bag import message_definition
-from exo_rmrctc.io.bag import read_run
-from exo_rmrctc.io.bag import write_run
+from exo_rmrctc.io.mcap_ros2 import message_definition
+from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_bag import write_run
 
 
 @pytest.fixture(scope='module')
@@ -65,8 +65,8 @@ def test_state_to_command_latencies_of_a_real_time_bag(tmp_path):
     # each latency is the command's publish time minus the newest state's before it
     from exo_rmrctc.core.hardware import delays_from_latencies
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.io.bag import BagWriter
-    from exo_rmrctc.io.bag import state_to_command_latencies
+    from exo_rmrctc.io.mcap_ros2 import BagWriter
+    from exo_rmrctc.io.run_bag import state_to_command_latencies
     from exo_rmrctc.io.topics import COMMANDS
     from exo_rmrctc.io.topics import JOINT_STATES
     names = [f'j{i}' for i in range(7)]
@@ -89,7 +89,7 @@ def test_state_to_command_latencies_of_a_real_time_bag(tmp_path):
 
 
 def test_latencies_need_a_real_time_bag(tmp_path, run):
-    from exo_rmrctc.io.bag import state_to_command_latencies
+    from exo_rmrctc.io.run_bag import state_to_command_latencies
     write_run(run, tmp_path / 'offline.mcap')
     with pytest.raises(ValueError, match='real-time bag'):
         state_to_command_latencies(tmp_path / 'offline.mcap')
