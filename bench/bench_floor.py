@@ -143,7 +143,7 @@ def _compiled_child(seconds, out):
 def deadline_loop_child(seconds, out, work=None):
     """Run work (default: nothing) in the plant's 1 kHz deadline loop for `seconds`; out
     gets its CPU per cycle, its scheduling and its loop statistics (run it in_child)."""
-    from exo_rmrctc.nodes.scheduling import DeadlineLoop
+    from exo_rmrctc.ros.scheduling import DeadlineLoop
     loop = DeadlineLoop(PERIOD_NS * 1e-9, work or (lambda _k: None), catch_up=False,
                         priority=PRIORITY, name='empty' if work is None else 'loops')
     c0, t0 = _cpu_s(), time.monotonic()

@@ -52,7 +52,7 @@ def subscriber(domain, mode, seconds, out):
 
     from exo_rmrctc.io.topics import JOINT_STATES
     from exo_rmrctc.io.topics import qos_profile
-    from exo_rmrctc.nodes.input_thread import InputThread
+    from exo_rmrctc.ros.input_thread import InputThread
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     node = rclpy.create_node('bench_inputs_subscriber')

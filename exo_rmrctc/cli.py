@@ -403,7 +403,7 @@ def cmd_estop(args):
 
     from exo_rmrctc.graph.launcher import ros_environment
     from exo_rmrctc.io import topics
-    from exo_rmrctc.nodes.estop import ESTOP_QOS
+    from exo_rmrctc.ros.estop import ESTOP_QOS
     env = ros_environment(args.domain_id)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     rclpy.init(args=None)

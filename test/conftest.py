@@ -1,7 +1,13 @@
-"""Shared fixtures (fixed seeds, the two standard subjects) and the suite's hooks: its split
-over workers, and why a rerun test failed first."""
+"""Shared fixtures (fixed seeds, the two standard subjects, an isolated ROS domain, node
+processes that are always cleaned up, whatever the test does) and the suite's hooks: its
+split over workers, and why a rerun test failed first."""
+import os
 import pathlib
+import signal
+import subprocess
+import time
 
+from domains import fresh_domain
 import numpy as np
 import pytest
 
@@ -24,7 +30,41 @@ def tall_model():
     return LowerLimbModel(Subject.from_weight_height(weight_lb=200, height_in=75))
 
 
-_GRAPH = pathlib.Path(__file__).parent / 'graph'
+@pytest.fixture
+def ros_env(monkeypatch):
+    domain = fresh_domain()
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return dict(os.environ)
+
+
+@pytest.fixture
+def processes():
+    """Start node processes with spawn(...); every one is killed at teardown."""
+    started = []
+
+    def spawn(args, env, log):
+        out = open(log, 'w')
+        p = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, env=env,
+                             start_new_session=True)
+        started.append((p, out))
+        return p
+    yield spawn
+    for p, _out in started:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+    deadline = time.monotonic() + 5
+    for p, out in started:
+        try:
+            p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(5)
+        out.close()
+
+
+# the tests that start node processes or ROS participants
+_PROCESS_DIRS = tuple(pathlib.Path(__file__).parent / d for d in ('graph', 'ros'))
 
 
 def pytest_collection_modifyitems(config, items):
@@ -36,7 +76,7 @@ def pytest_collection_modifyitems(config, items):
     if not config.pluginmanager.hasplugin('xdist'):      # `-p no:xdist`: one process anyway
         return
     for item in items:
-        if _GRAPH in pathlib.Path(str(item.path)).parents:
+        if any(d in pathlib.Path(str(item.path)).parents for d in _PROCESS_DIRS):
             item.add_marker(pytest.mark.xdist_group('node_processes'))
 
 

@@ -241,7 +241,7 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     from rosgraph_msgs.msg import Clock
 
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.nodes.input_thread import RawSubscription
+    from exo_rmrctc.ros.rclpy_private import RawSubscription
     called = time.monotonic()
     groups = tuple(tuple(g) for g in groups)
     remote = tuple(remote)

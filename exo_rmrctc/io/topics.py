@@ -179,7 +179,7 @@ def recorder_profile(name):
 
 def graph_entry_profile(name):
     """The QoS of a container node's DDS subscription to a topic it takes from the container's
-    bus (nodes/local_bus.py): the topic's own, but transient local, which no publisher of the
+    bus (ros/local_bus.py): the topic's own, but transient local, which no publisher of the
     graph offers. It puts the subscription in the ROS graph, as `ros2 topic info` and the
     launcher see it, without DDS delivering the container's own messages to it a second
     time."""

@@ -4,7 +4,7 @@
 
 Each node is the class its own executable runs, with the same name, parameters and topics;
 they share one interpreter, one executor and one DDS participant, and the topics they
-publish to each other go through the container's bus (nodes/local_bus.py) instead of DDS.
+publish to each other go through the container's bus (ros/local_bus.py) instead of DDS.
 Outside subscribers see the same graph and every message; a publisher outside the container
 of a topic the container publishes itself is reported, not heard; --no-bus delivers through
 DDS instead, as separate processes would, at the cost of the bus's savings. Parameters
@@ -16,7 +16,7 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from exo_rmrctc.nodes.run import run_nodes
+from exo_rmrctc.ros.run import run_nodes
 
 NODES = {'trajectory_publisher': 'TrajectoryPublisher', 'model_node': 'ModelNode',
          'joint_controller': 'JointControllerNode', 'plant_simulator': 'PlantSimulator',

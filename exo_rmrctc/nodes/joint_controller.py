@@ -26,15 +26,15 @@ from exo_rmrctc.core.loops import ControllerLoop
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
-from exo_rmrctc.nodes.diagnostics import Diagnostics
-from exo_rmrctc.nodes.diagnostics import WarningThrottle
-from exo_rmrctc.nodes.estop import estop_interface
-from exo_rmrctc.nodes.input_thread import InputThread
-from exo_rmrctc.nodes.local_bus import BusPublisher
-from exo_rmrctc.nodes.parameters import config_for
-from exo_rmrctc.nodes.parameters import declare_parameters
-from exo_rmrctc.nodes.parameters import gain_callbacks
-from exo_rmrctc.nodes.run import run_node
+from exo_rmrctc.ros.diagnostics import Diagnostics
+from exo_rmrctc.ros.diagnostics import WarningThrottle
+from exo_rmrctc.ros.estop import estop_interface
+from exo_rmrctc.ros.input_thread import InputThread
+from exo_rmrctc.ros.local_bus import BusPublisher
+from exo_rmrctc.ros.parameters import config_for
+from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.parameters import gain_callbacks
+from exo_rmrctc.ros.run import run_node
 
 
 class JointControllerNode(Node):

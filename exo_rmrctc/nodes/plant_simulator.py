@@ -27,17 +27,17 @@ from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
-from exo_rmrctc.nodes.diagnostics import Diagnostics
-from exo_rmrctc.nodes.diagnostics import WarningThrottle
-from exo_rmrctc.nodes.estop import estop_interface
-from exo_rmrctc.nodes.input_thread import InputThread
-from exo_rmrctc.nodes.input_thread import MAX_TAKES
-from exo_rmrctc.nodes.input_thread import subscribe_raw
-from exo_rmrctc.nodes.local_bus import BusPublisher
-from exo_rmrctc.nodes.parameters import config_for
-from exo_rmrctc.nodes.parameters import declare_parameters
-from exo_rmrctc.nodes.run import run_node
-from exo_rmrctc.nodes.scheduling import DeadlineLoop
+from exo_rmrctc.ros.diagnostics import Diagnostics
+from exo_rmrctc.ros.diagnostics import WarningThrottle
+from exo_rmrctc.ros.estop import estop_interface
+from exo_rmrctc.ros.input_thread import InputThread
+from exo_rmrctc.ros.input_thread import MAX_TAKES
+from exo_rmrctc.ros.input_thread import subscribe_raw
+from exo_rmrctc.ros.local_bus import BusPublisher
+from exo_rmrctc.ros.parameters import config_for
+from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.run import run_node
+from exo_rmrctc.ros.scheduling import DeadlineLoop
 
 LOOP_PRIORITY_ABOVE = 5
 

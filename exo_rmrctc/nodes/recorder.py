@@ -11,8 +11,6 @@ publish them, so that a viewer draws the leg from the bag alone. SIGINT and SIGT
 file (rclpy turns both into a clean shutdown), after the messages still queued have been
 written; after SIGKILL the bag reads back up to the last complete chunk (docs/bags.md).
 """
-import importlib
-
 from rclpy.node import Node
 
 from exo_rmrctc.core import safety
@@ -21,15 +19,11 @@ from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.mcap_ros2 import BagWriter
 from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.topics import TOPICS
-from exo_rmrctc.nodes.diagnostics import Diagnostics
-from exo_rmrctc.nodes.input_thread import InputThread
-from exo_rmrctc.nodes.parameters import declare_parameters
-from exo_rmrctc.nodes.run import run_node
-
-
-def message_class(type_name):
-    pkg, _msg, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+from exo_rmrctc.ros.diagnostics import Diagnostics
+from exo_rmrctc.ros.input_thread import InputThread
+from exo_rmrctc.ros.messages import message_class
+from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.run import run_node
 
 
 class TopicCount:

@@ -17,12 +17,12 @@ from std_srvs.srv import Trigger
 from exo_rmrctc.core.setup import trajectory_from
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
-from exo_rmrctc.nodes.diagnostics import Diagnostics
-from exo_rmrctc.nodes.input_thread import InputThread
-from exo_rmrctc.nodes.local_bus import BusPublisher
-from exo_rmrctc.nodes.parameters import declare_parameters
-from exo_rmrctc.nodes.run import run_node
-from exo_rmrctc.nodes.scheduling import DeadlineLoop
+from exo_rmrctc.ros.diagnostics import Diagnostics
+from exo_rmrctc.ros.input_thread import InputThread
+from exo_rmrctc.ros.local_bus import BusPublisher
+from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.run import run_node
+from exo_rmrctc.ros.scheduling import DeadlineLoop
 
 # below the model node and the 1 kHz loops, above everything else
 PRIORITY_BELOW = 10

@@ -1,55 +1,13 @@
-"""Process-level fixtures: an isolated ROS domain per test and node processes that are always
-cleaned up, whatever the test does."""
-import itertools
-import os
+"""Helpers of the process-level tests: node commands, a bag's progress, and fresh_domain (the
+fixtures ros_env and processes are test/conftest.py's)."""
 import pathlib
-import signal
-import subprocess
 import sys
 import time
 
-import pytest
+from domains import fresh_domain
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-_DOMAINS = itertools.count()
-
-
-def fresh_domain():
-    """A ROS_DOMAIN_ID for one test: spread by process id so that parallel runs differ."""
-    return 1 + (os.getpid() * 7 + next(_DOMAINS)) % 100
-
-
-@pytest.fixture
-def ros_env(monkeypatch):
-    domain = fresh_domain()
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    return dict(os.environ)
-
-
-@pytest.fixture
-def processes():
-    """Start node processes with spawn(...); every one is killed at teardown."""
-    started = []
-
-    def spawn(args, env, log):
-        out = open(log, 'w')
-        p = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, env=env,
-                             start_new_session=True)
-        started.append((p, out))
-        return p
-    yield spawn
-    for p, _out in started:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGINT)
-    deadline = time.monotonic() + 5
-    for p, out in started:
-        try:
-            p.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait(5)
-        out.close()
+__all__ = ['ROOT', 'fresh_domain', 'node_command', 'wait_recorded']
 
 
 def node_command(name, *ros_args):

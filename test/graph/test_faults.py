@@ -47,7 +47,7 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
-    from exo_rmrctc.nodes.estop import ESTOP_QOS
+    from exo_rmrctc.ros.estop import ESTOP_QOS
     if lockstep:
         config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
                                         'plant_simulator': {'duration_s': 6.0}})
@@ -182,7 +182,7 @@ def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env
     # dropped before it reaches any computation, so the run equals the offline simulator
     # as it does without the flood. The container without its bus: with it, a topic the
     # container publishes itself is taken from the bus, and the flood's would not be heard
-    # (nodes/local_bus.py). The flood lasts 0.6 s of wall time after the first state, at
+    # (ros/local_bus.py). The flood lasts 0.6 s of wall time after the first state, at
     # 4000 messages/s at most: 2400 messages, of which about 760 on the busiest topic
     # (/joint_states takes 6 of the 19 kinds). That is fewer than the 1000 a subscription
     # keeps, so however far behind a slow host leaves a node, no message is overwritten in

@@ -15,51 +15,26 @@ waits on them and calls each callback with the taken message, in arrival order p
 Services, parameters, timers and the e-stop stay with the node's executor. Every hot input
 is taken as serialized bytes: the nodes decode them with numpy (io/cdr.py), with no message
 object built. In a container, a topic its own nodes publish comes from the process's bus
-(nodes/local_bus.py) instead of DDS: the thread wakes on the bus's guard condition.
+(ros/local_bus.py) instead of DDS: the thread wakes on the bus's guard condition.
 """
-import contextlib
 import sys
 import threading
 import time
 
 from rclpy.guard_condition import GuardCondition
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.type_support import check_is_valid_msg_type
 
 from exo_rmrctc.io import topics
-from exo_rmrctc.nodes import local_bus
-from exo_rmrctc.nodes.scheduling import name_os_thread
-from exo_rmrctc.nodes.scheduling import set_realtime_priority
+from exo_rmrctc.ros import local_bus
+from exo_rmrctc.ros.rclpy_private import RawSubscription
+from exo_rmrctc.ros.rclpy_private import WaitSet
+from exo_rmrctc.ros.scheduling import name_os_thread
+from exo_rmrctc.ros.scheduling import set_realtime_priority
 
 # per wake-up and topic: a flood on one topic cannot starve the others (a batching thread
 # takes a whole batch: at 1 kHz, a second's worth is the writers' history)
 MAX_TAKES = 50
 MAX_BATCH_TAKES = 1000
 WAIT_NS = 100_000_000     # wake at least this often to notice a shut-down context
-
-
-class RawSubscription:
-    """A subscription on `node`'s own handle that no executor sees, taking serialized bytes.
-
-    The node's graph entry, name and remappings are those of create_subscription. take()
-    returns (bytes, message info) or None without waiting: what a deadline loop needs to
-    collect the commands that arrived since its last cycle, with no thread woken for them.
-    """
-
-    def __init__(self, node, msg_type, topic, qos):
-        check_is_valid_msg_type(msg_type)      # loads the type support, as create_subscription
-        with node.handle:                      # rcl applies the node's remappings
-            self.handle = _rclpy.Subscription(node.handle, msg_type, topic,
-                                              qos.get_c_qos_profile())
-        self.msg_type = msg_type
-        self.topic = topic
-        self.depth = qos.depth
-
-    def take(self):
-        return self.handle.take_message(self.msg_type, True)
-
-    def destroy(self):
-        self.handle.destroy_when_not_in_use()
 
 
 def subscribe_raw(node, msg_type, topic, qos):
@@ -186,23 +161,13 @@ class InputThread:
         if self.batch_s and len(dds) < len(subs):      # bus deliveries do not wake it
             wait_ns = min(wait_ns, int(self.batch_s * 1e9))
         next_tick = time.monotonic()
-        with contextlib.ExitStack() as in_use:     # no handle is destroyed while we wait on it
-            for sub in dds:
-                in_use.enter_context(sub.handle)
-            in_use.enter_context(self._wake.handle)
-            in_use.enter_context(context.handle)
-            wait_set = _rclpy.WaitSet(len(dds), 1, 0, 0, 0, 0, context.handle)
+        with WaitSet(dds, [self._wake], context) as wait_set:
             while not self._stop.is_set() and context.ok():
                 try:
-                    wait_set.clear_entities()
-                    for sub in dds:
-                        wait_set.add_subscription(sub.handle)
-                    wait_set.add_guard_condition(self._wake.handle)
                     # what a round left on the bus (MAX_TAKES) is taken at once
-                    wait_set.wait(0 if any(sub.queue for sub in local) else wait_ns)
-                    ready = wait_set.get_ready_entities('subscription')
+                    ready = wait_set.wait(0 if any(sub.queue for sub in local) else wait_ns)
                     for sub, callback, info, on_bus in subs:
-                        if sub.queue if on_bus else sub.handle.pointer in ready:
+                        if sub.queue if on_bus else any(sub is r for r in ready):
                             self._take(sub, callback, info)
                     if self.after_round is not None:
                         self.after_round()

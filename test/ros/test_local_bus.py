@@ -1,10 +1,10 @@
-"""The container's bus (nodes/local_bus.py): delivery, loss accounting, outside publishers,
+"""The container's bus (ros/local_bus.py): delivery, loss accounting, outside publishers,
 and, through rclpy, the graph entries and the DDS copy for outside subscribers."""
 import time
 
 import pytest
 
-from exo_rmrctc.nodes.local_bus import LocalBus
+from exo_rmrctc.ros.local_bus import LocalBus
 from exo_rmrctc.nodes.recorder import TopicCount
 
 
@@ -64,9 +64,9 @@ def test_in_a_container_the_bus_carries_the_topic_and_dds_only_outside(ros_env):
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.topics import JOINT_STATES
     from exo_rmrctc.io.topics import qos_profile
-    from exo_rmrctc.nodes import local_bus
-    from exo_rmrctc.nodes.input_thread import InputThread
-    from exo_rmrctc.nodes.input_thread import RawSubscription
+    from exo_rmrctc.ros import local_bus
+    from exo_rmrctc.ros.input_thread import InputThread
+    from exo_rmrctc.ros.rclpy_private import RawSubscription
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     local_bus.install(['/joint_states'])
@@ -137,8 +137,8 @@ def test_a_publisher_goes_quiet_on_dds_once_the_context_has_shut_down(ros_env, o
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.topics import JOINT_STATES
     from exo_rmrctc.io.topics import qos_profile
-    from exo_rmrctc.nodes import local_bus
-    from exo_rmrctc.nodes.input_thread import RawSubscription
+    from exo_rmrctc.ros import local_bus
+    from exo_rmrctc.ros.rclpy_private import RawSubscription
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     if on_bus:
@@ -183,8 +183,8 @@ def test_a_name_remapped_off_the_contract_goes_through_dds(ros_env, remapped):
 
     from exo_rmrctc.io.topics import JOINT_STATES
     from exo_rmrctc.io.topics import qos_profile
-    from exo_rmrctc.nodes import local_bus
-    from exo_rmrctc.nodes.input_thread import subscribe_raw
+    from exo_rmrctc.ros import local_bus
+    from exo_rmrctc.ros.input_thread import subscribe_raw
     QOS = qos_profile(JOINT_STATES)
     rclpy.init(args=['x', '--ros-args', '-r', '/joint_states:=/other/joint_states']
                if remapped else None)

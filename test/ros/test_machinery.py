@@ -1,50 +1,15 @@
-"""The nodes' shared machinery: loop statistics, the warning throttle, the input thread,
-the container's close order and its start-up's SIGINT."""
+"""The nodes' shared machinery: the warning throttle, the input thread, the container's close
+order and its start-up's SIGINT, the player's restamping."""
 import time
 
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.timing import Histogram
-from exo_rmrctc.core.timing import PeriodStats
 from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import qos_profile
-from exo_rmrctc.nodes.diagnostics import WarningThrottle
+from exo_rmrctc.ros.diagnostics import WarningThrottle
 
 QOS = qos_profile(JOINT_STATES)
-
-
-def test_histogram_percentiles_bound_the_exact_ones_within_a_bin(rng):
-    h = Histogram(resolution=1e-5, limit=0.05)
-    x = np.concatenate([rng.gamma(20.0, 5e-5, 20000), [0.0, 0.12]])   # one beyond the limit
-    for v in x:
-        h.add(float(v))
-    for q in (1, 50, 90, 99, 99.9):
-        exact = np.percentile(x, q)
-        assert exact - 1e-12 <= h.percentile(q) <= exact + 1e-5 + 1e-12, q
-    assert h.max == pytest.approx(0.12)
-    assert h.percentile(100) == pytest.approx(0.12)
-    assert h.total / h.n == pytest.approx(np.mean(x))
-    assert h.fraction_below(1e-3) == pytest.approx(np.mean(x < 1e-3), abs=1e-4)
-    assert np.isnan(Histogram().percentile(50))
-
-
-def test_period_stats_rate_lateness_and_overruns():
-    s = PeriodStats(1e-3)
-    t = 0.0
-    for k in range(1000):
-        deadline = k * 1e-3
-        late = 0.8e-3 if k % 100 == 0 else 0.05e-3      # 10 cycles more than half late
-        start = deadline + late
-        s.record(start, deadline, start + (1.5e-3 if k == 500 else 0.2e-3))
-        t = start
-    out = s.summary()
-    assert out['cycles'] == 1000
-    assert out['rate_hz'] == pytest.approx(999 / (t - 0.8e-3), rel=1e-9)
-    assert out['on_time_fraction'] == pytest.approx(0.99)
-    assert out['overruns'] == 1
-    assert out['period_max_ms'] == pytest.approx(1.75)
-    assert out['period_p50_ms'] == pytest.approx(1.0, abs=0.011)   # within one 10 us bin
 
 
 def test_warning_throttle_prints_each_key_once_per_period(monkeypatch):
@@ -70,7 +35,7 @@ def test_a_container_closes_the_plant_first_then_the_rest_in_reverse_of_their_st
     # closes one node after another more slowly than the watchdogs wait
     from exo_rmrctc.graph.launcher import GRAPH_NODES
     from exo_rmrctc.nodes.container import node_class
-    from exo_rmrctc.nodes.run import close_order
+    from exo_rmrctc.ros.run import close_order
     started = [node_class(name) for name in GRAPH_NODES]
     assert [c.__name__ for c in close_order(started)] == [
         'PlantSimulator', 'TrajectoryPublisher', 'ModelNode', 'JointControllerNode',
@@ -81,7 +46,7 @@ def test_a_sigint_that_start_up_drops_is_raised_once_the_nodes_are_built():
     import os
     import signal
 
-    from exo_rmrctc.nodes.run import StartupInterrupts
+    from exo_rmrctc.ros.run import StartupInterrupts
     before = signal.getsignal(signal.SIGINT)
     interrupts = StartupInterrupts()
     try:
@@ -110,7 +75,7 @@ def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ro
     from std_msgs.msg import String
 
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.nodes.input_thread import InputThread
+    from exo_rmrctc.ros.input_thread import InputThread
     rclpy.init()
     try:
         sender = rclpy.create_node('input_thread_sender')
@@ -166,7 +131,7 @@ def test_a_lagging_input_thread_hands_its_queued_messages_over_at_a_close_after_
     from std_msgs.msg import Float64MultiArray
 
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.nodes.input_thread import InputThread
+    from exo_rmrctc.ros.input_thread import InputThread
     rclpy.init()
     try:
         sender = rclpy.create_node('input_thread_sender')

@@ -8,7 +8,7 @@ from diagnostic_msgs.msg import KeyValue
 
 from exo_rmrctc.io.topics import DIAGNOSTICS
 from exo_rmrctc.io.topics import qos_profile
-from exo_rmrctc.nodes import local_bus
+from exo_rmrctc.ros import local_bus
 
 __all__ = ['Diagnostics', 'WarningThrottle']
 

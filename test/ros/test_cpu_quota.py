@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from exo_rmrctc.nodes.cpu_quota import cpu_quota
+from exo_rmrctc.ros.cpu_quota import cpu_quota
 
 
 def _write(path, text):
@@ -59,7 +59,7 @@ def test_nothing_to_read_is_no_limit(tmp_path):
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='needs two CPUs to pin to one')
 def test_fit_to_quota_pins_the_process_to_whole_cpus_of_its_quota():
-    code = ('import os; from exo_rmrctc.nodes.cpu_quota import fit_to_quota; '
+    code = ('import os; from exo_rmrctc.ros.cpu_quota import fit_to_quota; '
             'before = sorted(os.sched_getaffinity(0)); '
             'print(fit_to_quota(99.0)); print(fit_to_quota(1.7)); '
             'print(sorted(os.sched_getaffinity(0)) == before[:1])')

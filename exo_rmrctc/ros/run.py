@@ -9,8 +9,8 @@ import rclpy.executors
 import rclpy.logging
 from rclpy.executors import ExternalShutdownException
 
-from exo_rmrctc.nodes import local_bus
-from exo_rmrctc.nodes.cpu_quota import fit_to_quota
+from exo_rmrctc.ros import local_bus
+from exo_rmrctc.ros.cpu_quota import fit_to_quota
 
 __all__ = ['run_node', 'run_nodes', 'close_order', 'StartupInterrupts']
 

@@ -21,7 +21,7 @@ import collections
 import threading
 import time
 
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from exo_rmrctc.ros.rclpy_private import RCLError
 
 __all__ = ['LocalBus', 'LocalSubscription', 'BusPublisher', 'current', 'install', 'uninstall']
 
@@ -168,7 +168,7 @@ class BusPublisher:
             self._counted = now
             try:
                 self.outside = self.dds.get_subscription_count()
-            except _rclpy.RCLError as exc:
+            except RCLError as exc:
                 self._shut_down(exc)
         if self.outside:
             self._publish_dds(data)
@@ -176,7 +176,7 @@ class BusPublisher:
     def _publish_dds(self, data):
         try:
             self.dds.publish(data)
-        except _rclpy.RCLError as exc:
+        except RCLError as exc:
             self._shut_down(exc)
 
     def _shut_down(self, exc):
