@@ -37,8 +37,8 @@ import numpy as np
 from bench_floor import loops_at_rate
 
 from exo_rmrctc.analysis.report import last_diagnostics
-from exo_rmrctc.config import packaged
 from exo_rmrctc.config import load_setup
+from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import COMPOSED

@@ -25,7 +25,7 @@ def publisher(domain, stop):
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.io.topics import JOINT_STATES
-    from exo_rmrctc.io.topics import qos_profile
+    from exo_rmrctc.ros.qos import qos_profile
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     node = rclpy.create_node('bench_inputs_publisher')
@@ -51,8 +51,8 @@ def subscriber(domain, mode, seconds, out):
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.io.topics import JOINT_STATES
-    from exo_rmrctc.io.topics import qos_profile
     from exo_rmrctc.ros.input_thread import InputThread
+    from exo_rmrctc.ros.qos import qos_profile
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
     node = rclpy.create_node('bench_inputs_subscriber')

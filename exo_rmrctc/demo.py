@@ -11,8 +11,8 @@ import os
 import pathlib
 import sys
 
-from exo_rmrctc.config import packaged
 from exo_rmrctc.cli import main as cli_main
+from exo_rmrctc.config import packaged
 
 
 def main(argv=None):

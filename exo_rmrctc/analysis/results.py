@@ -14,8 +14,8 @@ import yaml
 
 from exo_rmrctc.analysis import robustness
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
-from exo_rmrctc.config import packaged
 from exo_rmrctc.config import load_setup
+from exo_rmrctc.config import packaged
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate

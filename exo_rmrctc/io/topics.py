@@ -7,12 +7,11 @@ time stamp (s, the publisher's clock) in ``data[0]`` and declare ``layout.data_o
 """
 from dataclasses import dataclass
 
-__all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'qos_profile', 'REFERENCE_FIELDS',
-           'MODEL_FIELDS', 'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE',
-           'MODEL_STATE', 'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
-           'DIAGNOSTICS_DEPTH', 'layout', 'estop_any_publisher_profile', 'ROBOT_DESCRIPTION',
-           'TF', 'TF_STATIC', 'TF_RATE_HZ', 'BAG_ONLY', 'LATCHED', 'offered_qos_yaml',
-           'RECORDER_DEPTH', 'recorder_profile', 'depth', 'graph_entry_profile']
+__all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'REFERENCE_FIELDS', 'MODEL_FIELDS',
+           'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE',
+           'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
+           'DIAGNOSTICS_DEPTH', 'layout', 'ROBOT_DESCRIPTION', 'TF', 'TF_STATIC', 'TF_RATE_HZ',
+           'BAG_ONLY', 'LATCHED', 'offered_qos_yaml', 'RECORDER_DEPTH', 'depth']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -146,58 +145,3 @@ def depth(name):
 def offered_qos_yaml(name):
     """The offered_qos_profiles text of a topic of the contract, as a bag records it."""
     return qos_yaml(depth=depth(name), durability=1 if name in LATCHED else 2)
-
-
-def qos_profile(name):
-    """The rclpy QoSProfile of a contract topic (rclpy imported here only: the offline tools
-    read this table without ROS)."""
-    from rclpy.qos import DurabilityPolicy
-    from rclpy.qos import HistoryPolicy
-    from rclpy.qos import QoSProfile
-    from rclpy.qos import ReliabilityPolicy
-    if name in LATCHED:
-        # latched, so a node that starts (or restarts) after the stop was pressed, or after
-        # the description was published, sees it
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth(name),
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth(name),
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-def recorder_profile(name):
-    """The recorder's subscription QoS for a contract topic: the topic's own, RECORDER_DEPTH
-    deep unless latched; the e-stop's matches a publisher of any QoS."""
-    if name == ESTOP:
-        return estop_any_publisher_profile()
-    qos = qos_profile(name)
-    if name not in LATCHED:
-        qos.depth = RECORDER_DEPTH
-    return qos
-
-
-def graph_entry_profile(name):
-    """The QoS of a container node's DDS subscription to a topic it takes from the container's
-    bus (ros/local_bus.py): the topic's own, but transient local, which no publisher of the
-    graph offers. It puts the subscription in the ROS graph, as `ros2 topic info` and the
-    launcher see it, without DDS delivering the container's own messages to it a second
-    time."""
-    from rclpy.qos import DurabilityPolicy
-    qos = qos_profile(name)
-    qos.depth = 1
-    qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
-    return qos
-
-
-def estop_any_publisher_profile():
-    """The e-stop subscription that matches a publisher of any QoS: best effort and volatile
-    ask the least of a writer (a dashboard's, `ros2 topic pub`'s). The nodes take it beside
-    the latched one, which a stop pressed before they started reaches."""
-    from rclpy.qos import DurabilityPolicy
-    from rclpy.qos import HistoryPolicy
-    from rclpy.qos import QoSProfile
-    from rclpy.qos import ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)

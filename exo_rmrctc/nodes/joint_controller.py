@@ -34,6 +34,7 @@ from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import config_for
 from exo_rmrctc.ros.parameters import declare_parameters
 from exo_rmrctc.ros.parameters import gain_callbacks
+from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
 
@@ -54,7 +55,7 @@ class JointControllerNode(Node):
         self.warn = WarningThrottle(self)
         self.faults = 0               # the loop's following-error faults already logged
         self.unanswered = 0           # and its lockstep states dropped (no_model_tick)
-        qos = topics.qos_profile(topics.COMMANDS)
+        qos = qos_profile(topics.COMMANDS)
         self.pub = BusPublisher(self, Float64MultiArray, topics.COMMANDS, qos)
         self.restart_pub = BusPublisher(self, Float64MultiArray, topics.MODEL_RESTART, qos)
         # in a container with the plant and the model node, each state is answered in the

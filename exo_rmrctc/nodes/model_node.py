@@ -31,6 +31,7 @@ from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import config_for
 from exo_rmrctc.ros.parameters import declare_parameters
 from exo_rmrctc.ros.parameters import gain_callbacks
+from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
 # Loop 1 feeds the 1 kHz loop: its thread runs just below it, so that its ticks are not
@@ -53,7 +54,7 @@ class ModelNode(Node):
                                             1)
         self.warn = WarningThrottle(self)
         self.holding = False
-        qos = topics.qos_profile(topics.MODEL_STATE)
+        qos = qos_profile(topics.MODEL_STATE)
         self.pub = BusPublisher(self, Float64MultiArray, topics.MODEL_STATE, qos)
         priority = max(0, p['realtime_priority'] - PRIORITY_BELOW) \
             if p['realtime_priority'] else 0

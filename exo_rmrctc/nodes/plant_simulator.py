@@ -36,6 +36,7 @@ from exo_rmrctc.ros.input_thread import subscribe_raw
 from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import config_for
 from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 from exo_rmrctc.ros.scheduling import DeadlineLoop
 
@@ -64,7 +65,7 @@ class PlantSimulator(Node):
         self.warn = WarningThrottle(self)
         self.estop_step = None       # lockstep: the step at which the e-stop arrived
         self.safe_mode = self.loop.mode
-        qos = topics.qos_profile(topics.JOINT_STATES)
+        qos = qos_profile(topics.JOINT_STATES)
         self.state_pub = BusPublisher(self, JointState, topics.JOINT_STATES, qos)
         self.friction_pub = BusPublisher(self, Float64MultiArray, topics.FRICTION, qos)
         self.clock_pub = BusPublisher(self, Clock, topics.CLOCK, qos) \
@@ -72,7 +73,7 @@ class PlantSimulator(Node):
         # the leg's URDF, latched, as robot_state_publisher offers it: viewers and the
         # recorder's /tf take it from here
         self.description_pub = self.create_publisher(
-            String, topics.ROBOT_DESCRIPTION, topics.qos_profile(topics.ROBOT_DESCRIPTION))
+            String, topics.ROBOT_DESCRIPTION, qos_profile(topics.ROBOT_DESCRIPTION))
         self.description_pub.publish(cdr.encode_string(plant_description(setup)))
         self.create_service(Trigger, '~/start', self.on_start)
         estop_interface(self, self.loop.estop, on_engage=self.on_estop)

@@ -13,10 +13,10 @@ from rclpy.node import Node
 
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.topics import qos_profile
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.messages import message_class
 from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
 

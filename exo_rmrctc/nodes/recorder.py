@@ -23,6 +23,7 @@ from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.input_thread import InputThread
 from exo_rmrctc.ros.messages import message_class
 from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.qos import recorder_profile
 from exo_rmrctc.ros.run import run_node
 
 
@@ -80,7 +81,7 @@ class Recorder(Node):
             self.bag.add_topic(topic, known[topic], contract.offered_qos_yaml(topic))
             self.inputs.add(message_class(known[topic]), topic,
                             lambda data, info, t=topic: self.on_message(t, data, info),
-                            contract.recorder_profile(topic),
+                            recorder_profile(topic),
                             info=True)
         Diagnostics(self, self.diagnostics)
         self.inputs.start()

@@ -21,6 +21,7 @@ from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.input_thread import InputThread
 from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 from exo_rmrctc.ros.scheduling import DeadlineLoop
 
@@ -40,7 +41,7 @@ class TrajectoryPublisher(Node):
         self.started = threading.Event()
         self.start_ns = None
         self.published = 0
-        qos = topics.qos_profile(topics.REFERENCE)
+        qos = qos_profile(topics.REFERENCE)
         self.pub = BusPublisher(self, Float64MultiArray, topics.REFERENCE, qos)
         self.create_service(Trigger, '~/start', self.on_start)
         self.loop = self.inputs = None

@@ -7,8 +7,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 
 from exo_rmrctc.io.topics import DIAGNOSTICS
-from exo_rmrctc.io.topics import qos_profile
 from exo_rmrctc.ros import local_bus
+from exo_rmrctc.ros.qos import qos_profile
 
 __all__ = ['Diagnostics', 'WarningThrottle']
 

@@ -2,8 +2,8 @@
 from rclpy.event_handler import SubscriptionEventCallbacks
 
 from exo_rmrctc.io.topics import ESTOP
-from exo_rmrctc.io.topics import estop_any_publisher_profile
-from exo_rmrctc.io.topics import qos_profile
+from exo_rmrctc.ros.qos import estop_any_publisher_profile
+from exo_rmrctc.ros.qos import qos_profile
 
 __all__ = ['ESTOP_QOS', 'estop_interface']
 

@@ -23,8 +23,8 @@ import time
 
 from rclpy.guard_condition import GuardCondition
 
-from exo_rmrctc.io import topics
 from exo_rmrctc.ros import local_bus
+from exo_rmrctc.ros.qos import graph_entry_profile
 from exo_rmrctc.ros.rclpy_private import RawSubscription
 from exo_rmrctc.ros.rclpy_private import WaitSet
 from exo_rmrctc.ros.scheduling import name_os_thread
@@ -45,7 +45,7 @@ def subscribe_raw(node, msg_type, topic, qos):
     bus = local_bus.current()
     resolved = node.resolve_topic_name(topic)
     if bus is not None and bus.serves(resolved):
-        entry = RawSubscription(node, msg_type, topic, topics.graph_entry_profile(resolved))
+        entry = RawSubscription(node, msg_type, topic, graph_entry_profile(resolved))
         return bus.subscribe(resolved, qos.depth, graph_entry=entry)
     return RawSubscription(node, msg_type, topic, qos)
 

@@ -3,11 +3,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from exo_rmrctc.core.anthropometry import Subject
+from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.kinematics import GRAVITY
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.kinematics import position_limits
-from exo_rmrctc.core.anthropometry import Subject
-from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.urdf import BASE_TO_PELVIS_RPY
 from exo_rmrctc.core.urdf import LINK_NAMES
 from poses import random_pose

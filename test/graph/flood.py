@@ -15,7 +15,7 @@ from std_msgs.msg import Float64MultiArray
 
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.io.topics import JOINT_STATES
-from exo_rmrctc.io.topics import qos_profile
+from exo_rmrctc.ros.qos import qos_profile
 
 QOS = qos_profile(JOINT_STATES)
 

@@ -104,7 +104,7 @@ def test_a_latched_estop_reaches_a_node_started_after_it(tmp_path, ros_env, proc
     from std_msgs.msg import Bool
 
     from exo_rmrctc.io.topics import ESTOP
-    from exo_rmrctc.io.topics import qos_profile
+    from exo_rmrctc.ros.qos import qos_profile
     pub = watcher.node.create_publisher(Bool, ESTOP, qos_profile(ESTOP))   # as `estop on`
     pub.publish(Bool(data=True))
     processes(node_command('plant_simulator', '--params-file', str(_params(tmp_path))),

@@ -53,7 +53,7 @@ def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_no
     from std_msgs.msg import Float64MultiArray
 
     from exo_rmrctc.io.topics import JOINT_STATES
-    from exo_rmrctc.io.topics import qos_profile
+    from exo_rmrctc.ros.qos import qos_profile
     QOS = qos_profile(JOINT_STATES)
     setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
     recorded = simulate(setup, 'rmrctc', duration=1.0)

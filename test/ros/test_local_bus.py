@@ -4,8 +4,8 @@ import time
 
 import pytest
 
-from exo_rmrctc.ros.local_bus import LocalBus
 from exo_rmrctc.nodes.recorder import TopicCount
+from exo_rmrctc.ros.local_bus import LocalBus
 
 
 def test_the_bus_delivers_in_order_numbered_and_only_on_its_topics():
@@ -63,9 +63,9 @@ def test_in_a_container_the_bus_carries_the_topic_and_dds_only_outside(ros_env):
 
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.topics import JOINT_STATES
-    from exo_rmrctc.io.topics import qos_profile
     from exo_rmrctc.ros import local_bus
     from exo_rmrctc.ros.input_thread import InputThread
+    from exo_rmrctc.ros.qos import qos_profile
     from exo_rmrctc.ros.rclpy_private import RawSubscription
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
@@ -136,8 +136,8 @@ def test_a_publisher_goes_quiet_on_dds_once_the_context_has_shut_down(ros_env, o
 
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.topics import JOINT_STATES
-    from exo_rmrctc.io.topics import qos_profile
     from exo_rmrctc.ros import local_bus
+    from exo_rmrctc.ros.qos import qos_profile
     from exo_rmrctc.ros.rclpy_private import RawSubscription
     QOS = qos_profile(JOINT_STATES)
     rclpy.init()
@@ -182,9 +182,9 @@ def test_a_name_remapped_off_the_contract_goes_through_dds(ros_env, remapped):
     from sensor_msgs.msg import JointState
 
     from exo_rmrctc.io.topics import JOINT_STATES
-    from exo_rmrctc.io.topics import qos_profile
     from exo_rmrctc.ros import local_bus
     from exo_rmrctc.ros.input_thread import subscribe_raw
+    from exo_rmrctc.ros.qos import qos_profile
     QOS = qos_profile(JOINT_STATES)
     rclpy.init(args=['x', '--ros-args', '-r', '/joint_states:=/other/joint_states']
                if remapped else None)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.io.topics import JOINT_STATES
-from exo_rmrctc.io.topics import qos_profile
 from exo_rmrctc.ros.diagnostics import WarningThrottle
+from exo_rmrctc.ros.qos import qos_profile
 
 QOS = qos_profile(JOINT_STATES)
 
