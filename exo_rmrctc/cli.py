@@ -321,15 +321,15 @@ def cmd_run(args):
 
     from exo_rmrctc.analysis.report import report
     from exo_rmrctc.graph.launcher import COMPOSED
-    from exo_rmrctc.graph.launcher import GRAPH_NODES
     from exo_rmrctc.graph.launcher import local_groups
     from exo_rmrctc.graph.launcher import run_graph
     from exo_rmrctc.graph.launcher import SEPARATE
+    from exo_rmrctc.io.graph import graph_names
     remote = tuple(n for n in (args.remote or '').split(',') if n)
-    unknown = [n for n in remote if n not in GRAPH_NODES]
-    if unknown or len(set(remote)) != len(remote) or len(remote) == len(GRAPH_NODES):
-        raise SystemExit(f'error: --remote must name some of {", ".join(GRAPH_NODES)}, each '
-                         f'once, not all (remote: {args.remote})')
+    unknown = [n for n in remote if n not in graph_names()]
+    if unknown or len(set(remote)) != len(remote) or len(remote) == len(graph_names()):
+        raise SystemExit(f'error: --remote must name some of {", ".join(graph_names())}, '
+                         f'each once, not all (remote: {args.remote})')
     config, duration = _graph_config(args)
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
     bag, info = run_graph(config, out, args.bag, duration, lockstep=args.sim_time,
@@ -403,6 +403,7 @@ def cmd_estop(args):
 
     from exo_rmrctc.graph.launcher import ros_environment
     from exo_rmrctc.io import topics
+    from exo_rmrctc.io.graph import offering
     from exo_rmrctc.ros.estop import ESTOP_QOS
     env = ros_environment(args.domain_id)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
@@ -422,8 +423,8 @@ def cmd_estop(args):
             while time.monotonic() < end:
                 rclpy.spin_once(node, timeout_sec=0.05)
         else:
-            for name in ('plant_simulator', 'joint_controller'):
-                client = node.create_client(Trigger, f'/{name}/reset_estop')
+            for name in offering(topics.RESET_ESTOP):
+                client = node.create_client(Trigger, f'/{name}/{topics.RESET_ESTOP}')
                 if not client.wait_for_service(timeout_sec=args.wait):
                     print(f'{name}: no ~/reset_estop service')
                     code = 1

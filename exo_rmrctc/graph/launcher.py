@@ -1,12 +1,12 @@
 """`exo-rmrctc run`: the node graph, as `ros2 launch` would start it.
 
-Starts recorder, plant_simulator, joint_controller, model_node and trajectory_publisher with
-one parameter file, in processes grouped as asked: by default all of them in one container
-process (nodes/container.py, docs/graph.md says why), or each in its own. It waits until
-every topic has its publishers and subscribers, starts the plant and the trajectory (their
-~/start services), runs for the duration (wall time, or sim time in lockstep), stops every
-process (SIGINT, then SIGKILL after a grace period, also on Ctrl-C or failure) and reports
-from the bag. Discovery stays on this host unless asked.
+Starts the nodes of io.graph.GRAPH with one parameter file, in processes grouped as asked:
+by default all of them in one container process (nodes/container.py, docs/graph.md says
+why), or each in its own. It waits until every topic has its publishers and subscribers,
+starts the plant and the trajectory (their ~/start services), runs for the duration (wall
+time, or sim time in lockstep), stops every process (SIGINT, then SIGKILL after a grace
+period, also on Ctrl-C or failure) and reports from the bag. Discovery stays on this host
+unless asked.
 """
 from dataclasses import dataclass
 from dataclasses import field
@@ -17,16 +17,11 @@ import subprocess
 import sys
 import time
 
+from exo_rmrctc.io import graph as table
 from exo_rmrctc.io import topics
 
-GRAPH_NODES = ('recorder', 'plant_simulator', 'joint_controller', 'model_node',
-               'trajectory_publisher')
-COMPOSED = (GRAPH_NODES,)                      # the default: one container process
-SEPARATE = tuple((name,) for name in GRAPH_NODES)
-# topic -> (publishers, subscribers) a connected graph has (the recorder subscribes to all)
-EXPECTED = {topics.JOINT_STATES: (1, 2), topics.COMMANDS: (1, 2), topics.REFERENCE: (1, 2),
-            topics.MODEL_STATE: (1, 2), topics.FRICTION: (1, 1)}
-START_SERVICES = ('/plant_simulator/start', '/trajectory_publisher/start')
+COMPOSED = (table.graph_names(),)              # the default: one container process
+SEPARATE = tuple((name,) for name in table.graph_names())
 # The graph shows an endpoint before every DDS writer has matched it across processes; within
 # one process the match is immediate. With nodes on another host, the announcements a
 # participant sends as it starts are lost when the other host's is not up yet, and the other
@@ -138,13 +133,15 @@ class Graph:
         return {p.name: p.cpu_s() for p in self.processes}
 
     def stop(self, grace=5.0):
-        """SIGINT the plant's process first (no uncontrolled leg left in the bag), then the
-        others but the recorder's, then the recorder's; SIGKILL what remains."""
+        """SIGINT the processes of the nodes that close first (the plant: no uncontrolled
+        leg left in the bag), then the others but the recorder's, then the recorder's;
+        SIGKILL what remains."""
         codes = {}
-        plant = [p for p in self.processes if 'plant_simulator' in p.nodes]
-        last = [p for p in self.processes if 'recorder' in p.nodes and p not in plant]
-        middle = [p for p in self.processes if p not in plant and p not in last]
-        for group in (plant, middle, last):
+        first = [p for p in self.processes
+                 if any(table.node(n).closes_first for n in p.nodes)]
+        last = [p for p in self.processes if 'recorder' in p.nodes and p not in first]
+        middle = [p for p in self.processes if p not in first and p not in last]
+        for group in (first, middle, last):
             for p in group:
                 if p.popen.poll() is None:
                     _signal(p.popen, signal.SIGINT)
@@ -169,9 +166,7 @@ def _signal(popen, sig):
 def wait_connected(node, graph, timeout, lockstep):
     """Block until every expected endpoint and start service exists; raise naming the gap."""
     import rclpy
-    expected = dict(EXPECTED)
-    if lockstep:
-        expected[topics.CLOCK] = (1, 2)
+    expected = table.expected_endpoints(lambda topic: lockstep or topic != topics.CLOCK)
     deadline = time.monotonic() + timeout
     missing = []
     while time.monotonic() < deadline:
@@ -183,7 +178,7 @@ def wait_connected(node, graph, timeout, lockstep):
                 missing.append(f'{topic} ({node.count_publishers(topic)} publishers, '
                                f'{node.count_subscribers(topic)} subscribers)')
         services = {name for name, _types in node.get_service_names_and_types()}
-        missing += [s for s in START_SERVICES if s not in services]
+        missing += [s for s in table.start_services() if s not in services]
         if not missing:
             return
     raise TimeoutError(f'graph not connected after {timeout:g} s: {", ".join(missing)}')
@@ -235,105 +230,153 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     what it does lands at the same point of the run at any host speed (fault injection in
     the tests). Its first call comes once the graph is connected, before the plant starts
     (elapsed 0): endpoints it creates then can match the graph's while the graph settles."""
-    import rclpy
-    from rclpy.qos import QoSProfile
-    from rclpy.qos import ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-
-    from exo_rmrctc.io import cdr
-    from exo_rmrctc.ros.rclpy_private import RawSubscription
-    called = time.monotonic()
-    groups = tuple(tuple(g) for g in groups)
-    remote = tuple(remote)
-    names = sorted([n for g in groups for n in g] + list(remote))
-    if names != sorted(GRAPH_NODES):
-        raise ValueError(f'groups and remote must hold every graph node once (groups: '
-                         f'{groups}, remote: {remote})')
-    out = pathlib.Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    bag = pathlib.Path(bag)
-    if bag.exists():
-        bag.unlink()
-    params = out / 'params.yaml'
-    params.write_text(config.to_yaml())
-    # The recorder's per-run parameters, in a section of their own: a `-p` would reach every
-    # node of a container. Always an explicit priority: the parameter file's "/**"
-    # realtime_priority (for the control loops) would otherwise reach it too.
-    per_run = out / 'recorder.yaml'
-    per_run.write_text(f'recorder:\n  ros__parameters:\n    path: "{bag}"\n'
-                       f'    realtime_priority: 0\n    sim_time: {str(lockstep).lower()}\n')
-    env = ros_environment(domain_id, discovery_range)
-    graph = Graph([params, per_run], out / 'logs', env, bus)
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
-    rclpy.init(args=None)
-    node = rclpy.create_node('exo_rmrctc_launcher')
-    # sim time from the newest /clock, taken without an executor (it comes at 100 Hz of sim
-    # time, several hundred per wall second)
-    clock_in = RawSubscription(node, Clock, topics.CLOCK, QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)) if lockstep else None
-    sim_ns = 0
-    info = RunInfo({}, {}, {}, float('nan'), float('nan'))
+    run = GraphRun(config, out_dir, bag, lockstep, domain_id, discovery_range, groups, remote,
+                   bus, progress)
     try:
-        graph.start(groups)
-        progress(f'started {len(graph.processes)} processes for '
-                 f'{len(GRAPH_NODES) - len(remote)} nodes (domain {domain_id}, discovery '
-                 f'{discovery_range}); waiting for the graph'
-                 + (f' and the remote {", ".join(remote)}' if remote else ''))
-        wait_connected(node, graph, connect_timeout, lockstep)
+        run.start(connect_timeout, during)
+        run.run_for(duration, during)
+        run.measure()
+    finally:
+        run.stop()
+    return run.bag, run.info
+
+
+class GraphRun:
+    """One run of the graph in its phases: files and processes (start), the wait for the
+    graph and the start services (start), the run itself (run_for), the figures (measure)
+    and the stop (stop)."""
+
+    def __init__(self, config, out_dir, bag, lockstep, domain_id, discovery_range, groups,
+                 remote, bus, progress):
+        self.groups = tuple(tuple(g) for g in groups)
+        self.remote = tuple(remote)
+        names = sorted([n for g in self.groups for n in g] + list(self.remote))
+        if names != sorted(table.graph_names()):
+            raise ValueError(f'groups and remote must hold every graph node once (groups: '
+                             f'{self.groups}, remote: {self.remote})')
+        self.called = time.monotonic()
+        self.lockstep = lockstep
+        self.domain_id = domain_id
+        self.discovery_range = discovery_range
+        self.progress = progress
+        self.out = pathlib.Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.bag = pathlib.Path(bag)
+        if self.bag.exists():
+            self.bag.unlink()
+        env = ros_environment(domain_id, discovery_range)
+        self.graph = Graph(self._parameter_files(config), self.out / 'logs', env, bus)
+        os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID',
+                                               'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+        self.info = RunInfo({}, {}, {}, float('nan'), float('nan'))
+        self.node = self.clock_in = None
+        self.sim_ns = 0
+        self.cpu0 = {}
+        self.started_at = None
+
+    def _parameter_files(self, config):
+        params = self.out / 'params.yaml'
+        params.write_text(config.to_yaml())
+        # The recorder's per-run parameters, in a section of their own: a `-p` would reach
+        # every node of a container. Always an explicit priority: the parameter file's "/**"
+        # realtime_priority (for the control loops) would otherwise reach it too.
+        per_run = self.out / 'recorder.yaml'
+        per_run.write_text(f'recorder:\n  ros__parameters:\n    path: "{self.bag}"\n'
+                           f'    realtime_priority: 0\n'
+                           f'    sim_time: {str(self.lockstep).lower()}\n')
+        return [params, per_run]
+
+    def start(self, connect_timeout, during):
+        """Start the processes and the launcher's own node, wait for the graph, settle, and
+        call the start services: the plant's (the first controlled step), then the
+        trajectory's."""
+        import rclpy
+        from rclpy.qos import QoSProfile
+        from rclpy.qos import ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        from exo_rmrctc.ros.rclpy_private import RawSubscription
+        rclpy.init(args=None)
+        self.node = rclpy.create_node('exo_rmrctc_launcher')
+        # sim time from the newest /clock, taken without an executor (it comes at 100 Hz of
+        # sim time, several hundred per wall second)
+        if self.lockstep:
+            self.clock_in = RawSubscription(self.node, Clock, topics.CLOCK, QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.graph.start(self.groups)
+        local = len(table.graph_names()) - len(self.remote)
+        self.progress(f'started {len(self.graph.processes)} processes for {local} nodes '
+                      f'(domain {self.domain_id}, discovery {self.discovery_range}); waiting '
+                      'for the graph' + (f' and the remote {", ".join(self.remote)}'
+                                         if self.remote else ''))
+        wait_connected(self.node, self.graph, connect_timeout, self.lockstep)
         if during is not None:
-            during(graph, node, 0.0)
-        _spin_for(node, SETTLE_S['hosts' if remote else
-                                 'one process' if len(groups) == 1 else 'processes'])
-        call_start(node, START_SERVICES[0])
-        info.startup_s = time.monotonic() - called
-        cpu0 = graph.cpu()
+            during(self.graph, self.node, 0.0)
+        _spin_for(self.node, SETTLE_S['hosts' if self.remote else 'one process'
+                                      if len(self.groups) == 1 else 'processes'])
+        plant, trajectory = table.start_services()
+        call_start(self.node, plant)
+        self.info.startup_s = time.monotonic() - self.called
+        self.cpu0 = self.graph.cpu()
         # lockstep: sim time runs from the plant's start, so the wall time does too
-        start = time.monotonic()
+        self.started_at = time.monotonic()
         # Real time: the leg settles under its gravity feed-forward before the reference
         # moves, so that the trajectory's first acceleration step does not meet every node's
         # start-up. In lockstep the scenario runs on sim time from the plant's start, and a
         # wall-clock wait would only let a host-speed-dependent stretch of it pass unseen.
-        if not lockstep:
-            _spin_for(node, START_STAGGER_S)
-        call_start(node, START_SERVICES[1])
-        progress(f'graph connected and started ({info.startup_s:.1f} s to the first '
-                 f'controlled step); running {duration:g} s '
-                 f'({"sim time, lockstep" if lockstep else "real time"})')
-        if not lockstep:
-            start = time.monotonic()
-        moved_at, moved_ns = time.monotonic(), -1
+        if not self.lockstep:
+            _spin_for(self.node, START_STAGGER_S)
+        call_start(self.node, trajectory)
+        if not self.lockstep:
+            self.started_at = time.monotonic()
+
+    def elapsed(self):
+        """s since the start: of sim time in lockstep (the newest /clock), else wall time."""
+        if not self.lockstep:
+            return time.monotonic() - self.started_at
+        from exo_rmrctc.io import cdr
+        while (taken := self.clock_in.take()) is not None:
+            self.sim_ns = cdr.decode_clock(taken[0])
+        return self.sim_ns * 1e-9
+
+    def run_for(self, duration, during):
+        import rclpy
+        self.progress(f'graph connected and started ({self.info.startup_s:.1f} s to the '
+                      f'first controlled step); running {duration:g} s '
+                      f'({"sim time, lockstep" if self.lockstep else "real time"})')
+        moved_at, moved = time.monotonic(), -1.0
         while True:
+            elapsed = self.elapsed()
             if during is not None:                  # fault injection (tests)
-                during(graph, node, sim_ns * 1e-9 if lockstep else time.monotonic() - start)
-            graph.check_alive()
-            rclpy.spin_once(node, timeout_sec=0.01 if lockstep else 0.05)
-            if lockstep:
-                while (taken := clock_in.take()) is not None:
-                    sim_ns = cdr.decode_clock(taken[0])
-                if sim_ns >= duration * 1e9:
-                    break
-                if sim_ns != moved_ns:
-                    moved_at, moved_ns = time.monotonic(), sim_ns
-                elif time.monotonic() - moved_at > LOCKSTEP_STALL_S:
-                    raise RuntimeError(f'lockstep stalled: sim time has stood at '
-                                       f'{sim_ns * 1e-9:.3f} s for {LOCKSTEP_STALL_S:g} s')
-            elif time.monotonic() - start >= duration:
+                during(self.graph, self.node, elapsed)
+            self.graph.check_alive()
+            rclpy.spin_once(self.node, timeout_sec=0.01 if self.lockstep else 0.05)
+            if elapsed >= duration:
                 break
-        info.wall_s = time.monotonic() - start
-        progress(f'ran {duration:g} s in {info.wall_s:.2f} s wall '
-                 f'({duration / info.wall_s:.2f} simulated s per wall s)')
-        cpu1 = graph.cpu()
-        info.cpu_s = {k: cpu1[k] - cpu0[k] for k in cpu1
-                      if cpu1.get(k) is not None and cpu0.get(k) is not None}
-        _spin_for(node, DRAIN_S)              # let the last messages reach the recorder
-        info.memory = graph.memory()
-    finally:
-        info.codes = graph.stop()
-        if clock_in is not None:
-            clock_in.destroy()
-        node.destroy_node()
+            if elapsed != moved:
+                moved_at, moved = time.monotonic(), elapsed
+            elif time.monotonic() - moved_at > LOCKSTEP_STALL_S:
+                raise RuntimeError(f'lockstep stalled: sim time has stood at {elapsed:.3f} s '
+                                   f'for {LOCKSTEP_STALL_S:g} s')
+        self.info.wall_s = time.monotonic() - self.started_at
+        self.progress(f'ran {duration:g} s in {self.info.wall_s:.2f} s wall '
+                      f'({duration / self.info.wall_s:.2f} simulated s per wall s)')
+
+    def measure(self):
+        cpu1 = self.graph.cpu()
+        self.info.cpu_s = {k: cpu1[k] - self.cpu0[k] for k in cpu1
+                           if cpu1.get(k) is not None and self.cpu0.get(k) is not None}
+        _spin_for(self.node, DRAIN_S)              # let the last messages reach the recorder
+        self.info.memory = self.graph.memory()
+
+    def stop(self):
+        import rclpy
+        self.info.codes = self.graph.stop()
+        if self.clock_in is not None:
+            self.clock_in.destroy()
+        if self.node is not None:
+            self.node.destroy_node()
         rclpy.try_shutdown()
-    return bag, info
 
 
 def _spin_for(node, seconds):

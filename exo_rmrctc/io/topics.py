@@ -11,7 +11,8 @@ __all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'REFERENCE_FIELDS', 'MODEL_
            'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE',
            'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
            'DIAGNOSTICS_DEPTH', 'layout', 'ROBOT_DESCRIPTION', 'TF', 'TF_STATIC', 'TF_RATE_HZ',
-           'BAG_ONLY', 'LATCHED', 'offered_qos_yaml', 'RECORDER_DEPTH', 'depth']
+           'BAG_ONLY', 'LATCHED', 'offered_qos_yaml', 'RECORDER_DEPTH', 'depth', 'Service',
+           'SERVICES', 'START', 'RESET_ESTOP', 'service']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -55,6 +56,9 @@ class Topic:
     fields: str
     units: str
     qos: str = 'reliable, volatile, keep last 1000'
+    # serialized bytes between the nodes of a container, handed over in-process
+    # (ros/local_bus.py): the topics of the control path
+    bus: bool = True
 
 
 TOPICS = (
@@ -81,16 +85,17 @@ TOPICS = (
           's; N m'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'every node', '1 Hz',
           'loop rate, period p50/p99/max, overruns, cycles missed, input ages, rejected and '
-          'lost messages, mode', '-', qos='reliable, volatile, keep last 10'),
+          'lost messages, mode', '-', qos='reliable, volatile, keep last 10', bus=False),
     Topic('/exo/estop', 'std_msgs/msg/Bool', 'the operator (a button, a supervisor, '
           '`exo-rmrctc estop`)', 'on change', 'data: true engages the e-stop (latched until '
           '~/reset_estop on joint_controller and plant_simulator, with false published)', '-',
-          qos='reliable, transient local, keep last 1'),
+          qos='reliable, transient local, keep last 1', bus=False),
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
           'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's'),
     Topic('/robot_description', 'std_msgs/msg/String', 'plant_simulator (as '
           'robot_state_publisher does)', 'once, latched', "the plant's URDF (z-up, viewer "
-          'geometry; docs/model.md)', 'm, kg', qos='reliable, transient local, keep last 1'),
+          'geometry; docs/model.md)', 'm, kg', qos='reliable, transient local, keep last 1',
+          bus=False),
 )
 
 # Written into every bag (by the recorder and the offline bag writer), not published: they
@@ -99,11 +104,37 @@ TOPICS = (
 BAG_ONLY = (
     Topic('/tf', 'tf2_msgs/msg/TFMessage', 'bags only (recorder, offline runs)',
           'TF_RATE_HZ (100 Hz) of /joint_states stamps', 'one transform per joint, parent -> '
-          'child link', 'm, quaternion', qos='reliable, volatile, keep last 100'),
+          'child link', 'm, quaternion', qos='reliable, volatile, keep last 100', bus=False),
     Topic('/tf_static', 'tf2_msgs/msg/TFMessage', 'bags only (recorder, offline runs)',
           'once', 'the fixed joints (base_link -> pelvis)', 'm, quaternion',
-          qos='reliable, transient local, keep last 1'),
+          qos='reliable, transient local, keep last 1', bus=False),
 )
+
+
+@dataclass(frozen=True)
+class Service:
+    """A service of the contract, offered under a node's private name (~/name)."""
+
+    name: str
+    type: str
+    meaning: str
+
+
+START = 'start'
+RESET_ESTOP = 'reset_estop'
+SERVICES = (
+    Service(START, 'std_srvs/srv/Trigger', 'plant_simulator: release the brakes (the first '
+            'controlled step); trajectory_publisher: start the scenario'),
+    Service(RESET_ESTOP, 'std_srvs/srv/Trigger', 'release the latched e-stop, once false has '
+            'been published on /exo/estop (joint_controller, plant_simulator)'),
+)
+
+
+def service(name):
+    for entry in SERVICES:
+        if entry.name == name:
+            return entry
+    raise KeyError(name)
 
 
 def layout(fields, n):

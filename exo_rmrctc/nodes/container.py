@@ -11,22 +11,14 @@ DDS instead, as separate processes would, at the cost of the bus's savings. Para
 given with `-p` reach every node of the container: per-node values belong in a parameter
 file section.
 """
-import importlib
 import sys
 
 from rclpy.utilities import remove_ros_args
 
+from exo_rmrctc.io import graph
 from exo_rmrctc.ros.run import run_nodes
 
-NODES = {'trajectory_publisher': 'TrajectoryPublisher', 'model_node': 'ModelNode',
-         'joint_controller': 'JointControllerNode', 'plant_simulator': 'PlantSimulator',
-         'recorder': 'Recorder', 'player': 'Player'}
-
-
-def node_class(name):
-    if name not in NODES:
-        raise ValueError(f'node must be one of {sorted(NODES)} (node: {name!r})')
-    return getattr(importlib.import_module(f'exo_rmrctc.nodes.{name}'), NODES[name])
+NODES = sorted(spec.name for spec in graph.GRAPH + graph.TOOLS)
 
 
 def main(args=None):
@@ -39,7 +31,7 @@ def main(args=None):
               f'{sorted(NODES)}, each at most once (nodes: {names})', file=sys.stderr)
         return 2
     try:
-        classes = [node_class(name) for name in names]
+        classes = [graph.node(name).load() for name in names]
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

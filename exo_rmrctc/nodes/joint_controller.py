@@ -25,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 from exo_rmrctc.core.loops import ControllerLoop
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.diagnostics import WarningThrottle
@@ -39,10 +40,9 @@ from exo_rmrctc.ros.run import run_node
 
 
 class JointControllerNode(Node):
-    BUS_TOPICS = (topics.COMMANDS, topics.MODEL_RESTART)
-
+    SPEC = graph.node('joint_controller')
     def __init__(self):
-        super().__init__('joint_controller')
+        super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'joint_controller')
         self.loop = ControllerLoop(p, build_setup(config_for('joint_controller', p)).friction)
         n = self.loop.n

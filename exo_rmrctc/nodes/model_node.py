@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from exo_rmrctc.core.loops import ModelLoop
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.diagnostics import WarningThrottle
@@ -40,10 +41,9 @@ PRIORITY_BELOW = 5
 
 
 class ModelNode(Node):
-    BUS_TOPICS = (topics.MODEL_STATE,)
-
+    SPEC = graph.node('model_node')
     def __init__(self):
-        super().__init__('model_node')
+        super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'model_node')
         self.loop = ModelLoop(p, build_setup(config_for('model_node', p)).model)
         n = self.loop.n

@@ -26,6 +26,7 @@ from exo_rmrctc.core.loops import PlantLoop
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.diagnostics import WarningThrottle
@@ -50,11 +51,9 @@ def loop_priority(priority):
 
 
 class PlantSimulator(Node):
-    BUS_TOPICS = (topics.JOINT_STATES, topics.FRICTION, topics.CLOCK)
-    CLOSES_FIRST = True         # in a container: the leg stops before what controls it
-
+    SPEC = graph.node('plant_simulator')
     def __init__(self):
-        super().__init__('plant_simulator')
+        super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'plant_simulator')
         setup = build_setup(config_for('plant_simulator', p))
         self.loop = PlantLoop(p, setup)

@@ -12,6 +12,7 @@ import time
 from rclpy.node import Node
 
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import graph
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.messages import message_class
@@ -41,9 +42,9 @@ def restamped(type_name, data, shift_ns):
 
 
 class Player(Node):
-
+    SPEC = graph.node('player')
     def __init__(self):
-        super().__init__('player')
+        super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'player', shared=False)
         if not p['path']:
             raise ValueError("parameter path: required (path: '')")

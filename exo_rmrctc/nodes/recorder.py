@@ -15,6 +15,7 @@ from rclpy.node import Node
 
 from exo_rmrctc.core import safety
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.mcap_ros2 import BagWriter
 from exo_rmrctc.io.tf import JointStateTf
@@ -50,9 +51,9 @@ class TopicCount:
 
 
 class Recorder(Node):
-
+    SPEC = graph.node('recorder')
     def __init__(self):
-        super().__init__('recorder')
+        super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'recorder', shared=False)
         if not p['path']:
             raise ValueError("parameter path: required (path: '')")

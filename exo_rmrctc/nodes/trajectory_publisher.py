@@ -16,6 +16,7 @@ from std_srvs.srv import Trigger
 
 from exo_rmrctc.core.setup import trajectory_from
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.input_thread import InputThread
@@ -30,10 +31,9 @@ PRIORITY_BELOW = 10
 
 
 class TrajectoryPublisher(Node):
-    BUS_TOPICS = (topics.REFERENCE,)
-
+    SPEC = graph.node('trajectory_publisher')
     def __init__(self):
-        super().__init__('trajectory_publisher')
+        super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'trajectory_publisher')
         self.trajectory = trajectory_from(p)      # validates the range of motion at load
         n = len(p['joints'])

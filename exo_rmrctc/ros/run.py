@@ -9,30 +9,33 @@ import rclpy.executors
 import rclpy.logging
 from rclpy.executors import ExternalShutdownException
 
+from exo_rmrctc.io import graph
 from exo_rmrctc.ros import local_bus
 from exo_rmrctc.ros.cpu_quota import fit_to_quota
 
-__all__ = ['run_node', 'run_nodes', 'close_order', 'StartupInterrupts']
+__all__ = ['run_node', 'run_nodes', 'StartupInterrupts']
 
 SWITCH_INTERVAL_S = 2e-4
 
 
 def run_node(factory, args=None):
-    """Jazzy's node main: init, spin, clean shutdown; a bad parameter exits 2, naming it."""
+    """Jazzy's node main: init, spin, clean shutdown; a bad parameter exits 2, naming it.
+    factory : a Node subclass whose SPEC is its io.graph.NodeSpec."""
     return run_nodes([factory], args)
 
 
 def run_nodes(factories, args=None, bus=True):
     """run_node for several nodes in one process, served by one executor (a container):
     the topics they publish to each other go through the process's bus (local_bus), unless
-    bus is False."""
+    bus is False. The nodes close in io.graph.close_order: the plant first, whose loop would
+    otherwise go on stepping the leg while the others close one by one."""
     pinned = fit_to_quota()                 # before rclpy.init starts the middleware's threads
     interrupts = StartupInterrupts()       # before rclpy.init, whose handler chains to it
     rclpy.init(args=args)
     if pinned is not None:
         rclpy.logging.get_logger('exo_rmrctc').info(pinned)
-    bus = local_bus.install({t for f in factories for t in getattr(f, 'BUS_TOPICS', ())}) \
-        if bus and len(factories) > 1 else None
+    names = [f.SPEC.name for f in factories]
+    bus = local_bus.install(graph.bus_topics(names)) if bus and len(factories) > 1 else None
     # A 1 kHz thread that wakes while another thread of the process holds the GIL waits for
     # the holder to reach the switch interval (5 ms by default): at most a fraction of a
     # period instead.
@@ -63,7 +66,8 @@ def run_nodes(factories, args=None, bus=True):
         if rclpy.ok():
             raise
     finally:
-        for node in close_order(nodes):
+        built = {node.get_name(): node for node in nodes}
+        for node in [built[name] for name in graph.close_order(names) if name in built]:
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
@@ -106,16 +110,6 @@ class StartupInterrupts:
         if self.previous is not None:
             signal.signal(signal.SIGINT, self.previous)
             self.previous = None
-
-
-def close_order(nodes):
-    """The order in which a container closes its nodes: those that say CLOSES_FIRST (the
-    plant), then the rest in the reverse of their start. A container's nodes close one after
-    another, and on a loaded host that takes longer than the watchdogs wait: were the plant
-    still running while its controller and reference model closed, it would step the leg
-    under the safe torque, and those uncontrolled steps would end the bag. The launcher stops
-    the plant's process first for the same reason."""
-    return sorted(reversed(nodes), key=lambda n: not getattr(n, 'CLOSES_FIRST', False))
 
 
 def _check_outside(bus, node):

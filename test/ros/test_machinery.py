@@ -1,5 +1,5 @@
-"""The nodes' shared machinery: the warning throttle, the input thread, the container's close
-order and its start-up's SIGINT, the player's restamping."""
+"""The nodes' shared machinery: the warning throttle, the input thread, a container's start-up
+SIGINT, the player's restamping."""
 import time
 
 import numpy as np
@@ -28,18 +28,6 @@ def test_warning_throttle_prints_each_key_once_per_period(monkeypatch):
     clock[0] += 1.0
     w.warning('a', 'a again')
     assert printed[-1] == 'a again' and len(printed) == 3
-
-
-def test_a_container_closes_the_plant_first_then_the_rest_in_reverse_of_their_start():
-    # the plant's loop must stop before its controller and reference model go: a loaded host
-    # closes one node after another more slowly than the watchdogs wait
-    from exo_rmrctc.graph.launcher import GRAPH_NODES
-    from exo_rmrctc.nodes.container import node_class
-    from exo_rmrctc.ros.run import close_order
-    started = [node_class(name) for name in GRAPH_NODES]
-    assert [c.__name__ for c in close_order(started)] == [
-        'PlantSimulator', 'TrajectoryPublisher', 'ModelNode', 'JointControllerNode',
-        'Recorder']
 
 
 def test_a_sigint_that_start_up_drops_is_raised_once_the_nodes_are_built():

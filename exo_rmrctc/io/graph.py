@@ -1,0 +1,119 @@
+"""The node graph as data: each node once, with what it publishes, takes and offers.
+
+`exo-rmrctc run`'s launcher starts GRAPH's nodes and waits for their endpoints and start
+services; a container builds its nodes from here and hands the topics they publish to each
+other over in-process; the command line finds here which nodes reset the e-stop. Nothing
+here imports ROS: a node is named by its module and class.
+"""
+from dataclasses import dataclass
+import importlib
+
+from exo_rmrctc.io import topics
+
+__all__ = ['NodeSpec', 'GRAPH', 'TOOLS', 'node', 'graph_names', 'expected_endpoints',
+           'start_services', 'offering', 'bus_topics', 'close_order']
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node: its name (also its executable, `ros2 run exo_rmrctc <name>`, and its module
+    exo_rmrctc.nodes.<name>), its Node subclass, the contract topics it publishes and takes,
+    the services it offers (topics.SERVICES, under ~/), and whether a container closes it
+    before the others."""
+
+    name: str
+    cls: str
+    role: str
+    publishes: tuple = ()
+    subscribes: tuple = ()
+    services: tuple = ()
+    closes_first: bool = False
+
+    @property
+    def module(self):
+        return f'exo_rmrctc.nodes.{self.name}'
+
+    def load(self):
+        """The Node subclass (imports rclpy)."""
+        return getattr(importlib.import_module(self.module), self.cls)
+
+
+# `exo-rmrctc run` starts these, and calls their start services in this order
+GRAPH = (
+    NodeSpec('recorder', 'Recorder', 'every topic of the contract into an MCAP bag',
+             publishes=(topics.DIAGNOSTICS,), subscribes=tuple(t.name for t in topics.TOPICS)),
+    NodeSpec('plant_simulator', 'PlantSimulator', 'the emulated leg: /joint_states at the '
+             'base rate (lockstep: the clock master)',
+             publishes=(topics.JOINT_STATES, topics.FRICTION, topics.CLOCK,
+                        topics.ROBOT_DESCRIPTION, topics.DIAGNOSTICS),
+             subscribes=(topics.COMMANDS, topics.ESTOP),
+             services=(topics.START, topics.RESET_ESTOP),
+             # the leg stops before what controls it: closing the others one by one outlasts
+             # the watchdogs on a loaded host, and a plant still stepping then would end the
+             # bag with uncontrolled steps under the safe torque
+             closes_first=True),
+    NodeSpec('joint_controller', 'JointControllerNode', 'loop 2: the fast PID of Eq 54',
+             publishes=(topics.COMMANDS, topics.MODEL_RESTART, topics.DIAGNOSTICS),
+             subscribes=(topics.JOINT_STATES, topics.MODEL_STATE, topics.ESTOP),
+             services=(topics.RESET_ESTOP,)),
+    NodeSpec('model_node', 'ModelNode', 'loop 1: the reference model at the model rate',
+             publishes=(topics.MODEL_STATE, topics.DIAGNOSTICS),
+             subscribes=(topics.REFERENCE, topics.MODEL_RESTART)),
+    NodeSpec('trajectory_publisher', 'TrajectoryPublisher', 'the reference trajectory',
+             publishes=(topics.REFERENCE, topics.DIAGNOSTICS), subscribes=(topics.CLOCK,),
+             services=(topics.START,)),
+)
+# nodes that are not part of the graph's run
+TOOLS = (
+    NodeSpec('player', 'Player', 'replays a bag with its timing',
+             publishes=tuple(t.name for t in topics.TOPICS)),
+)
+
+
+def node(name):
+    """The NodeSpec of a node of GRAPH or TOOLS; ValueError naming the known ones."""
+    for spec in GRAPH + TOOLS:
+        if spec.name == name:
+            return spec
+    raise ValueError(f'node must be one of {sorted(s.name for s in GRAPH + TOOLS)} '
+                     f'(node: {name!r})')
+
+
+def graph_names():
+    return tuple(spec.name for spec in GRAPH)
+
+
+def expected_endpoints(carried=lambda topic: True):
+    """{topic: (publishers, subscribers)} of a connected graph: every topic a node of the
+    graph publishes, counted over GRAPH, for the topics that `carried(topic)` says the
+    schedule uses."""
+    out = {}
+    for spec in GRAPH:
+        for topic in spec.publishes:
+            if carried(topic) and topic not in out:
+                out[topic] = (sum(topic in s.publishes for s in GRAPH),
+                              sum(topic in s.subscribes for s in GRAPH))
+    return out
+
+
+def start_services():
+    """The graph's start services, fully qualified, in the order the launcher calls them."""
+    return tuple(f'/{spec.name}/{topics.START}' for spec in GRAPH
+                 if topics.START in spec.services)
+
+
+def offering(service):
+    """The names of the graph's nodes that offer a service of topics.SERVICES."""
+    return tuple(spec.name for spec in GRAPH if service in spec.services)
+
+
+def bus_topics(names):
+    """The topics the named nodes of one container hand each other over in-process: those
+    they publish that the contract carries as serialized bytes (topics.Topic.bus)."""
+    return {t for name in names for t in node(name).publishes if topics.by_name(t).bus}
+
+
+def close_order(names):
+    """The order in which a container closes its nodes (started in `names`' order): those
+    that close first (the plant), then the rest in the reverse of their start."""
+    return sorted(reversed(list(names)), key=lambda n: not node(n).closes_first)
