@@ -1,0 +1,114 @@
+"""`run` and `params`: the ROS 2 node graph."""
+import os
+import sys
+
+from exo_rmrctc.cli.common import add_condition_args
+from exo_rmrctc.cli.common import condition_overrides
+from exo_rmrctc.cli.common import print_coverage
+from exo_rmrctc.cli.common import print_joint_table
+from exo_rmrctc.cli.common import print_loops
+from exo_rmrctc.config import graph_files
+from exo_rmrctc.core.params import load_config
+
+
+def _graph_config(args):
+    """(config, duration) of a graph run: --config or the built-in defaults (real time:
+    config/realtime.yaml), with the scenario, the clock and the plant's condition flags
+    asked for."""
+    from exo_rmrctc.core.setup import trajectory_from
+    shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
+    config_path = graph_files(args.config, args.sim_time)
+    overrides = condition_overrides(args)
+    overrides['/**'].update(shared)
+    config = load_config(config_path, overrides)
+    duration = args.duration
+    if duration is None:
+        duration = trajectory_from(config['/**']).duration + (0.0 if args.sim_time else 0.5)
+    if args.sim_time:
+        overrides['plant_simulator']['duration_s'] = duration
+        config = load_config(config_path, overrides)
+    return config, duration
+
+
+def cmd_params(args):
+    import pathlib
+    config, _duration = _graph_config(args)
+    text = config.to_yaml()
+    if args.output:
+        pathlib.Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_run(args):
+    import pathlib
+
+    from exo_rmrctc.analysis.report import report
+    from exo_rmrctc.graph.launcher import COMPOSED
+    from exo_rmrctc.graph.launcher import local_groups
+    from exo_rmrctc.graph.launcher import run_graph
+    from exo_rmrctc.graph.launcher import SEPARATE
+    from exo_rmrctc.io.graph import graph_names
+    remote = tuple(n for n in (args.remote or '').split(',') if n)
+    unknown = [n for n in remote if n not in graph_names()]
+    if unknown or len(set(remote)) != len(remote) or len(remote) == len(graph_names()):
+        raise SystemExit(f'error: --remote must name some of {", ".join(graph_names())}, '
+                         f'each once, not all (remote: {args.remote})')
+    config, duration = _graph_config(args)
+    out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
+    bag, info = run_graph(config, out, args.bag, duration, lockstep=args.sim_time,
+                          domain_id=args.domain_id, discovery_range=args.discovery_range.upper(),
+                          groups=local_groups(SEPARATE if args.separate else COMPOSED, remote),
+                          remote=remote)
+    data, diag = report(bag, out, with_figures=not args.no_figures)
+    print(f'bag: {bag}; report: {out}/summary.json and figures; node logs: {out}/logs/')
+    print_joint_table(data)
+    print_loops(diag)
+    print_coverage(data)
+    for name in info.codes:
+        cpu = info.cpu_s.get(name)
+        print(f'process {name}: RSS {info.memory.get(name) or 0:.0f} MiB, '
+              + (f'{cpu / info.wall_s:.2f} cores over the run, ' if cpu is not None else '')
+              + f'exit {info.codes[name]}')
+    bad = {name: code for name, code in info.codes.items() if code not in (0, -2)}
+    if bad:
+        print(f'error: nodes exited uncleanly: {bad}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def add_parsers(sub):
+    p = sub.add_parser('run', help='the ROS 2 node graph, bagged (one container process, or '
+                       'each node its own)')
+    p.add_argument('--scenario', default='sequential',
+                   choices=['sequential', 'simultaneous', 'csv'])
+    p.add_argument('--duration', type=float, help='s (default: the trajectory, +0.5 s real time)')
+    p.add_argument('--bag', required=True, help='MCAP file to record')
+    p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
+    p.add_argument('--config', help='parameter YAML (default: config/realtime.yaml in real '
+                   'time, the built-in defaults with --sim-time)')
+    p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0)))
+    p.add_argument('--discovery-range', default='localhost',
+                   choices=['localhost', 'subnet', 'system_default'],
+                   help='DDS discovery (default: this host only)')
+    p.add_argument('--remote', metavar='NODE[,NODE...]',
+                   help='nodes that run on another host (started there with `exo-rmrctc '
+                   'params` output); this host runs the rest (docs/graph.md)')
+    p.add_argument('--separate', action='store_true',
+                   help='each node its own process (default: all in one container process)')
+    p.add_argument('--out', help='report folder (default: beside the bag)')
+    p.add_argument('--no-figures', action='store_true')
+    add_condition_args(p, offline=False)
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser('params', help="write the graph's parameter file, as `run` would use "
+                       'it (for nodes started by hand or on another host)')
+    p.add_argument('--scenario', default='sequential',
+                   choices=['sequential', 'simultaneous', 'csv'])
+    p.add_argument('--duration', type=float, help='s (default: the trajectory)')
+    p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
+    p.add_argument('--config', help='parameter YAML to start from (default: '
+                   'config/realtime.yaml in real time, the built-in defaults with --sim-time)')
+    p.add_argument('-o', '--output', help='file to write (default: standard output)')
+    add_condition_args(p, offline=False)
+    p.set_defaults(func=cmd_params)

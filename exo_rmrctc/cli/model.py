@@ -1,0 +1,97 @@
+"""`model`, `urdf` and `gains`: the leg and its loops."""
+import sys
+
+import numpy as np
+
+from exo_rmrctc.cli.common import add_subject_args
+from exo_rmrctc.cli.common import conditions_path
+from exo_rmrctc.cli.common import subject_from
+from exo_rmrctc.config import CONDITIONS
+from exo_rmrctc.core import gains
+from exo_rmrctc.core.dynamics import LowerLimbModel
+from exo_rmrctc.core.kinematics import JOINTS
+from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.params import load_config
+
+
+def cmd_model(args):
+    subject = subject_from(args)
+    model = LowerLimbModel(subject)
+    print(f'subject: {subject.label}')
+    print(f'{"segment":8s} {"mass kg":>8s} {"length m":>9s} {"com m":>7s} '
+          f'{"I_long":>9s} {"I_ml":>9s} {"I_other":>9s}  (kg m^2, about the CoM)')
+    for name, mass, length, com, i_long, i_ml, i_other in subject.segment_table():
+        print(f'{name:8s} {mass:8.3f} {length:9.4f} {com:7.4f} '
+              f'{i_long:9.5f} {i_ml:9.5f} {i_other:9.5f}')
+    print(f'ankle height A_g: {subject.ankle_height:.4f} m; leg mass {model.total_mass():.3f} kg')
+    q0 = np.zeros(7)
+    foot = model.forward_kinematics(q0)[-1][:3, 3]
+    print(f'sole point (frame 7) at q = 0: {np.array2string(foot, precision=4)} m')
+    eig = np.linalg.eigvalsh(model.mass_matrix(q0))
+    print(f'M(0) eigenvalues: {eig.min():.5f} .. {eig.max():.4f} kg m^2')
+    lower, upper = position_limits()
+    print(f'{"joint":20s} {"M_ii(0)":>9s} {"G(hip 90)":>10s} {"q range deg":>16s}')
+    hip90 = np.zeros(7)
+    hip90[1] = np.pi / 2
+    g90 = model.gravity(hip90)
+    m_diag = np.diag(model.mass_matrix(q0))
+    for i, joint in enumerate(JOINTS):
+        rng = f'{np.degrees(lower[i]):.0f} .. {np.degrees(upper[i]):.0f}'
+        print(f'{joint.name:20s} {m_diag[i]:9.5f} {g90[i]:10.3f} {rng:>16s}')
+    return 0
+
+
+def cmd_urdf(args):
+    text = LowerLimbModel(subject_from(args)).to_urdf()
+    if args.output:
+        with open(args.output, 'w') as f:
+            f.write(text)
+        print(f'wrote {args.output}', file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_gains(args):
+    import yaml
+
+    from exo_rmrctc.analysis import gain_report
+    config = load_config(conditions_path(args))
+    if args.design:
+        doc = {node: {'ros__parameters': values}
+               for node, values in gain_report.designed(config, args.delay).items()}
+        sys.stdout.write(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
+                                        width=99))
+        return 0
+    lines, stable = gain_report.report(config, args.delay)
+    if args.poles:
+        lines += gain_report.pole_lines(config)
+    print('\n'.join(lines))
+    return 1 if (args.check and not stable) else 0
+
+
+def add_parsers(sub):
+    p = sub.add_parser('model', help="print the subject's segment table and model key numbers")
+    add_subject_args(p)
+    p.set_defaults(func=cmd_model)
+    p = sub.add_parser('urdf', help='write the URDF of the leg')
+    add_subject_args(p)
+    p.add_argument('-o', '--output', help='file to write (default: stdout)')
+    p.set_defaults(func=cmd_urdf)
+    p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
+    p.add_argument('config', nargs='*',
+                   help='parameter YAML files, layered (default: the --conditions set; with '
+                        '--conditions, on top of it)')
+    p.add_argument('--conditions', choices=CONDITIONS,
+                   help='realistic (default: config/realistic.yaml) or ideal (built-in defaults)')
+    p.add_argument('--design', action='store_true',
+                   help='print gains designed for the sampled loops, as parameter YAML')
+    p.add_argument('--check', action='store_true',
+                   help='exit 1 if an RMRCTC loop is unstable anywhere in the range of motion '
+                        '(every such pose is listed)')
+    p.add_argument('--poles', action='store_true', help="also print every loop's poles")
+    p.add_argument('--delay', type=int,
+                   help=f'worst command delay, base periods, to check or design for (default: '
+                        f"the configuration's delay_periods; config/realtime.yaml is designed "
+                        f'for {gains.REALTIME_DELAY})')
+    p.set_defaults(func=cmd_gains)

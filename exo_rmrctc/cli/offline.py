@@ -1,0 +1,155 @@
+"""`simulate`, `robustness`, `compare` and `results`: the offline runs and studies."""
+import time
+
+from exo_rmrctc.cli.common import add_condition_args
+from exo_rmrctc.cli.common import condition_overrides
+from exo_rmrctc.cli.common import conditions_config
+from exo_rmrctc.cli.common import conditions_path
+from exo_rmrctc.cli.common import print_joint_table
+
+
+def cmd_simulate(args):
+    import pathlib
+    import time
+
+    from exo_rmrctc.analysis.metrics import write_summary
+    from exo_rmrctc.analysis.plots import figures
+    from exo_rmrctc.config import load_setup
+    from exo_rmrctc.core.setup import plant_description
+    from exo_rmrctc.core.simulator import simulate
+    from exo_rmrctc.io.run_bag import write_run
+    shared = {'scenario': args.scenario}
+    if args.scenario == 'csv':
+        if not args.csv_path:
+            raise SystemExit('error: --scenario csv needs --csv-path')
+        shared['csv_path'] = args.csv_path
+    config = conditions_config(args, shared)
+    start = time.perf_counter()
+    setup = load_setup(config)
+    result = simulate(setup, args.controller, duration=args.duration)
+    wall = time.perf_counter() - start
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_run(result, out / 'run.mcap', robot_description=plant_description(setup))
+    data = write_summary(result, out / 'summary.json')
+    if not args.no_figures:
+        figures(result, out)
+    print(f'{args.controller} on {args.scenario}: {result.duration:.1f} s simulated in '
+          f'{wall:.2f} s ({result.duration / wall:.0f}x real time); wrote {out}/')
+    print_joint_table(data)
+    return 0
+
+
+def cmd_robustness(args):
+    import pathlib
+
+    from exo_rmrctc.analysis import robustness
+    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    scenarios = robustness.SCENARIOS if args.scenario == 'both' else (args.scenario,)
+    path, overrides = conditions_path(args), condition_overrides(args)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.samples:
+        start = time.perf_counter()
+        try:
+            records = robustness.monte_carlo(
+                out / 'monte_carlo.jsonl', args.samples, path, overrides, scenarios,
+                args.controller, processes=args.processes, scheduler=args.scheduler,
+                seed=args.seed, progress=not args.quiet, duration=args.duration)
+        except ValueError as exc:
+            raise SystemExit(f'error: {exc}') from None
+        wall = time.perf_counter() - start
+        text = robustness.mc_summary(records, JOINT_NAMES)
+        (out / 'monte_carlo.md').write_text(text)
+        print(text)
+        print(f'{args.samples} samples ({len(scenarios)} scenario runs each) in {wall:.1f} s '
+              f'wall; wrote {out}/monte_carlo.jsonl, monte_carlo.md')
+        return 0
+    from exo_rmrctc.analysis.plots import histograms
+    study = robustness.run_study(path, overrides, scenarios=scenarios,
+                                 controller=args.controller, processes=args.processes,
+                                 progress=not args.quiet)
+    (out / 'table7.md').write_text(study.table_markdown())
+    (out / 'table7.csv').write_text(study.table_csv())
+    figures = histograms(study, out)
+    print(study.table_markdown())
+    runs = sum(len(v) for sweeps in study.errors.values() for v in sweeps.values())
+    print(f'{runs} runs in {study.wall_s:.1f} s wall; wrote {out}/table7.md, table7.csv, '
+          + ', '.join(f.name for f in figures))
+    return 0
+
+
+def cmd_compare(args):
+    from exo_rmrctc.analysis.paper_comparison import comparison
+    from exo_rmrctc.analysis.paper_comparison import markdown
+    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    print(markdown(comparison(conditions_path(args), condition_overrides(args)),
+                   JOINT_NAMES))
+    return 0
+
+
+def cmd_results(args):
+    import pathlib
+
+    from exo_rmrctc.analysis import results
+    start = time.perf_counter()
+    blocks = results.generate(processes=args.processes, progress=not args.quiet)
+    wall = time.perf_counter() - start
+    path = pathlib.Path(args.check or args.update) if (args.check or args.update) else None
+    if path is None:
+        for name in results.BLOCKS:
+            print(f'<!-- generated: {name} -->\n{blocks[name]}\n<!-- end: {name} -->\n')
+    elif args.update:
+        path.write_text(results.update(path.read_text(), blocks))
+        print(f'updated {path} ({len(blocks)} blocks, {wall:.0f} s)')
+    else:
+        differ = results.stale(path.read_text(), blocks)
+        if differ:
+            print(f'{path}: stale blocks: {", ".join(differ)} (exo-rmrctc results --update '
+                  f'{path})')
+            return 1
+        print(f'{path}: every generated block is current ({wall:.0f} s)')
+    return 0
+
+
+def add_parsers(sub):
+    p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
+    p.add_argument('--scenario', default='sequential',
+                   choices=['sequential', 'simultaneous', 'csv'])
+    p.add_argument('--csv-path', help='trajectory CSV for --scenario csv (time, 7 positions)')
+    p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
+    p.add_argument('--duration', type=float, help='s (default: the whole trajectory)')
+    p.add_argument('--out', default='out/simulate', help='output folder')
+    p.add_argument('--no-figures', action='store_true')
+    add_condition_args(p)
+    p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser('robustness', help='Section 6: one factor at a time (Table 7), or a '
+                       'Monte Carlo over all of them')
+    p.add_argument('--scenario', default='both', choices=['both', 'sequential', 'simultaneous'])
+    p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
+    p.add_argument('--processes', type=int, default=2, help='local worker processes')
+    p.add_argument('--samples', type=int, default=0,
+                   help='Monte Carlo: this many samples of subject, payload, friction and delay '
+                        'at once; written as they come to OUT/monte_carlo.jsonl, and a run '
+                        'given the same OUT resumes')
+    p.add_argument('--seed', type=int, default=0, help='Monte Carlo seed')
+    p.add_argument('--scheduler', metavar='ADDRESS',
+                   help='Monte Carlo on a dask.distributed cluster (tcp://host:8786) instead '
+                        'of local processes')
+    p.add_argument('--duration', type=float, help='Monte Carlo: s of each scenario (default: '
+                   'all of it)')
+    p.add_argument('--out', default='out/robustness')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    add_condition_args(p)
+    p.set_defaults(func=cmd_robustness)
+    p = sub.add_parser('compare', help='Section 5 side by side with the paper (all controllers)')
+    add_condition_args(p)
+    p.set_defaults(func=cmd_compare)
+    p = sub.add_parser('results', help='every figure docs/results.md quotes, computed afresh')
+    group = p.add_mutually_exclusive_group()
+    group.add_argument('--update', metavar='FILE', help="rewrite FILE's generated blocks")
+    group.add_argument('--check', metavar='FILE',
+                       help='exit 1 if a generated block of FILE is not what the code gives')
+    p.add_argument('--processes', type=int, default=2)
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=cmd_results)
