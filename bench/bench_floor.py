@@ -91,10 +91,9 @@ class LoopsCycle:
         n = self.plant.n
         self.ratio = int(config['model_node']['model_rate_ratio'])
         self.states = cdr.JointStateCodec(self.plant.names)
-        self.references = cdr.ArrayCodec(1 + 3 * n, topics.layout(topics.REFERENCE_FIELDS, n),
-                                         1)
-        self.ticks = cdr.ArrayCodec(1 + 4 * n, topics.layout(topics.MODEL_FIELDS, n), 1)
-        self.commands = cdr.ArrayCodec(n)
+        self.references = topics.by_name(topics.REFERENCE).codec(n)
+        self.ticks = topics.by_name(topics.MODEL_STATE).codec(n)
+        self.commands = topics.by_name(topics.COMMANDS).codec(n)
         self.plant.start()
 
     def __call__(self, k):
@@ -102,19 +101,21 @@ class LoopsCycle:
         t = t_ns * 1e-9
         self.plant.cycle(t_ns, t, k)
         if k % self.ratio == 0:
-            reference = np.concatenate([[t], *self.trajectory.sample_at(t)])
-            ticks, _, _ = self.model.on_reference(
-                self.references.decode(self.references.encode(reference)), t)
+            q, qd, qdd = self.trajectory.sample_at(t)
+            ref, reason = self.references.decode(self.references.encode(t, {
+                'position': q, 'velocity': qd, 'acceleration': qdd}))
+            ticks, _, _ = self.model.on_reference(ref, t, reason)
             for tick_ns, s in ticks:
-                self.controller.on_model(self.ticks.decode(self.ticks.encode(
-                    np.concatenate([[tick_ns * 1e-9], s.q, s.qd, s.qdd, s.tau]))))
+                self.controller.on_model(*self.ticks.decode(self.ticks.encode(tick_ns * 1e-9, {
+                    'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd,
+                    'effort': s.tau})))
         q, qd = self.plant.measured()
         stamp, names, q, qd, _ = self.states.decode(
             self.states.encode(t_ns, q, qd, self.plant.plant.applied))
         command, _ = self.controller.on_state(stamp, names, q, qd, t_ns)
         if command is not None:
-            self.plant.on_command(self.commands.decode(self.commands.encode(command[1])),
-                                  t_ns, t)
+            values, reason = self.commands.decode(self.commands.encode(command[1]))
+            self.plant.on_command(values, t_ns, t, reason)
 
 
 def _realtime():

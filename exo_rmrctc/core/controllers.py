@@ -29,6 +29,7 @@ from exo_rmrctc.core import rigid_body
 from exo_rmrctc.core.friction import friction_kernel
 from exo_rmrctc.core.friction import FrictionModel
 from exo_rmrctc.core.kinematics import N_JOINTS
+from exo_rmrctc.core.timing import extrapolate
 
 __all__ = ['Rates', 'ModelSample', 'ReferenceModel', 'JointController', 'ComputedTorque',
            'controller_kernel', 'model_tick_kernel']
@@ -149,8 +150,7 @@ def _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, fric_on, t_brk, t_c
     acceleration) and tau_f at the model's velocity (zero without friction)."""
     n = mq.shape[0]
     for j in range(n):
-        out[1, j] = mq[j] + mqd[j] * dt_since_tick + 0.5 * mqdd[j] * dt_since_tick ** 2
-        out[2, j] = mqd[j] + mqdd[j] * dt_since_tick
+        out[1, j], out[2, j] = extrapolate(mq[j], mqd[j], mqdd[j], dt_since_tick)
     slope = np.empty(n)
     if fric_on:
         friction_kernel(out[2], t_brk, t_c, w_brk, f, out[3], slope)

@@ -24,7 +24,9 @@ from exo_rmrctc.core.controllers import ReferenceModel
 from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.plant import Plant
+from exo_rmrctc.core.timing import extrapolate
 from exo_rmrctc.core.timing import Histogram
+from exo_rmrctc.core.timing import ModelGrid
 from exo_rmrctc.core.timing import PeriodStats
 
 __all__ = ['ControllerLoop', 'PlantLoop', 'ModelLoop', 'MAX_STEP', 'RESTART_TOLERANCE',
@@ -49,10 +51,6 @@ FOLLOWING_ERROR_HOLD_S = 0.5
 # before it. Kept in order, each is still answered with its own step's tick.
 LOCKSTEP_TICKS_KEPT = 100         # model periods: one second at 100 Hz
 LOCKSTEP_STATES_KEPT = 1000       # base periods: one second at 1 kHz, the topics' depth
-
-
-def _blocks(data, n, count, start=1):
-    return [data[start + i * n:start + (i + 1) * n] for i in range(count)]
 
 
 class ControllerLoop:
@@ -101,8 +99,7 @@ class ControllerLoop:
         self.names = list(p['joints'])
         self.n = len(self.names)
         self.lockstep = bool(p['lockstep'])
-        self.base_ns = int(round(p['base_period_s'] * 1e9))
-        self.ratio = int(p['model_rate_ratio'])
+        self.grid = ModelGrid(p['base_period_s'], p['model_rate_ratio'])
         self.states = safety.StateCheck(self.names, 0 if self.lockstep
                                         else int(p['max_state_age_s'] * 1e9))
         self.state_timeout = p['state_timeout_s']
@@ -120,8 +117,6 @@ class ControllerLoop:
         self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
                                             p['resume_ramp_s'], self.controller.reset,
                                             mode='running' if self.lockstep else 'safe')
-        self.model_bound = 10.0 * max(float(np.max(p['effort_limit'])), safety.MAX_POSITION,
-                                      safety.MAX_VELOCITY)
         self.rejects = {'joint_states': safety.Rejects(), 'model_state': safety.Rejects()}
         self.stats = PeriodStats(p['base_period_s'])      # periods between answered states
         self.sample = None
@@ -155,17 +150,19 @@ class ControllerLoop:
         self.rejects[topic].add(reason)
         return None, reason
 
-    def on_model(self, data):
-        """A /exo/model_state tick: data = [t, q, qd, qdd, tau_M] (s, then 4 x n)."""
-        reason = safety.check_array(data, 4 * self.n, self.model_bound, stamped=True)
-        if reason is None and self.sample is not None and data[0] <= self.sample.t:
+    def on_model(self, tick, reason=None):
+        """A /exo/model_state tick as the contract's codec decodes it: its time t (s) and
+        the blocks position, velocity, acceleration and effort (tau_M), or the reason it
+        was rejected."""
+        if reason is None and self.sample is not None and tick.t <= self.sample.t:
             reason = 'stamp_backwards'
         if reason is not None:
             self.rejects['model_state'].add(reason)
             return [], reason
-        data = np.asarray(data, dtype=float)
-        self.sample = ModelSample(float(data[0]), *(b.copy() for b in _blocks(data, self.n, 4)))
-        self.sample_ns = int(round(data[0] * 1e9))
+        # writable copies: see StateCheck
+        self.sample = ModelSample(tick.t, *(np.array(tick[name], dtype=float) for name in (
+            'position', 'velocity', 'acceleration', 'effort')))
+        self.sample_ns = int(round(tick.t * 1e9))
         if self.lockstep:
             self.ticks[self.sample_ns] = self.sample
             if len(self.ticks) > LOCKSTEP_TICKS_KEPT:
@@ -206,8 +203,7 @@ class ControllerLoop:
             stamp_ns, q, qd = self.pending[0]
             if not self.lockstep:
                 break
-            tick_ns = (int(round(stamp_ns / self.base_ns)) // self.ratio) * self.ratio \
-                * self.base_ns
+            tick_ns = self.grid.tick_of(stamp_ns)
             if tick_ns in self.ticks:
                 sample = self.ticks[tick_ns]
                 break
@@ -239,7 +235,7 @@ class ControllerLoop:
                     or not self.restart_after
                     or t - self.supervisor.safe_since < self.restart_after):
                 return True
-            model_q = sample.q + sample.qd * (t - sample.t)
+            model_q = extrapolate(sample.q, sample.qd, sample.qdd, t - sample.t)[0]
             if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
                 return True
             self.restarts += 1
@@ -291,8 +287,8 @@ class PlantLoop:
     """The emulated leg at the base rate, with the safety of a careful driver.
 
     p : the plant_simulator parameters; setup : core.setup.Setup (the plant's model and
-    friction, the trajectory's first pose). Commands are checked (length, finite, within ten
-    times the largest effort limit); with no valid command for command_timeout_s (real time)
+    friction, the trajectory's first pose). Commands come checked by the contract's codec
+    (io/topics.py); with no valid command for command_timeout_s (real time)
     or under the e-stop, the actuators apply the safe torque through a safety.Supervisor,
     and returning commands ramp in over resume_ramp_s.
 
@@ -319,7 +315,6 @@ class PlantLoop:
         self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
         self.encoder.reset(self.plant.q, self.plant.qd)
         self.command = np.zeros(self.n)
-        self.command_bound = 10.0 * float(np.max(p['effort_limit']))
         self.watchdog = safety.Watchdog(p['command_timeout_s'])
         self.estop = safety.EStop()
         # Commands that flow before the start are used as they are, from the first step (a
@@ -362,10 +357,10 @@ class PlantLoop:
         return self.supervisor.command(t, not timed_out, self.estop.engaged, lambda: command,
                                        self.plant.qd)
 
-    def on_command(self, data, received_wall_ns, mono_s):
-        """A command (n,) N m. Returns (reject reason or None, stepped): in lockstep, stepped
-        is the step just integrated (then publish_step()); else None."""
-        reason = safety.check_array(data, self.n, self.command_bound)
+    def on_command(self, data, received_wall_ns, mono_s, reason=None):
+        """A command (n,) N m as the contract's codec decodes it, or the reason it was
+        rejected. Returns (reject reason or None, stepped): in lockstep, stepped is the step
+        just integrated (then publish_step()); else None."""
         if reason is not None:
             self.rejects.add(reason)
             return reason, None
@@ -454,7 +449,8 @@ class ModelLoop:
     def __init__(self, p, model):
         self.n = len(p['joints'])
         self.lockstep = bool(p['lockstep'])
-        self.period_ns = int(round(p['base_period_s'] * p['model_rate_ratio'] * 1e9))
+        self.grid = ModelGrid(p['base_period_s'], p['model_rate_ratio'])
+        self.period_ns = self.grid.period_ns
         self.timeout = p['reference_timeout_s']
         self.model = ReferenceModel(model, p['kp'], p['kv'], self.period_ns * 1e-9,
                                     include_coriolis=p['include_coriolis'])
@@ -491,37 +487,38 @@ class ModelLoop:
         for name, value in updates.items():
             setattr(self.model, name, np.asarray(value, dtype=float))
 
-    def on_reference(self, data, mono_s):
-        """data = [t, q, qd, qdd] (s, then 3 x n). Returns (ticks, reject reason or None,
+    def on_reference(self, ref, mono_s, reason=None):
+        """A /exo/reference sample as the contract's codec decodes it (t, position, velocity,
+        acceleration), or the reason it was rejected. Returns (ticks, reject reason or None,
         clamped)."""
-        reason = safety.check_array(data, 3 * self.n, 1e6, stamped=True)
-        if reason is None and self.last_stamp is not None and data[0] <= self.last_stamp:
+        if reason is None and self.last_stamp is not None and ref.t <= self.last_stamp:
             reason = 'stamp_backwards'
         if reason is not None:
             self.rejects.add(reason)
             return [], reason, False
-        data = np.array(data, dtype=float)      # writable: see on_state
-        self.last_stamp = float(data[0])
+        stamp = ref.t
+        self.last_stamp = stamp
         self.received = mono_s
         self.holding = None
-        ref = _blocks(data, self.n, 3)
+        # writable copies: see safety.StateCheck
+        ref = [np.array(ref[name], dtype=float) for name in ('position', 'velocity',
+                                                              'acceleration')]
         outside = (ref[0] < self.lower - 1e-9) | (ref[0] > self.upper + 1e-9)
         clamped = bool(np.any(outside))
         if clamped:
             self.clamped += 1
             ref = [np.where(outside, np.clip(ref[0], self.lower, self.upper), ref[0]),
                    np.where(outside, 0.0, ref[1]), np.where(outside, 0.0, ref[2])]
-        return self.advance(ref, int(round(data[0] * 1e9))), None, clamped
+        return self.advance(ref, int(round(stamp * 1e9))), None, clamped
 
-    def on_restart(self, data):
-        """data = [t, q, qd] (s, then 2 x n). Returns a reject reason or None."""
-        reason = safety.check_array(data, 2 * self.n, safety.MAX_VELOCITY, stamped=True)
+    def on_restart(self, restart, reason=None):
+        """A /exo/model_restart request as the contract's codec decodes it (t, position,
+        velocity), or the reason it was rejected. Returns a reject reason or None."""
         if reason is not None:
             self.restart_rejects.add(reason)
             return reason
-        data = np.asarray(data, dtype=float)
-        q, qd = (b.copy() for b in _blocks(data, self.n, 2))
-        self.restart = (int(round(data[0] * 1e9)), np.clip(q, self.lower, self.upper), qd)
+        q, qd = (np.array(restart[name], dtype=float) for name in ('position', 'velocity'))
+        self.restart = (int(round(restart.t * 1e9)), np.clip(q, self.lower, self.upper), qd)
         self.restarts += 1
         return None
 
@@ -555,7 +552,7 @@ class ModelLoop:
         out = []
         if self.next_tick_ns is None:
             # the first tick: the model grid point at or after the first reference
-            self.next_tick_ns = -(-stamp_ns // self.period_ns) * self.period_ns
+            self.next_tick_ns = self.grid.next_tick(stamp_ns)
             self.model.reset(*self.at(ref, stamp_ns, self.next_tick_ns)[:2],
                              self.next_tick_ns * 1e-9)
         while stamp_ns >= self.next_tick_ns:
@@ -578,8 +575,7 @@ class ModelLoop:
         """The reference moved from its stamp to the tick time with its own acceleration
         (exact in lockstep, where the two coincide)."""
         q, qd, qdd = ref
-        dt = (tick_ns - stamp_ns) * 1e-9
-        return q + qd * dt + 0.5 * qdd * dt * dt, qd + qdd * dt, qdd
+        return (*extrapolate(q, qd, qdd, (tick_ns - stamp_ns) * 1e-9), qdd)
 
     def diagnostics(self, mono_s):
         return {'mode': self.mode, 'ticks': self.ticks, 'hold_episodes': self.hold_episodes,

@@ -13,7 +13,7 @@ exactly when the inputs are not trusted.
 from numba import njit
 import numpy as np
 
-__all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'check_array', 'Watchdog',
+__all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'value_reason', 'Watchdog',
            'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION',
            'check_values', 'warm_up']
 
@@ -68,6 +68,12 @@ def _values_code(x, start, bound):
 
 
 _CODES = (None, 'non_finite', 'out_of_range')
+
+
+def value_reason(x, start, bound):
+    """None, 'non_finite' or 'out_of_range' for the values x (1-D float64): all finite, and
+    x[start:] within +-bound. The one compiled pass every input of the 1 kHz path takes."""
+    return _CODES[_values_code(x, start, bound)]
 
 
 def warm_up():
@@ -137,23 +143,6 @@ class StateCheck:
             q, qd = q[order], qd[order]
         self.last_ns = stamp_ns
         return None, q, qd
-
-
-def check_array(data, n, bound, stamped=False):
-    """Reason or None for an array input of n values, each finite and within +-bound; with
-    stamped, data[0] is a time stamp (s, finite, >= 0) and n counts the values after it;
-    None is a message that did not decode."""
-    if data is None:
-        return 'malformed'
-    data = np.asarray(data, dtype=float)
-    if data.size == 0:
-        return 'empty'
-    if data.shape != (n + int(stamped),):
-        return 'wrong_length'
-    code = _values_code(data, int(stamped), bound)
-    if code == 0 and stamped and data[0] < 0:
-        code = 2
-    return _CODES[code]
 
 
 class Watchdog:

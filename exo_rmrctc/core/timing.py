@@ -1,14 +1,47 @@
-"""Loop timing statistics in fixed-bin histograms: periods, lateness, latencies (s).
+"""Time in the loops: the model's tick grid, the motion between samples, and loop statistics
+in fixed-bin histograms (periods, lateness, latencies, s).
 
-Pure Python and numpy, no clock of their own: the loops pass every time in, so the same statistics
-serve the node graph and the plain tests of the runtime loops.
+Pure Python, numpy and numba, no clock of their own: the loops pass every time in, so the same
+statistics serve the node graph and the plain tests of the runtime loops.
 """
 import array
 import math
 
+from numba.extending import register_jitable
 import numpy as np
 
-__all__ = ['Histogram', 'PeriodStats']
+__all__ = ['Histogram', 'PeriodStats', 'ModelGrid', 'extrapolate']
+
+
+@register_jitable
+def extrapolate(q, qd, qdd, dt):
+    """(q, qd) of the motion under the held acceleration qdd, dt (s) after (q, qd): how the
+    reference and the model's ticks are moved to a later time, by the fast loop, the model
+    node and a bag's reader alike. Scalars or broadcasting arrays; compiled inside kernels."""
+    return q + qd * dt + 0.5 * qdd * dt ** 2, qd + qdd * dt
+
+
+class ModelGrid:
+    """The reference model's ticks: every ratio-th base period of base_period_s, from t = 0
+    (ns stamps on the messages' clock)."""
+
+    def __init__(self, base_period_s, ratio):
+        self.base_ns = int(round(base_period_s * 1e9))
+        self.ratio = int(ratio)
+        self.period_ns = self.base_ns * self.ratio
+
+    def tick_of(self, stamp_ns):
+        """The tick of the model period that holds the base step at stamp_ns (rounded to
+        the base grid): the tick a lockstep state is answered with."""
+        return (int(round(stamp_ns / self.base_ns)) // self.ratio) * self.period_ns
+
+    def next_tick(self, stamp_ns):
+        """The first tick at or after stamp_ns."""
+        return -(-int(stamp_ns) // self.period_ns) * self.period_ns
+
+    def is_tick(self, step):
+        """Whether base step `step` is a tick."""
+        return step % self.ratio == 0
 
 
 class Histogram:

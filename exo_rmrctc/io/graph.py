@@ -11,7 +11,8 @@ import importlib
 from exo_rmrctc.io import topics
 
 __all__ = ['NodeSpec', 'GRAPH', 'TOOLS', 'node', 'graph_names', 'expected_endpoints',
-           'start_services', 'offering', 'bus_topics', 'close_order']
+           'start_services', 'offering', 'bus_topics', 'close_order', 'publishers',
+           'topic_table']
 
 
 @dataclass(frozen=True)
@@ -117,3 +118,20 @@ def close_order(names):
     """The order in which a container closes its nodes (started in `names`' order): those
     that close first (the plant), then the rest in the reverse of their start."""
     return sorted(reversed(list(names)), key=lambda n: not node(n).closes_first)
+
+
+def publishers(topic):
+    """Who publishes a topic of the contract, as the README's table says it."""
+    names = [spec.name for spec in GRAPH if topic.name in spec.publishes]
+    who = 'every node' if len(names) == len(GRAPH) else ', '.join(names)
+    return ' '.join(part for part in (who, topic.publisher_note) if part)
+
+
+def topic_table():
+    """The README's topic table, in markdown, from the contract."""
+    lines = ['| topic | type | publisher | rate | QoS | fields | units |',
+             '|---|---|---|---|---|---|---|']
+    for t in topics.TOPICS:
+        lines.append(f'| `{t.name}` | `{t.type}` | {publishers(t)} | {t.rate} | {t.qos} | '
+                     f'{t.fields_text()} | {t.units_text()} |')
+    return '\n'.join(lines)

@@ -2,7 +2,9 @@
 
 The offline simulator's runs are written as the graph would have published them, and any bag
 of the graph (lockstep or real time) reads back into the same RunResult, so every report
-works on both. The container format is io/mcap_ros2.py's.
+works on both. Which topic fills which RunResult field, and how its values are checked, is
+the contract's (io/topics.py: each Field's `result`, bound and layout); the container format
+is io/mcap_ros2.py's.
 """
 import json
 
@@ -10,6 +12,8 @@ import numpy as np
 
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.result import RunResult
+from exo_rmrctc.core.timing import extrapolate
+from exo_rmrctc.core.timing import ModelGrid
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import tf
 from exo_rmrctc.io.mcap_ros2 import BagWriter
@@ -18,26 +22,23 @@ from exo_rmrctc.io.mcap_ros2 import metadata_records
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.topics import by_name
 from exo_rmrctc.io.topics import COMMANDS
-from exo_rmrctc.io.topics import FRICTION
 from exo_rmrctc.io.topics import JOINT_STATES
-from exo_rmrctc.io.topics import layout
-from exo_rmrctc.io.topics import MODEL_FIELDS
 from exo_rmrctc.io.topics import MODEL_STATE
 from exo_rmrctc.io.topics import offered_qos_yaml
-from exo_rmrctc.io.topics import REFERENCE
-from exo_rmrctc.io.topics import REFERENCE_FIELDS
 from exo_rmrctc.io.topics import ROBOT_DESCRIPTION
 from exo_rmrctc.io.topics import TF
 from exo_rmrctc.io.topics import TF_RATE_HZ
 from exo_rmrctc.io.topics import TF_STATIC
+from exo_rmrctc.io.topics import TOPICS
 
-__all__ = ['write_run', 'read_run', 'state_to_command_latencies', 'run_metadata']
+__all__ = ['write_run', 'read_run', 'state_to_command_latencies', 'run_metadata',
+           'RESULT_TOPICS']
 
 # A reference or model sample older than this many periods of its stream is a gap: no row
 # is compared against its extrapolation.
 GAP_PERIODS = 1.5
-# N m: no actuator comes near it; a larger command is garbage (the plant drops it too)
-MAX_COMMAND = 1e6
+# the stamped topics whose fields fill RunResult fields
+RESULT_TOPICS = tuple(t for t in TOPICS if t.stamp and any(f.result for f in t.fields))
 
 
 def run_metadata(path):
@@ -55,31 +56,34 @@ def _ns(t):
     return int(round(float(t) * 1e9))
 
 
+def _ns(t):
+    return int(round(float(t) * 1e9))
+
+
 def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=None):
     """Write a RunResult as the node graph would have published it (docs/bags.md).
 
     robot_description: the plant's URDF; with it the bag also holds /robot_description,
     /tf_static and /tf (TF_RATE_HZ), so that a viewer draws the leg. Stamps are the run's
-    simulation time, from 0, as in a lockstep recording (docs/bags.md says why).
+    simulation time, from 0, as in a lockstep recording (docs/bags.md says why). Each topic
+    of RESULT_TOPICS whose result fields the run holds is written with those fields (the
+    model's ticks on its grid, the others every row).
     """
     names = list(result.joint_names)
     n_j = len(names)
-    written = [JOINT_STATES, COMMANDS, REFERENCE]
-    has_model = bool(np.isfinite(result.tau_model).any())
-    has_friction = bool(np.isfinite(result.tau_friction).any())
-    if has_model:
-        written.append(MODEL_STATE)
-    if has_friction:
-        written.append(FRICTION)
+    base = result.meta.get('base_period_s', float(result.t[1] - result.t[0]))
+    grid = ModelGrid(base, int(round(result.meta.get('model_period_s', base) / base)))
+    stamped = []                      # (topic, codec, {field: RunResult array})
+    for topic in RESULT_TOPICS:
+        fields = {f.name: getattr(result, f.result) for f in topic.fields if f.result}
+        if all(np.isfinite(v).any() for v in fields.values()):
+            stamped.append((topic, topic.codec(n_j), fields))
+    written = [JOINT_STATES, COMMANDS] + [topic.name for topic, *_ in stamped]
     transforms = None
     if robot_description is not None:
         transforms = tf.JointStateTf(robot_description, TF_RATE_HZ)
         written += [ROBOT_DESCRIPTION, TF_STATIC, TF]
-    base = result.meta.get('base_period_s', float(result.t[1] - result.t[0]))
-    ratio = int(round(result.meta.get('model_period_s', base) / base))
-    ref_dims = layout(REFERENCE_FIELDS, n_j)
-    model_dims = layout(MODEL_FIELDS, n_j)
-    joint_dims = layout((), n_j)
+    commands = by_name(COMMANDS).codec(n_j)
     custom = {'exo_rmrctc_clock': 'offline'}
     if 'wall_start_ns' in result.meta:
         custom['wall_start_ns'] = result.meta['wall_start_ns']
@@ -94,26 +98,17 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
         previous = np.zeros(n_j)
         for k, t in enumerate(result.t):
             stamp = _ns(t)
-            bag.write(REFERENCE, cdr.encode_float64_multi_array(
-                np.concatenate([[t], result.q_ref[k], result.qd_ref[k], result.qdd_ref[k]]),
-                ref_dims, data_offset=1), stamp)
-            if has_model and k % ratio == 0:
-                bag.write(MODEL_STATE, cdr.encode_float64_multi_array(
-                    np.concatenate([[t], result.q_model[k], result.qd_model[k],
-                                    result.qdd_model[k], result.tau_model[k]]),
-                    model_dims, data_offset=1), stamp)
+            for topic, codec, fields in stamped:
+                if topic.name != MODEL_STATE or grid.is_tick(k):
+                    bag.write(topic.name, codec.encode(t, {name: values[k] for name, values
+                                                           in fields.items()}), stamp)
             bag.write(JOINT_STATES, cdr.encode_joint_state(
                 stamp, names, result.q[k], result.qd[k], previous), stamp)
             if transforms is not None:
                 message = transforms.message(stamp, names, result.q[k])
                 if message is not None:
                     bag.write(TF, message, stamp)
-            bag.write(COMMANDS,
-                      cdr.encode_float64_multi_array(result.tau_cmd[k]), stamp)
-            if has_friction:
-                bag.write(FRICTION, cdr.encode_float64_multi_array(
-                    np.concatenate([[t], result.tau_friction[k]]), joint_dims, data_offset=1),
-                    stamp)
+            bag.write(COMMANDS, commands.encode(result.tau_cmd[k]), stamp)
             applied = result.tau_applied[k]
             previous = np.where(np.isfinite(applied), applied, 0.0)
 
@@ -123,80 +118,86 @@ def read_run(path):
 
     Row k takes the command computed from state k: in a lockstep recording (one command per
     state, in order) the k-th command; otherwise the first command logged at or after the
-    state's stamp and before the next state's. It takes the latest reference, model tick and
-    friction sample at or before the stamp; references and ticks are extrapolated to the stamp
-    with their acceleration, as the joint controller does, but never across a gap in their
-    stream: a row whose latest sample is older than GAP_PERIODS of the stream's own period
-    has no reference (NaN; counted in meta['rows_without_fresh_reference']). Joints are
-    matched by name. meta['recording'] holds each topic's coverage from the recorder's
-    counts, where the bag has them.
+    state's stamp and before the next state's. It takes the latest sample of each topic of
+    RESULT_TOPICS at or before the stamp; a topic sampled as 'motion' (the reference, the
+    model's ticks) is moved to the stamp with its velocity and acceleration, as the joint
+    controller does, but never across a gap in its stream: a row whose latest sample is
+    older than GAP_PERIODS of the stream's own period has none (NaN; counted in
+    meta['rows_without_fresh_reference']). Messages the nodes would drop (the contract's
+    checks, stamps that do not move forward) are left out and counted in
+    meta['dropped_messages']. Joints are matched by name. meta['recording'] holds each
+    topic's coverage from the recorder's counts, where the bag has them.
     """
-    states, commands, refs, ticks, frictions = [], [], [], [], []
-    stamped = {REFERENCE: refs, MODEL_STATE: ticks,
-               FRICTION: frictions}
-    arrays = {topic: _ArrayStream() for topic in (*stamped, COMMANDS)}
-    names = None
-    codec = None
-    dropped = 0
-    for topic, _type, log_ns, _pub, data in read_messages(path):
-        try:
-            if topic == JOINT_STATES:
-                if codec is None:
-                    stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
-                    if len(msg_names) and len(pos) == len(msg_names):
-                        names = list(msg_names)
-                        codec = cdr.JointStateCodec(names)
-                else:
-                    stamp, msg_names, pos, vel, eff = codec.decode(data)
-            elif topic in arrays:
-                offset, values = arrays[topic].decode(data)
-        except cdr.MALFORMED:
-            dropped += 1
-            continue
-        if topic == JOINT_STATES:
-            # what the joint controller would drop is not part of the run: a bag may hold
-            # garbage that was injected into the graph (test/graph/test_faults.py). Values
-            # and stamps are checked below for all rows at once.
-            if names is None:
-                dropped += 1
-                continue
-            if msg_names is not None:         # not the codec's layout: match the names
-                order = safety.match_names(names, msg_names)
-                if order is None or not (len(pos) == len(vel) == len(eff) == len(names)):
-                    dropped += 1
-                    continue
-                pos, vel, eff = pos[order], vel[order], eff[order]
-            states.append((stamp, pos, vel, eff))
-        elif topic == COMMANDS:
-            commands.append((log_ns, values))
-        elif topic in stamped:
-            if len(values) <= offset or not np.all(np.isfinite(values)):
-                dropped += 1
-                continue
-            stamped[topic].append((_ns(values[0]), values[offset:]))
-    states, rejected = _valid_states(states)
-    dropped += rejected
+    states, names, dropped = _read_states(path)
     if not states:
         raise ValueError(f'{path}: no valid /joint_states messages')
     n_j = len(names)
-    # what the plant would drop is not part of the run either
-    commands = [c for c in commands if safety.check_array(c[1], n_j, MAX_COMMAND) is None]
-    refs = _valid_samples(refs, 3 * n_j)
-    ticks = _valid_samples(ticks, 4 * n_j)
-    frictions = _valid_samples(frictions, n_j)
-    n_j = len(names)
+    raw = {name: [] for name in [t.name for t in RESULT_TOPICS] + [COMMANDS]}
+    for topic, _type, log_ns, _pub, data in read_messages(path, topics=list(raw)):
+        raw[topic].append((log_ns, data))
     t_ns = np.array([s[0] for s in states], dtype=np.int64)
     meta, recording = run_metadata(path)
     result = RunResult.allocate((t_ns - t_ns[0]) / 1e9, names, meta=meta)
-    result.meta['bag'] = str(path)
-    result.meta['dropped_messages'] = dropped
-    result.meta['recording_clock'] = recording.get('clock', 'offline')
     result.meta['t0_ns'] = int(t_ns[0])
     result.q[:] = [s[1] for s in states]
     result.qd[:] = [s[2] for s in states]
     result.tau_applied[:-1] = [s[3] for s in states[1:]]
-    if commands and recording.get('clock') == 'sim':
-        n = min(len(commands), len(states))
+    dropped += _fill_commands(result, raw[COMMANDS], t_ns, n_j, recording.get('clock'))
+    stale = np.zeros(len(t_ns), dtype=bool)
+    for topic in RESULT_TOPICS:
+        samples, rejected = _valid_samples(topic, raw[topic.name], n_j)
+        dropped += rejected
+        stale |= _fill_stamped(result, topic, samples, t_ns)
+    result.meta.update({'bag': str(path), 'dropped_messages': dropped,
+                        'recording_clock': recording.get('clock', 'offline'),
+                        'rows_without_fresh_reference': int(stale.sum()),
+                        'recording': _coverage(recording)})
+    return result
+
+
+def _read_states(path):
+    """(the states the joint controller would accept as (stamp, q, qd, effort) in the first
+    valid message's joint order, those names, how many were dropped)."""
+    states, names, codec, dropped = [], None, None, 0
+    for _topic, _type, _log, _pub, data in read_messages(path, topics=[JOINT_STATES]):
+        try:
+            if codec is None:
+                stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
+                if len(msg_names) and len(pos) == len(msg_names):
+                    names = list(msg_names)
+                    codec = cdr.JointStateCodec(names)
+            else:
+                stamp, msg_names, pos, vel, eff = codec.decode(data)
+        except cdr.MALFORMED:
+            dropped += 1
+            continue
+        # what the joint controller would drop is not part of the run: a bag may hold garbage
+        # that was injected into the graph (test/graph/test_faults.py). Values and stamps are
+        # checked below for all rows at once.
+        if names is None:
+            dropped += 1
+            continue
+        if msg_names is not None:         # not the codec's layout: match the names
+            order = safety.match_names(names, msg_names)
+            if order is None or not (len(pos) == len(vel) == len(eff) == len(names)):
+                dropped += 1
+                continue
+            pos, vel, eff = pos[order], vel[order], eff[order]
+        states.append((stamp, pos, vel, eff))
+    states, rejected = _valid_states(states)
+    return states, names, dropped + rejected
+
+
+def _fill_commands(result, raw, t_ns, n_j, clock):
+    """Each row's command (see read_run); returns how many commands were dropped."""
+    codec = by_name(COMMANDS).codec(n_j)
+    commands = []
+    for log_ns, data in raw:
+        values, reason = codec.decode(data)
+        if reason is None:
+            commands.append((log_ns, values))
+    if commands and clock == 'sim':
+        n = min(len(commands), len(t_ns))
         result.tau_cmd[:n] = [c[1] for c in commands[:n]]
     elif commands:
         c_t = np.array([c[0] for c in commands], dtype=np.int64)
@@ -205,23 +206,45 @@ def read_run(path):
         ok[:-1] &= idx[:-1] < np.searchsorted(c_t, t_ns[1:], side='left')
         values = np.array([c[1] for c in commands])
         result.tau_cmd[ok] = values[idx[ok]]
+    return len(raw) - len(commands)
+
+
+def _valid_samples(topic, raw, n_j):
+    """(the samples of a stamped topic the nodes would accept: the contract's checks and
+    stamps moving forward, as (stamp ns, Stamped); how many were dropped)."""
+    codec = topic.codec(n_j)
+    out = []
+    for _log_ns, data in raw:
+        sample, reason = codec.decode(data)
+        if reason is None and (not out or sample.t > out[-1][1].t):
+            out.append((_ns(sample.t), sample))
+    return out, len(raw) - len(out)
+
+
+def _fill_stamped(result, topic, samples, t_ns):
+    """Fill the RunResult fields of one topic at the rows' stamps from its latest sample;
+    returns the rows that a 'motion' topic's stream left without a fresh sample."""
     stale = np.zeros(len(t_ns), dtype=bool)
-    for samples, fill in ((refs, _fill_reference), (ticks, _fill_model),
-                          (frictions, _fill_friction)):
-        if samples:
-            s_t = np.array([s[0] for s in samples], dtype=np.int64)
-            idx = np.searchsorted(s_t, t_ns, side='right') - 1
-            ok = idx >= 0
-            if fill is not _fill_friction and len(s_t) > 1:
-                period = np.median(np.diff(s_t))
-                fresh = t_ns - s_t[np.maximum(idx, 0)] <= GAP_PERIODS * period
-                stale |= ok & ~fresh
-                ok &= fresh
-            fill(result, ok, np.array([s[1] for s in samples]), idx[ok],
-                 (t_ns[ok] - s_t[idx[ok]]) / 1e9, n_j)
-    result.meta['rows_without_fresh_reference'] = int(stale.sum())
-    result.meta['recording'] = _coverage(recording)
-    return result
+    if not samples:
+        return stale
+    s_t = np.array([s[0] for s in samples], dtype=np.int64)
+    idx = np.searchsorted(s_t, t_ns, side='right') - 1
+    ok = idx >= 0
+    motion = topic.sampled == 'motion'
+    if motion and len(s_t) > 1:
+        fresh = t_ns - s_t[np.maximum(idx, 0)] <= GAP_PERIODS * np.median(np.diff(s_t))
+        stale = ok & ~fresh
+        ok &= fresh
+    blocks = {f.name: np.array([s[1][f.name] for s in samples])[idx[ok]]
+              for f in topic.fields if f.result}
+    if motion:
+        dt = ((t_ns[ok] - s_t[idx[ok]]) / 1e9)[:, None]
+        blocks['position'], blocks['velocity'] = extrapolate(
+            blocks['position'], blocks['velocity'], blocks['acceleration'], dt)
+    for f in topic.fields:
+        if f.result:
+            getattr(result, f.result)[ok] = blocks[f.name]
+    return stale
 
 
 def state_to_command_latencies(path):
@@ -281,56 +304,3 @@ def _valid_states(states):
         if ok and (not out or state[0] > out[-1][0]):
             out.append(state)
     return out, len(states) - len(out)
-
-
-class _ArrayStream:
-    """Float64MultiArray messages of one topic: (data_offset, values), decoded through a byte
-    template of the layout the stream had last (one layout per stream, as a rule)."""
-
-    def __init__(self):
-        self.codec = None
-        self.offset = 0
-
-    def decode(self, data):
-        values = None if self.codec is None else self.codec.decode_same_layout(data)
-        if values is not None:
-            return self.offset, values
-        dims, self.offset, values = cdr.decode_float64_multi_array(data)
-        self.codec = cdr.ArrayCodec(len(values), dims, self.offset)
-        return self.offset, values
-
-
-def _valid_samples(samples, width):
-    """The (stamp, values) samples the nodes would accept: the right width, finite, in range
-    (the model node's bound) and stamps moving forward."""
-    sized = [(stamp, values) for stamp, values in samples if len(values) == width]
-    if not sized:
-        return []
-    block = np.array([values for _stamp, values in sized])
-    good = np.isfinite(block).all(axis=1) & (np.abs(block) <= 1e6).all(axis=1)
-    out = []
-    for (stamp, values), ok in zip(sized, good):
-        if ok and (not out or stamp > out[-1][0]):
-            out.append((stamp, values))
-    return out
-
-
-def _fill_reference(result, ok, values, idx, age, n):
-    q, qd, qdd = (values[idx, i * n:(i + 1) * n] for i in range(3))
-    dt = age[:, None]
-    result.q_ref[ok] = q + qd * dt + 0.5 * qdd * dt * dt
-    result.qd_ref[ok] = qd + qdd * dt
-    result.qdd_ref[ok] = qdd
-
-
-def _fill_model(result, ok, values, idx, age, n):
-    q, qd, qdd, tau = (values[idx, i * n:(i + 1) * n] for i in range(4))
-    dt = age[:, None]
-    result.q_model[ok] = q + qd * dt + 0.5 * qdd * dt * dt
-    result.qd_model[ok] = qd + qdd * dt
-    result.qdd_model[ok] = qdd
-    result.tau_model[ok] = tau
-
-
-def _fill_friction(result, ok, values, idx, _age, n):
-    result.tau_friction[ok] = values[idx, :n]

@@ -1,18 +1,26 @@
-"""The topic contract of the node graph; the offline bags use the same table.
+"""The message contract of the node graph; the offline bags use the same table.
 
-Arrays are in the configured joint order (``/**: joints``); ``/joint_states`` carries names, and
-consumers match by name. Float64MultiArray topics other than the effort command put their
-time stamp (s, the publisher's clock) in ``data[0]`` and declare ``layout.data_offset = 1``;
-``layout.dim`` labels the fields and the joint axis.
+Each topic knows its type, rate, QoS and, for the Float64MultiArray topics, its fields: their
+layout, units, acceptance bound and the RunResult field each fills when a bag is read back
+(io/run_bag.py). ``Topic.codec(n)`` encodes and decodes them as named blocks (io/arrays.py).
+Arrays are in the configured joint order (``/**: joints``); ``/joint_states`` carries names,
+and consumers match by name. The stamped arrays put their time stamp (s, the publisher's
+clock) in ``data[0]`` and declare ``layout.data_offset = 1``; ``layout.dim`` labels the
+fields and the joint axis. SERVICES names the services the nodes offer; io/graph.py says
+which node publishes, takes and offers what, and renders the README's topic table.
 """
 from dataclasses import dataclass
 
-__all__ = ['Topic', 'TOPICS', 'by_name', 'qos_yaml', 'REFERENCE_FIELDS', 'MODEL_FIELDS',
-           'RESTART_FIELDS', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE',
-           'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'DEPTH',
-           'DIAGNOSTICS_DEPTH', 'layout', 'ROBOT_DESCRIPTION', 'TF', 'TF_STATIC', 'TF_RATE_HZ',
-           'BAG_ONLY', 'LATCHED', 'offered_qos_yaml', 'RECORDER_DEPTH', 'depth', 'Service',
-           'SERVICES', 'START', 'RESET_ESTOP', 'service']
+from exo_rmrctc.core.safety import MAX_POSITION
+from exo_rmrctc.core.safety import MAX_VELOCITY
+from exo_rmrctc.io import arrays
+
+__all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVICES', 'service',
+           'START', 'RESET_ESTOP', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE',
+           'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'ROBOT_DESCRIPTION',
+           'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'DEPTH', 'DIAGNOSTICS_DEPTH',
+           'RECORDER_DEPTH', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE', 'depth',
+           'qos_yaml', 'offered_qos_yaml']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -42,73 +50,149 @@ DIAGNOSTICS_DEPTH = 10
 # (a normal-priority thread beside the real-time loops) is this depth: 10 s at 1 kHz.
 RECORDER_DEPTH = 10 * DEPTH
 
-REFERENCE_FIELDS = ('position', 'velocity', 'acceleration')
-MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
-RESTART_FIELDS = ('position', 'velocity')
+# Acceptance bounds: what no input of this leg comes near, so a value beyond is garbage.
+# N m: ten times the largest effort limit of the default actuators (kinematics.py)
+MAX_EFFORT = 1500.0
+# the model's state and torque are checked against one bound, the torque's
+MAX_MODEL_STATE = MAX_EFFORT
+# a reference is any finite value: the model node clamps its positions to the ranges of
+# motion (and counts it), and the trajectory publisher refuses a trajectory beyond them
+MAX_REFERENCE = 1e6
+
+
+@dataclass(frozen=True)
+class Field:
+    """One block of a stamped array: n values per row, one row per joint-axis vector (a
+    matrix field has n rows). result: the RunResult field a bag's reader fills with it."""
+
+    name: str
+    unit: str
+    bound: float
+    rows: int = 1
+    result: str = ''
+    meaning: str = ''
 
 
 @dataclass(frozen=True)
 class Topic:
+    """A topic of the contract. publisher_note: who publishes it besides the graph's nodes
+    (io/graph.py), or a remark on them. bus: serialized bytes that the nodes of a container
+    hand each other over in-process (ros/local_bus.py). For a Float64MultiArray: fields and
+    stamp (data[0], None for none); older: the field sets of earlier layouts, still read;
+    sampled: how a bag's reader takes its value at a later row: 'motion' (moved with its
+    velocity and acceleration, never across a gap in the stream) or 'held'."""
+
     name: str
     type: str
-    publisher: str
     rate: str
-    fields: str
-    units: str
+    description: str
+    units: str = ''
     qos: str = 'reliable, volatile, keep last 1000'
-    # serialized bytes between the nodes of a container, handed over in-process
-    # (ros/local_bus.py): the topics of the control path
+    publisher_note: str = ''
     bus: bool = True
+    fields: tuple = ()
+    stamp: str = None
+    older: tuple = ()
+    sampled: str = 'held'
+
+    def codec(self, n):
+        """The codec of this Float64MultiArray topic for n joints (io/arrays.py)."""
+        if not self.fields:
+            raise ValueError(f'{self.name} is not a Float64MultiArray of the contract')
+        return (arrays.StampedCodec if self.stamp else arrays.PlainCodec)(self, n)
+
+    def field(self, name):
+        return next(f for f in self.fields if f.name == name)
+
+    def fields_text(self):
+        """The fields column of the README's table."""
+        if not self.fields:
+            return self.description
+        rows = sum(f.rows for f in self.fields)
+        names = ', '.join(f.name + (f' ({f.meaning})' if f.meaning else '')
+                          + (f' ({f.rows} rows)' if f.rows > 1 else '') for f in self.fields)
+        body = f'{rows} x 7: {names}' if rows > 1 or self.stamp else f'data[7]: {names}'
+        text = f'data[0] {self.stamp}; then {body}' if self.stamp else body
+        text += f' {self.description}' if self.description else ''
+        bounds = sorted({f.bound for f in self.fields})
+        return text + '; accepted within ' + ', '.join(f'{b:g}' for b in bounds)
+
+    def units_text(self):
+        if not self.fields:
+            return self.units
+        units = ', '.join(dict.fromkeys(f.unit for f in self.fields))
+        return f's; {units}' if self.stamp else units
+
+
+def _motion(position, velocity, acceleration, bound):
+    return (Field('position', 'rad', bound, result=position),
+            Field('velocity', 'rad/s', bound, result=velocity),
+            Field('acceleration', 'rad/s^2', bound, result=acceleration))
 
 
 TOPICS = (
-    Topic('/joint_states', 'sensor_msgs/msg/JointState', 'plant_simulator (or a real driver)',
-          'base rate (1 kHz)', 'name, position, velocity, effort (torque applied over the '
-          'period that ended at the stamp)', 'rad, rad/s, N m'),
-    Topic('/effort_controller/commands', 'std_msgs/msg/Float64MultiArray', 'joint_controller',
-          'base rate (1 kHz)', 'data[7]: torque command (JointGroupEffortController)', 'N m'),
-    Topic('/exo/reference', 'std_msgs/msg/Float64MultiArray', 'trajectory_publisher',
-          'model rate (100 Hz; rate_ratio)',
-          'data[0] t; then 3 x 7: position, velocity, acceleration',
-          's; rad, rad/s, rad/s^2'),
-    Topic('/exo/model_state', 'std_msgs/msg/Float64MultiArray', 'model_node',
-          'model rate (100 Hz)', 'data[0] tick time; then 4 x 7: position, velocity, '
-          'acceleration (held until the next tick), effort = tau_M', 's; rad, rad/s, rad/s^2, '
-          'N m'),
-    Topic('/exo/model_restart', 'std_msgs/msg/Float64MultiArray', 'joint_controller',
-          'on leaving a safe period of model_restart_after_s or longer',
-          'data[0] t; then 2 x 7: the measured position and velocity the reference model '
-          'restarts from', 's; rad, rad/s'),
-    Topic('/exo/plant/friction_torque', 'std_msgs/msg/Float64MultiArray', 'plant_simulator',
-          '100 Hz (friction_ratio; offline bags: 1 kHz)',
-          'data[0] t; then 7: mean friction torque over the period from t (simulator only)',
-          's; N m'),
-    Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'every node', '1 Hz',
+    Topic(JOINT_STATES, 'sensor_msgs/msg/JointState', 'base rate (1 kHz)',
+          'name, position, velocity, effort (torque applied over the period that ended at '
+          f'the stamp); accepted within {MAX_POSITION:.4g} rad and {MAX_VELOCITY:g} rad/s',
+          'rad, rad/s, N m', publisher_note='(or a real driver)'),
+    Topic(COMMANDS, 'std_msgs/msg/Float64MultiArray', 'base rate (1 kHz)',
+          '(JointGroupEffortController)',
+          fields=(Field('effort', 'N m', MAX_EFFORT, result='tau_cmd',
+                        meaning='torque command'),)),
+    Topic(REFERENCE, 'std_msgs/msg/Float64MultiArray', 'model rate (100 Hz; rate_ratio)', '',
+          stamp='t', sampled='motion',
+          fields=_motion('q_ref', 'qd_ref', 'qdd_ref', MAX_REFERENCE)),
+    Topic(MODEL_STATE, 'std_msgs/msg/Float64MultiArray', 'model rate (100 Hz)', '',
+          stamp='tick time', sampled='motion',
+          fields=_motion('q_model', 'qd_model', 'qdd_model', MAX_MODEL_STATE)[:2] + (
+              Field('acceleration', 'rad/s^2', MAX_MODEL_STATE, result='qdd_model',
+                    meaning='held until the next tick'),
+              Field('effort', 'N m', MAX_MODEL_STATE, result='tau_model', meaning='tau_M'))),
+    Topic(MODEL_RESTART, 'std_msgs/msg/Float64MultiArray',
+          'on leaving a safe period of model_restart_after_s (0.5 s) or longer',
+          '(the measured pose the reference model restarts from; it then rejoins the '
+          'reference over rejoin_s)', stamp='t',
+          fields=(Field('position', 'rad', MAX_VELOCITY), Field('velocity', 'rad/s',
+                                                                 MAX_VELOCITY))),
+    Topic(FRICTION, 'std_msgs/msg/Float64MultiArray',
+          '100 Hz (friction_ratio; offline bags: 1 kHz)', '(simulator only)', stamp='t',
+          fields=(Field('friction', 'N m', MAX_EFFORT, result='tau_friction',
+                        meaning='mean friction torque over the period from t'),)),
+    Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', '1 Hz',
           'loop rate, period p50/p99/max, overruns, cycles missed, input ages, rejected and '
           'lost messages, mode', '-', qos='reliable, volatile, keep last 10', bus=False),
-    Topic('/exo/estop', 'std_msgs/msg/Bool', 'the operator (a button, a supervisor, '
-          '`exo-rmrctc estop`)', 'on change', 'data: true engages the e-stop (latched until '
-          '~/reset_estop on joint_controller and plant_simulator, with false published)', '-',
-          qos='reliable, transient local, keep last 1', bus=False),
-    Topic('/clock', 'rosgraph_msgs/msg/Clock', 'plant_simulator (lockstep mode only)',
-          'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's'),
-    Topic('/robot_description', 'std_msgs/msg/String', 'plant_simulator (as '
-          'robot_state_publisher does)', 'once, latched', "the plant's URDF (z-up, viewer "
-          'geometry; docs/model.md)', 'm, kg', qos='reliable, transient local, keep last 1',
-          bus=False),
+    Topic(ESTOP, 'std_msgs/msg/Bool', 'on change', 'data: true engages the e-stop (latched '
+          'until ~/reset_estop on joint_controller and plant_simulator, with false published)',
+          '-', qos='reliable, transient local, keep last 1', bus=False,
+          publisher_note='the operator (a button, a supervisor, `exo-rmrctc estop`)'),
+    Topic(CLOCK, 'rosgraph_msgs/msg/Clock', 'every clock_ratio steps (100 Hz of sim time)',
+          'simulation time', 's', publisher_note='(lockstep mode only)'),
+    Topic(ROBOT_DESCRIPTION, 'std_msgs/msg/String', 'once, latched',
+          "the plant's URDF (z-up, viewer geometry; docs/model.md)", 'm, kg',
+          qos='reliable, transient local, keep last 1', bus=False,
+          publisher_note='(as robot_state_publisher does)'),
 )
 
 # Written into every bag (by the recorder and the offline bag writer), not published: they
 # are computed from /robot_description and /joint_states (io/tf.py), as robot_state_publisher
 # would publish them on a live Jazzy host.
 BAG_ONLY = (
-    Topic('/tf', 'tf2_msgs/msg/TFMessage', 'bags only (recorder, offline runs)',
-          'TF_RATE_HZ (100 Hz) of /joint_states stamps', 'one transform per joint, parent -> '
-          'child link', 'm, quaternion', qos='reliable, volatile, keep last 100', bus=False),
-    Topic('/tf_static', 'tf2_msgs/msg/TFMessage', 'bags only (recorder, offline runs)',
-          'once', 'the fixed joints (base_link -> pelvis)', 'm, quaternion',
-          qos='reliable, transient local, keep last 1', bus=False),
+    Topic(TF, 'tf2_msgs/msg/TFMessage', 'TF_RATE_HZ (100 Hz) of /joint_states stamps',
+          'one transform per joint, parent -> child link', 'm, quaternion',
+          qos='reliable, volatile, keep last 100', bus=False,
+          publisher_note='bags only (recorder, offline runs)'),
+    Topic(TF_STATIC, 'tf2_msgs/msg/TFMessage', 'once',
+          'the fixed joints (base_link -> pelvis)', 'm, quaternion',
+          qos='reliable, transient local, keep last 1', bus=False,
+          publisher_note='bags only (recorder, offline runs)'),
 )
+
+
+def by_name(name):
+    for topic in TOPICS + BAG_ONLY:
+        if topic.name == name:
+            return topic
+    raise KeyError(name)
 
 
 @dataclass(frozen=True)
@@ -126,7 +210,7 @@ SERVICES = (
     Service(START, 'std_srvs/srv/Trigger', 'plant_simulator: release the brakes (the first '
             'controlled step); trajectory_publisher: start the scenario'),
     Service(RESET_ESTOP, 'std_srvs/srv/Trigger', 'release the latched e-stop, once false has '
-            'been published on /exo/estop (joint_controller, plant_simulator)'),
+            'been published on /exo/estop'),
 )
 
 
@@ -137,20 +221,11 @@ def service(name):
     raise KeyError(name)
 
 
-def layout(fields, n):
-    """layout.dim of a stamped Float64MultiArray: [(label, size, stride)] for its field and
-    joint axes (the joint axis alone when fields is empty); data_offset is 1."""
-    joint = ('joint', n, n)
-    if not fields:
-        return [joint]
-    return [('field: ' + ','.join(fields), len(fields), len(fields) * n), joint]
-
-
-def by_name(name):
-    for topic in TOPICS + BAG_ONLY:
-        if topic.name == name:
-            return topic
-    raise KeyError(name)
+def depth(name):
+    """The keep-last depth a contract topic is published with."""
+    if name in LATCHED:
+        return 1
+    return {DIAGNOSTICS: DIAGNOSTICS_DEPTH, TF: 100}.get(name, DEPTH)
 
 
 def qos_yaml(history=1, depth=1000, reliability=1, durability=2):
@@ -166,13 +241,7 @@ def qos_yaml(history=1, depth=1000, reliability=1, durability=2):
             '  avoid_ros_namespace_conventions: false')
 
 
-def depth(name):
-    """The keep-last depth a contract topic is published with."""
-    if name in LATCHED:
-        return 1
-    return {DIAGNOSTICS: DIAGNOSTICS_DEPTH, TF: 100}.get(name, DEPTH)
-
-
 def offered_qos_yaml(name):
     """The offered_qos_profiles text of a topic of the contract, as a bag records it."""
     return qos_yaml(depth=depth(name), durability=1 if name in LATCHED else 2)
+

@@ -17,7 +17,6 @@ long safe period from a reference model restarted at the measured pose (/exo/mod
 """
 import time
 
-import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -47,10 +46,9 @@ class JointControllerNode(Node):
         self.loop = ControllerLoop(p, build_setup(config_for('joint_controller', p)).friction)
         n = self.loop.n
         self.state_codec = cdr.JointStateCodec(p['joints'])
-        self.model_codec = cdr.ArrayCodec(1 + 4 * n, topics.layout(topics.MODEL_FIELDS, n), 1)
-        self.command_codec = cdr.ArrayCodec(n)
-        self.restart_codec = cdr.ArrayCodec(1 + 2 * n, topics.layout(topics.RESTART_FIELDS, n),
-                                            1)
+        self.model_codec = topics.by_name(topics.MODEL_STATE).codec(n)
+        self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
+        self.restart_codec = topics.by_name(topics.MODEL_RESTART).codec(n)
         self.received = {'joint_states': None, 'model_state': None}
         self.warn = WarningThrottle(self)
         self.faults = 0               # the loop's following-error faults already logged
@@ -97,15 +95,11 @@ class JointControllerNode(Node):
                     self.warn.warning('model_restart', 'the reference model has not '
                                       'restarted yet: asking again')
                 self.restart_pub.publish(self.restart_codec.encode(
-                    np.concatenate(([stamp_ns * 1e-9], q, qd))))
+                    stamp_ns * 1e-9, {'position': q, 'velocity': qd}))
             self.pub.publish(self.command_codec.encode(tau))
 
     def on_model(self, data):
-        try:
-            values = self.model_codec.decode(data)
-        except cdr.MALFORMED:
-            values = None
-        self._answer('model_state', *self.loop.on_model(values))
+        self._answer('model_state', *self.loop.on_model(*self.model_codec.decode(data)))
 
     def on_state(self, data):
         try:

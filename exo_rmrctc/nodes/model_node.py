@@ -16,13 +16,11 @@ it restarts from the measured pose and rejoins the reference over rejoin_s.
 """
 import time
 
-import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from exo_rmrctc.core.loops import ModelLoop
 from exo_rmrctc.core.setup import build_setup
-from exo_rmrctc.io import cdr
 from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
@@ -47,11 +45,9 @@ class ModelNode(Node):
         p = self.params = declare_parameters(self, 'model_node')
         self.loop = ModelLoop(p, build_setup(config_for('model_node', p)).model)
         n = self.loop.n
-        self.reference_codec = cdr.ArrayCodec(1 + 3 * n,
-                                              topics.layout(topics.REFERENCE_FIELDS, n), 1)
-        self.tick_codec = cdr.ArrayCodec(1 + 4 * n, topics.layout(topics.MODEL_FIELDS, n), 1)
-        self.restart_codec = cdr.ArrayCodec(1 + 2 * n, topics.layout(topics.RESTART_FIELDS, n),
-                                            1)
+        self.reference_codec = topics.by_name(topics.REFERENCE).codec(n)
+        self.tick_codec = topics.by_name(topics.MODEL_STATE).codec(n)
+        self.restart_codec = topics.by_name(topics.MODEL_RESTART).codec(n)
         self.warn = WarningThrottle(self)
         self.holding = False
         qos = qos_profile(topics.MODEL_STATE)
@@ -69,15 +65,12 @@ class ModelNode(Node):
 
     def publish(self, ticks):
         for tick_ns, s in ticks:
-            self.pub.publish(self.tick_codec.encode(
-                np.concatenate(([tick_ns * 1e-9], s.q, s.qd, s.qdd, s.tau))))
+            self.pub.publish(self.tick_codec.encode(tick_ns * 1e-9, {
+                'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd, 'effort': s.tau}))
 
     def on_reference(self, data):
-        try:
-            values = self.reference_codec.decode(data)
-        except cdr.MALFORMED:
-            values = None
-        ticks, reason, clamped = self.loop.on_reference(values, time.monotonic())
+        ref, reason = self.reference_codec.decode(data)
+        ticks, reason, clamped = self.loop.on_reference(ref, time.monotonic(), reason)
         if reason is not None:
             self.warn.warning(reason, f'reference rejected: {reason}')
             return
@@ -89,11 +82,7 @@ class ModelNode(Node):
         self.publish(ticks)
 
     def on_restart(self, data):
-        try:
-            values = self.restart_codec.decode(data)
-        except cdr.MALFORMED:
-            values = None
-        reason = self.loop.on_restart(values)
+        reason = self.loop.on_restart(*self.restart_codec.decode(data))
         if reason is not None:
             self.warn.warning(reason, f'restart rejected: {reason}')
         else:

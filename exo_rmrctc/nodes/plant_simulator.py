@@ -59,8 +59,8 @@ class PlantSimulator(Node):
         self.loop = PlantLoop(p, setup)
         n = self.loop.n
         self.state_codec = cdr.JointStateCodec(p['joints'])
-        self.command_codec = cdr.ArrayCodec(n)
-        self.friction_codec = cdr.ArrayCodec(n + 1, topics.layout((), n), data_offset=1)
+        self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
+        self.friction_codec = topics.by_name(topics.FRICTION).codec(n)
         self.warn = WarningThrottle(self)
         self.estop_step = None       # lockstep: the step at which the e-stop arrived
         self.safe_mode = self.loop.mode
@@ -104,12 +104,9 @@ class PlantSimulator(Node):
         self.estop_step = self.loop.step_k
 
     def on_command(self, data, info):
-        try:
-            values = self.command_codec.decode(data)
-        except cdr.MALFORMED:
-            values = None
+        values, reason = self.command_codec.decode(data)
         reason, stepped = self.loop.on_command(values, info['received_timestamp'],
-                                               time.monotonic())
+                                               time.monotonic(), reason)
         if reason is not None:
             self.warn.warning(reason, f'command rejected: {reason}')
         elif stepped is not None:
@@ -125,7 +122,7 @@ class PlantSimulator(Node):
 
     def publish_friction(self, stamp_ns):
         self.friction_pub.publish(self.friction_codec.encode(
-            [stamp_ns * 1e-9, *self.loop.plant.friction_torque]))
+            stamp_ns * 1e-9, {'friction': self.loop.plant.friction_torque}))
 
     def publish_step(self):
         t_ns, clock = self.loop.publish_step()

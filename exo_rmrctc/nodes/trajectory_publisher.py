@@ -36,8 +36,7 @@ class TrajectoryPublisher(Node):
         super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'trajectory_publisher')
         self.trajectory = trajectory_from(p)      # validates the range of motion at load
-        n = len(p['joints'])
-        self.codec = cdr.ArrayCodec(1 + 3 * n, topics.layout(topics.REFERENCE_FIELDS, n), 1)
+        self.codec = topics.by_name(topics.REFERENCE).codec(len(p['joints']))
         self.started = threading.Event()
         self.start_ns = None
         self.published = 0
@@ -73,7 +72,8 @@ class TrajectoryPublisher(Node):
         q, qd, qdd = self.trajectory.sample_at(t_traj)
         if held:
             qd, qdd = np.zeros_like(qd), np.zeros_like(qdd)
-        self.pub.publish(self.codec.encode(np.concatenate(([stamp_ns * 1e-9], q, qd, qdd))))
+        self.pub.publish(self.codec.encode(stamp_ns * 1e-9, {'position': q, 'velocity': qd,
+                                                             'acceleration': qdd}))
         self.published += 1
 
     def cycle(self, _k):

@@ -13,8 +13,25 @@ from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.safety import damping_torque
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
+from exo_rmrctc.io import topics
+from exo_rmrctc.io.arrays import Stamped
 
 MS = 1_000_000
+MOTION = ('position', 'velocity', 'acceleration')
+
+
+def _sample(t, *blocks, names=MOTION + ('effort',)):
+    """A decoded stamped array (what the contract's codec hands a loop): writable blocks."""
+    return Stamped(float(t), {name: np.array(b, dtype=float) for name, b in zip(names, blocks)})
+
+
+def _tick_of(tick_ns, s):
+    """The /exo/model_state tick of a ModelLoop's sample."""
+    return _sample(tick_ns * 1e-9, s.q, s.qd, s.qdd, s.tau)
+
+
+def _ref(t, q, qd, qdd):
+    return _sample(t, q, qd, qdd, names=MOTION)
 
 
 def _config(lockstep, **plant):
@@ -27,10 +44,11 @@ def setup():
     return build_setup(_config(False))
 
 
-def _tick(loop, t):
-    """A model tick at t (s) holding the pose at rest: q = 0.1 rad, no torque."""
+def _tick(loop, t, pose=0.1):
+    """A model tick at t (s) holding the pose at rest (rad), no torque."""
     n = loop.n
-    return np.concatenate([[t], np.full(n, 0.1), np.zeros(3 * n)])
+    return _sample(t, np.full(n, pose) if np.isscalar(pose) else pose, np.zeros(n),
+                   np.zeros(n), np.zeros(n))
 
 
 def _controller(lockstep, setup):
@@ -53,9 +71,10 @@ def test_controller_answers_each_state_and_rejects_garbage(setup):
         assert loop.on_state((11 + k) * MS, nm, qq, vv, (11 + k) * MS) == (None, why)
     assert loop.on_state(9 * MS, None, q, qd, 20 * MS) == (None, 'stamp_backwards')
     assert loop.on_state(20 * MS, None, q, qd, 60 * MS) == (None, 'stamp_too_old')
-    assert loop.on_model(None) == ([], 'malformed')
+    assert loop.on_model(None, 'malformed') == ([], 'malformed')
     assert loop.on_model(_tick(loop, 0.005)) == ([], 'stamp_backwards')
-    assert loop.on_model(np.zeros(5)) == ([], 'wrong_length')
+    assert loop.on_model(None, 'wrong_length') == ([], 'wrong_length')
+    assert loop.rejects['model_state'].counts['wrong_length'] == 1
     counts = loop.rejects['joint_states'].counts
     assert [counts[r] for r in ('joint_names', 'empty', 'wrong_length', 'non_finite',
                                 'out_of_range', 'stamp_backwards', 'stamp_too_old')] == [1] * 7
@@ -137,8 +156,7 @@ def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):
     q, qd = np.zeros(7), np.zeros(7)
     # in a replay the next period's tick can arrive before the last state of this one: that
     # state still gets the tick of its own period, and is answered as if in order
-    later = _tick(history(), 0.030)
-    later[1:] = 0.2                       # another pose: shows which tick is used
+    later = _tick(history(), 0.030, pose=0.2)    # another pose: shows which tick is used
     overtaken, in_order = history(), history()
     overtaken.on_model(later)
     command, _ = overtaken.on_state(29 * MS, None, q, qd, 0)
@@ -156,8 +174,7 @@ def _replay(setup, events):
     commands = []
     for kind, k in events:
         if kind == 'tick':
-            tick = _tick(loop, k * 1e-3)
-            tick[1:1 + loop.n] += 0.01 * k / loop.ratio          # each tick its own pose
+            tick = _tick(loop, k * 1e-3, pose=0.1 + 0.01 * k / loop.grid.ratio)   # its own
             commands += loop.on_model(tick)[0]
         else:
             q, qd = np.full(loop.n, 0.1 + 1e-4 * k), np.full(loop.n, 0.01)
@@ -227,8 +244,8 @@ def _lockstep_run(setup, config, steps, estop_at=None):
         qs.append(plant.plant.q.copy())
         if k % 10 == 0:
             ref = setup.trajectory.sample_at(t_ns * 1e-9)
-            for tick_ns, s in model.on_reference(np.concatenate([[t_ns * 1e-9], *ref]), 0.0)[0]:
-                ctrl.on_model(np.concatenate([[tick_ns * 1e-9], s.q, s.qd, s.qdd, s.tau]))
+            for tick_ns, s in model.on_reference(_ref(t_ns * 1e-9, *ref), 0.0)[0]:
+                ctrl.on_model(_tick_of(tick_ns, s))
         command, _ = ctrl.on_state(t_ns, None, *plant.measured(), 0)
         assert plant.on_command(command[1], 0, 0.0) == (None, k)
     return plant, np.array(qs)
@@ -256,16 +273,15 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
     # stall the loop there: a few ms from numba's cache, and without it (a fresh install)
     # hundreds of ms of compiling, during which the controller fell 40 states behind.
     from exo_rmrctc.io import cdr
-    from exo_rmrctc.io import topics
     config = _config(lockstep)
     plant = PlantLoop(config['plant_simulator'], setup)
     ctrl = ControllerLoop(config['joint_controller'], setup.friction)
     model = ModelLoop(config['model_node'], setup.model)
     n = plant.n
     states = cdr.JointStateCodec(plant.names)
-    references = cdr.ArrayCodec(1 + 3 * n, topics.layout(topics.REFERENCE_FIELDS, n), 1)
-    ticks = cdr.ArrayCodec(1 + 4 * n, topics.layout(topics.MODEL_FIELDS, n), 1)
-    commands = cdr.ArrayCodec(n)
+    references = topics.by_name(topics.REFERENCE).codec(n)
+    ticks = topics.by_name(topics.MODEL_STATE).codec(n)
+    commands = topics.by_name(topics.COMMANDS).codec(n)
     before = _compiled_forms()
     plant.start()
     answered = 0
@@ -276,20 +292,21 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
         else:
             plant.cycle(t_ns, t_ns * 1e-9, k)
         if k % 10 == 0:
-            ref = np.concatenate([[t_ns * 1e-9], *setup.trajectory.sample_at(t_ns * 1e-9)])
-            out, reason, _ = model.on_reference(references.decode(references.encode(ref)),
-                                                t_ns * 1e-9)
+            ref = dict(zip(MOTION, setup.trajectory.sample_at(t_ns * 1e-9)))
+            out, reason, _ = model.on_reference(
+                *references.decode(references.encode(t_ns * 1e-9, ref))[:1], t_ns * 1e-9)
             assert reason is None
             for tick_ns, s in out:
-                tick = np.concatenate([[tick_ns * 1e-9], s.q, s.qd, s.qdd, s.tau])
-                ctrl.on_model(ticks.decode(ticks.encode(tick)))
+                tick = {'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd,
+                        'effort': s.tau}
+                ctrl.on_model(*ticks.decode(ticks.encode(tick_ns * 1e-9, tick)))
         q, qd = plant.measured()
         stamp, names, q, qd, _ = states.decode(cdr.encode_joint_state(
             t_ns, plant.names, q, qd, np.zeros(n)))
         command, reason = ctrl.on_state(stamp, names, q, qd, t_ns)
         assert reason is None and command is not None
-        reason, _ = plant.on_command(commands.decode(commands.encode(command[1])), t_ns,
-                                     t_ns * 1e-9)
+        values, reason = commands.decode(commands.encode(command[1]))
+        reason, _ = plant.on_command(values, t_ns, t_ns * 1e-9, reason)
         assert reason is None
         answered += 1
     assert answered == 25
@@ -341,9 +358,9 @@ def test_plant_command_timeout_safe_torque_then_ramp(setup):
     timeout = config['plant_simulator']['command_timeout_s']
     plant.cycle(0, 0.0, 0)
     assert plant.mode == 'safe'                          # no command yet
-    assert plant.on_command([1.0] * 6, 0, 0.0) == ('wrong_length', None)
-    assert plant.on_command([np.nan] * 7, 0, 0.0) == ('non_finite', None)
-    assert plant.on_command(None, 0, 0.0) == ('malformed', None)
+    for why in ('wrong_length', 'non_finite', 'malformed'):        # as the codec says
+        assert plant.on_command(None, 0, 0.0, why) == (why, None)
+    assert plant.rejects.total == 3 and plant.commands == 0
     t = 0.0
     for k in range(100):
         t = k * 1e-3
@@ -381,26 +398,27 @@ def test_model_clamps_holds_a_stale_reference_and_ticks_on_its_grid(setup):
     config = _config(False)
     loop = ModelLoop(config['model_node'], setup.model)
     n = loop.n
-    ref = np.concatenate([[0.0042], np.zeros(3 * n)])
+    zero = np.zeros(n)
+    ref = _ref(0.0042, zero, zero, zero)
     ticks, reason, _ = loop.on_reference(ref, 0.0)
     assert reason is None and ticks == [] and loop.next_tick_ns == 10 * MS
-    ticks, _, _ = loop.on_reference(np.concatenate([[0.0251], np.zeros(3 * n)]), 0.02)
+    ticks, _, _ = loop.on_reference(_ref(0.0251, zero, zero, zero), 0.02)
     assert [t for t, _s in ticks] == [10 * MS, 20 * MS]        # every tick passed, in turn
     assert loop.on_reference(ref, 0.03)[1] == 'stamp_backwards'
-    assert loop.on_reference(None, 0.03)[1] == 'malformed'
-    outside = np.concatenate([[0.03], np.full(n, 10.0), np.zeros(2 * n)])
+    assert loop.on_reference(None, 0.03, 'malformed')[1] == 'malformed'
+    outside = _ref(0.03, np.full(n, 10.0), zero, zero)
     _, reason, clamped = loop.on_reference(outside, 0.03)
     assert reason is None and clamped and loop.clamped == 1
     # no reference for reference_timeout_s: the model holds its position at rest
     assert loop.watch(40 * MS, 0.03 + loop.timeout / 2) == []
     held = loop.watch(200 * MS, 0.03 + 2 * loop.timeout)
     assert held and loop.mode == 'HOLDING (reference stale)' and loop.hold_episodes == 1
-    loop.on_reference(np.concatenate([[0.25], np.zeros(3 * n)]), 0.3)
+    loop.on_reference(_ref(0.25, zero, zero, zero), 0.3)
     assert loop.mode == 'running'
 
 
 def _reference(setup, t):
-    return np.concatenate([[t], *setup.trajectory.sample_at(t)])
+    return _ref(t, *setup.trajectory.sample_at(t))
 
 
 def test_model_restarts_from_the_measured_pose_and_rejoins_smoothly(setup):
@@ -409,8 +427,8 @@ def test_model_restarts_from_the_measured_pose_and_rejoins_smoothly(setup):
     for k in range(200):                                  # 2 s of ticks on the reference
         loop.on_reference(_reference(setup, k * 0.01), k * 0.01)
     pose, velocity = np.radians(np.linspace(-20, 20, loop.n)), np.full(loop.n, 0.1)
-    assert loop.on_restart(np.concatenate([[2.0005], pose, velocity])) is None
-    assert loop.on_restart(np.full(5, 0.0)) == 'wrong_length'
+    assert loop.on_restart(_sample(2.0005, pose, velocity, names=MOTION[:2])) is None
+    assert loop.on_restart(None, 'wrong_length') == 'wrong_length'
     samples = []
     for k in range(200, 500):
         ticks = loop.on_reference(_reference(setup, k * 0.01), k * 0.01)[0]
@@ -495,7 +513,7 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
         assert loop.supervisor.mode != 'running'
     ms += 1
     restarted = np.clip(away, loop.lower, loop.upper)    # as ModelLoop takes the request
-    loop.on_model(np.concatenate([[ms * 1e-3], restarted, np.zeros(3 * n)]))
+    loop.on_model(_tick(loop, ms * 1e-3, pose=restarted))
     loop.on_state(ms * MS, None, away, zero, ms * MS)
     assert loop.mode == 'running' and loop.supervisor.ramp.since is not None
     assert loop.take_restart() is None
@@ -529,10 +547,10 @@ def test_controller_resumes_on_the_model_restarted_at_the_clipped_pose(setup):
         loop.on_state(k * MS, None, beyond, zero, k * MS)
     # what ModelLoop.on_restart makes of the request
     model = ModelLoop(config['model_node'], setup.model)
-    model.on_restart(np.concatenate([[tick * 1e-3 - 0.005], beyond, zero]))
+    model.on_restart(_sample(tick * 1e-3 - 0.005, beyond, zero, names=MOTION[:2]))
     clipped = model.restart[1]
     assert np.all(clipped < beyond - np.radians(2.0))
-    loop.on_model(np.concatenate([[tick * 1e-3], clipped, np.zeros(3 * n)]))
+    loop.on_model(_tick(loop, tick * 1e-3, pose=clipped))
     loop.on_state(tick * MS, None, beyond, zero, tick * MS)
     assert loop.mode == 'running' and loop.diagnostics()['model_restart_requests'] == 1
 

@@ -50,20 +50,6 @@ def test_a_permuted_state_is_matched_by_name_and_old_ones_are_rejected():
     assert safety.StateCheck(NAMES).check(200, *GOOD, 10**12)[0] is None   # no age limit
 
 
-@pytest.mark.parametrize('data, reason', [
-    ([], 'empty'), (np.zeros(6), 'wrong_length'), (np.zeros((7, 1)), 'wrong_length'),
-    ([0, 0, 0, math.nan, 0, 0, 0], 'non_finite'), ([0, 0, 0, 0, 0, 0, 1e9], 'out_of_range'),
-    (np.full(7, 10.0), None)])
-def test_arrays_are_checked(data, reason):
-    assert safety.check_array(data, 7, 1000.0) == reason
-
-
-def test_stamped_arrays_carry_a_stamp_outside_the_bound():
-    assert safety.check_array([1.8e9] + [1.0] * 7, 7, 1000.0, stamped=True) is None
-    assert safety.check_array([-1.0] + [1.0] * 7, 7, 1000.0, stamped=True) == 'out_of_range'
-    assert safety.check_array([1.0] * 7, 7, 1000.0, stamped=True) == 'wrong_length'
-
-
 def test_rejects_are_counted_per_reason():
     r = safety.Rejects()
     for reason in ('empty', 'non_finite', 'non_finite'):

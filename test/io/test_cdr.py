@@ -76,8 +76,9 @@ def test_hot_path_codecs_match_rclpy_field_for_field(rng):
     from rosgraph_msgs.msg import Clock
 
     from exo_rmrctc.core.kinematics import JOINT_NAMES
-    from exo_rmrctc.io.topics import layout
-    from exo_rmrctc.io.topics import MODEL_FIELDS
+    from exo_rmrctc.io.arrays import layout
+    from exo_rmrctc.io.topics import by_name
+    from exo_rmrctc.io.topics import MODEL_STATE
     names = list(JOINT_NAMES)
     codec = cdr.JointStateCodec(names)
     pos, vel, eff = rng.normal(size=(3, 7))
@@ -93,7 +94,7 @@ def test_hot_path_codecs_match_rclpy_field_for_field(rng):
     # another order (or any other layout) goes through the general decoder, names included
     msg.name = names[::-1]
     assert codec.decode(serialization.serialize_message(msg))[1] == names[::-1]
-    dims = layout(MODEL_FIELDS, 7)
+    dims = layout(by_name(MODEL_STATE).fields, 7)
     values = rng.normal(size=29)
     arrays = cdr.ArrayCodec(29, dims, data_offset=1)
     ref = std_msgs.Float64MultiArray()
