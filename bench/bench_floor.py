@@ -15,7 +15,7 @@ interleaved with the offline loop, --runs times:
 - empty Python loop: the plant's 1 kHz deadline loop (the nodes' DeadlineLoop at the
   plant's SCHED_FIFO 85, no catching up) with nothing to do;
 - the loops' cycle: one period of the graph's work without ROS, as one process does it
-  (core.loops' plant, controller and model loops, with the codecs of the messages between
+  (core's plant, controller and model loops, with the codecs of the messages between
   them): back to back; once per period, spinning in between (the work's own CPU, at normal
   priority: the CPU never idles); and in the 1 kHz deadline loop (this one includes the
   wake-up).
@@ -35,10 +35,11 @@ import numba
 import numpy as np
 
 from exo_rmrctc.config import packaged
-from exo_rmrctc.core.loops import ControllerLoop
-from exo_rmrctc.core.loops import ModelLoop
-from exo_rmrctc.core.loops import PlantLoop
+from exo_rmrctc.core.controller_loop import ControllerLoop
+from exo_rmrctc.core.model_loop import ModelLoop
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.plant_loop import PlantLoop
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io import cdr
@@ -85,9 +86,10 @@ class LoopsCycle:
         config = _config()
         setup = build_setup(config)
         self.trajectory = setup.trajectory
-        self.plant = PlantLoop(config['plant_simulator'], setup)
-        self.controller = ControllerLoop(config['joint_controller'], setup.friction)
-        self.model = ModelLoop(config['model_node'], setup.model)
+        schedule = schedule_from(config['/**'])
+        self.plant = PlantLoop(config['plant_simulator'], setup, schedule)
+        self.controller = ControllerLoop(config['joint_controller'], setup.friction, schedule)
+        self.model = ModelLoop(config['model_node'], setup.model, schedule)
         n = self.plant.n
         self.ratio = int(config['model_node']['model_rate_ratio'])
         self.states = cdr.JointStateCodec(self.plant.names)
@@ -112,9 +114,8 @@ class LoopsCycle:
         q, qd = self.plant.measured()
         stamp, names, q, qd, _ = self.states.decode(
             self.states.encode(t_ns, q, qd, self.plant.plant.applied))
-        command, _ = self.controller.on_state(stamp, names, q, qd, t_ns)
-        if command is not None:
-            values, reason = self.commands.decode(self.commands.encode(command[1]))
+        for _stamp, tau in self.controller.on_state(stamp, names, q, qd, t_ns).commands:
+            values, reason = self.commands.decode(self.commands.encode(tau))
             self.plant.on_command(values, t_ns, t, reason)
 
 

@@ -64,15 +64,15 @@ def offline(config, duration, compiled=True):
 
 def realtime(duration, out, domain, groups, scenario, outside=True):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
-    config = load_config(packaged('realtime.yaml'),
-                         overrides={'/**': {'scenario': scenario, 'cycles': cycles}})
+    config = load_config(packaged('realtime.yaml'), overrides={
+        '/**': {'scenario': scenario, 'cycles': cycles, 'duration_s': duration}})
     listen = max(1.0, duration - 2.0)
     listener = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
                                  '--seconds', str(listen)], env=ros_environment(domain),
                                 stdout=subprocess.PIPE, text=True,
                                 start_new_session=True) if outside else None
     try:
-        bag, info = run_graph(config, out, pathlib.Path(out) / 'run.mcap', duration,
+        bag, info = run_graph(config, out, pathlib.Path(out) / 'run.mcap',
                               domain_id=domain, progress=lambda *_: None, groups=groups)
         heard = listener.communicate(timeout=60)[0].split() if listener else []
     finally:
@@ -134,10 +134,10 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
 
 
 def lockstep(out, domain, groups):
-    config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
-                                    'plant_simulator': {'duration_s': 28.0}})
-    bag, info = run_graph(config, out, f'{out}/run.mcap', 28.0, lockstep=True,
-                          domain_id=domain, progress=lambda *_: None, groups=groups)
+    config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True,
+                                            'duration_s': 28.0}})
+    bag, info = run_graph(config, out, f'{out}/run.mcap', domain_id=domain,
+                          progress=lambda *_: None, groups=groups)
     rows = len(read_run(bag).t)
     speed = 28.0 / info.wall_s
     print(f'  lockstep, sequential 28 s: {speed:.2f} simulated s per wall s, {rows} states '

@@ -7,6 +7,7 @@
     base_period_s: 0.001
     model_rate_ratio: 10
     lockstep: false
+    duration_s: 0.0
     realtime_priority: 80
     joints: [hip_abduction, hip_flexion, hip_rotation, knee_flexion, knee_rotation, ankle_dorsiflexion,
       ankle_pronation]
@@ -46,7 +47,6 @@ plant_simulator:
     friction_scale: 1.0
     effort_limit: [150.0, 150.0, 60.0, 150.0, 40.0, 80.0, 40.0]
     substeps_min: 1
-    duration_s: 0.0
     clock_ratio: 10
     friction_ratio: 10
     start_paused: true

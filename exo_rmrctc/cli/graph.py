@@ -12,28 +12,28 @@ from exo_rmrctc.core.params import load_config
 
 
 def _graph_config(args):
-    """(config, duration) of a graph run: --config or the built-in defaults (real time:
-    config/realtime.yaml), with the scenario, the clock and the plant's condition flags
-    asked for."""
+    """The configuration of a graph run: --config or the built-in defaults (real time:
+    config/realtime.yaml), with the scenario, the clock, the duration and the plant's
+    condition flags asked for. The default duration is the configuration's duration_s, or
+    else the trajectory's after the schedule's stagger between the plant's start and the
+    trajectory's."""
+    from exo_rmrctc.core.schedule import schedule_from
     from exo_rmrctc.core.setup import trajectory_from
-    shared = {'scenario': args.scenario, 'lockstep': bool(args.sim_time)}
     config_path = graph_files(args.config, args.sim_time)
     overrides = condition_overrides(args)
-    overrides['/**'].update(shared)
+    overrides['/**'].update(scenario=args.scenario, lockstep=bool(args.sim_time))
     config = load_config(config_path, overrides)
     duration = args.duration
     if duration is None:
-        duration = trajectory_from(config['/**']).duration + (0.0 if args.sim_time else 0.5)
-    if args.sim_time:
-        overrides['plant_simulator']['duration_s'] = duration
-        config = load_config(config_path, overrides)
-    return config, duration
+        duration = config['/**']['duration_s'] or (trajectory_from(config['/**']).duration
+                    + schedule_from(config['/**']).start_stagger_s)
+    overrides['/**']['duration_s'] = duration
+    return load_config(config_path, overrides)
 
 
 def cmd_params(args):
     import pathlib
-    config, _duration = _graph_config(args)
-    text = config.to_yaml()
+    text = _graph_config(args).to_yaml()
     if args.output:
         pathlib.Path(args.output).write_text(text)
     else:
@@ -55,10 +55,10 @@ def cmd_run(args):
     if unknown or len(set(remote)) != len(remote) or len(remote) == len(graph_names()):
         raise SystemExit(f'error: --remote must name some of {", ".join(graph_names())}, '
                          f'each once, not all (remote: {args.remote})')
-    config, duration = _graph_config(args)
+    config = _graph_config(args)
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
-    bag, info = run_graph(config, out, args.bag, duration, lockstep=args.sim_time,
-                          domain_id=args.domain_id, discovery_range=args.discovery_range.upper(),
+    bag, info = run_graph(config, out, args.bag, domain_id=args.domain_id,
+                          discovery_range=args.discovery_range.upper(),
                           groups=local_groups(SEPARATE if args.separate else COMPOSED, remote),
                           remote=remote)
     data, diag = report(bag, out, with_figures=not args.no_figures)

@@ -18,7 +18,7 @@ from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
 from exo_rmrctc.core.trajectory import PROTOCOL_PERIOD_S
 
 __all__ = ['Param', 'TABLES', 'SHARED', 'NODES', 'load_config', 'Config', 'validate',
-           'DESIGNED']
+           'DESIGNED', 'SCHEDULE']
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,9 @@ SHARED = (
           '1 ms)', lo=1, hi=1000, read_only=True),
     Param('lockstep', 'bool', False, 'simulation time: the plant publishes /clock and waits '
           "for each step's command; every node uses sim time", read_only=True),
+    Param('duration_s', 'float', 0.0, "the run's length: in lockstep, the sim time after "
+          'which the plant stops advancing; in real time, the wall time `exo-rmrctc run` runs '
+          'for (0: until stopped)', lo=0, hi=1e6, read_only=True, unit='s'),
     Param('realtime_priority', 'int', 80, 'SCHED_FIFO priority of the 1 kHz threads of '
           'plant_simulator and joint_controller (0: normal scheduling); falls back to normal, '
           'with a warning, where the host does not allow it', lo=0, hi=99, read_only=True),
@@ -181,8 +184,6 @@ NODES = {
         Param('substeps_min', 'int', 1, 'fewest implicit substeps per base period (more are '
               'taken automatically when the friction needs them)', lo=1, hi=256,
               read_only=True),
-        Param('duration_s', 'float', 0.0, 'lockstep: stop advancing after this sim time (0: '
-              'run until stopped)', lo=0, hi=1e6, read_only=True, unit='s'),
         Param('clock_ratio', 'int', 10, 'lockstep: /clock every this many steps (the nodes '
               'compute from message stamps; the clock only drives the reference and the '
               'timers, and every node handles every /clock)', lo=1, hi=1000, read_only=True),
@@ -212,9 +213,6 @@ NODES = {
               choices=('zstd', 'lz4', 'none'), read_only=True),
         Param('realtime_priority', 'int', 0, 'SCHED_FIFO priority of the recorder (0: normal '
               'scheduling)', lo=0, hi=99, read_only=True),
-        Param('sim_time', 'bool', False, 'log times from the recorded /clock (lockstep), as '
-              'rosbag2 does with use_sim_time, without a clock subscription of its own',
-              read_only=True),
         Param('tf_rate_hz', 'float', 100.0, 'rate of the /tf written from /joint_states and '
               '/robot_description (0: no /tf, /tf_static)', lo=0, hi=10000, read_only=True,
               unit='Hz'),
@@ -249,6 +247,9 @@ NODES = {
 
 TABLES = dict(NODES, **{'/**': SHARED})
 PER_RUN = ('recorder', 'player')
+# the shared parameters a node needs for its schedule (core/schedule.py): the recorder takes
+# these, and not the rest of the shared ones (its realtime_priority is its own)
+SCHEDULE = ('lockstep', 'base_period_s', 'model_rate_ratio', 'duration_s')
 
 
 def validate(param, value):

@@ -18,7 +18,7 @@ __all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'value_reason', 'W
            'check_values', 'warm_up']
 
 # Why an input was dropped: every reason has its own count in /diagnostics. no_model_tick:
-# a lockstep state whose model tick never came (core.loops.ControllerLoop).
+# a lockstep state whose model tick never came (core.schedule.GridTicks).
 REASONS = ('malformed', 'empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
            'stamp_backwards', 'stamp_too_old', 'no_model_tick')
 MAX_VELOCITY = 50.0         # rad/s: beyond any human joint (about 20 rad/s at most)
@@ -227,8 +227,8 @@ class Supervisor:
     """The joint controller's mode: 'running', 'safe' (an input timed out) or 'estop', with a
     ramp back from the safe torque to control when the inputs return.
 
-    command(t, healthy, estop, control, qd): the torque to send at time t (s); `control` is
-    called for the control torque and only when it is used; when control resumes the
+    command(t, healthy=, estop=, qd=, control=): the torque to send at time t (s); `control`
+    is called for the control torque and only when it is used; when control resumes the
     controller's integral is reset first (reset()) and the torque blends linearly from the
     safe torque to the control torque over ramp_s. It starts in `mode`: 'safe' for a
     controller that may start (or restart) next to a moving leg, so that its first commands
@@ -249,7 +249,7 @@ class Supervisor:
         # when the current safe period began (s); one it starts in has lasted for ever
         self.safe_since = -np.inf
 
-    def command(self, t, healthy, estop, control, qd):
+    def command(self, t, *, healthy, estop, qd, control=None):
         if estop or not healthy:
             if self.mode == 'running':
                 self.safe_entries += 1

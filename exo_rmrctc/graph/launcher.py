@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.io import graph as table
 from exo_rmrctc.io import topics
 
@@ -31,9 +32,9 @@ SEPARATE = tuple((name,) for name in table.graph_names())
 SETTLE_S = {'one process': 0.2, 'processes': 1.0, 'hosts': 4.0}
 DRAIN_S = 0.5
 START_STAGGER_S = 0.5
-# lockstep: sim time that stands still this long (wall s) means the step chain is broken (a
+# the run's time standing still this long (wall s) means the lockstep step chain is broken (a
 # node died or a message never arrived); fail naming the time instead of waiting for ever
-LOCKSTEP_STALL_S = 30.0
+STALL_S = 30.0
 
 
 def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
@@ -163,10 +164,11 @@ def _signal(popen, sig):
         pass
 
 
-def wait_connected(node, graph, timeout, lockstep):
+def wait_connected(node, graph, timeout, schedule):
     """Block until every expected endpoint and start service exists; raise naming the gap."""
     import rclpy
-    expected = table.expected_endpoints(lambda topic: lockstep or topic != topics.CLOCK)
+    expected = table.expected_endpoints(
+        lambda topic: schedule.publishes_clock or topic != topics.CLOCK)
     deadline = time.monotonic() + timeout
     missing = []
     while time.monotonic() < deadline:
@@ -215,10 +217,10 @@ def local_groups(groups, remote):
     return tuple(g for g in kept if g)
 
 
-def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, during=None,
-              discovery_range='LOCALHOST', connect_timeout=60.0, progress=print,
-              groups=COMPOSED, remote=(), bus=True):
-    """Run the whole graph once; returns (bag path, RunInfo).
+def run_graph(config, out_dir, bag, domain_id=0, during=None, discovery_range='LOCALHOST',
+              connect_timeout=60.0, progress=print, groups=COMPOSED, remote=(), bus=True):
+    """Run the whole graph once, for the configuration's /** duration_s (its schedule's time:
+    sim time in lockstep, wall time in real time); returns (bag path, RunInfo).
     groups: the nodes of each process (COMPOSED: one container; SEPARATE: one each).
     bus=False: containers deliver their own topics through DDS too (`container --no-bus`),
     so that their nodes also hear outside publishers of them.
@@ -226,27 +228,75 @@ def run_graph(config, out_dir, bag, duration, lockstep=False, domain_id=0, durin
     (docs/graph.md, two hosts); the launcher waits for them and starts the run, but neither
     starts nor stops them.
     during(graph, node, elapsed_s), if given, is called throughout the run with the graph, the
-    launcher's rclpy node and the seconds since the start, of sim time in lockstep, so that
+    launcher's rclpy node and the seconds since the start, of the schedule's time, so that
     what it does lands at the same point of the run at any host speed (fault injection in
     the tests). Its first call comes once the graph is connected, before the plant starts
     (elapsed 0): endpoints it creates then can match the graph's while the graph settles."""
-    run = GraphRun(config, out_dir, bag, lockstep, domain_id, discovery_range, groups, remote,
+    schedule = schedule_from(config['/**'])
+    if not schedule.duration_s > 0:
+        raise ValueError(f'parameter duration_s: a run of the graph needs one > 0 '
+                         f'(duration_s: {schedule.duration_s})')
+    run = GraphRun(config, schedule, out_dir, bag, domain_id, discovery_range, groups, remote,
                    bus, progress)
     try:
         run.start(connect_timeout, during)
-        run.run_for(duration, during)
+        run.run_for(during)
         run.measure()
     finally:
         run.stop()
     return run.bag, run.info
 
 
-class GraphRun:
-    """One run of the graph in its phases: files and processes (start), the wait for the
-    graph and the start services (start), the run itself (run_for), the figures (measure)
-    and the stop (stop)."""
+class WallClock:
+    """The launcher's time in real time: wall seconds since the start."""
 
-    def __init__(self, config, out_dir, bag, lockstep, domain_id, discovery_range, groups,
+    def __init__(self, node):
+        self.started_at = None
+
+    def start(self):
+        self.started_at = time.monotonic()
+
+    def elapsed(self):
+        return time.monotonic() - self.started_at
+
+    def destroy(self):
+        pass
+
+
+class SimClock(WallClock):
+    """The launcher's time in lockstep: sim seconds of the newest /clock, taken without an
+    executor (it comes at 100 Hz of sim time, several hundred per wall second)."""
+
+    def __init__(self, node):
+        from rclpy.qos import QoSProfile
+        from rclpy.qos import ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        from exo_rmrctc.ros.rclpy_private import RawSubscription
+        super().__init__(node)
+        self.sub = RawSubscription(node, Clock, topics.CLOCK, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.sim_ns = 0
+
+    def elapsed(self):
+        from exo_rmrctc.io import cdr
+        while (taken := self.sub.take()) is not None:
+            self.sim_ns = cdr.decode_clock(taken[0])
+        return self.sim_ns * 1e-9
+
+    def destroy(self):
+        self.sub.destroy()
+
+
+CLOCKS = {'sim': SimClock, 'wall': WallClock}
+
+
+class GraphRun:
+    """One run of the graph in its phases: files and processes, the wait for the graph and
+    the start services (start), the run itself (run_for), the figures (measure) and the stop
+    (stop)."""
+
+    def __init__(self, config, schedule, out_dir, bag, domain_id, discovery_range, groups,
                  remote, bus, progress):
         self.groups = tuple(tuple(g) for g in groups)
         self.remote = tuple(remote)
@@ -255,7 +305,7 @@ class GraphRun:
             raise ValueError(f'groups and remote must hold every graph node once (groups: '
                              f'{self.groups}, remote: {self.remote})')
         self.called = time.monotonic()
-        self.lockstep = lockstep
+        self.schedule = schedule
         self.domain_id = domain_id
         self.discovery_range = discovery_range
         self.progress = progress
@@ -269,10 +319,8 @@ class GraphRun:
         os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID',
                                                'ROS_AUTOMATIC_DISCOVERY_RANGE')})
         self.info = RunInfo({}, {}, {}, float('nan'), float('nan'))
-        self.node = self.clock_in = None
-        self.sim_ns = 0
+        self.node = self.clock = None
         self.cpu0 = {}
-        self.started_at = None
 
     def _parameter_files(self, config):
         params = self.out / 'params.yaml'
@@ -282,34 +330,24 @@ class GraphRun:
         # realtime_priority (for the control loops) would otherwise reach it too.
         per_run = self.out / 'recorder.yaml'
         per_run.write_text(f'recorder:\n  ros__parameters:\n    path: "{self.bag}"\n'
-                           f'    realtime_priority: 0\n'
-                           f'    sim_time: {str(self.lockstep).lower()}\n')
+                           f'    realtime_priority: 0\n')
         return [params, per_run]
 
     def start(self, connect_timeout, during):
         """Start the processes and the launcher's own node, wait for the graph, settle, and
         call the start services: the plant's (the first controlled step), then the
-        trajectory's."""
+        trajectory's, the schedule's stagger apart."""
         import rclpy
-        from rclpy.qos import QoSProfile
-        from rclpy.qos import ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-
-        from exo_rmrctc.ros.rclpy_private import RawSubscription
         rclpy.init(args=None)
         self.node = rclpy.create_node('exo_rmrctc_launcher')
-        # sim time from the newest /clock, taken without an executor (it comes at 100 Hz of
-        # sim time, several hundred per wall second)
-        if self.lockstep:
-            self.clock_in = RawSubscription(self.node, Clock, topics.CLOCK, QoSProfile(
-                depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.clock = CLOCKS[self.schedule.recording_clock](self.node)
         self.graph.start(self.groups)
         local = len(table.graph_names()) - len(self.remote)
         self.progress(f'started {len(self.graph.processes)} processes for {local} nodes '
                       f'(domain {self.domain_id}, discovery {self.discovery_range}); waiting '
                       'for the graph' + (f' and the remote {", ".join(self.remote)}'
                                          if self.remote else ''))
-        wait_connected(self.node, self.graph, connect_timeout, self.lockstep)
+        wait_connected(self.node, self.graph, connect_timeout, self.schedule)
         if during is not None:
             during(self.graph, self.node, 0.0)
         _spin_for(self.node, SETTLE_S['hosts' if self.remote else 'one process'
@@ -318,47 +356,32 @@ class GraphRun:
         call_start(self.node, plant)
         self.info.startup_s = time.monotonic() - self.called
         self.cpu0 = self.graph.cpu()
-        # lockstep: sim time runs from the plant's start, so the wall time does too
-        self.started_at = time.monotonic()
-        # Real time: the leg settles under its gravity feed-forward before the reference
-        # moves, so that the trajectory's first acceleration step does not meet every node's
-        # start-up. In lockstep the scenario runs on sim time from the plant's start, and a
-        # wall-clock wait would only let a host-speed-dependent stretch of it pass unseen.
-        if not self.lockstep:
-            _spin_for(self.node, START_STAGGER_S)
+        _spin_for(self.node, self.schedule.start_stagger_s)
         call_start(self.node, trajectory)
-        if not self.lockstep:
-            self.started_at = time.monotonic()
+        self.clock.start()
 
-    def elapsed(self):
-        """s since the start: of sim time in lockstep (the newest /clock), else wall time."""
-        if not self.lockstep:
-            return time.monotonic() - self.started_at
-        from exo_rmrctc.io import cdr
-        while (taken := self.clock_in.take()) is not None:
-            self.sim_ns = cdr.decode_clock(taken[0])
-        return self.sim_ns * 1e-9
-
-    def run_for(self, duration, during):
+    def run_for(self, during):
         import rclpy
+        duration = self.schedule.duration_s
         self.progress(f'graph connected and started ({self.info.startup_s:.1f} s to the '
                       f'first controlled step); running {duration:g} s '
-                      f'({"sim time, lockstep" if self.lockstep else "real time"})')
-        moved_at, moved = time.monotonic(), -1.0
+                      f'({self.schedule.recording_clock} time, {self.schedule.name})')
+        started = time.monotonic()
+        moved_at, moved = started, -1.0
         while True:
-            elapsed = self.elapsed()
+            elapsed = self.clock.elapsed()
             if during is not None:                  # fault injection (tests)
                 during(self.graph, self.node, elapsed)
             self.graph.check_alive()
-            rclpy.spin_once(self.node, timeout_sec=0.01 if self.lockstep else 0.05)
+            rclpy.spin_once(self.node, timeout_sec=0.01)
             if elapsed >= duration:
                 break
             if elapsed != moved:
                 moved_at, moved = time.monotonic(), elapsed
-            elif time.monotonic() - moved_at > LOCKSTEP_STALL_S:
-                raise RuntimeError(f'lockstep stalled: sim time has stood at {elapsed:.3f} s '
-                                   f'for {LOCKSTEP_STALL_S:g} s')
-        self.info.wall_s = time.monotonic() - self.started_at
+            elif time.monotonic() - moved_at > STALL_S:
+                raise RuntimeError(f'the run stalled: its time has stood at {elapsed:.3f} s '
+                                   f'for {STALL_S:g} s')
+        self.info.wall_s = time.monotonic() - started
         self.progress(f'ran {duration:g} s in {self.info.wall_s:.2f} s wall '
                       f'({duration / self.info.wall_s:.2f} simulated s per wall s)')
 
@@ -372,8 +395,8 @@ class GraphRun:
     def stop(self):
         import rclpy
         self.info.codes = self.graph.stop()
-        if self.clock_in is not None:
-            self.clock_in.destroy()
+        if self.clock is not None:
+            self.clock.destroy()
         if self.node is not None:
             self.node.destroy_node()
         rclpy.try_shutdown()

@@ -1,4 +1,4 @@
-"""joint_controller: loop 2 of RMRCTC, the PID of Eq 54 (core.loops.ControllerLoop).
+"""joint_controller: loop 2 of RMRCTC, the PID of Eq 54 (core/controller_loop.py).
 
 Runs once per plant state (/joint_states, joints matched by name): the command goes out as
 soon as the state is in, which keeps the state-to-command latency at one round trip. Uses the
@@ -21,7 +21,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from exo_rmrctc.core.loops import ControllerLoop
+from exo_rmrctc.core.controller_loop import ControllerLoop
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import graph
@@ -40,10 +41,12 @@ from exo_rmrctc.ros.run import run_node
 
 class JointControllerNode(Node):
     SPEC = graph.node('joint_controller')
+
     def __init__(self):
         super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'joint_controller')
-        self.loop = ControllerLoop(p, build_setup(config_for('joint_controller', p)).friction)
+        self.loop = ControllerLoop(p, build_setup(config_for('joint_controller', p)).friction,
+                                   schedule_from(p))
         n = self.loop.n
         self.state_codec = cdr.JointStateCodec(p['joints'])
         self.model_codec = topics.by_name(topics.MODEL_STATE).codec(n)
@@ -51,8 +54,6 @@ class JointControllerNode(Node):
         self.restart_codec = topics.by_name(topics.MODEL_RESTART).codec(n)
         self.received = {'joint_states': None, 'model_state': None}
         self.warn = WarningThrottle(self)
-        self.faults = 0               # the loop's following-error faults already logged
-        self.unanswered = 0           # and its lockstep states dropped (no_model_tick)
         qos = qos_profile(topics.COMMANDS)
         self.pub = BusPublisher(self, Float64MultiArray, topics.COMMANDS, qos)
         self.restart_pub = BusPublisher(self, Float64MultiArray, topics.MODEL_RESTART, qos)
@@ -68,46 +69,44 @@ class JointControllerNode(Node):
         Diagnostics(self, self.diagnostics)
         self.inputs.start()
 
-    def _answer(self, topic, commands, reason):
-        if reason is not None:
-            self.warn.warning((topic, reason), f'{topic} rejected: {reason}')
+    def _answer(self, topic, out):
+        """Publish what the loop's Answer holds, and say what went wrong."""
+        if out.reject is not None:
+            self.warn.warning((topic, out.reject), f'{topic} rejected: {out.reject}')
             return
         self.received[topic] = time.monotonic()
-        unanswered = self.loop.rejects['joint_states'].counts['no_model_tick']
-        if unanswered != self.unanswered:
-            self.unanswered = unanswered
-            self.warn.warning('no_model_tick', f'{unanswered} joint states dropped in all: '
-                              'the model tick of their step never came (lockstep)')
-        for _stamp_ns, tau in commands:
-            if self.loop.following_faults != self.faults:
-                self.faults = self.loop.following_faults
-                self.get_logger().error(
-                    'following error beyond max_following_error_deg: the safe torque holds, '
-                    'then the model restarts from the measured pose (a host too slow for '
-                    "the loop's gains?)")
-            restart = self.loop.take_restart()
-            if restart is not None:
-                stamp_ns, q, qd = restart
-                if not self.loop.restart_repeat:
-                    self.get_logger().warning('leaving a long safe period: the reference '
-                                              'model restarts from the measured pose')
-                else:
-                    self.warn.warning('model_restart', 'the reference model has not '
-                                      'restarted yet: asking again')
-                self.restart_pub.publish(self.restart_codec.encode(
-                    stamp_ns * 1e-9, {'position': q, 'velocity': qd}))
+        if out.dropped:
+            self.warn.warning('no_model_tick', 'joint states dropped: the model tick of their '
+                              'step never came ('
+                              f"{self.loop.rejects['joint_states'].counts['no_model_tick']} in "
+                              'all)')
+        if out.faults:
+            self.get_logger().error(
+                'following error beyond max_following_error_deg: the safe torque holds, then '
+                "the model restarts from the measured pose (a host too slow for the loop's "
+                'gains?)')
+        if out.restart is not None:
+            stamp_ns, q, qd, repeat = out.restart
+            if not repeat:
+                self.get_logger().warning('leaving a long safe period: the reference model '
+                                          'restarts from the measured pose')
+            else:
+                self.warn.warning('model_restart', 'the reference model has not restarted '
+                                  'yet: asking again')
+            self.restart_pub.publish(self.restart_codec.encode(
+                stamp_ns * 1e-9, {'position': q, 'velocity': qd}))
+        for _stamp_ns, tau in out.commands:
             self.pub.publish(self.command_codec.encode(tau))
 
     def on_model(self, data):
-        self._answer('model_state', *self.loop.on_model(*self.model_codec.decode(data)))
+        self._answer('model_state', self.loop.on_model(*self.model_codec.decode(data)))
 
     def on_state(self, data):
         try:
             stamp_ns, names, q, qd, _effort = self.state_codec.decode(data)
         except cdr.MALFORMED:
-            return self._answer('joint_states', *self.loop.reject('joint_states', 'malformed'))
-        command, reason = self.loop.on_state(stamp_ns, names, q, qd, time.time_ns())
-        self._answer('joint_states', [] if command is None else [command], reason)
+            return self._answer('joint_states', self.loop.reject('joint_states', 'malformed'))
+        self._answer('joint_states', self.loop.on_state(stamp_ns, names, q, qd, time.time_ns()))
 
     def diagnostics(self):
         values = self.loop.diagnostics()

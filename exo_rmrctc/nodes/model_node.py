@@ -1,4 +1,4 @@
-"""model_node: loop 1 of RMRCTC, the reference model (core.loops.ModelLoop).
+"""model_node: loop 1 of RMRCTC, the reference model (core/model_loop.py).
 
 Ticks on the model grid (model_rate_ratio base periods, 100 Hz by default) as reference
 stamps pass it, and publishes each tick's state, held acceleration and tau_M on
@@ -19,7 +19,8 @@ import time
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from exo_rmrctc.core.loops import ModelLoop
+from exo_rmrctc.core.model_loop import ModelLoop
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics
@@ -40,10 +41,12 @@ PRIORITY_BELOW = 5
 
 class ModelNode(Node):
     SPEC = graph.node('model_node')
+
     def __init__(self):
         super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'model_node')
-        self.loop = ModelLoop(p, build_setup(config_for('model_node', p)).model)
+        self.loop = ModelLoop(p, build_setup(config_for('model_node', p)).model,
+                              schedule_from(p))
         n = self.loop.n
         self.reference_codec = topics.by_name(topics.REFERENCE).codec(n)
         self.tick_codec = topics.by_name(topics.MODEL_STATE).codec(n)
@@ -54,8 +57,9 @@ class ModelNode(Node):
         self.pub = BusPublisher(self, Float64MultiArray, topics.MODEL_STATE, qos)
         priority = max(0, p['realtime_priority'] - PRIORITY_BELOW) \
             if p['realtime_priority'] else 0
-        self.inputs = InputThread(self, priority, tick=None if p['lockstep'] else (
-            self.loop.period_ns * 1e-9, self.watch_reference))
+        # the stale reference is watched where the schedule has a reference timeout
+        self.inputs = InputThread(self, priority, tick=None if self.loop.timeout is None
+                                  else (self.loop.period_ns * 1e-9, self.watch_reference))
         # restarts first: one that came with a reference applies to the ticks it makes
         self.inputs.add(Float64MultiArray, topics.MODEL_RESTART, self.on_restart, qos)
         self.inputs.add(Float64MultiArray, topics.REFERENCE, self.on_reference, qos)

@@ -1,4 +1,4 @@
-"""plant_simulator: the emulated exoskeleton (core.loops.PlantLoop) at the base rate.
+"""plant_simulator: the emulated exoskeleton (core/plant_loop.py) at the base rate.
 
 Publishes /joint_states as a joint_state_broadcaster would, its URDF on /robot_description
 (latched) as robot_state_publisher does, and takes
@@ -22,7 +22,8 @@ from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from exo_rmrctc.core.loops import PlantLoop
+from exo_rmrctc.core.plant_loop import PlantLoop
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.setup import plant_description
 from exo_rmrctc.io import cdr
@@ -52,41 +53,40 @@ def loop_priority(priority):
 
 class PlantSimulator(Node):
     SPEC = graph.node('plant_simulator')
+
     def __init__(self):
         super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'plant_simulator')
         setup = build_setup(config_for('plant_simulator', p))
-        self.loop = PlantLoop(p, setup)
+        schedule = schedule_from(p)
+        self.loop = PlantLoop(p, setup, schedule)
         n = self.loop.n
         self.state_codec = cdr.JointStateCodec(p['joints'])
         self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
         self.friction_codec = topics.by_name(topics.FRICTION).codec(n)
         self.warn = WarningThrottle(self)
-        self.estop_step = None       # lockstep: the step at which the e-stop arrived
         self.safe_mode = self.loop.mode
         qos = qos_profile(topics.JOINT_STATES)
         self.state_pub = BusPublisher(self, JointState, topics.JOINT_STATES, qos)
         self.friction_pub = BusPublisher(self, Float64MultiArray, topics.FRICTION, qos)
-        self.clock_pub = BusPublisher(self, Clock, topics.CLOCK, qos) \
-            if p['lockstep'] else None
         # the leg's URDF, latched, as robot_state_publisher offers it: viewers and the
         # recorder's /tf take it from here
         self.description_pub = self.create_publisher(
             String, topics.ROBOT_DESCRIPTION, qos_profile(topics.ROBOT_DESCRIPTION))
         self.description_pub.publish(cdr.encode_string(plant_description(setup)))
         self.create_service(Trigger, '~/start', self.on_start)
-        estop_interface(self, self.loop.estop, on_engage=self.on_estop)
+        estop_interface(self, self.loop.estop, on_engage=self.loop.on_estop)
         Diagnostics(self, self.diagnostics)
-        if p['lockstep']:
-            # each command steps the plant, in this thread
-            self.deadline = None
+        self.clock_pub = self.deadline = self.inputs = None
+        if schedule.publishes_clock:
+            # the clock master: each command steps the plant, in this thread
+            self.clock_pub = BusPublisher(self, Clock, topics.CLOCK, qos)
             self.inputs = InputThread(self, p['realtime_priority'])
             self.inputs.add(Float64MultiArray, topics.COMMANDS, self.on_command, qos, info=True)
             self.inputs.start()
         else:
             # the leg's clock: above every other thread of the graph, as hardware would be;
             # it takes the commands itself at each cycle, so no thread wakes per command
-            self.inputs = None
             self.commands_in = subscribe_raw(self, Float64MultiArray, topics.COMMANDS, qos)
             self.deadline = DeadlineLoop(self.loop.dt, self.cycle, catch_up=False,
                                          priority=loop_priority(p['realtime_priority']),
@@ -94,14 +94,11 @@ class PlantSimulator(Node):
             self.deadline.start()
 
     def on_start(self, _request, response):
-        if self.loop.start() and self.params['lockstep']:
+        if self.loop.start() and self.clock_pub is not None:     # the first lockstep step
             self.publish_step()
         response.success = True
         response.message = 'plant running'
         return response
-
-    def on_estop(self):
-        self.estop_step = self.loop.step_k
 
     def on_command(self, data, info):
         values, reason = self.command_codec.decode(data)
@@ -147,8 +144,6 @@ class PlantSimulator(Node):
 
     def diagnostics(self):
         values = self.loop.diagnostics(time.monotonic())
-        values['estop_step'] = self.estop_step if self.params['lockstep'] and \
-            self.estop_step is not None else 'n/a'
         if self.deadline is not None:
             values.update(self.deadline.stats.summary())
             values['loop_scheduling'] = self.deadline.scheduling

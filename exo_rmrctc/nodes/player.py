@@ -43,6 +43,7 @@ def restamped(type_name, data, shift_ns):
 
 class Player(Node):
     SPEC = graph.node('player')
+
     def __init__(self):
         super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'player', shared=False)

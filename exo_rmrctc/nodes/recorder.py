@@ -2,7 +2,7 @@
 
 Takes the CDR bytes as received (no deserialisation), in batches (batch_s): a round's
 messages are written in the order they arrived, with log time = their receive time (wall
-clock), or with sim_time the latest recorded /clock before them (lockstep). It never loses
+clock), or in lockstep the latest recorded /clock before them. It never loses
 data silently: rmw's publication sequence numbers show every message a publisher sent that
 did not arrive, counted per topic in /diagnostics and in the bag's `exo_rmrctc_recording`
 metadata, which the report turns into each topic's coverage. From /robot_description and
@@ -14,6 +14,8 @@ written; after SIGKILL the bag reads back up to the last complete chunk (docs/ba
 from rclpy.node import Node
 
 from exo_rmrctc.core import safety
+from exo_rmrctc.core.params import SCHEDULE
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import graph
 from exo_rmrctc.io import topics as contract
@@ -52,9 +54,10 @@ class TopicCount:
 
 class Recorder(Node):
     SPEC = graph.node('recorder')
+
     def __init__(self):
         super().__init__(self.SPEC.name)
-        p = self.params = declare_parameters(self, 'recorder', shared=False)
+        p = self.params = declare_parameters(self, 'recorder', shared=SCHEDULE)
         if not p['path']:
             raise ValueError("parameter path: required (path: '')")
         known = {t.name: t.type for t in TOPICS}
@@ -62,15 +65,18 @@ class Recorder(Node):
         unknown = [t for t in topics if t not in known]
         if unknown:
             raise ValueError(f'parameter topics: not in the contract ({unknown[0]!r})')
-        self.sim_time = p['sim_time']
+        # the schedule's clock: in lockstep every message is logged at the latest recorded
+        # /clock before it, as rosbag2 does with use_sim_time, without a clock subscription
+        # of its own; in real time at its receive time
+        self.clock = schedule_from(p).recording_clock
         self.bag = BagWriter(p['path'], chunk_size=p['chunk_size_kib'] * 1024,
                              compression=p['compression'],
-                             custom_data={'exo_rmrctc_clock': 'sim' if self.sim_time
-                                          else 'wall'})
+                             custom_data={'exo_rmrctc_clock': self.clock})
         # written now, for a bag whose recorder is killed; close() adds the counts
-        self.bag.add_metadata('exo_rmrctc_recording', {'clock': 'sim' if self.sim_time
-                                                       else 'wall'})
+        self.bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock})
         self.sim_ns = 0
+        self.log_time = {'sim': lambda _received: self.sim_ns,
+                         'wall': lambda received: received}[self.clock]
         self.counts = {t: TopicCount() for t in topics}
         self.batch = []
         self.tf_rate = p['tf_rate_hz']
@@ -101,12 +107,9 @@ class Recorder(Node):
             return
         self.batch.sort(key=lambda m: m[0])
         for received, sent, topic, data in self.batch:
-            if self.sim_time:
-                if topic == contract.CLOCK:
-                    self.sim_ns = cdr.decode_clock(data)
-                log_ns = self.sim_ns
-            else:
-                log_ns = received
+            if topic == contract.CLOCK:
+                self.sim_ns = cdr.decode_clock(data)
+            log_ns = self.log_time(received)
             self.bag.write(topic, data, log_ns, sent or log_ns)
             if topic == contract.ROBOT_DESCRIPTION:
                 self.describe(data, log_ns)
@@ -164,8 +167,8 @@ class Recorder(Node):
         self.inputs.close(drain=True)
         self.flush()
         if not self.bag.closed:
-            self.bag.add_metadata('exo_rmrctc_recording', {
-                'clock': 'sim' if self.sim_time else 'wall', **self.summary()})
+            self.bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock,
+                                                           **self.summary()})
         self.bag.close()
 
 

@@ -14,6 +14,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import trajectory_from
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import graph
@@ -32,6 +33,7 @@ PRIORITY_BELOW = 10
 
 class TrajectoryPublisher(Node):
     SPEC = graph.node('trajectory_publisher')
+
     def __init__(self):
         super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'trajectory_publisher')
@@ -44,7 +46,10 @@ class TrajectoryPublisher(Node):
         self.pub = BusPublisher(self, Float64MultiArray, topics.REFERENCE, qos)
         self.create_service(Trigger, '~/start', self.on_start)
         self.loop = self.inputs = None
-        if p['lockstep']:
+        self.schedule = schedule_from(p)
+        if self.schedule.publishes_clock:
+            # sim time: the scenario runs from the plant's first step, at each /clock
+            self.started.set()
             self.inputs = InputThread(self)
             self.inputs.add(Clock, topics.CLOCK, self.on_clock, qos)
             self.inputs.start()
@@ -85,9 +90,8 @@ class TrajectoryPublisher(Node):
         self.publish(stamp, stamp * 1e-9)
 
     def diagnostics(self):
-        values = {'mode': ('lockstep' if self.loop is None else 'realtime')
-                  + (', running' if self.started.is_set() or self.loop is None
-                     else ', holding the first pose'),
+        values = {'mode': self.schedule.name
+                  + (', running' if self.started.is_set() else ', holding the first pose'),
                   'published': self.published, 'duration_s': self.trajectory.duration}
         if self.loop is not None:
             values.update(self.loop.stats.summary())

@@ -19,9 +19,14 @@ _EMPTY = {'float[]': [0.0], 'str[]': ['']}
 
 
 def declare_parameters(node, section, shared=True):
-    """Declare the section's (and the shared) parameters with descriptors; return their
-    validated values. Raises ValueError naming the parameter when a value is bad."""
-    table = (SHARED if shared else ()) + NODES[section]
+    """Declare the section's parameters and the shared ones with descriptors (shared: all of
+    them, none, or a tuple of their names); return their validated values. Raises ValueError
+    naming the parameter when a value is bad."""
+    if shared is True or shared is False:
+        shared = SHARED if shared else ()
+    else:
+        shared = tuple(param for param in SHARED if param.name in shared)
+    table = shared + NODES[section]
     values = {}
     for param in table:
         desc = ParameterDescriptor(name=param.name, type=_KINDS[param.kind],

@@ -4,13 +4,14 @@ lockstep stepping)."""
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.loops import ControllerLoop
-from exo_rmrctc.core.loops import LOCKSTEP_STATES_KEPT
-from exo_rmrctc.core.loops import ModelLoop
-from exo_rmrctc.core.loops import PlantLoop
-from exo_rmrctc.core.loops import RESTART_REPEAT_S
+from exo_rmrctc.core.controller_loop import ControllerLoop
+from exo_rmrctc.core.model_loop import ModelLoop
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.plant_loop import PlantLoop
+from exo_rmrctc.core.restart import RESTART_REPEAT_S
 from exo_rmrctc.core.safety import damping_torque
+from exo_rmrctc.core.schedule import LOCKSTEP_STATES_KEPT
+from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io import topics
@@ -51,36 +52,72 @@ def _tick(loop, t, pose=0.1):
                    np.zeros(n), np.zeros(n))
 
 
-def _controller(lockstep, setup):
-    return ControllerLoop(_config(lockstep)['joint_controller'], setup.friction)
+def _loops(config, setup):
+    """The plant, controller and model loops of a configuration, each with its schedule."""
+    plant, ctrl, model = (config[s] for s in ('plant_simulator', 'joint_controller',
+                                               'model_node'))
+    return (PlantLoop(plant, setup, schedule_from(plant)),
+            ControllerLoop(ctrl, setup.friction, schedule_from(ctrl)),
+            ModelLoop(model, setup.model, schedule_from(model)))
+
+
+def _controller(lockstep, setup, config=None):
+    p = (config or _config(lockstep))['joint_controller']
+    return ControllerLoop(p, setup.friction, schedule_from(p))
+
+
+def _state(out):
+    """(the one command of an Answer or None, its reject reason)."""
+    assert len(out.commands) <= 1, out.commands
+    return (out.commands[0] if out.commands else None), out.reject
+
+
+def _model(out):
+    """(the commands of an Answer, its reject reason)."""
+    return out.commands, out.reject
+
+
+class _Requests:
+    """The model restarts a controller's answers ask for, taken one by one."""
+
+    def __init__(self):
+        self.seen = []
+
+    def __call__(self, out):
+        if out.restart is not None:
+            self.seen.append(out.restart)
+        return out
+
+    def take(self):
+        return self.seen.pop(0) if self.seen else None
 
 
 def test_controller_answers_each_state_and_rejects_garbage(setup):
     loop = _controller(False, setup)
     n, names = loop.n, loop.names
     q, qd = np.zeros(n), np.zeros(n)
-    assert loop.on_state(10 * MS, None, q, qd, 10 * MS) == (None, None)   # no model yet
+    assert _state(loop.on_state(10 * MS, None, q, qd, 10 * MS)) == (None, None)   # no model yet
     assert loop.mode == 'waiting for the model'
-    commands, reason = loop.on_model(_tick(loop, 0.010))
+    commands, reason = _model(loop.on_model(_tick(loop, 0.010)))
     assert reason is None and [c[0] for c in commands] == [10 * MS]   # the waiting state
     # garbage of every kind is dropped and counted, nothing is answered
     bad = [(names[:6] + ['elbow'], q, qd, 'joint_names'), ([], [], [], 'empty'),
            (names, q[:6], qd, 'wrong_length'), (names, np.full(n, np.nan), qd, 'non_finite'),
            (names, q, np.full(n, 1e6), 'out_of_range')]
     for k, (nm, qq, vv, why) in enumerate(bad):
-        assert loop.on_state((11 + k) * MS, nm, qq, vv, (11 + k) * MS) == (None, why)
-    assert loop.on_state(9 * MS, None, q, qd, 20 * MS) == (None, 'stamp_backwards')
-    assert loop.on_state(20 * MS, None, q, qd, 60 * MS) == (None, 'stamp_too_old')
-    assert loop.on_model(None, 'malformed') == ([], 'malformed')
-    assert loop.on_model(_tick(loop, 0.005)) == ([], 'stamp_backwards')
-    assert loop.on_model(None, 'wrong_length') == ([], 'wrong_length')
+        assert _state(loop.on_state((11 + k) * MS, nm, qq, vv, (11 + k) * MS)) == (None, why)
+    assert _state(loop.on_state(9 * MS, None, q, qd, 20 * MS)) == (None, 'stamp_backwards')
+    assert _state(loop.on_state(20 * MS, None, q, qd, 60 * MS)) == (None, 'stamp_too_old')
+    assert _model(loop.on_model(None, 'malformed')) == ([], 'malformed')
+    assert _model(loop.on_model(_tick(loop, 0.005))) == ([], 'stamp_backwards')
+    assert _model(loop.on_model(None, 'wrong_length')) == ([], 'wrong_length')
     assert loop.rejects['model_state'].counts['wrong_length'] == 1
     counts = loop.rejects['joint_states'].counts
     assert [counts[r] for r in ('joint_names', 'empty', 'wrong_length', 'non_finite',
                                 'out_of_range', 'stamp_backwards', 'stamp_too_old')] == [1] * 7
     # names in another order are matched, and the arrays reordered
     order = list(reversed(names))
-    command, reason = loop.on_state(21 * MS, order, q[::-1], qd[::-1], 21 * MS)
+    command, reason = _state(loop.on_state(21 * MS, order, q[::-1], qd[::-1], 21 * MS))
     assert reason is None and command is not None
 
 
@@ -89,21 +126,22 @@ def test_controller_safe_torque_on_a_stale_model_and_a_ramped_resume(setup):
     n = loop.n
     q, qd = np.full(n, 0.1), np.full(n, 0.2)          # the leg where the model is
     safe = damping_torque(qd, loop.supervisor.damping, loop.supervisor.effort_limit)
-    loop.on_model(_tick(loop, 0.0))
+    _model(loop.on_model(_tick(loop, 0.0)))
     # it starts in the safe torque (it may start next to a moving leg) and ramps in
-    first, _ = loop.on_state(1 * MS, None, q, qd, 1 * MS)
+    first, _ = _state(loop.on_state(1 * MS, None, q, qd, 1 * MS))
     np.testing.assert_allclose(first[1], safe)
-    commands = [loop.on_state(k * MS, None, q, qd, k * MS)[0][1].copy() for k in range(2, 40)]
+    commands = [_state(loop.on_state(k * MS, None, q, qd, k * MS))[0][1]
+                for k in range(2, 40)]
     steps = np.abs(np.diff(commands, axis=0)).max()
     assert loop.mode == 'running' and steps < 5.0
     # the model tick ages past model_timeout_s: safe torque until a fresh one comes
     stale_ms = int(loop.model_timeout * 1e3) + 5
-    command, _ = loop.on_state(stale_ms * MS, None, q, qd, stale_ms * MS)
+    command, _ = _state(loop.on_state(stale_ms * MS, None, q, qd, stale_ms * MS))
     assert loop.mode == 'safe'
     np.testing.assert_allclose(command[1], safe)
     entries = loop.supervisor.safe_entries
-    loop.on_model(_tick(loop, stale_ms * 1e-3))
-    loop.on_state((stale_ms + 1) * MS, None, q, qd, (stale_ms + 1) * MS)
+    _model(loop.on_model(_tick(loop, stale_ms * 1e-3)))
+    _state(loop.on_state((stale_ms + 1) * MS, None, q, qd, (stale_ms + 1) * MS))
     assert loop.mode == 'running' and loop.supervisor.safe_entries == entries
     assert loop.supervisor.ramp.since is not None                 # ramping back in
 
@@ -113,14 +151,14 @@ def test_controller_gap_in_states_means_safe_then_ramp(setup):
     q, qd = np.full(loop.n, 0.1), np.zeros(loop.n)          # the leg where the model is
     for k in range(0, 300):
         if k % 10 == 0:
-            loop.on_model(_tick(loop, k * 1e-3))
-        loop.on_state(k * MS, None, q, qd, k * MS)
+            _model(loop.on_model(_tick(loop, k * 1e-3)))
+        _state(loop.on_state(k * MS, None, q, qd, k * MS))
     assert loop.mode == 'running'
-    loop.on_model(_tick(loop, 0.300))
+    _model(loop.on_model(_tick(loop, 0.300)))
     entries = loop.supervisor.safe_entries
-    gap = 300 + int(loop.state_timeout * 1e3) + 10
-    loop.on_model(_tick(loop, gap * 1e-3))
-    loop.on_state(gap * MS, None, q, qd, gap * MS)
+    gap = 300 + int(loop.gap_timeout * 1e3) + 10
+    _model(loop.on_model(_tick(loop, gap * 1e-3)))
+    _state(loop.on_state(gap * MS, None, q, qd, gap * MS))
     assert loop.supervisor.safe_entries == entries + 1
     assert loop.supervisor.ramp.since is not None
 
@@ -128,30 +166,31 @@ def test_controller_gap_in_states_means_safe_then_ramp(setup):
 def test_controller_estop_latches_until_reset(setup):
     loop = _controller(True, setup)
     q, qd = np.zeros(loop.n), np.full(loop.n, 0.3)
-    loop.on_model(_tick(loop, 0.0))
+    _model(loop.on_model(_tick(loop, 0.0)))
     loop.estop.on_message(True)
-    command, _ = loop.on_state(1 * MS, None, q, qd, 0)
+    command, _ = _state(loop.on_state(1 * MS, None, q, qd, 0))
     assert loop.mode == 'estop'
     np.testing.assert_allclose(command[1], damping_torque(qd, loop.supervisor.damping,
                                                           loop.supervisor.effort_limit))
     loop.estop.on_message(False)
-    loop.on_state(2 * MS, None, q, qd, 0)
+    _state(loop.on_state(2 * MS, None, q, qd, 0))
     assert loop.mode == 'estop'                                    # still latched
     assert loop.estop.reset()[0]
-    loop.on_state(3 * MS, None, q, qd, 0)
+    _state(loop.on_state(3 * MS, None, q, qd, 0))
     assert loop.mode == 'running'
 
 
 def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):
     def history():
         loop = _controller(True, setup)
-        loop.on_model(_tick(loop, 0.0))
+        _model(loop.on_model(_tick(loop, 0.0)))
         for k in range(1, 10):
-            assert loop.on_state(k * MS, None, q, qd, 0)[0][0] == k * MS
-        assert loop.on_state(10 * MS, None, q, qd, 0) == (None, None)   # needs the 10 ms tick
-        commands, _ = loop.on_model(_tick(loop, 0.010))
+            assert _state(loop.on_state(k * MS, None, q, qd, 0))[0][0] == k * MS
+        # needs the 10 ms tick
+        assert _state(loop.on_state(10 * MS, None, q, qd, 0)) == (None, None)
+        commands, _ = _model(loop.on_model(_tick(loop, 0.010)))
         assert [c[0] for c in commands] == [10 * MS]
-        loop.on_model(_tick(loop, 0.020))
+        _model(loop.on_model(_tick(loop, 0.020)))
         return loop
     q, qd = np.zeros(7), np.zeros(7)
     # in a replay the next period's tick can arrive before the last state of this one: that
@@ -159,13 +198,13 @@ def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):
     later = _tick(history(), 0.030, pose=0.2)    # another pose: shows which tick is used
     overtaken, in_order = history(), history()
     overtaken.on_model(later)
-    command, _ = overtaken.on_state(29 * MS, None, q, qd, 0)
-    expected, _ = in_order.on_state(29 * MS, None, q, qd, 0)
+    command, _ = _state(overtaken.on_state(29 * MS, None, q, qd, 0))
+    expected, _ = _state(in_order.on_state(29 * MS, None, q, qd, 0))
     assert command[0] == expected[0] == 29 * MS
     np.testing.assert_array_equal(command[1], expected[1])
     in_order.on_model(later)
-    np.testing.assert_array_equal(overtaken.on_state(30 * MS, None, q, qd, 0)[0][1],
-                                  in_order.on_state(30 * MS, None, q, qd, 0)[0][1])
+    np.testing.assert_array_equal(_state(overtaken.on_state(30 * MS, None, q, qd, 0))[0][1],
+                                  _state(in_order.on_state(30 * MS, None, q, qd, 0))[0][1])
 
 
 def _replay(setup, events):
@@ -174,11 +213,11 @@ def _replay(setup, events):
     commands = []
     for kind, k in events:
         if kind == 'tick':
-            tick = _tick(loop, k * 1e-3, pose=0.1 + 0.01 * k / loop.grid.ratio)   # its own
-            commands += loop.on_model(tick)[0]
+            tick = _tick(loop, k * 1e-3, pose=0.1 + 0.01 * k / loop.schedule.grid.ratio)
+            commands += _model(loop.on_model(tick))[0]
         else:
             q, qd = np.full(loop.n, 0.1 + 1e-4 * k), np.full(loop.n, 0.01)
-            command, reason = loop.on_state(k * MS, None, q, qd, 0)
+            command, reason = _state(loop.on_state(k * MS, None, q, qd, 0))
             assert reason is None
             commands += [] if command is None else [(command[0], command[1].copy())]
     return loop, commands
@@ -232,9 +271,7 @@ def test_controller_lockstep_drops_and_counts_states_whose_tick_never_came(setup
 
 def _lockstep_run(setup, config, steps, estop_at=None):
     """Plant, controller and model loops in lockstep, as the graph schedules them."""
-    plant = PlantLoop(config['plant_simulator'], setup)
-    ctrl = ControllerLoop(config['joint_controller'], setup.friction)
-    model = ModelLoop(config['model_node'], setup.model)
+    plant, ctrl, model = _loops(config, setup)
     plant.start()
     qs = []
     for k in range(steps):
@@ -245,8 +282,8 @@ def _lockstep_run(setup, config, steps, estop_at=None):
         if k % 10 == 0:
             ref = setup.trajectory.sample_at(t_ns * 1e-9)
             for tick_ns, s in model.on_reference(_ref(t_ns * 1e-9, *ref), 0.0)[0]:
-                ctrl.on_model(_tick_of(tick_ns, s))
-        command, _ = ctrl.on_state(t_ns, None, *plant.measured(), 0)
+                _model(ctrl.on_model(_tick_of(tick_ns, s)))
+        command, _ = _state(ctrl.on_state(t_ns, None, *plant.measured(), 0))
         assert plant.on_command(command[1], 0, 0.0) == (None, k)
     return plant, np.array(qs)
 
@@ -274,9 +311,7 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
     # hundreds of ms of compiling, during which the controller fell 40 states behind.
     from exo_rmrctc.io import cdr
     config = _config(lockstep)
-    plant = PlantLoop(config['plant_simulator'], setup)
-    ctrl = ControllerLoop(config['joint_controller'], setup.friction)
-    model = ModelLoop(config['model_node'], setup.model)
+    plant, ctrl, model = _loops(config, setup)
     n = plant.n
     states = cdr.JointStateCodec(plant.names)
     references = topics.by_name(topics.REFERENCE).codec(n)
@@ -299,11 +334,11 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
             for tick_ns, s in out:
                 tick = {'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd,
                         'effort': s.tau}
-                ctrl.on_model(*ticks.decode(ticks.encode(tick_ns * 1e-9, tick)))
+                _model(ctrl.on_model(*ticks.decode(ticks.encode(tick_ns * 1e-9, tick))))
         q, qd = plant.measured()
         stamp, names, q, qd, _ = states.decode(cdr.encode_joint_state(
             t_ns, plant.names, q, qd, np.zeros(n)))
-        command, reason = ctrl.on_state(stamp, names, q, qd, t_ns)
+        command, reason = _state(ctrl.on_state(stamp, names, q, qd, t_ns))
         assert reason is None and command is not None
         values, reason = commands.decode(commands.encode(command[1]))
         reason, _ = plant.on_command(values, t_ns, t_ns * 1e-9, reason)
@@ -337,7 +372,7 @@ def test_lockstep_loops_with_encoders_equal_the_offline_simulator():
 def test_the_graph_refuses_what_needs_the_model_mass(setup, name, value):
     config = load_config(overrides={'joint_controller': {name: value}})
     with pytest.raises(ValueError, match=name):
-        ControllerLoop(config['joint_controller'], setup.friction)
+        _controller(False, setup, config)
 
 
 def test_plant_estop_in_lockstep_applies_the_safe_torque_from_that_step():
@@ -354,7 +389,7 @@ def test_plant_estop_in_lockstep_applies_the_safe_torque_from_that_step():
 
 def test_plant_command_timeout_safe_torque_then_ramp(setup):
     config = _config(False, start_paused=False)
-    plant = PlantLoop(config['plant_simulator'], setup)
+    plant = _loops(config, setup)[0]
     timeout = config['plant_simulator']['command_timeout_s']
     plant.cycle(0, 0.0, 0)
     assert plant.mode == 'safe'                          # no command yet
@@ -386,7 +421,7 @@ def test_plant_command_timeout_safe_torque_then_ramp(setup):
 
 def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
     config = _config(False, start_paused=False)
-    plant = PlantLoop(config['plant_simulator'], setup)
+    plant = _loops(config, setup)[0]
     plant.cycle(1 * MS, 0.001, 0)
     q0 = plant.plant.q.copy()
     plant.cycle(200 * MS, 0.2, 1)                        # a 199 ms stall: 10 periods at most
@@ -396,7 +431,7 @@ def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
 
 def test_model_clamps_holds_a_stale_reference_and_ticks_on_its_grid(setup):
     config = _config(False)
-    loop = ModelLoop(config['model_node'], setup.model)
+    loop = _loops(config, setup)[2]
     n = loop.n
     zero = np.zeros(n)
     ref = _ref(0.0042, zero, zero, zero)
@@ -423,7 +458,7 @@ def _reference(setup, t):
 
 def test_model_restarts_from_the_measured_pose_and_rejoins_smoothly(setup):
     config = _config(False)
-    loop = ModelLoop(config['model_node'], setup.model)
+    loop = _loops(config, setup)[2]
     for k in range(200):                                  # 2 s of ticks on the reference
         loop.on_reference(_reference(setup, k * 0.01), k * 0.01)
     pose, velocity = np.radians(np.linspace(-20, 20, loop.n)), np.full(loop.n, 0.1)
@@ -452,22 +487,23 @@ def test_model_restarts_from_the_measured_pose_and_rejoins_smoothly(setup):
 
 def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
     config = _config(False)
-    loop = ControllerLoop(config['joint_controller'], setup.friction)
+    loop = _controller(False, setup, config)
     after = config['joint_controller']['model_restart_after_s']
     n = loop.n
     here = np.full(n, 0.1)                       # where the model is (_tick)
     # a leg that sagged away from it, at most 3 deg beyond its range (its end stops are 5)
     away = np.minimum(np.full(n, 0.5), loop.upper + np.radians(3.0))
     zero = np.zeros(n)
+    requests = _Requests()
 
     def step(ms, q):
         if ms % 10 == 0:
-            loop.on_model(_tick(loop, ms * 1e-3))
-        return loop.on_state(ms * MS, None, q, zero, ms * MS)[0]
+            _model(loop.on_model(_tick(loop, ms * 1e-3)))
+        return _state(requests(loop.on_state(ms * MS, None, q, zero, ms * MS)))[0]
 
     for ms in range(0, 300):                     # the start: resumes, the leg at the model
         step(ms, here)
-    assert loop.mode == 'running' and loop.take_restart() is None
+    assert loop.mode == 'running' and requests.take() is None
     # a short e-stop: no restart (the leg sagged less than max_following_error_deg)
     sagged = here + np.radians(5.0)
     loop.estop.on_message(True)
@@ -477,7 +513,7 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
     loop.estop.reset()
     ms = 300 + int(after * 500)
     step(ms, sagged)
-    assert loop.mode == 'running' and loop.take_restart() is None
+    assert loop.mode == 'running' and requests.take() is None
     # a long one, the leg away from the model: a restart from the measured pose, the safe
     # torque until the restarted model's first tick, then control again
     loop.estop.on_message(True)
@@ -488,10 +524,10 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
     loop.estop.reset()
     ms += 1
     step(ms, away)
-    request = loop.take_restart()
-    assert request is not None and request[0] == ms * MS and not loop.restart_repeat
+    request = requests.take()
+    assert request is not None and request[0] == ms * MS and not request[3]
     np.testing.assert_allclose(request[1], away)
-    assert loop.take_restart() is None and loop.restarts == 1
+    assert requests.take() is None and loop.restart.restarts == 1
     assert 'restarting the model' in loop.diagnostics()['mode']
     # the request is late: the ticks after it still come from the model that has not
     # restarted (at `here`), and do not count; after RESTART_REPEAT_S it is sent again
@@ -501,10 +537,10 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
         step(ms, away)
         assert loop.supervisor.mode != 'running', ms     # held for the restarted tick
         if ms - asked < RESTART_REPEAT_S * 1e3:
-            assert loop.take_restart() is None
-    again = loop.take_restart()
-    assert again is not None and again[0] == ms * MS and loop.restarts == 1
-    assert loop.restart_repeat
+            assert requests.take() is None
+    again = requests.take()
+    assert again is not None and again[0] == ms * MS and loop.restart.restarts == 1
+    assert again[3]                                      # sent again
     assert loop.diagnostics()['model_restart_requests'] == 2
     # the restarted model's first tick starts at the pose asked for
     while (ms + 1) % 10:
@@ -513,45 +549,46 @@ def test_controller_restarts_the_model_after_a_long_safe_period_only(setup):
         assert loop.supervisor.mode != 'running'
     ms += 1
     restarted = np.clip(away, loop.lower, loop.upper)    # as ModelLoop takes the request
-    loop.on_model(_tick(loop, ms * 1e-3, pose=restarted))
-    loop.on_state(ms * MS, None, away, zero, ms * MS)
+    _model(loop.on_model(_tick(loop, ms * 1e-3, pose=restarted)))
+    _state(requests(loop.on_state(ms * MS, None, away, zero, ms * MS)))
     assert loop.mode == 'running' and loop.supervisor.ramp.since is not None
-    assert loop.take_restart() is None
+    assert requests.take() is None
 
 
 def test_controller_resumes_on_the_model_restarted_at_the_clipped_pose(setup):
     """A sagged leg resting on its end stop, beyond the range of motion: the model restarts
     from the pose clipped to the range, and that tick is the one to resume on."""
     config = _config(False)
-    loop = ControllerLoop(config['joint_controller'], setup.friction)
+    loop = _controller(False, setup, config)
     after = config['joint_controller']['model_restart_after_s']
     n = loop.n
     zero = np.zeros(n)
     beyond = loop.upper + np.radians(3.0)
+    requests = _Requests()
     for ms in range(0, 100):
         if ms % 10 == 0:
-            loop.on_model(_tick(loop, ms * 1e-3))
-        loop.on_state(ms * MS, None, np.full(n, 0.1), zero, ms * MS)
+            _model(loop.on_model(_tick(loop, ms * 1e-3)))
+        _state(loop.on_state(ms * MS, None, np.full(n, 0.1), zero, ms * MS))
     loop.estop.on_message(True)
     for ms in range(100, 100 + int(after * 1e3) + 20):
         if ms % 10 == 0:
-            loop.on_model(_tick(loop, ms * 1e-3))
-        loop.on_state(ms * MS, None, beyond, zero, ms * MS)
+            _model(loop.on_model(_tick(loop, ms * 1e-3)))
+        _state(loop.on_state(ms * MS, None, beyond, zero, ms * MS))
     loop.estop.on_message(False)
     loop.estop.reset()
     ms += 1
-    loop.on_state(ms * MS, None, beyond, zero, ms * MS)
-    np.testing.assert_allclose(loop.take_restart()[1], beyond)
+    _state(requests(loop.on_state(ms * MS, None, beyond, zero, ms * MS)))
+    np.testing.assert_allclose(requests.take()[1], beyond)
     tick = (ms // 10 + 1) * 10                     # the model's next tick
     for k in range(ms + 1, tick):
-        loop.on_state(k * MS, None, beyond, zero, k * MS)
+        _state(loop.on_state(k * MS, None, beyond, zero, k * MS))
     # what ModelLoop.on_restart makes of the request
-    model = ModelLoop(config['model_node'], setup.model)
+    model = _loops(config, setup)[2]
     model.on_restart(_sample(tick * 1e-3 - 0.005, beyond, zero, names=MOTION[:2]))
     clipped = model.restart[1]
     assert np.all(clipped < beyond - np.radians(2.0))
-    loop.on_model(_tick(loop, tick * 1e-3, pose=clipped))
-    loop.on_state(tick * MS, None, beyond, zero, tick * MS)
+    _model(loop.on_model(_tick(loop, tick * 1e-3, pose=clipped)))
+    _state(loop.on_state(tick * MS, None, beyond, zero, tick * MS))
     assert loop.mode == 'running' and loop.diagnostics()['model_restart_requests'] == 1
 
 
@@ -561,15 +598,16 @@ def test_a_following_error_fault_holds_the_safe_torque_then_restarts_the_model(s
     model_restart_after_s, then the restart of any long safe period."""
     config = _config(False)
     p = config['joint_controller']
-    loop = ControllerLoop(p, setup.friction)
+    loop = _controller(False, setup, config)
     n = loop.n
     zero = np.zeros(n)
     here = np.full(n, 0.1)                       # where the model is (_tick)
+    requests = _Requests()
 
     def step(ms, q, qd=zero):
         if ms % 10 == 0:
-            loop.on_model(_tick(loop, ms * 1e-3))
-        return loop.on_state(ms * MS, None, q, qd, ms * MS)[0]
+            _model(loop.on_model(_tick(loop, ms * 1e-3)))
+        return _state(requests(loop.on_state(ms * MS, None, q, qd, ms * MS)))[0]
 
     for ms in range(0, 400):
         step(ms, here)
@@ -592,9 +630,9 @@ def test_a_following_error_fault_holds_the_safe_torque_then_restarts_the_model(s
     while (ms + 1 - 401) * 1e-3 < hold:
         ms += 1
         step(ms, away)
-        assert loop.supervisor.mode == 'safe' and loop.take_restart() is None, ms
+        assert loop.supervisor.mode == 'safe' and requests.take() is None, ms
     step(ms + 1, away)                           # the hold is over: restart from the leg
-    request = loop.take_restart()
+    request = requests.take()
     assert request is not None
     np.testing.assert_allclose(request[1], away)
     assert loop.following_faults == 1
@@ -603,10 +641,11 @@ def test_a_following_error_fault_holds_the_safe_torque_then_restarts_the_model(s
 def test_no_following_error_limit_when_it_is_zero(setup):
     config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': False},
                                     'joint_controller': {'max_following_error_deg': 0.0}})
-    loop = ControllerLoop(config['joint_controller'], setup.friction)
+    loop = _controller(False, setup, config)
     zero = np.zeros(loop.n)
     for ms in range(0, 400):
         if ms % 10 == 0:
-            loop.on_model(_tick(loop, ms * 1e-3))
-        loop.on_state(ms * MS, None, np.full(loop.n, 0.1 if ms < 300 else 1.0), zero, ms * MS)
+            _model(loop.on_model(_tick(loop, ms * 1e-3)))
+        pose = np.full(loop.n, 0.1 if ms < 300 else 1.0)
+        _state(loop.on_state(ms * MS, None, pose, zero, ms * MS))
     assert loop.mode == 'running' and loop.following_faults == 0

@@ -102,17 +102,20 @@ def test_supervisor_goes_safe_and_ramps_back_with_the_integral_reset():
         calls.append(1)
         return control
 
-    np.testing.assert_allclose(sup.command(-1.0, True, False, ctrl, qd), 10.0)   # no ramp
+    def command(t, healthy=True, estop=False):
+        return sup.command(t, healthy=healthy, estop=estop, qd=qd, control=ctrl)
+
+    np.testing.assert_allclose(command(-1.0), 10.0)   # no ramp
     calls.clear()
-    np.testing.assert_allclose(sup.command(0.0, False, False, ctrl, qd), -1.0)
+    np.testing.assert_allclose(command(0.0, healthy=False), -1.0)
     assert sup.mode == 'safe' and not calls          # control is not even computed
-    tau0 = sup.command(1.0, True, False, ctrl, qd)   # inputs back: reset, start the ramp
+    tau0 = command(1.0)                              # inputs back: reset, start the ramp
     assert sup.mode == 'running' and resets == [1]
     np.testing.assert_allclose(tau0, -1.0)           # no jump
-    np.testing.assert_allclose(sup.command(1.05, True, False, ctrl, qd), 4.5)
-    np.testing.assert_allclose(sup.command(1.2, True, False, ctrl, qd), 10.0)
+    np.testing.assert_allclose(command(1.05), 4.5)
+    np.testing.assert_allclose(command(1.2), 10.0)
     # the ramp is monotone between the two torques
-    assert sup.command(1.3, True, True, ctrl, qd)[0] == -1.0 and sup.mode == 'estop'
+    assert command(1.3, estop=True)[0] == -1.0 and sup.mode == 'estop'
     assert sup.safe_entries == 2      # the timeout, then the e-stop
 
 
@@ -157,8 +160,9 @@ def test_supervisor_can_start_safe_so_a_restarted_controller_ramps_in():
     sup = safety.Supervisor(np.ones(7), np.full(7, 100.0), 0.1, reset=lambda: None,
                             mode='safe')
     qd = np.ones(7)
-    np.testing.assert_allclose(sup.command(5.0, True, False, lambda: np.full(7, 9.0), qd), -1.0)
-    np.testing.assert_allclose(sup.command(5.1, True, False, lambda: np.full(7, 9.0), qd), 9.0)
+    for t, expected in ((5.0, -1.0), (5.1, 9.0)):
+        np.testing.assert_allclose(sup.command(t, healthy=True, estop=False, qd=qd,
+                                               control=lambda: np.full(7, 9.0)), expected)
     with pytest.raises(ValueError, match='mode'):
         safety.Supervisor(np.ones(7), np.ones(7), 0.1, reset=lambda: None, mode='estop')
 

@@ -37,11 +37,9 @@ def bags(tmp_path_factory):
               robot_description=plant_description(setup))
     for kind, lockstep in (('lockstep', True), ('real_time', False)):
         config = load_config(overrides={'/**': {'scenario': 'simultaneous',
-                                                'lockstep': lockstep},
-                                        'plant_simulator': {'duration_s': 1.0}})
-        bag, info = run_graph(config, out / kind, out / f'{kind}.mcap', 1.0,
-                              lockstep=lockstep, domain_id=fresh_domain(),
-                              progress=lambda *_: None)
+                                                'lockstep': lockstep, 'duration_s': 1.0}})
+        bag, info = run_graph(config, out / kind, out / f'{kind}.mcap',
+                              domain_id=fresh_domain(), progress=lambda *_: None)
         assert all(code == 0 for code in info.codes.values()), info.codes
         made[kind] = bag
     return made, setup

@@ -36,9 +36,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 RESUME_STEP_BOUND = 5.0      # N m per period
 
 
-def _realtime():
+def _realtime(duration):
     return load_config(packaged('realtime.yaml'),
-                       overrides={'/**': {'scenario': 'sequential'}})
+                       overrides={'/**': {'scenario': 'sequential', 'duration_s': duration}})
 
 
 @pytest.mark.parametrize('lockstep', [True, False])
@@ -49,10 +49,10 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
 
     from exo_rmrctc.ros.estop import ESTOP_QOS
     if lockstep:
-        config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
-                                        'plant_simulator': {'duration_s': 6.0}})
+        config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True,
+                                                'duration_s': 6.0}})
     else:
-        config = _realtime()
+        config = _realtime(6.0)
     events, state = {}, {}
 
     def ready(node):
@@ -89,9 +89,9 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
                 while time.monotonic() < end:
                     rclpy.spin_once(node, timeout_sec=0.05)
 
-    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 6.0,
-                                    lockstep=lockstep, domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                                    during=during, progress=lambda *_: None)
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
+                          progress=lambda *_: None)
     assert all(code == 0 for code in info.codes.values()), info.codes
     assert 'futures' in state, f'the e-stop sequence did not finish: {sorted(events)}'
     assert all(f.done() and f.result().success for f in state['futures'])
@@ -194,11 +194,11 @@ def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env
                                env=ros_env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.STDOUT, start_new_session=True)
     duration = 28.0
-    config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True},
-                                    'plant_simulator': {'duration_s': duration}})
+    config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True,
+                                            'duration_s': duration}})
     try:
-        bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', duration,
-                              lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
+        bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                              domain_id=int(ros_env['ROS_DOMAIN_ID']),
                               progress=lambda *_: None, bus=False)
         assert flooder.poll() is not None, 'the run ended before the flood did'
         assert flooder.wait(30) == 0
@@ -254,7 +254,7 @@ def _rows_off_safe_torque(result, rows, kill, damping, limit):
 
 @pytest.mark.flaky(reruns=2, reruns_delay=2)
 def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
-    config = _realtime()
+    config = _realtime(20.0)
     timeout = config['plant_simulator']['command_timeout_s']
     ramp_s = max(config['plant_simulator']['resume_ramp_s'],
                  config['joint_controller']['resume_ramp_s'])
@@ -273,7 +273,7 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     # the controller in a process of its own, which kill -9 takes down alone
     groups = (('recorder', 'plant_simulator', 'model_node', 'trajectory_publisher'),
               ('joint_controller',))
-    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 20.0,
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
                           domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
                           progress=lambda *_: None, groups=groups)
     assert all(code == 0 for code in info.codes.values()), info.codes
@@ -300,7 +300,7 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     first = resumed[0]
     held = (ts > ts[after[0]]) & (ts < ts[first])
     # A row that spans a stall of the plant's loop holds several of its steps, each with the
-    # damping law at the velocity that step started from (core.loops.PlantLoop.cycle). Those
+    # damping law at the velocity that step started from (core.plant_loop.PlantLoop.cycle). Those
     # velocities are not in the bag and can lie beyond the recorded ones: in an end-stop
     # impact, or at a turn of the velocity within the stall (a 3.7 ms stall on one CPU: 0.5 %
     # beyond every recorded sample). Such a row is judged by the law's bound instead, at the

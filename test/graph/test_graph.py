@@ -23,12 +23,10 @@ pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 
 @pytest.mark.slow
 def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env):
-    overrides = {'/**': {'scenario': 'simultaneous', 'lockstep': True},
-                 'plant_simulator': {'duration_s': 8.0}}
-    config = load_config(overrides=overrides)
-    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 8.0,
-                                    lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                                    progress=lambda *_: None)
+    config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': True,
+                                            'duration_s': 8.0}})
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), progress=lambda *_: None)
     assert all(code == 0 for code in info.codes.values()), info.codes
     graph = read_run(bag)
     offline = simulate(build_setup(load_config(overrides={'/**': {
@@ -50,10 +48,9 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     # (with the coupled real-time gains and every thread of the control processes at
     # SCHED_FIFO; docs/graph.md).
     config = load_config(packaged('realtime.yaml'),
-                         overrides={'/**': {'scenario': 'sequential'}})
-    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 3.0,
-                                   domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                                   progress=lambda *_: None)
+                         overrides={'/**': {'scenario': 'sequential', 'duration_s': 3.0}})
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), progress=lambda *_: None)
     assert all(code == 0 for code in info.codes.values()), info.codes
     assert all(m and m > 20 for m in info.memory.values()), info.memory
     counts = collections.Counter()
@@ -115,11 +112,10 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
 
 def test_recorded_bag_reads_with_another_reader(tmp_path, ros_env):
     rosbags = pytest.importorskip('rosbags.highlevel')
-    config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': True},
-                                    'plant_simulator': {'duration_s': 0.5}})
-    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap', 0.5,
-                                    lockstep=True, domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                                    progress=lambda *_: None)
+    config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': True,
+                                            'duration_s': 0.5}})
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), progress=lambda *_: None)
     ours = read_run(bag)
     seen = collections.Counter()
     with rosbags.AnyReader([bag]) as reader:

@@ -1,0 +1,170 @@
+"""The emulated leg at the base rate, as the plant simulator node runs it, with the safety of a
+careful driver (command checks, the command watchdog, the latched e-stop, the end stops).
+
+Every time is passed in (ns stamps, s on a monotonic clock for the watchdog), so the tests
+drive it directly. The node publishes what it returns.
+"""
+import numpy as np
+
+from exo_rmrctc.core import safety
+from exo_rmrctc.core.hardware import Encoder
+from exo_rmrctc.core.plant import Plant
+from exo_rmrctc.core.timing import Histogram
+
+__all__ = ['PlantLoop', 'MAX_STEP']
+
+MAX_STEP = 10   # base periods: the longest stall the plant integrates as elapsed time
+
+
+class PlantLoop:
+    """The emulated leg at the base rate, with the safety of a careful driver.
+
+    p : the plant_simulator parameters; setup : core.setup.Setup (the plant's model and
+    friction, the trajectory's first pose). Commands come checked by the contract's codec
+    (io/topics.py); with no valid command for command_timeout_s (real time)
+    or under the e-stop, the actuators apply the safe torque through a safety.Supervisor,
+    and returning commands ramp in over resume_ramp_s.
+
+    Real time: cycle(stamp_ns, mono_s, k) integrates the time since the last cycle with the
+    latest command. Lockstep (the schedule publishes the clock): publish_step() sends the
+    state of the current step and waits for its command; on_command() then integrates one
+    period with it and advances the step counter; the node publishes what it returns. Time
+    stands still without commands, so no watchdog applies there.
+    """
+
+    def __init__(self, p, setup, schedule):
+        self.names = list(p['joints'])
+        self.n = len(self.names)
+        self.schedule = schedule
+        self.dt = p['base_period_s']
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.friction_ratio = int(p['friction_ratio'])
+        self.clock_ratio = int(p['clock_ratio'])
+        self.end_ns = int(round(schedule.duration_s * 1e9))
+        self.plant = Plant(setup.plant_model, setup.plant_friction, self.dt, p['effort_limit'],
+                           p['substeps_min'], end_stops=p['end_stops'])
+        q0, qd0, _ = setup.trajectory.sample_at(0.0)
+        self.plant.reset(q0, qd0)
+        self.plant.warm_up()
+        safety.warm_up()
+        self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
+        self.encoder.reset(self.plant.q, self.plant.qd)
+        self.command = np.zeros(self.n)
+        self.watchdog = safety.Watchdog(p['command_timeout_s'])
+        self.estop = safety.EStop()
+        # Commands that flow before the start are used as they are, from the first step (a
+        # ramp from the safe torque would let the leg sag under gravity while it lasts); with
+        # none in time the first step is already the safe torque, and commands ramp in later.
+        self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
+                                            p['resume_ramp_s'], lambda: None, mode='running')
+        self.rejects = safety.Rejects()
+        self.started = not p['start_paused']
+        self.waiting = False          # lockstep: a state is out, its command not yet in
+        self.step_k = 0               # steps integrated (lockstep), or the cycle (real time)
+        self.estop_step = None        # the step at which the e-stop last engaged
+        self.commands = 0
+        self.latency = Histogram()    # state sent -> its command received (s)
+        self._state_sent_ns = None
+        self._last_ns = 0
+
+    @property
+    def mode(self):
+        return self.supervisor.mode
+
+    def start(self):
+        """Release the brakes; True the first time (lockstep: publish the first state)."""
+        first = not self.started
+        self.started = True
+        return first
+
+    def measured(self):
+        """(q, qd) of the state to publish now, as the plant's encoder reads them (call once
+        per published state: the velocity estimate steps with it)."""
+        if self.encoder.exact:
+            return self.plant.q, self.plant.qd
+        return self.encoder.measure(self.plant.q, self.plant.qd)
+
+    def state_sent(self, wall_ns):
+        """The node published the state at wall_ns (for the latency to its command)."""
+        self._state_sent_ns = wall_ns
+
+    def on_estop(self):
+        """The e-stop engaged (the node's executor): remember the step it came at."""
+        self.estop_step = self.step_k
+
+    def _torque(self, t, timed_out):
+        command = self.command
+        return self.supervisor.command(t, healthy=not timed_out, estop=self.estop.engaged,
+                                       qd=self.plant.qd, control=lambda: command)
+
+    def on_command(self, data, received_wall_ns, mono_s, reason=None):
+        """A command (n,) N m as the contract's codec decodes it, or the reason it was
+        rejected. Returns (reject reason or None, stepped): in lockstep, stepped is the step
+        just integrated (then publish_step()); else None."""
+        if reason is not None:
+            self.rejects.add(reason)
+            return reason, None
+        data = np.asarray(data, dtype=float)
+        if self._state_sent_ns is not None:
+            self.latency.add((received_wall_ns - self._state_sent_ns) * 1e-9)
+        self.command = data.copy()
+        self.commands += 1
+        self.watchdog.feed(mono_s)
+        if not (self.started and self.waiting):
+            return None, None
+        # lockstep: the command for step k is in; integrate [t_k, t_k+1] (time stands still
+        # without commands, so only the e-stop applies here, on sim time: deterministic)
+        k = self.step_k
+        self.plant.step(self._torque(k * self.dt, False))
+        self.step_k += 1
+        return None, k
+
+    def friction_due(self, k):
+        return k % self.friction_ratio == 0
+
+    def publish_step(self):
+        """Lockstep: (state stamp ns, publish /clock) for the current step; afterwards the
+        plant waits for that state's command unless the run has reached duration_s."""
+        t_ns = self.step_k * self.dt_ns
+        self.waiting = not (self.end_ns and t_ns >= self.end_ns)
+        return t_ns, self.step_k % self.clock_ratio == 0
+
+    def cycle(self, stamp_ns, mono_s, k):
+        """Real time, cycle k at stamp_ns (the state's stamp): integrate since the last cycle
+        with the latest command held. After a stall the leg has moved for the whole stall, as
+        a real one would (capped at MAX_STEP periods), in steps of at most one period.
+        Returns the stamp of the friction sample to publish, or None."""
+        friction_ns = None
+        if self.started:
+            elapsed = (stamp_ns - self._last_ns) * 1e-9 if self._last_ns else self.dt
+            elapsed = min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt)
+            timed_out = self.watchdog.expired(mono_s)
+            steps = max(1, int(round(elapsed / self.dt)))
+            for _ in range(steps):
+                self.plant.step(self._torque(mono_s, timed_out), elapsed / steps)
+            if self.friction_due(k):
+                friction_ns = self._last_ns or stamp_ns - self.dt_ns
+        self._last_ns = stamp_ns
+        self.step_k = k
+        return friction_ns
+
+    def diagnostics(self, mono_s):
+        mode = self.mode
+        values = {'mode': self.schedule.name + ('' if self.started else ', paused')
+                  + ('' if mode == 'running' else
+                     f', SAFE TORQUE ({"e-stop" if mode == "estop" else "command timeout"})'),
+                  'estop_engaged': self.estop.engaged,
+                  'estop_engagements': self.estop.engagements,
+                  'command_timeouts': self.watchdog.expirations,
+                  'safe_mode_entries': self.supervisor.safe_entries,
+                  'commands_received': self.commands,
+                  'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
+                  'plant_substeps': self.plant.substeps}
+        age = self.watchdog.age(mono_s)
+        values['command_age_ms'] = 'never' if age is None else 1e3 * age
+        values['steps'] = self.step_k
+        values['estop_step'] = 'n/a' if self.estop_step is None else self.estop_step
+        if self.latency.n:
+            values['state_to_command_p50_ms'] = 1e3 * self.latency.percentile(50)
+            values['state_to_command_p99_ms'] = 1e3 * self.latency.percentile(99)
+        return values
