@@ -19,6 +19,7 @@ Saturation at per-joint effort limits with conditional integration (anti-windup)
 does not grow while the output is saturated in the direction the error pushes it.
 Everything takes dt explicitly and never reads a clock.
 """
+import collections
 from dataclasses import dataclass
 import math
 
@@ -32,7 +33,15 @@ from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.timing import extrapolate
 
 __all__ = ['Rates', 'ModelSample', 'ReferenceModel', 'JointController', 'ComputedTorque',
-           'controller_kernel', 'model_tick_kernel']
+           'controller_kernel', 'model_tick_kernel', 'ModelArgs', 'ControllerArgs']
+
+# What the compiled kernels take of a ReferenceModel and of a JointController: their
+# parameters and their state and output arrays, which the kernels update in place.
+ModelArgs = collections.namedtuple('ModelArgs', 'params kp kv period include_coriolis '
+                                   'with_mass q qd')
+ControllerArgs = collections.namedtuple('ControllerArgs', 'weighted kp ki kv limit dt fric_on '
+                                        't_brk t_c w_brk f integral out obs_gain obs_alpha '
+                                        'obs_state')
 
 
 @dataclass(frozen=True)
@@ -91,24 +100,28 @@ class ReferenceModel:
         self.period = float(period)
         self.include_coriolis = bool(include_coriolis)
         self.with_mass = bool(with_mass)
+        self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
+        self.args = ModelArgs(model.params, self.kp, self.kv, self.period,
+                              self.include_coriolis, self.with_mass, self.q, self.qd)
         self.reset(np.zeros(N_JOINTS))
 
     def reset(self, q0, qd0=None, t0=0.0):
-        self.q = np.array(q0, dtype=float)
-        self.qd = np.zeros(N_JOINTS) if qd0 is None else np.array(qd0, dtype=float)
+        self.q[:] = q0
+        self.qd[:] = 0.0 if qd0 is None else qd0
         self.t0 = float(t0)
         self.ticks = 0
+
+    def set_gains(self, kp=None, kv=None):
+        """Run-time gain change (validated), in place: the kernels hold the arrays."""
+        if kp is not None:
+            self.kp[:] = _gain('kp', kp)
+        if kv is not None:
+            self.kv[:] = _gain('kv', kv)
 
     @property
     def t(self):
         """Time of the next tick (s), as t0 + ticks * period (no accumulated rounding)."""
         return self.t0 + self.ticks * self.period
-
-    def kernel_args(self):
-        """The arguments of model_tick_kernel after the reference: the model, gains, period,
-        options and this model's state arrays (advanced in place), for compiled loops."""
-        return (self.model.params, self.kp, self.kv, self.period, self.include_coriolis,
-                self.with_mass, self.q, self.qd)
 
     def step(self, q_d, qd_d, qdd_d):
         """Advance one period from the reference at the current tick; returns the tick's sample."""
@@ -116,8 +129,8 @@ class ReferenceModel:
                              np.empty(N_JOINTS),
                              np.empty((N_JOINTS, N_JOINTS)) if self.with_mass else None)
         model_tick_kernel(np.asarray(q_d, dtype=float), np.asarray(qd_d, dtype=float),
-                          np.asarray(qdd_d, dtype=float), *self.kernel_args(), sample.qdd,
-                          sample.tau, _NO_MASS if sample.mass is None else sample.mass)
+                          np.asarray(qdd_d, dtype=float), self.args, sample.qdd, sample.tau,
+                          _NO_MASS if sample.mass is None else sample.mass)
         self.ticks += 1
         return sample
 
@@ -126,34 +139,34 @@ _NO_MASS = np.zeros((N_JOINTS, N_JOINTS))
 
 
 @njit(cache=True)
-def model_tick_kernel(q_d, qd_d, qdd_d, params, kp, kv, h, include_coriolis, with_mass, q, qd,
-                      a, tau, mass):
-    """One ReferenceModel tick: its acceleration a and torque tau_M (and M(q_M) into mass if
-    with_mass) at the state (q, qd), which then advances exactly over h under the held a."""
+def model_tick_kernel(q_d, qd_d, qdd_d, m, a, tau, mass):
+    """One ReferenceModel tick (m: its ModelArgs): its acceleration a and torque tau_M (and
+    M(q_M) into mass if with_mass) at the state (q, qd), which then advances exactly over
+    its period under the held a."""
+    q, qd, kp, kv, h = m.q, m.qd, m.kp, m.kv, m.period
     n = q.shape[0]
     for j in range(n):
         a[j] = qdd_d[j] + kv[j] * (qd_d[j] - qd[j]) + kp[j] * (q_d[j] - q[j])
     # Newton-Euler with qd = 0 gives M a + G exactly; with qd it adds V.
-    qd_for_v = qd.copy() if include_coriolis else np.zeros(n)
-    rigid_body.inverse_dynamics(params, q, qd_for_v, a, 1.0, tau)
-    if with_mass:
-        rigid_body.mass_matrix(params, q, mass)
+    qd_for_v = qd.copy() if m.include_coriolis else np.zeros(n)
+    rigid_body.inverse_dynamics(m.params, q, qd_for_v, a, 1.0, tau)
+    if m.with_mass:
+        rigid_body.mass_matrix(m.params, q, mass)
     for j in range(n):
         q[j] = q[j] + qd[j] * h + 0.5 * a[j] * h * h
         qd[j] = qd[j] + a[j] * h
 
 
 @njit(cache=True)
-def _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, fric_on, t_brk, t_c, w_brk, f,
-                               out):
+def _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, c, out):
     """Rows 1-3 of out: the model's own motion at dt_since_tick after its tick (constant
     acceleration) and tau_f at the model's velocity (zero without friction)."""
     n = mq.shape[0]
     for j in range(n):
         out[1, j], out[2, j] = extrapolate(mq[j], mqd[j], mqdd[j], dt_since_tick)
     slope = np.empty(n)
-    if fric_on:
-        friction_kernel(out[2], t_brk, t_c, w_brk, f, out[3], slope)
+    if c.fric_on:
+        friction_kernel(out[2], c.t_brk, c.t_c, c.w_brk, c.f, out[3], slope)
     else:
         for j in range(n):
             out[3, j] = 0.0
@@ -180,48 +193,48 @@ def _saturate(j, u, e, i_new, limit, integral, out):
 
 
 @njit(cache=True)
-def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp, ki, kv,
-                             limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
-    """Eq 54 for all joints. out rows: 0 tau_P, 1 q_M(t), 2 qd_M(t), 3 tau_f, 4 saturated."""
-    _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, fric_on, t_brk, t_c, w_brk, f,
-                               out)
+def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, c):
+    """Eq 54 for all joints (c: the JointController's ControllerArgs). Rows of c.out: 0
+    tau_P, 1 q_M(t), 2 qd_M(t), 3 tau_f, 4 saturated."""
+    out = c.out
+    _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, c, out)
     for j in range(mq.shape[0]):
         e = out[1, j] - q_p[j]
         e_dot = out[2, j] - qd_p[j]
-        i_new = integral[j] + e * dt
-        u = tau_m[j] + out[3, j] + kp[j] * e + ki[j] * i_new + kv[j] * e_dot
-        _saturate(j, u, e, i_new, limit, integral, out)
+        i_new = c.integral[j] + e * c.dt
+        u = tau_m[j] + out[3, j] + c.kp[j] * e + c.ki[j] * i_new + c.kv[j] * e_dot
+        _saturate(j, u, e, i_new, c.limit, c.integral, out)
 
 
 @njit(cache=True)
-def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, kp, ki,
-                                kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out):
+def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c):
     """Eq 54 with the PID's output an acceleration through the model's mass matrix:
-    tau_P = tau_M + tau_f + M_hat (K_P e + K_I int(e) + K_V e_dot). Rows of out as in
+    tau_P = tau_M + tau_f + M_hat (K_P e + K_I int(e) + K_V e_dot). Rows of c.out as in
     _joint_controller_kernel; a joint's integral holds while its torque saturates in the
     direction its error pushes."""
-    _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, fric_on, t_brk, t_c, w_brk, f,
-                               out)
+    out = c.out
+    _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, c, out)
     n = mq.shape[0]
     acc = np.empty(n)
     i_new = np.empty(n)
     for j in range(n):
         e = out[1, j] - q_p[j]
-        i_new[j] = integral[j] + e * dt
-        acc[j] = kp[j] * e + ki[j] * i_new[j] + kv[j] * (out[2, j] - qd_p[j])
+        i_new[j] = c.integral[j] + e * c.dt
+        acc[j] = c.kp[j] * e + c.ki[j] * i_new[j] + c.kv[j] * (out[2, j] - qd_p[j])
     for j in range(n):
         u = tau_m[j] + out[3, j]
         for k in range(n):
             u += mass[j, k] * acc[k]
-        _saturate(j, u, out[1, j] - q_p[j], i_new[j], limit, integral, out)
+        _saturate(j, u, out[1, j] - q_p[j], i_new[j], c.limit, c.integral, out)
 
 
 @njit(cache=True)
-def _observer_kernel(mass, qd_p, tau_m, gain, alpha, state, limit, out):
-    """The disturbance observer on out's command: w_hat = g M_hat x - z, x = qd_P - qd_M(t),
-    z += alpha (g M_hat x + tau_c - z), with tau_c the command of the previous period beyond
-    the feed-forward (tau_M + tau_f). The command becomes clip(tau - w_hat). state rows:
-    0 z, 1 tau_c, 2 w_hat, 3 [0] whether z has started."""
+def _observer_kernel(mass, qd_p, tau_m, c):
+    """The disturbance observer on c.out's command: w_hat = g M_hat x - z, x = qd_P -
+    qd_M(t), z += alpha (g M_hat x + tau_c - z), with tau_c the command of the previous
+    period beyond the feed-forward (tau_M + tau_f). The command becomes clip(tau - w_hat).
+    Rows of c.obs_state: 0 z, 1 tau_c, 2 w_hat, 3 [0] whether z has started."""
+    gain, alpha, state, limit, out = c.obs_gain, c.obs_alpha, c.obs_state, c.limit, c.out
     n = qd_p.shape[0]
     gx = np.empty(n)
     for j in range(n):
@@ -243,20 +256,16 @@ def _observer_kernel(mass, qd_p, tau_m, gain, alpha, state, limit, out):
 
 
 @njit(cache=True)
-def controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, weighted, kp, ki, kv,
-                      limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out, obs_gain,
-                      obs_alpha, obs_state):
-    """One JointController step, since_tick s after the model tick (mq, mqd, mqdd, tau_m and,
-    for an inertia-weighted PID or the observer, its mass matrix) from the plant's q_p, qd_p.
-    Rows of out as in _joint_controller_kernel."""
-    if weighted:
-        _weighted_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, kp, ki,
-                                    kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
+def controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c):
+    """One JointController step (c: its ControllerArgs), since_tick s after the model tick
+    (mq, mqd, mqdd, tau_m and, for an inertia-weighted PID or the observer, its mass matrix)
+    from the plant's q_p, qd_p. Rows of c.out as in _joint_controller_kernel."""
+    if c.weighted:
+        _weighted_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c)
     else:
-        _joint_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, kp, ki, kv,
-                                 limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out)
-    if obs_gain > 0.0:
-        _observer_kernel(mass, qd_p, tau_m, obs_gain, obs_alpha, obs_state, limit, out)
+        _joint_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, c)
+    if c.obs_gain > 0.0:
+        _observer_kernel(mass, qd_p, tau_m, c)
 
 
 class JointController:
@@ -298,6 +307,13 @@ class JointController:
                             np.zeros(N_JOINTS)))
         self.out = np.zeros((5, N_JOINTS))
         self.integral = np.zeros(N_JOINTS)
+        t_brk, t_c, w_brk, f = self._fric
+        # what controller_kernel takes, for compiled loops that step this controller without
+        # a Python call; the arrays are this controller's, updated in place
+        self.args = ControllerArgs(self.inertia_weighted, self.kp, self.ki, self.kv,
+                                   self.effort_limit, self.dt, self.friction is not None,
+                                   t_brk, t_c, w_brk, f, self.integral, self.out,
+                                   self._obs_gain, self._obs_alpha, self.observer)
 
     def reset(self):
         self.integral[:] = 0.0
@@ -314,23 +330,11 @@ class JointController:
         return self.observer[2]
 
     def set_gains(self, kp=None, ki=None, kv=None):
-        """Run-time gain change (validated); the integral state is kept."""
-        if kp is not None:
-            self.kp = _gain('kp', kp)
-        if ki is not None:
-            self.ki = _gain('ki', ki)
-        if kv is not None:
-            self.kv = _gain('kv', kv)
-
-    def kernel_args(self):
-        """The arguments of controller_kernel after q_p, qd_p: the gains, limits, tau_f's
-        friction, the observer's and this controller's integral, output and observer arrays
-        (updated in place), for compiled loops that step the controller without a Python
-        call."""
-        t_brk, t_c, w_brk, f = self._fric
-        return (self.inertia_weighted, self.kp, self.ki, self.kv, self.effort_limit, self.dt,
-                self.friction is not None, t_brk, t_c, w_brk, f, self.integral, self.out,
-                self._obs_gain, self._obs_alpha, self.observer)
+        """Run-time gain change (validated), in place (the kernels hold the arrays); the
+        integral state is kept."""
+        for name, value in (('kp', kp), ('ki', ki), ('kv', kv)):
+            if value is not None:
+                getattr(self, name)[:] = _gain(name, value)
 
     def step(self, t, sample, q_p, qd_p):
         """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""
@@ -340,14 +344,11 @@ class JointController:
                 raise ValueError('an inertia-weighted PID or an observer needs the model mass '
                                  'matrix in each sample (mass: None)')
             controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
-                              sample.mass, q_p, qd_p, *self.kernel_args())
+                              sample.mass, q_p, qd_p, self.args)
             return self.out[0]
         # Eq 54 alone: the plain kernel, whose dispatch costs less than the general one's
-        t_brk, t_c, w_brk, f = self._fric
         _joint_controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
-                                 q_p, qd_p, self.kp, self.ki, self.kv, self.effort_limit,
-                                 self.dt, self.friction is not None, t_brk, t_c, w_brk, f,
-                                 self.integral, self.out)
+                                 q_p, qd_p, self.args)
         return self.out[0]
 
     @property

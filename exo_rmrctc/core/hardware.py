@@ -6,13 +6,19 @@ Both are small stateful objects stepped once per base period, used by the offlin
 (and the encoder by the plant simulator node), so that offline runs meet the conditions a
 controller meets on an exoskeleton.
 """
+import collections
 import math
 
 from numba import njit
 import numpy as np
 
-__all__ = ['Encoder', 'CommandDelay', 'delays_from_latencies', 'delay_kernel',
+__all__ = ['Encoder', 'EncoderArgs', 'CommandDelay', 'delays_from_latencies', 'delay_kernel',
            'measure_kernel']
+
+# What measure_kernel takes of an Encoder: its resolution and velocity filter, and the
+# previous reading and estimate, which it updates in place.
+EncoderArgs = collections.namedtuple('EncoderArgs', 'resolution estimate alpha dt q_prev '
+                                     'v_prev')
 
 
 class Encoder:
@@ -39,6 +45,7 @@ class Encoder:
         self.alpha = filter_alpha(self.cutoff_hz, self.dt)
         self._q = None
         self._v = None
+        self.args = None
 
     @property
     def exact(self):
@@ -48,6 +55,8 @@ class Encoder:
         """Start from a pose (rad) and velocity (rad/s), as if read for a long time."""
         self._q = self.position(np.asarray(q, dtype=float))
         self._v = np.array(qd, dtype=float)
+        self.args = EncoderArgs(self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt,
+                                self._q, self._v)
 
     def position(self, q):
         if self.resolution == 0.0:
@@ -60,23 +69,16 @@ class Encoder:
         if self._q is None:
             self.reset(q, qd)
         q_read, v = np.empty(len(q)), np.empty(len(q))
-        measure_kernel(np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
-                       self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt, self._q,
-                       self._v, q_read, v)
+        measure_kernel(np.asarray(q, dtype=float), np.asarray(qd, dtype=float), self.args,
+                       q_read, v)
         return q_read, v
-
-    def kernel_args(self, q, qd):
-        """The arguments of measure_kernel after q and qd, starting from (q, qd) if never
-        read: its state arrays are this encoder's, updated in place (for compiled loops)."""
-        if self._q is None:
-            self.reset(q, qd)
-        return self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt, self._q, self._v
 
 
 @njit(cache=True)
-def measure_kernel(q, qd, resolution, estimate, alpha, dt, q_prev, v_prev, q_out, v_out):
-    """Encoder.measure in one pass (a dozen numpy calls cost more than the plant's step);
-    updates q_prev and v_prev in place."""
+def measure_kernel(q, qd, e, q_out, v_out):
+    """Encoder.measure in one pass (a dozen numpy calls cost more than the plant's step), e
+    its EncoderArgs; updates e.q_prev and e.v_prev in place."""
+    resolution, estimate, alpha, dt, q_prev, v_prev = e
     for j in range(q.shape[0]):
         read = np.round(q[j] / resolution) * resolution if resolution > 0.0 else q[j]
         if estimate:

@@ -71,8 +71,7 @@ class ModelLoop:
         return 'running' if self.ticks else 'waiting for the reference'
 
     def set_gains(self, updates):
-        for name, value in updates.items():
-            setattr(self.model, name, np.asarray(value, dtype=float))
+        self.model.set_gains(**updates)
 
     def on_reference(self, ref, mono_s, reason=None):
         """A /exo/reference sample as the contract's codec decodes it (t, position, velocity,

@@ -16,6 +16,7 @@ on a leg of 0.1-1 kg m^2: time constants of microseconds), a stiffness no explic
 scheme survives.
 """
 
+import collections
 import math
 
 from numba import njit
@@ -27,7 +28,14 @@ from exo_rmrctc.core.friction import friction_potential_kernel
 from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.kinematics import position_limits
 
-__all__ = ['Plant', 'plant_step_kernel', 'end_stop_kernel', 'reference_step_kernel']
+__all__ = ['Plant', 'PlantArgs', 'plant_step_kernel', 'end_stop_kernel',
+           'reference_step_kernel']
+
+# What the compiled kernels take of a Plant: its model, friction, limits and end stops, and
+# its state and output arrays, which they update in place.
+PlantArgs = collections.namedtuple('PlantArgs', 'params t_brk t_c w_brk f neg_slope q v limit '
+                                   'n_min applied friction_out end_stops lower upper stiffness '
+                                   'damping stop_torque stop_viscous')
 
 _MAX_SUBSTEPS = 1024
 RESIDUAL_TOL = 1e-9   # N m
@@ -45,11 +53,13 @@ def _outside(q, lower, upper):
 
 
 @njit(cache=True)
-def end_stop_kernel(q, v, lower, upper, stiffness, damping, h, stop_torque, stop_viscous):
-    """The end stops over the coming period h, linear in the end velocity v+:
-    -k (q + h (v + v+) / 2 - stop) - c v+ (c while moving in), split into the held part
-    (stop_torque) and the implicit rate on v+ (stop_viscous); both zero inside the stops.
-    Returns whether any joint is beyond its stop."""
+def end_stop_kernel(p, h):
+    """The end stops of the plant p (its PlantArgs) over the coming period h, linear in the end
+    velocity v+: -k (q + h (v + v+) / 2 - stop) - c v+ (c while moving in), split into the
+    held part (p.stop_torque) and the implicit rate on v+ (p.stop_viscous); both zero inside
+    the stops. Returns whether any joint is beyond its stop."""
+    q, v, lower, upper, stiffness, damping = p.q, p.v, p.lower, p.upper, p.stiffness, p.damping
+    stop_torque, stop_viscous = p.stop_torque, p.stop_viscous
     for i in range(q.shape[0]):
         below = min(q[i] - lower[i], 0.0)
         above = max(q[i] - upper[i], 0.0)
@@ -74,16 +84,21 @@ def _objective(m, v0, v1, rhs, hs, t_brk, t_c, w_brk, f, viscous):
 
 
 @njit(cache=True)
-def plant_step_kernel(params, t_brk, t_c, w_brk, f, neg_slope, q, v, command, limit, h, n_min,
-                      applied, friction_out, external, viscous):
-    """Advance (q, v) in place over h with the command, saturated at +-limit, plus the
-    external torque (the end stops, not saturated), both held, and a per-joint viscous
-    torque -viscous v+ taken implicitly (the end stops' damping and spring rate, which would
-    be unstable explicitly along the leg's directions of tiny inertia).
+def plant_step_kernel(p, command, h):
+    """Advance the plant p's (q, v) (its PlantArgs) in place over h with the command,
+    saturated at +-limit, plus the end stops' torque (p.stop_torque, not saturated), both
+    held, and a per-joint viscous torque -p.stop_viscous v+ taken implicitly (the end stops'
+    damping and spring rate, which would be unstable explicitly along the leg's directions of
+    tiny inertia).
 
-    applied: the saturated torque (N m); friction_out: mean friction torque over the period
-    (N m), i.e. its impulse / h. Returns the number of substeps used.
+    p.applied: the saturated torque (N m); p.friction_out: mean friction torque over the
+    period (N m), i.e. its impulse / h. Returns the number of substeps used.
     """
+    params, t_brk, t_c, w_brk, f, neg_slope = p.params, p.t_brk, p.t_c, p.w_brk, p.f, \
+        p.neg_slope
+    q, v, limit, n_min, applied, friction_out = p.q, p.v, p.limit, p.n_min, p.applied, \
+        p.friction_out
+    external, viscous = p.stop_torque, p.stop_viscous
     n = q.shape[0]
     for i in range(n):
         applied[i] = min(max(command[i], -limit[i]), limit[i])
@@ -249,11 +264,19 @@ class Plant:
         inertia = np.diag(model.mass_matrix(np.zeros(N_JOINTS)))
         self.stop_damping = 2.0 * np.sqrt(self.stop_stiffness * inertia)
         self.end_stops = bool(end_stops)
-        self.reset(np.zeros(N_JOINTS))
+        self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
+        t_brk, t_c, w_brk, f = self._fric
+        self.args = PlantArgs(model.params, t_brk, t_c, w_brk, f, self._neg_slope, self.q,
+                              self.qd, self.effort_limit, self.substeps_min, self.applied,
+                              self.friction_torque, self.end_stops, self.stop_lower,
+                              self.stop_upper, self.stop_stiffness, self.stop_damping,
+                              self.stop_torque, self._stop_viscous)
 
     def reset(self, q0, qd0=None):
-        self.q = np.array(q0, dtype=float)
-        self.qd = np.zeros(N_JOINTS) if qd0 is None else np.array(qd0, dtype=float)
+        """Start from a pose (rad) and velocity (rad/s), in place: the kernels hold the
+        arrays."""
+        self.q[:] = q0
+        self.qd[:] = 0.0 if qd0 is None else qd0
 
     def warm_up(self):
         """One step from the current state, then the state restored: loads the compiled
@@ -263,21 +286,12 @@ class Plant:
         state = (self.q.copy(), self.qd.copy(), self.applied.copy(),
                  self.friction_torque.copy())
         self.step(np.zeros(N_JOINTS))
-        end_stop_kernel(self.stop_upper + 1.0, np.ones(N_JOINTS), self.stop_lower,
-                        self.stop_upper, self.stop_stiffness, self.stop_damping, self.dt,
-                        np.zeros(N_JOINTS), np.zeros(N_JOINTS))
-        self.q, self.qd = state[0], state[1]
+        zero = np.zeros(N_JOINTS)
+        end_stop_kernel(self.args._replace(q=self.stop_upper + 1.0, v=np.ones(N_JOINTS),
+                                           stop_torque=zero, stop_viscous=zero.copy()),
+                        self.dt)
+        self.q[:], self.qd[:] = state[0], state[1]
         self.applied[:], self.friction_torque[:] = state[2], state[3]
-
-    def kernel_args(self):
-        """What a compiled loop needs to step this plant as step() does (end_stop_kernel,
-        then plant_step_kernel): its model, friction, limits, end stops and its state and
-        output arrays, which the kernels update in place."""
-        t_brk, t_c, w_brk, f = self._fric
-        return (self.model.params, t_brk, t_c, w_brk, f, self._neg_slope, self.q, self.qd,
-                self.effort_limit, self.substeps_min, self.applied, self.friction_torque,
-                self.end_stops, self.stop_lower, self.stop_upper, self.stop_stiffness,
-                self.stop_damping, self.stop_torque, self._stop_viscous)
 
     def step(self, tau, h=None):
         """Apply tau (7,) N m, saturated at the actuator limits, over h s (default: dt)."""
@@ -286,10 +300,7 @@ class Plant:
         # call's dispatch costs more than the check)
         if self.end_stops and (self._stops_active
                                or _outside(self.q, self.stop_lower, self.stop_upper)):
-            self._stops_active = end_stop_kernel(self.q, self.qd, self.stop_lower,
-                                                 self.stop_upper, self.stop_stiffness,
-                                                 self.stop_damping, h, self.stop_torque,
-                                                 self._stop_viscous)
+            self._stops_active = end_stop_kernel(self.args, h)
         t_brk, t_c, w_brk, f = self._fric
         if self.reference_steps:
             np.clip(tau, -self.effort_limit, self.effort_limit, out=self.applied)
@@ -304,9 +315,5 @@ class Plant:
             self.friction_torque[:] = self.friction.torque(0.5 * (qd0 + self.qd))
             self.substeps = self.reference_steps
             return self.friction_torque
-        self.substeps = plant_step_kernel(self.model.params, t_brk, t_c, w_brk, f,
-                                          self._neg_slope, self.q, self.qd, tau,
-                                          self.effort_limit, h, self.substeps_min,
-                                          self.applied, self.friction_torque,
-                                          self.stop_torque, self._stop_viscous)
+        self.substeps = plant_step_kernel(self.args, np.asarray(tau, dtype=float), h)
         return self.friction_torque

@@ -5,6 +5,7 @@ state at t_k is measured, the controller computes the command (the reference mod
 on every model_ratio-th step), and the plant integrates over [t_k, t_k+1] with that command
 held. The ROS 2 graph in lockstep mode reproduces this exactly.
 """
+import collections
 import time
 
 from numba import njit
@@ -30,20 +31,21 @@ __all__ = ['simulate', 'CONTROLLERS']
 CONTROLLERS = ('rmrctc', 'mrctc', 'ctc')
 
 
+# The rows of a RunResult the compiled loop fills.
+Record = collections.namedtuple('Record', 'q qd cmd friction applied q_model qd_model tau_model '
+                                'qdd_model')
+
+
 @njit(cache=True)
-def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, ctrl, sensor, ring, plant, h,
-                rec):
+def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, t0, ctrl, exact, sensor, ring,
+                plant, h, rec):
     """simulate()'s loop for RMRCTC and MRCTC, compiled: every base step measures, ticks the
-    reference model on every ratio-th step, steps the JointController, the CommandDelay
-    (fixed) and the Plant, each by the kernel its class steps with, and fills the result's
-    rows. Returns the most plant substeps of a step."""
-    params_m, kp_m, kv_m, period, coriolis, with_mass, model_q, model_qd, t0 = model
-    (weighted, kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out, obs_gain,
-     obs_alpha, obs_state) = ctrl
-    exact, resolution, estimate, alpha, dt_s, q_prev, v_prev = sensor
-    (params, pt_brk, pt_c, pw_brk, pf, neg_slope, q, v, p_limit, n_min, applied, friction_out,
-     end_stops, lower, upper, stiffness, damping, stop_torque, stop_viscous) = plant
-    r_q, r_qd, r_cmd, r_fric, r_applied, r_qm, r_qdm, r_tau_m, r_qdd_m = rec
+    reference model (its ModelArgs, from t0) on every ratio-th step, steps the
+    JointController (ControllerArgs), the CommandDelay (its ring; fixed) and the Plant
+    (PlantArgs), each by the kernel its class steps with, and fills the result's rows
+    (Record). Returns the most plant substeps of a step."""
+    q, v = plant.q, plant.v
+    out = ctrl.out
     n = q.shape[0]
     q_read = np.empty(n)
     v_read = np.empty(n)
@@ -57,37 +59,30 @@ def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, ctrl, sensor, rin
     most = 0
     for k in range(t.shape[0]):
         if k % ratio == 0:
-            sample_t = t0 + (k // ratio) * period
-            mq[:] = model_q
-            mqd[:] = model_qd
-            model_tick_kernel(q_ref[k], qd_ref[k], qdd_ref[k], params_m, kp_m, kv_m, period,
-                              coriolis, with_mass, model_q, model_qd, mqdd, tau_m, mass)
-            r_tau_m[k:k + ratio] = tau_m
-            r_qdd_m[k:k + ratio] = mqdd
+            sample_t = t0 + (k // ratio) * model.period
+            mq[:] = model.q
+            mqd[:] = model.qd
+            model_tick_kernel(q_ref[k], qd_ref[k], qdd_ref[k], model, mqdd, tau_m, mass)
+            rec.tau_model[k:k + ratio] = tau_m
+            rec.qdd_model[k:k + ratio] = mqdd
         if exact:
             q_read[:] = q
             v_read[:] = v
         else:
-            measure_kernel(q, v, resolution, estimate, alpha, dt_s, q_prev, v_prev, q_read,
-                           v_read)
+            measure_kernel(q, v, sensor, q_read, v_read)
         since_tick = 0.0 if hold else t[k] - sample_t
-        controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_read, v_read, weighted,
-                          kp, ki, kv, limit, dt, fric_on, t_brk, t_c, w_brk, f, integral, out,
-                          obs_gain, obs_alpha, obs_state)
-        r_q[k, :] = q
-        r_qd[k, :] = v
-        r_cmd[k, :] = out[0]
-        r_qm[k, :] = out[1]
-        r_qdm[k, :] = out[2]
+        controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_read, v_read, ctrl)
+        rec.q[k, :] = q
+        rec.qd[k, :] = v
+        rec.cmd[k, :] = out[0]
+        rec.q_model[k, :] = out[1]
+        rec.qd_model[k, :] = out[2]
         delay_kernel(ring, k, out[0], acting)
-        if end_stops:
-            end_stop_kernel(q, v, lower, upper, stiffness, damping, h, stop_torque,
-                            stop_viscous)
-        substeps = plant_step_kernel(params, pt_brk, pt_c, pw_brk, pf, neg_slope, q, v, acting,
-                                     p_limit, h, n_min, applied, friction_out, stop_torque,
-                                     stop_viscous)
-        r_fric[k, :] = friction_out
-        r_applied[k, :] = applied
+        if plant.end_stops:
+            end_stop_kernel(plant, h)
+        substeps = plant_step_kernel(plant, acting, h)
+        rec.friction[k, :] = plant.friction_out
+        rec.applied[k, :] = plant.applied
         most = max(most, substeps)
     return most
 
@@ -149,12 +144,11 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
     wall_start_ns = time.time_ns()
     clock = time.perf_counter
     if compiled:
-        rec = (res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied, res.q_model,
-               res.qd_model, res.tau_model, res.qdd_model)
+        rec = Record(res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied,
+                     res.q_model, res.qd_model, res.tau_model, res.qdd_model)
         substeps = _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, bool(hold_model),
-                               ref_model.kernel_args() + (ref_model.t0,), joint.kernel_args(),
-                               (exact_sensor,) + sensor.kernel_args(plant.q, plant.qd),
-                               delay.ring_for(N_JOINTS), plant.kernel_args(), dt, rec)
+                               ref_model.args, ref_model.t0, joint.args, exact_sensor,
+                               sensor.args, delay.ring_for(N_JOINTS), plant.args, dt, rec)
         ref_model.ticks += (n + ratio - 1) // ratio
         delay.k += n
     else:
