@@ -42,9 +42,9 @@ from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import COMPOSED
-from exo_rmrctc.graph.launcher import ros_environment
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.graph.launcher import SEPARATE
+from exo_rmrctc.graph.processes import ros_environment
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
 

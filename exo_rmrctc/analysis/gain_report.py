@@ -2,6 +2,7 @@
 import numpy as np
 
 from exo_rmrctc.config import load_setup
+from exo_rmrctc.core import gain_design
 from exo_rmrctc.core import gains
 from exo_rmrctc.core.hardware import filter_alpha
 from exo_rmrctc.core.kinematics import JOINT_NAMES
@@ -84,11 +85,8 @@ def report(config, delay=None):
     setup = load_setup(config)
     delay = config_delay(config) if delay is None else delay
     alpha = velocity_alpha(config)
-    h = setup.rates.base_period
-    h_model = setup.rates.model_period
+    h, h_model = setup.rates.base_period, setup.rates.model_period
     ws = workspace(setup)
-    j_min, j_max = ws.j_min, ws.j_max
-    jc, mn, ctc = config['joint_controller'], config['model_node'], config['ctc']
     lines = [f'configuration: {config.source}',
              f'base period {h * 1e3:g} ms, model period {h_model * 1e3:g} ms; joint inertia '
              f'range over the range of motion ({len(ws.poses)} poses), 150-200 lb x 50-75 in, '
@@ -96,27 +94,43 @@ def report(config, delay=None):
              + ('exact' if alpha is None else
                 f'estimated ({config["plant_simulator"]["velocity_filter_hz"]:g} Hz filter)'),
              '|z| = largest closed-loop pole magnitude (stable < 1); margins: factors on all '
-             'gains that keep every case stable',
-             '', f'loop 2: PID of Eq 54 at the base rate (J_min/J_max x delay 0..{delay} samples)',
+             'gains that keep every case stable']
+    all_stable = True
+    for part in (_loop2_lines, _coupled_lines, _loop1_lines):
+        more, stable = part(config, ws, h, h_model, delay, alpha)
+        lines += [''] + more
+        all_stable &= stable
+    lines += [''] + _ctc_lines(config, h, delay)
+    lines += ['', 'RMRCTC loops: ' + ('all stable' if all_stable else 'UNSTABLE (see above)')]
+    return lines, all_stable
+
+
+def _loop2_lines(config, ws, h, _h_model, delay, alpha):
+    jc = config['joint_controller']
+    lines = [f'loop 2: PID of Eq 54 at the base rate (J_min/J_max x delay 0..{delay} samples)',
              f'{"joint":19s} {"J_min":>7s} {"J_max":>7s} {"Kp":>9s} {"Ki":>9s} {"Kv":>8s} '
              f'{"|z| worst":>9s} {"margin":>15s}  verdict']
-    all_stable = True
+    stable = True
     for j, name in enumerate(JOINT_NAMES):
-        r = gains.analyse_pid(name, jc['kp'][j], jc['ki'][j], jc['kv'][j], j_min[j], j_max[j], h,
-                              delay, alpha)
-        all_stable &= r.stable
-        lines.append(f'{name:19s} {j_min[j]:7.4f} {j_max[j]:7.3f} {jc["kp"][j]:9.4g} '
+        r = gains.analyse_pid(name, jc['kp'][j], jc['ki'][j], jc['kv'][j], ws.j_min[j],
+                              ws.j_max[j], h, delay, alpha)
+        stable &= r.stable
+        lines.append(f'{name:19s} {ws.j_min[j]:7.4f} {ws.j_max[j]:7.3f} {jc["kp"][j]:9.4g} '
                      f'{jc["ki"][j]:9.4g} {jc["kv"][j]:8.4g} {max(r.cases.values()):9.4g} '
                      f'{_margin(r):>15s}  {_verdict(r)}')
+    return lines, stable
+
+
+def _coupled_lines(config, ws, h, _h_model, delay, alpha):
+    jc = config['joint_controller']
     c = gains.coupled_check(jc['kp'], jc['ki'], jc['kv'], ws, h, delay, alpha)
-    all_stable &= c.stable
-    lines += ['', f'loop 2, all joints at once: the coupled loop through M(q) over '
-              f'{len(ws.mass_matrices)} subject x pose cases, gains x {1 / gains.GAIN_MARGIN:g}..'
-              f'{gains.GAIN_MARGIN:g}, delay 0..{delay}',
-              f'worst |z| {c.radius:.6g} (case {c.pose}, gains x {c.factor:g}, delay {c.delay}, '
-              f'{c.frequency / (2 * np.pi):.3g} Hz; mode '
-              + ' '.join(f'{v:.2f}' for v in c.mode) + ')  '
-              + ('ok' if c.stable else 'UNSTABLE')]
+    lines = [f'loop 2, all joints at once: the coupled loop through M(q) over '
+             f'{len(ws.mass_matrices)} subject x pose cases, gains x {1 / gains.GAIN_MARGIN:g}..'
+             f'{gains.GAIN_MARGIN:g}, delay 0..{delay}',
+             f'worst |z| {c.radius:.6g} (case {c.pose}, gains x {c.factor:g}, delay {c.delay}, '
+             f'{c.frequency / (2 * np.pi):.3g} Hz; mode '
+             + ' '.join(f'{v:.2f}' for v in c.mode) + ')  '
+             + ('ok' if c.stable else 'UNSTABLE')]
     if not c.stable:
         cases = unstable_cases(config, ws, delay)
         lines += [f'{len(cases)} unstable cases (subject, pose in deg, gains x, delay, |z|):']
@@ -125,22 +139,32 @@ def report(config, delay=None):
                   for _i, subject, q, k, d, r in cases[:50]]
         if len(cases) > 50:
             lines.append(f'  ... and {len(cases) - 50} more')
-    lines += ['', f'loop 1: reference model at the model rate ({h_model * 1e3:g} ms, '
-              'constant-acceleration update)',
-              f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z|":>9s} {"margin":>15s}  verdict']
+    return lines, c.stable
+
+
+def _loop1_lines(config, _ws, _h, h_model, _delay, _alpha):
+    mn = config['model_node']
+    lines = [f'loop 1: reference model at the model rate ({h_model * 1e3:g} ms, '
+             'constant-acceleration update)',
+             f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z|":>9s} {"margin":>15s}  verdict']
+    stable = True
     for j, name in enumerate(JOINT_NAMES):
         r = gains.analyse_model(name, mn['kp'][j], mn['kv'][j], h_model)
-        all_stable &= r.stable
+        stable &= r.stable
         lines.append(f'{name:19s} {mn["kp"][j]:9.4g} {mn["kv"][j]:9.4g} '
                      f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  {_verdict(r)}')
-    lines += ['', f'CTC (offline baseline) at the base rate, delay 0..{delay} samples',
-              f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z| worst":>9s} {"margin":>15s}  verdict']
+    return lines, stable
+
+
+def _ctc_lines(config, h, delay):
+    ctc = config['ctc']
+    lines = [f'CTC (offline baseline) at the base rate, delay 0..{delay} samples',
+             f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z| worst":>9s} {"margin":>15s}  verdict']
     for j, name in enumerate(JOINT_NAMES):
         r = gains.analyse_pd(name, ctc['kp'][j], ctc['kv'][j], h, tuple(range(delay + 1)))
         lines.append(f'{name:19s} {ctc["kp"][j]:9.4g} {ctc["kv"][j]:9.4g} '
                      f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  {_verdict(r)}')
-    lines += ['', 'RMRCTC loops: ' + ('all stable' if all_stable else 'UNSTABLE (see above)')]
-    return lines, all_stable
+    return lines
 
 
 def designed(config, delay=None):
@@ -148,7 +172,7 @@ def designed(config, delay=None):
     and workspace, as parameter overrides."""
     setup = load_setup(config)
     delay = config_delay(config) if delay is None else delay
-    return gains.design_all(workspace(setup), setup.rates.base_period,
+    return gain_design.design_all(workspace(setup), setup.rates.base_period,
                             setup.rates.model_period, delay=delay,
                             velocity_alpha=velocity_alpha(config))
 

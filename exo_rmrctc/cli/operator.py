@@ -10,7 +10,7 @@ def cmd_estop(args):
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
-    from exo_rmrctc.graph.launcher import ros_environment
+    from exo_rmrctc.graph.processes import ros_environment
     from exo_rmrctc.io import topics
     from exo_rmrctc.io.graph import offering
     from exo_rmrctc.ros.estop import ESTOP_QOS

@@ -103,99 +103,130 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
     """
     if controller not in CONTROLLERS:
         raise ValueError(f'controller must be one of {CONTROLLERS} (controller: {controller!r})')
-    cfg = setup.config
-    dt = setup.rates.base_period
-    duration = setup.trajectory.duration if duration is None else float(duration)
-    n = int(round(duration / dt)) + 1
-    t = np.arange(n) * dt
-    q_ref, qd_ref, qdd_ref = setup.trajectory.sample(t)
-    res = RunResult.allocate(t, JOINT_NAMES)
-    res.q_ref[:], res.qd_ref[:], res.qdd_ref[:] = q_ref, qd_ref, qdd_ref
-    plant_cfg, sim_cfg = cfg['plant_simulator'], cfg['simulator']
-    plant = Plant(setup.plant_model, setup.plant_friction, dt, plant_cfg['effort_limit'],
-                  plant_cfg['substeps_min'], reference_steps=reference_plant_steps)
-    plant.reset(q_ref[0], qd_ref[0])
-    sensor = encoder(cfg)
-    sensor.reset(plant.q, plant.qd)
-    delay = setup.command_delay()
-    exact_sensor, no_delay = sensor.exact, delay.max_delay == 0
-    jc_cfg = cfg['joint_controller']
-    ratio = setup.rates.model_ratio if controller == 'rmrctc' else 1
-    if controller == 'ctc':
-        ctc = ComputedTorque(setup.model, cfg['ctc']['kp'], cfg['ctc']['kv'],
-                             jc_cfg['effort_limit'])
-    else:
-        mcfg = cfg['model_node']
-        weighted = jc_cfg['pid_inertia'] == 'model'
-        ref_model = ReferenceModel(setup.model, mcfg['kp'], mcfg['kv'], ratio * dt,
-                                   include_coriolis=(controller == 'mrctc'
-                                                     or mcfg['include_coriolis']),
-                                   with_mass=weighted or jc_cfg['observer_hz'] > 0)
-        ref_model.reset(q_ref[0], qd_ref[0], t[0])
-        use_ff = controller == 'rmrctc' and jc_cfg['friction_feedforward']
-        joint = JointController(jc_cfg['kp'], jc_cfg['ki'], jc_cfg['kv'], jc_cfg['effort_limit'],
-                                dt, friction=setup.friction if use_ff else None,
-                                hold=hold_model, inertia_weighted=weighted,
-                                observer_hz=jc_cfg['observer_hz'])
-    compiled = (compiled and controller != 'ctc' and delay.fixed
-                and not reference_plant_steps)
-    spent = 0.0
-    substeps = 0
+    run = _OfflineRun(setup, controller, hold_model, duration, reference_plant_steps)
+    compiled = compiled and run.compilable
     wall_start_ns = time.time_ns()
-    clock = time.perf_counter
-    if compiled:
+    spent = run.compiled() if compiled else run.stepped()
+    run.res.meta.update(run.meta(spent, wall_start_ns))
+    return run.res
+
+
+class _OfflineRun:
+    """One simulate() call: the trajectory sampled on the base grid, the result to fill, the
+    plant, sensor, command delay and controller, built from the setup."""
+
+    def __init__(self, setup, controller, hold_model, duration, reference_plant_steps):
+        self.setup, self.controller, self.hold = setup, controller, bool(hold_model)
+        cfg = setup.config
+        self.dt = dt = setup.rates.base_period
+        self.duration = setup.trajectory.duration if duration is None else float(duration)
+        self.n = int(round(self.duration / dt)) + 1
+        self.t = np.arange(self.n) * dt
+        self.ref = setup.trajectory.sample(self.t)
+        self.res = RunResult.allocate(self.t, JOINT_NAMES)
+        self.res.q_ref[:], self.res.qd_ref[:], self.res.qdd_ref[:] = self.ref
+        plant_cfg, jc_cfg = cfg['plant_simulator'], cfg['joint_controller']
+        self.plant = Plant(setup.plant_model, setup.plant_friction, dt,
+                           plant_cfg['effort_limit'], plant_cfg['substeps_min'],
+                           reference_steps=reference_plant_steps)
+        self.plant.reset(self.ref[0][0], self.ref[1][0])
+        self.sensor = encoder(cfg)
+        self.sensor.reset(self.plant.q, self.plant.qd)
+        self.delay = setup.command_delay()
+        self.ratio = setup.rates.model_ratio if controller == 'rmrctc' else 1
+        if controller == 'ctc':
+            self.ctc = ComputedTorque(setup.model, cfg['ctc']['kp'], cfg['ctc']['kv'],
+                                      jc_cfg['effort_limit'])
+        else:
+            mcfg = cfg['model_node']
+            weighted = jc_cfg['pid_inertia'] == 'model'
+            self.model = ReferenceModel(setup.model, mcfg['kp'], mcfg['kv'], self.ratio * dt,
+                                        include_coriolis=(controller == 'mrctc'
+                                                          or mcfg['include_coriolis']),
+                                        with_mass=weighted or jc_cfg['observer_hz'] > 0)
+            self.model.reset(self.ref[0][0], self.ref[1][0], self.t[0])
+            use_ff = controller == 'rmrctc' and jc_cfg['friction_feedforward']
+            self.joint = JointController(
+                jc_cfg['kp'], jc_cfg['ki'], jc_cfg['kv'], jc_cfg['effort_limit'], dt,
+                friction=setup.friction if use_ff else None, hold=self.hold,
+                inertia_weighted=weighted, observer_hz=jc_cfg['observer_hz'])
+        # the compiled loop runs RMRCTC and MRCTC with a fixed delay and the implicit plant
+        self.compilable = (controller != 'ctc' and self.delay.fixed
+                           and not reference_plant_steps)
+        self.substeps = 0
+
+    def compiled(self):
+        """The whole run in _run_kernel; returns None (its parts cannot be timed)."""
+        res = self.res
         rec = Record(res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied,
                      res.q_model, res.qd_model, res.tau_model, res.qdd_model)
-        substeps = _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, bool(hold_model),
-                               ref_model.args, ref_model.t0, joint.args, exact_sensor,
-                               sensor.args, delay.ring_for(N_JOINTS), plant.args, dt, rec)
-        ref_model.ticks += (n + ratio - 1) // ratio
-        delay.k += n
-    else:
-        for k in range(n):
-            q_meas, qd_meas = (plant.q, plant.qd) if exact_sensor else sensor.measure(plant.q,
-                                                                                     plant.qd)
+        self.substeps = _run_kernel(self.t, *self.ref, self.ratio, self.hold, self.model.args,
+                                    self.model.t0, self.joint.args, self.sensor.exact,
+                                    self.sensor.args, self.delay.ring_for(N_JOINTS),
+                                    self.plant.args, self.dt, rec)
+        self.model.ticks += (self.n + self.ratio - 1) // self.ratio
+        self.delay.k += self.n
+        return None
+
+    def stepped(self):
+        """The run stepped from Python, object by object; returns the controller's own wall
+        time (s)."""
+        res, plant, sensor, (q_ref, qd_ref, qdd_ref) = self.res, self.plant, self.sensor, \
+            self.ref
+        no_delay = self.delay.max_delay == 0
+        clock = time.perf_counter
+        spent = 0.0
+        for k in range(self.n):
+            q_meas, qd_meas = (plant.q, plant.qd) if sensor.exact else \
+                sensor.measure(plant.q, plant.qd)
             c0 = clock()
-            if controller == 'ctc':
-                tau = ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], q_meas, qd_meas)
+            if self.controller == 'ctc':
+                tau = self.ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], q_meas, qd_meas)
             else:
-                if k % ratio == 0:
-                    sample = ref_model.step(q_ref[k], qd_ref[k], qdd_ref[k])
-                    res.tau_model[k:k + ratio] = sample.tau
-                    res.qdd_model[k:k + ratio] = sample.qdd
-                tau = joint.step(t[k], sample, q_meas, qd_meas)
-                res.q_model[k] = joint.model_position
-                res.qd_model[k] = joint.model_velocity
+                if k % self.ratio == 0:
+                    sample = self.model.step(q_ref[k], qd_ref[k], qdd_ref[k])
+                    res.tau_model[k:k + self.ratio] = sample.tau
+                    res.qdd_model[k:k + self.ratio] = sample.qdd
+                tau = self.joint.step(self.t[k], sample, q_meas, qd_meas)
+                res.q_model[k] = self.joint.model_position
+                res.qd_model[k] = self.joint.model_velocity
             spent += clock() - c0
             res.q[k] = plant.q
             res.qd[k] = plant.qd
             res.tau_cmd[k] = tau
-            res.tau_friction[k] = plant.step(tau if no_delay else delay.step(tau))
+            res.tau_friction[k] = plant.step(tau if no_delay else self.delay.step(tau))
             res.tau_applied[k] = plant.applied
-            substeps = max(substeps, plant.substeps)
-    model_calls = (n + ratio - 1) // ratio if controller != 'ctc' else n
-    res.meta.update({
-        'scenario': cfg['/**']['scenario'], 'controller': controller,
-        'duration_s': duration, 'base_period_s': dt,
-        'model_period_s': ratio * dt if controller != 'ctc' else dt,
-        'controller_seconds_per_sim_second': (None if compiled else spent / duration
-                                              if duration > 0 else 0.0),
-        'dynamics_evaluations_per_sim_second': model_calls / duration if duration else 0.0,
-        'plant_max_substeps': substeps, 'hold_model': bool(hold_model),
-        'model_subject': setup.model.subject.label,
-        'plant_subject': setup.plant_model.subject.label,
-        'friction_omega_brk': float(setup.friction.breakaway_velocity[0]),
-        'plant_friction_omega_brk': float(setup.plant_friction.breakaway_velocity[0]),
-        'plant_friction_scale': plant_cfg['friction_scale'],
-        'plant_omega_brk_scale': plant_cfg['omega_brk_scale'],
-        'delay_periods': (f'from {sim_cfg["delay_from"]}' if sim_cfg['delay_from']
-                          else sim_cfg['delay_periods']),
-        'encoder_bits': plant_cfg['encoder_bits'],
-        'pid_inertia': jc_cfg['pid_inertia'], 'observer_hz': jc_cfg['observer_hz'],
-        'velocity_filter_hz': plant_cfg['velocity_filter_hz'],
-        'friction_peak_torque_nm': (setup.friction.coulomb
-                                    / cfg['/**']['friction_coulomb_ratio']).tolist()
-        if cfg['/**']['friction_coulomb_ratio'] > 0 else None,
-        'config_source': cfg.source, 'wall_start_ns': wall_start_ns,
-    })
-    return res
+            self.substeps = max(self.substeps, plant.substeps)
+        return spent
+
+    def meta(self, spent, wall_start_ns):
+        """The run's meta: what ran, on what, under which conditions, at what cost."""
+        setup, cfg, duration = self.setup, self.setup.config, self.duration
+        plant_cfg, sim_cfg, jc_cfg = (cfg[s] for s in ('plant_simulator', 'simulator',
+                                                        'joint_controller'))
+        ctc = self.controller == 'ctc'
+        model_calls = self.n if ctc else (self.n + self.ratio - 1) // self.ratio
+        coulomb_ratio = cfg['/**']['friction_coulomb_ratio']
+        return {
+            'scenario': cfg['/**']['scenario'], 'controller': self.controller,
+            'duration_s': duration, 'base_period_s': self.dt,
+            'model_period_s': self.dt if ctc else self.ratio * self.dt,
+            'controller_seconds_per_sim_second': (None if spent is None else spent / duration
+                                                  if duration > 0 else 0.0),
+            'dynamics_evaluations_per_sim_second': model_calls / duration if duration else 0.0,
+            'plant_max_substeps': self.substeps, 'hold_model': self.hold,
+            'model_subject': setup.model.subject.label,
+            'plant_subject': setup.plant_model.subject.label,
+            'friction_omega_brk': float(setup.friction.breakaway_velocity[0]),
+            'plant_friction_omega_brk': float(setup.plant_friction.breakaway_velocity[0]),
+            'plant_friction_scale': plant_cfg['friction_scale'],
+            'plant_omega_brk_scale': plant_cfg['omega_brk_scale'],
+            'delay_periods': (f'from {sim_cfg["delay_from"]}' if sim_cfg['delay_from']
+                              else sim_cfg['delay_periods']),
+            'encoder_bits': plant_cfg['encoder_bits'],
+            'pid_inertia': jc_cfg['pid_inertia'], 'observer_hz': jc_cfg['observer_hz'],
+            'velocity_filter_hz': plant_cfg['velocity_filter_hz'],
+            'friction_peak_torque_nm': ((setup.friction.coulomb / coulomb_ratio).tolist()
+                                        if coulomb_ratio > 0 else None),
+            'config_source': cfg.source, 'wall_start_ns': wall_start_ns,
+        }

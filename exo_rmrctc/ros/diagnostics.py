@@ -17,9 +17,9 @@ class WarningThrottle:
     """At most one warning per key and period from a node.
 
     rclpy's own `throttle_duration_sec` finds its caller with `inspect` on every call, the
-    suppressed ones too: 1.2 ms per call measured here. A node that rejects a burst of
-    messages (stale states after a stall, a flood of garbage) then spent a quarter of its CPU
-    on log calls that printed nothing, and fell further behind.
+    suppressed ones too, which costs about a millisecond: a node that rejects a burst of
+    messages (stale states after a stall, a flood of garbage) would spend its CPU on log
+    calls that print nothing, and fall further behind.
     """
 
     def __init__(self, node, period_s=1.0):

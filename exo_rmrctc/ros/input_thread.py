@@ -2,11 +2,10 @@
 
 rclpy's SingleThreadedExecutor builds a new wait set, and a generator of tasks around every
 ready entity, on each message: with the parameter services, timers and QoS event handlers a
-node carries, that cost more than the work at 1 kHz. Measured here (bench/bench_inputs.py,
-JointState at 1 kHz): 0.34 ms of CPU per message against 0.12 ms from a persistent wait set.
-Summed over the plant, the controller and the recorder, the executor left the SCHED_FIFO
-threads needing most of both cores, and the kernel's fair-server then took 50 ms slices for
-the starved normal tasks (docs/graph.md).
+node carries, that costs more than the work at 1 kHz, about three times what one persistent
+wait set does (bench/bench_inputs.py measures both). Summed over the plant, the controller
+and the recorder, the executor would leave the SCHED_FIFO threads needing most of both cores
+(docs/graph.md).
 
 So the hot subscriptions (states, commands, model ticks, everything the recorder takes) are
 made here on the node's own handle, the way rclpy's `wait_for_message` waits for one: the

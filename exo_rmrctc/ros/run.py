@@ -60,8 +60,8 @@ def run_nodes(factories, args=None, bus=True):
         print(f'error: {exc}', file=sys.stderr, flush=True)
         code = 2
     except RuntimeError:
-        # A signal that lands inside rclpy's take_message makes it raise before the context
-        # is marked shut down (seen here at SIGINT); give the shutdown a moment to show.
+        # A SIGINT that lands inside rclpy's take_message makes it raise before the context
+        # is marked shut down; give the shutdown a moment to show.
         time.sleep(0.2)
         if rclpy.ok():
             raise

@@ -3,6 +3,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from exo_rmrctc.core import gain_design
 from exo_rmrctc.core import gains
 from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.controllers import JointController
@@ -158,7 +159,7 @@ def test_per_joint_stability_does_not_imply_coupled_stability(workspace):
 
 def test_small_step_poles_map_to_continuous_ones():
     omega, j, h = 20.0, 0.3, 1e-5
-    kp, ki, kv = gains.pid_gains(omega, j)
+    kp, ki, kv = gain_design.pid_gains(omega, j)
     z = np.linalg.eigvals(gains.pid_closed_loop(kp, ki, kv, j, h, 0))
     np.testing.assert_allclose(np.abs(z), np.exp(-omega * h), rtol=1e-4)
 
@@ -166,7 +167,7 @@ def test_small_step_poles_map_to_continuous_ones():
 @pytest.mark.parametrize('delay, path', [(gains.DESIGN_DELAY, 'default.yaml'),
                                          (gains.REALTIME_DELAY, 'realtime.yaml')])
 def test_shipped_gains_are_the_design(workspace, delay, path):
-    designed = gains.design_all(workspace, 1e-3, 1e-2, delay=delay)
+    designed = gain_design.design_all(workspace, 1e-3, 1e-2, delay=delay)
     config = load_config(CONFIG / path)
     for node, values in designed.items():
         for name, value in values.items():
