@@ -18,17 +18,22 @@ __all__ = ['NodeSpec', 'GRAPH', 'TOOLS', 'node', 'graph_names', 'expected_endpoi
 @dataclass(frozen=True)
 class NodeSpec:
     """One node: its name (also its executable, `ros2 run exo_rmrctc <name>`, and its module
-    exo_rmrctc.nodes.<name>), its Node subclass, the contract topics it publishes and takes,
-    the services it offers (topics.SERVICES, under ~/), and whether a container closes it
-    before the others."""
+    exo_rmrctc.nodes.<name>), its Node subclass, the contract topics it takes, the services
+    it offers (topics.SERVICES, under ~/), and whether a container closes it before the
+    others. What it publishes is the contract's (topics.Topic.publishers)."""
 
     name: str
     cls: str
     role: str
-    publishes: tuple = ()
     subscribes: tuple = ()
     services: tuple = ()
     closes_first: bool = False
+
+    @property
+    def publishes(self):
+        """The contract topics this node publishes."""
+        return tuple(t.name for t in topics.TOPICS if self.name in t.publishers
+                     or (topics.EVERY_NODE in t.publishers and self in GRAPH))
 
     @property
     def module(self):
@@ -42,11 +47,9 @@ class NodeSpec:
 # `exo-rmrctc run` starts these, and calls their start services in this order
 GRAPH = (
     NodeSpec('recorder', 'Recorder', 'every topic of the contract into an MCAP bag',
-             publishes=(topics.DIAGNOSTICS,), subscribes=tuple(t.name for t in topics.TOPICS)),
+             subscribes=tuple(t.name for t in topics.TOPICS)),
     NodeSpec('plant_simulator', 'PlantSimulator', 'the emulated leg: /joint_states at the '
              'base rate (lockstep: the clock master)',
-             publishes=(topics.JOINT_STATES, topics.FRICTION, topics.CLOCK,
-                        topics.ROBOT_DESCRIPTION, topics.DIAGNOSTICS),
              subscribes=(topics.COMMANDS, topics.ESTOP),
              services=(topics.START, topics.RESET_ESTOP),
              # the leg stops before what controls it: closing the others one by one outlasts
@@ -54,20 +57,17 @@ GRAPH = (
              # bag with uncontrolled steps under the safe torque
              closes_first=True),
     NodeSpec('joint_controller', 'JointControllerNode', 'loop 2: the fast PID of Eq 54',
-             publishes=(topics.COMMANDS, topics.MODEL_RESTART, topics.DIAGNOSTICS),
              subscribes=(topics.JOINT_STATES, topics.MODEL_STATE, topics.ESTOP),
              services=(topics.RESET_ESTOP,)),
     NodeSpec('model_node', 'ModelNode', 'loop 1: the reference model at the model rate',
-             publishes=(topics.MODEL_STATE, topics.DIAGNOSTICS),
              subscribes=(topics.REFERENCE, topics.MODEL_RESTART)),
     NodeSpec('trajectory_publisher', 'TrajectoryPublisher', 'the reference trajectory',
-             publishes=(topics.REFERENCE, topics.DIAGNOSTICS), subscribes=(topics.CLOCK,),
-             services=(topics.START,)),
+             subscribes=(topics.CLOCK,), services=(topics.START,)),
 )
-# nodes that are not part of the graph's run
+# nodes that are not part of the graph's run (the player republishes a bag's topics as they
+# were recorded, through DDS, never on a container's bus)
 TOOLS = (
-    NodeSpec('player', 'Player', 'replays a bag with its timing',
-             publishes=tuple(t.name for t in topics.TOPICS)),
+    NodeSpec('player', 'Player', 'replays a bag with its timing'),
 )
 
 
@@ -122,8 +122,8 @@ def close_order(names):
 
 def publishers(topic):
     """Who publishes a topic of the contract, as the README's table says it."""
-    names = [spec.name for spec in GRAPH if topic.name in spec.publishes]
-    who = 'every node' if len(names) == len(GRAPH) else ', '.join(names)
+    who = 'every node' if topics.EVERY_NODE in topic.publishers else ', '.join(
+        topic.publishers)
     return ' '.join(part for part in (who, topic.publisher_note) if part)
 
 

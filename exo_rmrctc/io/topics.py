@@ -6,8 +6,9 @@ layout, units, acceptance bound and the RunResult field each fills when a bag is
 Arrays are in the configured joint order (``/**: joints``); ``/joint_states`` carries names,
 and consumers match by name. The stamped arrays put their time stamp (s, the publisher's
 clock) in ``data[0]`` and declare ``layout.data_offset = 1``; ``layout.dim`` labels the
-fields and the joint axis. SERVICES names the services the nodes offer; io/graph.py says
-which node publishes, takes and offers what, and renders the README's topic table.
+fields and the joint axis. Each topic names the nodes that publish it; SERVICES names the
+services the nodes offer; io/graph.py says which node takes and offers what, and renders the
+README's topic table.
 """
 from dataclasses import dataclass
 
@@ -19,8 +20,8 @@ __all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVIC
            'START', 'RESET_ESTOP', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE',
            'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'ROBOT_DESCRIPTION',
            'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'DEPTH', 'DIAGNOSTICS_DEPTH',
-           'RECORDER_DEPTH', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE', 'depth',
-           'qos_yaml', 'offered_qos_yaml']
+           'RECORDER_DEPTH', 'EVERY_NODE', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE',
+           'depth', 'qos_yaml', 'offered_qos_yaml']
 
 JOINT_STATES = '/joint_states'
 MODEL_RESTART = '/exo/model_restart'
@@ -50,6 +51,7 @@ DIAGNOSTICS_DEPTH = 10
 # (a normal-priority thread beside the real-time loops) is this depth: 10 s at 1 kHz.
 RECORDER_DEPTH = 10 * DEPTH
 
+EVERY_NODE = '*'
 # Acceptance bounds: what no input of this leg comes near, so a value beyond is garbage.
 # N m: ten times the largest effort limit of the default actuators (kinematics.py)
 MAX_EFFORT = 1500.0
@@ -75,8 +77,9 @@ class Field:
 
 @dataclass(frozen=True)
 class Topic:
-    """A topic of the contract. publisher_note: who publishes it besides the graph's nodes
-    (io/graph.py), or a remark on them. bus: serialized bytes that the nodes of a container
+    """A topic of the contract. publishers: the nodes of the graph that publish it (EVERY_NODE
+    for all of them; io/graph.py knows the nodes); publisher_note: who else publishes it, or
+    a remark on them. bus: serialized bytes that the nodes of a container
     hand each other over in-process (ros/local_bus.py). For a Float64MultiArray: fields and
     stamp (data[0], None for none); older: the field sets of earlier layouts, still read;
     sampled: how a bag's reader takes its value at a later row: 'motion' (moved with its
@@ -84,6 +87,7 @@ class Topic:
 
     name: str
     type: str
+    publishers: tuple
     rate: str
     description: str
     units: str = ''
@@ -130,44 +134,47 @@ def _motion(position, velocity, acceleration, bound):
             Field('acceleration', 'rad/s^2', bound, result=acceleration))
 
 
+PLANT, CONTROLLER, MODEL, TRAJECTORY = ('plant_simulator', 'joint_controller', 'model_node',
+                                        'trajectory_publisher')
 TOPICS = (
-    Topic(JOINT_STATES, 'sensor_msgs/msg/JointState', 'base rate (1 kHz)',
+    Topic(JOINT_STATES, 'sensor_msgs/msg/JointState', (PLANT,), 'base rate (1 kHz)',
           'name, position, velocity, effort (torque applied over the period that ended at '
           f'the stamp); accepted within {MAX_POSITION:.4g} rad and {MAX_VELOCITY:g} rad/s',
           'rad, rad/s, N m', publisher_note='(or a real driver)'),
-    Topic(COMMANDS, 'std_msgs/msg/Float64MultiArray', 'base rate (1 kHz)',
+    Topic(COMMANDS, 'std_msgs/msg/Float64MultiArray', (CONTROLLER,), 'base rate (1 kHz)',
           '(JointGroupEffortController)',
           fields=(Field('effort', 'N m', MAX_EFFORT, result='tau_cmd',
                         meaning='torque command'),)),
-    Topic(REFERENCE, 'std_msgs/msg/Float64MultiArray', 'model rate (100 Hz; rate_ratio)', '',
-          stamp='t', sampled='motion',
+    Topic(REFERENCE, 'std_msgs/msg/Float64MultiArray', (TRAJECTORY,),
+          'model rate (100 Hz; rate_ratio)', '', stamp='t', sampled='motion',
           fields=_motion('q_ref', 'qd_ref', 'qdd_ref', MAX_REFERENCE)),
-    Topic(MODEL_STATE, 'std_msgs/msg/Float64MultiArray', 'model rate (100 Hz)', '',
+    Topic(MODEL_STATE, 'std_msgs/msg/Float64MultiArray', (MODEL,), 'model rate (100 Hz)', '',
           stamp='tick time', sampled='motion',
           fields=_motion('q_model', 'qd_model', 'qdd_model', MAX_MODEL_STATE)[:2] + (
               Field('acceleration', 'rad/s^2', MAX_MODEL_STATE, result='qdd_model',
                     meaning='held until the next tick'),
               Field('effort', 'N m', MAX_MODEL_STATE, result='tau_model', meaning='tau_M'))),
-    Topic(MODEL_RESTART, 'std_msgs/msg/Float64MultiArray',
+    Topic(MODEL_RESTART, 'std_msgs/msg/Float64MultiArray', (CONTROLLER,),
           'on leaving a safe period of model_restart_after_s (0.5 s) or longer',
           '(the measured pose the reference model restarts from; it then rejoins the '
           'reference over rejoin_s)', stamp='t',
           fields=(Field('position', 'rad', MAX_VELOCITY), Field('velocity', 'rad/s',
                                                                  MAX_VELOCITY))),
-    Topic(FRICTION, 'std_msgs/msg/Float64MultiArray',
+    Topic(FRICTION, 'std_msgs/msg/Float64MultiArray', (PLANT,),
           '100 Hz (friction_ratio; offline bags: 1 kHz)', '(simulator only)', stamp='t',
           fields=(Field('friction', 'N m', MAX_EFFORT, result='tau_friction',
                         meaning='mean friction torque over the period from t'),)),
-    Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', '1 Hz',
+    Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', (EVERY_NODE,), '1 Hz',
           'loop rate, period p50/p99/max, overruns, cycles missed, input ages, rejected and '
           'lost messages, mode', '-', qos='reliable, volatile, keep last 10', bus=False),
-    Topic(ESTOP, 'std_msgs/msg/Bool', 'on change', 'data: true engages the e-stop (latched '
-          'until ~/reset_estop on joint_controller and plant_simulator, with false published)',
-          '-', qos='reliable, transient local, keep last 1', bus=False,
+    Topic(ESTOP, 'std_msgs/msg/Bool', (), 'on change', 'data: true engages the e-stop '
+          '(latched until ~/reset_estop on joint_controller and plant_simulator, with false '
+          'published)', '-', qos='reliable, transient local, keep last 1', bus=False,
           publisher_note='the operator (a button, a supervisor, `exo-rmrctc estop`)'),
-    Topic(CLOCK, 'rosgraph_msgs/msg/Clock', 'every clock_ratio steps (100 Hz of sim time)',
-          'simulation time', 's', publisher_note='(lockstep mode only)'),
-    Topic(ROBOT_DESCRIPTION, 'std_msgs/msg/String', 'once, latched',
+    Topic(CLOCK, 'rosgraph_msgs/msg/Clock', (PLANT,),
+          'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's',
+          publisher_note='(lockstep mode only)'),
+    Topic(ROBOT_DESCRIPTION, 'std_msgs/msg/String', (PLANT,), 'once, latched',
           "the plant's URDF (z-up, viewer geometry; docs/model.md)", 'm, kg',
           qos='reliable, transient local, keep last 1', bus=False,
           publisher_note='(as robot_state_publisher does)'),
@@ -177,11 +184,11 @@ TOPICS = (
 # are computed from /robot_description and /joint_states (io/tf.py), as robot_state_publisher
 # would publish them on a live Jazzy host.
 BAG_ONLY = (
-    Topic(TF, 'tf2_msgs/msg/TFMessage', 'TF_RATE_HZ (100 Hz) of /joint_states stamps',
+    Topic(TF, 'tf2_msgs/msg/TFMessage', (), 'TF_RATE_HZ (100 Hz) of /joint_states stamps',
           'one transform per joint, parent -> child link', 'm, quaternion',
           qos='reliable, volatile, keep last 100', bus=False,
           publisher_note='bags only (recorder, offline runs)'),
-    Topic(TF_STATIC, 'tf2_msgs/msg/TFMessage', 'once',
+    Topic(TF_STATIC, 'tf2_msgs/msg/TFMessage', (), 'once',
           'the fixed joints (base_link -> pelvis)', 'm, quaternion',
           qos='reliable, transient local, keep last 1', bus=False,
           publisher_note='bags only (recorder, offline runs)'),
