@@ -19,7 +19,6 @@ Saturation at per-joint effort limits with conditional integration (anti-windup)
 does not grow while the output is saturated in the direction the error pushes it.
 Everything takes dt explicitly and never reads a clock.
 """
-import collections
 from dataclasses import dataclass
 import math
 
@@ -30,18 +29,21 @@ from exo_rmrctc.core import rigid_body
 from exo_rmrctc.core.friction import friction_kernel
 from exo_rmrctc.core.friction import FrictionModel
 from exo_rmrctc.core.kinematics import N_JOINTS
+from exo_rmrctc.core.records import define
 from exo_rmrctc.core.timing import extrapolate
 
 __all__ = ['Rates', 'ModelSample', 'ReferenceModel', 'JointController', 'ComputedTorque',
            'controller_kernel', 'model_tick_kernel', 'ModelArgs', 'ControllerArgs']
 
-# What the compiled kernels take of a ReferenceModel and of a JointController: their
-# parameters and their state and output arrays, which the kernels update in place.
-ModelArgs = collections.namedtuple('ModelArgs', 'params kp kv period include_coriolis '
-                                   'with_mass q qd')
-ControllerArgs = collections.namedtuple('ControllerArgs', 'weighted kp ki kv limit dt fric_on '
-                                        't_brk t_c w_brk f integral out obs_gain obs_alpha '
-                                        'obs_state')
+ModelArgs = define(globals(), 'ModelArgs', (
+    'params', 'kp', 'kv', 'period', 'include_coriolis', 'with_mass', 'q', 'qd'),
+    'What the kernels take of a ReferenceModel: its model, gains, period and options, and '
+    'its state arrays, which model_tick_kernel advances.')
+ControllerArgs = define(globals(), 'ControllerArgs', (
+    'weighted', 'kp', 'ki', 'kv', 'limit', 'dt', 'fric_on', 't_brk', 't_c', 'w_brk', 'f',
+    'integral', 'out', 'obs_gain', 'obs_alpha', 'obs_state'),
+    "What the kernels take of a JointController: its gains, limits, tau_f's friction and "
+    "observer, and its integral, output and observer arrays, which they update.")
 
 
 @dataclass(frozen=True)

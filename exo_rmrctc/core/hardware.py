@@ -6,19 +6,20 @@ Both are small stateful objects stepped once per base period, used by the offlin
 (and the encoder by the plant simulator node), so that offline runs meet the conditions a
 controller meets on an exoskeleton.
 """
-import collections
 import math
 
 from numba import njit
 import numpy as np
 
+from exo_rmrctc.core.records import define
+
 __all__ = ['Encoder', 'EncoderArgs', 'CommandDelay', 'delays_from_latencies', 'delay_kernel',
            'measure_kernel']
 
-# What measure_kernel takes of an Encoder: its resolution and velocity filter, and the
-# previous reading and estimate, which it updates in place.
-EncoderArgs = collections.namedtuple('EncoderArgs', 'resolution estimate alpha dt q_prev '
-                                     'v_prev')
+EncoderArgs = define(globals(), 'EncoderArgs', (
+    'resolution', 'estimate', 'alpha', 'dt', 'q_prev', 'v_prev'),
+    'What measure_kernel takes of an Encoder: its resolution and velocity filter, and the '
+    'previous reading and estimate, which it updates.')
 
 
 class Encoder:
@@ -78,7 +79,8 @@ class Encoder:
 def measure_kernel(q, qd, e, q_out, v_out):
     """Encoder.measure in one pass (a dozen numpy calls cost more than the plant's step), e
     its EncoderArgs; updates e.q_prev and e.v_prev in place."""
-    resolution, estimate, alpha, dt, q_prev, v_prev = e
+    resolution, estimate, alpha, dt, q_prev, v_prev = (e.resolution, e.estimate, e.alpha, e.dt,
+                                                       e.q_prev, e.v_prev)
     for j in range(q.shape[0]):
         read = np.round(q[j] / resolution) * resolution if resolution > 0.0 else q[j]
         if estimate:

@@ -16,7 +16,6 @@ on a leg of 0.1-1 kg m^2: time constants of microseconds), a stiffness no explic
 scheme survives.
 """
 
-import collections
 import math
 
 from numba import njit
@@ -27,15 +26,17 @@ from exo_rmrctc.core.friction import friction_kernel
 from exo_rmrctc.core.friction import friction_potential_kernel
 from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.records import define
 
 __all__ = ['Plant', 'PlantArgs', 'plant_step_kernel', 'end_stop_kernel',
            'reference_step_kernel']
 
-# What the compiled kernels take of a Plant: its model, friction, limits and end stops, and
-# its state and output arrays, which they update in place.
-PlantArgs = collections.namedtuple('PlantArgs', 'params t_brk t_c w_brk f neg_slope q v limit '
-                                   'n_min applied friction_out end_stops lower upper stiffness '
-                                   'damping stop_torque stop_viscous')
+PlantArgs = define(globals(), 'PlantArgs', (
+    'params', 't_brk', 't_c', 'w_brk', 'f', 'neg_slope', 'q', 'v', 'limit', 'n_min', 'applied',
+    'friction_out', 'end_stops', 'lower', 'upper', 'stiffness', 'damping', 'stop_torque',
+    'stop_viscous'),
+    'What the kernels take of a Plant: its model, friction, limits and end stops, and its '
+    'state and output arrays, which they update.')
 
 _MAX_SUBSTEPS = 1024
 RESIDUAL_TOL = 1e-9   # N m
@@ -265,12 +266,15 @@ class Plant:
         self.stop_damping = 2.0 * np.sqrt(self.stop_stiffness * inertia)
         self.end_stops = bool(end_stops)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
+        self.args = self._args(self.q, self.qd, self.stop_torque, self._stop_viscous)
+
+    def _args(self, q, v, stop_torque, stop_viscous):
         t_brk, t_c, w_brk, f = self._fric
-        self.args = PlantArgs(model.params, t_brk, t_c, w_brk, f, self._neg_slope, self.q,
-                              self.qd, self.effort_limit, self.substeps_min, self.applied,
-                              self.friction_torque, self.end_stops, self.stop_lower,
-                              self.stop_upper, self.stop_stiffness, self.stop_damping,
-                              self.stop_torque, self._stop_viscous)
+        return PlantArgs(self.model.params, t_brk, t_c, w_brk, f, self._neg_slope, q, v,
+                         self.effort_limit, self.substeps_min, self.applied,
+                         self.friction_torque, self.end_stops, self.stop_lower,
+                         self.stop_upper, self.stop_stiffness, self.stop_damping, stop_torque,
+                         stop_viscous)
 
     def reset(self, q0, qd0=None):
         """Start from a pose (rad) and velocity (rad/s), in place: the kernels hold the
@@ -286,10 +290,8 @@ class Plant:
         state = (self.q.copy(), self.qd.copy(), self.applied.copy(),
                  self.friction_torque.copy())
         self.step(np.zeros(N_JOINTS))
-        zero = np.zeros(N_JOINTS)
-        end_stop_kernel(self.args._replace(q=self.stop_upper + 1.0, v=np.ones(N_JOINTS),
-                                           stop_torque=zero, stop_viscous=zero.copy()),
-                        self.dt)
+        end_stop_kernel(self._args(self.stop_upper + 1.0, np.ones(N_JOINTS),
+                                   np.zeros(N_JOINTS), np.zeros(N_JOINTS)), self.dt)
         self.q[:], self.qd[:] = state[0], state[1]
         self.applied[:], self.friction_torque[:] = state[2], state[3]
 

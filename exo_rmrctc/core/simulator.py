@@ -5,7 +5,6 @@ state at t_k is measured, the controller computes the command (the reference mod
 on every model_ratio-th step), and the plant integrates over [t_k, t_k+1] with that command
 held. The ROS 2 graph in lockstep mode reproduces this exactly.
 """
-import collections
 import time
 
 from numba import njit
@@ -23,6 +22,7 @@ from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.plant import end_stop_kernel
 from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.plant import plant_step_kernel
+from exo_rmrctc.core.records import define
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.setup import encoder
 
@@ -31,9 +31,9 @@ __all__ = ['simulate', 'CONTROLLERS']
 CONTROLLERS = ('rmrctc', 'mrctc', 'ctc')
 
 
-# The rows of a RunResult the compiled loop fills.
-Record = collections.namedtuple('Record', 'q qd cmd friction applied q_model qd_model tau_model '
-                                'qdd_model')
+Record = define(globals(), 'Record', (
+    'q', 'qd', 'cmd', 'friction', 'applied', 'q_model', 'qd_model', 'tau_model', 'qdd_model'),
+    'The rows of a RunResult that the compiled loop fills.')
 
 
 @njit(cache=True)
