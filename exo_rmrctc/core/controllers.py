@@ -39,11 +39,25 @@ ModelArgs = define(globals(), 'ModelArgs', (
     'params', 'kp', 'kv', 'period', 'include_coriolis', 'with_mass', 'q', 'qd'),
     'What the kernels take of a ReferenceModel: its model, gains, period and options, and '
     'its state arrays, which model_tick_kernel advances.')
+
+
+@njit(cache=True)
+def _new_model_args(*fields):
+    """A ModelArgs, built in compiled code: numba's cache keeps this constructor, where the
+    record's own would compile again in every process."""
+    return ModelArgs(*fields)
 ControllerArgs = define(globals(), 'ControllerArgs', (
     'weighted', 'kp', 'ki', 'kv', 'limit', 'dt', 'fric_on', 't_brk', 't_c', 'w_brk', 'f',
     'integral', 'out', 'obs_gain', 'obs_alpha', 'obs_state'),
     "What the kernels take of a JointController: its gains, limits, tau_f's friction and "
     "observer, and its integral, output and observer arrays, which they update.")
+
+
+@njit(cache=True)
+def _new_controller_args(*fields):
+    """A ControllerArgs, built in compiled code: numba's cache keeps this constructor, where the
+    record's own would compile again in every process."""
+    return ControllerArgs(*fields)
 
 
 @dataclass(frozen=True)
@@ -103,8 +117,8 @@ class ReferenceModel:
         self.include_coriolis = bool(include_coriolis)
         self.with_mass = bool(with_mass)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
-        self.args = ModelArgs(model.params, self.kp, self.kv, self.period,
-                              self.include_coriolis, self.with_mass, self.q, self.qd)
+        self.args = _new_model_args(model.params, self.kp, self.kv, self.period,
+                                    self.include_coriolis, self.with_mass, self.q, self.qd)
         self.reset(np.zeros(N_JOINTS))
 
     def reset(self, q0, qd0=None, t0=0.0):
@@ -312,10 +326,10 @@ class JointController:
         t_brk, t_c, w_brk, f = self._fric
         # what controller_kernel takes, for compiled loops that step this controller without
         # a Python call; the arrays are this controller's, updated in place
-        self.args = ControllerArgs(self.inertia_weighted, self.kp, self.ki, self.kv,
-                                   self.effort_limit, self.dt, self.friction is not None,
-                                   t_brk, t_c, w_brk, f, self.integral, self.out,
-                                   self._obs_gain, self._obs_alpha, self.observer)
+        self.args = _new_controller_args(self.inertia_weighted, self.kp, self.ki, self.kv,
+                                         self.effort_limit, self.dt, self.friction is not None,
+                                         t_brk, t_c, w_brk, f, self.integral, self.out,
+                                         self._obs_gain, self._obs_alpha, self.observer)
 
     def reset(self):
         self.integral[:] = 0.0

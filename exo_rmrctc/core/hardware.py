@@ -22,6 +22,13 @@ EncoderArgs = define(globals(), 'EncoderArgs', (
     'previous reading and estimate, which it updates.')
 
 
+@njit(cache=True)
+def _new_encoder_args(*fields):
+    """A EncoderArgs, built in compiled code: numba's cache keeps this constructor, where the
+    record's own would compile again in every process."""
+    return EncoderArgs(*fields)
+
+
 class Encoder:
     """Absolute encoder of `bits` per revolution and a velocity estimate from its readings.
 
@@ -56,8 +63,8 @@ class Encoder:
         """Start from a pose (rad) and velocity (rad/s), as if read for a long time."""
         self._q = self.position(np.asarray(q, dtype=float))
         self._v = np.array(qd, dtype=float)
-        self.args = EncoderArgs(self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt,
-                                self._q, self._v)
+        self.args = _new_encoder_args(self.resolution, self.cutoff_hz > 0.0, self.alpha,
+                                      self.dt, self._q, self._v)
 
     def position(self, q):
         if self.resolution == 0.0:

@@ -38,6 +38,13 @@ PlantArgs = define(globals(), 'PlantArgs', (
     'What the kernels take of a Plant: its model, friction, limits and end stops, and its '
     'state and output arrays, which they update.')
 
+
+@njit(cache=True)
+def _new_plant_args(*fields):
+    """A PlantArgs, built in compiled code: numba's cache keeps this constructor, where the
+    record's own would compile again in every process."""
+    return PlantArgs(*fields)
+
 _MAX_SUBSTEPS = 1024
 RESIDUAL_TOL = 1e-9   # N m
 STOP_MARGIN_DEG = 5.0     # end stops this far beyond each range of motion
@@ -270,11 +277,11 @@ class Plant:
 
     def _args(self, q, v, stop_torque, stop_viscous):
         t_brk, t_c, w_brk, f = self._fric
-        return PlantArgs(self.model.params, t_brk, t_c, w_brk, f, self._neg_slope, q, v,
-                         self.effort_limit, self.substeps_min, self.applied,
-                         self.friction_torque, self.end_stops, self.stop_lower,
-                         self.stop_upper, self.stop_stiffness, self.stop_damping, stop_torque,
-                         stop_viscous)
+        return _new_plant_args(self.model.params, t_brk, t_c, w_brk, f, self._neg_slope, q,
+                               v, self.effort_limit, self.substeps_min, self.applied,
+                               self.friction_torque, self.end_stops, self.stop_lower,
+                               self.stop_upper, self.stop_stiffness, self.stop_damping,
+                               stop_torque, stop_viscous)
 
     def reset(self, q0, qd0=None):
         """Start from a pose (rad) and velocity (rad/s), in place: the kernels hold the

@@ -6,6 +6,10 @@ same fields as separate arguments and a third of a namedtuple's, which numba typ
 field at every call (bench/bench_simulate.py's stepped loop calls the kernels from Python
 every period). Its arrays are the object's own, shared, so the kernels update them in place
 and the object reads them directly; its scalars are copied when the record is made.
+
+Each module builds its records through a constructor compiled with cache=True
+(`_new_<record>(*fields)`): the record class's own constructor would compile again in every
+process, a few tenths of a second of each node's start-up.
 """
 from numba.core import types
 from numba.experimental import structref

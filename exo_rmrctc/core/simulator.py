@@ -37,6 +37,13 @@ Record = define(globals(), 'Record', (
 
 
 @njit(cache=True)
+def _new_record(*fields):
+    """A Record, built in compiled code: numba's cache keeps this constructor, where the
+    record's own would compile again in every process."""
+    return Record(*fields)
+
+
+@njit(cache=True)
 def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, t0, ctrl, exact, sensor, ring,
                 plant, h, rec):
     """simulate()'s loop for RMRCTC and MRCTC, compiled: every base step measures, ticks the
@@ -158,8 +165,8 @@ class _OfflineRun:
     def compiled(self):
         """The whole run in _run_kernel; returns None (its parts cannot be timed)."""
         res = self.res
-        rec = Record(res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied,
-                     res.q_model, res.qd_model, res.tau_model, res.qdd_model)
+        rec = _new_record(res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied,
+                          res.q_model, res.qd_model, res.tau_model, res.qdd_model)
         self.substeps = _run_kernel(self.t, *self.ref, self.ratio, self.hold, self.model.args,
                                     self.model.t0, self.joint.args, self.sensor.exact,
                                     self.sensor.args, self.delay.ring_for(N_JOINTS),
