@@ -167,7 +167,7 @@ class ControllerLoop:
                                       control=lambda: self.controller.step(t, sample, q, qd))
         # (running after the command: the PID ran, and its model position is this state's)
         if (self.max_error and self.supervisor.mode == 'running'
-                and np.max(np.abs(self.controller.model_position - q)) > self.max_error):
+                and safety.apart(self.controller.model_position, q, self.max_error)):
             self.following_faults += 1
             out.faults += 1
             self.fault_until = t + self.fault_hold

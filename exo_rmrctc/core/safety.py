@@ -13,7 +13,8 @@ exactly when the inputs are not trusted.
 from numba import njit
 import numpy as np
 
-__all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'value_reason', 'Watchdog',
+__all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'value_reason', 'apart',
+           'Watchdog',
            'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION',
            'check_values', 'warm_up']
 
@@ -70,6 +71,16 @@ def _values_code(x, start, bound):
 _CODES = (None, 'non_finite', 'out_of_range')
 
 
+@njit(cache=True)
+def apart(a, b, limit):
+    """Whether |a - b| > limit on any element: the following-error check of every state,
+    compiled (numpy's subtract, abs and max cost a dozen times as much at 1 kHz)."""
+    for i in range(a.shape[0]):
+        if abs(a[i] - b[i]) > limit:
+            return True
+    return False
+
+
 def value_reason(x, start, bound):
     """None, 'non_finite' or 'out_of_range' for the values x (1-D float64): all finite, and
     x[start:] within +-bound. The one compiled pass every input of the 1 kHz path takes."""
@@ -83,6 +94,7 @@ def warm_up():
     of 50-250 ms: a loop must not pay that at its first input."""
     x = np.zeros(1)
     _values_code(x, 0, 1.0)
+    apart(x, x, 1.0)
     x.flags.writeable = False
     _values_code(x, 0, 1.0)
 

@@ -178,13 +178,15 @@ class PlainCodec:
         return self._template.encode(values)
 
     def decode(self, data):
-        try:
-            values = self._template.decode(data)
-        except cdr.MALFORMED:
-            return None, 'malformed'
-        if values.size == 0:
-            return None, 'empty'
-        if values.shape != (self.n,):
-            return None, 'wrong_length'
+        values = self._template.decode_same_layout(data)
+        if values is None:
+            try:
+                values = cdr.decode_float64_multi_array(data)[2]
+            except cdr.MALFORMED:
+                return None, 'malformed'
+            if values.size == 0:
+                return None, 'empty'
+            if values.shape != (self.n,):
+                return None, 'wrong_length'
         why = value_reason(values, 0, self.bound)
         return (None, why) if why is not None else (values, None)
