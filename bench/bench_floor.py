@@ -8,7 +8,8 @@ work done once per millisecond can cost more per cycle than back to back (whatev
 between uses the caches too). This bench measures both, each in a process of its own,
 interleaved with the offline loop, --runs times:
 - offline: CPU per simulated 1 ms period of the compiled offline simulator (the
-  simultaneous scenario with config/realtime.yaml, as bench_graph.py compares against);
+  simultaneous scenario on the realistic set with its controller, as `exo-rmrctc run`
+  starts the graph and bench_graph.py compares against);
 - empty compiled loop: sleeping to absolute deadlines (clock_nanosleep, TIMER_ABSTIME) in a
   numba-compiled loop that never returns to Python: what an implementation in any language
   pays per cycle here before its first instruction of work;
@@ -34,7 +35,7 @@ import time
 import numba
 import numpy as np
 
-from exo_rmrctc.config import packaged
+from exo_rmrctc.config import graph_files
 from exo_rmrctc.core.controller_loop import ControllerLoop
 from exo_rmrctc.core.model_loop import ModelLoop
 from exo_rmrctc.core.params import load_config
@@ -74,7 +75,7 @@ def _sleep_to_deadlines(timespec, cycles, period_ns):
 
 
 def _config(lockstep=False):
-    return load_config(packaged('realtime.yaml'),
+    return load_config(graph_files(lockstep=lockstep),
                        overrides={'/**': {'scenario': 'simultaneous', 'lockstep': lockstep}})
 
 
@@ -88,10 +89,10 @@ class LoopsCycle:
         self.trajectory = setup.trajectory
         schedule = schedule_from(config['/**'])
         self.plant = PlantLoop(config['plant_simulator'], setup, schedule)
-        self.controller = ControllerLoop(config['joint_controller'], setup.friction, schedule)
+        self.controller = ControllerLoop(config['joint_controller'], setup, schedule)
         self.model = ModelLoop(config['model_node'], setup.model, schedule)
         n = self.plant.n
-        self.ratio = int(config['model_node']['model_rate_ratio'])
+        self.ratio = schedule.grid.ratio
         self.states = cdr.JointStateCodec(self.plant.names)
         self.references = topics.by_name(topics.REFERENCE).codec(n)
         self.ticks = topics.by_name(topics.MODEL_STATE).codec(n)
@@ -110,7 +111,7 @@ class LoopsCycle:
             for tick_ns, s in ticks:
                 self.controller.on_model(*self.ticks.decode(self.ticks.encode(tick_ns * 1e-9, {
                     'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd,
-                    'effort': s.tau})))
+                    'effort': s.tau, 'mass': s.mass})))
         q, qd = self.plant.measured()
         stamp, names, q, qd, _ = self.states.decode(
             self.states.encode(t_ns, q, qd, self.plant.plant.applied))
@@ -200,7 +201,7 @@ def in_child(target, seconds):
 
 def offline_us_per_period(setup, seconds):
     c0 = time.process_time()
-    simulate(setup, 'rmrctc', duration=seconds)
+    simulate(setup, duration=seconds)
     return (time.process_time() - c0) / (seconds * 1e9 / PERIOD_NS) * 1e6
 
 

@@ -1,9 +1,10 @@
 """The node graph's headroom: CPU, timing, recording, start-up, lockstep speed.
 
-Real time, all nodes plus the recorder, --scenario (simultaneous), --runs runs of --duration
-s in each arrangement (--arrangements: one container process, each node its own, or two:
-the recorder apart), with an outside normal-priority subscriber counting /joint_states
-(--no-outside: none). Per run it prints:
+Real time, all nodes plus the recorder, --scenario (simultaneous), on the --conditions set
+with its --controller (as `exo-rmrctc run` starts them: realistic, its rmrctc-observer, by
+default), --runs runs of --duration s in each arrangement (--arrangements: one container
+process, each node its own, or two: the recorder apart), with an outside normal-priority
+subscriber counting /joint_states (--no-outside: none). Per run it prints:
 - CPU of the graph's processes over the run, in cores, and as a ratio to the offline
   simulator's CPU for the same scenario and duration, measured in the same run: its
   compiled loop (the default), and its stepped loop, which runs the same loop objects as
@@ -20,7 +21,8 @@ the recorder apart), with an outside normal-priority subscriber counting /joint_
 Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
 end. To see a small host, run it inside a 1-CPU cgroup without real-time rights.
 Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each,two]
-       [--scenario S] [--no-outside] [--no-lockstep] [--long 600]
+       [--scenario S] [--conditions realistic|ideal] [--controller NAME] [--no-outside]
+       [--no-lockstep] [--long 600]
 """
 import argparse
 import collections
@@ -37,8 +39,8 @@ import numpy as np
 from bench_floor import loops_at_rate
 
 from exo_rmrctc.analysis.report import last_diagnostics
+from exo_rmrctc.config import graph_files
 from exo_rmrctc.config import load_setup
-from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import COMPOSED
@@ -58,14 +60,18 @@ def offline(config, duration, compiled=True):
     """(CPU s, max |error| per joint deg) of the offline simulator on the same run."""
     setup = load_setup(config)
     c0 = time.process_time()
-    result = simulate(setup, 'rmrctc', duration=duration, compiled=compiled)
+    result = simulate(setup, duration=duration, compiled=compiled)
     return time.process_time() - c0, np.degrees(np.nanmax(np.abs(result.error), axis=0))
 
 
-def realtime(duration, out, domain, groups, scenario, outside=True):
+def _files(conditions):
+    return graph_files(conditions, None, lockstep=False)
+
+
+def realtime(duration, out, domain, groups, scenario, conditions, shared, outside=True):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
-    config = load_config(packaged('realtime.yaml'), overrides={
-        '/**': {'scenario': scenario, 'cycles': cycles, 'duration_s': duration}})
+    config = load_config(_files(conditions), overrides={'/**': dict(
+        shared, scenario=scenario, cycles=cycles, duration_s=duration)})
     listen = max(1.0, duration - 2.0)
     listener = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
                                  '--seconds', str(listen)], env=ros_environment(domain),
@@ -96,8 +102,9 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     fig['error_ratio_to_offline'] = float(np.max(err / np.maximum(off_err, 1e-3)))
     # the same against the offline run with this run's own state-to-command delays (taken
     # from the bag): what is left is the graph's doing beyond its delays
-    delayed = load_config(packaged('realtime.yaml'), overrides={
-        '/**': {'scenario': scenario, 'cycles': cycles}, 'simulator': {'delay_from': str(bag)}})
+    delayed = load_config(_files(conditions), overrides={
+        '/**': dict(shared, scenario=scenario, cycles=cycles),
+        'simulator': {'delay_from': str(bag)}})
     delayed_err = offline(delayed, duration)[1]
     fig['error_ratio_to_delayed'] = float(np.max(err / np.maximum(delayed_err, 1e-3)))
     diag = last_diagnostics(bag)
@@ -133,9 +140,9 @@ def realtime(duration, out, domain, groups, scenario, outside=True):
     return fig
 
 
-def lockstep(out, domain, groups):
-    config = load_config(overrides={'/**': {'scenario': 'sequential', 'lockstep': True,
-                                            'duration_s': 28.0}})
+def lockstep(out, domain, groups, conditions, shared):
+    config = load_config(graph_files(conditions, None, lockstep=True), overrides={'/**': dict(
+        shared, scenario='sequential', lockstep=True, duration_s=28.0)})
     bag, info = run_graph(config, out, f'{out}/run.mcap', domain_id=domain,
                           progress=lambda *_: None, groups=groups)
     rows = len(read_run(bag).t)
@@ -156,10 +163,15 @@ def main():
     parser.add_argument('--long', type=float, default=0.0,
                         help='then one run of this many s in the first arrangement (memory '
                         'over a long recording)')
+    parser.add_argument('--conditions', default='realistic', choices=['realistic', 'ideal'],
+                        help="the condition set (ideal: real time on config/realtime.yaml's "
+                        "Eq 54 gains, as `run --conditions ideal`)")
+    parser.add_argument('--controller', help="default: the condition set's")
     parser.add_argument('--no-lockstep', action='store_true')
     parser.add_argument('--no-outside', action='store_true',
                         help='no outside subscriber (a small host running the graph alone)')
     args = parser.parse_args()
+    shared = {'controller': args.controller} if args.controller else {}
     domain = 1 + os.getpid() % 100
     figures = collections.defaultdict(list)
     with tempfile.TemporaryDirectory() as tmp:
@@ -168,17 +180,19 @@ def main():
                 print(f'real time, {args.scenario}, {args.duration:g} s, arrangement {name!r}, '
                       f'run {run + 1}', flush=True)
                 fig = realtime(args.duration, f'{tmp}/{name}{run}', domain, ARRANGEMENTS[name],
-                               args.scenario, outside=not args.no_outside)
+                               args.scenario, args.conditions, shared,
+                               outside=not args.no_outside)
                 for key, value in fig.items():
                     figures[(name, key)].append(value)
                 if not args.no_lockstep:
                     figures[(name, 'lockstep_speed')].append(
-                        lockstep(f'{tmp}/ls{name}{run}', domain, ARRANGEMENTS[name]))
+                        lockstep(f'{tmp}/ls{name}{run}', domain, ARRANGEMENTS[name],
+                                 args.conditions, shared))
         if args.long:
             name = args.arrangements.split(',')[0]
             print(f'real time, {args.scenario}, {args.long:g} s, arrangement {name!r}, long run')
             realtime(args.long, f'{tmp}/long', domain, ARRANGEMENTS[name], args.scenario,
-                     outside=not args.no_outside)
+                     args.conditions, shared, outside=not args.no_outside)
     print(f'medians of {args.runs} runs:')
     for (name, key), values in sorted(figures.items()):
         print(f'  {name:>4} {key}: {statistics.median(values):.4g} '

@@ -37,7 +37,7 @@ def main():
     realistic = str(pathlib.Path(__file__).resolve().parents[1] / 'config' / 'realistic.yaml')
     variants = {'realistic set': ({}, True),
                 'without its encoder and delay': ({
-                    'plant_simulator': {'encoder_bits': 0, 'velocity_filter_hz': 0.0},
+                    'plant_simulator': {'encoder_bits': 0}, '/**': {'velocity_filter_hz': 0.0},
                     'simulator': {'delay_periods': 0}}, True),
                 'stepped from Python': ({}, False)}
     setups = {name: (build_setup(load_config(realistic, ov)), compiled)

@@ -1,13 +1,15 @@
 """The packaged parameter files, and which of them each command starts from.
 
 config/ holds ROS 2 parameter YAML (core/params.py validates it). Which files a command layers
-is a policy of its own, decided here once for every command:
-- the offline tools (simulate, compare, robustness, gains) start from a condition set:
-  realistic (config/realistic.yaml, the default) or ideal (the built-in defaults), with any
-  --config files on top, a later file winning; --config alone replaces the condition set;
-- the node graph (run, params) starts from its --config file, else the built-in defaults in
-  lockstep and config/realtime.yaml in real time, whose gains tolerate the command delays of
-  a real-time run on a shared host (docs/gains.md).
+is a policy of its own, decided here once for every command, offline (simulate, compare,
+robustness, gains) and the node graph (run, params) alike, so that `run --sim-time` and
+`simulate` of the same flags run the same world:
+- a condition set: realistic (config/realistic.yaml, the default) or ideal (the built-in
+  defaults), with any --config files on top, a later file winning; --config alone replaces
+  the condition set;
+- a real-time graph on the ideal set also layers config/realtime.yaml, whose Eq 54 gains
+  tolerate the command delays of a real-time run on a shared host (docs/gains.md); the
+  realistic set's controller is designed for them already.
 """
 import pathlib
 
@@ -38,11 +40,13 @@ def offline_files(conditions=None, configs=()):
     return files or None
 
 
-def graph_files(config=None, lockstep=False):
-    """The parameter file the node graph starts from, or None for the built-in defaults."""
-    if config is not None:
-        return config
-    return None if lockstep else packaged('realtime.yaml')
+def graph_files(conditions=None, configs=(), lockstep=False):
+    """The parameter files the node graph layers, in order, or None for the built-in
+    defaults: offline_files, and in real time on the ideal set config/realtime.yaml first."""
+    files = offline_files(conditions, configs)
+    if not lockstep and conditions == 'ideal':
+        files = [packaged('realtime.yaml')] + (files or [])
+    return files
 
 
 def load_setup(config):

@@ -1,10 +1,10 @@
 """The README's main job (`make demo`): the best end-to-end run the package offers.
 
-Model summary, URDF, the gain report, offline RMRCTC runs of the sequential scenario under the
-realistic conditions (Eq 54's PID, then the inertia-weighted PID), and then the scenario on
-the ROS 2 node graph (every node its own process, lockstep sim
-time, recorded to MCAP, localhost discovery on a domain of its own), reported from the bag.
-All into --out.
+Model summary, URDF, the gain report, offline runs of the sequential scenario under the
+realistic conditions (its controller, rmrctc-observer, then the paper's Eq 54), and then the
+scenario on the ROS 2 node graph (in one container process, lockstep sim time, recorded to
+MCAP, localhost discovery on a domain of its own), reported from the bag, which equals the
+first offline run. All into --out.
 """
 import argparse
 import os
@@ -12,7 +12,6 @@ import pathlib
 import sys
 
 from exo_rmrctc.cli import main as cli_main
-from exo_rmrctc.config import packaged
 
 
 def main(argv=None):
@@ -26,11 +25,10 @@ def main(argv=None):
     steps = [['model', '--paper'],
              ['urdf', '--paper', '-o', str(out / 'leg.urdf')],
              ['gains', '--check'],
+             ['controllers'],
+             ['simulate', '--scenario', 'sequential', '--out', str(out / 'simulate')],
              ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
-              '--out', str(out / 'simulate')],
-             ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
-              '--conditions', 'realistic', '--config', packaged('weighted_pid.yaml'),
-              '--out', str(out / 'simulate_weighted')],
+              '--out', str(out / 'simulate_paper')],
              ['run', '--scenario', 'sequential', '--sim-time', '--domain-id',
               str(args.domain_id), '--bag', str(out / 'graph' / 'run.mcap')]]
     for step in steps:

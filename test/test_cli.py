@@ -70,12 +70,14 @@ def test_simulate_takes_every_condition_flag(tmp_path):
                  str(out), '--no-figures']) == 0
     meta = json.loads((out / 'summary.json').read_text())['meta']
     assert meta['config_source'].endswith('realistic.yaml') and meta['delay_periods'] == 1
-    # files layer on top of the condition set, a later one winning
+    assert meta['controller'] == 'rmrctc-observer'
+    # files layer on top of the condition set, a later one winning; a controller by name
     assert main(['simulate', '--scenario', 'simultaneous', '--duration', '0.2', '--out',
                  str(out), '--no-figures', '--conditions', 'realistic', '--config',
-                 str(CONFIG / 'weighted_pid.yaml')]) == 0
+                 str(CONFIG / 'realtime.yaml'), '--controller', 'rmrctc']) == 0
     meta = json.loads((out / 'summary.json').read_text())['meta']
-    assert meta['config_source'].endswith(f'realistic.yaml + {CONFIG / "weighted_pid.yaml"}')
+    assert meta['config_source'].endswith(f'realistic.yaml + {CONFIG / "realtime.yaml"}')
+    assert meta['controller'] == 'rmrctc'
 
 
 def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
@@ -84,6 +86,5 @@ def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
     assert main(['gains', '--conditions', 'ideal', '--delay', '1', '--check']) == 1
     out = capsys.readouterr().out
     assert 'unstable cases' in out and 'UNSTABLE' in out
-    assert main(['gains', '--check']) == 0        # the realistic set's gains hold everywhere
-    assert main(['gains', '--conditions', 'realistic', str(CONFIG / 'weighted_pid.yaml'),
-                 '--check']) == 0                 # ... and the weighted PID's
+    for controller in ('rmrctc', 'rmrctc-weighted'):  # the realistic set's gains hold
+        assert main(['gains', '--controller', controller, '--check']) == 0

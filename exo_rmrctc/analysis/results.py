@@ -10,12 +10,14 @@ import re
 import tempfile
 
 import numpy as np
-import yaml
 
+from exo_rmrctc.analysis import grid
 from exo_rmrctc.analysis import robustness
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
+from exo_rmrctc.analysis.paper_comparison import COMPARED
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import packaged
+from exo_rmrctc.core.controller_kinds import RECOMMENDED
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
@@ -28,7 +30,7 @@ START_S = 0.5          # the alternatives also report the max |error| after this
 MC_SAMPLES = 30      # enough to show the spread; `robustness --samples 1000` for more
 V_100HZ = {'model_node': {'include_coriolis': True}}
 
-# (label, controller, overrides on the realistic set); 'weighted' is config/weighted_pid.yaml
+# (label, controller, overrides on the realistic set)
 ABLATION = (
     ('RMRCTC', 'rmrctc', {}),
     ('without tau_f', 'rmrctc', {'joint_controller': {'friction_feedforward': False}}),
@@ -36,40 +38,27 @@ ABLATION = (
     ('model at 1 kHz', 'rmrctc', {'/**': {'model_rate_ratio': 1}}),
     ('MRCTC', 'mrctc', {}),
 )
+NO_LEARNING = {'joint_controller': {'friction_adaptation_s': 0.0}}
 ALTERNATIVES = (
     ('RMRCTC (Eq 54)', 'rmrctc', {}),
     ('V at 100 Hz', 'rmrctc', V_100HZ),
-    ('inertia-weighted PID', 'rmrctc', 'weighted'),
-    ('weighted PID + V at 100 Hz', 'rmrctc', ('weighted', V_100HZ)),
-    ('observer 10 Hz', 'rmrctc', {'joint_controller': {'observer_hz': 10.0}}),
-    ('observer 80 Hz', 'rmrctc', {'joint_controller': {'observer_hz': 80.0}}),
+    ('inertia-weighted PID', 'rmrctc-weighted', {}),
+    ('weighted PID + V at 100 Hz', 'rmrctc-weighted', V_100HZ),
+    ('weighted PD + observer', RECOMMENDED, NO_LEARNING),
+    (f'{RECOMMENDED} (+ tau_f learnt)', RECOMMENDED, {}),
     ('CTC', 'ctc', {}),
 )
-# The observer's robustness: bandwidths (Hz; 0 = Eq 54 alone) x delays (periods) x Table 6's
-# weight-height corners (lb, in) with and without a 5 kg payload, simultaneous scenario.
-OBSERVER_HZ = (0.0, 10.0, 40.0, 80.0)
-OBSERVER_DELAYS = (1, 2, 3)
-OBSERVER_SUBJECTS = tuple((w, h, p) for w in (150.0, 200.0) for h in (50.0, 75.0)
-                          for p in (0.0, 5.0))
-
-
-def _overrides(spec):
-    """A variant's overrides as a dict ('weighted': the weighted PID's file's section)."""
-    parts = spec if isinstance(spec, tuple) else (spec,)
-    out = {}
-    for part in parts:
-        if part == 'weighted':
-            with open(packaged('weighted_pid.yaml')) as f:
-                doc = yaml.safe_load(f)
-            part = {s: dict(b['ros__parameters']) for s, b in doc.items()}
-        for section, values in part.items():
-            out.setdefault(section, {}).update(values)
-    return out
+# the controllers of the grid
+GRID_CONTROLLERS = ('rmrctc', 'rmrctc-weighted', RECOMMENDED)
+# A payload the model is not told of, on the realistic set's subject, simultaneous scenario.
+UNKNOWN_PAYLOADS_KG = (1.0, 2.5, 5.0)
 
 
 def _max_errors(job):
     """(key, max |error| per joint over the run, and after START_S), deg."""
     key, path, overrides, controller, *hold = job
+    if key[0] == 'grid':
+        return key, grid.run_case((path, controller, key[2])), None
     result = simulate(load_setup(load_config(path, overrides)), controller,
                       hold_model=bool(hold and hold[0]))
     err = np.degrees(np.abs(result.error))
@@ -81,7 +70,7 @@ def _jobs(realistic):
     for conditions, path in (('realistic', realistic), ('ideal', None)):
         for scenario in SCENARIOS:
             for omega in OMEGAS:
-                for controller in ('rmrctc', 'mrctc', 'ctc'):
+                for controller in COMPARED:
                     jobs.append((('compare', conditions, scenario, omega, controller), path,
                                  {'/**': {'scenario': scenario, 'friction_omega_brk': omega}},
                                  controller))
@@ -92,31 +81,31 @@ def _jobs(realistic):
     for table, variants in (('ablation', ABLATION), ('alternatives', ALTERNATIVES)):
         for scenario in SCENARIOS:
             for label, controller, spec in variants:
-                overrides = _overrides(spec)
+                overrides = {section: dict(values) for section, values in spec.items()}
                 overrides.setdefault('/**', {})['scenario'] = scenario
                 jobs.append(((table, scenario, label), realistic, overrides, controller))
-    for hz in OBSERVER_HZ:
-        for delay in OBSERVER_DELAYS:
-            for w, h, p in OBSERVER_SUBJECTS:
-                jobs.append((('observer', hz, delay, w, h, p), realistic, {
-                    '/**': {'scenario': 'simultaneous'},
-                    'joint_controller': {'observer_hz': hz},
-                    'simulator': {'delay_periods': delay},
-                    'plant_simulator': {'plant_subject': 'weight_height', 'plant_weight_lb': w,
-                                        'plant_height_in': h, 'payload_kg': p}}, 'rmrctc'))
+    for controller in GRID_CONTROLLERS:
+        for case in grid.cases():
+            jobs.append((('grid', controller, case), realistic, None, controller))
+    for controller in ('rmrctc', RECOMMENDED):
+        for payload in UNKNOWN_PAYLOADS_KG:
+            jobs.append((('unknown', controller, payload), realistic, {
+                '/**': {'scenario': 'simultaneous', 'model_payload_kg': 0.0},
+                'plant_simulator': {'payload_kg': payload}}, controller))
     return jobs
 
 
-def _observer_table(runs):
-    header = ['bandwidth'] + [f'delay {d}' for d in OBSERVER_DELAYS]
+def _unknown_table(runs):
+    header = ['payload not told to the model'] + [
+        f'{c}: {what}' for c in ('rmrctc', RECOMMENDED) for what in ('whole run', 'after 0.5 s')]
     lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
-    for hz in OBSERVER_HZ:
-        cells = [f'{hz:g} Hz' if hz else 'none (Eq 54)']
-        for delay in OBSERVER_DELAYS:
-            worst = {(w, h, p): runs['observer', hz, delay, w, h, p][0].max()
-                     for w, h, p in OBSERVER_SUBJECTS}
-            (w, h, p), value = max(worst.items(), key=lambda item: item[1])
-            cells.append(f'{value:.3g} ({w:g} lb, {h:g} in, {p:g} kg)')
+    for payload in UNKNOWN_PAYLOADS_KG:
+        cells = [f'{payload:g} kg']
+        for controller in ('rmrctc', RECOMMENDED):
+            whole, late = runs['unknown', controller, payload]
+            for values in (whole, late):
+                j = int(np.argmax(values))
+                cells.append(f'{values[j]:.3g} ({JOINT_NAMES[j]})')
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
@@ -142,8 +131,8 @@ def _variant_table(runs, table, variants, scenario, after=False):
 def _compare_table(runs, conditions):
     from exo_rmrctc.analysis.paper_comparison import markdown
     table = {(sc, w, c): runs['compare', conditions, sc, w, c][0]
-             for sc in SCENARIOS for w in OMEGAS for c in ('rmrctc', 'mrctc', 'ctc')}
-    return markdown(table, JOINT_NAMES).strip()
+             for sc in SCENARIOS for w in OMEGAS for c in COMPARED}
+    return markdown(table, JOINT_NAMES, COMPARED).strip()
 
 
 def _hold_table(runs):
@@ -160,18 +149,19 @@ def _hold_table(runs):
 
 def _conditions_table(realistic):
     cfg = load_config(realistic)
-    plant, sim = cfg['plant_simulator'], cfg['simulator']
+    plant = cfg['plant_simulator']
     setup = load_setup(cfg)
-    rows = [('controller model', setup.model.subject.label),
+    rows = [('controller', f'{cfg["/**"]["controller"]} (any other by name)'),
+            ('controller model', setup.model.subject.label),
             ('plant', setup.plant_model.subject.label),
             ('friction (tau_f)', f'Table 5 rule, w_brk = {cfg["/**"]["friction_omega_brk"]:g} '
                                  'rad/s (the compare tables also run 0.01)'),
             ('plant friction', f'torques x{plant["friction_scale"]:g}, w_brk '
                                f'x{plant["omega_brk_scale"]:g}'),
-            ('command delay', f'{sim["delay_periods"]} base period(s)'),
+            ('command delay', f'{plant["delay_periods"]} base period(s)'),
             ('encoder', f'{plant["encoder_bits"]} bits per revolution'),
             ('velocity', f'backward difference, first-order low-pass at '
-                         f'{plant["velocity_filter_hz"]:g} Hz'),
+                         f'{cfg["/**"]["velocity_filter_hz"]:g} Hz'),
             ('gains', 'config/realistic.yaml (designed over the range of motion)')]
     return '\n'.join(['| item | value |', '|---|---|'] + [f'| {a} | {b} |' for a, b in rows])
 
@@ -180,40 +170,44 @@ def generate(processes=2, progress=False):
     """{block name: markdown} of every block docs/results.md holds."""
     realistic = packaged('realistic.yaml')
     jobs = _jobs(realistic)
-    runs = {}
+    runs, outcomes = {}, {c: [] for c in GRID_CONTROLLERS}
     bar = robustness._Progress(len(jobs), 'runs', progress)
     with multiprocessing.get_context('fork').Pool(processes) as pool:
         for key, whole, late in pool.imap_unordered(_max_errors, jobs):
-            runs[key] = (whole, late)
+            if key[0] == 'grid':
+                outcomes[key[1]].append(whole)
+            else:
+                runs[key] = (whole, late)
             bar.step()
     bar.close()
+    for controller in outcomes:
+        outcomes[controller].sort(key=lambda o: grid.cases().index(o.case))
     blocks = {'conditions': _conditions_table(realistic),
               'compare-realistic': _compare_table(runs, 'realistic'),
               'compare-ideal': _compare_table(runs, 'ideal'), 'hold': _hold_table(runs),
-              'observer-robustness': _observer_table(runs)}
+              'grid': grid.summary_markdown(outcomes), 'unknown-payload': _unknown_table(runs)}
     for table, variants in (('ablation', ABLATION), ('alternatives', ALTERNATIVES)):
         for scenario in SCENARIOS:
             blocks[f'{table}-{scenario}'] = _variant_table(runs, table, variants, scenario)
     for scenario in SCENARIOS:
         blocks[f'alternatives-{scenario}-after-start'] = _variant_table(
             runs, 'alternatives', ALTERNATIVES, scenario, after=True)
-    weighted = _overrides('weighted')
-    for name, overrides, label in (('table7', None, 'RMRCTC (Eq 54)'),
-                                   ('table7-weighted', weighted, 'inertia-weighted PID')):
-        study = robustness.run_study(realistic, overrides, processes=processes,
-                                     progress=progress, label=label)
+    for name, controller in (('table7', 'rmrctc'), ('table7-observer', RECOMMENDED)):
+        study = robustness.run_study(realistic, None, controller=controller,
+                                     processes=processes, progress=progress)
         blocks[name] = study.table_markdown().strip()
     with tempfile.TemporaryDirectory() as out:
-        records = robustness.monte_carlo(f'{out}/mc.jsonl', MC_SAMPLES, realistic, weighted,
-                                         processes=processes, progress=progress)
-    blocks['monte-carlo-weighted'] = robustness.mc_summary(records, JOINT_NAMES).strip()
+        records = robustness.monte_carlo(f'{out}/mc.jsonl', MC_SAMPLES, realistic, None,
+                                         controller=RECOMMENDED, processes=processes,
+                                         progress=progress)
+    blocks['monte-carlo-observer'] = robustness.mc_summary(records, JOINT_NAMES).strip()
     return blocks
 
 
 BLOCKS = ('conditions', 'compare-realistic', 'compare-ideal', 'hold', 'ablation-sequential',
           'ablation-simultaneous', 'alternatives-sequential', 'alternatives-simultaneous',
           'alternatives-sequential-after-start', 'alternatives-simultaneous-after-start',
-          'observer-robustness', 'table7', 'table7-weighted', 'monte-carlo-weighted')
+          'grid', 'unknown-payload', 'table7', 'table7-observer', 'monte-carlo-observer')
 _BLOCK = re.compile(r'(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(\n<!-- end: '
                     r'(?P=name) -->)', re.S)
 

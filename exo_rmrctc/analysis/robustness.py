@@ -1,9 +1,10 @@
 """Section 6's robustness study, and a Monte Carlo over the same factors.
 
 The study varies one factor of the condition set at a time while the controller's model stays
-nominal: the plant's weight and height over Table 6, a foot payload, the plant's friction and
-the command delay; statistics per joint as Table 7, histograms as Fig. 20. The Monte Carlo
-mode samples subjects, payloads, friction and delays jointly.
+nominal: the plant's weight and height over Table 6, a foot payload (weighed and entered into
+the model, payload_case), the plant's friction and the command delay; statistics per joint as
+Table 7, histograms as Fig. 20. The Monte Carlo mode samples subjects, payloads, friction and
+delays jointly.
 
 Table 7's statistics are read as: over every error sample (plant - reference, deg, every
 time step) of every run in a sweep, the median, the standard deviation, and
@@ -23,7 +24,8 @@ from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 
 __all__ = ['SWEEPS', 'SCENARIOS', 'PAPER_TABLE7_BOUND_DEG', 'run_study', 'Study',
-           'sweep_cases', 'monte_carlo', 'mc_sample', 'mc_summary', 'MC_RANGES']
+           'sweep_cases', 'payload_case', 'monte_carlo', 'mc_sample', 'mc_summary',
+           'MC_RANGES']
 
 TABLE6_WEIGHTS_LB = (150.0, 160.0, 170.0, 180.0, 190.0, 200.0)
 TABLE6_HEIGHTS_IN = (50.0, 55.0, 60.0, 65.0, 70.0, 75.0)
@@ -69,13 +71,22 @@ def sweep_cases(config=None):
             'plant_subject': 'weight_height', 'plant_weight_lb': weight0,
             'plant_height_in': h}}))
     for p in PAYLOADS_KG:
-        cases.append(('payload', f'{p:g} kg', {'plant_simulator': {'payload_kg': p}}))
+        cases.append(('payload', f'{p:g} kg', payload_case(p)))
     for s in FRICTION_SCALES:
         cases.append(('friction', f'x{s:g}', {'plant_simulator': {'friction_scale': s}}))
     for d in DELAYS:
-        cases.append(('delay', f'{d} periods', {'simulator': {'delay_periods': d,
-                                                              'delay_from': ''}}))
+        cases.append(('delay', f'{d} periods', {'plant_simulator': {'delay_periods': d},
+                                                'simulator': {'delay_from': ''}}))
     return cases
+
+
+def payload_case(payload_kg):
+    """The overrides of a payload at the plant's foot, weighed and entered into the model
+    (model_payload_kg), as what is strapped to the foot is on an exoskeleton: the studies
+    vary the person, not what the controller is told (docs/results.md shows a payload the
+    model does not know)."""
+    return {'plant_simulator': {'payload_kg': payload_kg},
+            '/**': {'model_payload_kg': payload_kg}}
 
 
 def _merge(*layers):
@@ -197,12 +208,14 @@ class _Progress:
             self.stream.write('\n')
 
 
-def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller='rmrctc',
+def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller=None,
               processes=2, progress=True, cases=None, label=''):
     """Run every case of the study for each scenario on `processes` worker processes;
-    returns a Study. overrides : {section: {name: value}} on top of config_path."""
+    returns a Study. overrides : {section: {name: value}} on top of config_path; controller :
+    a name (None: the configuration's)."""
     from exo_rmrctc.core.kinematics import JOINT_NAMES
     base = load_config(config_path, overrides)
+    controller = controller or base['/**']['controller']
     cases = sweep_cases(base) if cases is None else cases
     jobs = [(config_path, overrides, scenario, controller, case)
             for scenario in scenarios for case in cases]
@@ -234,13 +247,14 @@ def mc_sample(job):
     """One Monte Carlo sample on every scenario: a JSON-ready record."""
     config_path, overrides, scenarios, controller, seed, index, duration = job
     factors = mc_parameters(seed, index)
-    case = {'plant_simulator': {'plant_subject': 'weight_height',
-                                'plant_weight_lb': factors['plant_weight_lb'],
-                                'plant_height_in': factors['plant_height_in'],
-                                'payload_kg': factors['payload_kg'],
-                                'friction_scale': factors['friction_scale'],
-                                'omega_brk_scale': factors['omega_brk_scale']},
-            'simulator': {'delay_periods': factors['delay_periods'], 'delay_from': ''}}
+    case = _merge(payload_case(factors['payload_kg']), {
+        'plant_simulator': {'plant_subject': 'weight_height',
+                            'plant_weight_lb': factors['plant_weight_lb'],
+                            'plant_height_in': factors['plant_height_in'],
+                            'friction_scale': factors['friction_scale'],
+                            'omega_brk_scale': factors['omega_brk_scale'],
+                            'delay_periods': factors['delay_periods']},
+        'simulator': {'delay_from': ''}})
     record = {'sample': int(index), 'factors': factors, 'scenarios': {}}
     for scenario in scenarios:
         _setup, result = _run(config_path, _merge(overrides, {'/**': {'scenario': scenario}},
@@ -278,7 +292,7 @@ def _read_results(path, header):
 
 
 def monte_carlo(out_path, samples, config_path=None, overrides=None, scenarios=SCENARIOS,
-                controller='rmrctc', processes=2, scheduler=None, seed=0, progress=True,
+                controller=None, processes=2, scheduler=None, seed=0, progress=True,
                 duration=None):
     """Run Monte Carlo samples 0..samples-1, appending each record to out_path (JSON lines,
     a header first) as it completes. Samples already in the file are kept, so a run that
@@ -287,6 +301,7 @@ def monte_carlo(out_path, samples, config_path=None, overrides=None, scenarios=S
     Returns the records of every sample, by index."""
     path = pathlib.Path(out_path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    controller = controller or load_config(config_path, overrides)['/**']['controller']
     header = {'samples_of': 'exo_rmrctc monte carlo', 'seed': int(seed),
               'controller': controller, 'scenarios': list(scenarios),
               'conditions': load_config(config_path, overrides).to_yaml(),
@@ -331,20 +346,27 @@ def _map(jobs, processes, scheduler):
 
 def mc_summary(records, joint_names):
     """Markdown: per scenario and joint, the median, 99th percentile and largest of the
-    samples' max |error|, and the share of samples at or under the paper's Section 5."""
+    samples' max |error| with the share of samples at or under the paper's Section 5, and the
+    largest of the samples' |median| + 3 std against Table 7's bounds (weight, height)."""
     from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
     records = list(records.values()) if isinstance(records, dict) else list(records)
     lines = []
     for scenario in records[0]['scenarios']:
         maxes = np.array([r['scenarios'][scenario]['max_abs_error_deg'] for r in records])
+        bounds = np.array([r['scenarios'][scenario]['bound_deg'] for r in records])
         paper = np.array(PAPER_MAX_ERROR_DEG[scenario])
-        lines += [f'**{scenario}**: max |error| per sample over {len(records)} samples (deg)',
-                  '', '| joint | median | p99 | largest | paper (Section 5) | samples at or '
-                  'under the paper |', '|---|---|---|---|---|---|']
+        lines += [f'**{scenario}**: max |error| and |median| + 3 std per sample over '
+                  f'{len(records)} samples (deg)', '',
+                  '| joint | max: median | max: p99 | max: largest | paper (Section 5) | '
+                  'samples at or under the paper | mu + 3 sigma: largest | Table 7 (weight, '
+                  'height) |', '|---|---|---|---|---|---|---|---|']
         for j, name in enumerate(joint_names):
             col = maxes[:, j]
+            table7 = ', '.join(f'{PAPER_TABLE7_BOUND_DEG[s][j]:g}' for s in ('weight',
+                                                                           'height'))
             lines.append(f'| {name} | {np.median(col):.3g} | {np.percentile(col, 99):.3g} | '
                          f'{col.max():.3g} | {paper[j]:g} | '
-                         f'{100 * np.mean(col <= paper[j]):.1f} % |')
+                         f'{100 * np.mean(col <= paper[j]):.1f} % | {bounds[:, j].max():.3g} | '
+                         f'{table7} |')
         lines.append('')
     return '\n'.join(lines)

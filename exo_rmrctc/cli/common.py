@@ -5,7 +5,8 @@ from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.params import load_config
 
-__all__ = ['add_subject_args', 'subject_from', 'add_condition_args', 'condition_overrides',
+__all__ = ['add_subject_args', 'subject_from', 'add_condition_args', 'add_controller_arg',
+           'condition_overrides',
            'conditions_path', 'conditions_config', 'print_joint_table',
            'print_loops', 'print_coverage']
 
@@ -43,8 +44,7 @@ def plant_overrides(args):
     if args.plant_model:
         plant['plant_subject'] = 'model'
     for flag, name in (('payload_kg', 'payload_kg'), ('friction_scale', 'friction_scale'),
-                       ('omega_brk_scale', 'omega_brk_scale'), ('encoder_bits', 'encoder_bits'),
-                       ('velocity_filter_hz', 'velocity_filter_hz')):
+                       ('omega_brk_scale', 'omega_brk_scale'), ('encoder_bits', 'encoder_bits')):
         if getattr(args, flag, None) is not None:
             plant[name] = getattr(args, flag)
     return plant
@@ -55,8 +55,14 @@ def condition_overrides(args):
     overrides = {'plant_simulator': plant_overrides(args), 'simulator': {}, '/**': {}}
     if args.omega_brk is not None:
         overrides['/**']['friction_omega_brk'] = args.omega_brk
+    if getattr(args, 'velocity_filter_hz', None) is not None:
+        overrides['/**']['velocity_filter_hz'] = args.velocity_filter_hz
+    if getattr(args, 'controller', None) is not None:
+        overrides['/**']['controller'] = args.controller
+    if getattr(args, 'model_payload_kg', None) is not None:
+        overrides['/**']['model_payload_kg'] = args.model_payload_kg
     if getattr(args, 'delay_periods', None) is not None:
-        overrides['simulator']['delay_periods'] = args.delay_periods
+        overrides['plant_simulator']['delay_periods'] = args.delay_periods
     if getattr(args, 'delay_from', None) is not None:
         overrides['simulator']['delay_from'] = args.delay_from
     return overrides
@@ -73,22 +79,38 @@ def conditions_config(args, shared=None):
     return load_config(conditions_path(args), overrides)
 
 
-def add_condition_args(p, offline=True):
-    """The condition flags: who the plant is, its friction, its sensors; offline also the
-    command delay, the condition set to start from and layered --config files (the graph's
-    commands keep their own --config and real delays)."""
-    if offline:
-        p.add_argument('--config', action='append',
-                       help='parameter YAML; repeat to layer files, a later one winning '
-                            '(default: the --conditions set; with --conditions, on top of it)')
-        p.add_argument('--conditions', choices=CONDITIONS,
-                       help='realistic (default: config/realistic.yaml, docs/results.md) or '
-                            "ideal (the built-in defaults: the plant is the controller's "
-                            'model, no delay, exact sensors)')
-        p.add_argument('--delay-periods', type=int,
-                       help='base periods from a state to its command taking effect')
+def add_controller_arg(p):
+    """--controller: a control law of core.controller_kinds by name."""
+    from exo_rmrctc.core.controller_kinds import KINDS
+    p.add_argument('--controller', choices=list(KINDS),
+                   help="the control law (default: the configuration's controller parameter: "
+                        "rmrctc-observer in the realistic set, rmrctc, the paper's Eq 54, in "
+                        'the ideal one); `exo-rmrctc controllers` lists them')
+
+
+def add_condition_args(p, graph=False):
+    """The condition flags: the condition set to start from and layered --config files, who
+    the plant is, its friction, its sensors and the command delay; offline also a real-time
+    bag's delays to replay. graph: for run and params, whose --delay-periods adds to the
+    host's own delay in real time."""
+    ideal = ("ideal (the built-in defaults: the plant is the controller's model, no delay, "
+             'exact sensors' + ("; in real time with config/realtime.yaml's gains)" if graph
+                                else ')'))
+    p.add_argument('--config', action='append',
+                   help='parameter YAML; repeat to layer files, a later one winning '
+                        '(default: the --conditions set; with --conditions, on top of it)')
+    p.add_argument('--conditions', choices=CONDITIONS,
+                   help='realistic (default: config/realistic.yaml, docs/results.md) or '
+                        + ideal)
+    p.add_argument('--delay-periods', type=int,
+                   help='base periods from a state to its command taking effect'
+                        + (" (in real time, on top of the host's own delay)" if graph else ''))
+    if not graph:
         p.add_argument('--delay-from', metavar='BAG',
                        help='replay the state-to-command delays a real-time bag measured')
+    p.add_argument('--model-payload-kg', type=float,
+                   help="mass at the foot that the controller's model includes, kg (what is "
+                        'strapped to the foot, weighed)')
     p.add_argument('--omega-brk', type=float,
                    help="friction breakaway velocity the controller's tau_f assumes, rad/s")
     p.add_argument('--omega-brk-scale', type=float,

@@ -3,6 +3,7 @@ import os
 import sys
 
 from exo_rmrctc.cli.common import add_condition_args
+from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import condition_overrides
 from exo_rmrctc.cli.common import print_coverage
 from exo_rmrctc.cli.common import print_joint_table
@@ -12,14 +13,14 @@ from exo_rmrctc.core.params import load_config
 
 
 def _graph_config(args):
-    """The configuration of a graph run: --config or the built-in defaults (real time:
-    config/realtime.yaml), with the scenario, the clock, the duration and the plant's
-    condition flags asked for. The default duration is the configuration's duration_s, or
-    else the trajectory's after the schedule's stagger between the plant's start and the
-    trajectory's."""
+    """The configuration of a graph run: the condition set and --config files as
+    exo_rmrctc.config.graph_files layers them, with the scenario, the clock, the duration, the
+    controller and the condition flags asked for. The default duration is the configuration's
+    duration_s, or else the trajectory's after the schedule's stagger between the plant's
+    start and the trajectory's."""
     from exo_rmrctc.core.schedule import schedule_from
     from exo_rmrctc.core.setup import trajectory_from
-    config_path = graph_files(args.config, args.sim_time)
+    config_path = graph_files(args.conditions, args.config, args.sim_time)
     overrides = condition_overrides(args)
     overrides['/**'].update(scenario=args.scenario, lockstep=bool(args.sim_time))
     config = load_config(config_path, overrides)
@@ -86,8 +87,6 @@ def add_parsers(sub):
     p.add_argument('--duration', type=float, help='s (default: the trajectory, +0.5 s real time)')
     p.add_argument('--bag', required=True, help='MCAP file to record')
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
-    p.add_argument('--config', help='parameter YAML (default: config/realtime.yaml in real '
-                   'time, the built-in defaults with --sim-time)')
     p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0)))
     p.add_argument('--discovery-range', default='localhost',
                    choices=['localhost', 'subnet', 'system_default'],
@@ -99,7 +98,8 @@ def add_parsers(sub):
                    help='each node its own process (default: all in one container process)')
     p.add_argument('--out', help='report folder (default: beside the bag)')
     p.add_argument('--no-figures', action='store_true')
-    add_condition_args(p, offline=False)
+    add_controller_arg(p)
+    add_condition_args(p, graph=True)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser('params', help="write the graph's parameter file, as `run` would use "
                        'it (for nodes started by hand or on another host)')
@@ -107,8 +107,7 @@ def add_parsers(sub):
                    choices=['sequential', 'simultaneous', 'csv'])
     p.add_argument('--duration', type=float, help='s (default: the trajectory)')
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
-    p.add_argument('--config', help='parameter YAML to start from (default: '
-                   'config/realtime.yaml in real time, the built-in defaults with --sim-time)')
     p.add_argument('-o', '--output', help='file to write (default: standard output)')
-    add_condition_args(p, offline=False)
+    add_controller_arg(p)
+    add_condition_args(p, graph=True)
     p.set_defaults(func=cmd_params)

@@ -3,6 +3,7 @@ import sys
 
 import numpy as np
 
+from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import add_subject_args
 from exo_rmrctc.cli.common import conditions_path
 from exo_rmrctc.cli.common import subject_from
@@ -52,11 +53,26 @@ def cmd_urdf(args):
     return 0
 
 
+def cmd_controllers(_args):
+    from exo_rmrctc.core.controller_kinds import KINDS
+    from exo_rmrctc.core.controller_kinds import PAPER
+    from exo_rmrctc.core.controller_kinds import RECOMMENDED
+    for law in KINDS.values():
+        note = (" (the paper's; the ideal set's default)" if law.name == PAPER else
+                " (the realistic set's default)" if law.name == RECOMMENDED else '')
+        gains = ', '.join(f'{g or "-"}' for g in law.gains)
+        print(f'{law.name}{note}: {law.summary}\n    gains: joint_controller {gains} '
+              f'({law.gain_units}); model every '
+              + ('base period' if law.base_rate else 'model_rate_ratio base periods'))
+    return 0
+
+
 def cmd_gains(args):
     import yaml
 
     from exo_rmrctc.analysis import gain_report
-    config = load_config(conditions_path(args))
+    config = load_config(conditions_path(args), {'/**': {'controller': args.controller}}
+                         if args.controller else None)
     if args.design:
         doc = {node: {'ros__parameters': values}
                for node, values in gain_report.designed(config, args.delay).items()}
@@ -78,6 +94,9 @@ def add_parsers(sub):
     add_subject_args(p)
     p.add_argument('-o', '--output', help='file to write (default: stdout)')
     p.set_defaults(func=cmd_urdf)
+    p = sub.add_parser('controllers', help='the control laws a run chooses by name '
+                       '(--controller, or the controller parameter)')
+    p.set_defaults(func=cmd_controllers)
     p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
     p.add_argument('config', nargs='*',
                    help='parameter YAML files, layered (default: the --conditions set; with '
@@ -87,9 +106,10 @@ def add_parsers(sub):
     p.add_argument('--design', action='store_true',
                    help='print gains designed for the sampled loops, as parameter YAML')
     p.add_argument('--check', action='store_true',
-                   help='exit 1 if an RMRCTC loop is unstable anywhere in the range of motion '
-                        '(every such pose is listed)')
+                   help='exit 1 if a loop of the controller is unstable anywhere in the range '
+                        'of motion (every such pose is listed)')
     p.add_argument('--poles', action='store_true', help="also print every loop's poles")
+    add_controller_arg(p)
     p.add_argument('--delay', type=int,
                    help=f'worst command delay, base periods, to check or design for (default: '
                         f"the configuration's delay_periods; config/realtime.yaml is designed "

@@ -2,6 +2,7 @@
 import time
 
 from exo_rmrctc.cli.common import add_condition_args
+from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import condition_overrides
 from exo_rmrctc.cli.common import conditions_config
 from exo_rmrctc.cli.common import conditions_path
@@ -26,7 +27,7 @@ def cmd_simulate(args):
     config = conditions_config(args, shared)
     start = time.perf_counter()
     setup = load_setup(config)
-    result = simulate(setup, args.controller, duration=args.duration)
+    result = simulate(setup, duration=args.duration)
     wall = time.perf_counter() - start
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -34,7 +35,7 @@ def cmd_simulate(args):
     data = write_summary(result, out / 'summary.json')
     if not args.no_figures:
         figures(result, out)
-    print(f'{args.controller} on {args.scenario}: {result.duration:.1f} s simulated in '
+    print(f'{result.meta["controller"]} on {args.scenario}: {result.duration:.1f} s simulated in '
           f'{wall:.2f} s ({result.duration / wall:.0f}x real time); wrote {out}/')
     print_joint_table(data)
     return 0
@@ -117,7 +118,7 @@ def add_parsers(sub):
     p.add_argument('--scenario', default='sequential',
                    choices=['sequential', 'simultaneous', 'csv'])
     p.add_argument('--csv-path', help='trajectory CSV for --scenario csv (time, 7 positions)')
-    p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
+    add_controller_arg(p)
     p.add_argument('--duration', type=float, help='s (default: the whole trajectory)')
     p.add_argument('--out', default='out/simulate', help='output folder')
     p.add_argument('--no-figures', action='store_true')
@@ -126,7 +127,7 @@ def add_parsers(sub):
     p = sub.add_parser('robustness', help='Section 6: one factor at a time (Table 7), or a '
                        'Monte Carlo over all of them')
     p.add_argument('--scenario', default='both', choices=['both', 'sequential', 'simultaneous'])
-    p.add_argument('--controller', default='rmrctc', choices=['rmrctc', 'mrctc', 'ctc'])
+    add_controller_arg(p)
     p.add_argument('--processes', type=int, default=2, help='local worker processes')
     p.add_argument('--samples', type=int, default=0,
                    help='Monte Carlo: this many samples of subject, payload, friction and delay '

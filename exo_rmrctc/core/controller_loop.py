@@ -12,7 +12,7 @@ from dataclasses import field
 import numpy as np
 
 from exo_rmrctc.core import safety
-from exo_rmrctc.core.controllers import JointController
+from exo_rmrctc.core.controller_kinds import kind
 from exo_rmrctc.core.controllers import ModelSample
 from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.restart import ModelRestart
@@ -41,12 +41,13 @@ class Answer:
 
 
 class ControllerLoop:
-    """Loop 2: the PID of Eq 54, once per valid plant state.
+    """Loop 2: the controller's fast loop (Eq 54's PID by default), once per valid plant state.
 
-    p : the joint_controller parameters (core.params); friction : FrictionModel for tau_f,
-    or None; schedule : core.schedule.Schedule. Which model tick answers a state is the
-    schedule's (Schedule.ticks: in real time the newest, in lockstep the tick of the state's
-    own step).
+    p : the joint_controller parameters (core.params), whose controller names the control
+    law (core.controller_kinds); setup : the core.setup.Setup of the configuration (the
+    model's friction for tau_f, the model for CTC); schedule : core.schedule.Schedule. Which
+    model tick answers a state is the schedule's (Schedule.ticks: in real time the newest,
+    in lockstep the tick of the state's own step).
 
     Leaving a safe period of model_restart_after_s or longer with the leg away from the
     model, the loop restarts the model from the measured pose (restart.ModelRestart) before
@@ -58,16 +59,7 @@ class ControllerLoop:
     from a restarted model.
     """
 
-    def __init__(self, p, friction, schedule):
-        if p['pid_inertia'] != 'none':
-            # /exo/model_state carries no mass matrix: the weighted PID is offline only
-            raise ValueError(f"parameter pid_inertia: must be 'none' in the graph; 'model' "
-                             f"runs in the offline simulator only (pid_inertia: "
-                             f"{p['pid_inertia']!r})")
-        if p['observer_hz'] != 0.0:
-            raise ValueError(f"parameter observer_hz: must be 0 in the graph; the observer "
-                             f"needs the model's mass matrix, which /exo/model_state does not "
-                             f"carry (observer_hz: {p['observer_hz']})")
+    def __init__(self, p, setup, schedule):
         self.names = list(p['joints'])
         self.n = len(self.names)
         self.schedule = schedule
@@ -75,12 +67,12 @@ class ControllerLoop:
                                         schedule.max_state_age_ns(p['max_state_age_s']))
         self.gap_timeout = schedule.timeout(p['state_timeout_s'])
         self.model_timeout = p['model_timeout_s']
-        self.controller = JointController(
-            p['kp'], p['ki'], p['kv'], p['effort_limit'], p['base_period_s'],
-            friction=friction if p['friction_feedforward'] else None)
+        self.law = kind(p['controller'])
+        self.controller = self.law.joint_controller(p, setup.friction, setup.model)
         # load the compiled kernels now, not inside the first real period
         zero = np.zeros(self.n)
-        self.controller.step(0.0, ModelSample(0.0, zero, zero, zero, zero), zero, zero)
+        self.controller.step(0.0, ModelSample(0.0, zero, zero, zero, zero,
+                                              mass=np.eye(self.n)), zero, zero)
         self.controller.reset()
         safety.warm_up()
         self.estop = safety.EStop()
@@ -116,16 +108,21 @@ class ControllerLoop:
 
     def on_model(self, tick, reason=None):
         """A /exo/model_state tick as the contract's codec decodes it: its time t (s) and
-        the blocks position, velocity, acceleration and effort (tau_M), or the reason it
-        was rejected. Answers the states that waited for it."""
+        the blocks position, velocity, acceleration, effort (tau_M) and mass (M_hat), or the
+        reason it was rejected; a tick without mass ('no_mass': an older layout) is rejected
+        where the controller needs it. Answers the states that waited for it."""
         newest = self.sample
         if reason is None and newest is not None and tick.t <= newest.t:
             reason = 'stamp_backwards'
         if reason is not None:
             return self.reject('model_state', reason)
+        if self.controller.needs_mass and 'mass' not in tick:
+            return self.reject('model_state', 'no_mass')
         # writable copies: see safety.StateCheck
         sample = ModelSample(tick.t, *(np.array(tick[name], dtype=float)
-                                       for name in _MODEL_FIELDS))
+                                       for name in _MODEL_FIELDS),
+                             mass=np.array(tick['mass'], dtype=float) if 'mass' in tick
+                             else None)
         self.ticks.add_tick(sample, int(round(tick.t * 1e9)))
         return self._answer(Answer())
 

@@ -15,6 +15,11 @@ RMRCTC splits into the two loops the node graph runs as separate processes:
   alternative, holding the tick's values). ``tau_M`` is held. ``tau_f = F_hat(qd_M)``: the
   friction model at the *model's* velocity, a feed-forward free of measurement noise.
 
+Beyond Eq 54 the JointController can weight its PID's output by the model's mass matrix, run
+a disturbance observer matched to the sampled loop and learn tau_f's scale from it; CTC
+(``ComputedTorque``) follows the reference that ``PassThrough`` hands on. Which of them a run
+uses is core/controller_kinds.py's table.
+
 Saturation at per-joint effort limits with conditional integration (anti-windup): the integral
 does not grow while the output is saturated in the direction the error pushes it.
 Everything takes dt explicitly and never reads a clock.
@@ -28,11 +33,13 @@ import numpy as np
 from exo_rmrctc.core import rigid_body
 from exo_rmrctc.core.friction import friction_kernel
 from exo_rmrctc.core.friction import FrictionModel
+from exo_rmrctc.core.hardware import filter_alpha
 from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.records import define
 from exo_rmrctc.core.timing import extrapolate
 
 __all__ = ['Rates', 'ModelSample', 'ReferenceModel', 'JointController', 'ComputedTorque',
+           'PassThrough',
            'controller_kernel', 'model_tick_kernel', 'ModelArgs', 'ControllerArgs']
 
 ModelArgs = define(globals(), 'ModelArgs', (
@@ -48,7 +55,8 @@ def _new_model_args(*fields):
     return ModelArgs(*fields)
 ControllerArgs = define(globals(), 'ControllerArgs', (
     'weighted', 'kp', 'ki', 'kv', 'limit', 'dt', 'fric_on', 't_brk', 't_c', 'w_brk', 'f',
-    'integral', 'out', 'obs_gain', 'obs_alpha', 'obs_state'),
+    'integral', 'out', 'obs_gain', 'obs_alpha', 'obs_delay', 'vel_alpha', 'adapt_rate',
+    'adapt_hp', 'obs_state'),
     "What the kernels take of a JointController: its gains, limits, tau_f's friction and "
     "observer, and its integral, output and observer arrays, which they update.")
 
@@ -223,52 +231,144 @@ def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, c):
 
 
 @njit(cache=True)
-def _weighted_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c):
-    """Eq 54 with the PID's output an acceleration through the model's mass matrix:
-    tau_P = tau_M + tau_f + M_hat (K_P e + K_I int(e) + K_V e_dot). Rows of c.out as in
-    _joint_controller_kernel; a joint's integral holds while its torque saturates in the
-    direction its error pushes."""
+def _general_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c):
+    """Eq 54's PID with an inertia-weighted output, a disturbance observer, or both (c: the
+    JointController's ControllerArgs): the PID's command u (a torque, or with c.weighted an
+    acceleration) less the observer's estimate, then tau_P = tau_M + tau_f + u (weighted:
+    + M_hat u). Rows of c.out as in _joint_controller_kernel; a joint's integral holds while
+    its torque saturates in the direction its error pushes."""
     out = c.out
     _model_motion_and_friction(dt_since_tick, mq, mqd, mqdd, c, out)
     n = mq.shape[0]
-    acc = np.empty(n)
+    u = np.empty(n)
     i_new = np.empty(n)
     for j in range(n):
         e = out[1, j] - q_p[j]
         i_new[j] = c.integral[j] + e * c.dt
-        acc[j] = c.kp[j] * e + c.ki[j] * i_new[j] + c.kv[j] * (out[2, j] - qd_p[j])
+        u[j] = c.kp[j] * e + c.ki[j] * i_new[j] + c.kv[j] * (out[2, j] - qd_p[j])
+    if c.obs_gain > 0.0:
+        _observe(qd_p, mass, u, c)
+        if c.adapt_rate > 0.0 and c.fric_on:
+            _adapt_friction(mass, c)
     for j in range(n):
-        u = tau_m[j] + out[3, j]
-        for k in range(n):
-            u += mass[j, k] * acc[k]
-        _saturate(j, u, out[1, j] - q_p[j], i_new[j], c.limit, c.integral, out)
+        tau = tau_m[j] + out[3, j]
+        if c.weighted:
+            for k in range(n):
+                tau += mass[j, k] * u[k]
+        else:
+            tau += u[j]
+        _saturate(j, tau, out[1, j] - q_p[j], i_new[j], c.limit, c.integral, out)
+    if c.obs_gain > 0.0:
+        _remember_command(mass, tau_m, u, c)
+
+
+# Rows of a JointController's observer state: the estimate, the previous velocity error, the
+# filtered applied command, the model's velocity as the sensor sees it and its previous
+# position, whether the observer has started, the friction feed-forward's learnt scale less 1,
+# tau_f and the estimate as torque before and after the friction learning's high-pass, then
+# the commands of the last periods, newest first.
+(_DHAT, _X_PREV, _APPLIED, _MODEL_V, _MODEL_Q, _STARTED, _SCALE, _F_PREV, _F_HP, _W_PREV,
+ _W_HP, _HISTORY) = range(12)
+# the learnt friction scale stays within [0, _MOST_SCALE] of the friction model's torques
+_MOST_SCALE = 3.0
+# Hz: the friction learning high-passes tau_f and the estimate here, far above the protocol's
+# 0.25 Hz, so that the slow residuals of gravity and inertia, which follow the pose and the
+# acceleration, do not pass for friction, and below the steps at each reversal, which are
+# friction's (docs/results.md measures 0.5 and 3 Hz worse on the grid)
+FRICTION_HIGHPASS_HZ = 1.0
 
 
 @njit(cache=True)
-def _observer_kernel(mass, qd_p, tau_m, c):
-    """The disturbance observer on c.out's command: w_hat = g M_hat x - z, x = qd_P -
-    qd_M(t), z += alpha (g M_hat x + tau_c - z), with tau_c the command of the previous
-    period beyond the feed-forward (tau_M + tau_f). The command becomes clip(tau - w_hat).
-    Rows of c.obs_state: 0 z, 1 tau_c, 2 w_hat, 3 [0] whether z has started."""
-    gain, alpha, state, limit, out = c.obs_gain, c.obs_alpha, c.obs_state, c.limit, c.out
-    n = qd_p.shape[0]
-    gx = np.empty(n)
-    for j in range(n):
-        s = 0.0
-        for k in range(n):
-            s += mass[j, k] * (qd_p[k] - out[2, k])
-        gx[j] = gain * s
-    if state[3, 0] == 0.0:
+def _observe(qd_p, mass, u, c):
+    """The disturbance observer, in place on the PID's command u (rows 1-2 of c.out hold
+    the model's motion now). r is what the plant did beyond what the model and the commands
+    explain, r = Mo (x_k - x_k-1) / h - applied, with x the measured velocity error (plant
+    - model) and Mo the identity for an inertia-weighted PID (u an acceleration), M_hat for
+    Eq 54's (u a torque); the estimate is r through Q, a first-order low-pass of bandwidth
+    c.obs_gain, and u becomes u - estimate.
+
+    Matched to the sampled loop, or the loop it closes goes unstable (docs/gains.md): the
+    command that acted over the last period was computed c.obs_delay periods before it, and
+    with a sensor that estimates velocity from positions (c.vel_alpha > 0: a backward
+    difference through a low-pass of update gain vel_alpha) x is that estimate's, the model's
+    velocity is taken through the same estimator, and the held commands go through the same
+    filter, averaged over the two periods its backward difference spans."""
+    s, out, h, a_v = c.obs_state, c.out, c.dt, c.vel_alpha
+    n, d = u.shape[0], c.obs_delay
+    if s[_STARTED, 0] == 0.0:
         for j in range(n):
-            state[0, j] = gx[j] + state[1, j]
-        state[3, 0] = 1.0
+            s[_MODEL_V, j] = out[2, j]
+            s[_MODEL_Q, j] = out[1, j]
+            s[_X_PREV, j] = qd_p[j] - out[2, j]
+        s[_STARTED, 0] = 1.0
+    dx = np.empty(n)
     for j in range(n):
-        state[0, j] += alpha * (gx[j] + state[1, j] - state[0, j])
-        state[2, j] = gx[j] - state[0, j]
-        u = min(max(out[0, j] - state[2, j], -limit[j]), limit[j])
-        out[4, j] = 1.0 if abs(u) >= limit[j] else 0.0
-        out[0, j] = u
-        state[1, j] = u - tau_m[j] - out[3, j]
+        if a_v > 0.0:
+            s[_MODEL_V, j] += a_v * ((out[1, j] - s[_MODEL_Q, j]) / h - s[_MODEL_V, j])
+            s[_MODEL_Q, j] = out[1, j]
+            held = 0.5 * (s[_HISTORY + d, j] + s[_HISTORY + d + 1, j])
+            s[_APPLIED, j] += a_v * (held - s[_APPLIED, j])
+        else:
+            s[_MODEL_V, j] = out[2, j]
+            s[_APPLIED, j] = s[_HISTORY + d, j]
+        x = qd_p[j] - s[_MODEL_V, j]
+        dx[j] = (x - s[_X_PREV, j]) / h
+        s[_X_PREV, j] = x
+    for j in range(n):
+        r = dx[j]
+        if not c.weighted:
+            r = 0.0
+            for k in range(n):
+                r += mass[j, k] * dx[k]
+        s[_DHAT, j] += c.obs_alpha * (r - s[_APPLIED, j] - s[_DHAT, j])
+        u[j] -= s[_DHAT, j]
+
+
+@njit(cache=True)
+def _adapt_friction(mass, c):
+    """Learn each joint's friction scale from the observer's estimate and scale tau_f (row 3
+    of c.out, the friction model at the model's velocity) by it. The estimate, as a torque,
+    holds what the plant's friction differs from tau_f by, (s - s_hat) F, besides what is
+    uncorrelated with F over a cycle; a normalised gradient step, s_hat -= rate w F / (F^2 +
+    T_C^2), makes s_hat approach s with time constant 1 / rate periods where |F| >> T_C.
+    The friction feed-forward then steps at each reversal by what the plant's friction does,
+    which no feedback stable with the loop's delays can catch (docs/results.md)."""
+    s, out, n = c.obs_state, c.out, c.out.shape[1]
+    for j in range(n):
+        w = s[_DHAT, j]
+        if c.weighted:
+            w = 0.0
+            for k in range(n):
+                w += mass[j, k] * s[_DHAT, k]
+        f, t_c = out[3, j], c.t_c[j]
+        s[_F_HP, j] = c.adapt_hp * (s[_F_HP, j] + f - s[_F_PREV, j])
+        s[_W_HP, j] = c.adapt_hp * (s[_W_HP, j] + w - s[_W_PREV, j])
+        s[_F_PREV, j] = f
+        s[_W_PREV, j] = w
+        fh, wh = s[_F_HP, j], s[_W_HP, j]
+        if t_c > 0.0:
+            scale = 1.0 + s[_SCALE, j] - c.adapt_rate * wh * fh / (fh * fh + t_c * t_c)
+            s[_SCALE, j] = min(max(scale, 0.0), _MOST_SCALE) - 1.0
+        out[3, j] = f * (1.0 + s[_SCALE, j])
+
+
+@njit(cache=True)
+def _remember_command(mass, tau_m, u, c):
+    """Push this period's applied command onto the observer's history: u, or where a torque
+    saturated, what the saturated torques amount to in u's units."""
+    s, out, n = c.obs_state, c.out, u.shape[0]
+    for i in range(s.shape[0] - 1, _HISTORY, -1):
+        s[i] = s[i - 1]
+    saturated = False
+    for j in range(n):
+        saturated = saturated or out[4, j] != 0.0
+    if not saturated:
+        s[_HISTORY] = u
+        return
+    beyond = np.empty(n)
+    for j in range(n):
+        beyond[j] = out[0, j] - tau_m[j] - out[3, j]
+    s[_HISTORY] = np.linalg.solve(mass, beyond) if c.weighted else beyond
 
 
 @njit(cache=True)
@@ -276,12 +376,10 @@ def controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c):
     """One JointController step (c: its ControllerArgs), since_tick s after the model tick
     (mq, mqd, mqdd, tau_m and, for an inertia-weighted PID or the observer, its mass matrix)
     from the plant's q_p, qd_p. Rows of c.out as in _joint_controller_kernel."""
-    if c.weighted:
-        _weighted_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c)
+    if c.weighted or c.obs_gain > 0.0:
+        _general_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, mass, q_p, qd_p, c)
     else:
         _joint_controller_kernel(since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, c)
-    if c.obs_gain > 0.0:
-        _observer_kernel(mass, qd_p, tau_m, c)
 
 
 class JointController:
@@ -296,24 +394,53 @@ class JointController:
     inertia_weighted : the PID's output is an acceleration (gains 1/s^2, 1/s^3, 1/s) that
         the model tick's mass matrix turns into torque (samples must carry `mass`): the
         loop then sees about the same unit inertia at every pose (docs/results.md)
-    observer_hz : > 0 adds a disturbance observer of this bandwidth g (Hz): the torque the
-        plant takes beyond what the model explains, w = M_hat (qdd_P - qdd_M) - tau_c (tau_c
-        the command beyond tau_M + tau_f), estimated without an acceleration as
-        w_hat = Q(s) [M_hat s x] - Q(s) tau_c with x = qd_P - qd_M and Q = g / (s + g), and
-        subtracted from the command. M_hat is the model tick's (samples must carry `mass`).
-        Not in Eq 54; docs/results.md measures it and its limits.
+    observer_hz : > 0 adds a disturbance observer of this bandwidth (Hz): what the plant does
+        beyond what the model and the commands explain, estimated from the measured velocity
+        error (plant - model) and subtracted from the PID's command (for an inertia-weighted
+        PID as an acceleration, else as a torque through M_hat); samples must carry `mass`.
+        Not in Eq 54; docs/results.md measures it.
+    observer_delay : periods between the state a command answers and the period it acts
+        over, as the observer assumes (the nominal delay: docs/gains.md checks others).
+    velocity_filter_hz : the sensor's velocity estimate, which the observer is matched to:
+        0, velocities are measured exactly; else a backward difference of positions through a
+        first-order low-pass of this cutoff (core.hardware.Encoder).
+    friction_adaptation_s : > 0, tau_f's scale is learnt from the observer's estimate with
+        this time constant (s; needs the observer and friction): the plant's friction torques
+        are known only to a factor, and its step at each reversal is what the feedback cannot
+        catch.
     """
 
     def __init__(self, kp, ki, kv, effort_limit, dt, friction=None, hold=False,
-                 inertia_weighted=False, observer_hz=0.0):
+                 inertia_weighted=False, observer_hz=0.0, observer_delay=1,
+                 velocity_filter_hz=0.0, friction_adaptation_s=0.0):
         self.hold = bool(hold)
         self.inertia_weighted = bool(inertia_weighted)
         if not (math.isfinite(observer_hz) and observer_hz >= 0):
             raise ValueError(f'observer_hz must be >= 0 (observer_hz: {observer_hz})')
+        if isinstance(observer_delay, bool) or int(observer_delay) != observer_delay \
+                or observer_delay < 0:
+            raise ValueError(f'observer_delay must be an integer >= 0 '
+                             f'(observer_delay: {observer_delay})')
+        if not (math.isfinite(velocity_filter_hz) and velocity_filter_hz >= 0):
+            raise ValueError(f'velocity_filter_hz must be >= 0 '
+                             f'(velocity_filter_hz: {velocity_filter_hz})')
+        if not (math.isfinite(friction_adaptation_s) and friction_adaptation_s >= 0):
+            raise ValueError(f'friction_adaptation_s must be >= 0 '
+                             f'(friction_adaptation_s: {friction_adaptation_s})')
+        if friction_adaptation_s > 0 and not (observer_hz > 0 and friction is not None):
+            raise ValueError(f'friction_adaptation_s needs the observer and the friction '
+                             f'feed-forward (friction_adaptation_s: {friction_adaptation_s}, '
+                             f'observer_hz: {observer_hz}, friction: {friction})')
         self.observer_hz = float(observer_hz)
+        self.observer_delay = int(observer_delay)
+        self.friction_adaptation_s = float(friction_adaptation_s)
+        adapt_rate = float(dt) / friction_adaptation_s if friction_adaptation_s > 0 else 0.0
         self._obs_gain = 2.0 * math.pi * self.observer_hz
         self._obs_alpha = 1.0 - math.exp(-self._obs_gain * float(dt))
-        self.observer = np.zeros((4, N_JOINTS))     # rows as _observer_kernel's state
+        self.velocity_alpha = (filter_alpha(float(velocity_filter_hz), float(dt))
+                               if velocity_filter_hz > 0 else 0.0)
+        # rows as _observe's state, the last ones the commands of observer_delay + 2 periods
+        self.observer = np.zeros((_HISTORY + self.observer_delay + 2, N_JOINTS))
         self.kp, self.ki, self.kv = _gain('kp', kp), _gain('ki', ki), _gain('kv', kv)
         self.effort_limit = _gain('effort_limit', effort_limit)
         self.dt = float(dt)
@@ -329,7 +456,10 @@ class JointController:
         self.args = _new_controller_args(self.inertia_weighted, self.kp, self.ki, self.kv,
                                          self.effort_limit, self.dt, self.friction is not None,
                                          t_brk, t_c, w_brk, f, self.integral, self.out,
-                                         self._obs_gain, self._obs_alpha, self.observer)
+                                         self._obs_gain, self._obs_alpha, self.observer_delay,
+                                         self.velocity_alpha, adapt_rate,
+                                         math.exp(-2.0 * math.pi * FRICTION_HIGHPASS_HZ * dt),
+                                         self.observer)
 
     def reset(self):
         self.integral[:] = 0.0
@@ -341,9 +471,20 @@ class JointController:
         return self.inertia_weighted or self.observer_hz > 0
 
     @property
+    def observer_alpha(self):
+        """The observer filter's update gain per period, 1 - exp(-g dt)."""
+        return self._obs_alpha
+
+    @property
+    def friction_scale(self):
+        """The learnt scale of tau_f per joint (ones without adaptation)."""
+        return 1.0 + self.observer[_SCALE]
+
+    @property
     def disturbance_estimate(self):
-        """The observer's latest w_hat (7,) N m (zero without an observer)."""
-        return self.observer[2]
+        """The observer's latest estimate (7,): rad/s^2 for an inertia-weighted PID, else
+        N m (zero without an observer)."""
+        return self.observer[_DHAT]
 
     def set_gains(self, kp=None, ki=None, kv=None):
         """Run-time gain change (validated), in place (the kernels hold the arrays); the
@@ -384,6 +525,8 @@ class ComputedTorque:
     """CTC on the plant (Section 4.1): tau = M(q) [qdd_d + Kv e_dot + Kp e] + V(q, qd) + G(q).
 
     model : LowerLimbModel (the controller's model); kp 1/s^2, kv 1/s; effort_limit N m.
+    step() takes the reference as the model node hands it on (PassThrough): a sample of
+    (q_d, qd_d, qdd_d), moved to the step's time with its acceleration.
     """
 
     def __init__(self, model, kp, kv, effort_limit):
@@ -391,9 +534,65 @@ class ComputedTorque:
         self.kp, self.kv = _gain('kp', kp), _gain('kv', kv)
         self.effort_limit = _gain('effort_limit', effort_limit)
         self.tau = np.zeros(N_JOINTS)
+        self.q_d, self.qd_d = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
+        self.needs_mass = False
 
-    def step(self, q_d, qd_d, qdd_d, q, qd):
-        u = qdd_d + self.kv * (qd_d - qd) + self.kp * (q_d - q)
+    def reset(self):
+        """CTC keeps no state between steps."""
+
+    def set_gains(self, kp=None, ki=None, kv=None):
+        """Run-time gain change (validated), in place; CTC has no integral (ki ignored)."""
+        for name, value in (('kp', kp), ('kv', kv)):
+            if value is not None:
+                getattr(self, name)[:] = _gain(name, value)
+
+    def step(self, t, sample, q, qd):
+        """Torque (7,) N m at time t (s) on the plant's q, qd toward the reference sample."""
+        dt = t - sample.t
+        self.q_d[:], self.qd_d[:] = extrapolate(sample.q, sample.qd, sample.qdd, dt)
+        u = sample.qdd + self.kv * (self.qd_d - qd) + self.kp * (self.q_d - q)
         rigid_body.inverse_dynamics(self.model.params, q, qd, u, 1.0, self.tau)
         np.clip(self.tau, -self.effort_limit, self.effort_limit, out=self.tau)
         return self.tau
+
+    @property
+    def model_position(self):
+        """The reference position at the last step (what CTC follows)."""
+        return self.q_d
+
+    @property
+    def model_velocity(self):
+        return self.qd_d
+
+
+class PassThrough:
+    """Loop 1 for CTC: no model, the reference itself handed on at each tick (tau_M zero), so
+    that the joint controller computes CTC from it; the same interface as ReferenceModel."""
+
+    include_coriolis = False
+    with_mass = False
+
+    def __init__(self, period):
+        self.period = float(period)
+        self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
+        self.reset(np.zeros(N_JOINTS))
+
+    def reset(self, q0, qd0=None, t0=0.0):
+        self.q[:] = q0
+        self.qd[:] = 0.0 if qd0 is None else qd0
+        self.t0 = float(t0)
+        self.ticks = 0
+
+    def set_gains(self, kp=None, kv=None):
+        """No gains: CTC's are the joint controller's."""
+
+    @property
+    def t(self):
+        return self.t0 + self.ticks * self.period
+
+    def step(self, q_d, qd_d, qdd_d):
+        sample = ModelSample(self.t, np.array(q_d, dtype=float), np.array(qd_d, dtype=float),
+                             np.array(qdd_d, dtype=float), np.zeros(N_JOINTS))
+        self.q[:], self.qd[:] = extrapolate(sample.q, sample.qd, sample.qdd, self.period)
+        self.ticks += 1
+        return sample

@@ -14,11 +14,14 @@ from exo_rmrctc.core.gains import coupled_worst
 from exo_rmrctc.core.gains import DESIGN_DELAY
 from exo_rmrctc.core.gains import GAIN_MARGIN
 from exo_rmrctc.core.gains import model_closed_loop
+from exo_rmrctc.core.gains import observer_args
+from exo_rmrctc.core.gains import OBSERVER_DELAY
+from exo_rmrctc.core.gains import OBSERVER_MARGIN
 from exo_rmrctc.core.gains import pid_closed_loop
 from exo_rmrctc.core.gains import spectral_radius
 
 __all__ = ['pid_gains', 'design_pid', 'design_coupled', 'design_pd', 'design_model',
-           'design_all', 'SAFETY']
+           'design_all', 'design_observer', 'SAFETY']
 
 # Designs use this fraction of the largest robust bandwidth, so that rounded gains keep the
 # full margin.
@@ -136,3 +139,19 @@ def design_all(workspace, base_period, model_period, delay=DESIGN_DELAY, velocit
     return {'joint_controller': {'kp': r(kp), 'ki': r(ki), 'kv': r(kv)},
             'model_node': {'kp': r([m_kp] * 7), 'kv': r([m_kv] * 7)},
             'ctc': {'kp': r([c_kp] * 7), 'kv': r([c_kv] * 7)}}
+
+
+def design_observer(kp, kv, observer_delay, workspace, h, velocity_alpha,
+                    delay=OBSERVER_DELAY, margin=OBSERVER_MARGIN, step_hz=5.0):
+    """The observer's bandwidth (Hz) for an inertia-weighted PD (kp, kv): the largest with
+    which the coupled loop is stable over every case of the workspace (nominal gains) and
+    delays 0..delay, divided by margin and rounded down to step_hz."""
+    zero = np.zeros(len(kp))
+
+    def stable_at(hz):
+        return coupled_worst(kp, zero, kv, workspace.inverse, h, range(int(delay) + 1),
+                             factors=(1.0,), first_unstable=True,
+                             velocity_alpha=velocity_alpha,
+                             observer=observer_args(hz, h, observer_delay)).stable
+    largest = bisect(stable_at, lo=1.0, hi=500.0, iterations=12)
+    return max(step_hz, math.floor(largest / margin / step_hz) * step_hz)

@@ -28,7 +28,9 @@ import numpy as np
 __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'bisect', 'JointReport',
            'analyse_pid', 'analyse_pd', 'analyse_model', 'coupled_closed_loop',
            'coupled_worst', 'coupled_check', 'CoupledReport', 'Workspace', 'GAIN_MARGIN',
-           'DESIGN_DELAY', 'REALTIME_DELAY', 'range_of_motion_poses', 'design_workspace']
+           'DESIGN_DELAY', 'REALTIME_DELAY', 'range_of_motion_poses', 'design_workspace',
+           'OBSERVER_DELAY', 'OBSERVER_MARGIN', 'OBSERVER_PAYLOADS_KG', 'observer_workspace',
+           'observer_args', 'observer_check']
 
 GAIN_MARGIN = 2.0
 # Worst command delay (base periods) the base-rate loops must tolerate: 0 for the shipped
@@ -37,6 +39,13 @@ GAIN_MARGIN = 2.0
 # on the 2-core target see commands a few ms late.
 DESIGN_DELAY = 0
 REALTIME_DELAY = 4
+# The observer's loop (rmrctc-observer) is designed and checked for commands 0..this many base
+# periods late: the realistic set's one period, and the host's own on top in real time.
+OBSERVER_DELAY = 3
+# Its bandwidth is designed as the largest stable over the workspace divided by this.
+OBSERVER_MARGIN = 2.0
+# The payloads at the foot the observer's workspace covers, each entered into the model.
+OBSERVER_PAYLOADS_KG = (0.0, 2.5, 5.0)
 
 
 def pid_closed_loop(kp, ki, kv, inertia, h, delay, velocity_alpha=None):
@@ -46,17 +55,29 @@ def pid_closed_loop(kp, ki, kv, inertia, h, delay, velocity_alpha=None):
                                velocity_alpha)
 
 
-def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=None):
-    """Closed-loop matrix of n decentralised sampled PIDs on a coupled inertia M (given as
-    M^-1, n x n), linearised at one pose: the loop every joint controller runs at once.
+def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=None,
+                        observer=None):
+    """Closed-loop matrix of n decentralised sampled PIDs on a coupled plant, linearised at one
+    pose: the loop every joint controller runs at once.
 
+    inverse_inertia : (n, n), the plant's acceleration per unit command: M^-1 for Eq 54's
+        torque PID, M^-1 M_hat for an inertia-weighted PID, whose command is an acceleration.
     States, each a block of n: position error p, velocity w, integral z (before this step),
-    with a velocity estimate also the previous position error and the previous estimate, then
-    the commands computed 1..delay steps ago; u = Kp e + Ki (z + h e) + Kv e_dot with e = -p,
-    and the oldest command drives p+ = p + h w + h^2/2 M^-1 u, w+ = w + h M^-1 u.
+    with a velocity estimate also the previous position error and the previous estimate, with
+    an observer its state, then the commands computed 1..delay steps ago;
+    u = Kp e + Ki (z + h e) + Kv e_dot with e = -p, and the oldest command c drives
+    p+ = p + h w + h^2/2 B c, w+ = w + h B c (B = inverse_inertia).
     velocity_alpha : None, the velocity is measured exactly (e_dot = -w); else the PID's
         e_dot is the estimate of core.hardware.Encoder with this filter gain a:
         v = (1 - a) v_prev + a (p - p_prev) / h.
+    observer : None, or the disturbance observer of core.controllers as (alpha, Mo, D): its
+        filter's update gain per period alpha, its mass Mo (n, n) in command units (M_hat
+        for the torque PID, the identity for the inertia-weighted one) and the delay D it
+        assumes. With x the measured velocity error (the PID's -e_dot) and c_j the command
+        computed at step j: r = Mo (x - x_prev) / h - f, f the applied command as the
+        observer sees it (exact velocity: c_k-1-D; estimated: the estimate's filter on the
+        mean of c_k-1-D and c_k-2-D), d+ = (1 - alpha) d + alpha r and c = u - d+. Its
+        blocks: [x_prev with exact velocity,] f, d, c_k-1 .. c_k-2-D.
     One joint (n = 1, M^-1 = 1/J) is pid_closed_loop.
     """
     d = int(delay)
@@ -68,17 +89,28 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=No
     eye = np.eye(n)
     filtered = velocity_alpha is not None
     blocks = 5 if filtered else 3               # p, w, z[, p_prev, v_prev]
+    obs = blocks                                # the observer's first block
+    if observer is not None:
+        obs_alpha, mo, obs_delay = observer
+        obs_delay = int(obs_delay)
+        blocks += (0 if filtered else 1) + 2 + obs_delay + 2
     state = blocks * n
+
+    def block(i):
+        return slice(i * n, (i + 1) * n)
+
     u_row = np.zeros((n, state))
     u_row[:, :n] = -np.diag(kp + ki * h)
     u_row[:, 2 * n:3 * n] = np.diag(ki)
+    x_row = np.zeros((n, state))                # the measured velocity error
     if filtered:
         a_v = float(velocity_alpha)
-        u_row[:, :n] -= np.diag(kv) * a_v / h
-        u_row[:, 3 * n:4 * n] = np.diag(kv) * a_v / h
-        u_row[:, 4 * n:5 * n] = -np.diag(kv) * (1.0 - a_v)
+        x_row[:, :n] = (a_v / h) * eye
+        x_row[:, 3 * n:4 * n] = -(a_v / h) * eye
+        x_row[:, 4 * n:5 * n] = (1.0 - a_v) * eye
     else:
-        u_row[:, n:2 * n] = -np.diag(kv)
+        x_row[:, n:2 * n] = eye
+    u_row -= np.diag(kv) @ x_row
     size = (blocks + d) * n
     a = np.zeros((size, size))
     a[:n, :n] = eye
@@ -88,16 +120,37 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=No
     a[2 * n:3 * n, 2 * n:3 * n] = eye
     if filtered:
         a[3 * n:4 * n, :n] = eye                                   # p_prev+ = p
-        a[4 * n:5 * n, :n] = (a_v / h) * eye                       # v_prev+ = the estimate
-        a[4 * n:5 * n, 3 * n:4 * n] = -(a_v / h) * eye
-        a[4 * n:5 * n, 4 * n:5 * n] = (1.0 - a_v) * eye
+        a[4 * n:5 * n, :state] = x_row                             # v_prev+ = the estimate
+    c_row = u_row
+    if observer is not None:
+        first = obs if filtered else obs + 1    # f, d, then the command history
+        hist = first + 2
+        x_prev = np.zeros((n, state))
+        x_prev[:, block(4 if filtered else obs)] = eye
+        f_row = np.zeros((n, state))
+        if filtered:
+            f_row[:, block(first)] = (1.0 - a_v) * eye
+            f_row[:, block(hist + obs_delay)] = 0.5 * a_v * eye
+            f_row[:, block(hist + obs_delay + 1)] += 0.5 * a_v * eye
+        else:
+            f_row[:, block(hist + obs_delay)] = eye
+            a[block(obs), :state] = x_row                          # x_prev+ = x
+        r_row = np.atleast_2d(np.asarray(mo, dtype=float)) @ (x_row - x_prev) / h - f_row
+        d_row = float(obs_alpha) * r_row
+        d_row[:, block(first + 1)] += (1.0 - float(obs_alpha)) * eye
+        c_row = u_row - d_row
+        a[block(first), :state] = f_row
+        a[block(first + 1), :state] = d_row
+        a[block(hist), :state] = c_row
+        for i in range(1, obs_delay + 2):
+            a[block(hist + i), block(hist + i - 1)] = eye
     if d == 0:
-        a[:n, :state] += (0.5 * h * h) * m_inv @ u_row
-        a[n:2 * n, :state] += h * m_inv @ u_row
+        a[:n, :state] += (0.5 * h * h) * m_inv @ c_row
+        a[n:2 * n, :state] += h * m_inv @ c_row
         return a
     a[:n, size - n:] = (0.5 * h * h) * m_inv    # the oldest held command acts over this period
     a[n:2 * n, size - n:] = h * m_inv
-    a[state:state + n, :state] = u_row           # the command computed now ...
+    a[state:state + n, :state] = c_row           # the command computed now ...
     for i in range(blocks + 1, blocks + d):      # ... ages by one period per step
         a[i * n:(i + 1) * n, (i - 1) * n:i * n] = eye
     return a
@@ -157,11 +210,12 @@ class CoupledReport:
 
 
 def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=None,
-                  first_unstable=False, nominal=(), velocity_alpha=None):
+                  first_unstable=False, nominal=(), velocity_alpha=None, observer=None):
     """CoupledReport of the worst pole of coupled_closed_loop over inverse_inertias (the
     indices in `poses`, all by default) x gain factors (1/GAIN_MARGIN, 1, GAIN_MARGIN; only 1
     for the indices in `nominal`) x delays; with first_unstable, the first unstable case
-    found."""
+    found. observer : as coupled_closed_loop's. With ki zero the integral is a mode of its own
+    at z = 1 that no other state sees; it is left out of the radius."""
     factors = (1.0 / GAIN_MARGIN, 1.0, GAIN_MARGIN) if factors is None else factors
     nominal = set(nominal)
     kp, ki, kv = (np.asarray(x, dtype=float) for x in (kp, ki, kv))
@@ -171,7 +225,9 @@ def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=N
         for k in (1.0,) if i in nominal else factors:
             for d in delays:
                 a = coupled_closed_loop(k * kp, k * ki, k * kv, inverse_inertias[i], h, d,
-                                        velocity_alpha)
+                                        velocity_alpha, observer)
+                if not np.any(ki):
+                    a = _without_integral(a, n)
                 # eigenvalues alone for the sweep: the eigenvectors, which cost as much
                 # again, only for a new worst case
                 r = float(np.max(np.abs(np.linalg.eigvals(a))))
@@ -185,6 +241,13 @@ def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=N
                     if first_unstable and r >= 1.0:
                         return worst
     return worst
+
+
+def _without_integral(a, n):
+    """The closed loop without its integral block (states 2n..3n), which a PD's commands
+    never read: it only integrates the error, at z = 1."""
+    keep = np.r_[0:2 * n, 3 * n:a.shape[0]]
+    return a[np.ix_(keep, keep)]
 
 
 @dataclass
@@ -331,3 +394,54 @@ def coupled_check(kp, ki, kv, workspace, h, delay=DESIGN_DELAY, velocity_alpha=N
                          nominal=workspace.nominal, velocity_alpha=velocity_alpha)
 
 
+
+
+def observer_workspace(model_subject, trajectories, step_s=0.25, poses=(),
+                       payloads=OBSERVER_PAYLOADS_KG):
+    """Workspace of the observer's loop (rmrctc-observer): for each payload (kg, weighed and
+    entered into the model), the model subject carrying it and the corners of Table 6
+    carrying it, at the poses of design_workspace; the loop's plant is
+    M_plant^-1 M_model, the PD's command being an acceleration through the model's mass
+    matrix. The gain margin covers the tuned subject's cases; the others must be stable at
+    nominal gains."""
+    from exo_rmrctc.core.anthropometry import Subject
+    from exo_rmrctc.core.dynamics import LowerLimbModel
+    base = design_workspace(model_subject, trajectories, step_s=step_s, poses=poses)
+    people = [model_subject] + [Subject.from_weight_height(weight_lb=w, height_in=h)
+                                for w in (150.0, 200.0) for h in (50.0, 75.0)]
+    matrices, nominal, labels = [], [], []
+    for p in payloads:
+        model = LowerLimbModel(model_subject.with_payload(p))
+        own = [model.mass_matrix(q) for q in base.poses]
+        for i, person in enumerate(people):
+            plant = LowerLimbModel(person.with_payload(p))
+            if i:
+                nominal += range(len(matrices), len(matrices) + len(base.poses))
+            matrices += [np.linalg.solve(own[k], plant.mass_matrix(q))
+                         for k, q in enumerate(base.poses)]
+            labels.append(plant.subject.label)
+    workspace = Workspace(matrices, nominal=tuple(nominal))
+    workspace.poses, workspace.subjects = base.poses, labels
+    return workspace
+
+
+def observer_args(observer_hz, h, observer_delay):
+    """coupled_closed_loop's observer for an inertia-weighted PD's observer of observer_hz
+    Hz assuming observer_delay periods (Mo the identity: its command is an acceleration)."""
+    return (1.0 - math.exp(-2.0 * math.pi * observer_hz * h), np.eye(7), int(observer_delay))
+
+
+def observer_check(kp, kv, observer_hz, observer_delay, workspace, h, velocity_alpha,
+                   delay=OBSERVER_DELAY, margin=OBSERVER_MARGIN):
+    """(CoupledReport at the design, CoupledReport at margin x the bandwidth) of the observer's
+    coupled loop over the workspace and delays 0..delay: gains x [1/GAIN_MARGIN, GAIN_MARGIN]
+    on the tuned subject, nominal on the others; the bandwidth's margin at nominal gains."""
+    zero = np.zeros(len(kp))
+    delays = range(int(delay) + 1)
+    design = coupled_worst(kp, zero, kv, workspace.inverse, h, delays,
+                           nominal=workspace.nominal, velocity_alpha=velocity_alpha,
+                           observer=observer_args(observer_hz, h, observer_delay))
+    wider = coupled_worst(kp, zero, kv, workspace.inverse, h, delays, factors=(1.0,),
+                          velocity_alpha=velocity_alpha,
+                          observer=observer_args(margin * observer_hz, h, observer_delay))
+    return design, wider

@@ -6,7 +6,7 @@ the tests drive it directly. The node publishes the ticks it returns.
 import numpy as np
 
 from exo_rmrctc.core import safety
-from exo_rmrctc.core.controllers import ReferenceModel
+from exo_rmrctc.core.controller_kinds import kind
 from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.restart import Rejoin
 from exo_rmrctc.core.timing import extrapolate
@@ -15,7 +15,8 @@ __all__ = ['ModelLoop']
 
 
 class ModelLoop:
-    """Loop 1: the reference model, ticking on its grid (model_rate_ratio base periods).
+    """Loop 1: the reference model, ticking on its grid (the schedule's: model_rate_ratio base
+    periods, or every one for a controller whose model runs at the base rate).
 
     p : the model_node parameters; model : the controller's LowerLimbModel. A tick uses the
     latest reference moved to the tick time with its own velocity and acceleration; ticks
@@ -39,8 +40,9 @@ class ModelLoop:
         self.grid = schedule.grid
         self.period_ns = self.grid.period_ns
         self.timeout = schedule.timeout(p['reference_timeout_s'])
-        self.model = ReferenceModel(model, p['kp'], p['kv'], self.period_ns * 1e-9,
-                                    include_coriolis=p['include_coriolis'])
+        # the controller's loop 1: the reference model (with its mass matrix, which
+        # /exo/model_state carries), or for CTC the reference passed on
+        self.model = kind(p['controller']).reference_model(model, p, self.period_ns * 1e-9)
         # load the compiled kernels now, not at the first reference (which resets the model)
         zero = np.zeros(self.n)
         self.model.reset(zero)

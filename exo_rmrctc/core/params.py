@@ -12,6 +12,7 @@ import os
 
 import yaml
 
+from exo_rmrctc.core.controller_kinds import CONTROLLER_NAMES
 from exo_rmrctc.core.kinematics import DEFAULT_EFFORT_LIMIT
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
@@ -45,6 +46,8 @@ DESIGNED = {
         'kp': [2324.0, 5876.0, 43.74, 983.6, 216.0, 779.0, 97.05],
         'ki': [14180.0, 35590.0, 109.2, 4869.0, 4032.0, 28680.0, 2039.0],
         'kv': [102.8, 171.9, 5.841, 35.2, 3.859, 7.052, 1.54]},
+    'weighted': {'kp': [6855.0] * 7, 'ki': [93140.0] * 7, 'kv': [168.2] * 7},
+    'observer': {'kp': [1600.0] * 7, 'kv': [80.0] * 7, 'observer_hz': 25.0},
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
     'ctc': {'kp': [202500.0] * 7, 'kv': [900.0] * 7},
 }
@@ -67,6 +70,10 @@ SHARED = (
           '1 ms)', lo=1, hi=1000, read_only=True),
     Param('lockstep', 'bool', False, 'simulation time: the plant publishes /clock and waits '
           "for each step's command; every node uses sim time", read_only=True),
+    Param('clock_ratio', 'int', 10, 'lockstep: the plant publishes /clock every this many '
+          'steps, and the trajectory publisher the model ticks of each such period at its '
+          'start (the nodes compute from message stamps; every node handles every /clock)',
+          lo=1, hi=1000, read_only=True),
     Param('duration_s', 'float', 0.0, "the run's length: in lockstep, the sim time after "
           'which the plant stops advancing; in real time, the wall time `exo-rmrctc run` runs '
           'for (0: until stopped)', lo=0, hi=1e6, read_only=True, unit='s'),
@@ -75,6 +82,9 @@ SHARED = (
           'with a warning, where the host does not allow it', lo=0, hi=99, read_only=True),
     Param('joints', 'str[]', list(JOINT_NAMES), 'joint names, in the order of every array',
           length=7, read_only=True),
+    Param('controller', 'str', 'rmrctc', 'the control law the model node and the joint '
+          'controller run (core/controller_kinds.py; `exo-rmrctc controllers` lists them)',
+          choices=CONTROLLER_NAMES, read_only=True),
     Param('scenario', 'str', 'sequential', 'reference trajectory',
           choices=('sequential', 'simultaneous', 'csv'), read_only=True),
     Param('csv_path', 'str', '', "trajectory file when scenario is 'csv'", read_only=True),
@@ -90,6 +100,9 @@ SHARED = (
           read_only=True, unit='lb'),
     Param('model_height_in', 'float', 67.0, 'model subject height', lo=36, hi=96,
           read_only=True, unit='in'),
+    Param('model_payload_kg', 'float', 0.0, "mass at the foot CoM that the controller's "
+          'model includes: what is strapped to the foot and known (a foot plate, a shoe, an '
+          'ankle weight), entered as it is weighed', lo=0, hi=50, read_only=True, unit='kg'),
     Param('friction_omega_brk', 'float', 0.1, 'breakaway velocity of Eq 41', lo=1e-4, hi=10,
           read_only=True, unit='rad/s'),
     Param('friction_viscous', 'float', 0.1, 'viscous coefficient f of Eq 41', lo=0, hi=100,
@@ -100,14 +113,15 @@ SHARED = (
           read_only=True),
     _f7('friction_peak_torque_nm', [], 'T_peak per joint; empty: the peak |torque| the model '
         'needs on the scenario (Table 5 rule)', lo=0, hi=1e4, unit='N m', allow_empty=True),
+    Param('velocity_filter_hz', 'float', 0.0, "the joint states' velocities: estimated from "
+          'the read positions, a backward difference through a first-order low-pass of this '
+          "cutoff (0: the plant's exact velocity). The plant simulator (or a driver) applies "
+          "it; the joint controller's observer is matched to it", lo=0, hi=1e5,
+          read_only=True, unit='Hz'),
 )
 
 NODES = {
-    'trajectory_publisher': (
-        Param('rate_ratio', 'int', 10, 'publish period / base period: the model rate is '
-              'enough, as consumers move a sample to their time with its acceleration', lo=1,
-              hi=1000, read_only=True),
-    ),
+    'trajectory_publisher': (),
     'model_node': (
         _f7('kp', DESIGNED['model_node']['kp'], 'loop 1 (model CTC) proportional gain', lo=0,
             unit='1/s^2'),
@@ -131,14 +145,31 @@ NODES = {
             unit='N m s/rad'),
         _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'command saturation (anti-windup)', lo=0,
             unit='N m'),
-        Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54)'),
-        Param('pid_inertia', 'str', 'none', "'none': Eq 54's PID torque; 'model': the PID "
-              "gives an acceleration (kp 1/s^2, ki 1/s^3, kv 1/s) times the model's mass "
-              'matrix at its latest tick (offline simulator; docs/results.md)',
-              choices=('none', 'model'), read_only=True),
-        Param('observer_hz', 'float', 0.0, '> 0: a disturbance observer of this bandwidth '
-              "on the PID's command, through the model's mass matrix (offline simulator; "
-              'not in Eq 54; docs/results.md)', lo=0.0, hi=500.0, read_only=True, unit='Hz'),
+        Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54; '
+              'MRCTC and CTC have none)'),
+        _f7('weighted_kp', DESIGNED['weighted']['kp'], 'rmrctc-weighted: PID proportional '
+            "gain, an acceleration the model's mass matrix turns into torque", lo=0,
+            unit='1/s^2'),
+        _f7('weighted_ki', DESIGNED['weighted']['ki'], 'rmrctc-weighted: PID integral gain',
+            lo=0, unit='1/s^3'),
+        _f7('weighted_kv', DESIGNED['weighted']['kv'], 'rmrctc-weighted: PID derivative gain',
+            lo=0, unit='1/s'),
+        _f7('ctc_kp', DESIGNED['ctc']['kp'], 'ctc: proportional gain', lo=0, unit='1/s^2'),
+        _f7('ctc_kv', DESIGNED['ctc']['kv'], 'ctc: derivative gain', lo=0, unit='1/s'),
+        _f7('observer_kp', DESIGNED['observer']['kp'], 'rmrctc-observer: PD proportional '
+            "gain, an acceleration the model's mass matrix turns into torque", lo=0,
+            unit='1/s^2'),
+        _f7('observer_kv', DESIGNED['observer']['kv'], 'rmrctc-observer: PD derivative gain',
+            lo=0, unit='1/s'),
+        Param('observer_hz', 'float', DESIGNED['observer']['observer_hz'], 'rmrctc-observer: '
+              "the disturbance observer's bandwidth", lo=1e-3, hi=500.0, read_only=True,
+              unit='Hz'),
+        Param('observer_delay_periods', 'int', 2, 'rmrctc-observer: the command delay the '
+              'observer assumes, base periods from the state a command answers to the period '
+              'it acts over', lo=0, hi=100, read_only=True),
+        Param('friction_adaptation_s', 'float', 0.1, "rmrctc-observer: tau_f's scale per "
+              "joint is learnt from the observer's estimate with this time constant (0: "
+              'tau_f as the friction model gives it)', lo=0, hi=1e4, read_only=True, unit='s'),
         Param('max_state_age_s', 'float', 0.02, 'real time: a joint state older than this '
               '(its stamp against this node clock) is dropped as stale', lo=1e-4, hi=1,
               read_only=True, unit='s'),
@@ -177,16 +208,13 @@ NODES = {
               "model's (friction_omega_brk)", lo=1e-3, hi=1e3, read_only=True),
         Param('encoder_bits', 'int', 0, 'absolute encoder resolution: positions are read to '
               '2 pi / 2^bits (0: exactly)', lo=0, hi=64, read_only=True),
-        Param('velocity_filter_hz', 'float', 0.0, 'velocities estimated from the read '
-              'positions: backward difference through a first-order low-pass of this cutoff '
-              "(0: the plant's exact velocity)", lo=0, hi=1e5, read_only=True, unit='Hz'),
         _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'actuator saturation', lo=0, unit='N m'),
+        Param('delay_periods', 'int', 0, 'the command answering the state of step k takes '
+              'effect at step k + delay_periods (0: within the same period); in real time on '
+              "top of the host's own delay", lo=0, hi=1000, read_only=True),
         Param('substeps_min', 'int', 1, 'fewest implicit substeps per base period (more are '
               'taken automatically when the friction needs them)', lo=1, hi=256,
               read_only=True),
-        Param('clock_ratio', 'int', 10, 'lockstep: /clock every this many steps (the nodes '
-              'compute from message stamps; the clock only drives the reference and the '
-              'timers, and every node handles every /clock)', lo=1, hi=1000, read_only=True),
         Param('friction_ratio', 'int', 10, '/exo/plant/friction_torque every this many base '
               'periods (simulator-only ground truth; fewer messages, less jitter)', lo=1,
               hi=1000, read_only=True),
@@ -232,16 +260,8 @@ NODES = {
     ),
     # Offline simulator only: what the graph gets from its host instead.
     'simulator': (
-        Param('delay_periods', 'int', 0, 'the command computed from the state at step k '
-              'takes effect at step k + delay_periods (0: within the same period)', lo=0,
-              hi=1000, read_only=True),
         Param('delay_from', 'str', '', 'a real-time bag whose measured state-to-command '
-              'delays are replayed instead of delay_periods', read_only=True),
-    ),
-    # Offline simulator only: the computed-torque baseline on the plant.
-    'ctc': (
-        _f7('kp', DESIGNED['ctc']['kp'], 'CTC proportional gain', lo=0, unit='1/s^2'),
-        _f7('kv', DESIGNED['ctc']['kv'], 'CTC derivative gain', lo=0, unit='1/s'),
+              "delays are replayed instead of the plant's delay_periods", read_only=True),
     ),
 }
 
@@ -249,7 +269,8 @@ TABLES = dict(NODES, **{'/**': SHARED})
 PER_RUN = ('recorder', 'player')
 # the shared parameters a node needs for its schedule (core/schedule.py): the recorder takes
 # these, and not the rest of the shared ones (its realtime_priority is its own)
-SCHEDULE = ('lockstep', 'base_period_s', 'model_rate_ratio', 'duration_s')
+SCHEDULE = ('lockstep', 'base_period_s', 'model_rate_ratio', 'duration_s', 'controller',
+            'clock_ratio')
 
 
 def validate(param, value):

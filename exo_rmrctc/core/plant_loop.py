@@ -7,6 +7,7 @@ drive it directly. The node publishes what it returns.
 import numpy as np
 
 from exo_rmrctc.core import safety
+from exo_rmrctc.core.hardware import CommandDelay
 from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.timing import Histogram
@@ -40,6 +41,9 @@ class PlantLoop:
         self.dt_ns = int(round(self.dt * 1e9))
         self.friction_ratio = int(p['friction_ratio'])
         self.clock_ratio = int(p['clock_ratio'])
+        # the actuators' own delay, delay_periods (in real time on top of the host's): each
+        # step's command acts that many steps later, as in the offline simulator
+        self.delay = CommandDelay(p['delay_periods'])
         self.end_ns = int(round(schedule.duration_s * 1e9))
         self.plant = Plant(setup.plant_model, setup.plant_friction, self.dt, p['effort_limit'],
                            p['substeps_min'], end_stops=p['end_stops'])
@@ -92,8 +96,7 @@ class PlantLoop:
         """The e-stop engaged (the node's executor): remember the step it came at."""
         self.estop_step = self.step_k
 
-    def _torque(self, t, timed_out):
-        command = self.command
+    def _torque(self, t, timed_out, command):
         return self.supervisor.command(t, healthy=not timed_out, estop=self.estop.engaged,
                                        qd=self.plant.qd, control=lambda: command)
 
@@ -115,7 +118,7 @@ class PlantLoop:
         # lockstep: the command for step k is in; integrate [t_k, t_k+1] (time stands still
         # without commands, so only the e-stop applies here, on sim time: deterministic)
         k = self.step_k
-        self.plant.step(self._torque(k * self.dt, False))
+        self.plant.step(self._torque(k * self.dt, False, self.delay.step(self.command)))
         self.step_k += 1
         return None, k
 
@@ -140,8 +143,9 @@ class PlantLoop:
             elapsed = min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt)
             timed_out = self.watchdog.expired(mono_s)
             steps = max(1, int(round(elapsed / self.dt)))
+            acting = self.delay.step(self.command)
             for _ in range(steps):
-                self.plant.step(self._torque(mono_s, timed_out), elapsed / steps)
+                self.plant.step(self._torque(mono_s, timed_out, acting), elapsed / steps)
             if self.friction_due(k):
                 friction_ns = self._last_ns or stamp_ns - self.dt_ns
         self._last_ns = stamp_ns

@@ -19,9 +19,11 @@ __all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'value_reason', 'a
            'check_values', 'warm_up']
 
 # Why an input was dropped: every reason has its own count in /diagnostics. no_model_tick:
-# a lockstep state whose model tick never came (core.schedule.GridTicks).
+# a lockstep state whose model tick never came (core.schedule.GridTicks); no_mass: a model
+# tick without the mass matrix (the layout of an older model node) for a controller that
+# needs it.
 REASONS = ('malformed', 'empty', 'wrong_length', 'joint_names', 'non_finite', 'out_of_range',
-           'stamp_backwards', 'stamp_too_old', 'no_model_tick')
+           'stamp_backwards', 'stamp_too_old', 'no_model_tick', 'no_mass')
 MAX_VELOCITY = 50.0         # rad/s: beyond any human joint (about 20 rad/s at most)
 MAX_POSITION = 2 * np.pi    # rad: beyond any range of motion, end stops included
 

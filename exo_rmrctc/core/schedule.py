@@ -12,6 +12,7 @@ place that reads it.
 """
 import collections
 
+from exo_rmrctc.core.controller_kinds import kind
 from exo_rmrctc.core.timing import ModelGrid
 
 __all__ = ['Schedule', 'Lockstep', 'RealTime', 'schedule_from', 'LOCKSTEP_TICKS_KEPT',
@@ -29,8 +30,9 @@ WAIT = object()                   # a state's tick is still on its way
 
 class Schedule:
     """What differs between the two ways the graph's time runs; base_period_s and the model's
-    rate ratio give the tick grid (timing.ModelGrid), duration_s the run's length (0: until
-    stopped)."""
+    rate ratio (its controller's: controller_kinds.Kind.model_ratio) give the tick grid
+    (timing.ModelGrid), duration_s the run's length (0: until stopped), clock_ratio the base
+    periods between lockstep's /clock messages."""
 
     name = ''
     recording_clock = ''      # what a recorder logs messages at: 'sim' (/clock) or 'wall'
@@ -38,9 +40,22 @@ class Schedule:
     controller_start = ''     # the joint controller's first mode (safety.Supervisor)
     start_stagger_s = 0.0     # between the plant's start and the trajectory's (launcher)
 
-    def __init__(self, base_period_s, model_ratio, duration_s=0.0):
+    def __init__(self, base_period_s, model_ratio, duration_s=0.0, clock_ratio=1):
         self.grid = ModelGrid(base_period_s, model_ratio)
         self.duration_s = float(duration_s)
+        self.clock_ratio = int(clock_ratio)
+
+    def reference_ticks_ns(self, clock_ns):
+        """Lockstep: the model ticks (ns) of the clock period that starts at clock_ns, whose
+        references the trajectory publisher publishes at that /clock, in order: the plant
+        waits for each step's command, so a tick's reference must come before its step."""
+        end = clock_ns + self.clock_ratio * self.grid.base_ns
+        tick = self.grid.next_tick(clock_ns)
+        out = []
+        while tick < end:
+            out.append(tick)
+            tick += self.grid.period_ns
+        return out
 
     def max_state_age_ns(self, max_age_s):
         """How old a joint state may be at arrival (0: any age)."""
@@ -102,7 +117,8 @@ class RealTime(Schedule):
 def schedule_from(p):
     """The Schedule of a node's (or the shared /**) parameters."""
     cls = Lockstep if p['lockstep'] else RealTime
-    return cls(p['base_period_s'], p['model_rate_ratio'], p['duration_s'])
+    return cls(p['base_period_s'], kind(p['controller']).model_ratio(p), p['duration_s'],
+               p['clock_ratio'])
 
 
 class LatestTick:

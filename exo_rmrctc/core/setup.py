@@ -34,6 +34,7 @@ def trajectory_from(shared):
 
 
 def model_subject(shared):
+    """The person the controller's model is of (its payload, model_payload_kg, apart)."""
     if shared['model_subject'] == 'paper':
         return Subject.paper()
     return Subject.from_weight_height(weight_lb=shared['model_weight_lb'],
@@ -98,10 +99,12 @@ def build_setup(config=None, latencies=None):
         raise ValueError(f'parameter joints: must be {list(JOINT_NAMES)} '
                          f'(joints: {shared["joints"]})')
     trajectory = trajectory_from(shared)
-    model = LowerLimbModel(model_subject(shared))
+    person = LowerLimbModel(model_subject(shared))
+    model = LowerLimbModel(person.subject.with_payload(shared['model_payload_kg']))
     peak = np.asarray(shared['friction_peak_torque_nm'], dtype=float)
     if peak.size == 0:
-        peak = peak_torques(model, trajectory)
+        # the joints' friction follows the torques the person needs, not what the foot carries
+        peak = peak_torques(person, trajectory)
     friction = FrictionModel.from_peak_torque(
         peak, breakaway_velocity=shared['friction_omega_brk'],
         viscous=shared['friction_viscous'], coulomb_ratio=shared['friction_coulomb_ratio'],
@@ -118,12 +121,14 @@ def build_setup(config=None, latencies=None):
 
 
 def command_delay(config, latencies=None):
-    """The CommandDelay of a configuration: its simulator's delay_periods, or, given the
-    state-to-command latencies (s) a real-time run measured, those replayed in order."""
-    sim = config['simulator']
+    """The CommandDelay of a configuration: its plant's delay_periods, or, given the
+    state-to-command latencies (s) a real-time run measured, those replayed in order with
+    delay_periods on top (the graph's plant adds them to the host's delay)."""
+    plant = config['plant_simulator']
     if latencies is None:
-        return CommandDelay(sim['delay_periods'])
-    return CommandDelay(delays_from_latencies(latencies, sim['base_period_s']))
+        return CommandDelay(plant['delay_periods'])
+    return CommandDelay(delays_from_latencies(latencies, plant['base_period_s'])
+                        + plant['delay_periods'])
 
 
 def encoder(config):

@@ -10,11 +10,10 @@ import time
 from numba import njit
 import numpy as np
 
-from exo_rmrctc.core.controllers import ComputedTorque
+from exo_rmrctc.core.controller_kinds import CONTROLLER_NAMES
+from exo_rmrctc.core.controller_kinds import kind
 from exo_rmrctc.core.controllers import controller_kernel
-from exo_rmrctc.core.controllers import JointController
 from exo_rmrctc.core.controllers import model_tick_kernel
-from exo_rmrctc.core.controllers import ReferenceModel
 from exo_rmrctc.core.hardware import delay_kernel
 from exo_rmrctc.core.hardware import measure_kernel
 from exo_rmrctc.core.kinematics import JOINT_NAMES
@@ -28,7 +27,7 @@ from exo_rmrctc.core.setup import encoder
 
 __all__ = ['simulate', 'CONTROLLERS']
 
-CONTROLLERS = ('rmrctc', 'mrctc', 'ctc')
+CONTROLLERS = CONTROLLER_NAMES
 
 
 Record = define(globals(), 'Record', (
@@ -44,10 +43,10 @@ def _new_record(*fields):
 
 
 @njit(cache=True)
-def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, t0, ctrl, exact, sensor, ring,
+def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, ctrl, exact, sensor, ring,
                 plant, h, rec):
-    """simulate()'s loop for RMRCTC and MRCTC, compiled: every base step measures, ticks the
-    reference model (its ModelArgs, from t0) on every ratio-th step, steps the
+    """simulate()'s loop for every controller but CTC, compiled: every base step measures,
+    ticks the reference model (its ModelArgs) on every ratio-th step, steps the
     JointController (ControllerArgs), the CommandDelay (its ring; fixed) and the Plant
     (PlantArgs), each by the kernel its class steps with, and fills the result's rows
     (Record). Returns the most plant substeps of a step."""
@@ -62,11 +61,11 @@ def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, t0, ctrl, exact, 
     mqdd = np.empty(n)
     tau_m = np.empty(n)
     mass = np.zeros((n, n))
-    sample_t = t0
+    sample_t = t[0]
     most = 0
     for k in range(t.shape[0]):
         if k % ratio == 0:
-            sample_t = t0 + (k // ratio) * model.period
+            sample_t = t[k]
             mq[:] = model.q
             mqd[:] = model.qd
             model_tick_kernel(q_ref[k], qd_ref[k], qdd_ref[k], model, mqdd, tau_m, mass)
@@ -94,23 +93,23 @@ def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, t0, ctrl, exact, 
     return most
 
 
-def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
+def simulate(setup, controller=None, hold_model=False, duration=None,
              reference_plant_steps=0, compiled=True):
     """Run one controller on the plant over the trajectory; returns a RunResult.
 
-    controller : 'rmrctc' (Eq 54: model without V at the model rate, PID + tau_f at the base
-        rate), 'mrctc' (model with V at the base rate, PID without tau_f) or 'ctc'.
-    hold_model : RMRCTC only, hold the model tick's values between ticks (for comparison).
+    controller : a name of core.controller_kinds (None: the configuration's `controller`).
+    hold_model : hold the model tick's values between ticks (for comparison).
     duration : s, default the trajectory's.
     reference_plant_steps : > 0 replaces the implicit plant by fine RK4 (validation only).
-    compiled : run the loop compiled (RMRCTC and MRCTC with a fixed delay and the implicit
-        plant): the same kernels in the same order as the objects' own steps, so the same
-        result to the last bit, about three times as fast. False steps each object from Python and
-        also times the controller's own work (meta controller_seconds_per_sim_second).
+    compiled : run the loop compiled (every controller but CTC, with a fixed delay and the
+        implicit plant): the same kernels in the same order as the objects' own steps, so the
+        same result to the last bit, about three times as fast. False steps each object from
+        Python and also times the controller's own work (meta controller_seconds_per_sim_second).
     """
-    if controller not in CONTROLLERS:
-        raise ValueError(f'controller must be one of {CONTROLLERS} (controller: {controller!r})')
-    run = _OfflineRun(setup, controller, hold_model, duration, reference_plant_steps)
+    name = setup.config['/**']['controller'] if controller is None else controller
+    if name not in CONTROLLERS:
+        raise ValueError(f'controller must be one of {list(CONTROLLERS)} (controller: {name!r})')
+    run = _OfflineRun(setup, kind(name), hold_model, duration, reference_plant_steps)
     compiled = compiled and run.compilable
     wall_start_ns = time.time_ns()
     spent = run.compiled() if compiled else run.stepped()
@@ -120,19 +119,21 @@ def simulate(setup, controller='rmrctc', hold_model=False, duration=None,
 
 class _OfflineRun:
     """One simulate() call: the trajectory sampled on the base grid, the result to fill, the
-    plant, sensor, command delay and controller, built from the setup."""
+    plant, sensor, command delay and the controller's two loops, built from the setup."""
 
     def __init__(self, setup, controller, hold_model, duration, reference_plant_steps):
-        self.setup, self.controller, self.hold = setup, controller, bool(hold_model)
+        self.setup, self.kind, self.hold = setup, controller, bool(hold_model)
         cfg = setup.config
         self.dt = dt = setup.rates.base_period
         self.duration = setup.trajectory.duration if duration is None else float(duration)
         self.n = int(round(self.duration / dt)) + 1
-        self.t = np.arange(self.n) * dt
+        # the base grid as the graph stamps it, in integer ns: k * dt rounds differently at
+        # a quarter of the steps, and the loops amplify an ulp into 1e-8 rad in half a second
+        self.t = (np.arange(self.n) * int(round(dt * 1e9))) * 1e-9
         self.ref = setup.trajectory.sample(self.t)
         self.res = RunResult.allocate(self.t, JOINT_NAMES)
         self.res.q_ref[:], self.res.qd_ref[:], self.res.qdd_ref[:] = self.ref
-        plant_cfg, jc_cfg = cfg['plant_simulator'], cfg['joint_controller']
+        plant_cfg = cfg['plant_simulator']
         self.plant = Plant(setup.plant_model, setup.plant_friction, dt,
                            plant_cfg['effort_limit'], plant_cfg['substeps_min'],
                            reference_steps=reference_plant_steps)
@@ -140,25 +141,17 @@ class _OfflineRun:
         self.sensor = encoder(cfg)
         self.sensor.reset(self.plant.q, self.plant.qd)
         self.delay = setup.command_delay()
-        self.ratio = setup.rates.model_ratio if controller == 'rmrctc' else 1
-        if controller == 'ctc':
-            self.ctc = ComputedTorque(setup.model, cfg['ctc']['kp'], cfg['ctc']['kv'],
-                                      jc_cfg['effort_limit'])
-        else:
-            mcfg = cfg['model_node']
-            weighted = jc_cfg['pid_inertia'] == 'model'
-            self.model = ReferenceModel(setup.model, mcfg['kp'], mcfg['kv'], self.ratio * dt,
-                                        include_coriolis=(controller == 'mrctc'
-                                                          or mcfg['include_coriolis']),
-                                        with_mass=weighted or jc_cfg['observer_hz'] > 0)
-            self.model.reset(self.ref[0][0], self.ref[1][0], self.t[0])
-            use_ff = controller == 'rmrctc' and jc_cfg['friction_feedforward']
-            self.joint = JointController(
-                jc_cfg['kp'], jc_cfg['ki'], jc_cfg['kv'], jc_cfg['effort_limit'], dt,
-                friction=setup.friction if use_ff else None, hold=self.hold,
-                inertia_weighted=weighted, observer_hz=jc_cfg['observer_hz'])
-        # the compiled loop runs RMRCTC and MRCTC with a fixed delay and the implicit plant
-        self.compilable = (controller != 'ctc' and self.delay.fixed
+        self.ratio = controller.model_ratio(cfg['/**'])
+        self.model = controller.reference_model(setup.model, cfg['model_node'],
+                                                self.ratio * dt, controller.needs_mass)
+        self.model.reset(self.ref[0][0], self.ref[1][0], self.t[0])
+        self.joint = controller.joint_controller(cfg['joint_controller'], setup.friction,
+                                                 setup.model)
+        if self.hold:
+            self.joint.hold = True
+        # the compiled loop runs every JointController with a fixed delay and the implicit
+        # plant
+        self.compilable = (not controller.computed_torque and self.delay.fixed
                            and not reference_plant_steps)
         self.substeps = 0
 
@@ -168,7 +161,7 @@ class _OfflineRun:
         rec = _new_record(res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied,
                           res.q_model, res.qd_model, res.tau_model, res.qdd_model)
         self.substeps = _run_kernel(self.t, *self.ref, self.ratio, self.hold, self.model.args,
-                                    self.model.t0, self.joint.args, self.sensor.exact,
+                                    self.joint.args, self.sensor.exact,
                                     self.sensor.args, self.delay.ring_for(N_JOINTS),
                                     self.plant.args, self.dt, rec)
         self.model.ticks += (self.n + self.ratio - 1) // self.ratio
@@ -187,16 +180,14 @@ class _OfflineRun:
             q_meas, qd_meas = (plant.q, plant.qd) if sensor.exact else \
                 sensor.measure(plant.q, plant.qd)
             c0 = clock()
-            if self.controller == 'ctc':
-                tau = self.ctc.step(q_ref[k], qd_ref[k], qdd_ref[k], q_meas, qd_meas)
-            else:
-                if k % self.ratio == 0:
-                    sample = self.model.step(q_ref[k], qd_ref[k], qdd_ref[k])
-                    res.tau_model[k:k + self.ratio] = sample.tau
-                    res.qdd_model[k:k + self.ratio] = sample.qdd
-                tau = self.joint.step(self.t[k], sample, q_meas, qd_meas)
-                res.q_model[k] = self.joint.model_position
-                res.qd_model[k] = self.joint.model_velocity
+            if k % self.ratio == 0:
+                sample = self.model.step(q_ref[k], qd_ref[k], qdd_ref[k])
+                sample.t = self.t[k]            # its tick's stamp on the grid
+                res.tau_model[k:k + self.ratio] = sample.tau
+                res.qdd_model[k:k + self.ratio] = sample.qdd
+            tau = self.joint.step(self.t[k], sample, q_meas, qd_meas)
+            res.q_model[k] = self.joint.model_position
+            res.qd_model[k] = self.joint.model_velocity
             spent += clock() - c0
             res.q[k] = plant.q
             res.qd[k] = plant.qd
@@ -211,13 +202,12 @@ class _OfflineRun:
         setup, cfg, duration = self.setup, self.setup.config, self.duration
         plant_cfg, sim_cfg, jc_cfg = (cfg[s] for s in ('plant_simulator', 'simulator',
                                                         'joint_controller'))
-        ctc = self.controller == 'ctc'
-        model_calls = self.n if ctc else (self.n + self.ratio - 1) // self.ratio
+        model_calls = (self.n + self.ratio - 1) // self.ratio
         coulomb_ratio = cfg['/**']['friction_coulomb_ratio']
         return {
-            'scenario': cfg['/**']['scenario'], 'controller': self.controller,
+            'scenario': cfg['/**']['scenario'], 'controller': self.kind.name,
             'duration_s': duration, 'base_period_s': self.dt,
-            'model_period_s': self.dt if ctc else self.ratio * self.dt,
+            'model_period_s': self.ratio * self.dt,
             'controller_seconds_per_sim_second': (None if spent is None else spent / duration
                                                   if duration > 0 else 0.0),
             'dynamics_evaluations_per_sim_second': model_calls / duration if duration else 0.0,
@@ -229,9 +219,13 @@ class _OfflineRun:
             'plant_friction_scale': plant_cfg['friction_scale'],
             'plant_omega_brk_scale': plant_cfg['omega_brk_scale'],
             'delay_periods': (f'from {sim_cfg["delay_from"]}' if sim_cfg['delay_from']
-                              else sim_cfg['delay_periods']),
+                              else plant_cfg['delay_periods']),
             'encoder_bits': plant_cfg['encoder_bits'],
-            'pid_inertia': jc_cfg['pid_inertia'], 'observer_hz': jc_cfg['observer_hz'],
+            'model_payload_kg': cfg['/**']['model_payload_kg'],
+            'observer_hz': jc_cfg['observer_hz'] if self.kind.observer else None,
+            'learnt_friction_scale': (self.joint.friction_scale.round(4).tolist()
+                                      if getattr(self.joint, 'friction_adaptation_s', 0)
+                                      else None),
             'velocity_filter_hz': plant_cfg['velocity_filter_hz'],
             'friction_peak_torque_nm': ((setup.friction.coulomb / coulomb_ratio).tolist()
                                         if coulomb_ratio > 0 else None),

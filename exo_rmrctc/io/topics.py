@@ -136,6 +136,8 @@ def _motion(position, velocity, acceleration, bound):
 
 PLANT, CONTROLLER, MODEL, TRAJECTORY = ('plant_simulator', 'joint_controller', 'model_node',
                                         'trajectory_publisher')
+# the reference model's ticks (core/controller_kinds.py: mrctc and ctc tick every base period)
+MODEL_RATE = 'model rate (100 Hz; base rate for mrctc, ctc)'
 TOPICS = (
     Topic(JOINT_STATES, 'sensor_msgs/msg/JointState', (PLANT,), 'base rate (1 kHz)',
           'name, position, velocity, effort (torque applied over the period that ended at '
@@ -145,15 +147,19 @@ TOPICS = (
           '(JointGroupEffortController)',
           fields=(Field('effort', 'N m', MAX_EFFORT, result='tau_cmd',
                         meaning='torque command'),)),
-    Topic(REFERENCE, 'std_msgs/msg/Float64MultiArray', (TRAJECTORY,),
-          'model rate (100 Hz; rate_ratio)', '', stamp='t', sampled='motion',
+    Topic(REFERENCE, 'std_msgs/msg/Float64MultiArray', (TRAJECTORY,), MODEL_RATE, '',
+          stamp='t', sampled='motion',
           fields=_motion('q_ref', 'qd_ref', 'qdd_ref', MAX_REFERENCE)),
-    Topic(MODEL_STATE, 'std_msgs/msg/Float64MultiArray', (MODEL,), 'model rate (100 Hz)', '',
-          stamp='tick time', sampled='motion',
+    Topic(MODEL_STATE, 'std_msgs/msg/Float64MultiArray', (MODEL,), MODEL_RATE,
+          '(ctc: the reference itself, tau_M zero, no mass; the 4 x 7 layout without mass, of '
+          'earlier bags, still reads)', stamp='tick time', sampled='motion',
           fields=_motion('q_model', 'qd_model', 'qdd_model', MAX_MODEL_STATE)[:2] + (
               Field('acceleration', 'rad/s^2', MAX_MODEL_STATE, result='qdd_model',
                     meaning='held until the next tick'),
-              Field('effort', 'N m', MAX_MODEL_STATE, result='tau_model', meaning='tau_M'))),
+              Field('effort', 'N m', MAX_MODEL_STATE, result='tau_model', meaning='tau_M'),
+              Field('mass', 'kg m^2', MAX_MODEL_STATE, rows=7,
+                    meaning="M_hat(q_M), the model's mass matrix, row by row")),
+          older=(('position', 'velocity', 'acceleration', 'effort'),)),
     Topic(MODEL_RESTART, 'std_msgs/msg/Float64MultiArray', (CONTROLLER,),
           'on leaving a safe period of model_restart_after_s (0.5 s) or longer',
           '(the measured pose the reference model restarts from; it then rejoins the '

@@ -1,4 +1,5 @@
-"""joint_controller: loop 2 of RMRCTC, the PID of Eq 54 (core/controller_loop.py).
+"""joint_controller: loop 2, the fast loop of the configured controller (Eq 54's PID by default;
+core/controller_loop.py, core/controller_kinds.py).
 
 Runs once per plant state (/joint_states, joints matched by name): the command goes out as
 soon as the state is in, which keeps the state-to-command latency at one round trip. Uses the
@@ -45,7 +46,7 @@ class JointControllerNode(Node):
     def __init__(self):
         super().__init__(self.SPEC.name)
         p = self.params = declare_parameters(self, 'joint_controller')
-        self.loop = ControllerLoop(p, build_setup(config_for('joint_controller', p)).friction,
+        self.loop = ControllerLoop(p, build_setup(config_for('joint_controller', p)),
                                    schedule_from(p))
         n = self.loop.n
         self.state_codec = cdr.JointStateCodec(p['joints'])
@@ -63,8 +64,11 @@ class JointControllerNode(Node):
         self.inputs = InputThread(self, p['realtime_priority'], inline=True)
         self.inputs.add(JointState, topics.JOINT_STATES, self.on_state, qos)
         self.inputs.add(Float64MultiArray, topics.MODEL_STATE, self.on_model, qos)
-        gain_callbacks(self, 'joint_controller', ('kp', 'ki', 'kv'),
-                       lambda updates: self.loop.controller.set_gains(**updates))
+        # run-time changes of the running controller's own gains
+        gains = {name: short for name, short in zip(self.loop.law.gains, ('kp', 'ki', 'kv'))
+                 if name}
+        gain_callbacks(self, 'joint_controller', tuple(gains), lambda updates: (
+            self.loop.controller.set_gains(**{gains[k]: v for k, v in updates.items()})))
         estop_interface(self, self.loop.estop)
         Diagnostics(self, self.diagnostics)
         self.inputs.start()

@@ -1,11 +1,12 @@
-"""model_node: loop 1 of RMRCTC, the reference model (core/model_loop.py).
+"""model_node: loop 1, the reference model of the configured controller (core/model_loop.py).
 
-Ticks on the model grid (model_rate_ratio base periods, 100 Hz by default) as reference
-stamps pass it, and publishes each tick's state, held acceleration and tau_M on
-/exo/model_state. A tick uses the latest reference, moved to the tick time with its own
-velocity and acceleration; ticks missed in real time are stepped in turn, so the model's time
-never slips. References are taken and ticks published as serialized bytes, in one thread,
-which also watches for a stale reference.
+Ticks on the model grid (model_rate_ratio base periods, 100 Hz by default; every base period
+for mrctc and ctc) as reference stamps pass it, and publishes each tick's state, held
+acceleration, tau_M and mass matrix on /exo/model_state (for ctc, the reference itself). A
+tick uses the latest reference, moved to the tick time with its own velocity and acceleration;
+ticks missed in real time are stepped in turn, so the model's time never slips. References are
+taken and ticks published as serialized bytes, in one thread, which also watches for a stale
+reference.
 
 Safety (docs/safety.md): a reference is dropped (counted per reason) unless it has the right
 length, is finite, in range and newer than the last; positions outside the ranges of motion
@@ -69,8 +70,10 @@ class ModelNode(Node):
 
     def publish(self, ticks):
         for tick_ns, s in ticks:
-            self.pub.publish(self.tick_codec.encode(tick_ns * 1e-9, {
-                'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd, 'effort': s.tau}))
+            blocks = {'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd, 'effort': s.tau}
+            if s.mass is not None:          # (CTC's reference passed on has none)
+                blocks['mass'] = s.mass
+            self.pub.publish(self.tick_codec.encode(tick_ns * 1e-9, blocks))
 
     def on_reference(self, data):
         ref, reason = self.reference_codec.decode(data)

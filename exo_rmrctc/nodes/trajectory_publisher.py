@@ -1,9 +1,11 @@
 """trajectory_publisher: the reference (position, velocity, acceleration) on /exo/reference.
 
-Real time: an absolute-deadline loop at base_period * rate_ratio (the model rate by default);
-the scenario holds its first pose until ~/start is called, then runs once and holds its last
-pose. Lockstep: one sample per /clock message (plant_simulator's clock_ratio steps), at that
-sim time (the scenario starts at sim time 0). Published as serialized bytes.
+The reference is published at the reference model's rate (the controller's: 100 Hz, or every
+base period for mrctc and ctc), so that each model tick takes the sample of its own time.
+Real time: an absolute-deadline loop at that period; the scenario holds its first pose until
+~/start is called, then runs once and holds its last pose. Lockstep: at each /clock message
+(every clock_ratio steps), the samples of the model ticks of the clock period it starts, in
+order (the scenario starts at sim time 0). Published as serialized bytes.
 """
 import threading
 import time
@@ -54,7 +56,7 @@ class TrajectoryPublisher(Node):
             self.inputs.add(Clock, topics.CLOCK, self.on_clock, qos)
             self.inputs.start()
         else:
-            self.loop = DeadlineLoop(p['base_period_s'] * p['rate_ratio'], self.cycle,
+            self.loop = DeadlineLoop(self.schedule.grid.period_ns * 1e-9, self.cycle,
                                      priority=max(0, p['realtime_priority'] - PRIORITY_BELOW)
                                      if p['realtime_priority'] else 0,
                                      name='trajectory')
@@ -86,8 +88,8 @@ class TrajectoryPublisher(Node):
         self.publish(stamp, (stamp - self.start_ns) * 1e-9 if self.started.is_set() else None)
 
     def on_clock(self, data):
-        stamp = cdr.decode_clock(data)
-        self.publish(stamp, stamp * 1e-9)
+        for stamp in self.schedule.reference_ticks_ns(cdr.decode_clock(data)):
+            self.publish(stamp, stamp * 1e-9)
 
     def diagnostics(self):
         values = {'mode': self.schedule.name

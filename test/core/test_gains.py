@@ -169,12 +169,16 @@ def test_small_step_poles_map_to_continuous_ones():
 def test_shipped_gains_are_the_design(workspace, delay, path):
     designed = gain_design.design_all(workspace, 1e-3, 1e-2, delay=delay)
     config = load_config(CONFIG / path)
+    # CTC's gains are the joint controller's ctc_kp, ctc_kv (it runs there in the graph)
+    where = {('ctc', 'kp'): ('joint_controller', 'ctc_kp'),
+             ('ctc', 'kv'): ('joint_controller', 'ctc_kv')}
     for node, values in designed.items():
         for name, value in values.items():
             if path == 'default.yaml':             # the built-in defaults are that file's
                 np.testing.assert_allclose(DESIGNED[node][name], value, rtol=1e-3,
                                            err_msg=f'{node}.{name}')
-            np.testing.assert_allclose(config[node][name], value, rtol=1e-3,
+            section, param = where.get((node, name), (node, name))
+            np.testing.assert_allclose(config[section][param], value, rtol=1e-3,
                                        err_msg=f'{path} {node}.{name}')
 
 
@@ -221,3 +225,86 @@ def test_table5_gains_are_unstable_as_sampled_loops(workspace):
     kp, ki, kv = PAPER_PID[0][0], PAPER_PID[1][0], PAPER_PID[2][0]
     roots = np.roots([j_max[0], kv, kp, ki])
     assert np.all(roots.real < 0)
+
+
+@pytest.mark.parametrize('weighted, delay, assumed, filter_hz', [
+    (False, 1, 1, 200.0), (True, 2, 1, 200.0), (False, 0, 2, 200.0), (True, 3, 3, 200.0),
+    (True, 1, 1, 0.0), (False, 2, 0, 0.0)])
+def test_observer_model_matches_the_observer_on_a_mismatched_plant(weighted, delay, assumed,
+                                                                   filter_hz):
+    # The disturbance observer in the coupled loop: the real controller kernel (Eq 54's PID or
+    # the inertia-weighted one, with the observer through the model's M_hat) reading an
+    # Encoder's velocity estimate (or the exact velocity), its commands through CommandDelay,
+    # on an exact
+    # zero-order-hold plant of another subject (M): coupled_closed_loop step for step, its
+    # command units torque (plant M^-1, observer M_hat) or acceleration (M^-1 M_hat, I).
+    from exo_rmrctc.core.dynamics import LowerLimbModel
+    from exo_rmrctc.core.hardware import CommandDelay
+    from exo_rmrctc.core.hardware import Encoder
+    h, q = 1e-3, np.radians([10, 30, 5, 40, 5, 10, 5])
+    m_hat = LowerLimbModel(Subject.paper()).mass_matrix(q)
+    m = LowerLimbModel(Subject.from_weight_height(weight_lb=190, height_in=72).with_payload(
+        2.0)).mass_matrix(q)
+    if weighted:
+        kp, ki, kv = [2000.0] * 7, [20000.0] * 7, [90.0] * 7
+        plant, mo = np.linalg.solve(m, m_hat), np.eye(7)
+    else:
+        kp, ki, kv = (REALTIME['joint_controller'][k] for k in ('kp', 'ki', 'kv'))
+        plant, mo = np.linalg.inv(m), m_hat
+    jc = JointController(kp, ki, kv, [1e9] * 7, h, inertia_weighted=weighted,
+                         observer_hz=15.0, observer_delay=assumed, velocity_filter_hz=filter_hz)
+    encoder = Encoder(0, filter_hz, h)
+    a = gains.coupled_closed_loop(kp, ki, kv, plant, h, delay,
+                                  velocity_alpha=encoder.alpha if filter_hz else None,
+                                  observer=(jc.observer_alpha, mo, assumed))
+    p, w = np.linspace(-0.01, 0.01, 7), np.zeros(7)
+    x = np.zeros(a.shape[0])
+    x[:7] = p                                    # at rest off the model
+    if filter_hz:
+        x[21:28] = p                             # ... and read there before
+    encoder.reset(p, w)
+    commands = CommandDelay(delay)
+    zero = np.zeros(7)
+    sample = ModelSample(0.0, zero, zero, zero, zero, mass=m_hat)
+    m_inv = np.linalg.inv(m)
+    for k in range(300):
+        applied = commands.step(jc.step(0.0, sample, *encoder.measure(p, w)).copy())
+        if k < delay:
+            applied = zero                       # the matrix starts with no held command
+        acc = m_inv @ applied
+        p, w = p + h * w + 0.5 * h * h * acc, w + h * acc
+        x = a @ x
+        np.testing.assert_allclose(x[:7], p, atol=1e-12)
+        np.testing.assert_allclose(x[7:14], w, atol=1e-10)
+
+
+@pytest.mark.parametrize('model_payload_kg, delay, stable', [(1.0, 3, False), (0.0, 3, True),
+                                                              (1.0, 1, True)])
+def test_observer_analysis_predicts_the_simulated_loop(model_payload_kg, delay, stable):
+    # rmrctc-observer holding the start pose on Table 6's lightest corner (150 lb, 50 in):
+    # with a foot payload the model is told of but the leg does not carry and three periods
+    # of delay, the coupled analysis with the observer finds a pole outside the unit circle,
+    # and the simulated leg leaves the pose by degrees; without the false payload, or with
+    # one period of delay, it calls the loop stable and the leg settles on the pose
+    from exo_rmrctc.config import load_setup
+    from exo_rmrctc.config import packaged
+    from exo_rmrctc.core.hardware import filter_alpha
+    from exo_rmrctc.core.simulator import simulate
+    setup = load_setup(load_config(packaged('realistic.yaml'), {
+        '/**': {'amplitude_deg': [0.0] * 7, 'model_payload_kg': model_payload_kg,
+                'controller': 'rmrctc-observer'},
+        'plant_simulator': {'plant_subject': 'weight_height', 'plant_weight_lb': 150.0,
+                            'plant_height_in': 50.0, 'payload_kg': 0.0,
+                            'delay_periods': delay}}))
+    jc, h, q0 = setup.config['joint_controller'], 1e-3, np.zeros(7)
+    plant = np.linalg.solve(setup.plant_model.mass_matrix(q0), setup.model.mass_matrix(q0))
+    report = gains.coupled_worst(
+        jc['observer_kp'], np.zeros(7), jc['observer_kv'], [plant], h, [delay],
+        factors=(1.0,), velocity_alpha=filter_alpha(jc['velocity_filter_hz'], h),
+        observer=gains.observer_args(jc['observer_hz'], h, jc['observer_delay_periods']))
+    assert report.stable == stable
+    error = np.degrees(np.abs(simulate(setup, duration=2.0).error))
+    if stable:
+        assert error[-500:].max() < 0.01 and error.max() < 0.5
+    else:
+        assert error[-500:].max() > 1.0

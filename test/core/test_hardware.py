@@ -67,7 +67,7 @@ def test_delays_come_from_latencies_as_whole_periods():
 
 def test_simulated_command_acts_delay_periods_late():
     base = {'/**': {'scenario': 'simultaneous'}}
-    result = simulate(build_setup(load_config(overrides=dict(base, simulator={
+    result = simulate(build_setup(load_config(overrides=dict(base, plant_simulator={
         'delay_periods': 3}))), 'rmrctc', duration=0.5)
     np.testing.assert_array_equal(result.tau_applied[3:], result.tau_cmd[:-3])
     ideal = simulate(build_setup(load_config(overrides=base)), 'rmrctc', duration=0.5)

@@ -4,6 +4,8 @@ lockstep stepping)."""
 import numpy as np
 import pytest
 
+from exo_rmrctc.config import packaged
+from exo_rmrctc.core.controller_kinds import CONTROLLER_NAMES
 from exo_rmrctc.core.controller_loop import ControllerLoop
 from exo_rmrctc.core.model_loop import ModelLoop
 from exo_rmrctc.core.params import load_config
@@ -18,6 +20,7 @@ from exo_rmrctc.io import topics
 from exo_rmrctc.io.arrays import Stamped
 
 MS = 1_000_000
+REALISTIC = packaged('realistic.yaml')
 MOTION = ('position', 'velocity', 'acceleration')
 
 
@@ -27,16 +30,20 @@ def _sample(t, *blocks, names=MOTION + ('effort',)):
 
 
 def _tick_of(tick_ns, s):
-    """The /exo/model_state tick of a ModelLoop's sample."""
-    return _sample(tick_ns * 1e-9, s.q, s.qd, s.qdd, s.tau)
+    """The /exo/model_state tick of a ModelLoop's sample (with its mass matrix, if any)."""
+    if s.mass is None:
+        return _sample(tick_ns * 1e-9, s.q, s.qd, s.qdd, s.tau)
+    return _sample(tick_ns * 1e-9, s.q, s.qd, s.qdd, s.tau, s.mass,
+                   names=MOTION + ('effort', 'mass'))
 
 
 def _ref(t, q, qd, qdd):
     return _sample(t, q, qd, qdd, names=MOTION)
 
 
-def _config(lockstep, **plant):
-    return load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': lockstep},
+def _config(lockstep, velocity_filter_hz=0.0, **plant):
+    return load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': lockstep,
+                                          'velocity_filter_hz': velocity_filter_hz},
                                   'plant_simulator': plant})
 
 
@@ -57,13 +64,13 @@ def _loops(config, setup):
     plant, ctrl, model = (config[s] for s in ('plant_simulator', 'joint_controller',
                                                'model_node'))
     return (PlantLoop(plant, setup, schedule_from(plant)),
-            ControllerLoop(ctrl, setup.friction, schedule_from(ctrl)),
+            ControllerLoop(ctrl, setup, schedule_from(ctrl)),
             ModelLoop(model, setup.model, schedule_from(model)))
 
 
 def _controller(lockstep, setup, config=None):
     p = (config or _config(lockstep))['joint_controller']
-    return ControllerLoop(p, setup.friction, schedule_from(p))
+    return ControllerLoop(p, setup, schedule_from(p))
 
 
 def _state(out):
@@ -274,15 +281,17 @@ def _lockstep_run(setup, config, steps, estop_at=None):
     plant, ctrl, model = _loops(config, setup)
     plant.start()
     qs = []
+    schedule = schedule_from(config['/**'])
     for k in range(steps):
         if k == estop_at:
             plant.estop.on_message(True)
-        t_ns, _clock = plant.publish_step()
+        t_ns, clock = plant.publish_step()
         qs.append(plant.plant.q.copy())
-        if k % 10 == 0:
-            ref = setup.trajectory.sample_at(t_ns * 1e-9)
-            for tick_ns, s in model.on_reference(_ref(t_ns * 1e-9, *ref), 0.0)[0]:
-                _model(ctrl.on_model(_tick_of(tick_ns, s)))
+        if clock:                   # the trajectory publisher's samples of this clock period
+            for stamp_ns in schedule.reference_ticks_ns(t_ns):
+                ref = setup.trajectory.sample_at(stamp_ns * 1e-9)
+                for tick_ns, s in model.on_reference(_ref(stamp_ns * 1e-9, *ref), 0.0)[0]:
+                    _model(ctrl.on_model(_tick_of(tick_ns, s)))
         command, _ = _state(ctrl.on_state(t_ns, None, *plant.measured(), 0))
         assert plant.on_command(command[1], 0, 0.0) == (None, k)
     return plant, np.array(qs)
@@ -333,7 +342,7 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
             assert reason is None
             for tick_ns, s in out:
                 tick = {'position': s.q, 'velocity': s.qd, 'acceleration': s.qdd,
-                        'effort': s.tau}
+                        'effort': s.tau, 'mass': s.mass}
                 _model(ctrl.on_model(*ticks.decode(ticks.encode(tick_ns * 1e-9, tick))))
         q, qd = plant.measured()
         stamp, names, q, qd, _ = states.decode(cdr.encode_joint_state(
@@ -368,11 +377,30 @@ def test_lockstep_loops_with_encoders_equal_the_offline_simulator():
     assert np.abs(offline.q - exact.q).max() > 1e-5
 
 
-@pytest.mark.parametrize('name, value', [('pid_inertia', 'model'), ('observer_hz', 10.0)])
-def test_the_graph_refuses_what_needs_the_model_mass(setup, name, value):
-    config = load_config(overrides={'joint_controller': {name: value}})
-    with pytest.raises(ValueError, match=name):
-        _controller(False, setup, config)
+@pytest.mark.parametrize('controller', CONTROLLER_NAMES)
+def test_lockstep_loops_equal_the_offline_simulator_for_each_controller(controller):
+    # the realistic set: another person, a payload, friction unlike tau_f, an 18-bit encoder
+    # with a velocity estimate and one period of command delay, which the plant loop applies
+    over = {'/**': {'scenario': 'simultaneous', 'controller': controller}}
+    config = load_config(REALISTIC, {'/**': dict(over['/**'], lockstep=True)})
+    _plant, qs = _lockstep_run(build_setup(config), config, 500)
+    offline = simulate(build_setup(load_config(REALISTIC, over)), duration=0.499)
+    assert offline.meta['controller'] == controller
+    np.testing.assert_allclose(qs, offline.q[:500], atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize('controller, accepted', [('rmrctc', True),
+                                                  ('rmrctc-observer', False)])
+def test_a_model_tick_of_the_older_layout_serves_a_controller_without_the_mass(controller,
+                                                                              accepted):
+    config = load_config(REALISTIC, {'/**': {'controller': controller}})
+    ctrl = _controller(False, build_setup(config), config)
+    codec = topics.by_name(topics.MODEL_STATE).codec(ctrl.n)
+    zero = np.zeros(ctrl.n)
+    old = codec.encode(0.01, {'position': zero, 'velocity': zero, 'acceleration': zero,
+                              'effort': zero})
+    out = ctrl.on_model(*codec.decode(old))
+    assert out.reject == (None if accepted else 'no_mass')
 
 
 def test_plant_estop_in_lockstep_applies_the_safe_torque_from_that_step():

@@ -91,10 +91,11 @@ def test_plant_may_differ_from_the_model():
 
 @pytest.mark.parametrize('files, controller, hold, scenario', [
     (['realistic.yaml'], 'rmrctc', False, 'sequential'),        # encoder, filter, delay 1
-    (['realistic.yaml', 'weighted_pid.yaml'], 'rmrctc', False, 'simultaneous'),
+    (['realistic.yaml'], 'rmrctc-weighted', False, 'simultaneous'),
     ([], 'rmrctc', True, 'simultaneous'),                        # ideal set, held model
     (['realistic.yaml'], 'mrctc', False, 'simultaneous'),
-    (['realistic.yaml', 'observer.yaml'], 'rmrctc', False, 'simultaneous'),
+    (['realistic.yaml'], 'rmrctc-observer', False, 'simultaneous'),
+    ([], 'rmrctc-observer', False, 'sequential'),                # exact velocities
     (['paper_table5.yaml'], 'rmrctc', False, 'simultaneous'),    # diverges into the stops
 ])
 def test_compiled_loop_equals_the_stepped_one_to_the_last_bit(files, controller, hold,
@@ -115,3 +116,16 @@ def test_compiled_loop_equals_the_stepped_one_to_the_last_bit(files, controller,
         lower, upper = position_limits()
         margin = np.radians(STOP_MARGIN_DEG)
         assert np.any((fast.q < lower - margin) | (fast.q > upper + margin))  # in the stops
+
+
+@pytest.mark.parametrize('scale', [0.5, 1.5])
+def test_rmrctc_observer_learns_the_plants_friction_scale(scale):
+    # the plant's friction torques x scale of the friction model's; tau_f's learnt scale ends
+    # near it on every joint of the simultaneous scenario (all joints moving, two cycles)
+    from exo_rmrctc.config import packaged
+    setup = build_setup(load_config(packaged('realistic.yaml'), {
+        '/**': {'scenario': 'simultaneous'},
+        'plant_simulator': {'friction_scale': scale, 'omega_brk_scale': 1.0}}))
+    learnt = np.array(simulate(setup).meta['learnt_friction_scale'])
+    np.testing.assert_allclose(learnt, scale, atol=0.2)
+    assert simulate(setup, 'rmrctc', duration=0.1).meta['learnt_friction_scale'] is None

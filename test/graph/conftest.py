@@ -4,10 +4,12 @@ import pathlib
 import sys
 import time
 
+import numpy as np
+
 from domains import fresh_domain
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-__all__ = ['ROOT', 'fresh_domain', 'node_command', 'wait_recorded']
+__all__ = ['ROOT', 'fresh_domain', 'node_command', 'wait_recorded', 'as_read']
 
 
 def node_command(name, *ros_args):
@@ -27,3 +29,15 @@ def wait_recorded(bag, count=500, timeout=120.0):
         except Exception:         # noqa: BLE001 - not yet a file, or not yet its header
             seen = 0
     return seen
+
+
+def as_read(result, config):
+    """{'q', 'qd'}: an offline run's true states as the configuration's encoder reads them
+    (empty for exact sensors)."""
+    from exo_rmrctc.core.setup import encoder
+    sensor = encoder(config)
+    sensor.reset(result.q[0], result.qd[0])
+    if sensor.exact:
+        return {}
+    read = [sensor.measure(q, qd) for q, qd in zip(result.q, result.qd)]
+    return {'q': np.array([r[0] for r in read]), 'qd': np.array([r[1] for r in read])}

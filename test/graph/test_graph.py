@@ -6,15 +6,16 @@ import pytest
 
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.config import load_setup
+from exo_rmrctc.config import offline_files
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
 from exo_rmrctc.io.run_bag import state_to_command_latencies
+from conftest import as_read
 
 # Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
 # fails twice fails (docs/dependencies.md).
@@ -22,21 +23,29 @@ pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 
 
 @pytest.mark.slow
-def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env):
-    config = load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': True,
-                                            'duration_s': 8.0}})
+@pytest.mark.parametrize('conditions, controller, duration', [
+    ('ideal', None, 8.0),                 # Eq 54 as printed on the controller's own model
+    ('realistic', None, 8.0),             # rmrctc-observer: the mass matrix over DDS
+    ('realistic', 'ctc', 2.0),            # the reference and the model ticks at 1 kHz
+])
+def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env, conditions,
+                                                     controller, duration):
+    shared = {'scenario': 'simultaneous'} | ({'controller': controller} if controller else {})
+    files = offline_files(conditions)
+    config = load_config(files, {'/**': dict(shared, lockstep=True, duration_s=duration)})
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
                           domain_id=int(ros_env['ROS_DOMAIN_ID']), progress=lambda *_: None)
     assert all(code == 0 for code in info.codes.values()), info.codes
     graph = read_run(bag)
-    offline = simulate(build_setup(load_config(overrides={'/**': {
-        'scenario': 'simultaneous'}})), 'rmrctc', duration=8.0)
-    assert len(graph.t) == len(offline.t) == 8001
+    offline = simulate(load_setup(load_config(files, {'/**': shared})), duration=duration)
+    assert len(graph.t) == len(offline.t) == int(round(duration * 1000)) + 1
     np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)
-    # every row but the last: the plant stops at 8 s, the offline loop steps once more
+    # every row but the last: the plant stops at the end, the offline loop steps once more;
+    # the bag holds the state as the plant's encoder reads it (what a driver publishes)
+    read = as_read(offline, config)
     for name in ('q', 'qd', 'q_model', 'tau_cmd'):
-        np.testing.assert_allclose(getattr(graph, name)[:-1], getattr(offline, name)[:-1],
-                                   atol=1e-9, rtol=0, err_msg=name)
+        np.testing.assert_allclose(getattr(graph, name)[:-1], read.get(name, getattr(
+            offline, name))[:-1], atol=1e-9, rtol=0, err_msg=name)
 
 
 # Real time on this shared host: a 3 s run can meet a host stall (80-170 ms, docs/graph.md,

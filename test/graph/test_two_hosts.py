@@ -3,7 +3,7 @@ node, joint controller in one container) and the simulator station (plant simula
 recorder, started by `exo-rmrctc run --remote`), each in a network namespace of its own,
 joined by a veth pair that the test makes and removes. DDS runs over UDP only (no shared
 memory between the namespaces), discovered as across real machines. In lockstep the run
-must equal the offline simulator."""
+must equal the offline simulator of the same (default) flags."""
 import os
 import signal
 import subprocess
@@ -12,10 +12,12 @@ import sys
 import numpy as np
 import pytest
 
+from exo_rmrctc.config import load_setup
+from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.run_bag import read_run
+from conftest import as_read
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 ONBOARD = ('trajectory_publisher', 'model_node', 'joint_controller')
@@ -106,12 +108,14 @@ def test_graph_across_two_hosts_equals_offline(tmp_path, two_hosts, processes, d
     onboard_log = (tmp_path / 'onboard.log').read_text(errors='replace')[-2000:]
     assert station_run.returncode == 0, output[-3000:] + onboard_log
     graph = read_run(bag)
-    offline = simulate(build_setup(load_config(overrides={'/**': {
-        'scenario': 'simultaneous'}})), 'rmrctc', duration=DURATION_S)
+    # `params` and `simulate` start from the same condition set (realistic) and controller
+    offline = simulate(load_setup(load_config(offline_files(), {'/**': {
+        'scenario': 'simultaneous'}})), duration=DURATION_S)
     assert len(graph.t) == len(offline.t)
+    read = as_read(offline, load_config(offline_files()))      # the encoder's reading
     for name in ('q', 'qd', 'q_model', 'tau_cmd'):
-        np.testing.assert_allclose(getattr(graph, name)[:-1], getattr(offline, name)[:-1],
-                                   atol=1e-9, rtol=0, err_msg=name)
+        np.testing.assert_allclose(getattr(graph, name)[:-1], read.get(name, getattr(
+            offline, name))[:-1], atol=1e-9, rtol=0, err_msg=name)
     # the onboard computer's messages crossed the link: 3000 commands alone are about
     # 300 kB with their RTPS headers
     received = subprocess.run(['ip', 'netns', 'exec', station, 'cat',

@@ -93,3 +93,30 @@ def test_latencies_need_a_real_time_bag(tmp_path, run):
     write_run(run, tmp_path / 'offline.mcap')
     with pytest.raises(ValueError, match='real-time bag'):
         state_to_command_latencies(tmp_path / 'offline.mcap')
+
+
+def test_model_ticks_with_and_without_the_mass_matrix_read_the_same(tmp_path, run):
+    # /exo/model_state gained the model's mass matrix; a bag recorded before (4 x 7 ticks, as
+    # offline bags still write them) reads as one with it does
+    from exo_rmrctc.io import topics
+    from exo_rmrctc.io.mcap_ros2 import BagWriter
+    from exo_rmrctc.io.mcap_ros2 import read_messages
+    older = tmp_path / 'older.mcap'
+    write_run(run, older)
+    codec = topics.by_name(topics.MODEL_STATE).codec(7)
+    newer = tmp_path / 'newer.mcap'
+    rewritten = 0
+    with BagWriter(newer) as bag:
+        for topic, type_name, log_ns, _publish_ns, data in read_messages(older):
+            bag.add_topic(topic, type_name)
+            if topic == topics.MODEL_STATE:
+                tick, reason = codec.decode(data)
+                assert reason is None and 'mass' not in tick
+                data = codec.encode(tick.t, dict(tick.blocks, mass=np.eye(7)))
+                assert 'mass' in codec.decode(data)[0]
+                rewritten += 1
+            bag.write(topic, data, log_ns)
+    assert rewritten == (len(run.t) + 9) // 10
+    a, b = read_run(older), read_run(newer)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
