@@ -15,7 +15,8 @@ def test_model_prints_segment_table(capsys):
 
 def test_model_rejects_absurd_input(capsys):
     assert main(['model', '--weight-lb', '-3', '--height-in', '70']) == 2
-    assert 'weight_lb' in capsys.readouterr().err
+    assert capsys.readouterr().err == ('error: --weight-lb must be in [40, 500] lb '
+                                       '(--weight-lb: -3)\n')
 
 
 def test_urdf_written_to_file(tmp_path):

@@ -277,8 +277,9 @@ def _read_results(path, header):
     if lines:
         first = json.loads(lines[0])
         if first.get('header') != header:
-            raise ValueError(f'{path} holds another Monte Carlo (header: {first.get("header")})'
-                             '; give another --out or delete it')
+            raise ValueError(f'{path} must hold no samples or those of this Monte Carlo (it '
+                             "holds another Monte Carlo's, of another seed, conditions or "
+                             'controller: give another --out or delete it)')
     good = lines[:1]
     for line in lines[1:]:
         try:

@@ -1,6 +1,5 @@
 """`exo-rmrctc`: command-line entry point. Each subcommand is a thin shell over the core; each
 module of this package adds the parsers of its group of commands."""
-import argparse
 import sys
 
 from exo_rmrctc.cli import bags
@@ -8,6 +7,7 @@ from exo_rmrctc.cli import graph
 from exo_rmrctc.cli import model
 from exo_rmrctc.cli import offline
 from exo_rmrctc.cli import operator
+from exo_rmrctc.cli.args import Parser
 
 __all__ = ['main', 'build_parser']
 
@@ -15,7 +15,7 @@ GROUPS = (model, offline, graph, bags, operator)
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog='exo-rmrctc', description=__doc__)
+    parser = Parser(prog='exo-rmrctc', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
     for group in GROUPS:
         group.add_parsers(sub)
@@ -23,9 +23,19 @@ def build_parser():
 
 
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    """The command's exit code: 0 done, 1 a run that failed while working, 2 bad input (one
+    `error:` line naming it, an argument's included)."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:            # argparse: 2 for a bad argument, 0 for --help
+        return exc.code
     try:
         return args.func(args)
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:
+        # a path the command was given cannot be read or written
+        where = f'{exc.filename}: ' if exc.filename else ''
+        print(f'error: {where}{exc.strerror or exc}', file=sys.stderr)
         return 2

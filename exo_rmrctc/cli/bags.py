@@ -1,4 +1,6 @@
 """`report` and `recover`: any bag of this package."""
+from exo_rmrctc.cli.args import mcap_file
+from exo_rmrctc.cli.args import new_file
 from exo_rmrctc.cli.common import print_coverage
 from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.common import print_loops
@@ -23,12 +25,12 @@ def cmd_recover(args):
 
 def add_parsers(sub):
     p = sub.add_parser('report', help='summary.json, figures and loop statistics of a bag')
-    p.add_argument('bag')
+    p.add_argument('bag', type=mcap_file('BAG'))
     p.add_argument('--out', required=True)
     p.add_argument('--no-figures', action='store_true')
     p.set_defaults(func=cmd_report)
     p = sub.add_parser('recover', help='rewrite a bag whose recorder was killed as a complete '
                        'MCAP (every message up to the last complete chunk)')
-    p.add_argument('bag')
-    p.add_argument('out')
+    p.add_argument('bag', type=mcap_file('BAG'))
+    p.add_argument('out', type=new_file('OUT'))
     p.set_defaults(func=cmd_recover)

@@ -1,5 +1,8 @@
 """What several commands share: the subject options, the condition flags and the tables a run
 prints."""
+from exo_rmrctc.cli.args import input_file
+from exo_rmrctc.cli.args import mcap_file
+from exo_rmrctc.cli.args import param_number
 from exo_rmrctc.config import CONDITIONS
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.anthropometry import Subject
@@ -15,9 +18,12 @@ def add_subject_args(parser):
     group = parser.add_mutually_exclusive_group()
     group.add_argument('--paper', action='store_true',
                        help="Table 5's subject (default when no weight/height is given)")
-    group.add_argument('--weight-lb', type=float, help='body weight, lb (Eqs 1-21)')
-    parser.add_argument('--height-in', type=float, help='body height, in (with --weight-lb)')
-    parser.add_argument('--payload-kg', type=float, default=0.0,
+    group.add_argument('--weight-lb', type=param_number('--weight-lb', '/**', 'model_weight_lb'),
+                       help='body weight, lb (Eqs 1-21)')
+    parser.add_argument('--height-in', type=param_number('--height-in', '/**', 'model_height_in'),
+                        help='body height, in (with --weight-lb)')
+    parser.add_argument('--payload-kg', type=param_number('--payload-kg', '/**',
+                                                           'model_payload_kg'), default=0.0,
                         help='point mass at the foot CoM, kg')
 
 
@@ -25,7 +31,8 @@ def subject_from(args):
     """The Subject of the subject options, with its payload."""
     if args.weight_lb is not None or args.height_in is not None:
         if args.weight_lb is None or args.height_in is None:
-            raise SystemExit('error: --weight-lb and --height-in go together')
+            raise ValueError(f'--weight-lb and --height-in must be given together '
+                             f'(--weight-lb: {args.weight_lb}, --height-in: {args.height_in})')
         subject = Subject.from_weight_height(weight_lb=args.weight_lb, height_in=args.height_in)
     else:
         subject = Subject.paper()
@@ -36,7 +43,9 @@ def plant_overrides(args):
     plant = {}
     if args.plant_weight_lb is not None or args.plant_height_in is not None:
         if args.plant_weight_lb is None or args.plant_height_in is None:
-            raise SystemExit('error: --plant-weight-lb and --plant-height-in go together')
+            raise ValueError(f'--plant-weight-lb and --plant-height-in must be given together '
+                             f'(--plant-weight-lb: {args.plant_weight_lb}, --plant-height-in: '
+                             f'{args.plant_height_in})')
         plant.update(plant_subject='weight_height', plant_weight_lb=args.plant_weight_lb,
                      plant_height_in=args.plant_height_in)
     if args.plant_paper:
@@ -96,35 +105,48 @@ def add_condition_args(p, graph=False):
     ideal = ("ideal (the built-in defaults: the plant is the controller's model, no delay, "
              'exact sensors' + ("; in real time with config/realtime.yaml's gains)" if graph
                                 else ')'))
-    p.add_argument('--config', action='append',
+    p.add_argument('--config', action='append', type=input_file('--config'),
                    help='parameter YAML; repeat to layer files, a later one winning '
                         '(default: the --conditions set; with --conditions, on top of it)')
     p.add_argument('--conditions', choices=CONDITIONS,
                    help='realistic (default: config/realistic.yaml, docs/results.md) or '
                         + ideal)
-    p.add_argument('--delay-periods', type=int,
+    p.add_argument('--delay-periods',
+                   type=param_number('--delay-periods', 'plant_simulator', 'delay_periods'),
                    help='base periods from a state to its command taking effect'
                         + (" (in real time, on top of the host's own delay)" if graph else ''))
     if not graph:
-        p.add_argument('--delay-from', metavar='BAG',
+        p.add_argument('--delay-from', metavar='BAG', type=mcap_file('--delay-from'),
                        help='replay the state-to-command delays a real-time bag measured')
-    p.add_argument('--model-payload-kg', type=float,
+    p.add_argument('--model-payload-kg',
+                   type=param_number('--model-payload-kg', '/**', 'model_payload_kg'),
                    help="mass at the foot that the controller's model includes, kg (what is "
                         'strapped to the foot, weighed)')
-    p.add_argument('--omega-brk', type=float,
+    p.add_argument('--omega-brk', type=param_number('--omega-brk', '/**', 'friction_omega_brk'),
                    help="friction breakaway velocity the controller's tau_f assumes, rad/s")
-    p.add_argument('--omega-brk-scale', type=float,
+    p.add_argument('--omega-brk-scale',
+                   type=param_number('--omega-brk-scale', 'plant_simulator', 'omega_brk_scale'),
                    help="the plant friction's breakaway velocity / the controller's")
-    p.add_argument('--plant-weight-lb', type=float, help="plant subject's weight (Eqs 1-21)")
-    p.add_argument('--plant-height-in', type=float, help="plant subject's height")
+    p.add_argument('--plant-weight-lb',
+                   type=param_number('--plant-weight-lb', 'plant_simulator', 'plant_weight_lb'),
+                   help="plant subject's weight (Eqs 1-21)")
+    p.add_argument('--plant-height-in',
+                   type=param_number('--plant-height-in', 'plant_simulator', 'plant_height_in'),
+                   help="plant subject's height")
     p.add_argument('--plant-paper', action='store_true', help="plant subject: Table 5's")
     p.add_argument('--plant-model', action='store_true',
                    help="plant subject: the controller's model subject")
-    p.add_argument('--payload-kg', type=float, help='payload at the foot of the plant, kg')
-    p.add_argument('--friction-scale', type=float, help="plant friction / the model's")
-    p.add_argument('--encoder-bits', type=int,
+    p.add_argument('--payload-kg',
+                   type=param_number('--payload-kg', 'plant_simulator', 'payload_kg'),
+                   help='payload at the foot of the plant, kg')
+    p.add_argument('--friction-scale',
+                   type=param_number('--friction-scale', 'plant_simulator', 'friction_scale'),
+                   help="plant friction / the model's")
+    p.add_argument('--encoder-bits',
+                   type=param_number('--encoder-bits', 'plant_simulator', 'encoder_bits'),
                    help='absolute encoder bits per revolution (0: exact positions)')
-    p.add_argument('--velocity-filter-hz', type=float,
+    p.add_argument('--velocity-filter-hz',
+                   type=param_number('--velocity-filter-hz', '/**', 'velocity_filter_hz'),
                    help='velocity from the read positions, low-passed at this cutoff (0: the '
                         "plant's exact velocity)")
 

@@ -2,6 +2,8 @@
 import os
 import sys
 
+from exo_rmrctc.cli.args import DOMAIN_ID
+from exo_rmrctc.cli.args import DURATION
 from exo_rmrctc.cli.common import add_condition_args
 from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import condition_overrides
@@ -10,6 +12,10 @@ from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.common import print_loops
 from exo_rmrctc.config import graph_files
 from exo_rmrctc.core.params import load_config
+
+
+# s: the shortest span over which a figure per time (CPU per run, a rate) is printed
+MIN_SPAN_S = 1.0
 
 
 def _graph_config(args):
@@ -54,8 +60,8 @@ def cmd_run(args):
     remote = tuple(n for n in (args.remote or '').split(',') if n)
     unknown = [n for n in remote if n not in graph_names()]
     if unknown or len(set(remote)) != len(remote) or len(remote) == len(graph_names()):
-        raise SystemExit(f'error: --remote must name some of {", ".join(graph_names())}, '
-                         f'each once, not all (remote: {args.remote})')
+        raise ValueError(f'--remote must name some of {", ".join(graph_names())}, '
+                         f'each once, not all (--remote: {args.remote})')
     config = _graph_config(args)
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
     bag, info = run_graph(config, out, args.bag, domain_id=args.domain_id,
@@ -69,9 +75,12 @@ def cmd_run(args):
     print_coverage(data)
     for name in info.codes:
         cpu = info.cpu_s.get(name)
-        print(f'process {name}: RSS {info.memory.get(name) or 0:.0f} MiB, '
-              + (f'{cpu / info.wall_s:.2f} cores over the run, ' if cpu is not None else '')
-              + f'exit {info.codes[name]}')
+        cores = (f'{cpu / info.wall_s:.2f} cores over the run, '
+                 if cpu is not None and info.wall_s >= MIN_SPAN_S else
+                 f'no CPU figure (the run lasted {info.wall_s:.2g} s, under {MIN_SPAN_S:g} s), '
+                 if cpu is not None else '')
+        print(f'process {name}: RSS {info.memory.get(name) or 0:.0f} MiB, {cores}'
+              f'exit {info.codes[name]}')
     bad = {name: code for name, code in info.codes.items() if code not in (0, -2)}
     if bad:
         print(f'error: nodes exited uncleanly: {bad}', file=sys.stderr)
@@ -84,10 +93,11 @@ def add_parsers(sub):
                        'each node its own)')
     p.add_argument('--scenario', default='sequential',
                    choices=['sequential', 'simultaneous', 'csv'])
-    p.add_argument('--duration', type=float, help='s (default: the trajectory, +0.5 s real time)')
+    p.add_argument('--duration', type=DURATION,
+                   help='s (default: the trajectory, +0.5 s real time)')
     p.add_argument('--bag', required=True, help='MCAP file to record')
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
-    p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0)))
+    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
     p.add_argument('--discovery-range', default='localhost',
                    choices=['localhost', 'subnet', 'system_default'],
                    help='DDS discovery (default: this host only)')
@@ -105,7 +115,7 @@ def add_parsers(sub):
                        'it (for nodes started by hand or on another host)')
     p.add_argument('--scenario', default='sequential',
                    choices=['sequential', 'simultaneous', 'csv'])
-    p.add_argument('--duration', type=float, help='s (default: the trajectory)')
+    p.add_argument('--duration', type=DURATION, help='s (default: the trajectory)')
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
     p.add_argument('-o', '--output', help='file to write (default: standard output)')
     add_controller_arg(p)

@@ -3,6 +3,9 @@ import sys
 
 import numpy as np
 
+from exo_rmrctc.cli.args import GAINS_MAX_DELAY
+from exo_rmrctc.cli.args import input_file
+from exo_rmrctc.cli.args import number
 from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import add_subject_args
 from exo_rmrctc.cli.common import conditions_path
@@ -98,7 +101,7 @@ def add_parsers(sub):
                        '(--controller, or the controller parameter)')
     p.set_defaults(func=cmd_controllers)
     p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
-    p.add_argument('config', nargs='*',
+    p.add_argument('config', nargs='*', type=input_file('CONFIG'),
                    help='parameter YAML files, layered (default: the --conditions set; with '
                         '--conditions, on top of it)')
     p.add_argument('--conditions', choices=CONDITIONS,
@@ -110,7 +113,7 @@ def add_parsers(sub):
                         'of motion (every such pose is listed)')
     p.add_argument('--poles', action='store_true', help="also print every loop's poles")
     add_controller_arg(p)
-    p.add_argument('--delay', type=int,
+    p.add_argument('--delay', type=number('--delay', int, 0, GAINS_MAX_DELAY),
                    help=f'worst command delay, base periods, to check or design for (default: '
                         f"the configuration's delay_periods; config/realtime.yaml is designed "
                         f'for {gains.REALTIME_DELAY})')

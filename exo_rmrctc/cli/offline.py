@@ -1,12 +1,20 @@
 """`simulate`, `robustness`, `compare` and `results`: the offline runs and studies."""
 import time
 
+from exo_rmrctc.cli.args import DURATION
+from exo_rmrctc.cli.args import input_file
+from exo_rmrctc.cli.args import number
+from exo_rmrctc.cli.args import PROCESSES
 from exo_rmrctc.cli.common import add_condition_args
 from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import condition_overrides
 from exo_rmrctc.cli.common import conditions_config
 from exo_rmrctc.cli.common import conditions_path
 from exo_rmrctc.cli.common import print_joint_table
+
+
+# s of wall time: the shortest over which simulate prints its speed
+MIN_SPEED_SPAN_S = 0.1
 
 
 def cmd_simulate(args):
@@ -22,11 +30,11 @@ def cmd_simulate(args):
     shared = {'scenario': args.scenario}
     if args.scenario == 'csv':
         if not args.csv_path:
-            raise SystemExit('error: --scenario csv needs --csv-path')
+            raise ValueError('--csv-path must be given with --scenario csv (--csv-path: none)')
         shared['csv_path'] = args.csv_path
     config = conditions_config(args, shared)
-    start = time.perf_counter()
     setup = load_setup(config)
+    start = time.perf_counter()
     result = simulate(setup, duration=args.duration)
     wall = time.perf_counter() - start
     out = pathlib.Path(args.out)
@@ -35,8 +43,10 @@ def cmd_simulate(args):
     data = write_summary(result, out / 'summary.json')
     if not args.no_figures:
         figures(result, out)
-    print(f'{result.meta["controller"]} on {args.scenario}: {result.duration:.1f} s simulated in '
-          f'{wall:.2f} s ({result.duration / wall:.0f}x real time); wrote {out}/')
+    speed = (f' ({result.duration / wall:.0f}x real time)' if wall >= MIN_SPEED_SPAN_S else
+             f' (no speed figure: the run took under {MIN_SPEED_SPAN_S:g} s)')
+    print(f'{result.meta["controller"]} on {args.scenario}: {result.duration:.3g} s simulated '
+          f'in {wall:.2f} s{speed}; wrote {out}/')
     print_joint_table(data)
     return 0
 
@@ -52,13 +62,10 @@ def cmd_robustness(args):
     out.mkdir(parents=True, exist_ok=True)
     if args.samples:
         start = time.perf_counter()
-        try:
-            records = robustness.monte_carlo(
-                out / 'monte_carlo.jsonl', args.samples, path, overrides, scenarios,
-                args.controller, processes=args.processes, scheduler=args.scheduler,
-                seed=args.seed, progress=not args.quiet, duration=args.duration)
-        except ValueError as exc:
-            raise SystemExit(f'error: {exc}') from None
+        records = robustness.monte_carlo(
+            out / 'monte_carlo.jsonl', args.samples, path, overrides, scenarios,
+            args.controller, processes=args.processes, scheduler=args.scheduler,
+            seed=args.seed, progress=not args.quiet, duration=args.duration)
         wall = time.perf_counter() - start
         text = robustness.mc_summary(records, JOINT_NAMES)
         (out / 'monte_carlo.md').write_text(text)
@@ -117,9 +124,10 @@ def add_parsers(sub):
     p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
     p.add_argument('--scenario', default='sequential',
                    choices=['sequential', 'simultaneous', 'csv'])
-    p.add_argument('--csv-path', help='trajectory CSV for --scenario csv (time, 7 positions)')
+    p.add_argument('--csv-path', type=input_file('--csv-path'),
+                   help='trajectory CSV for --scenario csv (time, 7 positions)')
     add_controller_arg(p)
-    p.add_argument('--duration', type=float, help='s (default: the whole trajectory)')
+    p.add_argument('--duration', type=DURATION, help='s (default: the whole trajectory)')
     p.add_argument('--out', default='out/simulate', help='output folder')
     p.add_argument('--no-figures', action='store_true')
     add_condition_args(p)
@@ -128,16 +136,17 @@ def add_parsers(sub):
                        'Monte Carlo over all of them')
     p.add_argument('--scenario', default='both', choices=['both', 'sequential', 'simultaneous'])
     add_controller_arg(p)
-    p.add_argument('--processes', type=int, default=2, help='local worker processes')
-    p.add_argument('--samples', type=int, default=0,
+    p.add_argument('--processes', type=PROCESSES, default=2, help='local worker processes')
+    p.add_argument('--samples', type=number('--samples', int, 0, 10 ** 7), default=0,
                    help='Monte Carlo: this many samples of subject, payload, friction and delay '
                         'at once; written as they come to OUT/monte_carlo.jsonl, and a run '
                         'given the same OUT resumes')
-    p.add_argument('--seed', type=int, default=0, help='Monte Carlo seed')
+    p.add_argument('--seed', type=number('--seed', int, 0, 2 ** 63 - 1), default=0,
+                   help='Monte Carlo seed')
     p.add_argument('--scheduler', metavar='ADDRESS',
                    help='Monte Carlo on a dask.distributed cluster (tcp://host:8786) instead '
                         'of local processes')
-    p.add_argument('--duration', type=float, help='Monte Carlo: s of each scenario (default: '
+    p.add_argument('--duration', type=DURATION, help='Monte Carlo: s of each scenario (default: '
                    'all of it)')
     p.add_argument('--out', default='out/robustness')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
@@ -149,8 +158,8 @@ def add_parsers(sub):
     p = sub.add_parser('results', help='every figure docs/results.md quotes, computed afresh')
     group = p.add_mutually_exclusive_group()
     group.add_argument('--update', metavar='FILE', help="rewrite FILE's generated blocks")
-    group.add_argument('--check', metavar='FILE',
+    group.add_argument('--check', metavar='FILE', type=input_file('--check'),
                        help='exit 1 if a generated block of FILE is not what the code gives')
-    p.add_argument('--processes', type=int, default=2)
+    p.add_argument('--processes', type=PROCESSES, default=2)
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=cmd_results)

@@ -1,6 +1,9 @@
 """`estop`: what an operator does to the running graph."""
 import os
 
+from exo_rmrctc.cli.args import DOMAIN_ID
+from exo_rmrctc.cli.args import number
+
 
 def cmd_estop(args):
     """Publish /exo/estop (latched) or call every node's ~/reset_estop."""
@@ -53,6 +56,7 @@ def add_parsers(sub):
     p = sub.add_parser('estop', help='engage (on) or release (off) /exo/estop, or reset it '
                        'on every node once released (reset)')
     p.add_argument('action', choices=('on', 'off', 'reset'))
-    p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 0)))
-    p.add_argument('--wait', type=float, default=5.0, help='s to wait for the graph')
+    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
+    p.add_argument('--wait', type=number('--wait', float, 0.0, 600.0, lo_open=True, unit='s'),
+                   default=5.0, help='s to wait for the graph')
     p.set_defaults(func=cmd_estop)

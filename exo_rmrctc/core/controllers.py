@@ -368,7 +368,36 @@ def _remember_command(mass, tau_m, u, c):
     beyond = np.empty(n)
     for j in range(n):
         beyond[j] = out[0, j] - tau_m[j] - out[3, j]
-    s[_HISTORY] = np.linalg.solve(mass, beyond) if c.weighted else beyond
+    s[_HISTORY] = _solve(mass, beyond) if c.weighted else beyond
+
+
+@njit(cache=True)
+def _solve(a, b):
+    """x of a x = b for a small square a, by Gaussian elimination with partial pivoting
+    (numba's np.linalg.solve needs SciPy's LAPACK, which is not a dependency)."""
+    n = b.shape[0]
+    m = a.copy()
+    x = b.copy()
+    for col in range(n):
+        pivot = col
+        for row in range(col + 1, n):
+            if abs(m[row, col]) > abs(m[pivot, col]):
+                pivot = row
+        if pivot != col:
+            for k in range(n):
+                m[col, k], m[pivot, k] = m[pivot, k], m[col, k]
+            x[col], x[pivot] = x[pivot], x[col]
+        for row in range(col + 1, n):
+            f = m[row, col] / m[col, col]
+            for k in range(col, n):
+                m[row, k] -= f * m[col, k]
+            x[row] -= f * x[col]
+    for row in range(n - 1, -1, -1):
+        acc = x[row]
+        for k in range(row + 1, n):
+            acc -= m[row, k] * x[k]
+        x[row] = acc / m[row, row]
+    return x
 
 
 @njit(cache=True)

@@ -354,8 +354,7 @@ def load_config(path=None, overrides=None):
     source = ' + '.join(str(p) for p in paths) if paths else '<defaults>'
     raw = {}
     for one in paths:
-        with open(one) as f:
-            doc = yaml.safe_load(f) or {}
+        doc = _read_yaml(one)
         if not isinstance(doc, dict):
             raise ValueError(f'{one}: not a ROS 2 parameter file (top level is not a map)')
         for section, body in doc.items():
@@ -375,6 +374,23 @@ def load_config(path=None, overrides=None):
         own = _resolve(node, table, raw.get(node, {}), source)
         sections[node] = dict(shared, **own)
     return Config(sections, source)
+
+
+def _read_yaml(path):
+    """The YAML document of a parameter file; ValueError naming the path and the reason (a
+    file that cannot be read, or a syntax error with its line and column)."""
+    try:
+        with open(path) as f:
+            return yaml.safe_load(f) or {}
+    except OSError as exc:
+        raise ValueError(f'{path}: cannot be read ({exc.strerror})') from None
+    except UnicodeDecodeError:
+        raise ValueError(f'{path}: not a text file') from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f'line {mark.line + 1}, column {mark.column + 1}: ' if mark else ''
+        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+        raise ValueError(f'{path}: not valid YAML ({where}{problem})') from None
 
 
 def _resolve(section, table, values, source):

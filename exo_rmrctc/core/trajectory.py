@@ -194,23 +194,48 @@ def load_csv(path):
     Optional further columns: 7 velocities, then 7 accelerations (with velocities). Without them
     the derivatives come from a natural cubic spline through the positions.
     """
-    with open(path, newline='') as f:
-        rows = list(csv.reader(f))
-    if len(rows) < 3:
-        raise ValueError(f'{path}: needs a header and at least 2 rows (rows: {len(rows)})')
     try:
-        data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
-    except ValueError as exc:
-        raise ValueError(f'{path}: non-numeric value ({exc})') from None
-    if data.shape[1] not in (8, 15, 22):
-        raise ValueError(f'{path}: expected 8, 15 or 22 columns (columns: {data.shape[1]})')
-    if not np.all(np.isfinite(data)):
-        row = int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2
-        raise ValueError(f'{path}: non-finite value on line {row}')
+        with open(path, newline='') as f:
+            rows = list(csv.reader(f))
+    except UnicodeDecodeError:
+        raise ValueError(f'{path}: not a text file') from None
+    numbered = [(i + 1, row) for i, row in enumerate(rows) if row]
+    if len(numbered) < 3:
+        raise ValueError(f'{path}: needs a header and at least 2 rows (rows: {len(numbered)})')
+    if all(_is_number(v) for v in numbered[0][1]):
+        raise ValueError(f'{path}: line 1 must be a header (time, 7 positions[, velocities'
+                         f'[, accelerations]]), not numbers (line 1: {",".join(rows[0])})')
+    width = len(numbered[1][1])
+    if width not in (8, 15, 22):
+        raise ValueError(f'{path}: expected 8, 15 or 22 columns (columns: {width})')
+    values = []
+    for line, row in numbered[1:]:
+        if len(row) != width:
+            raise ValueError(f'{path}: line {line} has {len(row)} columns, not {width}')
+        try:
+            values.append([float(v) for v in row])
+        except ValueError:
+            raise ValueError(f'{path}: non-numeric value on line {line}') from None
+        if not all(math.isfinite(v) for v in values[-1]):
+            raise ValueError(f'{path}: non-finite value on line {line}')
+    data = np.array(values, dtype=float)
+    steps = np.diff(data[:, 0])
+    if np.any(steps <= 0):
+        line = numbered[1 + int(np.argmax(steps <= 0)) + 1][0]
+        raise ValueError(f'{path}: time must increase from row to row (line {line}: '
+                         f'{data[int(np.argmax(steps <= 0)) + 1, 0]:g} s)')
     spline = Spline(data[:, 0], data[:, 1:8])
     traj = spline if data.shape[1] == 8 else _Tabulated(spline, data)
     check_within_limits(traj)
     return traj
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 class _Tabulated(Trajectory):

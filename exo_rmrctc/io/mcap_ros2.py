@@ -253,9 +253,16 @@ def read_messages(path, topics=None):
                message.publish_time, message.data)
 
 
+MAGIC = b'\x89MCAP0\r\n'      # the first bytes of every MCAP file
+
+
 def _iter_records(path, topics=None):
-    """(schema, channel, message) of every readable message."""
+    """(schema, channel, message) of every readable message; ValueError naming the path for a
+    file that is not an MCAP."""
     with open(path, 'rb') as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise ValueError(f'{path}: not an MCAP bag (it does not start as one)')
+        f.seek(0)
         reader = make_reader(f)
         try:
             summary = reader.get_summary()

@@ -144,3 +144,23 @@ def test_observer_and_weighted_pid_need_the_model_mass():
             0.0, ModelSample(0.0, zero, zero, zero, zero), zero, zero)
     with pytest.raises(ValueError, match='observer_hz must be >= 0'):
         JointController(zero, zero, zero, np.ones(7), 1e-3, observer_hz=-1.0)
+
+
+def test_saturated_observer_takes_what_was_applied_and_does_not_wind_up():
+    # An unknown torque beyond the effort limit on an inertia of 2 (weighted, so the applied
+    # acceleration is the saturated torque through M_hat^-1): the observer's estimate is
+    # what the plant does beyond the applied command, d / 2 rad/s^2, and stays there while
+    # the command stays at its limit, instead of growing with the command it asked for
+    dt, d, limit = 1e-3, 5.0, 2.0
+    zero = np.zeros(7)
+    mass = 2.0 * np.eye(7) + 0.1 * (np.ones((7, 7)) - np.eye(7))
+    jc = JointController(zero, zero, zero, np.full(7, limit), dt, inertia_weighted=True,
+                         observer_hz=20.0, observer_delay=0)
+    sample = ModelSample(0.0, zero, zero, zero, zero, mass)
+    v = np.zeros(7)
+    for k in range(2000):
+        tau = jc.step(k * dt, sample, zero, v).copy()
+        v = v + np.linalg.solve(mass, tau + d) * dt
+    np.testing.assert_allclose(tau, -limit)
+    np.testing.assert_allclose(jc.disturbance_estimate, np.linalg.solve(mass, np.full(7, d)),
+                               rtol=1e-6)

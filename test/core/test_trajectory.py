@@ -108,3 +108,21 @@ def test_raised_cosine_sample_at_is_sample_bit_for_bit(name, rng):
         one = traj.sample_at(t)
         for name_, whole, got in zip(('q', 'qd', 'qdd'), (q, qd, qdd), one):
             assert np.array_equal(whole[k], got), (name_, t)
+
+
+@pytest.mark.parametrize('text, message', [
+    ('0,0,0,0,0,0,0,0\n1,0,0,0,0,0,0,0\n2,0,0,0,0,0,0,0\n', 'line 1 must be a header'),
+    ('t' + ',q' * 7 + '\n0' + ',0' * 7 + '\n', 'at least 2 rows'),
+    ('t' + ',q' * 7 + '\n0' + ',0' * 7 + '\n1' + ',0' * 6 + '\n', 'line 3 has 7 columns'),
+    ('t' + ',q' * 7 + '\n0' + ',0' * 7 + '\n1,x' + ',0' * 6 + '\n',
+     'non-numeric value on line 3'),
+    ('t' + ',q' * 7 + '\n0' + ',0' * 7 + '\n1,nan' + ',0' * 6 + '\n',
+     'non-finite value on line 3'),
+    ('t' + ',q' * 7 + '\n0' + ',0' * 7 + '\n1' + ',0' * 7 + '\n1' + ',0' * 7 + '\n',
+     r'time must increase from row to row \(line 4: 1 s\)'),
+])
+def test_a_bad_csv_is_named_with_its_line(tmp_path, text, message):
+    path = tmp_path / 'bad.csv'
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_csv(path)

@@ -1,0 +1,246 @@
+"""Bad input at the command line: generated arguments and files for each subcommand, run
+in-process. Whatever comes in, no traceback escapes, the exit code is 0, 1 or 2, and a
+non-zero exit prints one `error:` line naming the input it refuses. Work that valid input
+would start is kept tiny (short durations, no figures, one sample), or, for the commands
+whose smallest work takes seconds (gains, compare), only input their checks refuse is made."""
+import argparse
+import contextlib
+import io
+
+from hypothesis import assume
+from hypothesis import HealthCheck
+from hypothesis import given
+from hypothesis import settings
+from hypothesis import strategies as st
+import pytest
+
+from exo_rmrctc.cli import build_parser
+from exo_rmrctc.cli import main
+
+SETTINGS = settings(max_examples=25, deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                           HealthCheck.too_slow])
+
+NUMBERS = st.one_of(
+    st.integers(min_value=-10 ** 12, max_value=10 ** 12).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(['0', '-0', '1e308', '-1e-300', 'nan', 'inf', '-inf', '', 'abc', '1,5',
+                     '0x10', ' 3']))
+
+
+@pytest.fixture(scope='module')
+def files(tmp_path_factory):
+    """{kind: path} of every kind of file the commands may be handed."""
+    from exo_rmrctc.core.params import load_config
+    from exo_rmrctc.core.setup import build_setup
+    from exo_rmrctc.core.simulator import simulate
+    from exo_rmrctc.io.mcap_ros2 import BagWriter
+    from exo_rmrctc.io.run_bag import write_run
+    root = tmp_path_factory.mktemp('inputs')
+    out = {'missing': root / 'missing.mcap', 'folder': root}
+    (root / 'empty').write_bytes(b'')
+    out['empty'] = root / 'empty'
+    (root / 'junk').write_bytes(bytes(range(256)) * 8)
+    out['junk'] = root / 'junk'
+    bag = root / 'run.mcap'
+    write_run(simulate(build_setup(load_config()), 'rmrctc', duration=0.05), bag)
+    out['bag'] = bag
+    data = bag.read_bytes()
+    (root / 'torn.mcap').write_bytes(data[:len(data) // 2])
+    out['torn'] = root / 'torn.mcap'
+    with BagWriter(root / 'foreign.mcap') as other:      # an MCAP of none of our topics
+        other.add_topic('/chatter', 'std_msgs/msg/String')
+    out['foreign'] = root / 'foreign.mcap'
+    (root / 'broken.yaml').write_text('joint_controller:\n  ros__parameters: {kp: [1, 2\n')
+    out['broken_yaml'] = root / 'broken.yaml'
+    (root / 'unknown.yaml').write_text('nobody:\n  ros__parameters: {x: 1}\n')
+    out['unknown_yaml'] = root / 'unknown.yaml'
+    (root / 'bad.csv').write_text('t,a\n0,1\n1,x\n')
+    out['bad_csv'] = root / 'bad.csv'
+    return out
+
+
+def _run(argv):
+    """(exit code, stderr lines) of the command line, in-process."""
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        try:
+            code = main(argv)
+        except SystemExit as exc:          # argparse: 2 for a bad argument, 0 for --help
+            code = exc.code
+    return code, err.getvalue().splitlines()
+
+
+def _check(argv, offending):
+    code, lines = _run(argv)
+    assert code in (0, 1, 2), (argv, code, lines)
+    if code:
+        errors = [line for line in lines if line.startswith('error:')]
+        assert len(errors) == 1, (argv, lines)
+        assert any(o in errors[0] for o in offending), (argv, errors[0], offending)
+        assert not any('Traceback' in line for line in lines), (argv, lines)
+    return code
+
+
+def _refused(argv):
+    """Whether argparse refuses argv (its checks run before any work)."""
+    parser = build_parser()
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            parser.parse_args(argv)
+    except SystemExit:
+        return True
+    return False
+
+
+# option -> the parameter it sets, for the options common to the offline and graph commands
+CONDITION_NUMBERS = ('--plant-weight-lb', '--plant-height-in', '--payload-kg',
+                     '--model-payload-kg', '--friction-scale', '--omega-brk', '--omega-brk-scale',
+                     '--delay-periods', '--encoder-bits', '--velocity-filter-hz')
+
+
+@SETTINGS
+@given(option=st.sampled_from(('--duration',) + CONDITION_NUMBERS), value=NUMBERS)
+def test_simulate_numbers(tmp_path, option, value):
+    argv = ['simulate', '--no-figures', '--out', str(tmp_path / 'o'), '--scenario',
+            'simultaneous', option, value]
+    if option != '--duration':
+        argv += ['--duration', '0.01']
+    # one of a pair: the other of it, valid, so that the pair's own check does not speak first
+    if option == '--plant-weight-lb':
+        argv += ['--plant-height-in', '70']
+    if option == '--plant-height-in':
+        argv += ['--plant-weight-lb', '170']
+    _check(argv, [option, value])
+
+
+@SETTINGS
+@given(kind=st.sampled_from(['missing', 'folder', 'empty', 'junk', 'torn', 'foreign',
+                             'broken_yaml', 'unknown_yaml', 'bad_csv', 'bag']),
+       option=st.sampled_from(['--config', '--delay-from', '--csv-path']))
+def test_simulate_files(tmp_path, files, kind, option):
+    path = str(files[kind])
+    argv = ['simulate', '--no-figures', '--out', str(tmp_path / 'o'), '--duration', '0.01',
+            option, path]
+    if option == '--csv-path':
+        argv += ['--scenario', 'csv']
+    _check(argv, [option, path])
+
+
+@SETTINGS
+@given(option=st.sampled_from(['--samples', '--seed', '--processes', '--duration']),
+       value=NUMBERS)
+def test_robustness_numbers(tmp_path, option, value):
+    argv = ['robustness', '--quiet', '--out', str(tmp_path / 'o'), option, value]
+    base = {'--samples': '1', '--duration': '0.01', '--processes': '1'}
+    for name, default in base.items():
+        if name != option:
+            argv += [name, default]
+    _check(argv, [option, value, 'monte_carlo.jsonl'])
+
+
+@SETTINGS
+@given(kind=st.sampled_from(['missing', 'folder', 'empty', 'junk', 'torn', 'foreign',
+                             'broken_yaml', 'bag']),
+       command=st.sampled_from(['report', 'recover']))
+def test_bag_commands_files(tmp_path, files, kind, command):
+    path = str(files[kind])
+    argv = ([command, path, '--out', str(tmp_path / 'r'), '--no-figures'] if command == 'report'
+            else [command, path, str(tmp_path / 'out.mcap')])
+    _check(argv, ['BAG', path])
+
+
+@SETTINGS
+@given(option=st.sampled_from(('--duration', '--domain-id') + CONDITION_NUMBERS),
+       value=NUMBERS)
+def test_params_numbers(tmp_path, option, value):
+    argv = ['params', '-o', str(tmp_path / 'p.yaml'), option, value]
+    if option == '--plant-weight-lb':
+        argv += ['--plant-height-in', '70']
+    if option == '--plant-height-in':
+        argv += ['--plant-weight-lb', '170']
+    _check(argv, [option, value])
+
+
+@SETTINGS
+@given(option=st.sampled_from(['--weight-lb', '--height-in', '--payload-kg']), value=NUMBERS,
+       command=st.sampled_from(['model', 'urdf']))
+def test_model_numbers(tmp_path, option, value, command):
+    argv = [command, option, value]
+    if option == '--weight-lb':
+        argv += ['--height-in', '70']
+    if option == '--height-in':
+        argv += ['--weight-lb', '170']
+    if command == 'urdf':
+        argv += ['-o', str(tmp_path / 'leg.urdf')]
+    _check(argv, [option, value])
+
+
+@SETTINGS
+@given(data=st.data())
+def test_slow_commands_refuse_what_they_cannot_take(files, data):
+    # gains and compare do seconds of work on valid input: only what their checks refuse
+    command = data.draw(st.sampled_from(['gains', 'compare', 'run']))
+    if command == 'gains':
+        choice = data.draw(st.sampled_from(['--delay', 'CONFIG']))
+        if choice == '--delay':
+            value = data.draw(NUMBERS)
+            argv, offending = ['gains', '--delay', value], ['--delay', value]
+        else:
+            value = str(files[data.draw(st.sampled_from(['missing', 'folder', 'broken_yaml',
+                                                          'unknown_yaml', 'junk']))])
+            argv, offending = ['gains', value], ['CONFIG', value]
+    else:
+        option = data.draw(st.sampled_from(CONDITION_NUMBERS + (('--duration',)
+                                                               if command == 'run' else ())))
+        value = data.draw(NUMBERS)
+        argv, offending = [command, option, value], [option, value]
+        if command == 'run':
+            argv += ['--bag', '/nonexistent/run.mcap']
+    assume(_refused(argv) or command == 'gains' and argv[1] != '--delay')
+    assert _check(argv, offending) == 2
+
+
+@pytest.mark.parametrize('argv, says', [
+    (['simulate', '--duration', '-1'], '--duration must be in (0'),
+    (['simulate', '--config', 'missing.yaml'], '--config must be an existing file'),
+    (['params', '--config', 'missing.yaml'], '--config must be an existing file'),
+    (['simulate', '--config', '{broken_yaml}'], 'not valid YAML (line 3, column 1'),
+    (['simulate', '--delay-from', 'missing.mcap'], '--delay-from must be an existing file'),
+    (['report', 'nonexistent.mcap', '--out', 'r'], 'BAG must be an existing file'),
+    (['report', '{bad_csv}', '--out', 'r'], 'BAG must be an MCAP bag'),
+    (['recover', '{bad_csv}', 'out.mcap'], 'BAG must be an MCAP bag'),
+    (['robustness', '--samples', '-3'], '--samples must be in [0'),
+    (['gains', '--delay', '99'], '--delay must be in [0, 16]'),
+    (['run', '--duration', '0', '--bag', 'b.mcap'], '--duration must be in (0'),
+    (['run', '--duration', '-5', '--bag', 'b.mcap'], '--duration must be in (0'),
+    (['simulate', '--plant-weight-lb', '-5'], '--plant-weight-lb must be in [40, 500] lb'),
+])
+def test_each_reported_bad_input_is_one_line_and_exit_2(files, tmp_path, monkeypatch, argv,
+                                                        says):
+    monkeypatch.chdir(tmp_path)
+    argv = [a.format(**{k: str(v) for k, v in files.items()}) for a in argv]
+    code, lines = _run(argv)
+    assert code == 2 and len(lines) == 1 and lines[0].startswith('error: '), lines
+    assert says in lines[0], lines
+
+
+def test_a_bag_without_the_topics_of_a_run_names_them(files, tmp_path):
+    code, lines = _run(['report', str(files['foreign']), '--out', str(tmp_path / 'r'),
+                        '--no-figures'])
+    assert code == 2 and lines == [f'error: {files["foreign"]}: no valid /joint_states '
+                                   'messages'], lines
+
+
+def test_the_number_type_names_the_argument_and_its_bounds():
+    from exo_rmrctc.cli.args import number
+    parse = number('--x', float, 0.0, 1.0, lo_open=True, unit='s')
+    assert parse('0.5') == 0.5
+    for bad, says in (('0', 'in (0, 1] s'), ('nan', 'finite'), ('x', 'a number')):
+        with pytest.raises(argparse.ArgumentTypeError, match=r'--x must be .*\(--x: '):
+            parse(bad)
+        with pytest.raises(argparse.ArgumentTypeError, match=says.replace('(', r'\(')
+                           .replace(']', r'\]')):
+            parse(bad)
+    with pytest.raises(argparse.ArgumentTypeError, match='finite'):
+        number('--y')('1e400')                 # beyond a float: inf
