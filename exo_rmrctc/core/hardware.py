@@ -131,6 +131,12 @@ class CommandDelay:
         self._current = None
         self._current_k = -1
 
+    def warm_up(self, n):
+        """Load the compiled kernel now, on scratch arrays (its first call costs a few ms
+        from numba's cache, a compile without it): not inside the first real period."""
+        if self.fixed:
+            delay_kernel(np.zeros((self.max_delay + 1, n)), 0, np.zeros(n), np.empty(n))
+
     def step(self, command):
         """The command computed now (N m, copied); returns the one that acts over this
         period."""

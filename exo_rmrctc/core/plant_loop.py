@@ -44,6 +44,7 @@ class PlantLoop:
         # the actuators' own delay, delay_periods (in real time on top of the host's): each
         # step's command acts that many steps later, as in the offline simulator
         self.delay = CommandDelay(p['delay_periods'])
+        self.delay.warm_up(self.n)
         self.end_ns = int(round(schedule.duration_s * 1e9))
         self.plant = Plant(setup.plant_model, setup.plant_friction, self.dt, p['effort_limit'],
                            p['substeps_min'], end_stops=p['end_stops'])

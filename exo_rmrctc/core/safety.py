@@ -48,12 +48,17 @@ class Rejects:
 
 
 def match_names(expected, names):
-    """Index of every expected joint in `names`, or None unless `names` holds each expected
-    joint exactly once and nothing else (a missing, unknown or repeated name)."""
+    """Index in `names` of every expected joint, or None when one is missing or a name is
+    repeated. Other joints may be there, in any order: ros2_control's
+    joint_state_broadcaster publishes every joint of the robot (the other leg, a passive
+    joint), and the expected ones are selected by name."""
     names = list(names)
-    if len(names) != len(expected) or set(names) != set(expected):
+    if len(set(names)) != len(names):
         return None
-    return [names.index(n) for n in expected]
+    where = {name: i for i, name in enumerate(names)}
+    if any(name not in where for name in expected):
+        return None
+    return [where[name] for name in expected]
 
 
 @njit(cache=True)
@@ -121,15 +126,16 @@ def check_values(n, q, qd, stamp_ns, last_stamp_ns, now_ns, max_age_ns):
 
 
 class StateCheck:
-    """The checks of a joint state before it is used: the expected joints by name (each
-    exactly once, nothing else), then check_values with the stamp of the last state it
-    accepted. The order of the last name list seen is kept: a publisher sends the same list
-    every time.
+    """The checks of a joint state before it is used: the expected joints selected by name
+    (match_names: each once, others ignored), then check_values on them, with the stamp of
+    the last state it accepted. The order of the last name list seen is kept: a publisher
+    sends the same list every time.
 
-    check(stamp_ns, names, q, qd, now_ns) -> (reason, None, None), or (None, q, qd) in the
-    expected order as writable copies (the codecs decode read-only views of a message's
-    bytes, a second array type for which the compiled kernels would load again). names None:
-    the arrays are in the expected order already (the codec matched the names)."""
+    check(stamp_ns, names, q, qd, now_ns) -> (reason, None, None), or (None, q, qd) of the
+    expected joints in the expected order as writable copies (the codecs decode read-only
+    views of a message's bytes, a second array type for which the compiled kernels would
+    load again). names None: the arrays are in the expected order already (the codec
+    matched the names)."""
 
     def __init__(self, expected, max_age_ns=0):
         self.expected = list(expected)
@@ -140,7 +146,6 @@ class StateCheck:
         self._order = None
 
     def check(self, stamp_ns, names, q, qd, now_ns):
-        order = None
         if names is not None:
             if names != self._names:
                 order = match_names(self.expected, names)
@@ -148,13 +153,17 @@ class StateCheck:
                     why = 'empty' if len(names) == 0 and len(q) == 0 else 'joint_names'
                     return why, None, None
                 self._names, self._order = list(names), order
-            order = self._order
+            if len(q) != len(names) or len(qd) != len(names):
+                return 'wrong_length', None, None
+            # the expected joints only: another joint's values are not this loop's concern
+            # (a passive joint may well report NaN)
+            q, qd = np.asarray(q, dtype=float)[self._order], \
+                np.asarray(qd, dtype=float)[self._order]
         reason = check_values(self.n, q, qd, stamp_ns, self.last_ns, now_ns, self.max_age_ns)
         if reason is not None:
             return reason, None, None
-        q, qd = np.array(q, dtype=float), np.array(qd, dtype=float)
-        if order is not None:
-            q, qd = q[order], qd[order]
+        if names is None:
+            q, qd = np.array(q, dtype=float), np.array(qd, dtype=float)
         self.last_ns = stamp_ns
         return None, q, qd
 

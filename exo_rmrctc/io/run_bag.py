@@ -11,6 +11,7 @@ import json
 import numpy as np
 
 from exo_rmrctc.core import safety
+from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.timing import extrapolate
 from exo_rmrctc.core.timing import ModelGrid
@@ -23,9 +24,11 @@ from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.topics import by_name
 from exo_rmrctc.io.topics import COMMANDS
 from exo_rmrctc.io.topics import JOINT_STATES
+from exo_rmrctc.io.topics import joint_state_codec
 from exo_rmrctc.io.topics import MODEL_STATE
 from exo_rmrctc.io.topics import offered_qos_yaml
 from exo_rmrctc.io.topics import ROBOT_DESCRIPTION
+from exo_rmrctc.io.topics import STATE_FRAME
 from exo_rmrctc.io.topics import TF
 from exo_rmrctc.io.topics import TF_RATE_HZ
 from exo_rmrctc.io.topics import TF_STATIC
@@ -103,7 +106,7 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
                     bag.write(topic.name, codec.encode(t, {name: values[k] for name, values
                                                            in fields.items()}), stamp)
             bag.write(JOINT_STATES, cdr.encode_joint_state(
-                stamp, names, result.q[k], result.qd[k], previous), stamp)
+                stamp, names, result.q[k], result.qd[k], previous, frame_id=STATE_FRAME), stamp)
             if transforms is not None:
                 message = transforms.message(stamp, names, result.q[k])
                 if message is not None:
@@ -125,7 +128,8 @@ def read_run(path):
     older than GAP_PERIODS of the stream's own period has none (NaN; counted in
     meta['rows_without_fresh_reference']). Messages the nodes would drop (the contract's
     checks, stamps that do not move forward) are left out and counted in
-    meta['dropped_messages']. Joints are matched by name. meta['recording'] holds each
+    meta['dropped_messages']. Joints are matched by name: the leg's seven when a driver's
+    states carry more (joint_state_broadcaster publishes every joint). meta['recording'] holds each
     topic's coverage from the recorder's counts, where the bag has them.
     """
     states, names, dropped = _read_states(path)
@@ -156,16 +160,18 @@ def read_run(path):
 
 
 def _read_states(path):
-    """(the states the joint controller would accept as (stamp, q, qd, effort) in the first
-    valid message's joint order, those names, how many were dropped)."""
+    """(the states the joint controller would accept as (stamp, q, qd, effort) in the leg's
+    joint order, or the first valid message's for another robot, those names, how many were
+    dropped)."""
     states, names, codec, dropped = [], None, None, 0
     for _topic, _type, _log, _pub, data in read_messages(path, topics=[JOINT_STATES]):
         try:
             if codec is None:
                 stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
                 if len(msg_names) and len(pos) == len(msg_names):
-                    names = list(msg_names)
-                    codec = cdr.JointStateCodec(names)
+                    leg = safety.match_names(JOINT_NAMES, msg_names) is not None
+                    names = list(JOINT_NAMES) if leg else list(msg_names)
+                    codec = joint_state_codec(names)
             else:
                 stamp, msg_names, pos, vel, eff = codec.decode(data)
         except cdr.MALFORMED:
@@ -179,7 +185,7 @@ def _read_states(path):
             continue
         if msg_names is not None:         # not the codec's layout: match the names
             order = safety.match_names(names, msg_names)
-            if order is None or not (len(pos) == len(vel) == len(eff) == len(names)):
+            if order is None or not (len(pos) == len(vel) == len(eff) == len(msg_names)):
                 dropped += 1
                 continue
             pos, vel, eff = pos[order], vel[order], eff[order]

@@ -14,16 +14,21 @@ from dataclasses import dataclass
 
 from exo_rmrctc.core.safety import MAX_POSITION
 from exo_rmrctc.core.safety import MAX_VELOCITY
+from exo_rmrctc.core.urdf import BASE_LINK
 from exo_rmrctc.io import arrays
+from exo_rmrctc.io import cdr
 
 __all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVICES', 'service',
            'START', 'RESET_ESTOP', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE',
            'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'ROBOT_DESCRIPTION',
            'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'DEPTH', 'DIAGNOSTICS_DEPTH',
            'RECORDER_DEPTH', 'EVERY_NODE', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE',
-           'depth', 'qos_yaml', 'offered_qos_yaml']
+           'depth', 'qos_yaml', 'offered_qos_yaml', 'STATE_FRAME', 'joint_state_codec']
 
 JOINT_STATES = '/joint_states'
+# /joint_states' header.frame_id, as ros2_control's joint_state_broadcaster writes it (its
+# frame_id parameter's default): the URDF's root
+STATE_FRAME = BASE_LINK
 MODEL_RESTART = '/exo/model_restart'
 COMMANDS = '/effort_controller/commands'
 REFERENCE = '/exo/reference'
@@ -232,6 +237,13 @@ def service(name):
         if entry.name == name:
             return entry
     raise KeyError(name)
+
+
+def joint_state_codec(names):
+    """The /joint_states codec for these joint names, with the contract's frame_id: a
+    publisher and its subscribers agree on the bytes of the header, so the subscribers'
+    decode takes the codec's fast path."""
+    return cdr.JointStateCodec(names, frame_id=STATE_FRAME)
 
 
 def depth(name):

@@ -49,7 +49,7 @@ class JointControllerNode(Node):
         self.loop = ControllerLoop(p, build_setup(config_for('joint_controller', p)),
                                    schedule_from(p))
         n = self.loop.n
-        self.state_codec = cdr.JointStateCodec(p['joints'])
+        self.state_codec = topics.joint_state_codec(p['joints'])
         self.model_codec = topics.by_name(topics.MODEL_STATE).codec(n)
         self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
         self.restart_codec = topics.by_name(topics.MODEL_RESTART).codec(n)

@@ -61,7 +61,7 @@ class PlantSimulator(Node):
         schedule = schedule_from(p)
         self.loop = PlantLoop(p, setup, schedule)
         n = self.loop.n
-        self.state_codec = cdr.JointStateCodec(p['joints'])
+        self.state_codec = topics.joint_state_codec(p['joints'])
         self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
         self.friction_codec = topics.by_name(topics.FRICTION).codec(n)
         self.warn = WarningThrottle(self)

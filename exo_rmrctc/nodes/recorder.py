@@ -128,7 +128,7 @@ class Recorder(Node):
                                     f'({exc})')
             self.transforms = None
             return
-        self.state_codec = cdr.JointStateCodec(self.transforms.tree.joint_names)
+        self.state_codec = contract.joint_state_codec(self.transforms.tree.joint_names)
         for topic in (contract.TF_STATIC, contract.TF):
             self.bag.add_topic(topic, contract.by_name(topic).type,
                                contract.offered_qos_yaml(topic))

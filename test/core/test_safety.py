@@ -20,10 +20,11 @@ GOOD = (NAMES, np.zeros(7), np.zeros(7))
 @pytest.mark.parametrize('names, q, qd, stamp, reason', [
     ([], [], [], 10, 'empty'),
     (NAMES[:6], np.zeros(6), np.zeros(6), 10, 'joint_names'),          # missing
-    (NAMES[:6] + ['elbow'], np.zeros(7), np.zeros(7), 10, 'joint_names'),  # unknown
+    (NAMES[:6] + ['elbow'], np.zeros(7), np.zeros(7), 10, 'joint_names'),  # one replaced
     (NAMES[:6] + NAMES[:1], np.zeros(7), np.zeros(7), 10, 'joint_names'),  # repeated
     (NAMES, np.zeros(6), np.zeros(7), 10, 'wrong_length'),
     (NAMES, np.zeros(7), np.zeros(8), 10, 'wrong_length'),
+    (['right_knee'] + NAMES, np.zeros(7), np.zeros(8), 10, 'wrong_length'),
     (NAMES, [0, 0, math.nan, 0, 0, 0, 0], np.zeros(7), 10, 'non_finite'),
     (NAMES, np.zeros(7), [0, 0, 0, math.inf, 0, 0, 0], 10, 'non_finite'),
     (NAMES, [0, 0, 0, 1e6, 0, 0, 0], np.zeros(7), 10, 'out_of_range'),
@@ -48,6 +49,23 @@ def test_a_permuted_state_is_matched_by_name_and_old_ones_are_rejected():
     assert check.check(200, *GOOD, 1201)[0] == 'stamp_too_old'
     assert check.check(200, None, *GOOD[1:], 10**12)[0] == 'stamp_too_old'
     assert safety.StateCheck(NAMES).check(200, *GOOD, 10**12)[0] is None   # no age limit
+
+
+def test_a_superset_in_another_order_is_selected_by_name():
+    # as joint_state_broadcaster publishes them: every joint of the robot, in its own order
+    names = ['right_hip', *NAMES[3:], 'passive_toe', *NAMES[:3]]
+    q = np.array([9.0, 3, 4, 5, 6, math.nan, 0, 1, 2])      # the others' values do not count
+    qd = np.where(np.isnan(q), math.nan, -q)
+    check = safety.StateCheck(NAMES)
+    for stamp in (100, 200):                                 # the kept order, then reused
+        reason, got_q, got_qd = check.check(stamp, names, q, qd, 0)
+        assert reason is None
+        np.testing.assert_array_equal(got_q, np.arange(7.0))
+        np.testing.assert_array_equal(got_qd, -np.arange(7.0))
+    assert safety.match_names(NAMES, names + NAMES[:1]) is None     # repeated
+    assert check.check(300, names, np.where(np.isnan(q), 0, q), qd, 0)[0] is None
+    q[1] = math.inf                                          # one of the expected joints
+    assert check.check(400, names, q, qd, 0)[0] == 'non_finite'
 
 
 def test_rejects_are_counted_per_reason():
