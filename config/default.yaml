@@ -63,6 +63,7 @@ joint_controller:
     max_following_error_deg: 10.0
 plant_simulator:
   ros__parameters:
+    engine: builtin
     plant_subject: model
     plant_weight_lb: 163.0
     plant_height_in: 67.0

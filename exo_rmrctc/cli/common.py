@@ -7,6 +7,7 @@ from exo_rmrctc.config import CONDITIONS
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.anthropometry import Subject
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.plants import ENGINE_NAMES
 
 __all__ = ['add_subject_args', 'subject_from', 'add_condition_args', 'add_controller_arg',
            'condition_overrides',
@@ -52,7 +53,8 @@ def plant_overrides(args):
         plant['plant_subject'] = 'paper'
     if args.plant_model:
         plant['plant_subject'] = 'model'
-    for flag, name in (('payload_kg', 'payload_kg'), ('friction_scale', 'friction_scale'),
+    for flag, name in (('plant_engine', 'engine'),
+                       ('payload_kg', 'payload_kg'), ('friction_scale', 'friction_scale'),
                        ('omega_brk_scale', 'omega_brk_scale'), ('encoder_bits', 'encoder_bits')):
         if getattr(args, flag, None) is not None:
             plant[name] = getattr(args, flag)
@@ -133,6 +135,9 @@ def add_condition_args(p, graph=False):
     p.add_argument('--plant-height-in',
                    type=param_number('--plant-height-in', 'plant_simulator', 'plant_height_in'),
                    help="plant subject's height")
+    p.add_argument('--plant-engine', choices=ENGINE_NAMES,
+                   help="the plant's physics: builtin (default) or mujoco, MuJoCo built from "
+                        'the URDF (docs/hardware.md)')
     p.add_argument('--plant-paper', action='store_true', help="plant subject: Table 5's")
     p.add_argument('--plant-model', action='store_true',
                    help="plant subject: the controller's model subject")

@@ -45,7 +45,8 @@ def cmd_simulate(args):
         figures(result, out)
     speed = (f' ({result.duration / wall:.0f}x real time)' if wall >= MIN_SPEED_SPAN_S else
              f' (no speed figure: the run took under {MIN_SPEED_SPAN_S:g} s)')
-    print(f'{result.meta["controller"]} on {args.scenario}: {result.duration:.3g} s simulated '
+    print(f'{result.meta["controller"]} on {args.scenario}, plant {result.meta["plant_engine"]}'
+          f': {result.duration:.3g} s simulated '
           f'in {wall:.2f} s{speed}; wrote {out}/')
     print_joint_table(data)
     return 0

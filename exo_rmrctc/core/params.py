@@ -15,6 +15,7 @@ import yaml
 from exo_rmrctc.core.controller_kinds import CONTROLLER_NAMES
 from exo_rmrctc.core.kinematics import DEFAULT_EFFORT_LIMIT
 from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.plants import ENGINE_NAMES
 from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
 from exo_rmrctc.core.trajectory import PROTOCOL_PERIOD_S
 
@@ -194,6 +195,9 @@ NODES = {
               'leg); 0: no limit', lo=0, hi=360, read_only=True, unit='deg'),
     ),
     'plant_simulator': (
+        Param('engine', 'str', 'builtin', "the physics: 'builtin' (core/plant.py) or 'mujoco' "
+              '(core/mujoco_plant.py, MuJoCo built from the URDF)', choices=ENGINE_NAMES,
+              read_only=True),
         Param('plant_subject', 'str', 'model', "'model': the controller's subject; or Table 5 "
               'or weight/height', choices=('model', 'paper', 'weight_height'), read_only=True),
         Param('plant_weight_lb', 'float', 163.0, 'plant subject weight', lo=40, hi=500,

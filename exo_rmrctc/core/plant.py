@@ -246,6 +246,8 @@ class Plant:
         or wrong command then gives bounded, physical motion.
     """
 
+    name = 'builtin'
+
     def __init__(self, model, friction, dt, effort_limit, substeps_min=1, reference_steps=0,
                  end_stops=True):
         self.reference_steps = int(reference_steps)
@@ -274,6 +276,15 @@ class Plant:
         self.end_stops = bool(end_stops)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
         self.args = self._args(self.q, self.qd, self.stop_torque, self._stop_viscous)
+
+    @classmethod
+    def build(cls, model, friction, dt, p):
+        """The plant seam's constructor (core/plants.py): p, the plant_simulator section."""
+        return cls(model, friction, dt, p['effort_limit'], p['substeps_min'],
+                   end_stops=p['end_stops'])
+
+    def statistics(self):
+        return {'plant_engine': self.name, 'plant_substeps': self.substeps}
 
     def _args(self, q, v, stop_torque, stop_viscous):
         t_brk, t_c, w_brk, f = self._fric

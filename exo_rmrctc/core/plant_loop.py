@@ -9,7 +9,7 @@ import numpy as np
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.hardware import CommandDelay
 from exo_rmrctc.core.hardware import Encoder
-from exo_rmrctc.core.plant import Plant
+from exo_rmrctc.core.plants import make_plant
 from exo_rmrctc.core.timing import Histogram
 
 __all__ = ['PlantLoop', 'MAX_STEP']
@@ -46,8 +46,8 @@ class PlantLoop:
         self.delay = CommandDelay(p['delay_periods'])
         self.delay.warm_up(self.n)
         self.end_ns = int(round(schedule.duration_s * 1e9))
-        self.plant = Plant(setup.plant_model, setup.plant_friction, self.dt, p['effort_limit'],
-                           p['substeps_min'], end_stops=p['end_stops'])
+        self.plant = make_plant(p['engine'], setup.plant_model, setup.plant_friction, self.dt,
+                                p)
         q0, qd0, _ = setup.trajectory.sample_at(0.0)
         self.plant.reset(q0, qd0)
         self.plant.warm_up()
@@ -164,7 +164,7 @@ class PlantLoop:
                   'safe_mode_entries': self.supervisor.safe_entries,
                   'commands_received': self.commands,
                   'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
-                  'plant_substeps': self.plant.substeps}
+                  **self.plant.statistics()}
         age = self.watchdog.age(mono_s)
         values['command_age_ms'] = 'never' if age is None else 1e3 * age
         values['steps'] = self.step_k

@@ -21,6 +21,7 @@ from exo_rmrctc.core.kinematics import N_JOINTS
 from exo_rmrctc.core.plant import end_stop_kernel
 from exo_rmrctc.core.plant import Plant
 from exo_rmrctc.core.plant import plant_step_kernel
+from exo_rmrctc.core.plants import make_plant
 from exo_rmrctc.core.records import define
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.setup import encoder
@@ -134,9 +135,14 @@ class _OfflineRun:
         self.res = RunResult.allocate(self.t, JOINT_NAMES)
         self.res.q_ref[:], self.res.qd_ref[:], self.res.qdd_ref[:] = self.ref
         plant_cfg = cfg['plant_simulator']
-        self.plant = Plant(setup.plant_model, setup.plant_friction, dt,
-                           plant_cfg['effort_limit'], plant_cfg['substeps_min'],
-                           reference_steps=reference_plant_steps)
+        if reference_plant_steps:      # the built-in plant's accuracy reference
+            self.plant = Plant(setup.plant_model, setup.plant_friction, dt,
+                               plant_cfg['effort_limit'], plant_cfg['substeps_min'],
+                               reference_steps=reference_plant_steps,
+                               end_stops=plant_cfg['end_stops'])
+        else:
+            self.plant = make_plant(plant_cfg['engine'], setup.plant_model,
+                                    setup.plant_friction, dt, plant_cfg)
         self.plant.reset(self.ref[0][0], self.ref[1][0])
         self.sensor = encoder(cfg)
         self.sensor.reset(self.plant.q, self.plant.qd)
@@ -149,10 +155,10 @@ class _OfflineRun:
                                                  setup.model)
         if self.hold:
             self.joint.hold = True
-        # the compiled loop runs every JointController with a fixed delay and the implicit
-        # plant
+        # the compiled loop runs every JointController with a fixed delay and the built-in
+        # implicit plant, whose kernels it calls
         self.compilable = (not controller.computed_torque and self.delay.fixed
-                           and not reference_plant_steps)
+                           and isinstance(self.plant, Plant) and not reference_plant_steps)
         self.substeps = 0
 
     def compiled(self):
@@ -211,6 +217,7 @@ class _OfflineRun:
             'controller_seconds_per_sim_second': (None if spent is None else spent / duration
                                                   if duration > 0 else 0.0),
             'dynamics_evaluations_per_sim_second': model_calls / duration if duration else 0.0,
+            'plant_engine': self.plant.name,
             'plant_max_substeps': self.substeps, 'hold_model': self.hold,
             'model_subject': setup.model.subject.label,
             'plant_subject': setup.plant_model.subject.label,

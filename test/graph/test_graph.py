@@ -23,21 +23,26 @@ pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('conditions, controller, duration', [
-    ('ideal', None, 8.0),                 # Eq 54 as printed on the controller's own model
-    ('realistic', None, 8.0),             # rmrctc-observer: the mass matrix over DDS
-    ('realistic', 'ctc', 2.0),            # the reference and the model ticks at 1 kHz
+@pytest.mark.parametrize('conditions, controller, duration, engine', [
+    ('ideal', None, 8.0, 'builtin'),      # Eq 54 as printed on the controller's own model
+    ('realistic', None, 8.0, 'builtin'),  # rmrctc-observer: the mass matrix over DDS
+    ('realistic', 'ctc', 2.0, 'builtin'),  # the reference and the model ticks at 1 kHz
+    ('realistic', None, 4.0, 'mujoco'),   # the other physics behind the same topics
 ])
 def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env, conditions,
-                                                     controller, duration):
+                                                     controller, duration, engine):
     shared = {'scenario': 'simultaneous'} | ({'controller': controller} if controller else {})
     files = offline_files(conditions)
-    config = load_config(files, {'/**': dict(shared, lockstep=True, duration_s=duration)})
+    plant = {'plant_simulator': {'engine': engine}}
+    config = load_config(files, {'/**': dict(shared, lockstep=True, duration_s=duration)}
+                         | plant)
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
                           domain_id=int(ros_env['ROS_DOMAIN_ID']), progress=lambda *_: None)
     assert all(code == 0 for code in info.codes.values()), info.codes
     graph = read_run(bag)
-    offline = simulate(load_setup(load_config(files, {'/**': shared})), duration=duration)
+    offline = simulate(load_setup(load_config(files, {'/**': shared} | plant)),
+                       duration=duration)
+    assert offline.meta['plant_engine'] == engine
     assert len(graph.t) == len(offline.t) == int(round(duration * 1000)) + 1
     np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)
     # every row but the last: the plant stops at the end, the offline loop steps once more;
@@ -51,13 +56,15 @@ def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env, conditio
 # Real time on this shared host: a 3 s run can meet a host stall (80-170 ms, docs/graph.md,
 # item 8) that trips the watchdogs; two reruns, not one.
 @pytest.mark.flaky(reruns=2, reruns_delay=2)
-def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
+@pytest.mark.parametrize('engine', ['builtin', 'mujoco'])
+def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env, engine):
     # Real time on two shared cores: the graph runs on the wall clock, every topic is
     # recorded at its rate, everything exits cleanly, and the plant tracks the reference
     # (with the coupled real-time gains and every thread of the control processes at
-    # SCHED_FIFO; docs/graph.md).
+    # SCHED_FIFO; docs/graph.md), with either physics engine.
     config = load_config(packaged('realtime.yaml'),
-                         overrides={'/**': {'scenario': 'sequential', 'duration_s': 3.0}})
+                         overrides={'/**': {'scenario': 'sequential', 'duration_s': 3.0},
+                                    'plant_simulator': {'engine': engine}})
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
                           domain_id=int(ros_env['ROS_DOMAIN_ID']), progress=lambda *_: None)
     assert all(code == 0 for code in info.codes.values()), info.codes
@@ -104,6 +111,7 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env):
     # went to safe torque and why". Measured: 0.05-0.13 deg on a quiet host.
     diag = last_diagnostics(bag)
     plant, controller = diag['plant_simulator'], diag['joint_controller']
+    assert plant['plant_engine'] == engine
     safe_entries = int(plant['safe_mode_entries']) + int(controller['safe_mode_entries'])
     worst = np.degrees(np.nanmax(np.abs(result.error[moving])))
     if safe_entries == 0:
