@@ -80,5 +80,6 @@ plant_simulator:
     safe_damping: [10.0, 10.0, 2.0, 5.0, 0.3, 0.5, 0.2]
     resume_ramp_s: 0.2
     end_stops: true
+    range_guard: true
 simulator:
   ros__parameters: {delay_from: ''}

@@ -234,6 +234,10 @@ NODES = {
               read_only=True, unit='s'),
         Param('end_stops', 'bool', True, 'model the joint end stops, 5 deg beyond each range '
               'of motion', read_only=True),
+        Param('range_guard', 'bool', True, 'torque that pushes a joint further out fades to 0 '
+              'over the outer half of the margin from its range of motion to its end stop '
+              '(core/actuator_guard.py)',
+              read_only=True),
     ),
     'recorder': (
         Param('path', 'str', '', 'MCAP file to write (required)', read_only=True),

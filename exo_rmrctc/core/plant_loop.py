@@ -1,12 +1,12 @@
-"""The emulated leg at the base rate, as the plant simulator node runs it, with the safety of a
-careful driver (command checks, the command watchdog, the latched e-stop, the end stops).
+"""The emulated leg at the base rate, as the plant simulator node runs it: a plant engine
+(core/plants.py) behind the safety of a careful driver (core/actuator_guard.py).
 
 Every time is passed in (ns stamps, s on a monotonic clock for the watchdog), so the tests
 drive it directly. The node publishes what it returns.
 """
 import numpy as np
 
-from exo_rmrctc.core import safety
+from exo_rmrctc.core.actuator_guard import ActuatorGuard
 from exo_rmrctc.core.hardware import CommandDelay
 from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.plants import make_plant
@@ -22,9 +22,10 @@ class PlantLoop:
 
     p : the plant_simulator parameters; setup : core.setup.Setup (the plant's model and
     friction, the trajectory's first pose). Commands come checked by the contract's codec
-    (io/topics.py); with no valid command for command_timeout_s (real time)
-    or under the e-stop, the actuators apply the safe torque through a safety.Supervisor,
-    and returning commands ramp in over resume_ramp_s.
+    (io/topics.py) and pass the ActuatorGuard: with no valid command for command_timeout_s
+    (real time) or under the e-stop, the actuators apply the safe torque, and returning
+    commands ramp in over resume_ramp_s; torques are limited to the effort limits and
+    fade near the end stops.
 
     Real time: cycle(stamp_ns, mono_s, k) integrates the time since the last cycle with the
     latest command. Lockstep (the schedule publishes the clock): publish_step() sends the
@@ -51,30 +52,23 @@ class PlantLoop:
         q0, qd0, _ = setup.trajectory.sample_at(0.0)
         self.plant.reset(q0, qd0)
         self.plant.warm_up()
-        safety.warm_up()
+        self.guard = ActuatorGuard.from_params(p)
+        self.guard.warm_up()
+        self.estop = self.guard.estop
         self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
         self.encoder.reset(self.plant.q, self.plant.qd)
         self.command = np.zeros(self.n)
-        self.watchdog = safety.Watchdog(p['command_timeout_s'])
-        self.estop = safety.EStop()
-        # Commands that flow before the start are used as they are, from the first step (a
-        # ramp from the safe torque would let the leg sag under gravity while it lasts); with
-        # none in time the first step is already the safe torque, and commands ramp in later.
-        self.supervisor = safety.Supervisor(p['safe_damping'], p['effort_limit'],
-                                            p['resume_ramp_s'], lambda: None, mode='running')
-        self.rejects = safety.Rejects()
         self.started = not p['start_paused']
         self.waiting = False          # lockstep: a state is out, its command not yet in
         self.step_k = 0               # steps integrated (lockstep), or the cycle (real time)
         self.estop_step = None        # the step at which the e-stop last engaged
-        self.commands = 0
         self.latency = Histogram()    # state sent -> its command received (s)
         self._state_sent_ns = None
         self._last_ns = 0
 
     @property
     def mode(self):
-        return self.supervisor.mode
+        return self.guard.mode
 
     def start(self):
         """Release the brakes; True the first time (lockstep: publish the first state)."""
@@ -97,29 +91,23 @@ class PlantLoop:
         """The e-stop engaged (the node's executor): remember the step it came at."""
         self.estop_step = self.step_k
 
-    def _torque(self, t, timed_out, command):
-        return self.supervisor.command(t, healthy=not timed_out, estop=self.estop.engaged,
-                                       qd=self.plant.qd, control=lambda: command)
-
     def on_command(self, data, received_wall_ns, mono_s, reason=None):
         """A command (n,) N m as the contract's codec decodes it, or the reason it was
         rejected. Returns (reject reason or None, stepped): in lockstep, stepped is the step
         just integrated (then publish_step()); else None."""
-        if reason is not None:
-            self.rejects.add(reason)
+        if self.guard.accept(data, reason, mono_s) is not None:
             return reason, None
-        data = np.asarray(data, dtype=float)
         if self._state_sent_ns is not None:
             self.latency.add((received_wall_ns - self._state_sent_ns) * 1e-9)
-        self.command = data.copy()
-        self.commands += 1
-        self.watchdog.feed(mono_s)
+        self.command = np.array(data, dtype=float)
         if not (self.started and self.waiting):
             return None, None
         # lockstep: the command for step k is in; integrate [t_k, t_k+1] (time stands still
         # without commands, so only the e-stop applies here, on sim time: deterministic)
         k = self.step_k
-        self.plant.step(self._torque(k * self.dt, False, self.delay.step(self.command)))
+        plant = self.plant
+        plant.step(self.guard.torque(k * self.dt, plant.q, plant.qd,
+                                     self.delay.step(self.command), watched=False))
         self.step_k += 1
         return None, k
 
@@ -142,11 +130,13 @@ class PlantLoop:
         if self.started:
             elapsed = (stamp_ns - self._last_ns) * 1e-9 if self._last_ns else self.dt
             elapsed = min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt)
-            timed_out = self.watchdog.expired(mono_s)
+            timed_out = self.guard.timed_out(mono_s)
             steps = max(1, int(round(elapsed / self.dt)))
             acting = self.delay.step(self.command)
+            plant, guard = self.plant, self.guard
             for _ in range(steps):
-                self.plant.step(self._torque(mono_s, timed_out, acting), elapsed / steps)
+                plant.step(guard.torque(mono_s, plant.q, plant.qd, acting, timed_out=timed_out),
+                           elapsed / steps)
             if self.friction_due(k):
                 friction_ns = self._last_ns or stamp_ns - self.dt_ns
         self._last_ns = stamp_ns
@@ -158,15 +148,7 @@ class PlantLoop:
         values = {'mode': self.schedule.name + ('' if self.started else ', paused')
                   + ('' if mode == 'running' else
                      f', SAFE TORQUE ({"e-stop" if mode == "estop" else "command timeout"})'),
-                  'estop_engaged': self.estop.engaged,
-                  'estop_engagements': self.estop.engagements,
-                  'command_timeouts': self.watchdog.expirations,
-                  'safe_mode_entries': self.supervisor.safe_entries,
-                  'commands_received': self.commands,
-                  'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
-                  **self.plant.statistics()}
-        age = self.watchdog.age(mono_s)
-        values['command_age_ms'] = 'never' if age is None else 1e3 * age
+                  **self.guard.diagnostics(mono_s), **self.plant.statistics()}
         values['steps'] = self.step_k
         values['estop_step'] = 'n/a' if self.estop_step is None else self.estop_step
         if self.latency.n:

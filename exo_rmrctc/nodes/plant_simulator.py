@@ -10,8 +10,10 @@ and when the command computed from it arrives, integrates [t_k, t_k+1] in the in
 and publishes the next state. Every message of the 1 kHz path is taken and published as
 serialized bytes.
 
-Safety, as a careful driver behaves (docs/safety.md), lives in the loop: checked commands,
-the command watchdog, the latched e-stop (/exo/estop, until ~/reset_estop) and the end stops.
+Safety, as a careful driver behaves (docs/safety.md), is the loop's ActuatorGuard
+(core/actuator_guard.py), which a real driver reuses: checked commands, the command watchdog,
+the latched e-stop (/exo/estop, until ~/reset_estop), the effort limits and the fade of
+outward torque near the end stops. The physics is the `engine` parameter's (core/plants.py).
 """
 import time
 

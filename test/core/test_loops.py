@@ -408,8 +408,8 @@ def test_plant_estop_in_lockstep_applies_the_safe_torque_from_that_step():
     setup = build_setup(config)
     plant, _ = _lockstep_run(setup, config, 300, estop_at=200)
     assert plant.mode == 'estop' and plant.estop.engagements == 1
-    expected = damping_torque(plant.plant.qd, plant.supervisor.damping,
-                              plant.supervisor.effort_limit)
+    expected = damping_torque(plant.plant.qd, plant.guard.supervisor.damping,
+                              plant.guard.supervisor.effort_limit)
     t_ns, _ = plant.publish_step()
     plant.on_command(np.full(plant.n, 50.0), 0, 0.0)
     np.testing.assert_allclose(plant.plant.applied, expected)
@@ -423,7 +423,7 @@ def test_plant_command_timeout_safe_torque_then_ramp(setup):
     assert plant.mode == 'safe'                          # no command yet
     for why in ('wrong_length', 'non_finite', 'malformed'):        # as the codec says
         assert plant.on_command(None, 0, 0.0, why) == (why, None)
-    assert plant.rejects.total == 3 and plant.commands == 0
+    assert plant.guard.rejects.total == 3 and plant.guard.commands == 0
     t = 0.0
     for k in range(100):
         t = k * 1e-3
@@ -437,14 +437,14 @@ def test_plant_command_timeout_safe_torque_then_ramp(setup):
         plant.cycle(k * MS + 1, k * 1e-3, k)
         k += 1
     late = k * 1e-3
-    assert plant.mode == 'safe' and plant.watchdog.expirations == 1
-    assert plant.supervisor.safe_entries == 2
+    assert plant.mode == 'safe' and plant.guard.watchdog.expirations == 1
+    assert plant.guard.supervisor.safe_entries == 2
     np.testing.assert_allclose(plant.plant.applied, damping_torque(
-        qd, plant.supervisor.damping, plant.supervisor.effort_limit), atol=1e-9)
+        qd, plant.guard.supervisor.damping, plant.guard.supervisor.effort_limit), atol=1e-9)
     # commands return: blended in from the safe torque
     plant.on_command(np.zeros(plant.n), 0, late + 0.001)
     plant.cycle(k * MS + 2 * MS, late + 0.002, k + 1)
-    assert plant.mode == 'running' and plant.supervisor.ramp.since is not None
+    assert plant.mode == 'running' and plant.guard.supervisor.ramp.since is not None
 
 
 def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
