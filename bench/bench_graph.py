@@ -22,10 +22,12 @@ Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Med
 end. To see a small host, run it inside a 1-CPU cgroup without real-time rights.
 Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each,two]
        [--scenario S] [--conditions realistic|ideal] [--controller NAME] [--no-outside]
+       [--plant-engines builtin,mujoco]
        [--no-lockstep] [--long 600]
 """
 import argparse
 import collections
+import itertools
 import os
 import pathlib
 import statistics
@@ -68,10 +70,11 @@ def _files(conditions):
     return graph_files(conditions, None, lockstep=False)
 
 
-def realtime(duration, out, domain, groups, scenario, conditions, shared, outside=True):
+def realtime(duration, out, domain, groups, scenario, conditions, shared, plant, outside=True):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
     config = load_config(_files(conditions), overrides={'/**': dict(
-        shared, scenario=scenario, cycles=cycles, duration_s=duration)})
+        shared, scenario=scenario, cycles=cycles, duration_s=duration),
+        'plant_simulator': plant})
     listen = max(1.0, duration - 2.0)
     listener = subprocess.Popen([sys.executable, str(HERE / 'outside_subscriber.py'),
                                  '--seconds', str(listen)], env=ros_environment(domain),
@@ -104,7 +107,7 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, outsid
     # from the bag): what is left is the graph's doing beyond its delays
     delayed = load_config(_files(conditions), overrides={
         '/**': dict(shared, scenario=scenario, cycles=cycles),
-        'simulator': {'delay_from': str(bag)}})
+        'simulator': {'delay_from': str(bag)}, 'plant_simulator': plant})
     delayed_err = offline(delayed, duration)[1]
     fig['error_ratio_to_delayed'] = float(np.max(err / np.maximum(delayed_err, 1e-3)))
     diag = last_diagnostics(bag)
@@ -140,9 +143,10 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, outsid
     return fig
 
 
-def lockstep(out, domain, groups, conditions, shared):
+def lockstep(out, domain, groups, conditions, shared, plant):
     config = load_config(graph_files(conditions, None, lockstep=True), overrides={'/**': dict(
-        shared, scenario='sequential', lockstep=True, duration_s=28.0)})
+        shared, scenario='sequential', lockstep=True, duration_s=28.0),
+        'plant_simulator': plant})
     bag, info = run_graph(config, out, f'{out}/run.mcap', domain_id=domain,
                           progress=lambda *_: None, groups=groups)
     rows = len(read_run(bag).t)
@@ -167,6 +171,9 @@ def main():
                         help="the condition set (ideal: real time on config/realtime.yaml's "
                         "Eq 54 gains, as `run --conditions ideal`)")
     parser.add_argument('--controller', help="default: the condition set's")
+    parser.add_argument('--plant-engines', default='builtin',
+                        help='the plant engines to run, comma-separated (core/plants.py), '
+                        'each in turn within every run: side by side')
     parser.add_argument('--no-lockstep', action='store_true')
     parser.add_argument('--no-outside', action='store_true',
                         help='no outside subscriber (a small host running the graph alone)')
@@ -175,24 +182,28 @@ def main():
     domain = 1 + os.getpid() % 100
     figures = collections.defaultdict(list)
     with tempfile.TemporaryDirectory() as tmp:
+        engines = args.plant_engines.split(',')
         for run in range(args.runs):
-            for name in args.arrangements.split(','):
+            for name, engine in itertools.product(args.arrangements.split(','), engines):
+                label = name if len(engines) == 1 else f'{name} {engine}'
+                plant = {'engine': engine}
                 print(f'real time, {args.scenario}, {args.duration:g} s, arrangement {name!r}, '
-                      f'run {run + 1}', flush=True)
-                fig = realtime(args.duration, f'{tmp}/{name}{run}', domain, ARRANGEMENTS[name],
-                               args.scenario, args.conditions, shared,
-                               outside=not args.no_outside)
+                      f'plant {engine}, run {run + 1}', flush=True)
+                fig = realtime(args.duration, f'{tmp}/{name}{engine}{run}', domain,
+                               ARRANGEMENTS[name], args.scenario, args.conditions, shared,
+                               plant, outside=not args.no_outside)
                 for key, value in fig.items():
-                    figures[(name, key)].append(value)
+                    figures[(label, key)].append(value)
                 if not args.no_lockstep:
-                    figures[(name, 'lockstep_speed')].append(
-                        lockstep(f'{tmp}/ls{name}{run}', domain, ARRANGEMENTS[name],
-                                 args.conditions, shared))
+                    figures[(label, 'lockstep_speed')].append(
+                        lockstep(f'{tmp}/ls{name}{engine}{run}', domain, ARRANGEMENTS[name],
+                                 args.conditions, shared, plant))
         if args.long:
             name = args.arrangements.split(',')[0]
             print(f'real time, {args.scenario}, {args.long:g} s, arrangement {name!r}, long run')
             realtime(args.long, f'{tmp}/long', domain, ARRANGEMENTS[name], args.scenario,
-                     args.conditions, shared, outside=not args.no_outside)
+                     args.conditions, shared, {'engine': engines[0]},
+                     outside=not args.no_outside)
     print(f'medians of {args.runs} runs:')
     for (name, key), values in sorted(figures.items()):
         print(f'  {name:>4} {key}: {statistics.median(values):.4g} '

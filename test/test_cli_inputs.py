@@ -6,6 +6,7 @@ whose smallest work takes seconds (gains, compare), only input their checks refu
 import argparse
 import contextlib
 import io
+import math
 
 from hypothesis import assume
 from hypothesis import HealthCheck
@@ -82,6 +83,17 @@ def _check(argv, offending):
     return code
 
 
+def _small(value, most):
+    """Whether `value` is not a number above `most`: a valid count or duration beyond it
+    would start real work (123710 Monte Carlo samples were drawn once, an hour and a half
+    of running), which is not this test's subject; every bad value still is."""
+    try:
+        number = float(value)
+    except ValueError:
+        return True
+    return not (math.isfinite(number) and number > most)
+
+
 def _refused(argv):
     """Whether argparse refuses argv (its checks run before any work)."""
     parser = build_parser()
@@ -102,6 +114,7 @@ CONDITION_NUMBERS = ('--plant-weight-lb', '--plant-height-in', '--payload-kg',
 @SETTINGS
 @given(option=st.sampled_from(('--duration',) + CONDITION_NUMBERS), value=NUMBERS)
 def test_simulate_numbers(tmp_path, option, value):
+    assume(option != '--duration' or _small(value, 0.05))
     argv = ['simulate', '--no-figures', '--out', str(tmp_path / 'o'), '--scenario',
             'simultaneous', option, value]
     if option != '--duration':
@@ -131,6 +144,8 @@ def test_simulate_files(tmp_path, files, kind, option):
 @given(option=st.sampled_from(['--samples', '--seed', '--processes', '--duration']),
        value=NUMBERS)
 def test_robustness_numbers(tmp_path, option, value):
+    assume(_small(value, {'--duration': 0.05, '--samples': 4, '--processes': 4}.get(
+        option, math.inf)))
     argv = ['robustness', '--quiet', '--out', str(tmp_path / 'o'), option, value]
     base = {'--samples': '1', '--duration': '0.01', '--processes': '1'}
     for name, default in base.items():

@@ -5,7 +5,6 @@ docs/results.md is prose around generated blocks, each between
 this module's computations and ``stale`` lists the blocks whose text differs, so the figures in
 the document are exactly what the code gives (test/analysis/test_results_doc.py).
 """
-import multiprocessing
 import re
 import tempfile
 
@@ -172,7 +171,7 @@ def generate(processes=2, progress=False):
     jobs = _jobs(realistic)
     runs, outcomes = {}, {c: [] for c in GRID_CONTROLLERS}
     bar = robustness._Progress(len(jobs), 'runs', progress)
-    with multiprocessing.get_context('fork').Pool(processes) as pool:
+    with robustness.worker_pool(processes) as pool:
         for key, whole, late in pool.imap_unordered(_max_errors, jobs):
             if key[0] == 'grid':
                 outcomes[key[1]].append(whole)

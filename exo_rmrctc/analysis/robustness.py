@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import json
 import multiprocessing
 import pathlib
+import signal
 import sys
 import time
 
@@ -100,6 +101,20 @@ def _merge(*layers):
 def _run(config_path, overrides, controller, duration=None):
     setup = load_setup(load_config(config_path, overrides))
     return setup, simulate(setup, controller, duration=duration)
+
+
+def worker_pool(processes):
+    """A fork Pool of `processes` workers whose SIGTERM and SIGINT act as by default.
+    Pool.terminate (the end of a `with` block) stops its workers with SIGTERM; a worker that
+    inherited a handler for it from whatever runs the study (a test runner, a node) outlived
+    it, and the pool's exit then waited on that worker for ever (seen in the test suite: a
+    worker waiting for a task that never came)."""
+    return multiprocessing.get_context('fork').Pool(processes, initializer=_default_signals)
+
+
+def _default_signals():
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _run_case(job):
@@ -222,8 +237,7 @@ def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller=
     errors = {scenario: {sweep: {} for sweep in SWEEPS} for scenario in scenarios}
     start = time.perf_counter()
     bar = _Progress(len(jobs), 'runs', progress)
-    ctx = multiprocessing.get_context('fork')
-    with ctx.Pool(processes) as pool:
+    with worker_pool(processes) as pool:
         for scenario, sweep, case, err, _subject in pool.imap_unordered(_run_case, jobs):
             errors[scenario][sweep][case] = err
             bar.step()
@@ -329,8 +343,7 @@ def _map(jobs, processes, scheduler):
     if not jobs:
         return
     if scheduler is None:
-        ctx = multiprocessing.get_context('fork')
-        with ctx.Pool(processes) as pool:
+        with worker_pool(processes) as pool:
             yield from pool.imap_unordered(mc_sample, jobs)
         return
     from distributed import as_completed

@@ -14,7 +14,8 @@ import sys
 
 from exo_rmrctc.io.mcap_ros2 import MAGIC
 
-__all__ = ['Parser', 'number', 'param_number', 'input_file', 'mcap_file', 'new_file',
+__all__ = ['Parser', 'number', 'param_number', 'plugin_name', 'input_file', 'mcap_file',
+           'new_file',
            'DURATION', 'PROCESSES', 'DOMAIN_ID', 'GAINS_MAX_DELAY', 'DURATION_MAX_S']
 
 # s: the longest run a command takes (the graph's duration_s allows as much)
@@ -52,6 +53,21 @@ def number(name, kind=float, lo=-math.inf, hi=math.inf, lo_open=False, unit=''):
             raise argparse.ArgumentTypeError(
                 f'{name} must be {within}{" " + unit if unit else ""} ({name}: {text})')
         return value
+    return parse
+
+
+_PLUGIN = re.compile(r'^[A-Za-z_]\w*((/|::)[A-Za-z_]\w*)+$')
+
+
+def plugin_name(name):
+    """An argparse type: a pluginlib class name, `package/Class` (or `ns::Class`), as a
+    <ros2_control> block's <plugin> takes it."""
+    def parse(text):
+        if not _PLUGIN.match(text):
+            raise argparse.ArgumentTypeError(
+                f'{name} must be a plugin class name such as mock_components/GenericSystem '
+                f'({name}: {text!r})')
+        return text
     return parse
 
 

@@ -28,8 +28,8 @@ def add_subject_args(parser):
                         help='point mass at the foot CoM, kg')
 
 
-def subject_from(args):
-    """The Subject of the subject options, with its payload."""
+def subject_from(args, payload=True):
+    """The Subject of the subject options, with its payload (payload False: without)."""
     if args.weight_lb is not None or args.height_in is not None:
         if args.weight_lb is None or args.height_in is None:
             raise ValueError(f'--weight-lb and --height-in must be given together '
@@ -37,7 +37,7 @@ def subject_from(args):
         subject = Subject.from_weight_height(weight_lb=args.weight_lb, height_in=args.height_in)
     else:
         subject = Subject.paper()
-    return subject.with_payload(args.payload_kg)
+    return subject.with_payload(args.payload_kg) if payload else subject
 
 
 def plant_overrides(args):

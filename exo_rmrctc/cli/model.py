@@ -6,6 +6,7 @@ import numpy as np
 from exo_rmrctc.cli.args import GAINS_MAX_DELAY
 from exo_rmrctc.cli.args import input_file
 from exo_rmrctc.cli.args import number
+from exo_rmrctc.cli.args import plugin_name
 from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import add_subject_args
 from exo_rmrctc.cli.common import conditions_path
@@ -16,6 +17,9 @@ from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.kinematics import JOINTS
 from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.setup import joint_friction
+from exo_rmrctc.core.setup import trajectory_from
+from exo_rmrctc.core.urdf import MOCK_HARDWARE
 
 
 def cmd_model(args):
@@ -46,7 +50,16 @@ def cmd_model(args):
 
 
 def cmd_urdf(args):
-    text = LowerLimbModel(subject_from(args)).to_urdf()
+    config = load_config()
+    shared = config['/**']
+    subject = subject_from(args)
+    # the joints' friction as the configuration's rule gives it for this person (without
+    # what the foot carries) on the default trajectory: the <dynamics> of each joint
+    person = LowerLimbModel(subject_from(args, payload=False))
+    friction = joint_friction(person, trajectory_from(shared), shared)
+    text = LowerLimbModel(subject).to_urdf(
+        effort_limit=config['plant_simulator']['effort_limit'], friction=friction,
+        plugin=args.hardware_plugin)
     if args.output:
         with open(args.output, 'w') as f:
             f.write(text)
@@ -96,6 +109,10 @@ def add_parsers(sub):
     p = sub.add_parser('urdf', help='write the URDF of the leg')
     add_subject_args(p)
     p.add_argument('-o', '--output', help='file to write (default: stdout)')
+    p.add_argument('--hardware-plugin', default=MOCK_HARDWARE,
+                   type=plugin_name('--hardware-plugin'),
+                   help="the <ros2_control> block's hardware plugin (default: %(default)s; a "
+                        "driver's own for the real leg, docs/hardware.md)")
     p.set_defaults(func=cmd_urdf)
     p = sub.add_parser('controllers', help='the control laws a run chooses by name '
                        '(--controller, or the controller parameter)')

@@ -121,9 +121,11 @@ class LowerLimbModel:
     def total_mass(self):
         return float(self.mass.sum())
 
-    def to_urdf(self, effort_limit=DEFAULT_EFFORT_LIMIT, velocity_limit=DEFAULT_VELOCITY_LIMIT):
-        """URDF text of this leg (same frames, masses, CoMs and inertias)."""
-        return to_urdf(self, effort_limit, velocity_limit)
+    def to_urdf(self, effort_limit=DEFAULT_EFFORT_LIMIT, velocity_limit=DEFAULT_VELOCITY_LIMIT,
+                **kw):
+        """URDF text of this leg (same frames, masses, CoMs and inertias); kw: core.urdf.to_urdf's
+        friction, plugin and hardware_params."""
+        return to_urdf(self, effort_limit, velocity_limit, **kw)
 
 
 def _vec(x, name):

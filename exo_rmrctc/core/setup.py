@@ -65,6 +65,20 @@ def peak_torques(model, trajectory, dt=0.01):
     return peak
 
 
+def joint_friction(person, trajectory, shared):
+    """The FrictionModel of the joints of a person's leg (a LowerLimbModel without payload) on
+    a trajectory, by the /** section's friction parameters: Table 5's rule on the peak
+    torques the person needs (or friction_peak_torque_nm)."""
+    peak = np.asarray(shared['friction_peak_torque_nm'], dtype=float)
+    if peak.size == 0:
+        # the joints' friction follows the torques the person needs, not what the foot carries
+        peak = peak_torques(person, trajectory)
+    return FrictionModel.from_peak_torque(
+        peak, breakaway_velocity=shared['friction_omega_brk'],
+        viscous=shared['friction_viscous'], coulomb_ratio=shared['friction_coulomb_ratio'],
+        breakaway_ratio=shared['friction_breakaway_ratio'])
+
+
 @dataclass
 class Setup:
     """Everything one run needs, resolved from a configuration."""
@@ -101,14 +115,7 @@ def build_setup(config=None, latencies=None):
     trajectory = trajectory_from(shared)
     person = LowerLimbModel(model_subject(shared))
     model = LowerLimbModel(person.subject.with_payload(shared['model_payload_kg']))
-    peak = np.asarray(shared['friction_peak_torque_nm'], dtype=float)
-    if peak.size == 0:
-        # the joints' friction follows the torques the person needs, not what the foot carries
-        peak = peak_torques(person, trajectory)
-    friction = FrictionModel.from_peak_torque(
-        peak, breakaway_velocity=shared['friction_omega_brk'],
-        viscous=shared['friction_viscous'], coulomb_ratio=shared['friction_coulomb_ratio'],
-        breakaway_ratio=shared['friction_breakaway_ratio'])
+    friction = joint_friction(person, trajectory, shared)
     plant = config['plant_simulator']
     rates = Rates(base_period=shared['base_period_s'], model_ratio=shared['model_rate_ratio'])
     plant_friction = friction.scaled(plant['friction_scale'])
@@ -138,5 +145,7 @@ def encoder(config):
 
 
 def plant_description(setup):
-    """The plant's URDF (its subject, its actuator limits): what /robot_description carries."""
-    return setup.plant_model.to_urdf(effort_limit=setup.config['plant_simulator']['effort_limit'])
+    """The plant's URDF (its subject, its actuator limits, its joints' friction): what
+    /robot_description carries."""
+    return setup.plant_model.to_urdf(effort_limit=setup.config['plant_simulator']['effort_limit'],
+                                      friction=setup.plant_friction)

@@ -7,6 +7,12 @@ joint centre. Each joint's origin is the modified-DH transform of its frame at q
 (RotX(alpha) TransX(a) RotZ(theta_offset) TransZ(d)), its axis z, so URDF joint positions
 equal q. Massless intermediate links (1, 2, 4, 6) carry no <inertial> element.
 
+Each joint's <dynamics damping friction> is the friction model's viscous f and Coulomb T_C
+(what a URDF can say of Eq 41: MuJoCo and Gazebo read them), and a <ros2_control> system block
+declares the 7 joints to a controller_manager: an effort command interface within the effort
+limits, position, velocity and effort state interfaces, and the hardware plugin
+(mock_components/GenericSystem by default; docs/hardware.md).
+
 Visual and collision geometry are drawn from the segment dimensions, for viewers only (the
 dynamics use the inertial elements): a cylinder along each of thigh and shank whose radius
 gives the segment's long-axis moment (I = m r^2 / 2), a box for the foot from sole to ankle
@@ -21,8 +27,9 @@ from exo_rmrctc.core.kinematics import JOINTS
 from exo_rmrctc.core.kinematics import mdh_transform
 from exo_rmrctc.core.kinematics import position_limits
 
-__all__ = ['to_urdf', 'rpy_from_matrix', 'LINK_NAMES', 'BASE_LINK', 'PELVIS',
-           'BASE_TO_PELVIS_RPY']
+__all__ = ['to_urdf', 'rpy_from_matrix', 'ros2_control_block', 'LINK_NAMES', 'BASE_LINK',
+           'PELVIS', 'BASE_TO_PELVIS_RPY', 'MOCK_HARDWARE', 'STATE_INTERFACES',
+           'COMMAND_INTERFACE']
 
 BASE_LINK = 'base_link'
 PELVIS = 'pelvis'
@@ -33,6 +40,10 @@ LINK_NAMES = ('hip_abduction_link', 'hip_flexion_link', 'thigh', 'knee_flexion_l
 # foot breadth / foot length, a typical adult ratio (viewer geometry only)
 FOOT_BREADTH_RATIO = 0.38
 HIP_SPHERE_RADIUS = 0.06   # m
+# ros2_control's mock hardware: mirrors the commands, for a controller_manager without a leg
+MOCK_HARDWARE = 'mock_components/GenericSystem'
+COMMAND_INTERFACE = 'effort'
+STATE_INTERFACES = ('position', 'velocity', 'effort')
 _COLOUR = {'thigh': '0.25 0.45 0.8 1', 'shank': '0.25 0.6 0.8 1', 'foot': '0.3 0.3 0.35 1',
            PELVIS: '0.6 0.6 0.6 1'}
 
@@ -103,7 +114,30 @@ def _link(name, model=None, i=None):
     return [f'  <link name="{name}">', *body, '  </link>']
 
 
-def to_urdf(model, effort_limit, velocity_limit, robot_name='exo_rmrctc_leg'):
+def ros2_control_block(names, effort_limit, plugin=MOCK_HARDWARE, hardware_params=None,
+                       robot_name='exo_rmrctc_leg'):
+    """The URDF lines of a <ros2_control> system for the joints `names`: an effort command
+    interface within +-effort_limit (N m), the STATE_INTERFACES, and the hardware `plugin`
+    with its {name: value} hardware_params."""
+    lines = [f'  <ros2_control name={quoteattr(robot_name)} type="system">',
+             '    <hardware>',
+             f'      <plugin>{plugin}</plugin>',
+             *(f'      <param name={quoteattr(k)}>{v}</param>'
+               for k, v in (hardware_params or {}).items()),
+             '    </hardware>']
+    for name, limit in zip(names, effort_limit):
+        lines += [f'    <joint name="{name}">',
+                  f'      <command_interface name="{COMMAND_INTERFACE}">',
+                  f'        <param name="min">{-limit:.12g}</param>',
+                  f'        <param name="max">{limit:.12g}</param>',
+                  '      </command_interface>',
+                  *(f'      <state_interface name="{s}"/>' for s in STATE_INTERFACES),
+                  '    </joint>']
+    return lines + ['  </ros2_control>']
+
+
+def to_urdf(model, effort_limit, velocity_limit, robot_name='exo_rmrctc_leg', friction=None,
+            plugin=MOCK_HARDWARE, hardware_params=None):
     """URDF text for a ``LowerLimbModel``.
 
     Parameters
@@ -111,6 +145,8 @@ def to_urdf(model, effort_limit, velocity_limit, robot_name='exo_rmrctc_leg'):
     model : LowerLimbModel
     effort_limit : (7,) array_like, N m
     velocity_limit : (7,) array_like, rad/s
+    friction : FrictionModel of the joints, for their <dynamics> (None: no such element)
+    plugin, hardware_params : the <ros2_control> block's hardware (ros2_control_block)
     """
     effort = np.broadcast_to(np.asarray(effort_limit, dtype=float), (7,))
     velocity = np.broadcast_to(np.asarray(velocity_limit, dtype=float), (7,))
@@ -136,8 +172,13 @@ def to_urdf(model, effort_limit, velocity_limit, robot_name='exo_rmrctc_leg'):
                   '    <axis xyz="0 0 1"/>',
                   f'    <limit lower="{lower[i]:.12g}" upper="{upper[i]:.12g}" '
                   f'effort="{effort[i]:.12g}" velocity="{velocity[i]:.12g}"/>',
+                  *([] if friction is None else [
+                      f'    <dynamics damping="{friction.viscous[i]:.12g}" '
+                      f'friction="{friction.coulomb[i]:.12g}"/>']),
                   '  </joint>',
                   *_link(link, model, i)]
         parent = link
+    lines += ros2_control_block([j.name for j in JOINTS], effort, plugin, hardware_params,
+                                robot_name)
     lines.append('</robot>')
     return '\n'.join(lines) + '\n'

@@ -34,11 +34,13 @@ DRAIN_S = 0.5
 STALL_S = 30.0
 
 
-def wait_connected(node, graph, timeout, schedule):
-    """Block until every expected endpoint and start service exists; raise naming the gap."""
+def wait_connected(node, graph, timeout, schedule, remote=()):
+    """Block until every expected endpoint and start service exists; raise naming the gap.
+    Of the remote nodes, only what a driver in their place has is waited for."""
     import rclpy
     expected = table.expected_endpoints(
-        lambda topic: schedule.publishes_clock or topic != topics.CLOCK)
+        lambda topic: schedule.publishes_clock or topic != topics.CLOCK, remote)
+    optional = table.optional_of(remote)
     deadline = time.monotonic() + timeout
     missing = []
     while time.monotonic() < deadline:
@@ -50,7 +52,8 @@ def wait_connected(node, graph, timeout, schedule):
                 missing.append(f'{topic} ({node.count_publishers(topic)} publishers, '
                                f'{node.count_subscribers(topic)} subscribers)')
         services = {name for name, _types in node.get_service_names_and_types()}
-        missing += [s for s in table.start_services() if s not in services]
+        missing += [s for s in table.start_services()
+                    if s not in services and s not in optional]
         if not missing:
             return
     raise TimeoutError(f'graph not connected after {timeout:g} s: {", ".join(missing)}')
@@ -217,13 +220,17 @@ class GraphRun:
                       f'(domain {self.domain_id}, discovery {self.discovery_range}); waiting '
                       'for the graph' + (f' and the remote {", ".join(self.remote)}'
                                          if self.remote else ''))
-        wait_connected(self.node, self.graph, connect_timeout, self.schedule)
+        wait_connected(self.node, self.graph, connect_timeout, self.schedule, self.remote)
         if during is not None:
             during(self.graph, self.node, 0.0)
         _spin_for(self.node, SETTLE_S['hosts' if self.remote else 'one process'
                                       if len(self.groups) == 1 else 'processes'])
         plant, trajectory = table.start_services()
-        call_start(self.node, plant)
+        offered = {name for name, _types in self.node.get_service_names_and_types()}
+        if plant in offered or plant not in table.optional_of(self.remote):
+            call_start(self.node, plant)
+        else:
+            self.progress(f'no {plant}: the driver in its place runs on its own')
         self.info.startup_s = time.monotonic() - self.called
         self.cpu0 = self.graph.cpu()
         _spin_for(self.node, self.schedule.start_stagger_s)

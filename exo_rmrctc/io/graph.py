@@ -11,7 +11,7 @@ import importlib
 from exo_rmrctc.io import topics
 
 __all__ = ['NodeSpec', 'GRAPH', 'TOOLS', 'node', 'graph_names', 'expected_endpoints',
-           'start_services', 'offering', 'bus_topics', 'close_order', 'publishers',
+           'optional_of', 'start_services', 'offering', 'bus_topics', 'close_order', 'publishers',
            'topic_table']
 
 
@@ -20,7 +20,10 @@ class NodeSpec:
     """One node: its name (also its executable, `ros2 run exo_rmrctc <name>`, and its module
     exo_rmrctc.nodes.<name>), its Node subclass, the contract topics it takes, the services
     it offers (topics.SERVICES, under ~/), and whether a container closes it before the
-    others. What it publishes is the contract's (topics.Topic.publishers)."""
+    others. What it publishes is the contract's (topics.Topic.publishers). driver_optional:
+    the topics and services of its own that a real driver in its place need not have
+    (only a simulator has them): the launcher does not wait for them when the node runs
+    elsewhere (--remote)."""
 
     name: str
     cls: str
@@ -28,6 +31,7 @@ class NodeSpec:
     subscribes: tuple = ()
     services: tuple = ()
     closes_first: bool = False
+    driver_optional: tuple = ()
 
     @property
     def publishes(self):
@@ -50,12 +54,15 @@ GRAPH = (
              subscribes=tuple(t.name for t in topics.TOPICS)),
     NodeSpec('plant_simulator', 'PlantSimulator', 'the emulated leg: /joint_states at the '
              'base rate (lockstep: the clock master)',
-             subscribes=(topics.COMMANDS, topics.ESTOP),
+             subscribes=(topics.COMMANDS, topics.JOINT_COMMANDS, topics.ESTOP),
              services=(topics.START, topics.RESET_ESTOP),
              # the leg stops before what controls it: closing the others one by one outlasts
              # the watchdogs on a loaded host, and a plant still stepping then would end the
              # bag with uncontrolled steps under the safe torque
-             closes_first=True),
+             closes_first=True,
+             # a driver publishes /joint_states and /diagnostics, and runs on its own; the
+             # simulator's ground truth, its URDF and its brakes are its own
+             driver_optional=(topics.FRICTION, topics.ROBOT_DESCRIPTION, topics.START)),
     NodeSpec('joint_controller', 'JointControllerNode', 'loop 2: the fast PID of Eq 54',
              subscribes=(topics.JOINT_STATES, topics.MODEL_STATE, topics.ESTOP),
              services=(topics.RESET_ESTOP,)),
@@ -84,16 +91,30 @@ def graph_names():
     return tuple(spec.name for spec in GRAPH)
 
 
-def expected_endpoints(carried=lambda topic: True):
+def expected_endpoints(carried=lambda topic: True, remote=()):
     """{topic: (publishers, subscribers)} of a connected graph: every topic a node of the
     graph publishes, counted over GRAPH, for the topics that `carried(topic)` says the
-    schedule uses."""
+    schedule uses, less those only a simulator has of the nodes in `remote` (a driver may
+    run in their place: NodeSpec.driver_optional)."""
+    optional = optional_of(remote)
     out = {}
     for spec in GRAPH:
         for topic in spec.publishes:
-            if carried(topic) and topic not in out:
+            if carried(topic) and topic not in out and topic not in optional:
                 out[topic] = (sum(topic in s.publishes for s in GRAPH),
                               sum(topic in s.subscribes for s in GRAPH))
+    return out
+
+
+def optional_of(remote):
+    """The topics, and start services (fully qualified), that the nodes in `remote` need
+    not have (NodeSpec.driver_optional)."""
+    out = set()
+    for name in remote:
+        spec = node(name)
+        out |= {t for t in spec.driver_optional if t != topics.START}
+        if topics.START in spec.driver_optional:
+            out.add(f'/{spec.name}/{topics.START}')
     return out
 
 

@@ -17,13 +17,16 @@ from exo_rmrctc.core.safety import MAX_VELOCITY
 from exo_rmrctc.core.urdf import BASE_LINK
 from exo_rmrctc.io import arrays
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io.joint_commands import JointCommandCodec
 
 __all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVICES', 'service',
-           'START', 'RESET_ESTOP', 'JOINT_STATES', 'COMMANDS', 'REFERENCE', 'MODEL_STATE',
+           'START', 'RESET_ESTOP', 'JOINT_STATES', 'COMMANDS', 'JOINT_COMMANDS', 'REFERENCE',
+           'MODEL_STATE',
            'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'ROBOT_DESCRIPTION',
            'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'DEPTH', 'DIAGNOSTICS_DEPTH',
            'RECORDER_DEPTH', 'EVERY_NODE', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE',
-           'depth', 'qos_yaml', 'offered_qos_yaml', 'STATE_FRAME', 'joint_state_codec']
+           'depth', 'qos_yaml', 'offered_qos_yaml', 'STATE_FRAME', 'joint_state_codec',
+           'joint_command_codec']
 
 JOINT_STATES = '/joint_states'
 # /joint_states' header.frame_id, as ros2_control's joint_state_broadcaster writes it (its
@@ -31,6 +34,9 @@ JOINT_STATES = '/joint_states'
 STATE_FRAME = BASE_LINK
 MODEL_RESTART = '/exo/model_restart'
 COMMANDS = '/effort_controller/commands'
+# the same commands as a JointState (names, effort), as a topic-based ros2_control hardware
+# interface sends them
+JOINT_COMMANDS = '/exo/joint_commands'
 REFERENCE = '/exo/reference'
 MODEL_STATE = '/exo/model_state'
 FRICTION = '/exo/plant/friction_torque'
@@ -152,6 +158,11 @@ TOPICS = (
           '(JointGroupEffortController)',
           fields=(Field('effort', 'N m', MAX_EFFORT, result='tau_cmd',
                         meaning='torque command'),)),
+    Topic(JOINT_COMMANDS, 'sensor_msgs/msg/JointState', (), 'base rate (1 kHz)',
+          'name and effort (position, velocity empty), joints selected by name; accepted '
+          f'within {MAX_EFFORT:g}', 'N m', bus=False,
+          publisher_note='a topic-based ros2_control hardware interface (docs/hardware.md), '
+                         'in place of /effort_controller/commands'),
     Topic(REFERENCE, 'std_msgs/msg/Float64MultiArray', (TRAJECTORY,), MODEL_RATE, '',
           stamp='t', sampled='motion',
           fields=_motion('q_ref', 'qd_ref', 'qdd_ref', MAX_REFERENCE)),
@@ -244,6 +255,12 @@ def joint_state_codec(names):
     publisher and its subscribers agree on the bytes of the header, so the subscribers'
     decode takes the codec's fast path."""
     return cdr.JointStateCodec(names, frame_id=STATE_FRAME)
+
+
+def joint_command_codec(names):
+    """The /exo/joint_commands codec for these joint names (io/joint_commands.py), with
+    /effort_controller/commands' bound."""
+    return JointCommandCodec(names, by_name(COMMANDS).fields[0].bound)
 
 
 def depth(name):

@@ -1,9 +1,11 @@
 """plant_simulator: the emulated exoskeleton (core/plant_loop.py) at the base rate.
 
 Publishes /joint_states as a joint_state_broadcaster would, its URDF on /robot_description
-(latched) as robot_state_publisher does, and takes
-/effort_controller/commands as a JointGroupEffortController's hardware would, so a real
-driver can take its place. Real time: an absolute-deadline thread collects the commands that
+(latched) as robot_state_publisher does, and takes /effort_controller/commands as a
+JointGroupEffortController's hardware would, so a real driver can take its place; it also
+takes the commands as a JointState on /exo/joint_commands, as a topic-based ros2_control
+hardware interface sends them, so a controller_manager can drive it (docs/hardware.md).
+Real time: an absolute-deadline thread collects the commands that
 arrived since its last cycle, integrates the time since then with the latest one, and
 publishes the state. Lockstep (`lockstep: true`): publishes the state at t_k (and /clock),
 and when the command computed from it arrives, integrates [t_k, t_k+1] in the input thread
@@ -65,6 +67,7 @@ class PlantSimulator(Node):
         n = self.loop.n
         self.state_codec = topics.joint_state_codec(p['joints'])
         self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
+        self.joint_command_codec = topics.joint_command_codec(p['joints'])
         self.friction_codec = topics.by_name(topics.FRICTION).codec(n)
         self.warn = WarningThrottle(self)
         self.safe_mode = self.loop.mode
@@ -85,11 +88,15 @@ class PlantSimulator(Node):
             self.clock_pub = BusPublisher(self, Clock, topics.CLOCK, qos)
             self.inputs = InputThread(self, p['realtime_priority'])
             self.inputs.add(Float64MultiArray, topics.COMMANDS, self.on_command, qos, info=True)
+            self.inputs.add(JointState, topics.JOINT_COMMANDS, self.on_joint_command,
+                            qos_profile(topics.JOINT_COMMANDS), info=True)
             self.inputs.start()
         else:
             # the leg's clock: above every other thread of the graph, as hardware would be;
             # it takes the commands itself at each cycle, so no thread wakes per command
             self.commands_in = subscribe_raw(self, Float64MultiArray, topics.COMMANDS, qos)
+            self.joint_commands_in = subscribe_raw(self, JointState, topics.JOINT_COMMANDS,
+                                                   qos_profile(topics.JOINT_COMMANDS))
             self.deadline = DeadlineLoop(self.loop.dt, self.cycle, catch_up=False,
                                          priority=loop_priority(p['realtime_priority']),
                                          name='plant cycles')
@@ -102,8 +109,8 @@ class PlantSimulator(Node):
         response.message = 'plant running'
         return response
 
-    def on_command(self, data, info):
-        values, reason = self.command_codec.decode(data)
+    def on_command(self, data, info, codec=None):
+        values, reason = (codec or self.command_codec).decode(data)
         reason, stepped = self.loop.on_command(values, info['received_timestamp'],
                                                time.monotonic(), reason)
         if reason is not None:
@@ -112,6 +119,9 @@ class PlantSimulator(Node):
             if self.loop.friction_due(stepped):
                 self.publish_friction(stepped * self.loop.dt_ns)
             self.publish_step()
+
+    def on_joint_command(self, data, info):
+        self.on_command(data, info, self.joint_command_codec)
 
     def publish_state(self, stamp_ns):
         q, qd = self.loop.measured()
@@ -130,11 +140,14 @@ class PlantSimulator(Node):
         self.publish_state(t_ns)
 
     def cycle(self, k):
-        for _ in range(MAX_TAKES):          # the commands that arrived since the last cycle
-            taken = self.commands_in.take()
-            if taken is None:
-                break
-            self.on_command(*taken)
+        # the commands that arrived since the last cycle, of either form
+        for source, codec in ((self.commands_in, self.command_codec),
+                              (self.joint_commands_in, self.joint_command_codec)):
+            for _ in range(MAX_TAKES):
+                taken = source.take()
+                if taken is None:
+                    break
+                self.on_command(*taken, codec)
         stamp = time.time_ns()
         friction_ns = self.loop.cycle(stamp, time.monotonic(), k)
         if friction_ns is not None:
@@ -157,6 +170,7 @@ class PlantSimulator(Node):
         if self.deadline is not None:
             self.deadline.stop()
             self.commands_in.destroy()
+            self.joint_commands_in.destroy()
         if self.inputs is not None:
             self.inputs.close()
 

@@ -312,12 +312,14 @@ def _compiled_forms():
     return forms
 
 
-@pytest.mark.parametrize('lockstep', [True, False])
-def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
+@pytest.mark.parametrize('lockstep, driver', [(True, False), (False, False), (False, True)])
+def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep, driver):
     # Each loop loads its kernels when it is built, for the inputs as the nodes decode them
     # (read-only views of the message bytes). A kernel first met at the first message would
     # stall the loop there: a few ms from numba's cache, and without it (a fresh install)
     # hundreds of ms of compiling, during which the controller fell 40 states behind.
+    # driver: the states as joint_state_broadcaster publishes them (more joints, another
+    # order), which the general decoder reads.
     from exo_rmrctc.io import cdr
     config = _config(lockstep)
     plant, ctrl, model = _loops(config, setup)
@@ -345,8 +347,16 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep):
                         'effort': s.tau, 'mass': s.mass}
                 _model(ctrl.on_model(*ticks.decode(ticks.encode(tick_ns * 1e-9, tick))))
         q, qd = plant.measured()
+        if driver:
+            names = ['right_knee', *plant.names[3:], 'toe', *plant.names[:3]]
+            where = [names.index(j) for j in plant.names]
+            q9, qd9 = np.zeros(9), np.full(9, np.nan)
+            q9[where], qd9[where] = q, qd
+            q, qd = q9, qd9
+        else:
+            names = plant.names
         stamp, names, q, qd, _ = states.decode(cdr.encode_joint_state(
-            t_ns, plant.names, q, qd, np.zeros(n)))
+            t_ns, names, q, qd, np.zeros(len(names))))
         command, reason = _state(ctrl.on_state(stamp, names, q, qd, t_ns))
         assert reason is None and command is not None
         values, reason = commands.decode(commands.encode(command[1]))

@@ -17,8 +17,10 @@ def test_default_yaml_equals_the_tables():
 
 
 def test_every_shipped_config_loads():
+    # ros2_controllers.yaml is a controller_manager's (test/core/test_ros2_control.py)
     for path in CONFIG.glob('*.yaml'):
-        load_config(path)
+        if path.name != 'ros2_controllers.yaml':
+            load_config(path)
 
 
 def _write(tmp_path, doc):
