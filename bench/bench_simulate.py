@@ -37,8 +37,8 @@ def main():
     realistic = str(pathlib.Path(__file__).resolve().parents[1] / 'config' / 'realistic.yaml')
     variants = {'realistic set': ({}, True),
                 'without its encoder and delay': ({
-                    'plant_simulator': {'encoder_bits': 0}, '/**': {'velocity_filter_hz': 0.0},
-                    'simulator': {'delay_periods': 0}}, True),
+                    'plant_simulator': {'encoder_bits': 0, 'delay_periods': 0},
+                    '/**': {'velocity_filter_hz': 0.0}}, True),
                 'stepped from Python': ({}, False)}
     setups = {name: (build_setup(load_config(realistic, ov)), compiled)
               for name, (ov, compiled) in variants.items()}
