@@ -29,22 +29,36 @@ import numpy as np
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.kinematics import position_limits
 from exo_rmrctc.core.plant import STOP_MARGIN_DEG
+from exo_rmrctc.core.records import define
 
-__all__ = ['ActuatorGuard', 'limit_kernel', 'FADE_FROM']
+__all__ = ['ActuatorGuard', 'GuardArgs', 'limit_kernel', 'FADE_FROM']
 
 FADE_FROM = 0.5     # the fade starts this fraction of the margin beyond the range
 
 
+GuardArgs = define(globals(), 'GuardArgs', (
+    'effort_limit', 'lower', 'upper', 'width', 'range_guard', 'out'),
+    'What limit_kernel takes of a guard: the effort limits, where the fades start (rad), their '
+    'width to the stops (rad), whether they apply, and the output buffer.')
+
+
 @njit(cache=True)
-def limit_kernel(q, tau, effort_limit, lower, upper, width, range_guard, out):
-    """out = tau clipped to +-effort_limit, and with range_guard its outward part faded
-    linearly to 0 over width (rad) beyond [lower, upper] (where the fades start); returns
-    whether the fade cut any joint. One compiled pass: the driver's 1 kHz path takes it at
-    every step."""
+def _new_guard_args(*fields):
+    """A GuardArgs, built in compiled code (see plant._new_plant_args)."""
+    return GuardArgs(*fields)
+
+
+@njit(cache=True)
+def limit_kernel(g, q, tau):
+    """g.out = tau clipped to +-g.effort_limit, and with g.range_guard its outward part faded
+    linearly to 0 over g.width beyond [g.lower, g.upper]; returns whether the fade cut any
+    joint. One compiled pass over one record: the driver's 1 kHz path takes it at every step,
+    and a call with one record costs a third of one with its seven arrays apart."""
     cut = False
+    out, limit, lower, upper, width = g.out, g.effort_limit, g.lower, g.upper, g.width
     for j in range(tau.shape[0]):
-        t = min(max(tau[j], -effort_limit[j]), effort_limit[j])
-        if range_guard:
+        t = min(max(tau[j], -limit[j]), limit[j])
+        if g.range_guard:
             if t > 0.0 and q[j] > upper[j]:
                 t *= max(0.0, 1.0 - (q[j] - upper[j]) / width)
                 cut = True
@@ -81,8 +95,11 @@ class ActuatorGuard:
             raise ValueError(f'margin must be > 0 rad (margin: {self.margin})')
         self.range_guard = bool(range_guard)
         # where the fades start, and their width to the stops
-        self._fade = (self.lower - FADE_FROM * self.margin, self.upper + FADE_FROM * self.margin,
-                      (1.0 - FADE_FROM) * self.margin)
+        self._limited = np.empty(len(self.effort_limit))
+        self.args = _new_guard_args(self.effort_limit, self.lower - FADE_FROM * self.margin,
+                                    self.upper + FADE_FROM * self.margin,
+                                    (1.0 - FADE_FROM) * self.margin, self.range_guard,
+                                    self._limited)
         self.watchdog = safety.Watchdog(command_timeout_s)
         self.estop = safety.EStop()
         # Commands that flow before the start are used as they are, from the first step (a
@@ -91,6 +108,7 @@ class ActuatorGuard:
         self.supervisor = safety.Supervisor(safe_damping, self.effort_limit, resume_ramp_s,
                                             lambda: None, mode='running')
         self.rejects = safety.Rejects()
+        self._control = lambda: self._limited
         self.commands = 0
         self.range_limited = 0        # steps in which range proximity reduced a torque
 
@@ -120,25 +138,23 @@ class ActuatorGuard:
         return self.watchdog.expired(now)
 
     def torque(self, now, q, qd, command, watched=True, timed_out=None):
-        """The torque (n,) N m to apply at now for the state q, qd (rad, rad/s). timed_out:
-        the watchdog's verdict if already taken this cycle (None: take it now). The limits
-        act on the command; the safe torque is passive damping, within the effort limits
+        """The torque (n,) N m to apply at now for the state q, qd (rad, rad/s), valid until
+        the next call (one buffer: the 1 kHz path allocates nothing). timed_out: the
+        watchdog's verdict if already taken this cycle (None: take it now). The limits act
+        on the command; the safe torque is passive damping, within the effort limits
         already, and is never faded: it must settle a leg that rests on a stop."""
         if watched and timed_out is None:
             timed_out = self.watchdog.expired(now)
-        limited = np.empty(len(self.effort_limit))
-        if limit_kernel(q, np.asarray(command, dtype=float), self.effort_limit, *self._fade,
-                        self.range_guard, limited):
+        if limit_kernel(self.args, q, np.asarray(command, dtype=float)):
             self.range_limited += 1
         return self.supervisor.command(now, healthy=not (watched and timed_out),
-                                       estop=self.estop.engaged, qd=qd,
-                                       control=lambda: limited)
+                                       estop=self.estop.engaged, qd=qd, control=self._control)
 
     def warm_up(self):
         """Load the compiled limits now (see safety.warm_up), not at the first step."""
         n = len(self.effort_limit)
-        limit_kernel(np.zeros(n), np.zeros(n), self.effort_limit, *self._fade,
-                     self.range_guard, np.empty(n))
+        limit_kernel(self.args, np.zeros(n), np.zeros(n))
+        self._limited[:] = 0.0
         safety.warm_up()
 
     def diagnostics(self, now):

@@ -14,9 +14,10 @@ as the built-in plant (core/plant.py) models the leg:
   (T_brk - T_C) around w_brk, has no MuJoCo term and is left out: applied as a generalised
   force it would be explicit, and at the breakaway velocities of the study its slope (about
   108 T_peak per rad/s at w_brk = 0.01 rad/s) exceeds what an explicit 1 kHz step survives
-  by orders of magnitude (core/plant.py). The two engines therefore differ by at most
-  T_brk - T_C = 0.05 T_peak per joint, near zero velocity: test/core/test_mujoco_plant.py
-  states the tracking tolerance this gives.
+  by orders of magnitude (core/plant.py). The two engines' friction therefore differs near
+  zero velocity only: by the hump, and by MuJoCo's friction loss, which holds any torque up
+  to T_C at rest where Eq 41 is smooth (up to T_brk + T_C for a few ms at a reversal);
+  test/core/test_mujoco_plant.py states the tracking tolerance this gives.
 
 The URDF's massless intermediate links (core/urdf.py) get MuJoCo's `boundmass` and
 `boundinertia`, the compiler's remedy for URDF dummy links: 1e-9 kg and 1e-12 kg m^2 change

@@ -13,31 +13,18 @@ import os
 import yaml
 
 from exo_rmrctc.core.controller_kinds import CONTROLLER_NAMES
+from exo_rmrctc.core.controller_kinds import DESIGNED_OWN
+from exo_rmrctc.core.controller_kinds import KINDS
 from exo_rmrctc.core.kinematics import DEFAULT_EFFORT_LIMIT
 from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.param_spec import f7 as _f7
+from exo_rmrctc.core.param_spec import Param
 from exo_rmrctc.core.plants import ENGINE_NAMES
 from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
 from exo_rmrctc.core.trajectory import PROTOCOL_PERIOD_S
 
 __all__ = ['Param', 'TABLES', 'SHARED', 'NODES', 'load_config', 'Config', 'validate',
            'DESIGNED', 'SCHEDULE']
-
-
-@dataclass(frozen=True)
-class Param:
-    """One parameter. kind: 'float', 'int', 'bool', 'str', 'float[]', 'str[]'."""
-
-    name: str
-    kind: str
-    default: object
-    description: str
-    lo: float = -math.inf
-    hi: float = math.inf
-    length: int = 0                  # arrays: required length (0 = any, including empty)
-    allow_empty: bool = False        # arrays: [] allowed besides `length`
-    choices: tuple = ()
-    read_only: bool = False
-    unit: str = ''
 
 
 # The shipped gains: `exo-rmrctc gains --design` for the default rates on the protocol's
@@ -47,20 +34,14 @@ DESIGNED = {
         'kp': [2324.0, 5876.0, 43.74, 983.6, 216.0, 779.0, 97.05],
         'ki': [14180.0, 35590.0, 109.2, 4869.0, 4032.0, 28680.0, 2039.0],
         'kv': [102.8, 171.9, 5.841, 35.2, 3.859, 7.052, 1.54]},
-    'weighted': {'kp': [6855.0] * 7, 'ki': [93140.0] * 7, 'kv': [168.2] * 7},
-    'observer': {'kp': [1600.0] * 7, 'kv': [80.0] * 7, 'observer_hz': 25.0},
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
-    'ctc': {'kp': [202500.0] * 7, 'kv': [900.0] * 7},
+    # each controller's own (core/controller_kinds.py): 'weighted', 'observer', 'ctc'
+    **DESIGNED_OWN,
 }
 # The safe torque's damping, N m s/rad: enough to stop a swinging limb in well under a second,
 # low enough on the light distal joints (knee rotation, ankle) to stay stable with several
 # periods of delay along the leg's lightest inertia direction (docs/safety.md).
 SAFE_DAMPING = [10.0, 10.0, 2.0, 5.0, 0.3, 0.5, 0.2]
-
-
-def _f7(name, default, description, lo=-math.inf, hi=math.inf, unit='', allow_empty=False):
-    return Param(name, 'float[]', list(default), description, lo=lo, hi=hi, length=7, unit=unit,
-                 allow_empty=allow_empty)
 
 
 # Parameters every node of the graph shares (YAML section "/**").
@@ -148,29 +129,8 @@ NODES = {
             unit='N m'),
         Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54; '
               'MRCTC and CTC have none)'),
-        _f7('weighted_kp', DESIGNED['weighted']['kp'], 'rmrctc-weighted: PID proportional '
-            "gain, an acceleration the model's mass matrix turns into torque", lo=0,
-            unit='1/s^2'),
-        _f7('weighted_ki', DESIGNED['weighted']['ki'], 'rmrctc-weighted: PID integral gain',
-            lo=0, unit='1/s^3'),
-        _f7('weighted_kv', DESIGNED['weighted']['kv'], 'rmrctc-weighted: PID derivative gain',
-            lo=0, unit='1/s'),
-        _f7('ctc_kp', DESIGNED['ctc']['kp'], 'ctc: proportional gain', lo=0, unit='1/s^2'),
-        _f7('ctc_kv', DESIGNED['ctc']['kv'], 'ctc: derivative gain', lo=0, unit='1/s'),
-        _f7('observer_kp', DESIGNED['observer']['kp'], 'rmrctc-observer: PD proportional '
-            "gain, an acceleration the model's mass matrix turns into torque", lo=0,
-            unit='1/s^2'),
-        _f7('observer_kv', DESIGNED['observer']['kv'], 'rmrctc-observer: PD derivative gain',
-            lo=0, unit='1/s'),
-        Param('observer_hz', 'float', DESIGNED['observer']['observer_hz'], 'rmrctc-observer: '
-              "the disturbance observer's bandwidth", lo=1e-3, hi=500.0, read_only=True,
-              unit='Hz'),
-        Param('observer_delay_periods', 'int', 2, 'rmrctc-observer: the command delay the '
-              'observer assumes, base periods from the state a command answers to the period '
-              'it acts over', lo=0, hi=100, read_only=True),
-        Param('friction_adaptation_s', 'float', 0.1, "rmrctc-observer: tau_f's scale per "
-              "joint is learnt from the observer's estimate with this time constant (0: "
-              'tau_f as the friction model gives it)', lo=0, hi=1e4, read_only=True, unit='s'),
+        # the parameters only one controller reads, declared in its row
+        *(param for law in KINDS.values() for param in law.params),
         Param('max_state_age_s', 'float', 0.02, 'real time: a joint state older than this '
               '(its stamp against this node clock) is dropped as stale', lo=1e-4, hi=1,
               read_only=True, unit='s'),
