@@ -79,9 +79,9 @@ class ActuatorGuard:
 
     accept(command, reason, now) takes a command as the codec decoded it (None and a reason
     when it was rejected) at monotonic time now; torque(now, q, qd, command, watched=True)
-    is the torque to apply: the command, or the safe torque when the e-stop is engaged or
-    (watched) the watchdog has expired, then the effort and range limits. Lockstep runs call
-    it with watched=False: their time stands still without commands.
+    is the torque to apply: the command within the effort and range limits, or the safe
+    torque when the e-stop is engaged or (watched) the watchdog has expired. Lockstep runs
+    call it with watched=False: their time stands still without commands.
     """
 
     def __init__(self, effort_limit, safe_damping, command_timeout_s, resume_ramp_s,
@@ -94,7 +94,7 @@ class ActuatorGuard:
         if not self.margin > 0:
             raise ValueError(f'margin must be > 0 rad (margin: {self.margin})')
         self.range_guard = bool(range_guard)
-        # where the fades start, and their width to the stops
+        # the limited command's buffer; where the fades start, and their width to the stops
         self._limited = np.empty(len(self.effort_limit))
         self.args = _new_guard_args(self.effort_limit, self.lower - FADE_FROM * self.margin,
                                     self.upper + FADE_FROM * self.margin,
