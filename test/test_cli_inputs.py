@@ -105,6 +105,11 @@ def _refused(argv):
     return False
 
 
+# one option of a pair -> the other, valid, so that the pair's own check does not speak first
+PAIRED = {'--plant-weight-lb': ['--plant-height-in', '70'],
+          '--plant-height-in': ['--plant-weight-lb', '170'],
+          '--weight-lb': ['--height-in', '70'], '--height-in': ['--weight-lb', '170']}
+
 # option -> the parameter it sets, for the options common to the offline and graph commands
 CONDITION_NUMBERS = ('--plant-weight-lb', '--plant-height-in', '--payload-kg',
                      '--model-payload-kg', '--friction-scale', '--omega-brk', '--omega-brk-scale',
@@ -119,12 +124,7 @@ def test_simulate_numbers(tmp_path, option, value):
             'simultaneous', option, value]
     if option != '--duration':
         argv += ['--duration', '0.01']
-    # one of a pair: the other of it, valid, so that the pair's own check does not speak first
-    if option == '--plant-weight-lb':
-        argv += ['--plant-height-in', '70']
-    if option == '--plant-height-in':
-        argv += ['--plant-weight-lb', '170']
-    _check(argv, [option, value])
+    _check(argv + PAIRED.get(option, []), [option, value])
 
 
 @SETTINGS
@@ -170,22 +170,14 @@ def test_bag_commands_files(tmp_path, files, kind, command):
        value=NUMBERS)
 def test_params_numbers(tmp_path, option, value):
     argv = ['params', '-o', str(tmp_path / 'p.yaml'), option, value]
-    if option == '--plant-weight-lb':
-        argv += ['--plant-height-in', '70']
-    if option == '--plant-height-in':
-        argv += ['--plant-weight-lb', '170']
-    _check(argv, [option, value])
+    _check(argv + PAIRED.get(option, []), [option, value])
 
 
 @SETTINGS
 @given(option=st.sampled_from(['--weight-lb', '--height-in', '--payload-kg']), value=NUMBERS,
        command=st.sampled_from(['model', 'urdf']))
 def test_model_numbers(tmp_path, option, value, command):
-    argv = [command, option, value]
-    if option == '--weight-lb':
-        argv += ['--height-in', '70']
-    if option == '--height-in':
-        argv += ['--weight-lb', '170']
+    argv = [command, option, value] + PAIRED.get(option, [])
     if command == 'urdf':
         argv += ['-o', str(tmp_path / 'leg.urdf')]
     _check(argv, [option, value])

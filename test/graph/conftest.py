@@ -1,10 +1,12 @@
-"""Helpers of the process-level tests: node commands, a bag's progress, and fresh_domain (the
-fixtures ros_env and processes are test/conftest.py's)."""
+"""Helpers of the process-level tests: node commands, a bag's progress, fresh_domain, and the
+fixture test_node (an rclpy node of the test's own; the fixtures ros_env and processes are
+test/conftest.py's)."""
 import pathlib
 import sys
 import time
 
 import numpy as np
+import pytest
 
 from domains import fresh_domain
 
@@ -41,3 +43,13 @@ def as_read(result, config):
         return {}
     read = [sensor.measure(q, qd) for q, qd in zip(result.q, result.qd)]
     return {'q': np.array([r[0] for r in read]), 'qd': np.array([r[1] for r in read])}
+
+
+@pytest.fixture
+def test_node(ros_env):
+    import rclpy
+    rclpy.init()
+    node = rclpy.create_node('exo_rmrctc_test')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()

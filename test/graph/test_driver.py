@@ -155,16 +155,6 @@ class _Sender:
             self.pub.publish(self.codec.encode(tau))
 
 
-@pytest.fixture
-def test_node(ros_env):
-    import rclpy
-    rclpy.init()
-    node = rclpy.create_node('exo_rmrctc_test')
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
 def test_the_plant_driven_by_joint_state_commands_moves_as_with_arrays(tmp_path, ros_env,
                                                                        processes, test_node):
     # Lockstep: each command steps the plant once, so the same torques through either input

@@ -39,16 +39,6 @@ def _spin_until(node, predicate, timeout):
     return predicate()
 
 
-@pytest.fixture
-def test_node(ros_env):
-    import rclpy
-    rclpy.init()
-    node = rclpy.create_node('exo_rmrctc_test')
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
 def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_node):
     from std_msgs.msg import Float64MultiArray
 
