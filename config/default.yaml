@@ -81,5 +81,9 @@ plant_simulator:
     resume_ramp_s: 0.2
     end_stops: true
     range_guard: true
+    heartbeat_timeout_s: 0.0
+    continuous_torque: [50.0, 50.0, 20.0, 50.0, 13.3, 26.7, 13.3]
+    thermal_time_constant_s: 60.0
+    thermal_warn_at: 0.8
 simulator:
   ros__parameters: {delay_from: ''}

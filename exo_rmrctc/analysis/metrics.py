@@ -37,8 +37,12 @@ def summary(result):
             'rows_without_fresh_reference': result.meta.get('rows_without_fresh_reference', 0)}
 
 
-def write_summary(result, path):
+def write_summary(result, path, run=None):
+    """summary.json of a run, with `run` (what the launcher saw of it: whether it failed,
+    and its crashes) where given."""
     data = summary(result)
+    if run is not None:
+        data['run'] = run
     with open(path, 'w') as f:
         json.dump(data, f, indent=2)
     return data

@@ -9,7 +9,7 @@ from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
 from exo_rmrctc.io.topics import DIAGNOSTICS
 
-__all__ = ['report', 'last_diagnostics']
+__all__ = ['report', 'last_diagnostics', 'statuses']
 
 
 def last_diagnostics(bag):
@@ -26,12 +26,28 @@ def last_diagnostics(bag):
     return found
 
 
-def report(bag, out_dir, with_figures=True):
-    """Write summary.json (+ diagnostics.json, figures) for a bag; returns (summary, diag)."""
+def statuses(bag):
+    """Every /diagnostics status in a bag, in order: (log time ns, node name, level name
+    (OK, WARN, ERROR, STALE), message)."""
+    from exo_rmrctc.core.health import LEVEL_NAMES
+    out = []
+    for _topic, _type, log_ns, _pub, data in read_messages(bag, topics=[DIAGNOSTICS]):
+        try:
+            _stamp, found = cdr.decode_diagnostic_array(data)
+        except cdr.MALFORMED:
+            continue
+        for level, name, message, _hardware_id, _values in found:
+            out.append((log_ns, name, LEVEL_NAMES.get(level, str(level)), message))
+    return out
+
+
+def report(bag, out_dir, with_figures=True, run=None):
+    """Write summary.json (+ diagnostics.json, figures) for a bag; returns (summary, diag).
+    run: the launcher's account of the run (analysis.metrics.write_summary)."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = read_run(bag)
-    data = write_summary(result, out / 'summary.json')
+    data = write_summary(result, out / 'summary.json', run)
     diag = last_diagnostics(bag)
     if diag:
         (out / 'diagnostics.json').write_text(json.dumps(diag, indent=2))

@@ -52,6 +52,8 @@ def cmd_run(args):
     import pathlib
 
     from exo_rmrctc.analysis.report import report
+    from exo_rmrctc.core.schedule import schedule_from
+    from exo_rmrctc.graph.launcher import check_respawn
     from exo_rmrctc.graph.launcher import COMPOSED
     from exo_rmrctc.graph.launcher import local_groups
     from exo_rmrctc.graph.launcher import run_graph
@@ -64,11 +66,14 @@ def cmd_run(args):
                          f'each once, not all (--remote: {args.remote})')
     config = _graph_config(args)
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
+    groups = local_groups(SEPARATE if args.separate else COMPOSED, remote)
+    respawn = tuple(n for n in (args.respawn or '').split(',') if n)
+    check_respawn(respawn, groups, schedule_from(config['/**']))
     bag, info = run_graph(config, out, args.bag, domain_id=args.domain_id,
-                          discovery_range=args.discovery_range.upper(),
-                          groups=local_groups(SEPARATE if args.separate else COMPOSED, remote),
-                          remote=remote)
-    data, diag = report(bag, out, with_figures=not args.no_figures)
+                          discovery_range=args.discovery_range.upper(), groups=groups,
+                          remote=remote, respawn=respawn)
+    data, diag = report(bag, out, with_figures=not args.no_figures,
+                        run={'failed': info.failed, 'crashes': info.crashes})
     print(f'bag: {bag}; report: {out}/summary.json and figures; node logs: {out}/logs/')
     print_joint_table(data)
     print_loops(diag)
@@ -81,11 +86,16 @@ def cmd_run(args):
                  if cpu is not None else '')
         print(f'process {name}: RSS {info.memory.get(name) or 0:.0f} MiB, {cores}'
               f'exit {info.codes[name]}')
+    for crash in info.crashes:
+        print(f'process {crash["process"]}: crashed ({crash["how"]}) {crash["at_s"]:.2f} s '
+              f'into the run' + (', respawned' if crash['respawned'] else ''))
     bad = {name: code for name, code in info.codes.items() if code not in (0, -2)}
     if bad:
         print(f'error: nodes exited uncleanly: {bad}', file=sys.stderr)
-        return 1
-    return 0
+    if info.failed:
+        print(f'error: the run failed: {len(info.crashes)} node process(es) crashed '
+              f'(summary.json, "run")', file=sys.stderr)
+    return 1 if bad or info.failed else 0
 
 
 def add_parsers(sub):
@@ -106,6 +116,10 @@ def add_parsers(sub):
                    'params` output); this host runs the rest (docs/graph.md)')
     p.add_argument('--separate', action='store_true',
                    help='each node its own process (default: all in one container process)')
+    p.add_argument('--respawn', metavar='NODE[,NODE...]',
+                   help="restart these nodes when they crash, as ros2 launch's respawn "
+                   'does (real time, --separate, not the recorder); a crash of any node '
+                   'leaves the others running and marks the run failed (exit 1)')
     p.add_argument('--out', help='report folder (default: beside the bag)')
     p.add_argument('--no-figures', action='store_true')
     add_controller_arg(p)

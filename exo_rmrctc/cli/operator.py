@@ -1,29 +1,79 @@
-"""`estop`: what an operator does to the running graph."""
+"""`estop` and `mode`: what an operator does to the running graph."""
 import os
 
 from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import number
 
 
-def cmd_estop(args):
-    """Publish /exo/estop (latched) or call every node's ~/reset_estop."""
+def _operator_node(domain_id, name):
+    """An rclpy node of the operator's in the graph's domain (rclpy initialised)."""
+    import rclpy
+
+    from exo_rmrctc.graph.processes import ros_environment
+    env = ros_environment(domain_id)
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    rclpy.init(args=None)
+    return rclpy.create_node(name)
+
+
+def _call(node, service, wait):
+    """Call a std_srvs/Trigger service; its response, or None with no service or answer."""
+    import rclpy
+    from std_srvs.srv import Trigger
+    client = node.create_client(Trigger, service)
+    if not client.wait_for_service(timeout_sec=wait):
+        return None
+    future = client.call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, future, timeout_sec=wait)
+    return future.result()
+
+
+def heartbeat(node, rate_hz, duration_s):
+    """Be the operator device: true on /exo/heartbeat at rate_hz for duration_s (0: until
+    interrupted), then one false (the device let go)."""
     import time
 
     import rclpy
     from std_msgs.msg import Bool
-    from std_srvs.srv import Trigger
 
-    from exo_rmrctc.graph.processes import ros_environment
+    from exo_rmrctc.io import topics
+    from exo_rmrctc.ros.qos import qos_profile
+    pub = node.create_publisher(Bool, topics.HEARTBEAT, qos_profile(topics.HEARTBEAT))
+    period = 1.0 / rate_hz
+    end = time.monotonic() + duration_s if duration_s else float('inf')
+    beats = 0
+    try:
+        next_at = time.monotonic()
+        while time.monotonic() < end:
+            pub.publish(Bool(data=True))
+            beats += 1
+            next_at += period
+            rclpy.spin_once(node, timeout_sec=max(0.0, next_at - time.monotonic()))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        pub.publish(Bool(data=False))
+    return beats
+
+
+def cmd_estop(args):
+    """Publish /exo/estop (latched), call every node's ~/reset_estop, or be the operator
+    device's heartbeat."""
+    import time
+
+    import rclpy
+    from std_msgs.msg import Bool
+
     from exo_rmrctc.io import topics
     from exo_rmrctc.io.graph import offering
     from exo_rmrctc.ros.estop import ESTOP_QOS
-    env = ros_environment(args.domain_id)
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
-    rclpy.init(args=None)
-    node = rclpy.create_node('exo_rmrctc_estop')
+    node = _operator_node(args.domain_id, 'exo_rmrctc_estop')
     code = 0
     try:
-        if args.action in ('on', 'off'):
+        if args.action == 'heartbeat':
+            beats = heartbeat(node, args.rate, args.duration)
+            print(f'{topics.HEARTBEAT}: {beats} beats at {args.rate:g} Hz, then false')
+        elif args.action in ('on', 'off'):
             pub = node.create_publisher(Bool, topics.ESTOP, ESTOP_QOS)
             end = time.monotonic() + args.wait
             while time.monotonic() < end and pub.get_subscription_count() == 0:
@@ -36,15 +86,8 @@ def cmd_estop(args):
                 rclpy.spin_once(node, timeout_sec=0.05)
         else:
             for name in offering(topics.RESET_ESTOP):
-                client = node.create_client(Trigger, f'/{name}/{topics.RESET_ESTOP}')
-                if not client.wait_for_service(timeout_sec=args.wait):
-                    print(f'{name}: no ~/reset_estop service')
-                    code = 1
-                    continue
-                future = client.call_async(Trigger.Request())
-                rclpy.spin_until_future_complete(node, future, timeout_sec=args.wait)
-                result = future.result()
-                print(f'{name}: {result.message if result else "no answer"}')
+                result = _call(node, f'/{name}/{topics.RESET_ESTOP}', args.wait)
+                print(f'{name}: {result.message if result else "no ~/reset_estop answer"}')
                 code |= 0 if result and result.success else 1
     finally:
         node.destroy_node()
@@ -52,11 +95,41 @@ def cmd_estop(args):
     return code
 
 
+def cmd_mode(args):
+    """Switch the joint controller's operating mode (~/set_mode/<mode>)."""
+    import rclpy
+    node = _operator_node(args.domain_id, 'exo_rmrctc_mode')
+    try:
+        result = _call(node, f'/joint_controller/set_mode/{args.mode}', args.wait)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if result is None:
+        print(f'joint_controller: no ~/set_mode/{args.mode} answer within {args.wait:g} s')
+        return 1
+    print(f'joint_controller: {result.message}')
+    return 0 if result.success else 1
+
+
 def add_parsers(sub):
-    p = sub.add_parser('estop', help='engage (on) or release (off) /exo/estop, or reset it '
-                       'on every node once released (reset)')
-    p.add_argument('action', choices=('on', 'off', 'reset'))
+    from exo_rmrctc.core.modes import MODES
+    wait = number('--wait', float, 0.0, 600.0, lo_open=True, unit='s')
+    p = sub.add_parser('estop', help='engage (on) or release (off) /exo/estop, reset it on '
+                       'every node once released (reset), or be the operator device '
+                       '(heartbeat: true on /exo/heartbeat until interrupted, then false)')
+    p.add_argument('action', choices=('on', 'off', 'reset', 'heartbeat'))
     p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
-    p.add_argument('--wait', type=number('--wait', float, 0.0, 600.0, lo_open=True, unit='s'),
-                   default=5.0, help='s to wait for the graph')
+    p.add_argument('--wait', type=wait, default=5.0, help='s to wait for the graph')
+    p.add_argument('--rate', type=number('--rate', float, 0.0, 1000.0, lo_open=True,
+                                         unit='Hz'), default=10.0,
+                   help='heartbeat: beats per s (default 10)')
+    p.add_argument('--duration', type=number('--duration', float, 0.0, 1e6, unit='s'),
+                   default=0.0, help='heartbeat: s to beat for (default 0: until Ctrl-C)')
     p.set_defaults(func=cmd_estop)
+    p = sub.add_parser('mode', help="switch the joint controller's operating mode, ramped: "
+                       'track, hold (a damped hold of the pose), gravity_compensation, '
+                       'zero_torque (docs/safety.md)')
+    p.add_argument('mode', choices=MODES)
+    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
+    p.add_argument('--wait', type=wait, default=5.0, help='s to wait for the graph')
+    p.set_defaults(func=cmd_mode)

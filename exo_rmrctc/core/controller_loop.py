@@ -11,10 +11,13 @@ from dataclasses import field
 
 import numpy as np
 
+from exo_rmrctc.core import health
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.controller_kinds import kind
 from exo_rmrctc.core.controllers import ModelSample
 from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.modes import MODES
+from exo_rmrctc.core.modes import OperatingMode
 from exo_rmrctc.core.restart import ModelRestart
 from exo_rmrctc.core.timing import PeriodStats
 
@@ -57,6 +60,11 @@ class ControllerLoop:
     state's command is already the safe torque, which then holds for model_restart_after_s
     (FOLLOWING_ERROR_HOLD_S if that is 0); control resumes as after any long safe period,
     from a restarted model.
+
+    The operating mode (core/modes.py: track, hold, gravity_compensation, zero_torque) is
+    asked for with request_mode(name) from any thread, and taken at the next state, with its
+    ramp; returning to track restarts the model from the measured pose when the leg is away
+    from it. The following-error check applies while tracking only.
     """
 
     def __init__(self, p, setup, schedule):
@@ -89,6 +97,10 @@ class ControllerLoop:
         self.fault_hold = p['model_restart_after_s'] or FOLLOWING_ERROR_HOLD_S
         self.fault_until = -np.inf    # s: the safe torque holds until then after a fault
         self.following_faults = 0
+        self.modes = OperatingMode(setup.model, p['kp'], p['kv'], p['effort_limit'],
+                                   p['resume_ramp_s'], self.controller.reset)
+        self._asked_mode = None       # a mode asked for, taken at the next state
+        self.recent = health.Recent()
 
     @property
     def sample(self):
@@ -100,6 +112,15 @@ class ControllerLoop:
         if self.sample is None:
             return 'waiting for the model'
         return self.supervisor.mode
+
+    def request_mode(self, name):
+        """Ask for operating mode `name` (taken at the next state); (accepted, why)."""
+        if name not in MODES:
+            return False, f'mode must be one of {", ".join(MODES)} (mode: {name!r})'
+        if name == 'hold' and self.states.last_ns is None:
+            return False, 'no joint state yet: nothing to hold'
+        self._asked_mode = name
+        return True, f'switching to {name}'
 
     def reject(self, topic, reason):
         """Count a dropped input (e.g. 'malformed': it did not decode)."""
@@ -154,6 +175,12 @@ class ControllerLoop:
 
     def _command(self, stamp_ns, q, qd, sample, out):
         t = stamp_ns * 1e-9
+        if self._asked_mode is not None:
+            name, self._asked_mode = self._asked_mode, None
+            was = self.modes.name
+            self.modes.request(name, t, q)
+            if name == 'track' and was != 'track':
+                self.restart.ask(stamp_ns, q, qd, sample)
         healthy = (t - sample.t <= self.model_timeout and t >= self.fault_until
                    and not self.restart.hold(stamp_ns, q, qd, sample, self.supervisor,
                                              self.estop.engaged))
@@ -161,9 +188,11 @@ class ControllerLoop:
         if request is not None:
             out.restart = request
         tau = self.supervisor.command(t, healthy=healthy, estop=self.estop.engaged, qd=qd,
-                                      control=lambda: self.controller.step(t, sample, q, qd))
+                                      control=lambda: self.modes.torque(
+                                          t, q, qd, lambda: self.controller.step(t, sample,
+                                                                                 q, qd)))
         # (running after the command: the PID ran, and its model position is this state's)
-        if (self.max_error and self.supervisor.mode == 'running'
+        if (self.max_error and self.supervisor.mode == 'running' and self.modes.name == 'track'
                 and safety.apart(self.controller.model_position, q, self.max_error)):
             self.following_faults += 1
             out.faults += 1
@@ -173,6 +202,31 @@ class ControllerLoop:
         self.stats.record(t, t, t)
         return tau
 
+    def status(self):
+        """Its core.health.Status (docs/safety.md, the controller's rows)."""
+        rejected = sum(self.recent.since(topic, r.total) for topic, r in self.rejects.items())
+        statuses = [health.Status(health.OK, '')]
+        last_ns = self.states.last_ns
+        if self.estop.engaged:
+            statuses.append(health.Status(health.ERROR, 'e-stop latched'))
+        elif (last_ns is not None and self.supervisor.mode != 'running'
+              and last_ns * 1e-9 < self.fault_until):
+            statuses.append(health.Status(health.ERROR, 'following-error fault'))
+        elif self.sample is None or last_ns is None:
+            statuses.append(health.Status(health.STALE, 'no model tick yet'
+                                          if self.sample is None else 'no joint state yet'))
+        elif self.restart.under_way:
+            statuses.append(health.Status(health.WARN, 'restarting the model'))
+        elif self.supervisor.mode != 'running':
+            # the model's age at the newest state: the clock of the messages, in either
+            # schedule (no state at all is the plant's report to make)
+            statuses.append(health.input_status('model ticks', last_ns * 1e-9 - self.sample.t,
+                                                True))
+        if rejected:
+            statuses.append(health.Status(health.WARN, f'{rejected} inputs rejected since '
+                                          'the last report'))
+        return health.worst(*statuses)
+
     def diagnostics(self):
         mode = self.mode
         last_ns = self.states.last_ns
@@ -181,8 +235,12 @@ class ControllerLoop:
         elif (last_ns is not None and self.supervisor.mode != 'running'
               and last_ns * 1e-9 < self.fault_until):
             mode = 'following error'
-        values = {'mode': mode if mode in ('running', 'waiting for the model') else
-                  f'SAFE TORQUE ({mode})', 'safe_mode_entries': self.supervisor.safe_entries,
+        if mode == 'running' and self.modes.name != 'track':
+            mode = f'running ({self.modes.name})'
+        values = {'mode': mode if mode.startswith('running') or mode == 'waiting for the model'
+                  else f'SAFE TORQUE ({mode})',
+                  'operating_mode': self.modes.name, 'mode_switches': self.modes.switches,
+                  'safe_mode_entries': self.supervisor.safe_entries,
                   'model_restarts': self.restart.restarts,
                   'model_restart_requests': self.restart.requests,
                   'following_error_faults': self.following_faults,

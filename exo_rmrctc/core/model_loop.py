@@ -5,6 +5,7 @@ the tests drive it directly. The node publishes the ticks it returns.
 """
 import numpy as np
 
+from exo_rmrctc.core import health
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.controller_kinds import kind
 from exo_rmrctc.core.kinematics import position_limits
@@ -63,6 +64,7 @@ class ModelLoop:
         self.rejoin = None            # restart.Rejoin of the last restart, while it blends
         self.restarts = 0
         self.restart_rejects = safety.Rejects()
+        self.recent = health.Recent()
 
     @property
     def mode(self):
@@ -71,6 +73,18 @@ class ModelLoop:
         if self.rejoin is not None:
             return 'rejoining the reference'
         return 'running' if self.ticks else 'waiting for the reference'
+
+    def status(self, mono_s):
+        """Its core.health.Status (docs/safety.md, the model node's rows)."""
+        rejected = self.recent.since('rejects', self.rejects.total + self.restart_rejects.total)
+        if not self.ticks:
+            own = health.Status(health.STALE, 'no reference yet')
+        else:
+            own = health.input_status('reference', None if self.received is None
+                                      else mono_s - self.received, self.holding is not None)
+        return health.worst(own, health.Status(health.WARN, f'{rejected} inputs rejected '
+                                               'since the last report') if rejected
+                            else health.Status(health.OK, ''))
 
     def set_gains(self, updates):
         self.model.set_gains(**updates)

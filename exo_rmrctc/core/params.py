@@ -42,6 +42,10 @@ DESIGNED = {
 # low enough on the light distal joints (knee rotation, ankle) to stay stable with several
 # periods of delay along the leg's lightest inertia direction (docs/safety.md).
 SAFE_DAMPING = [10.0, 10.0, 2.0, 5.0, 0.3, 0.5, 0.2]
+# The motors' continuous torque, N m: a third of the peak (the effort limit), as for the
+# geared motors of lower-limb exoskeletons; the protocols' RMS torques stay under half of it
+# at every joint, with every controller (bench/bench_thermal.py).
+CONTINUOUS_TORQUE = [round(t / 3.0, 1) for t in DEFAULT_EFFORT_LIMIT]
 
 
 # Parameters every node of the graph shares (YAML section "/**").
@@ -198,6 +202,17 @@ NODES = {
               'over the outer half of the margin from its range of motion to its end stop '
               '(core/actuator_guard.py)',
               read_only=True),
+        Param('heartbeat_timeout_s', 'float', 0.0, 'real time: with no true /exo/heartbeat '
+              'from the operator device for this long (or a false one), the safe torque until '
+              'it beats again and ~/reset_estop is called; 0: not watched', lo=0, hi=60,
+              read_only=True, unit='s'),
+        _f7('continuous_torque', CONTINUOUS_TORQUE, "the motors' continuous torque, for the "
+            'I^2 t guard (effort_limit is their peak)', lo=1e-3, unit='N m'),
+        Param('thermal_time_constant_s', 'float', 60.0, "the motors' thermal time constant "
+              '(the I^2 t guard, core/thermal.py)', lo=1e-3, hi=1e5, read_only=True, unit='s'),
+        Param('thermal_warn_at', 'float', 0.8, 'I^2 t load (1: the rating) at which the guard '
+              'warns; at 1 it derates the joint to its continuous torque until the load is '
+              'back under this', lo=0.01, hi=0.99, read_only=True),
     ),
     'recorder': (
         Param('path', 'str', '', 'MCAP file to write (required)', read_only=True),

@@ -107,7 +107,7 @@ class PlantLoop:
         k = self.step_k
         plant = self.plant
         plant.step(self.guard.torque(k * self.dt, plant.q, plant.qd,
-                                     self.delay.step(self.command), watched=False))
+                                     self.delay.step(self.command), self.dt, watched=False))
         self.step_k += 1
         return None, k
 
@@ -134,20 +134,24 @@ class PlantLoop:
             steps = max(1, int(round(elapsed / self.dt)))
             acting = self.delay.step(self.command)
             plant, guard = self.plant, self.guard
+            dt = elapsed / steps
             for _ in range(steps):
-                plant.step(guard.torque(mono_s, plant.q, plant.qd, acting, timed_out=timed_out),
-                           elapsed / steps)
+                plant.step(guard.torque(mono_s, plant.q, plant.qd, acting, dt,
+                                        timed_out=timed_out), dt)
             if self.friction_due(k):
                 friction_ns = self._last_ns or stamp_ns - self.dt_ns
         self._last_ns = stamp_ns
         self.step_k = k
         return friction_ns
 
+    def status(self, mono_s):
+        """The core.health.Status of the leg's driver (docs/safety.md)."""
+        return self.guard.status(mono_s)
+
     def diagnostics(self, mono_s):
-        mode = self.mode
+        why = self.guard.safe_why
         values = {'mode': self.schedule.name + ('' if self.started else ', paused')
-                  + ('' if mode == 'running' else
-                     f', SAFE TORQUE ({"e-stop" if mode == "estop" else "command timeout"})'),
+                  + (f', SAFE TORQUE ({why})' if why else ''),
                   **self.guard.diagnostics(mono_s), **self.plant.statistics()}
         values['steps'] = self.step_k
         values['estop_step'] = 'n/a' if self.estop_step is None else self.estop_step

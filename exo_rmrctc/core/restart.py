@@ -73,6 +73,17 @@ class ModelRestart:
         self.asked_ns = self.pose = None
         return False
 
+    def ask(self, stamp_ns, q, qd, sample):
+        """Restart the model from the measured pose now, if the leg is away from it (control
+        returns to tracking after another operating mode held the leg): the states then wait
+        for the restarted model, as after a long safe period."""
+        if self.asked_ns is not None or sample is None:
+            return
+        model_q = extrapolate(sample.q, sample.qd, sample.qdd, stamp_ns * 1e-9 - sample.t)[0]
+        if np.abs(model_q - q).max() > RESTART_TOLERANCE:
+            self.restarts += 1
+            self._ask(stamp_ns, q, qd, repeat=False)
+
     def _ask(self, stamp_ns, q, qd, repeat):
         self.asked_ns = stamp_ns
         self.pose = np.clip(q, self.lower, self.upper)

@@ -14,7 +14,7 @@ from numba import njit
 import numpy as np
 
 __all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'value_reason', 'apart',
-           'Watchdog',
+           'Watchdog', 'Heartbeat',
            'EStop', 'damping_torque', 'Supervisor', 'Ramp', 'MAX_VELOCITY', 'MAX_POSITION',
            'check_values', 'warm_up']
 
@@ -188,6 +188,63 @@ class Watchdog:
             self.expirations += 1
         self._expired = now
         return now
+
+    def age(self, t):
+        return None if self.last is None else t - self.last
+
+
+class Heartbeat:
+    """The operator device's heartbeat, latched: lost when no true message came for timeout
+    (s), or a false one came (a hold-to-run button let go), and then lost until reset() is
+    called while it beats again. Before its first beat the leg waits for it (the safe
+    torque, nothing latched): a graph started before its operator device runs once the device
+    beats. timeout 0 switches it off (never lost): the default in simulation, where no
+    operator device runs."""
+
+    def __init__(self, timeout):
+        if not timeout >= 0:
+            raise ValueError(f'heartbeat_timeout_s must be >= 0 s (heartbeat_timeout_s: '
+                             f'{timeout})')
+        self.timeout = float(timeout)
+        self.last = None              # s: the last true message
+        self.released = False         # the last message was false
+        self.latched = False
+        self.losses = 0
+
+    @property
+    def watched(self):
+        return self.timeout > 0
+
+    def on_message(self, alive, t):
+        """A heartbeat message (True: the operator is there) at time t (s)."""
+        self.released = not alive
+        if alive:
+            self.last = t
+
+    def beating(self, t):
+        """Whether it beats at t: a true message within the timeout, none false since."""
+        return self.last is not None and not self.released and t - self.last <= self.timeout
+
+    def lost(self, t):
+        """Whether the leg must hold the safe torque for the heartbeat at t (latches once it
+        has beaten)."""
+        if not self.watched:
+            return False
+        if self.last is None and not self.latched:
+            return True               # waiting for the first beat
+        if not self.latched and not self.beating(t):
+            self.latched = True
+            self.losses += 1
+        return self.latched
+
+    def reset(self, t):
+        """(done, why): unlatch, if it beats again."""
+        if not self.latched:
+            return True, 'heartbeat was not lost'
+        if not self.beating(t):
+            return False, 'heartbeat not beating: start the operator device first'
+        self.latched = False
+        return True, 'heartbeat reset'
 
     def age(self, t):
         return None if self.last is None else t - self.last

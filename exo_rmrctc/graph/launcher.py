@@ -7,8 +7,18 @@ starts the plant and the trajectory (their ~/start services), runs for the durat
 time, or sim time in lockstep), stops every process (SIGINT, then SIGKILL after a grace
 period, also on Ctrl-C or failure) and reports from the bag. Discovery stays on this host
 unless asked.
+
+A node process that ends during the run is a crash, as ros2 launch treats it: the others
+run on (the plant, or a driver, holds the safe torque once its commands stop), one line
+says which process ended, how and when, and the run is marked failed (RunInfo.exits). A
+node named in `respawn` is started again, as launch's `respawn` does, and control resumes
+through the nodes' own recovery (the controller's resume ramp, the model restart from the
+measured pose). In lockstep the run's time is the chain of messages between the nodes: a
+crash breaks it for good (a restarted node never receives the message the chain waits on),
+so there a crash ends the run at once, and nothing respawns.
 """
 from dataclasses import dataclass
+from dataclasses import field
 import os
 import pathlib
 import time
@@ -59,29 +69,46 @@ def wait_connected(node, graph, timeout, schedule, remote=()):
     raise TimeoutError(f'graph not connected after {timeout:g} s: {", ".join(missing)}')
 
 
-def call_start(node, service, timeout=10.0):
+def call_start(node, service, timeout=10.0, retry_s=None):
+    """Call a start service (std_srvs/Trigger). retry_s: call again every this many s until
+    one succeeds or timeout passes: a node respawned after a crash is called while its dead
+    predecessor's service can still be in the graph (until discovery drops it), and a call
+    that reached the dead one is never answered."""
     import rclpy
     from std_srvs.srv import Trigger
     client = node.create_client(Trigger, service)
+    deadline = time.monotonic() + timeout
     if not client.wait_for_service(timeout_sec=timeout):
         raise TimeoutError(f'{service} did not appear')
-    future = client.call_async(Trigger.Request())
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    if not future.done() or not future.result().success:
-        raise RuntimeError(f'{service} failed')
+    while True:
+        future = client.call_async(Trigger.Request())
+        left = deadline - time.monotonic()
+        rclpy.spin_until_future_complete(node, future, timeout_sec=max(
+            0.1, left if retry_s is None else min(retry_s, left)))
+        if future.done() and future.result().success:
+            return
+        if retry_s is None or time.monotonic() >= deadline:
+            raise RuntimeError(f'{service} failed')
 
 
 @dataclass
 class RunInfo:
-    """What the launcher measured of one run: {process: RSS MiB}, {process: exit code},
-    {process: CPU s over the run}, s from run_graph's call to the plant's start (the first
-    controlled step), and the run's wall time (s)."""
+    """What the launcher measured of one run: {process: RSS MiB}, {process: exit code at the
+    stop}, {process: CPU s over the run}, s from run_graph's call to the plant's start (the
+    first controlled step), the run's wall time (s), and the crashes: one dict per process
+    that ended during the run (its name, how, s into the run, whether it was respawned).
+    A run with a crash has failed, whatever the others did."""
 
     memory: dict
     codes: dict
     cpu_s: dict
     startup_s: float
     wall_s: float
+    crashes: list = field(default_factory=list)
+
+    @property
+    def failed(self):
+        return bool(self.crashes)
 
 
 def local_groups(groups, remote):
@@ -90,8 +117,26 @@ def local_groups(groups, remote):
     return tuple(g for g in kept if g)
 
 
+def check_respawn(respawn, groups, schedule):
+    """respawn (node names) as run_graph takes it: ValueError unless each runs in a process of
+    its own, is not the recorder (a new recorder would start its bag afresh over the one
+    recorded so far) and the run is in real time (see the module's docstring)."""
+    respawn = tuple(respawn)
+    alone = {g[0] for g in groups if len(g) == 1}
+    bad = [n for n in respawn if n not in alone or n == 'recorder']
+    if bad or len(set(respawn)) != len(respawn):
+        raise ValueError(f'--respawn must name nodes that run in a process of their own '
+                         f'(--separate), each once, the recorder not among them '
+                         f'(--respawn: {",".join(respawn)})')
+    if respawn and schedule.publishes_clock:
+        raise ValueError(f'--respawn needs a real-time run: a lockstep chain that a crash '
+                         f'broke does not resume (--respawn: {",".join(respawn)})')
+    return respawn
+
+
 def run_graph(config, out_dir, bag, domain_id=0, during=None, discovery_range='LOCALHOST',
-              connect_timeout=60.0, progress=print, groups=COMPOSED, remote=(), bus=True):
+              connect_timeout=60.0, progress=print, groups=COMPOSED, remote=(), bus=True,
+              respawn=()):
     """Run the whole graph once, for the configuration's /** duration_s (its schedule's time:
     sim time in lockstep, wall time in real time); returns (bag path, RunInfo).
     groups: the nodes of each process (COMPOSED: one container; SEPARATE: one each).
@@ -104,13 +149,15 @@ def run_graph(config, out_dir, bag, domain_id=0, during=None, discovery_range='L
     launcher's rclpy node and the seconds since the start, of the schedule's time, so that
     what it does lands at the same point of the run at any host speed (fault injection in
     the tests). Its first call comes once the graph is connected, before the plant starts
-    (elapsed 0): endpoints it creates then can match the graph's while the graph settles."""
+    (elapsed 0): endpoints it creates then can match the graph's while the graph settles.
+    respawn: nodes started again when their process ends during the run (check_respawn)."""
     schedule = schedule_from(config['/**'])
     if not schedule.duration_s > 0:
         raise ValueError(f'parameter duration_s: a run of the graph needs one > 0 '
                          f'(duration_s: {schedule.duration_s})')
+    respawn = check_respawn(respawn, groups, schedule)
     run = GraphRun(config, schedule, out_dir, bag, domain_id, discovery_range, groups, remote,
-                   bus, progress)
+                   bus, progress, respawn)
     try:
         run.start(connect_timeout, during)
         run.run_for(during)
@@ -170,9 +217,10 @@ class GraphRun:
     (stop)."""
 
     def __init__(self, config, schedule, out_dir, bag, domain_id, discovery_range, groups,
-                 remote, bus, progress):
+                 remote, bus, progress, respawn=()):
         self.groups = tuple(tuple(g) for g in groups)
         self.remote = tuple(remote)
+        self.respawn = tuple(respawn)
         names = sorted([n for g in self.groups for n in g] + list(self.remote))
         if names != sorted(table.graph_names()):
             raise ValueError(f'groups and remote must hold every graph node once (groups: '
@@ -243,13 +291,14 @@ class GraphRun:
         self.progress(f'graph connected and started ({self.info.startup_s:.1f} s to the '
                       f'first controlled step); running {duration:g} s '
                       f'({self.schedule.recording_clock} time, {self.schedule.name})')
-        started = time.monotonic()
+        started = self.started = time.monotonic()
         moved_at, moved = started, -1.0
         while True:
             elapsed = self.clock.elapsed()
             if during is not None:                  # fault injection (tests)
                 during(self.graph, self.node, elapsed)
-            self.graph.check_alive()
+            if not self.take_crashes():
+                break
             rclpy.spin_once(self.node, timeout_sec=0.01)
             if elapsed >= duration:
                 break
@@ -259,8 +308,39 @@ class GraphRun:
                 raise RuntimeError(f'the run stalled: its time has stood at {elapsed:.3f} s '
                                    f'for {STALL_S:g} s')
         self.info.wall_s = time.monotonic() - started
-        self.progress(f'ran {duration:g} s in {self.info.wall_s:.2f} s wall '
-                      f'({duration / self.info.wall_s:.2f} simulated s per wall s)')
+        if elapsed < duration:
+            self.progress(f'stopped at {elapsed:.3f} s of {duration:g} s, '
+                          f'{self.info.wall_s:.2f} s wall')
+        else:
+            self.progress(f'ran {duration:g} s in {self.info.wall_s:.2f} s wall '
+                          f'({duration / self.info.wall_s:.2f} simulated s per wall s)')
+
+    def take_crashes(self):
+        """Note the processes that ended since the last look, one line each, and respawn
+        those asked for; False when the run cannot go on (lockstep, or nothing left)."""
+        for end in self.graph.take_exits():
+            at = end.at - self.started
+            again = self.respawn and all(n in self.respawn for n in end.nodes)
+            self.progress(f'{end.name} ended ({end.how}) {at:.2f} s into the run; '
+                          + ('respawning it' if again else 'the others run on'
+                             if not self.schedule.publishes_clock else
+                             'a lockstep run cannot go on: stopping'))
+            self.info.crashes.append({'process': end.name, 'how': end.how,
+                                      'at_s': round(at, 3), 'respawned': bool(again)})
+            if again:
+                self.graph.start([end.nodes])
+                self._start_again(end.nodes)
+        return not (self.info.crashes and self.schedule.publishes_clock) \
+            and bool(self.graph.processes)
+
+    def _start_again(self, nodes):
+        """A respawned node that waits for its ~/start (the plant's brakes, the trajectory)
+        is started once it offers it, as at the run's start: the plant from the trajectory's
+        first pose, the scenario from its beginning."""
+        for name in nodes:
+            if topics.START in table.node(name).services:
+                call_start(self.node, f'/{name}/{topics.START}', timeout=STALL_S, retry_s=1.0)
+                self.progress(f'{name} respawned and started again')
 
     def measure(self):
         cpu1 = self.graph.cpu()
@@ -272,11 +352,25 @@ class GraphRun:
     def stop(self):
         import rclpy
         self.info.codes = self.graph.stop()
+        if any('recorder' in end.nodes for end in self.graph.exits) and self.bag.exists():
+            self._recover_bag()
         if self.clock is not None:
             self.clock.destroy()
         if self.node is not None:
             self.node.destroy_node()
         rclpy.try_shutdown()
+
+
+    def _recover_bag(self):
+        """The recorder crashed: its bag has no summary. Rewrite it as a complete MCAP, up
+        to its last complete chunk (io.mcap_ros2.recover), so that the report can read it;
+        the torn file stays beside it."""
+        from exo_rmrctc.io.mcap_ros2 import recover
+        torn = self.bag.with_suffix('.torn.mcap')
+        self.bag.replace(torn)
+        n = recover(torn, self.bag)
+        self.progress(f'recorder crashed: {n} messages recovered into {self.bag} '
+                      f'(the torn file: {torn})')
 
 
 def _spin_for(node, seconds):

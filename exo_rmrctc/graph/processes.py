@@ -12,7 +12,7 @@ import time
 
 from exo_rmrctc.io import graph as table
 
-__all__ = ['ros_environment', 'NodeProcess', 'Graph']
+__all__ = ['ros_environment', 'NodeProcess', 'Graph', 'Exit']
 
 
 def ros_environment(domain_id, discovery_range='LOCALHOST', base=None):
@@ -28,6 +28,7 @@ class NodeProcess:
     nodes: tuple
     popen: subprocess.Popen
     log: pathlib.Path
+    started: float = 0.0            # monotonic s
 
     @property
     def name(self):
@@ -59,6 +60,30 @@ class NodeProcess:
 
 
 @dataclass
+class Exit:
+    """A node process that ended on its own during a run: its nodes, its return code
+    (negative: the signal) and when (monotonic s)."""
+
+    nodes: tuple
+    code: int
+    at: float
+
+    @property
+    def name(self):
+        return '+'.join(self.nodes)
+
+    @property
+    def how(self):
+        """'exit code 3' or 'signal SIGKILL'."""
+        if self.code < 0:
+            try:
+                return f'signal {signal.Signals(-self.code).name}'
+            except ValueError:
+                return f'signal {-self.code}'
+        return f'exit code {self.code}'
+
+
+@dataclass
 class Graph:
     """Node processes sharing parameter files, domain and discovery range."""
 
@@ -67,6 +92,7 @@ class Graph:
     env: dict
     bus: bool = True               # containers hand their own topics over in-process
     processes: list = field(default_factory=list)
+    exits: list = field(default_factory=list)      # Exit of each process that ended alone
 
     def start(self, groups, priority=0):
         """Start one process per group of node names (a group of one runs the node's own
@@ -86,11 +112,13 @@ class Graph:
             log = self.log_dir / f'{"+".join(group)}.log'
             files = [arg for f in self.params_files for arg in ('--params-file', str(f))]
             cmd = [sys.executable, '-m', *module, '--ros-args', *files]
-            with open(log, 'w') as out:
+            # a respawned node appends to the log of the one it replaces
+            with open(log, 'a' if any(p.nodes == group for p in self.exits) else 'w') as out:
                 popen = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
-                                         env=self.env, start_new_session=True,
+                                         env={**self.env, table.PARENT_ENV: str(os.getpid())},
+                                         start_new_session=True,
                                          preexec_fn=fifo if priority > 0 else None)
-            self.processes.append(NodeProcess(group, popen, log))
+            self.processes.append(NodeProcess(group, popen, log, time.monotonic()))
 
     def kill(self, name):
         """SIGKILL the process holding node `name` (a crash); it leaves the graph."""
@@ -100,10 +128,24 @@ class Graph:
             self.processes.remove(p)
 
     def check_alive(self):
+        """Raise naming the first process that has ended (while the graph starts, any exit
+        is a failure to start)."""
         for p in self.processes:
             code = p.popen.poll()
             if code is not None:
                 raise RuntimeError(f'{p.name} exited with code {code}:\n{p.tail()}')
+
+    def take_exits(self):
+        """The processes that have ended since the last call, as Exit, taken out of the
+        graph (the others run on) and kept in exits."""
+        ended = []
+        for p in list(self.processes):
+            code = p.popen.poll()
+            if code is not None:
+                self.processes.remove(p)
+                ended.append(Exit(p.nodes, code, time.monotonic()))
+        self.exits += ended
+        return ended
 
     def memory(self):
         return {p.name: p.rss_mib() for p in self.processes}

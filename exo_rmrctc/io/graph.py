@@ -12,7 +12,12 @@ from exo_rmrctc.io import topics
 
 __all__ = ['NodeSpec', 'GRAPH', 'TOOLS', 'node', 'graph_names', 'expected_endpoints',
            'optional_of', 'start_services', 'offering', 'bus_topics', 'close_order', 'publishers',
-           'topic_table']
+           'topic_table', 'PARENT_ENV']
+
+# The launcher's pid, in the environment of every node process it starts: a node whose
+# parent is no longer that process stops (ros/run.py, ParentWatch) instead of running on as
+# an orphan in its session of its own, holding the domain and a growing bag.
+PARENT_ENV = 'EXO_RMRCTC_PARENT_PID'
 
 
 @dataclass(frozen=True)
@@ -54,7 +59,8 @@ GRAPH = (
              subscribes=tuple(t.name for t in topics.TOPICS)),
     NodeSpec('plant_simulator', 'PlantSimulator', 'the emulated leg: /joint_states at the '
              'base rate (lockstep: the clock master)',
-             subscribes=(topics.COMMANDS, topics.JOINT_COMMANDS, topics.ESTOP),
+             subscribes=(topics.COMMANDS, topics.JOINT_COMMANDS, topics.ESTOP,
+                         topics.HEARTBEAT),
              services=(topics.START, topics.RESET_ESTOP),
              # the leg stops before what controls it: closing the others one by one outlasts
              # the watchdogs on a loaded host, and a plant still stepping then would end the
@@ -65,7 +71,7 @@ GRAPH = (
              driver_optional=(topics.FRICTION, topics.ROBOT_DESCRIPTION, topics.START)),
     NodeSpec('joint_controller', 'JointControllerNode', 'loop 2: the fast PID of Eq 54',
              subscribes=(topics.JOINT_STATES, topics.MODEL_STATE, topics.ESTOP),
-             services=(topics.RESET_ESTOP,)),
+             services=(topics.RESET_ESTOP, *topics.SET_MODE)),
     NodeSpec('model_node', 'ModelNode', 'loop 1: the reference model at the model rate',
              subscribes=(topics.REFERENCE, topics.MODEL_RESTART)),
     NodeSpec('trajectory_publisher', 'TrajectoryPublisher', 'the reference trajectory',

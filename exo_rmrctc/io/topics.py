@@ -12,6 +12,7 @@ README's topic table.
 """
 from dataclasses import dataclass
 
+from exo_rmrctc.core.modes import MODES
 from exo_rmrctc.core.safety import MAX_POSITION
 from exo_rmrctc.core.safety import MAX_VELOCITY
 from exo_rmrctc.core.urdf import BASE_LINK
@@ -20,9 +21,11 @@ from exo_rmrctc.io import cdr
 from exo_rmrctc.io.joint_commands import JointCommandCodec
 
 __all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVICES', 'service',
-           'START', 'RESET_ESTOP', 'JOINT_STATES', 'COMMANDS', 'JOINT_COMMANDS', 'REFERENCE',
+           'START', 'RESET_ESTOP', 'SET_MODE', 'JOINT_STATES', 'COMMANDS', 'JOINT_COMMANDS',
+           'REFERENCE',
            'MODEL_STATE',
-           'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'CLOCK', 'ROBOT_DESCRIPTION',
+           'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'HEARTBEAT', 'CLOCK',
+           'ROBOT_DESCRIPTION',
            'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'DEPTH', 'DIAGNOSTICS_DEPTH',
            'RECORDER_DEPTH', 'EVERY_NODE', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE',
            'depth', 'qos_yaml', 'offered_qos_yaml', 'STATE_FRAME', 'joint_state_codec',
@@ -42,6 +45,8 @@ MODEL_STATE = '/exo/model_state'
 FRICTION = '/exo/plant/friction_torque'
 DIAGNOSTICS = '/diagnostics'
 ESTOP = '/exo/estop'
+# the operator device's heartbeat, watched by the plant / driver (heartbeat_timeout_s)
+HEARTBEAT = '/exo/heartbeat'
 CLOCK = '/clock'
 ROBOT_DESCRIPTION = '/robot_description'
 TF = '/tf'
@@ -193,6 +198,11 @@ TOPICS = (
           '(latched until ~/reset_estop on joint_controller and plant_simulator, with false '
           'published)', '-', qos='reliable, transient local, keep last 1', bus=False,
           publisher_note='the operator (a button, a supervisor, `exo-rmrctc estop`)'),
+    Topic(HEARTBEAT, 'std_msgs/msg/Bool', (), "the device's (10 Hz from `exo-rmrctc estop "
+          'heartbeat`)', 'data: true while the operator is there; false, or none for '
+          'heartbeat_timeout_s, means the safe torque until it beats again and ~/reset_estop '
+          'is called (plant_simulator; off by default)', '-', bus=False,
+          publisher_note='the operator device (`exo-rmrctc estop heartbeat`)'),
     Topic(CLOCK, 'rosgraph_msgs/msg/Clock', (PLANT,),
           'every clock_ratio steps (100 Hz of sim time)', 'simulation time', 's',
           publisher_note='(lockstep mode only)'),
@@ -235,11 +245,18 @@ class Service:
 
 START = 'start'
 RESET_ESTOP = 'reset_estop'
+# one Trigger per operating mode (core/modes.py): common_interfaces has no service that takes
+# a string, and a package of Python wheels cannot generate one
+SET_MODE = tuple(f'set_mode/{mode}' for mode in MODES)
 SERVICES = (
     Service(START, 'std_srvs/srv/Trigger', 'plant_simulator: release the brakes (the first '
             'controlled step); trajectory_publisher: start the scenario'),
     Service(RESET_ESTOP, 'std_srvs/srv/Trigger', 'release the latched e-stop, once false has '
-            'been published on /exo/estop'),
+            'been published on /exo/estop, and (plant_simulator) a lost heartbeat, once it '
+            'beats again'),
+    *(Service(name, 'std_srvs/srv/Trigger', f'joint_controller: switch to the operating mode '
+              f'{name.split("/")[1]}, ramped (`exo-rmrctc mode {name.split("/")[1]}`)')
+      for name in SET_MODE),
 )
 
 

@@ -15,12 +15,15 @@ every input is checked and dropped with a count per reason; safe mode (the torqu
 stale model tick, a gap in the states or the e-stop (/exo/estop, latched until
 ~/reset_estop); control resumes with the integral reset and the torque ramped in, after a
 long safe period from a reference model restarted at the measured pose (/exo/model_restart).
+The operating mode (track, hold, gravity_compensation, zero_torque: core/modes.py) is
+switched with ~/set_mode/<mode> (std_srvs/Trigger), ramped.
 """
 import time
 
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 from exo_rmrctc.core.controller_loop import ControllerLoop
 from exo_rmrctc.core.schedule import schedule_from
@@ -70,8 +73,19 @@ class JointControllerNode(Node):
         gain_callbacks(self, 'joint_controller', tuple(gains), lambda updates: (
             self.loop.controller.set_gains(**{gains[k]: v for k, v in updates.items()})))
         estop_interface(self, self.loop.estop)
-        Diagnostics(self, self.diagnostics)
+        for service in topics.SET_MODE:
+            self.create_service(Trigger, f'~/{service}', self._mode_service(service))
+        Diagnostics(self, self.diagnostics, self.loop.status)
         self.inputs.start()
+
+    def _mode_service(self, service):
+        mode = service.split('/')[1]
+
+        def on_call(_request, response):
+            response.success, response.message = self.loop.request_mode(mode)
+            self.get_logger().warning(f'set_mode: {response.message}')
+            return response
+        return on_call
 
     def _answer(self, topic, out):
         """Publish what the loop's Answer holds, and say what went wrong."""

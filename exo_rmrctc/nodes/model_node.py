@@ -65,7 +65,7 @@ class ModelNode(Node):
         self.inputs.add(Float64MultiArray, topics.MODEL_RESTART, self.on_restart, qos)
         self.inputs.add(Float64MultiArray, topics.REFERENCE, self.on_reference, qos)
         gain_callbacks(self, 'model_node', ('kp', 'kv'), self.loop.set_gains)
-        Diagnostics(self, self.diagnostics)
+        Diagnostics(self, self.diagnostics, lambda: self.loop.status(time.monotonic()))
         self.inputs.start()
 
     def publish(self, ticks):

@@ -14,18 +14,23 @@ serialized bytes.
 
 Safety, as a careful driver behaves (docs/safety.md), is the loop's ActuatorGuard
 (core/actuator_guard.py), which a real driver reuses: checked commands, the command watchdog,
-the latched e-stop (/exo/estop, until ~/reset_estop), the effort limits and the fade of
-outward torque near the end stops. The physics is the `engine` parameter's (core/plants.py).
+the latched e-stop (/exo/estop, until ~/reset_estop), the operator heartbeat (/exo/heartbeat,
+with heartbeat_timeout_s), the effort limits, the I^2 t guard and the fade of outward torque
+near the end stops. The physics is the `engine` parameter's (core/plants.py).
 """
 import time
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
 from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from exo_rmrctc.core.health import periods_status
+from exo_rmrctc.core.health import Recent
+from exo_rmrctc.core.health import worst
 from exo_rmrctc.core.plant_loop import PlantLoop
 from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import build_setup
@@ -80,8 +85,15 @@ class PlantSimulator(Node):
             String, topics.ROBOT_DESCRIPTION, qos_profile(topics.ROBOT_DESCRIPTION))
         self.description_pub.publish(cdr.encode_string(plant_description(setup)))
         self.create_service(Trigger, '~/start', self.on_start)
-        estop_interface(self, self.loop.estop, on_engage=self.loop.on_estop)
-        Diagnostics(self, self.diagnostics)
+        guard = self.loop.guard
+        estop_interface(self, self.loop.estop, on_engage=self.loop.on_estop,
+                        reset=lambda: guard.reset(time.monotonic()))
+        # (taken, and recorded, whether watched or not: the guard decides what it means)
+        self.create_subscription(Bool, topics.HEARTBEAT,
+                                 lambda msg: guard.on_heartbeat(msg.data, time.monotonic()),
+                                 qos_profile(topics.HEARTBEAT))
+        self.recent = Recent()
+        Diagnostics(self, self.diagnostics, self.status)
         self.clock_pub = self.deadline = self.inputs = None
         if schedule.publishes_clock:
             # the clock master: each command steps the plant, in this thread
@@ -157,6 +169,12 @@ class PlantSimulator(Node):
             self.safe_mode = self.loop.mode
             self.warn.warning('mode', f'actuators: {self.safe_mode}')
 
+    def status(self):
+        own = self.loop.status(time.monotonic())
+        if self.deadline is None:
+            return own
+        return worst(own, periods_status(self.deadline.stats, self.recent))
+
     def diagnostics(self):
         values = self.loop.diagnostics(time.monotonic())
         if self.deadline is not None:
@@ -165,6 +183,10 @@ class PlantSimulator(Node):
         else:
             values['input_scheduling'] = self.inputs.scheduling
         return values
+
+    def parent_lost(self):
+        """The launcher is gone (ros.run.ParentWatch): the safe torque until the end."""
+        self.loop.guard.stop()
 
     def close(self):
         if self.deadline is not None:

@@ -11,6 +11,8 @@ import time
 
 from rclpy.node import Node
 
+from exo_rmrctc.core.health import OK
+from exo_rmrctc.core.health import Status
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import graph
 from exo_rmrctc.io.mcap_ros2 import read_messages
@@ -75,7 +77,8 @@ class Player(Node):
         self.thread.start()
         Diagnostics(self, lambda: {'mode': 'done' if self.done else 'playing',
                                    'played': self.played, 'loops': self.loops,
-                                   'messages_in_bag': len(self.messages)})
+                                   'messages_in_bag': len(self.messages)},
+                    lambda: Status(OK, ''))
 
     def play(self):
         p = self.params

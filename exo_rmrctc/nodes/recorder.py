@@ -14,6 +14,8 @@ written; after SIGKILL the bag reads back up to the last complete chunk (docs/ba
 from rclpy.node import Node
 
 from exo_rmrctc.core import safety
+from exo_rmrctc.core.health import recording_status
+from exo_rmrctc.core.health import Recent
 from exo_rmrctc.core.params import SCHEDULE
 from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.io import cdr
@@ -90,7 +92,8 @@ class Recorder(Node):
                             lambda data, info, t=topic: self.on_message(t, data, info),
                             recorder_profile(topic),
                             info=True)
-        Diagnostics(self, self.diagnostics)
+        self.recent = Recent()
+        Diagnostics(self, self.diagnostics, self.status)
         self.inputs.start()
         self.get_logger().info(f'recording {len(topics)} topics to {p["path"]} '
                                f'({self.inputs.scheduling})')
@@ -155,6 +158,11 @@ class Recorder(Node):
         return {f'{kind} {t}': ('n/a (several publishers)' if getattr(c, kind) is None
                                 else getattr(c, kind))
                 for t, c in self.counts.items() for kind in ('received', 'lost')}
+
+    def status(self):
+        lost = sum(c.lost or 0 for c in self.counts.values())
+        return recording_status(sum(c.received for c in self.counts.values()),
+                                self.recent.since('lost', lost))
 
     def diagnostics(self):
         return {'mode': 'recording' if not self.bag.closed else 'closed',

@@ -16,6 +16,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from exo_rmrctc.core.health import periods_status
+from exo_rmrctc.core.health import Recent
+from exo_rmrctc.core.health import started_status
+from exo_rmrctc.core.health import worst
 from exo_rmrctc.core.schedule import schedule_from
 from exo_rmrctc.core.setup import trajectory_from
 from exo_rmrctc.io import cdr
@@ -61,7 +65,8 @@ class TrajectoryPublisher(Node):
                                      if p['realtime_priority'] else 0,
                                      name='trajectory')
             self.loop.start()
-        Diagnostics(self, self.diagnostics)
+        self.recent = Recent()
+        Diagnostics(self, self.diagnostics, self.status)
 
     def on_start(self, _request, response):
         if not self.started.is_set():
@@ -90,6 +95,12 @@ class TrajectoryPublisher(Node):
     def on_clock(self, data):
         for stamp in self.schedule.reference_ticks_ns(cdr.decode_clock(data)):
             self.publish(stamp, stamp * 1e-9)
+
+    def status(self):
+        own = started_status(self.started.is_set(), '~/start (holding the first pose)')
+        if self.loop is None:
+            return own
+        return worst(own, periods_status(self.loop.stats, self.recent))
 
     def diagnostics(self):
         values = {'mode': self.schedule.name

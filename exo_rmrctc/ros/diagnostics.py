@@ -35,24 +35,29 @@ class WarningThrottle:
 
 
 class Diagnostics:
-    """1 Hz /diagnostics from a node: its loop statistics and whatever `values()` adds."""
+    """1 Hz /diagnostics from a node: its key/value pairs (`values()`: its loop statistics and
+    whatever it adds) under the level its loop decides (`status()`: a core.health.Status;
+    the message is the node's mode, then why the level is not OK)."""
 
-    def __init__(self, node, values):
+    def __init__(self, node, values, status):
         self.node = node
         self.values = values
+        self.status = status
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_profile(DIAGNOSTICS))
         node.create_timer(1.0, self.publish)
 
     def publish(self):
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.node.get_name(),
-                                  hardware_id='exo_rmrctc')
         values = self.values()
+        health = self.status()
+        status = DiagnosticStatus(level=bytes([health.level]), name=self.node.get_name(),
+                                  hardware_id='exo_rmrctc')
         bus = local_bus.current()
         if bus is not None and bus.unheard:
             values['outside_publishers_not_heard'] = ', '.join(sorted(bus.unheard))
-        status.message = str(values.get('mode', 'ok'))
+        mode = str(values.get('mode', 'ok'))
+        status.message = f'{mode}: {health.message}' if health.message else mode
         status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
         msg.status = [status]
         self.pub.publish(msg)

@@ -10,10 +10,11 @@ __all__ = ['ESTOP_QOS', 'estop_interface']
 ESTOP_QOS = qos_profile(ESTOP)
 
 
-def estop_interface(node, estop, on_engage=None):
+def estop_interface(node, estop, on_engage=None, reset=None):
     """Subscribe `estop` (core.safety.EStop) to /exo/estop and offer ~/reset_estop
     (std_srvs/Trigger): the reset succeeds only once false has been published. on_engage()
-    is called when it engages."""
+    is called when it engages. reset() -> (done, why), if given, resets instead of
+    estop.reset() (a driver's guard resets its heartbeat latch with it)."""
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
@@ -26,7 +27,7 @@ def estop_interface(node, estop, on_engage=None):
                 on_engage()
 
     def on_reset(_request, response):
-        response.success, response.message = estop.reset()
+        response.success, response.message = (reset or estop.reset)()
         node.get_logger().warning(f'reset_estop: {response.message}')
         return response
 

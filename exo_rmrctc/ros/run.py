@@ -1,7 +1,9 @@
 """The one Jazzy main of the nodes: a node on its own, or several in one process (a container)."""
 import gc
+import os
 import signal
 import sys
+import threading
 import time
 
 import rclpy
@@ -13,9 +15,10 @@ from exo_rmrctc.io import graph
 from exo_rmrctc.ros import local_bus
 from exo_rmrctc.ros.cpu_quota import fit_to_quota
 
-__all__ = ['run_node', 'run_nodes', 'StartupInterrupts']
+__all__ = ['run_node', 'run_nodes', 'StartupInterrupts', 'ParentWatch']
 
 SWITCH_INTERVAL_S = 2e-4
+PARENT_POLL_S = 0.1
 
 
 def run_node(factory, args=None):
@@ -31,6 +34,7 @@ def run_nodes(factories, args=None, bus=True):
     otherwise go on stepping the leg while the others close one by one."""
     pinned = fit_to_quota()                 # before rclpy.init starts the middleware's threads
     interrupts = StartupInterrupts()       # before rclpy.init, whose handler chains to it
+    watch = ParentWatch.from_environment()
     rclpy.init(args=args)
     if pinned is not None:
         rclpy.logging.get_logger('exo_rmrctc').info(pinned)
@@ -48,6 +52,8 @@ def run_nodes(factories, args=None, bus=True):
             nodes.append(factory())
             executor.add_node(nodes[-1])
         interrupts.started()
+        if watch is not None:
+            watch.start(nodes)
         if bus is not None:
             nodes[0].create_timer(1.0, lambda: _check_outside(bus, nodes[0]))
         # Everything built so far lives for the whole run: keep it out of the collector's way,
@@ -77,6 +83,55 @@ def run_nodes(factories, args=None, bus=True):
         local_bus.uninstall()
         interrupts.restore()
     return code
+
+
+class ParentWatch:
+    """A node started by the launcher stops when the launcher is gone.
+
+    Each node process runs in a session of its own (so that the launcher can stop it as a
+    whole), so nothing stops it when its launcher dies: a SIGKILLed launcher left recorder,
+    model and trajectory running for as long as nobody looked. The watch polls the parent's
+    pid every PARENT_POLL_S (a daemon thread, off the loops: one getppid call); when the
+    process has been handed to another parent, it calls each node's parent_lost() if it has
+    one (the plant: the safe torque) and interrupts the process as a SIGINT would, so that
+    every node closes as in a normal stop: the recorder closes its bag."""
+
+    def __init__(self, parent_pid, poll_s=PARENT_POLL_S):
+        self.parent_pid = int(parent_pid)
+        self.poll_s = poll_s
+        self.nodes = []
+        self._thread = None
+
+    @classmethod
+    def from_environment(cls):
+        """A watch of the parent pid the launcher put in io.graph.PARENT_ENV, or None (a node
+        started by hand or by ros2 run: its parent is not ours to watch)."""
+        pid = os.environ.get(graph.PARENT_ENV, '')
+        return cls(pid) if pid.isdigit() else None
+
+    def gone(self):
+        return os.getppid() != self.parent_pid
+
+    def start(self, nodes):
+        self.nodes = list(nodes)
+        if self.gone():                  # died while the nodes were built
+            self._lost()
+            return
+        self._thread = threading.Thread(target=self._run, name='parent watch', daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self.gone():
+            time.sleep(self.poll_s)
+        self._lost()
+
+    def _lost(self):
+        for node in self.nodes:
+            node.get_logger().error(f'the launcher (pid {self.parent_pid}) is gone: stopping')
+            lost = getattr(node, 'parent_lost', None)
+            if lost is not None:
+                lost()
+        os.kill(os.getpid(), signal.SIGINT)
 
 
 class StartupInterrupts:

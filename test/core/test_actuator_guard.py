@@ -16,6 +16,7 @@ LOWER, UPPER = np.full(N, -1.0), np.full(N, 1.0)
 MARGIN = 0.1
 INSIDE = np.zeros(N)
 QD = np.array([0.5, -1.0, 2.0])
+DT = 0.001         # s: one step
 
 
 def _guard(**kw):
@@ -32,7 +33,7 @@ def _fed(guard, t, command=None):
 def test_commands_pass_within_the_effort_limits():
     guard = _guard()
     command = _fed(guard, 0.0, np.array([3.0, -50.0, 5.5]))
-    np.testing.assert_array_equal(guard.torque(0.001, INSIDE, QD, command), [3.0, -20.0, 5.0])
+    np.testing.assert_array_equal(guard.torque(0.001, INSIDE, QD, command, DT), [3.0, -20.0, 5.0])
     assert guard.mode == 'running' and guard.commands == 1
 
 
@@ -43,7 +44,7 @@ def test_rejected_commands_are_counted_and_do_not_feed_the_watchdog():
     assert guard.rejects.total == 3 and guard.commands == 0
     assert guard.diagnostics(0.0)['commands_rejected_non_finite'] == 2
     # never a valid command: the safe torque from the first step
-    np.testing.assert_allclose(guard.torque(0.0, INSIDE, QD, np.ones(N)),
+    np.testing.assert_allclose(guard.torque(0.0, INSIDE, QD, np.ones(N), DT),
                                damping_torque(QD, DAMPING, LIMIT))
     assert guard.diagnostics(0.0)['command_age_ms'] == 'never'
 
@@ -51,13 +52,13 @@ def test_rejected_commands_are_counted_and_do_not_feed_the_watchdog():
 def test_a_command_timeout_gives_the_safe_torque_then_commands_ramp_back_in():
     guard = _guard()
     command = _fed(guard, 0.0, np.full(N, 4.0))
-    np.testing.assert_allclose(guard.torque(0.05, INSIDE, QD, command), 4.0)   # at the limit
+    np.testing.assert_allclose(guard.torque(0.05, INSIDE, QD, command, DT), 4.0)   # at the limit
     safe = damping_torque(QD, DAMPING, LIMIT)
-    np.testing.assert_allclose(guard.torque(0.0501, INSIDE, QD, command), safe)
+    np.testing.assert_allclose(guard.torque(0.0501, INSIDE, QD, command, DT), safe)
     assert guard.mode == 'safe' and guard.watchdog.expirations == 1
     for t, expected in ((1.0, safe), (1.1, 0.5 * (safe + 4.0)), (1.2, 4.0)):  # the ramp
         _fed(guard, t, command)
-        np.testing.assert_allclose(guard.torque(t, INSIDE, QD, command), expected)
+        np.testing.assert_allclose(guard.torque(t, INSIDE, QD, command, DT), expected)
     assert guard.diagnostics(1.2)['safe_mode_entries'] == 1
 
 
@@ -67,13 +68,13 @@ def test_the_estop_latches_until_released_and_reset_also_without_a_watchdog():
     guard.estop.on_message(True)
     safe = damping_torque(QD, DAMPING, LIMIT)
     # lockstep (watched=False): no timeout, but the e-stop holds
-    np.testing.assert_allclose(guard.torque(10.0, INSIDE, QD, command, watched=False), safe)
+    np.testing.assert_allclose(guard.torque(10.0, INSIDE, QD, command, DT, watched=False), safe)
     guard.estop.on_message(False)
-    np.testing.assert_allclose(guard.torque(10.1, INSIDE, QD, command, watched=False), safe)
+    np.testing.assert_allclose(guard.torque(10.1, INSIDE, QD, command, DT, watched=False), safe)
     assert guard.mode == 'estop'
     assert guard.estop.reset()[0]
-    guard.torque(11.0, INSIDE, QD, command, watched=False)         # the ramp begins
-    np.testing.assert_allclose(guard.torque(11.2, INSIDE, QD, command, watched=False), 1.0)
+    guard.torque(11.0, INSIDE, QD, command, DT, watched=False)         # the ramp begins
+    np.testing.assert_allclose(guard.torque(11.2, INSIDE, QD, command, DT, watched=False), 1.0)
 
 
 @pytest.mark.parametrize('q, tau, expected', [
@@ -86,11 +87,11 @@ def test_the_estop_latches_until_released_and_reset_also_without_a_watchdog():
 def test_outward_torque_fades_over_the_outer_half_of_the_margin(q, tau, expected):
     guard = _guard()
     _fed(guard, 0.0)
-    np.testing.assert_allclose(guard.torque(0.0, q, QD, np.array(tau)), expected, atol=1e-12)
+    np.testing.assert_allclose(guard.torque(0.0, q, QD, np.array(tau), DT), expected, atol=1e-12)
     assert guard.range_limited == (0 if expected == tau else 1)
     plain = _guard(range_guard=False)
     _fed(plain, 0.0)
-    np.testing.assert_allclose(plain.torque(0.0, q, QD, np.array(tau)), tau)
+    np.testing.assert_allclose(plain.torque(0.0, q, QD, np.array(tau), DT), tau)
 
 
 def test_the_guard_of_the_plant_parameters_uses_their_stops_and_limits():

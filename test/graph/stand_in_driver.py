@@ -92,8 +92,8 @@ def main(argv=None):
         if latest['since'] is not None and now - latest['since'] >= BRAKES_RELEASE_S:
             steps = max(1, round(elapsed / dt))
             for _ in range(steps):
-                plant.step(guard.torque(now, plant.q, plant.qd, latest['command']),
-                           elapsed / steps)
+                plant.step(guard.torque(now, plant.q, plant.qd, latest['command'],
+                                        elapsed / steps), elapsed / steps)
         position, velocity, effort = np.zeros(full), np.full(full, np.nan), np.zeros(full)
         position[where], velocity[where], effort[where] = plant.q, plant.qd, plant.applied
         velocity[names.index(OTHER_JOINTS[0])] = 0.0      # the other leg's, not the toe's
@@ -102,7 +102,8 @@ def main(argv=None):
         states.publish(cdr.encode_joint_state(time.time_ns(), names, position, velocity,
                                               effort, frame_id=topics.STATE_FRAME))
 
-    Diagnostics(node, lambda: {'mode': guard.mode, **guard.diagnostics(time.monotonic())})
+    Diagnostics(node, lambda: {'mode': guard.mode, **guard.diagnostics(time.monotonic())},
+                lambda: guard.status(time.monotonic()))
     # a driver's loop is real-time, as the plant simulator's (nodes/plant_simulator.py)
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     loop = DeadlineLoop(dt, cycle, catch_up=False, name='driver cycles',
