@@ -15,7 +15,8 @@ from exo_rmrctc.io import graph
 from exo_rmrctc.ros import local_bus
 from exo_rmrctc.ros.cpu_quota import fit_to_quota
 
-__all__ = ['run_node', 'run_nodes', 'StartupInterrupts', 'ParentWatch']
+__all__ = ['run_node', 'run_nodes', 'spin_isolated', 'crashed_nodes', 'StartupInterrupts',
+           'ParentWatch']
 
 SWITCH_INTERVAL_S = 2e-4
 PARENT_POLL_S = 0.1
@@ -59,9 +60,10 @@ def run_nodes(factories, args=None, bus=True):
         # Everything built so far lives for the whole run: keep it out of the collector's way,
         # so that collections inside the 1 kHz loops stay short.
         gc.freeze()
-        executor.spin()
+        crashed = spin_isolated(executor, nodes)
+        code = 1 if crashed else 0
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        code = 1 if crashed_nodes(nodes) else 0
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr, flush=True)
         code = 2
@@ -74,15 +76,66 @@ def run_nodes(factories, args=None, bus=True):
     finally:
         built = {node.get_name(): node for node in nodes}
         for node in [built[name] for name in graph.close_order(names) if name in built]:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
-            executor.remove_node(node)
+            if not getattr(node, 'crashed', False):      # (spin_isolated closed those)
+                close = getattr(node, 'close', None)
+                if close is not None:
+                    close()
+                executor.remove_node(node)
             node.destroy_node()
         rclpy.try_shutdown()
         local_bus.uninstall()
         interrupts.restore()
     return code
+
+
+def crashed_nodes(nodes):
+    """The names of the nodes that spin_isolated took out after a crash."""
+    return [node.get_name() for node in nodes if getattr(node, 'crashed', False)]
+
+
+def spin_isolated(executor, nodes):
+    """executor.spin(), but a callback of one node that raises takes only that node down, as
+    its own process would have died alone: one line on stderr names the node and the error
+    (no traceback), the node is closed and leaves the executor, and the others run on (the
+    plant then holds the safe torque once its commands stop, and says so). The node threads'
+    own callbacks are kept apart already (ros/input_thread.py, ros/scheduling.py). Returns
+    the names of the nodes taken out, when the context shuts down or none is left."""
+    live = list(nodes)
+    while live and executor.context.ok():
+        try:
+            executor.spin_once(timeout_sec=0.5)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except Exception as exc:        # noqa: BLE001 - one node's crash, not the process's
+            node = _raising_node(exc, live)
+            if node is None:
+                raise
+            node.crashed = True
+            print(f'error: node {node.get_name()} crashed ({type(exc).__name__}: {exc}); '
+                  f'the other nodes of this process run on', file=sys.stderr, flush=True)
+            live.remove(node)
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            executor.remove_node(node)
+    return crashed_nodes(nodes)
+
+
+def _raising_node(exc, nodes):
+    """The node whose method raised exc: the innermost frame of its traceback that runs with
+    one of the nodes as self, or whose closure holds one (a lambda a node registered)."""
+    found = None
+    tb = exc.__traceback__
+    while tb is not None:
+        frame = tb.tb_frame
+        held = [frame.f_locals.get('self')]
+        if frame.f_code.co_name == '<lambda>':
+            held += list(frame.f_locals.values())
+        for node in nodes:
+            if any(v is node for v in held):
+                found = node
+        tb = tb.tb_next
+    return found
 
 
 class ParentWatch:

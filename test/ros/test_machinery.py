@@ -161,3 +161,59 @@ def test_the_player_restamps_states_and_transforms_and_keeps_everything_else():
                                            1_000))
     assert [(b[0], b[1], b[2]) for b in back] == [(6_000, 'pelvis', 'thigh')]
     assert list(back[0][3]) == [1.0, 2.0, 3.0] and list(back[0][4]) == [0.0, 0.0, 0.0, 1.0]
+
+
+_CONTAINER_WITH_A_CRASH = """
+import sys, time
+from rclpy.node import Node
+from exo_rmrctc.io import graph
+from exo_rmrctc.ros.run import run_nodes
+
+class Faulty(Node):
+    SPEC = graph.node('model_node')
+    def __init__(self):
+        super().__init__(self.SPEC.name)
+        self.create_timer(0.3, self.boom)
+    def boom(self):
+        raise RuntimeError('boom')
+
+class Healthy(Node):
+    SPEC = graph.node('trajectory_publisher')
+    def __init__(self):
+        super().__init__(self.SPEC.name)
+        self.ticks = 0
+        self.create_timer(0.05, self.tick)
+    def tick(self):
+        self.ticks += 1
+        print(f'tick {time.monotonic():.3f}', flush=True)
+
+sys.exit(run_nodes([Faulty, Healthy], bus=False))
+"""
+
+
+def test_a_node_that_crashes_in_a_container_leaves_the_others_running(ros_env, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    script = tmp_path / 'container.py'
+    script.write_text(_CONTAINER_WITH_A_CRASH)
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=ros_env,
+                         start_new_session=True)
+    try:
+        time.sleep(4.0)
+        os.killpg(p.pid, signal.SIGINT)
+        out, err = p.communicate(timeout=10)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(5)
+    crash = [line for line in err.splitlines() if 'crashed' in line]
+    assert crash == ['error: node model_node crashed (RuntimeError: boom); the other nodes of '
+                     'this process run on'], err
+    assert 'Traceback' not in err, err
+    ticks = [float(line.split()[1]) for line in out.splitlines() if line.startswith('tick')]
+    # the healthy node ticked on for seconds after the crash (at 0.3 s of its start)
+    assert len(ticks) > 40 and ticks[-1] - ticks[0] > 2.5, out
+    assert p.returncode == 1
