@@ -31,6 +31,7 @@ setup(
             'plant_simulator = exo_rmrctc.nodes.plant_simulator:main',
             'recorder = exo_rmrctc.nodes.recorder:main',
             'player = exo_rmrctc.nodes.player:main',
+            'live_view = exo_rmrctc.nodes.live_view:main',
             'container = exo_rmrctc.nodes.container:main',
         ],
     },

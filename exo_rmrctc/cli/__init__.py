@@ -7,11 +7,12 @@ from exo_rmrctc.cli import graph
 from exo_rmrctc.cli import model
 from exo_rmrctc.cli import offline
 from exo_rmrctc.cli import operator
+from exo_rmrctc.cli import view
 from exo_rmrctc.cli.args import Parser
 
 __all__ = ['main', 'build_parser']
 
-GROUPS = (model, offline, graph, bags, operator)
+GROUPS = (model, offline, graph, bags, operator, view)
 
 
 def build_parser():

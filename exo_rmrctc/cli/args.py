@@ -14,7 +14,7 @@ import sys
 
 from exo_rmrctc.io.mcap_ros2 import MAGIC
 
-__all__ = ['Parser', 'number', 'param_number', 'plugin_name', 'input_file', 'mcap_file',
+__all__ = ['Parser', 'number', 'param_number', 'plugin_name', 'input_file', 'mcap_file', 'PORT',
            'new_file',
            'DURATION', 'PROCESSES', 'DOMAIN_ID', 'GAINS_MAX_DELAY', 'DURATION_MAX_S']
 
@@ -135,6 +135,8 @@ PROCESSES = number('--processes', int, 1, 256)
 # ROS 2's domain ids: 0-232 with the default port mapping (0-101 on Linux without clashing
 # with the ephemeral ports; the rmw says so at start-up)
 DOMAIN_ID = number('--domain-id', int, 0, 232)
+# a TCP port (0: any free one)
+PORT = number('PORT', int, 0, 65535)
 # periods: the coupled analysis grows by a block of states per period of delay (docs/gains.md);
 # four times the real-time design's 4 is as far as it says anything useful
 GAINS_MAX_DELAY = 16

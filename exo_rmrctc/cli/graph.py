@@ -4,6 +4,7 @@ import sys
 
 from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import DURATION
+from exo_rmrctc.cli.args import PORT
 from exo_rmrctc.cli.common import add_condition_args
 from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import condition_overrides
@@ -12,6 +13,7 @@ from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.common import print_loops
 from exo_rmrctc.config import graph_files
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.io.live import DEFAULT_PORT
 
 
 # s: the shortest span over which a figure per time (CPU per run, a rate) is printed
@@ -71,9 +73,10 @@ def cmd_run(args):
     check_respawn(respawn, groups, schedule_from(config['/**']))
     bag, info = run_graph(config, out, args.bag, domain_id=args.domain_id,
                           discovery_range=args.discovery_range.upper(), groups=groups,
-                          remote=remote, respawn=respawn)
+                          remote=remote, respawn=respawn, live=args.live)
     data, diag = report(bag, out, with_figures=not args.no_figures,
-                        run={'failed': info.failed, 'crashes': info.crashes})
+                        run={'failed': info.failed, 'crashes': info.crashes,
+                             'exit_codes': info.codes})
     print(f'bag: {bag}; report: {out}/summary.json and figures; node logs: {out}/logs/')
     print_joint_table(data)
     print_loops(diag)
@@ -92,10 +95,10 @@ def cmd_run(args):
     bad = {name: code for name, code in info.codes.items() if code not in (0, -2)}
     if bad:
         print(f'error: nodes exited uncleanly: {bad}', file=sys.stderr)
-    if info.failed:
+    if info.crashes:
         print(f'error: the run failed: {len(info.crashes)} node process(es) crashed '
               f'(summary.json, "run")', file=sys.stderr)
-    return 1 if bad or info.failed else 0
+    return 1 if info.failed else 0
 
 
 def add_parsers(sub):
@@ -120,6 +123,9 @@ def add_parsers(sub):
                    help="restart these nodes when they crash, as ros2 launch's respawn "
                    'does (real time, --separate, not the recorder); a crash of any node '
                    'leaves the others running and marks the run failed (exit 1)')
+    p.add_argument('--live', nargs='?', const=DEFAULT_PORT, type=PORT, metavar='PORT',
+                   help=f'serve the running graph to Foxglove on ws://127.0.0.1:PORT (default '
+                   f'{DEFAULT_PORT}; docs/viewing.md)')
     p.add_argument('--out', help='report folder (default: beside the bag)')
     p.add_argument('--no-figures', action='store_true')
     add_controller_arg(p)

@@ -231,6 +231,24 @@ NODES = {
               'for every message (at most a second: the writers keep that much)', lo=0, hi=1,
               read_only=True, unit='s'),
     ),
+    'live_view': (
+        Param('host', 'str', '127.0.0.1', 'the address the Foxglove WebSocket server binds to '
+              '(0.0.0.0: every interface; docs/viewing.md says what that opens)',
+              read_only=True),
+        Param('port', 'int', 8765, 'its port (0: any free one, named in /diagnostics)', lo=0,
+              hi=65535, read_only=True),
+        Param('rate_hz', 'float', 100.0, 'at most this many messages per second of log time '
+              'on each topic (0: every message)', lo=0, hi=10000, read_only=True, unit='Hz'),
+        Param('topics', 'str[]', [], 'topics to serve; empty: every topic of the contract',
+              read_only=True),
+        Param('realtime_priority', 'int', 0, 'SCHED_FIFO priority of its input thread (0: '
+              'normal scheduling)', lo=0, hi=99, read_only=True),
+        Param('tf_rate_hz', 'float', 50.0, 'rate of the /tf served from /joint_states and '
+              '/robot_description (0: no /tf, /tf_static)', lo=0, hi=10000, read_only=True,
+              unit='Hz'),
+        Param('batch_s', 'float', 0.02, 'take what arrived every this often (at most a '
+              'second)', lo=0, hi=1, read_only=True, unit='s'),
+    ),
     'player': (
         Param('path', 'str', '', 'MCAP file to play (required)', read_only=True),
         Param('topics', 'str[]', [], 'topics to play; empty: all', read_only=True),
@@ -249,7 +267,7 @@ NODES = {
 }
 
 TABLES = dict(NODES, **{'/**': SHARED})
-PER_RUN = ('recorder', 'player')
+PER_RUN = ('recorder', 'player', 'live_view')
 # the shared parameters a node needs for its schedule (core/schedule.py): the recorder takes
 # these, and not the rest of the shared ones (its realtime_priority is its own)
 SCHEDULE = ('lockstep', 'base_period_s', 'model_rate_ratio', 'duration_s', 'controller',

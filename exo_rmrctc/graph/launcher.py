@@ -97,7 +97,9 @@ class RunInfo:
     stop}, {process: CPU s over the run}, s from run_graph's call to the plant's start (the
     first controlled step), the run's wall time (s), and the crashes: one dict per process
     that ended during the run (its name, how, s into the run, whether it was respawned).
-    A run with a crash has failed, whatever the others did."""
+    A run with a crash has failed, whatever the others did, and so has one whose processes
+    did not stop cleanly (a node that crashed inside a container exits 1 at the end:
+    ros/run.py, spin_isolated)."""
 
     memory: dict
     codes: dict
@@ -108,7 +110,7 @@ class RunInfo:
 
     @property
     def failed(self):
-        return bool(self.crashes)
+        return bool(self.crashes) or any(code not in (0, -2) for code in self.codes.values())
 
 
 def local_groups(groups, remote):
@@ -134,9 +136,21 @@ def check_respawn(respawn, groups, schedule):
     return respawn
 
 
+def with_live_view(groups):
+    """groups with the live view added: in the first group of several nodes (the container,
+    where it takes the graph's topics from the bus, as the recorder does), else in a process
+    of its own."""
+    groups = [tuple(g) for g in groups]
+    for k, group in enumerate(groups):
+        if len(group) > 1:
+            groups[k] = group + ('live_view',)
+            return tuple(groups)
+    return tuple(groups) + (('live_view',),)
+
+
 def run_graph(config, out_dir, bag, domain_id=0, during=None, discovery_range='LOCALHOST',
               connect_timeout=60.0, progress=print, groups=COMPOSED, remote=(), bus=True,
-              respawn=()):
+              respawn=(), live=None):
     """Run the whole graph once, for the configuration's /** duration_s (its schedule's time:
     sim time in lockstep, wall time in real time); returns (bag path, RunInfo).
     groups: the nodes of each process (COMPOSED: one container; SEPARATE: one each).
@@ -150,14 +164,18 @@ def run_graph(config, out_dir, bag, domain_id=0, during=None, discovery_range='L
     what it does lands at the same point of the run at any host speed (fault injection in
     the tests). Its first call comes once the graph is connected, before the plant starts
     (elapsed 0): endpoints it creates then can match the graph's while the graph settles.
-    respawn: nodes started again when their process ends during the run (check_respawn)."""
+    respawn: nodes started again when their process ends during the run (check_respawn).
+    live: a port for the live view (nodes/live_view.py, docs/viewing.md; 0: any free one),
+    or None for none."""
     schedule = schedule_from(config['/**'])
     if not schedule.duration_s > 0:
         raise ValueError(f'parameter duration_s: a run of the graph needs one > 0 '
                          f'(duration_s: {schedule.duration_s})')
     respawn = check_respawn(respawn, groups, schedule)
+    if live is not None:
+        groups = with_live_view(groups)
     run = GraphRun(config, schedule, out_dir, bag, domain_id, discovery_range, groups, remote,
-                   bus, progress, respawn)
+                   bus, progress, respawn, live)
     try:
         run.start(connect_timeout, during)
         run.run_for(during)
@@ -217,11 +235,13 @@ class GraphRun:
     (stop)."""
 
     def __init__(self, config, schedule, out_dir, bag, domain_id, discovery_range, groups,
-                 remote, bus, progress, respawn=()):
+                 remote, bus, progress, respawn=(), live=None):
         self.groups = tuple(tuple(g) for g in groups)
         self.remote = tuple(remote)
         self.respawn = tuple(respawn)
-        names = sorted([n for g in self.groups for n in g] + list(self.remote))
+        self.live = live
+        names = sorted([n for g in self.groups for n in g if n != 'live_view']
+                       + list(self.remote))
         if names != sorted(table.graph_names()):
             raise ValueError(f'groups and remote must hold every graph node once (groups: '
                              f'{self.groups}, remote: {self.remote})')
@@ -251,8 +271,20 @@ class GraphRun:
         # realtime_priority (for the control loops) would otherwise reach it too.
         per_run = self.out / 'recorder.yaml'
         per_run.write_text(f'recorder:\n  ros__parameters:\n    path: "{self.bag}"\n'
-                           f'    realtime_priority: 0\n')
+                           f'    realtime_priority: 0\n'
+                           + ('' if self.live is None else self._live_section(config)))
         return [params, per_run]
+
+    def _live_section(self, config):
+        """The live view's per-run section: the configuration's, on the asked port, at normal
+        priority (as the recorder)."""
+        import yaml
+
+        from exo_rmrctc.core.params import NODES
+        values = {p.name: config['live_view'][p.name] for p in NODES['live_view']}
+        values.update(port=int(self.live), realtime_priority=0)
+        return yaml.safe_dump({'live_view': {'ros__parameters': values}},
+                              default_flow_style=None)
 
     def start(self, connect_timeout, during):
         """Start the processes and the launcher's own node, wait for the graph, settle, and

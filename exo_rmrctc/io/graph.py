@@ -81,6 +81,9 @@ GRAPH = (
 # were recorded, through DDS, never on a container's bus)
 TOOLS = (
     NodeSpec('player', 'Player', 'replays a bag with its timing'),
+    # `exo-rmrctc run --live` adds it to the graph's container (docs/viewing.md)
+    NodeSpec('live_view', 'LiveView', 'every topic of the contract, live, to Foxglove',
+             subscribes=tuple(t.name for t in topics.TOPICS)),
 )
 
 

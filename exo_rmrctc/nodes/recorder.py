@@ -59,9 +59,7 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__(self.SPEC.name)
-        p = self.params = declare_parameters(self, 'recorder', shared=SCHEDULE)
-        if not p['path']:
-            raise ValueError("parameter path: required (path: '')")
+        p = self.params = declare_parameters(self, self.SPEC.name, shared=SCHEDULE)
         known = {t.name: t.type for t in TOPICS}
         topics = p['topics'] or list(known)
         unknown = [t for t in topics if t not in known]
@@ -71,11 +69,7 @@ class Recorder(Node):
         # /clock before it, as rosbag2 does with use_sim_time, without a clock subscription
         # of its own; in real time at its receive time
         self.clock = schedule_from(p).recording_clock
-        self.bag = BagWriter(p['path'], chunk_size=p['chunk_size_kib'] * 1024,
-                             compression=p['compression'],
-                             custom_data={'exo_rmrctc_clock': self.clock})
-        # written now, for a bag whose recorder is killed; close() adds the counts
-        self.bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock})
+        self.bag = self.open_sink(p)
         self.sim_ns = 0
         self.log_time = {'sim': lambda _received: self.sim_ns,
                          'wall': lambda received: received}[self.clock]
@@ -95,8 +89,27 @@ class Recorder(Node):
         self.recent = Recent()
         Diagnostics(self, self.diagnostics, self.status)
         self.inputs.start()
-        self.get_logger().info(f'recording {len(topics)} topics to {p["path"]} '
+        self.get_logger().info(f'{self.sink_values()["mode"]} {len(topics)} topics to '
+                               f'{self.sink_where()} '
                                f'({self.inputs.scheduling})')
+
+    def open_sink(self, p):
+        """Where the messages go: the MCAP bag of `path`."""
+        if not p['path']:
+            raise ValueError("parameter path: required (path: '')")
+        bag = BagWriter(p['path'], chunk_size=p['chunk_size_kib'] * 1024,
+                        compression=p['compression'],
+                        custom_data={'exo_rmrctc_clock': self.clock})
+        # written now, for a bag whose recorder is killed; close() adds the counts
+        bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock})
+        return bag
+
+    def sink_where(self):
+        return self.params['path']
+
+    def sink_values(self):
+        return {'mode': 'recording' if not self.bag.closed else 'closed',
+                'path': self.params['path']}
 
     def on_message(self, topic, data, info):
         self.batch.append((info['received_timestamp'], info.get('source_timestamp'), topic,
@@ -165,8 +178,7 @@ class Recorder(Node):
                                 self.recent.since('lost', lost))
 
     def diagnostics(self):
-        return {'mode': 'recording' if not self.bag.closed else 'closed',
-                'path': self.params['path'], 'input_scheduling': self.inputs.scheduling,
+        return {**self.sink_values(), 'input_scheduling': self.inputs.scheduling,
                 **self.summary()}
 
     def close(self):

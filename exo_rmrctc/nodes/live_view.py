@@ -1,0 +1,50 @@
+"""live_view: every topic of the contract, live, to Foxglove (docs/viewing.md).
+
+The recorder's node with a Foxglove WebSocket server (io/live.py) where the recorder has its
+bag: the same topics, taken as CDR bytes in batches off the 1 kHz path, the same /tf and
+/tf_static computed from /joint_states and /robot_description with the URDF's kinematics
+(tf_rate_hz), the same schemas; each topic throttled to rate_hz of log time. In a container
+(`exo-rmrctc run --live`) it takes the graph's topics from the container's bus, as the
+recorder does. A viewer that does not keep up costs the graph nothing: the server drops its
+oldest messages once its outbox is full, and the node reports the episodes
+(viewer_outbox_full), the messages it throttled and its viewers in /diagnostics.
+"""
+from exo_rmrctc.core.health import Status
+from exo_rmrctc.core.health import OK
+from exo_rmrctc.core.health import WARN
+from exo_rmrctc.io import graph
+from exo_rmrctc.io.live import LiveSink
+from exo_rmrctc.nodes.recorder import Recorder
+from exo_rmrctc.ros.run import run_node
+
+
+class LiveView(Recorder):
+    SPEC = graph.node('live_view')
+
+    def open_sink(self, p):
+        self._reported_full = 0
+        return LiveSink(host=p['host'], port=p['port'], rate_hz=p['rate_hz'],
+                        name='exo_rmrctc live view')
+
+    def sink_where(self):
+        return f'ws://{self.params["host"]}:{self.bag.port}'
+
+    def sink_values(self):
+        return {'mode': 'serving' if not self.bag.closed else 'closed',
+                'url': self.sink_where(), **self.bag.summary()}
+
+    def status(self):
+        full = self.bag.outbox.count
+        since, self._reported_full = full - self._reported_full, full
+        if since:
+            return Status(WARN, f'a viewer fell behind: its oldest messages dropped '
+                          f'({since} times since the last report)')
+        return Status(OK, '')
+
+
+def main(args=None):
+    return run_node(LiveView, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
