@@ -17,12 +17,15 @@ subscriber counting /joint_states (--no-outside: none). Per run it prints:
 - max |error| per joint against the offline simulator with the same gains, without command
   delay and with the run's own state-to-command delays (the simulator's delay_from);
 - seconds from run_graph's call to the first controlled step;
-- what the outside subscriber received, against the plant's rate.
+- what the outside subscriber received, against the plant's rate;
+- with --live, each run also with the live view (`run --live`) and one viewer subscribed to
+  every channel (test/graph/viewer.py), side by side with the run without: the same figures,
+  and the CPU of the live view's threads.
 Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
 end. To see a small host, run it inside a 1-CPU cgroup without real-time rights.
 Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each,two]
        [--scenario S] [--conditions realistic|ideal] [--controller NAME] [--no-outside]
-       [--plant-engines builtin,mujoco]
+       [--plant-engines builtin,mujoco] [--live]
        [--no-lockstep] [--long 600]
 """
 import argparse
@@ -56,6 +59,8 @@ ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE,
                 'two': (tuple(n for n in COMPOSED[0] if n != 'recorder'), ('recorder',))}
 HERE = pathlib.Path(__file__).resolve().parent
 FLOOR_S = 20.0          # s: the loops at 1 kHz without ROS, after each run
+STALL_PERIODS = 3       # a period of the plant's loop longer than this many base periods
+STALL_WINDOW_S = 0.5    # s after a stall in which its transient is left out of one figure
 
 
 def offline(config, duration, compiled=True):
@@ -70,7 +75,20 @@ def _files(conditions):
     return graph_files(conditions, None, lockstep=False)
 
 
-def realtime(duration, out, domain, groups, scenario, conditions, shared, plant, outside=True):
+def _viewer_at_start(port, held):
+    """A during() that connects a viewer subscribed to everything before the plant starts."""
+    sys.path.insert(0, str(HERE.parent / 'test' / 'graph'))
+    from viewer import Viewer
+
+    def during(_graph, _node, _elapsed):
+        if 'viewer' not in held:
+            held['viewer'] = Viewer(port)
+            held['viewer'].wait_for(['/joint_states', '/tf', '/diagnostics'])
+    return during
+
+
+def realtime(duration, out, domain, groups, scenario, conditions, shared, plant, outside=True,
+             live=None):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
     config = load_config(_files(conditions), overrides={'/**': dict(
         shared, scenario=scenario, cycles=cycles, duration_s=duration),
@@ -80,14 +98,26 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, plant,
                                  '--seconds', str(listen)], env=ros_environment(domain),
                                 stdout=subprocess.PIPE, text=True,
                                 start_new_session=True) if outside else None
+    held = {}
     try:
         bag, info = run_graph(config, out, pathlib.Path(out) / 'run.mcap',
-                              domain_id=domain, progress=lambda *_: None, groups=groups)
+                              domain_id=domain, progress=lambda *_: None, groups=groups,
+                              live=live, during=None if live is None
+                              else _viewer_at_start(live, held))
         heard = listener.communicate(timeout=60)[0].split() if listener else []
     finally:
         if listener is not None and listener.poll() is None:
             listener.kill()
+        if 'viewer' in held:
+            held['viewer'].close()
     fig = {'startup_s': info.startup_s}
+    if live is not None:
+        fig['live_view_cores'] = info.live_cpu_s / info.wall_s
+        received = sum(len(m) for m in held['viewer'].messages.values())
+        fig['viewer_cores'] = held['viewer'].cpu_s / info.wall_s
+        print(f'  live view: {fig["live_view_cores"]:.3f} cores; the viewer (a thread of this '
+              f'bench, within its CPU quota) received {received} messages on '
+              f'{len(held["viewer"].messages)} topics, for {fig["viewer_cores"]:.3f} cores')
     print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in info.memory.items()
                                                if v is not None)
           + f'; bag {pathlib.Path(bag).stat().st_size / 2**20:.1f} MiB')
@@ -110,6 +140,20 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, plant,
         'simulator': {'delay_from': str(bag)}, 'plant_simulator': plant})
     delayed_err = offline(delayed, duration)[1]
     fig['error_ratio_to_delayed'] = float(np.max(err / np.maximum(delayed_err, 1e-3)))
+    # ... and without the rows in the STALL_WINDOW_S after each stall of the plant's loop (a
+    # period over STALL_PERIODS base periods), which the offline run does not replay: it
+    # replays the delays of the commands, not the periods in which the plant integrated
+    # several steps with one command held
+    period = config['/**']['base_period_s']
+    stalled = np.flatnonzero(np.diff(result.t) > STALL_PERIODS * period)
+    calm = moving.copy()
+    for k in stalled:
+        calm &= ~((result.t >= result.t[k]) & (result.t < result.t[k] + STALL_WINDOW_S))
+    calm_err = np.degrees(np.nanmax(np.abs(result.error[calm]), axis=0)) if calm.any() \
+        else np.full(len(err), np.nan)
+    fig['stalls'] = float(stalled.size)
+    fig['error_ratio_to_delayed_outside_stalls'] = float(
+        np.max(calm_err / np.maximum(delayed_err, 1e-3)))
     diag = last_diagnostics(bag)
     plant = diag.get('plant_simulator', {})
     for key in ('rate_hz', 'on_time_fraction', 'skipped', 'period_p99_ms', 'period_max_ms',
@@ -132,7 +176,10 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, plant,
     print(f'  error per joint {np.round(err, 3).tolist()} deg (offline '
           f'{np.round(off_err, 3).tolist()}; worst ratio {fig["error_ratio_to_offline"]:.2f}; '
           f'offline with the measured delays {np.round(delayed_err, 3).tolist()}, '
-          f'worst ratio {fig["error_ratio_to_delayed"]:.2f})')
+          f'worst ratio {fig["error_ratio_to_delayed"]:.2f}; outside the '
+          f'{STALL_WINDOW_S:g} s after each of the {fig["stalls"]:.0f} stalls of over '
+          f'{STALL_PERIODS} periods {np.round(calm_err, 3).tolist()}, worst ratio '
+          f'{fig["error_ratio_to_delayed_outside_stalls"]:.2f})')
     print(f'  joint controller: {fig["safe_mode_entries"]:.0f} safe-mode entries, '
           f'{fig["following_error_faults"]:.0f} following-error faults, '
           f'{fig["model_restarts"]:.0f} model restarts')
@@ -174,6 +221,8 @@ def main():
     parser.add_argument('--plant-engines', default='builtin',
                         help='the plant engines to run, comma-separated (core/plants.py), '
                         'each in turn within every run: side by side')
+    parser.add_argument('--live', action='store_true',
+                        help='each run also with the live view and a viewer, side by side')
     parser.add_argument('--no-lockstep', action='store_true')
     parser.add_argument('--no-outside', action='store_true',
                         help='no outside subscriber (a small host running the graph alone)')
@@ -183,18 +232,22 @@ def main():
     figures = collections.defaultdict(list)
     with tempfile.TemporaryDirectory() as tmp:
         engines = args.plant_engines.split(',')
+        views = (None, 8765 + domain) if args.live else (None,)
         for run in range(args.runs):
-            for name, engine in itertools.product(args.arrangements.split(','), engines):
-                label = name if len(engines) == 1 else f'{name} {engine}'
+            for name, engine, live in itertools.product(args.arrangements.split(','), engines,
+                                                        views):
+                label = (name if len(engines) == 1 else f'{name} {engine}') \
+                    + ('' if live is None else ' live')
                 plant = {'engine': engine}
                 print(f'real time, {args.scenario}, {args.duration:g} s, arrangement {name!r}, '
-                      f'plant {engine}, run {run + 1}', flush=True)
-                fig = realtime(args.duration, f'{tmp}/{name}{engine}{run}', domain,
+                      f'plant {engine}{", live view" if live else ""}, run {run + 1}',
+                      flush=True)
+                fig = realtime(args.duration, f'{tmp}/{name}{engine}{live}{run}', domain,
                                ARRANGEMENTS[name], args.scenario, args.conditions, shared,
-                               plant, outside=not args.no_outside)
+                               plant, outside=not args.no_outside, live=live)
                 for key, value in fig.items():
                     figures[(label, key)].append(value)
-                if not args.no_lockstep:
+                if not args.no_lockstep and live is None:
                     figures[(label, 'lockstep_speed')].append(
                         lockstep(f'{tmp}/ls{name}{engine}{run}', domain, ARRANGEMENTS[name],
                                  args.conditions, shared, plant))

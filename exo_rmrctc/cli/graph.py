@@ -87,7 +87,10 @@ def cmd_run(args):
                  if cpu is not None and info.wall_s >= MIN_SPAN_S else
                  f'no CPU figure (the run lasted {info.wall_s:.2g} s, under {MIN_SPAN_S:g} s), '
                  if cpu is not None else '')
-        print(f'process {name}: RSS {info.memory.get(name) or 0:.0f} MiB, {cores}'
+        live = (f'of which the live view {info.live_cpu_s / info.wall_s:.3f} cores, '
+                if info.live_cpu_s is not None and 'live_view' in name.split('+')
+                and info.wall_s >= MIN_SPAN_S else '')
+        print(f'process {name}: RSS {info.memory.get(name) or 0:.0f} MiB, {cores}{live}'
               f'exit {info.codes[name]}')
     for crash in info.crashes:
         print(f'process {crash["process"]}: crashed ({crash["how"]}) {crash["at_s"]:.2f} s '

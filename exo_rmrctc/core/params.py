@@ -237,15 +237,16 @@ NODES = {
               read_only=True),
         Param('port', 'int', 8765, 'its port (0: any free one, named in /diagnostics)', lo=0,
               hi=65535, read_only=True),
-        Param('rate_hz', 'float', 100.0, 'at most this many messages per second of log time '
-              'on each topic (0: every message)', lo=0, hi=10000, read_only=True, unit='Hz'),
+        Param('rate_hz', 'float', 50.0, 'at most this many messages a second (of their '
+              'receive time) on each topic (0: every message)', lo=0, hi=10000,
+              read_only=True, unit='Hz'),
         Param('topics', 'str[]', [], 'topics to serve; empty: every topic of the contract',
               read_only=True),
         Param('realtime_priority', 'int', 0, 'SCHED_FIFO priority of its input thread (0: '
               'normal scheduling)', lo=0, hi=99, read_only=True),
-        Param('tf_rate_hz', 'float', 50.0, 'rate of the /tf served from /joint_states and '
-              '/robot_description (0: no /tf, /tf_static)', lo=0, hi=10000, read_only=True,
-              unit='Hz'),
+        Param('tf_rate_hz', 'float', 1000.0, 'rate of the /tf served from the /joint_states '
+              'that pass the throttle and /robot_description (0: no /tf, /tf_static)', lo=0,
+              hi=10000, read_only=True, unit='Hz'),
         Param('batch_s', 'float', 0.02, 'take what arrived every this often (at most a '
               'second)', lo=0, hi=1, read_only=True, unit='s'),
     ),

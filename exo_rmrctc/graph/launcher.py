@@ -42,6 +42,9 @@ DRAIN_S = 0.5
 # the run's time standing still this long (wall s) means the lockstep step chain is broken (a
 # node died or a message never arrived); fail naming the time instead of waiting for ever
 STALL_S = 30.0
+# the threads of the live view in its process: its input thread (ros/input_thread.py names it
+# after the node) and the foxglove-sdk server's runtime
+LIVE_THREADS = ('live_view', 'tokio-rt')
 
 
 def wait_connected(node, graph, timeout, schedule, remote=()):
@@ -107,6 +110,7 @@ class RunInfo:
     startup_s: float
     wall_s: float
     crashes: list = field(default_factory=list)
+    live_cpu_s: float = None        # the live view's threads, of its process's cpu_s
 
     @property
     def failed(self):
@@ -313,6 +317,7 @@ class GraphRun:
             self.progress(f'no {plant}: the driver in its place runs on its own')
         self.info.startup_s = time.monotonic() - self.called
         self.cpu0 = self.graph.cpu()
+        self.live_cpu0 = self._live_cpu() if self.live is not None else 0.0
         _spin_for(self.node, self.schedule.start_stagger_s)
         call_start(self.node, trajectory)
         self.clock.start()
@@ -374,10 +379,18 @@ class GraphRun:
                 call_start(self.node, f'/{name}/{topics.START}', timeout=STALL_S, retry_s=1.0)
                 self.progress(f'{name} respawned and started again')
 
+    def _live_cpu(self):
+        """CPU s so far of the live view's threads (its input thread and the WebSocket
+        server's), in the process that holds it."""
+        return sum(p.threads_cpu_s(LIVE_THREADS) for p in self.graph.processes
+                   if 'live_view' in p.nodes)
+
     def measure(self):
         cpu1 = self.graph.cpu()
         self.info.cpu_s = {k: cpu1[k] - self.cpu0[k] for k in cpu1
                            if cpu1.get(k) is not None and self.cpu0.get(k) is not None}
+        if self.live is not None:
+            self.info.live_cpu_s = self._live_cpu() - self.live_cpu0
         _spin_for(self.node, DRAIN_S)              # let the last messages reach the recorder
         self.info.memory = self.graph.memory()
 

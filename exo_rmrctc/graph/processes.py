@@ -49,6 +49,20 @@ class NodeProcess:
             return None
         return None
 
+    def threads_cpu_s(self, prefixes):
+        """User + system CPU seconds so far of the process's threads whose names start with
+        one of prefixes (what one node of a container costs, by its threads' names)."""
+        total = 0.0
+        for task in pathlib.Path(f'/proc/{self.popen.pid}/task').glob('*'):
+            try:
+                if not (task / 'comm').read_text().startswith(tuple(prefixes)):
+                    continue
+                fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
+                total += (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+            except (OSError, IndexError, ValueError):
+                continue
+        return total
+
     def cpu_s(self):
         """User + system CPU seconds of the process so far."""
         try:

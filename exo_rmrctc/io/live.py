@@ -8,7 +8,7 @@ the `cdr` encoding with its `ros2msg` schema text, the same texts the bags carry
 
 What it costs the graph is bounded by design: write() never blocks (the SDK queues each
 message for each client and returns), a per-topic throttle (rate_hz: at most that many
-messages per second of log time on each topic, the rest counted and dropped here), and the
+messages a second on each topic, the rest counted and dropped as they arrive), and the
 SDK's outbox of message_backlog_size messages per client, whose oldest message it drops when
 a client does not read (a stuck viewer); the SDK says so once per episode, and those
 episodes are counted (outbox_full). Binds to 127.0.0.1 unless told (docs/viewing.md).
@@ -17,6 +17,7 @@ import logging
 import threading
 
 from exo_rmrctc.io.mcap_ros2 import message_definition
+from exo_rmrctc.io.topics import LATCHED
 
 __all__ = ['LiveSink', 'SUBPROTOCOL', 'DEFAULT_PORT', 'BACKLOG']
 
@@ -43,18 +44,21 @@ class _OutboxFull(logging.Handler):
 
 
 class _Clients:
-    """The server's listener: which clients are subscribed to what."""
+    """The server's listener: which clients are subscribed to what; subscribed(topic) is
+    called at each new subscription."""
 
-    def __init__(self):
+    def __init__(self, subscribed):
         self.lock = threading.Lock()
         self.subscriptions = {}        # client id -> set of channel ids
         self.connections = 0
+        self._subscribed = subscribed
 
     def on_subscribe(self, client, channel):
         with self.lock:
             if client.id not in self.subscriptions:
                 self.connections += 1
             self.subscriptions.setdefault(client.id, set()).add(channel.id)
+        self._subscribed(channel.topic)
 
     def on_unsubscribe(self, client, channel):
         with self.lock:
@@ -78,7 +82,7 @@ class LiveSink:
         import foxglove
         from foxglove.websocket import Capability
         self.context = foxglove.Context()
-        self.clients = _Clients()
+        self.clients = _Clients(self._replay_latched)
         self.outbox = _OutboxFull()
         lossy = logging.getLogger(_OUTBOX_LOGGER)
         lossy.setLevel(logging.INFO)
@@ -99,6 +103,10 @@ class LiveSink:
         self._types = {}
         self.sent = {}
         self.throttled = {}
+        # the last message of each latched topic (the URDF, /tf_static, the e-stop), sent
+        # again to a viewer that subscribes later, as a transient-local publisher would: the
+        # 3D panel needs the URDF whenever the viewer connects
+        self._latched = {}
         self.closed = False
 
     def add_topic(self, topic, type_name, qos=None):
@@ -115,18 +123,36 @@ class LiveSink:
         self.sent[topic] = 0
         self.throttled[topic] = 0
 
+    def passes(self, topic, t_ns):
+        """The throttle: whether a message on topic at t_ns (ns, the caller's clock) is sent,
+        at most rate_hz a second on each topic; one that is not is counted. The caller
+        asks as early as it can (the live view, as a message arrives: the 1 kHz topics then
+        cost it nothing more), and write()s only what passes. Latched topics always pass."""
+        if topic in LATCHED or not self.min_gap_ns:
+            return True
+        last = self._last_ns.get(topic)
+        if last is not None and 0 <= t_ns - last < self.min_gap_ns:
+            self.throttled[topic] = self.throttled.get(topic, 0) + 1
+            return False
+        self._last_ns[topic] = t_ns
+        return True
+
     def write(self, topic, data, log_time_ns, publish_time_ns=None):
-        """One message (CDR bytes) at log_time_ns; dropped (and counted) within the
-        throttle's gap since the last one sent on its topic."""
+        """One message (CDR bytes) with its log time, to every viewer subscribed to topic
+        (never blocks: the server queues it per viewer)."""
         if self.closed:
             return
-        last = self._last_ns.get(topic)
-        if last is not None and 0 <= log_time_ns - last < self.min_gap_ns:
-            self.throttled[topic] += 1
-            return
-        self._last_ns[topic] = log_time_ns
+        if topic in LATCHED:
+            self._latched[topic] = (bytes(data), int(log_time_ns))
         self.sent[topic] += 1
         self._channels[topic].log(bytes(data), log_time=int(log_time_ns))
+
+    def _replay_latched(self, topic):
+        """A viewer subscribed to topic: a latched topic's last message again (every viewer
+        of it receives it once more, which a latched topic's meaning allows)."""
+        held = self._latched.get(topic)
+        if held is not None and not self.closed:
+            self._channels[topic].log(held[0], log_time=held[1])
 
     def broadcast_time(self, t_ns):
         self.server.broadcast_time(int(t_ns))
@@ -178,7 +204,7 @@ def play(sink, messages, rate=1.0, loop=False, stop=None, clock=None, sleep=None
     """Serve messages [(log ns, topic, data)] through sink at `rate` times their recorded
     pace, each with its recorded log time, the server's time broadcast with it (Foxglove's
     timeline follows it); again from the start with loop, until stop (a threading.Event) is
-    set. Returns the number of messages served."""
+    set. Returns the number of messages served (those the sink's throttle passed)."""
     import time
     clock = clock or time.monotonic
     sleep = sleep or time.sleep
@@ -195,8 +221,9 @@ def play(sink, messages, rate=1.0, loop=False, stop=None, clock=None, sleep=None
                 elif stop.wait(wait):
                     return served
             sink.broadcast_time(log_ns)
-            sink.write(topic, data, log_ns)
-            served += 1
+            if sink.passes(topic, log_ns):
+                sink.write(topic, data, log_ns)
+                served += 1
         if not loop:
             break
     return served

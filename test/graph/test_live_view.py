@@ -4,6 +4,7 @@ a lockstep run's messages and /tf are the bag's message for message, a stuck vie
 graph nothing and is counted, and a bag plays with its recorded times."""
 import threading
 
+import numpy as np
 import pytest
 
 from exo_rmrctc.analysis.report import last_diagnostics
@@ -81,16 +82,21 @@ def test_a_lockstep_runs_live_view_is_its_bag_message_for_message(tmp_path, ros_
 
 
 def test_the_throttle_keeps_at_most_its_rate_on_each_topic(tmp_path, ros_env):
-    config = _lockstep(3.0, rate_hz=50.0)
+    from exo_rmrctc.config import packaged
+    rate = 50.0
+    config = load_config(packaged('realtime.yaml'), overrides={
+        '/**': {'scenario': 'sequential', 'duration_s': 3.0}, 'live_view': {'rate_hz': rate}})
     bag, info, viewer = _run_with({}, config, tmp_path, ros_env)
     assert not info.failed
     states = viewer.messages[topics.JOINT_STATES]
     bagged = {data for _t, data in _bag(bag)[topics.JOINT_STATES]}
-    # lockstep log times are sim time: 50 Hz of 3 s
-    assert 140 <= len(states) <= 151, len(states)
+    # in real time the log time is the receive time the throttle gates on
+    gaps = np.diff([t for t, _data in states])
+    assert len(states) > 100 and gaps.min() >= 1e9 / rate, gaps.min()
     assert all(data in bagged for _t, data in states)
     diag = last_diagnostics(bag)['live_view']
     assert int(diag['messages_throttled']) > 0 and int(diag['viewers_subscribed']) == 1
+    assert diag[f'lost {topics.JOINT_STATES}'] == '0'      # throttled is not lost
 
 
 def test_a_stuck_viewer_does_not_stop_the_run_and_is_counted(tmp_path, ros_env):
@@ -132,3 +138,21 @@ def test_view_serves_a_bag_with_its_recorded_times(tmp_path):
     assert got == sorted(messages)
     assert viewer.times == sorted(viewer.times) and viewer.times[-1] == messages[-1][0]
     assert 'time' in viewer.info['capabilities']
+
+
+def test_a_viewer_that_connects_late_gets_the_latched_topics_again():
+    from exo_rmrctc.io import cdr
+    sink = LiveSink(port=0)
+    for topic in (topics.ROBOT_DESCRIPTION, topics.JOINT_STATES):
+        sink.add_topic(topic, topics.by_name(topic).type)
+    urdf = cdr.encode_string('<robot name="leg"/>')
+    sink.write(topics.ROBOT_DESCRIPTION, urdf, 5)
+    viewer = Viewer(sink.port)                      # after the description was sent
+    try:
+        viewer.wait_for([topics.ROBOT_DESCRIPTION])
+        threading.Event().wait(0.5)
+    finally:
+        viewer.close()
+        sink.close()
+    assert viewer.messages[topics.ROBOT_DESCRIPTION] == [(5, urdf)]
+    assert topics.JOINT_STATES not in viewer.messages       # nothing else is replayed

@@ -40,11 +40,18 @@ class Viewer:
         self.info = None
         self.lock = threading.Lock()
         self.read = read
+        self.cpu_s = None
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
 
     def _run(self):
+        try:
+            self._read()
+        finally:
+            self.cpu_s = time.thread_time()      # what reading cost this viewer's thread
+
+    def _read(self):
         while not self._stop.is_set():
             try:
                 message = self.ws.recv(timeout=0.2)
