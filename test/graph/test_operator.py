@@ -29,9 +29,9 @@ pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 SEPARATE = tuple((name,) for name in table.graph_names())
 
 
-def _realtime(duration, **plant):
+def _realtime(duration, scenario='sequential', **plant):
     return load_config(packaged('realtime.yaml'), overrides={
-        '/**': {'scenario': 'sequential', 'duration_s': duration}, 'plant_simulator': plant})
+        '/**': {'scenario': scenario, 'duration_s': duration}, 'plant_simulator': plant})
 
 
 def _kill(graph, name):
@@ -159,58 +159,87 @@ def test_a_killed_launcher_leaves_no_node_and_a_complete_bag(tmp_path, ros_env, 
     assert read_run(bag).t.size > 1000
 
 
+def _device(ros_env, log):
+    """The operator device, as a user runs it: `exo-rmrctc estop heartbeat` at 100 Hz."""
+    return subprocess.Popen([sys.executable, '-m', 'exo_rmrctc.cli', 'estop', 'heartbeat',
+                             '--rate', '100', '--domain-id', ros_env['ROS_DOMAIN_ID']],
+                            stdout=log, stderr=subprocess.STDOUT, env=ros_env,
+                            start_new_session=True)
+
+
 def test_a_heartbeat_that_stops_means_the_safe_torque_within_its_timeout(tmp_path, ros_env):
     import rclpy
-    from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
     from exo_rmrctc.io import topics
-    from exo_rmrctc.ros.qos import qos_profile
     timeout = 0.2
-    config = _realtime(9.0, heartbeat_timeout_s=timeout)
+    # every joint moving (at rest, a hanging leg's control torque is near the damping law's,
+    # and a row could pass for either)
+    config = _realtime(9.0, 'simultaneous', heartbeat_timeout_s=timeout)
     state = {}
+    log = open(tmp_path / 'device.log', 'w')
+    devices = [_device(ros_env, log)]            # beating before the graph starts
 
     def during(_graph, node, elapsed):
-        if 'pub' not in state:
-            state['pub'] = node.create_publisher(Bool, topics.HEARTBEAT,
-                                                 qos_profile(topics.HEARTBEAT))
-            state['reset'] = node.create_client(Trigger, '/plant_simulator/reset_estop')
-            state['next'] = 0.0
-        beating = elapsed < 3.0 or elapsed >= 5.0
-        if beating and time.monotonic() >= state['next']:
-            state['pub'].publish(Bool(data=True))
-            state['next'] = time.monotonic() + 0.02
-            if elapsed < 3.0:
-                state['last'] = time.time_ns() * 1e-9
-        if elapsed >= 6.0 and 'reset_at' not in state:
-            future = state['reset'].call_async(Trigger.Request())
+        if 'beating' not in state:          # before the plant starts: the device is there
+            deadline = time.monotonic() + 60.0
+            while node.count_publishers(topics.HEARTBEAT) == 0:
+                assert time.monotonic() < deadline, 'the heartbeat device never appeared'
+                rclpy.spin_once(node, timeout_sec=0.1)
+            time.sleep(0.5)                 # its beats reach the plant
+            state['beating'] = True
+        if elapsed >= 3.0 and 'killed' not in state:
+            # the device dies: its beats stop, and no false is sent
+            os.killpg(devices[0].pid, signal.SIGKILL)
+            state['killed'] = time.time_ns() * 1e-9
+        elif elapsed >= 4.0 and len(devices) == 1:
+            devices.append(_device(ros_env, log))        # a device beats again
+        elif elapsed >= 6.5 and 'reset_at' not in state:
+            client = node.create_client(Trigger, '/plant_simulator/reset_estop')
+            assert client.wait_for_service(timeout_sec=5.0)
+            future = client.call_async(Trigger.Request())
             rclpy.spin_until_future_complete(node, future, timeout_sec=5.0)
             state['reset_at'] = time.time_ns() * 1e-9
-            state['reset_ok'] = future.result().success
+            state['reset'] = future.result()
 
-    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
-                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
-                          progress=lambda *_: None)
-    assert not info.failed and state['reset_ok']
+    try:
+        bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                              domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
+                              progress=lambda *_: None)
+    finally:
+        for device in devices:
+            if device.poll() is None:
+                os.killpg(device.pid, signal.SIGKILL)
+            device.wait(5)
+        log.close()
+    assert not info.failed and state['reset'].success, state['reset'].message
     result = read_run(bag)
     t_abs = (result.t + result.meta['t0_ns'] * 1e-9)[:-1]
     p = config['plant_simulator']
     safe = safe_torque_rows(result, p['safe_damping'], p['effort_limit'])
-    first = np.flatnonzero((t_abs > state['last']) & safe)
+    kill = state['killed']
+    # controlled while the device beat (the 1.5 s before the kill, 3 s into the run: the
+    # bag's first seconds are the paused leg's, before the plant's start)
+    beating = (t_abs > kill - 1.5) & (t_abs < kill)
+    assert beating.sum() > 1000 and safe[beating].mean() < 0.05, safe[beating].mean()
+    first = np.flatnonzero((t_abs > kill) & safe)
     assert first.size, 'the plant never applied the safe torque'
-    plant = _of(statuses(bag), 'plant_simulator')
-    cycle = max(0.03, max(np.diff(t_abs[(t_abs > state['last'] - 1) & (t_abs < state['last']
-                                                                       + 1)])))
-    engaged = t_abs[first[0]] - state['last']
-    print(f'heartbeat: safe torque {engaged * 1e3:.0f} ms after the last beat')
-    assert engaged <= timeout + cycle, (engaged, cycle)
-    # held while it was away, and after it came back until the reset
-    held = (t_abs > t_abs[first[0]] + 0.01) & (t_abs < state['reset_at'])
+    engaged = t_abs[first[0]] - kill
+    around = (t_abs > kill - 1) & (t_abs < kill + 1)
+    cycle = max(0.03, np.diff(t_abs[around]).max())
+    print(f'heartbeat: safe torque {engaged * 1e3:.0f} ms after the device was killed '
+          f'(timeout {timeout * 1e3:.0f} ms; its last beat up to 10 ms before)')
+    # not before the timeout since the last beat (at most one beat period before the kill),
+    # and within the timeout and one plant cycle
+    assert timeout - 0.011 <= engaged <= timeout + cycle, (engaged, cycle)
+    # held while it was away, and after it beat again until the reset
+    held = (t_abs > t_abs[first[0]] + 0.01) & (t_abs < state['reset_at'] - 0.01)
     assert safe[held].mean() > 0.99
+    plant = _of(statuses(bag), 'plant_simulator')
     assert any(level == 'ERROR' and 'heartbeat lost' in m for _t, level, m in plant), plant
     # then control resumes (a ramp) and the leg is driven again
     resumed = (t_abs > state['reset_at'] + 0.5)
-    assert resumed.sum() > 500 and not safe[resumed].all()
+    assert resumed.sum() > 500 and safe[resumed].mean() < 0.05
 
 
 def test_a_sustained_over_torque_warns_then_derates(tmp_path, ros_env):
