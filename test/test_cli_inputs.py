@@ -228,6 +228,10 @@ def test_slow_commands_refuse_what_they_cannot_take(files, data):
     (['run', '--separate', '--sim-time', '--respawn', 'model_node', '--bag', 'b.mcap'],
      '--respawn needs a real-time run'),
     (['mode', 'sprint'], "argument mode: invalid choice: 'sprint'"),
+    (['view', 'missing.mcap'], 'BAG must be an existing file'),
+    (['view', '.'], 'RUN_DIR must hold the run.mcap'),
+    (['view', '{bad_csv}'], 'BAG must be an MCAP bag'),
+    (['view', 'missing.mcap', '--rate', '0'], '--rate must be in (0'),
     (['estop', 'heartbeat', '--rate', '0'], '--rate must be in (0'),
     (['simulate', '--plant-weight-lb', '-5'], '--plant-weight-lb must be in [40, 500] lb'),
 ])
