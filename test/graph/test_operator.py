@@ -22,6 +22,7 @@ from exo_rmrctc.core.setup import build_setup
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io import graph as table
 from exo_rmrctc.io.mcap_ros2 import metadata_records
+from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
@@ -224,14 +225,18 @@ def test_a_heartbeat_that_stops_means_the_safe_torque_within_its_timeout(tmp_pat
     assert beating.sum() > 1000 and safe[beating].mean() < 0.05, safe[beating].mean()
     first = np.flatnonzero((t_abs > kill) & safe)
     assert first.size, 'the plant never applied the safe torque'
-    engaged = t_abs[first[0]] - kill
+    # the device's last beat, as the recorder received it (the plant received it within a
+    # few ms of that, on the same host)
+    beats = [log_ns * 1e-9 for _t, _ty, log_ns, _p, _d in read_messages(bag, [topics.HEARTBEAT])]
+    last = max(b for b in beats if b <= kill)
+    engaged = t_abs[first[0]] - last
     around = (t_abs > kill - 1) & (t_abs < kill + 1)
     cycle = max(0.03, np.diff(t_abs[around]).max())
-    print(f'heartbeat: safe torque {engaged * 1e3:.0f} ms after the device was killed '
-          f'(timeout {timeout * 1e3:.0f} ms; its last beat up to 10 ms before)')
-    # not before the timeout since the last beat (at most one beat period before the kill),
-    # and within the timeout and one plant cycle
-    assert timeout - 0.011 <= engaged <= timeout + cycle, (engaged, cycle)
+    print(f'heartbeat: safe torque {engaged * 1e3:.0f} ms after the last beat, '
+          f'{(t_abs[first[0]] - kill) * 1e3:.0f} ms after the device was killed (timeout '
+          f'{timeout * 1e3:.0f} ms)')
+    # not before the timeout since the last beat, and within the timeout and one plant cycle
+    assert timeout - 0.005 <= engaged <= timeout + cycle, (engaged, cycle)
     # held while it was away, and after it beat again until the reset
     held = (t_abs > t_abs[first[0]] + 0.01) & (t_abs < state['reset_at'] - 0.01)
     assert safe[held].mean() > 0.99
