@@ -1,6 +1,8 @@
 """`view`: a bag, or an offline run's folder, to Foxglove (docs/viewing.md)."""
+import argparse
 import pathlib
 
+from exo_rmrctc.cli.args import mcap_file
 from exo_rmrctc.cli.args import new_file
 from exo_rmrctc.cli.args import number
 from exo_rmrctc.cli.args import PORT
@@ -18,11 +20,9 @@ def _bag_of(text):
 
 
 def cmd_view(args):
-    from exo_rmrctc.cli.args import mcap_file
     from exo_rmrctc.io.live import bag_messages
     from exo_rmrctc.io.live import LiveSink
     from exo_rmrctc.io.live import play
-    import argparse
     bag = _bag_of(args.bag)
     try:
         mcap_file('BAG')(bag)
