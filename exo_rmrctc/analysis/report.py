@@ -12,33 +12,29 @@ from exo_rmrctc.io.topics import DIAGNOSTICS
 __all__ = ['report', 'last_diagnostics', 'statuses']
 
 
-def last_diagnostics(bag):
-    """{node name: {key: value}} from the last /diagnostics message of each node in a bag
-    (a message that does not decode is skipped)."""
-    found = {}
-    for _topic, _type, _log, _pub, data in read_messages(bag, topics=[DIAGNOSTICS]):
+def _statuses(bag):
+    """(log time ns, level, node name, message, values) of every /diagnostics status in a bag,
+    in order (a message that does not decode is skipped)."""
+    for _topic, _type, log_ns, _pub, data in read_messages(bag, topics=[DIAGNOSTICS]):
         try:
-            _stamp, statuses = cdr.decode_diagnostic_array(data)
+            _stamp, found = cdr.decode_diagnostic_array(data)
         except cdr.MALFORMED:
             continue
-        for _level, name, _message, _hardware_id, values in statuses:
-            found[name] = dict(values)
-    return found
+        for level, name, message, _hardware_id, values in found:
+            yield log_ns, level, name, message, values
+
+
+def last_diagnostics(bag):
+    """{node name: {key: value}} from the last /diagnostics message of each node in a bag."""
+    return {name: dict(values) for _log, _level, name, _message, values in _statuses(bag)}
 
 
 def statuses(bag):
     """Every /diagnostics status in a bag, in order: (log time ns, node name, level name
     (OK, WARN, ERROR, STALE), message)."""
     from exo_rmrctc.core.health import LEVEL_NAMES
-    out = []
-    for _topic, _type, log_ns, _pub, data in read_messages(bag, topics=[DIAGNOSTICS]):
-        try:
-            _stamp, found = cdr.decode_diagnostic_array(data)
-        except cdr.MALFORMED:
-            continue
-        for level, name, message, _hardware_id, _values in found:
-            out.append((log_ns, name, LEVEL_NAMES.get(level, str(level)), message))
-    return out
+    return [(log_ns, name, LEVEL_NAMES.get(level, str(level)), message)
+            for log_ns, level, name, message, _values in _statuses(bag)]
 
 
 def report(bag, out_dir, with_figures=True, run=None):
