@@ -141,9 +141,8 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, plant,
     delayed_err = offline(delayed, duration)[1]
     fig['error_ratio_to_delayed'] = float(np.max(err / np.maximum(delayed_err, 1e-3)))
     # ... and without the rows in the STALL_WINDOW_S after each stall of the plant's loop (a
-    # period over STALL_PERIODS base periods), which the offline run does not replay: it
-    # replays the delays of the commands, not the periods in which the plant integrated
-    # several steps with one command held
+    # period over STALL_PERIODS base periods): the offline run replays a stall as the
+    # command held over it, and this tells whether what is left comes from the stalls
     period = config['/**']['base_period_s']
     stalled = np.flatnonzero(np.diff(result.t) > STALL_PERIODS * period)
     calm = moving.copy()

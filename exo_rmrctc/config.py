@@ -57,4 +57,4 @@ def load_setup(config):
     if not path:
         return build_setup(config)
     from exo_rmrctc.io.run_bag import state_to_command_latencies
-    return build_setup(config, state_to_command_latencies(path))
+    return build_setup(config, state_to_command_latencies(path, config['/**']['base_period_s']))

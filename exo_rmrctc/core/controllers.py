@@ -54,11 +54,14 @@ def _new_model_args(*fields):
     record's own would compile again in every process."""
     return ModelArgs(*fields)
 ControllerArgs = define(globals(), 'ControllerArgs', (
-    'weighted', 'kp', 'ki', 'kv', 'limit', 'dt', 'fric_on', 't_brk', 't_c', 'w_brk', 'f',
-    'integral', 'out', 'obs_gain', 'obs_alpha', 'obs_delay', 'vel_alpha', 'adapt_rate',
-    'adapt_hp', 'obs_state'),
+    'weighted', 'kp', 'ki', 'kv', 'limit', 'span', 'fric_on', 't_brk', 't_c', 'w_brk', 'f',
+    'integral', 'out', 'obs_gain', 'obs_delay', 'obs_state'),
     "What the kernels take of a JointController: its gains, limits, tau_f's friction and "
-    "observer, and its integral, output and observer arrays, which they update.")
+    "observer, its span (the time since the last state and the update gains over it: "
+    "_SPAN_H and the rest), and its integral, output and observer arrays, which they update.")
+# the rows of ControllerArgs.span: s since the last state, and the observer's, the velocity
+# estimate's and the friction learning's update gains and high-pass factor over that time
+_SPAN_H, _SPAN_OBS, _SPAN_VEL, _SPAN_ADAPT, _SPAN_HP = range(5)
 
 
 @njit(cache=True)
@@ -225,7 +228,7 @@ def _joint_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, q_p, qd_p, c):
     for j in range(mq.shape[0]):
         e = out[1, j] - q_p[j]
         e_dot = out[2, j] - qd_p[j]
-        i_new = c.integral[j] + e * c.dt
+        i_new = c.integral[j] + e * c.span[_SPAN_H]
         u = tau_m[j] + out[3, j] + c.kp[j] * e + c.ki[j] * i_new + c.kv[j] * e_dot
         _saturate(j, u, e, i_new, c.limit, c.integral, out)
 
@@ -244,11 +247,11 @@ def _general_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, q
     i_new = np.empty(n)
     for j in range(n):
         e = out[1, j] - q_p[j]
-        i_new[j] = c.integral[j] + e * c.dt
+        i_new[j] = c.integral[j] + e * c.span[_SPAN_H]
         u[j] = c.kp[j] * e + c.ki[j] * i_new[j] + c.kv[j] * (out[2, j] - qd_p[j])
     if c.obs_gain > 0.0:
         _observe(qd_p, mass, u, c)
-        if c.adapt_rate > 0.0 and c.fric_on:
+        if c.span[_SPAN_ADAPT] > 0.0 and c.fric_on:
             _adapt_friction(mass, c)
     for j in range(n):
         tau = tau_m[j] + out[3, j]
@@ -271,6 +274,12 @@ def _general_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, q
  _W_HP, _HISTORY) = range(12)
 # the learnt friction scale stays within [0, _MOST_SCALE] of the friction model's torques
 _MOST_SCALE = 3.0
+# base periods: the longest span between two states that the controller's filters step over
+# at once. A longer one is no stall of the host but a pause of the loop (a mode that does
+# not track; the loops time out on gaps over the default 50 ms state timeout): it steps them
+# over one period, as a first state would. The shortest, as the plant integrates it.
+MAX_SPAN_PERIODS = 50
+MIN_SPAN_PERIODS = 0.1
 # Hz: the friction learning high-passes tau_f and the estimate here, far above the protocol's
 # 0.25 Hz, so that the slow residuals of gravity and inertia, which follow the pose and the
 # acceleration, do not pass for friction, and below the steps at each reversal, which are
@@ -289,11 +298,11 @@ def _observe(qd_p, mass, u, c):
 
     Matched to the sampled loop, or the loop it closes goes unstable (docs/gains.md): the
     command that acted over the last period was computed c.obs_delay periods before it, and
-    with a sensor that estimates velocity from positions (c.vel_alpha > 0: a backward
-    difference through a low-pass of update gain vel_alpha) x is that estimate's, the model's
+    with a sensor that estimates velocity from positions (c.span[_SPAN_VEL] > 0: a backward
+    difference through a low-pass of that update gain) x is that estimate's, the model's
     velocity is taken through the same estimator, and the held commands go through the same
     filter, averaged over the two periods its backward difference spans."""
-    s, out, h, a_v = c.obs_state, c.out, c.dt, c.vel_alpha
+    s, out, h, a_v = c.obs_state, c.out, c.span[_SPAN_H], c.span[_SPAN_VEL]
     n, d = u.shape[0], c.obs_delay
     if s[_STARTED, 0] == 0.0:
         for j in range(n):
@@ -320,7 +329,7 @@ def _observe(qd_p, mass, u, c):
             r = 0.0
             for k in range(n):
                 r += mass[j, k] * dx[k]
-        s[_DHAT, j] += c.obs_alpha * (r - s[_APPLIED, j] - s[_DHAT, j])
+        s[_DHAT, j] += c.span[_SPAN_OBS] * (r - s[_APPLIED, j] - s[_DHAT, j])
         u[j] -= s[_DHAT, j]
 
 
@@ -341,13 +350,13 @@ def _adapt_friction(mass, c):
             for k in range(n):
                 w += mass[j, k] * s[_DHAT, k]
         f, t_c = out[3, j], c.t_c[j]
-        s[_F_HP, j] = c.adapt_hp * (s[_F_HP, j] + f - s[_F_PREV, j])
-        s[_W_HP, j] = c.adapt_hp * (s[_W_HP, j] + w - s[_W_PREV, j])
+        s[_F_HP, j] = c.span[_SPAN_HP] * (s[_F_HP, j] + f - s[_F_PREV, j])
+        s[_W_HP, j] = c.span[_SPAN_HP] * (s[_W_HP, j] + w - s[_W_PREV, j])
         s[_F_PREV, j] = f
         s[_W_PREV, j] = w
         fh, wh = s[_F_HP, j], s[_W_HP, j]
         if t_c > 0.0:
-            scale = 1.0 + s[_SCALE, j] - c.adapt_rate * wh * fh / (fh * fh + t_c * t_c)
+            scale = 1.0 + s[_SCALE, j] - c.span[_SPAN_ADAPT] * wh * fh / (fh * fh + t_c * t_c)
             s[_SCALE, j] = min(max(scale, 0.0), _MOST_SCALE) - 1.0
         out[3, j] = f * (1.0 + s[_SCALE, j])
 
@@ -416,7 +425,9 @@ class JointController:
 
     kp, ki, kv : (7,) N m/rad, N m/(rad s), N m s/rad
     effort_limit : (7,) N m
-    dt : s, the control period
+    dt : s, the control period; a state that comes more or less than a period after the
+        last one (a host that stalls or delays the loop) steps the integral, the observer
+        and its velocity estimate over the time between them (step's t)
     friction : FrictionModel for tau_f, or None (MRCTC: no friction feed-forward)
     hold : use the model tick's values unchanged until the next tick instead of the model's
         own motion over the period (the alternative docs/results.md measures; not the default)
@@ -463,11 +474,8 @@ class JointController:
         self.observer_hz = float(observer_hz)
         self.observer_delay = int(observer_delay)
         self.friction_adaptation_s = float(friction_adaptation_s)
-        adapt_rate = float(dt) / friction_adaptation_s if friction_adaptation_s > 0 else 0.0
+        self.velocity_filter_hz = float(velocity_filter_hz)
         self._obs_gain = 2.0 * math.pi * self.observer_hz
-        self._obs_alpha = 1.0 - math.exp(-self._obs_gain * float(dt))
-        self.velocity_alpha = (filter_alpha(float(velocity_filter_hz), float(dt))
-                               if velocity_filter_hz > 0 else 0.0)
         # rows as _observe's state, the last ones the commands of observer_delay + 2 periods
         self.observer = np.zeros((_HISTORY + self.observer_delay + 2, N_JOINTS))
         self.kp, self.ki, self.kv = _gain('kp', kp), _gain('ki', ki), _gain('kv', kv)
@@ -479,20 +487,55 @@ class JointController:
                             np.zeros(N_JOINTS)))
         self.out = np.zeros((5, N_JOINTS))
         self.integral = np.zeros(N_JOINTS)
+        # what controller_kernel takes, for compiled loops that step this controller without
+        # a Python call; the arrays are this controller's, updated in place
+        self.span = np.array(self._span_over(self.dt))
+        self._nominal = self.span.copy()
+        self._stretched = False
+        self._t_last = None
+        self._obs_alpha = float(self.span[_SPAN_OBS])
+        self.velocity_alpha = float(self.span[_SPAN_VEL])
         t_brk, t_c, w_brk, f = self._fric
         # what controller_kernel takes, for compiled loops that step this controller without
         # a Python call; the arrays are this controller's, updated in place
         self.args = _new_controller_args(self.inertia_weighted, self.kp, self.ki, self.kv,
-                                         self.effort_limit, self.dt, self.friction is not None,
-                                         t_brk, t_c, w_brk, f, self.integral, self.out,
-                                         self._obs_gain, self._obs_alpha, self.observer_delay,
-                                         self.velocity_alpha, adapt_rate,
-                                         math.exp(-2.0 * math.pi * FRICTION_HIGHPASS_HZ * dt),
-                                         self.observer)
+                                         self.effort_limit, self.span,
+                                         self.friction is not None, t_brk, t_c, w_brk, f,
+                                         self.integral, self.out, self._obs_gain,
+                                         self.observer_delay, self.observer)
+
+    def _span_over(self, h):
+        """The span row for states h s apart (ControllerArgs.span)."""
+        adapt = self.friction_adaptation_s
+        return (h, 1.0 - math.exp(-self._obs_gain * h),
+                filter_alpha(self.velocity_filter_hz, h) if self.velocity_filter_hz > 0
+                else 0.0,
+                h / adapt if adapt > 0 else 0.0,
+                math.exp(-2.0 * math.pi * FRICTION_HIGHPASS_HZ * h))
+
+    def _step_span(self, t):
+        """Set the span for a state at t (s): the time since the last state, which a host
+        that stalls or delays the loop makes longer or shorter than a period (the plant
+        moved, and the integral, the observer and its velocity estimate must step, over that
+        time); the period itself when the states come each period (to a millionth of it),
+        after a reset, after a pause (a gap longer than MAX_SPAN_PERIODS), and for a caller
+        whose t does not advance (one that does not time its states)."""
+        last, self._t_last = self._t_last, t
+        h = self.dt if last is None or t <= last else max(t - last, MIN_SPAN_PERIODS * self.dt)
+        if abs(h - self.dt) <= 1e-6 * self.dt or h > MAX_SPAN_PERIODS * self.dt:
+            if self._stretched:
+                self.span[:] = self._nominal
+                self._stretched = False
+            return
+        self.span[:] = self._span_over(h)
+        self._stretched = True
 
     def reset(self):
         self.integral[:] = 0.0
         self.observer[:] = 0.0
+        self._t_last = None
+        self.span[:] = self._nominal
+        self._stretched = False
 
     @property
     def needs_mass(self):
@@ -525,16 +568,18 @@ class JointController:
     def step(self, t, sample, q_p, qd_p):
         """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""
         since_tick = 0.0 if self.hold else t - sample.t
+        self._step_span(t)
+        args = self.args
         if self.needs_mass:
             if sample.mass is None:
                 raise ValueError('an inertia-weighted PID or an observer needs the model mass '
                                  'matrix in each sample (mass: None)')
             controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
-                              sample.mass, q_p, qd_p, self.args)
+                              sample.mass, q_p, qd_p, args)
             return self.out[0]
         # Eq 54 alone: the plain kernel, whose dispatch costs less than the general one's
         _joint_controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
-                                 q_p, qd_p, self.args)
+                                 q_p, qd_p, args)
         return self.out[0]
 
     @property

@@ -71,14 +71,19 @@ class Encoder:
             return np.array(q, dtype=float)
         return np.round(np.asarray(q) / self.resolution) * self.resolution
 
-    def measure(self, q, qd):
+    def measure(self, q, qd, dt=None):
         """One period's reading of the plant's q (rad), qd (rad/s): (q read, qd estimated),
-        fresh arrays."""
+        fresh arrays. dt : s since the last reading, if not the period (an emulated drive
+        whose host read it late or early: the estimate takes the time that passed)."""
         if self._q is None:
             self.reset(q, qd)
         q_read, v = np.empty(len(q)), np.empty(len(q))
-        measure_kernel(np.asarray(q, dtype=float), np.asarray(qd, dtype=float), self.args,
-                       q_read, v)
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        if dt is None or dt == self.dt:
+            measure_kernel(q, qd, self.args, q_read, v)
+        else:
+            measure_over_kernel(q, qd, self.args, dt, filter_alpha(self.cutoff_hz, dt),
+                                q_read, v)
         return q_read, v
 
 
@@ -86,8 +91,14 @@ class Encoder:
 def measure_kernel(q, qd, e, q_out, v_out):
     """Encoder.measure in one pass (a dozen numpy calls cost more than the plant's step), e
     its EncoderArgs; updates e.q_prev and e.v_prev in place."""
-    resolution, estimate, alpha, dt, q_prev, v_prev = (e.resolution, e.estimate, e.alpha, e.dt,
-                                                       e.q_prev, e.v_prev)
+    measure_over_kernel(q, qd, e, e.dt, e.alpha, q_out, v_out)
+
+
+@njit(cache=True)
+def measure_over_kernel(q, qd, e, dt, alpha, q_out, v_out):
+    """measure_kernel for a reading dt s after the last, with the filter's update gain alpha
+    over that time."""
+    resolution, estimate, q_prev, v_prev = e.resolution, e.estimate, e.q_prev, e.v_prev
     for j in range(q.shape[0]):
         read = np.round(q[j] / resolution) * resolution if resolution > 0.0 else q[j]
         if estimate:

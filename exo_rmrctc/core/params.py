@@ -263,7 +263,8 @@ NODES = {
     # Offline simulator only: what the graph gets from its host instead.
     'simulator': (
         Param('delay_from', 'str', '', 'a real-time bag whose measured state-to-command '
-              "delays are replayed instead of the plant's delay_periods", read_only=True),
+              "delays (and the plant's stalls, as commands held over them) are replayed "
+              "instead of the plant's delay_periods", read_only=True),
     ),
 }
 

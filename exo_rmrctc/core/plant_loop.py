@@ -14,7 +14,12 @@ from exo_rmrctc.core.timing import Histogram
 
 __all__ = ['PlantLoop', 'MAX_STEP']
 
-MAX_STEP = 10   # base periods: the longest stall the plant integrates as elapsed time
+# base periods: the longest stall the plant integrates as elapsed time. A real leg moves
+# through the whole of a host's stall on the torque it was last given; the default command
+# timeout (50 ms) is where its driver would stop holding that torque anyway, and the stalls
+# of a 1-CPU host (4-40 ms, docs/graph.md) stay below it, so that an offline run can replay
+# them (--delay-from).
+MAX_STEP = 50
 
 
 class PlantLoop:
@@ -57,6 +62,7 @@ class PlantLoop:
         self.estop = self.guard.estop
         self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
         self.encoder.reset(self.plant.q, self.plant.qd)
+        self._read_dt = None        # s the last cycle's last step took (None: one period)
         self.command = np.zeros(self.n)
         self.started = not p['start_paused']
         self.waiting = False          # lockstep: a state is out, its command not yet in
@@ -81,7 +87,7 @@ class PlantLoop:
         per published state: the velocity estimate steps with it)."""
         if self.encoder.exact:
             return self.plant.q, self.plant.qd
-        return self.encoder.measure(self.plant.q, self.plant.qd)
+        return self.encoder.measure(self.plant.q, self.plant.qd, self._read_dt)
 
     def state_sent(self, wall_ns):
         """The node published the state at wall_ns (for the latency to its command)."""
@@ -124,7 +130,8 @@ class PlantLoop:
     def cycle(self, stamp_ns, mono_s, k):
         """Real time, cycle k at stamp_ns (the state's stamp): integrate since the last cycle
         with the latest command held. After a stall the leg has moved for the whole stall, as
-        a real one would (capped at MAX_STEP periods), in steps of at most one period.
+        a real one would (capped at MAX_STEP periods), in steps of at most one period, and
+        the encoder has read each of them.
         Returns the stamp of the friction sample to publish, or None."""
         friction_ns = None
         if self.started:
@@ -134,10 +141,14 @@ class PlantLoop:
             steps = max(1, int(round(elapsed / self.dt)))
             acting = self.delay.step(self.command)
             plant, guard = self.plant, self.guard
-            dt = elapsed / steps
-            for _ in range(steps):
+            dt = self._read_dt = elapsed / steps
+            for i in range(steps):
                 plant.step(guard.torque(mono_s, plant.q, plant.qd, acting, dt,
                                         timed_out=timed_out), dt)
+                if i < steps - 1 and not self.encoder.exact:
+                    # a drive's encoder samples each period, whatever the host does: its
+                    # velocity estimate steps over the stall too (measured() takes the last)
+                    self.encoder.measure(plant.q, plant.qd, dt)
             if self.friction_due(k):
                 friction_ns = self._last_ns or stamp_ns - self.dt_ns
         self._last_ns = stamp_ns

@@ -12,6 +12,7 @@ import numpy as np
 
 from exo_rmrctc.core import safety
 from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.plant_loop import MAX_STEP
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.timing import extrapolate
 from exo_rmrctc.core.timing import ModelGrid
@@ -53,10 +54,6 @@ def run_metadata(path):
         elif name == 'exo_rmrctc_recording':
             recording = values
     return meta, recording
-
-
-def _ns(t):
-    return int(round(float(t) * 1e9))
 
 
 def _ns(t):
@@ -253,29 +250,53 @@ def _fill_stamped(result, topic, samples, t_ns):
     return stale
 
 
-def state_to_command_latencies(path):
-    """The state-to-command latencies (s, one per command) a real-time bag records.
+def state_to_command_latencies(path, base_period_s):
+    """The state-to-command latencies (s) a real-time bag records, one per base period of
+    the plant's run: what an offline run replays as its command delays (--delay-from).
 
     Each message's publish time is its sender's source timestamp (the clock of the host it
     ran on), so a command's latency is its publish time minus that of the newest
     /joint_states published before it: the time from the plant sending a state to the
-    joint controller sending the command it computed. Bags on simulated time (offline,
-    lockstep) have no such delays: ValueError.
+    joint controller sending the command it computed. A plant cycle that came g periods
+    after the one before it (the host stalled the plant's loop) integrated those periods
+    with the command it held (core/plant_loop.py, at most MAX_STEP): each of the g - 1
+    periods in between is replayed as a period whose command waits for the end of the
+    stall, so that offline too the held command acts over the whole stall. Bags on
+    simulated time (offline, lockstep) have no such delays: ValueError.
     """
     _meta, recording = run_metadata(path)
     if recording.get('clock') != 'wall':
         raise ValueError(f'delays come from a real-time bag only (clock: '
                          f'{recording.get("clock", "offline")!r} in {path})')
     sent = {JOINT_STATES: [], COMMANDS: []}
-    for topic, _type, _log, pub_ns, _data in read_messages(path, topics=list(sent)):
+    stamps = []
+    for topic, _type, _log, pub_ns, data in read_messages(path, topics=list(sent)):
         sent[topic].append(pub_ns)
-    states = np.sort(np.asarray(sent[JOINT_STATES], dtype=np.int64))
+        if topic == JOINT_STATES:
+            stamps.append(cdr.decode_clock(data))
+    order = np.argsort(np.asarray(sent[JOINT_STATES], dtype=np.int64), kind='stable')
+    states = np.asarray(sent[JOINT_STATES], dtype=np.int64)[order]
+    stamps = np.asarray(stamps, dtype=np.int64)[order]
     commands = np.sort(np.asarray(sent[COMMANDS], dtype=np.int64))
     newest = np.searchsorted(states, commands, side='right') - 1
     answered = newest >= 0
     if not answered.any():
         raise ValueError(f'no command after a state in {path} (commands: {commands.size})')
-    return (commands[answered] - states[newest[answered]]) * 1e-9
+    newest = newest[answered]
+    latencies = (commands[answered] - states[newest]) * 1e-9
+    # periods each cycle integrated: the plant's own rounding of its elapsed stamp time
+    periods = np.ones(states.size, dtype=int)
+    periods[1:] = np.clip(np.round(np.diff(stamps) * 1e-9 / base_period_s), 1, MAX_STEP)
+    first = np.ones(newest.size, dtype=bool)        # a state's first command
+    first[1:] = newest[1:] != newest[:-1]
+    waits = np.where(first, periods[newest] - 1, 0)
+    out = np.empty(newest.size + int(waits.sum()))
+    at = 0
+    for latency, wait in zip(latencies, waits):
+        out[at:at + wait] = np.arange(wait, 0, -1) * base_period_s + latency
+        out[at + wait] = latency
+        at += wait + 1
+    return out
 
 
 def _coverage(recording):

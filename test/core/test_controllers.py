@@ -137,6 +137,92 @@ def test_observer_estimates_and_cancels_an_unknown_torque():
     np.testing.assert_array_equal(without.step(0.0, sample, zero, v), zero)
 
 
+def _stall_run(controllers, sees_the_stall):
+    """Max |error| (rad) per period of an inertia-weighted PID with the observer and an
+    encoder's velocity estimate following a model at 0.5 rad/s against an unknown torque;
+    the host stalls for 9 periods at 0.4 s, and the command computed before it is held.
+    sees_the_stall: the controller is handed the states of the stall too (its commands
+    held all the same), as an offline run replays a stall."""
+    from exo_rmrctc.core.hardware import Encoder
+    dt, d = 1e-3, np.array([3.0, -1.0, 0.5, 0.0, 2.0, -4.0, 1.0])
+    zero = np.zeros(7)
+    jc = controllers.JointController(np.full(7, 400.0), np.full(7, 2000.0), np.full(7, 40.0),
+                                     np.full(7, 100.0), dt, inertia_weighted=True,
+                                     observer_hz=20.0, velocity_filter_hz=200.0)
+    encoder = Encoder(0, 200.0, dt)
+    sample = ModelSample(0.0, zero, np.full(7, 0.5), zero, zero, np.eye(7))
+    q, v = np.zeros(7), np.full(7, 0.5)
+    q_read, v_read = encoder.measure(q, v)
+    errors = []
+    for k in range(800):
+        stalled = 400 < k < 410
+        if not stalled or sees_the_stall:
+            tau = jc.step(k * dt, sample, q_read, v_read).copy()
+        if not stalled:
+            held = tau
+        v = v + (held + d) * dt
+        q = q + v * dt
+        q_read, v_read = encoder.measure(q, v)
+        errors.append(np.abs(q - 0.5 * (k + 1) * dt).max())
+    return np.array(errors)
+
+
+def test_a_state_after_a_stall_steps_the_filters_over_the_whole_stall(monkeypatch):
+    # The first state after a stall of the host comes several periods after the last: the
+    # controller's integral, observer and velocity estimate step over all of them (its
+    # span), so that it ends as one that had seen every state of the stall with its
+    # command held (what an offline run with the bag's delays replays). Stepped as one
+    # period, the observer takes the stall's motion for a disturbance.
+    from exo_rmrctc.core import controllers
+    replayed = _stall_run(controllers, sees_the_stall=True)
+    missed = _stall_run(controllers, sees_the_stall=False)
+    np.testing.assert_allclose(missed, replayed, atol=1e-5)
+    monkeypatch.setattr(controllers, 'MAX_SPAN_PERIODS', 1)     # a span of one period
+    one_period = _stall_run(controllers, sees_the_stall=False)
+    assert np.abs(one_period - replayed)[400:].max() > 1e-3
+
+
+def _jitter_run(gaps):
+    """(times s, max |error| rad) after each state of _stall_run's loop when the states come
+    `gaps` s apart, the plant integrating and its encoder reading the time that passed."""
+    from exo_rmrctc.core.hardware import Encoder
+    dt, d = 1e-3, np.array([3.0, -1.0, 0.5, 0.0, 2.0, -4.0, 1.0])
+    zero = np.zeros(7)
+    jc = JointController(np.full(7, 400.0), np.full(7, 2000.0), np.full(7, 40.0),
+                         np.full(7, 100.0), dt, inertia_weighted=True, observer_hz=20.0,
+                         velocity_filter_hz=200.0)
+    encoder = Encoder(0, 200.0, dt)
+    sample = ModelSample(0.0, zero, np.full(7, 0.5), zero, zero, np.eye(7))
+    q, v = np.zeros(7), np.full(7, 0.5)
+    q_read, v_read = encoder.measure(q, v)
+    t, times, errors = 0.0, [], []
+    for gap in gaps:
+        tau = jc.step(t, sample, q_read, v_read).copy()
+        v = v + (tau + d) * gap
+        q = q + v * gap
+        q_read, v_read = encoder.measure(q, v, gap)
+        t += gap
+        times.append(t)
+        errors.append(np.abs(q - 0.5 * t).max())
+    return np.array(times), np.array(errors)
+
+
+def test_states_that_come_early_and_late_are_stepped_over_the_time_between(monkeypatch):
+    # a host that runs the plant's cycles 1.6 and 0.4 ms apart in turn: stepped over the time
+    # between its states, the controller tracks as with states each millisecond; stepped a
+    # period each, its integral and observer run a third fast and slow in turn
+    from exo_rmrctc.core import controllers
+    regular = _jitter_run([1e-3] * 800)
+    jittered = _jitter_run([1.6e-3, 0.4e-3] * 400)
+    monkeypatch.setattr(controllers, 'MAX_SPAN_PERIODS', 0)     # every span one period
+    one_period = _jitter_run([1.6e-3, 0.4e-3] * 400)
+    def after_start(run):
+        return run[1][run[0] >= 0.3].max()
+    worst = after_start(regular)
+    assert abs(after_start(jittered) - worst) < 0.05 * worst
+    assert after_start(one_period) > 1.2 * worst
+
+
 def test_observer_and_weighted_pid_need_the_model_mass():
     zero = np.zeros(7)
     with pytest.raises(ValueError, match='mass'):

@@ -458,13 +458,25 @@ def test_plant_command_timeout_safe_torque_then_ramp(setup):
 
 
 def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
-    config = _config(False, start_paused=False)
-    plant = _loops(config, setup)[0]
-    plant.cycle(1 * MS, 0.001, 0)
-    q0 = plant.plant.q.copy()
-    plant.cycle(200 * MS, 0.2, 1)                        # a 199 ms stall: 10 periods at most
-    moved = np.abs(plant.plant.q - q0).max()
-    assert 0 < moved
+    # a 199 ms stall integrates MAX_STEP periods, as that many cycles one period apart
+    # would, and the encoder has read each of them: its velocity estimate is theirs
+    from exo_rmrctc.core.plant_loop import MAX_STEP
+    config = _config(False, velocity_filter_hz=200.0, start_paused=False)
+    stalled, stepped = _loops(config, setup)[0], _loops(config, setup)[0]
+    for plant in (stalled, stepped):
+        plant.cycle(1 * MS, 0.001, 0)
+        plant.measured()
+    before = stalled.plant.q.copy()
+    stalled.cycle(200 * MS, 0.2, 1)
+    for k in range(1, MAX_STEP + 1):
+        stepped.cycle((1 + k) * MS, (1 + k) * 1e-3, k)
+        if k < MAX_STEP:
+            stepped.measured()
+    assert np.abs(stalled.plant.q - before).max() > 0
+    assert not stalled.encoder.exact
+    np.testing.assert_allclose(stalled.plant.q, stepped.plant.q, rtol=0, atol=1e-12)
+    for read_stalled, read_stepped in zip(stalled.measured(), stepped.measured()):
+        np.testing.assert_allclose(read_stalled, read_stepped, rtol=0, atol=1e-9)
 
 
 def test_model_clamps_holds_a_stale_reference_and_ticks_on_its_grid(setup):

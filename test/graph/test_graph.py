@@ -91,8 +91,9 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env, engine)
             assert int(coverage['lost']) == 0, (topic, coverage)
     # the bag records every command's state-to-command delay (publish times), which offline
     # runs replay (--delay-from)
-    latencies = state_to_command_latencies(bag)
-    assert len(latencies) == counts['/effort_controller/commands']
+    latencies = state_to_command_latencies(bag, 1e-3)
+    # one per command, and one more per period that a stall of the plant's loop held
+    assert len(latencies) >= counts['/effort_controller/commands']
     assert np.all(latencies >= 0) and np.median(latencies) < 0.05
     replay = simulate(load_setup(load_config(overrides={
         '/**': {'scenario': 'sequential'}, 'simulator': {'delay_from': str(bag)}})),

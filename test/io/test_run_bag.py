@@ -60,39 +60,68 @@ def test_another_reader_reads_the_bag(tmp_path, run):
     np.testing.assert_allclose(model.data[1:8], run.q_model[0])
 
 
-def test_state_to_command_latencies_of_a_real_time_bag(tmp_path):
-    # states every 1 ms and commands 0.2 ms after (0.3 ms, and 2.5 ms after one stall):
-    # each latency is the command's publish time minus the newest state's before it
-    from exo_rmrctc.core.hardware import delays_from_latencies
+def _real_time_bag(path, cycles_ms, lat_us):
+    """A real-time bag of states at cycles_ms (ms, their stamps and publish times), each
+    answered by a command lat_us later (several for one state: a list)."""
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.mcap_ros2 import BagWriter
-    from exo_rmrctc.io.run_bag import state_to_command_latencies
     from exo_rmrctc.io.topics import COMMANDS
     from exo_rmrctc.io.topics import JOINT_STATES
     names = [f'j{i}' for i in range(7)]
-    path = tmp_path / 'rt.mcap'
     t0 = 1_800_000_000_000_000_000
-    lat_us = [200, 300, 2500, 200]
     with BagWriter(path) as bag:
         bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
         bag.add_topic(COMMANDS, 'std_msgs/msg/Float64MultiArray')
         bag.add_metadata('exo_rmrctc_recording', {'clock': 'wall'})
-        for k, lat in enumerate(lat_us):
-            stamp = t0 + k * 4_000_000
+        for ms, lats in zip(cycles_ms, lat_us):
+            stamp = t0 + ms * 1_000_000
             bag.write(JOINT_STATES, cdr.encode_joint_state(stamp, names, [0.0] * 7, [0.0] * 7,
                                                            [0.0] * 7), stamp + 50_000, stamp)
-            bag.write(COMMANDS, cdr.encode_float64_multi_array([0.0] * 7),
-                      stamp + lat * 1000 + 50_000, stamp + lat * 1000)
-    lat = state_to_command_latencies(path)
+            for lat in np.atleast_1d(lats):
+                bag.write(COMMANDS, cdr.encode_float64_multi_array([0.0] * 7),
+                          stamp + lat * 1000 + 50_000, stamp + lat * 1000)
+
+
+def test_state_to_command_latencies_of_a_real_time_bag(tmp_path):
+    # states every 1 ms and commands 0.2 ms after (0.3 and 0.9 ms after two): each latency
+    # is the command's publish time minus the newest state's before it
+    from exo_rmrctc.core.hardware import delays_from_latencies
+    from exo_rmrctc.io.run_bag import state_to_command_latencies
+    lat_us = [200, 300, 900, 200]
+    _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 2, 3], lat_us)
+    lat = state_to_command_latencies(tmp_path / 'rt.mcap', 1e-3)
     np.testing.assert_allclose(lat, np.array(lat_us) * 1e-6, atol=1e-12)
-    np.testing.assert_array_equal(delays_from_latencies(lat, 1e-3), [1, 1, 3, 1])
+    np.testing.assert_array_equal(delays_from_latencies(lat, 1e-3), [1, 1, 1, 1])
+
+
+def test_a_stall_of_the_plant_is_replayed_as_its_held_command(tmp_path):
+    # the cycle at 6 ms came 4 periods after the one at 2 ms: the plant integrated them with
+    # the command it held, so the 3 periods in between wait for the command of the 6 ms
+    # state (3, 2 and 1 periods, plus its latency); a second command of one state is a
+    # period of its own, as before
+    from exo_rmrctc.core.hardware import delays_from_latencies
+    from exo_rmrctc.io.run_bag import state_to_command_latencies
+    _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 2, 6, 7], [200, 300, [400, 900], 200, 300])
+    lat = state_to_command_latencies(tmp_path / 'rt.mcap', 1e-3)
+    np.testing.assert_allclose(lat * 1e6, [200, 300, 400, 900, 3200, 2200, 1200, 200, 300],
+                               atol=1e-6)
+    np.testing.assert_array_equal(delays_from_latencies(lat, 1e-3), [1, 1, 1, 1, 4, 3, 2, 1, 1])
+
+
+def test_a_stall_longer_than_the_plant_integrates_is_replayed_as_it_integrated(tmp_path):
+    from exo_rmrctc.core.plant_loop import MAX_STEP
+    from exo_rmrctc.io.run_bag import state_to_command_latencies
+    _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 1 + 3 * MAX_STEP], [200, 200, 200])
+    lat = state_to_command_latencies(tmp_path / 'rt.mcap', 1e-3)
+    assert len(lat) == 2 + MAX_STEP
+    assert lat.max() == pytest.approx((MAX_STEP - 1) * 1e-3 + 200e-6)
 
 
 def test_latencies_need_a_real_time_bag(tmp_path, run):
     from exo_rmrctc.io.run_bag import state_to_command_latencies
     write_run(run, tmp_path / 'offline.mcap')
     with pytest.raises(ValueError, match='real-time bag'):
-        state_to_command_latencies(tmp_path / 'offline.mcap')
+        state_to_command_latencies(tmp_path / 'offline.mcap', 1e-3)
 
 
 def test_model_ticks_with_and_without_the_mass_matrix_read_the_same(tmp_path, run):
