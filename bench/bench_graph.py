@@ -20,12 +20,13 @@ subscriber counting /joint_states (--no-outside: none). Per run it prints:
 - what the outside subscriber received, against the plant's rate;
 - with --live, each run also with the live view (`run --live`) and one viewer subscribed to
   every channel (test/graph/viewer.py), side by side with the run without: the same figures,
-  and the CPU of the live view's threads.
+  and the CPU of the live view's threads; the viewer is a thread of the bench, or with
+  --viewer-cgroup DIR a process of its own in that CPU group (outside_viewer.py).
 Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
 end. To see a small host, run it inside a 1-CPU cgroup without real-time rights.
 Usage: python bench/bench_graph.py [--duration 60] [--runs 3] [--arrangements one,each,two]
        [--scenario S] [--conditions realistic|ideal] [--controller NAME] [--no-outside]
-       [--plant-engines builtin,mujoco] [--live]
+       [--plant-engines builtin,mujoco] [--live [--viewer-cgroup DIR]]
        [--no-lockstep] [--long 600]
 """
 import argparse
@@ -88,7 +89,7 @@ def _viewer_at_start(port, held):
 
 
 def realtime(duration, out, domain, groups, scenario, conditions, shared, plant, outside=True,
-             live=None):
+             live=None, viewer_cgroup=None):
     cycles = int(duration // 8) + 2     # two 4 s cycles per 8 s, enough to cover the run
     config = load_config(_files(conditions), overrides={'/**': dict(
         shared, scenario=scenario, cycles=cycles, duration_s=duration),
@@ -98,26 +99,39 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, plant,
                                  '--seconds', str(listen)], env=ros_environment(domain),
                                 stdout=subprocess.PIPE, text=True,
                                 start_new_session=True) if outside else None
+    viewer = None
+    if live is not None and viewer_cgroup is not None:
+        viewer = subprocess.Popen([sys.executable, str(HERE / 'outside_viewer.py'),
+                                   '--port', str(live), '--seconds', str(listen),
+                                   '--cgroup', str(viewer_cgroup)], stdout=subprocess.PIPE,
+                                  text=True, start_new_session=True)
     held = {}
     try:
         bag, info = run_graph(config, out, pathlib.Path(out) / 'run.mcap',
                               domain_id=domain, progress=lambda *_: None, groups=groups,
-                              live=live, during=None if live is None
+                              live=live, during=None if live is None or viewer is not None
                               else _viewer_at_start(live, held))
         heard = listener.communicate(timeout=60)[0].split() if listener else []
+        seen = viewer.communicate(timeout=60)[0].strip() if viewer else ''
     finally:
-        if listener is not None and listener.poll() is None:
-            listener.kill()
+        for process in (listener, viewer):
+            if process is not None and process.poll() is None:
+                process.kill()
         if 'viewer' in held:
             held['viewer'].close()
     fig = {'startup_s': info.startup_s}
     if live is not None:
         fig['live_view_cores'] = info.live_cpu_s / info.wall_s
-        received = sum(len(m) for m in held['viewer'].messages.values())
-        fig['viewer_cores'] = held['viewer'].cpu_s / info.wall_s
-        print(f'  live view: {fig["live_view_cores"]:.3f} cores; the viewer (a thread of this '
-              f'bench, within its CPU quota) received {received} messages on '
-              f'{len(held["viewer"].messages)} topics, for {fig["viewer_cores"]:.3f} cores')
+        if viewer is not None:
+            print(f'  live view: {fig["live_view_cores"]:.3f} cores; the viewer (a process '
+                  f'in the CPU group {viewer_cgroup}): {seen}')
+        else:
+            received = sum(len(m) for m in held['viewer'].messages.values())
+            fig['viewer_cores'] = held['viewer'].cpu_s / info.wall_s
+            print(f'  live view: {fig["live_view_cores"]:.3f} cores; the viewer (a thread of '
+                  f'this bench, within its CPU quota) received {received} messages on '
+                  f'{len(held["viewer"].messages)} topics, for {fig["viewer_cores"]:.3f} '
+                  f'cores')
     print('  RSS at the end (MiB): ' + ', '.join(f'{k} {v:.0f}' for k, v in info.memory.items()
                                                if v is not None)
           + f'; bag {pathlib.Path(bag).stat().st_size / 2**20:.1f} MiB')
@@ -222,6 +236,10 @@ def main():
                         'each in turn within every run: side by side')
     parser.add_argument('--live', action='store_true',
                         help='each run also with the live view and a viewer, side by side')
+    parser.add_argument('--viewer-cgroup', type=pathlib.Path,
+                        help="with --live: the viewer a process of its own, moved into this "
+                        "cgroup-v1 CPU group (inside one_cpu.sh: /sys/fs/cgroup/cpu, outside "
+                        "the graph's quota, as Foxglove on another machine would be)")
     parser.add_argument('--no-lockstep', action='store_true')
     parser.add_argument('--no-outside', action='store_true',
                         help='no outside subscriber (a small host running the graph alone)')
@@ -243,7 +261,8 @@ def main():
                       flush=True)
                 fig = realtime(args.duration, f'{tmp}/{name}{engine}{live}{run}', domain,
                                ARRANGEMENTS[name], args.scenario, args.conditions, shared,
-                               plant, outside=not args.no_outside, live=live)
+                               plant, outside=not args.no_outside, live=live,
+                               viewer_cgroup=args.viewer_cgroup)
                 for key, value in fig.items():
                     figures[(label, key)].append(value)
                 if not args.no_lockstep and live is None:

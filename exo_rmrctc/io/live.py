@@ -8,7 +8,7 @@ the `cdr` encoding with its `ros2msg` schema text, the same texts the bags carry
 
 What it costs the graph is bounded by design: write() never blocks (the SDK queues each
 message for each client and returns), a per-topic throttle (rate_hz: at most that many
-messages a second on each topic, the rest counted and dropped as they arrive), and the
+messages a second on each topic, the rest counted and dropped as they are delivered), and the
 SDK's outbox of message_backlog_size messages per client, whose oldest message it drops when
 a client does not read (a stuck viewer); the SDK says so once per episode, and those
 episodes are counted (outbox_full). Binds to 127.0.0.1 unless told (docs/viewing.md).
@@ -126,8 +126,9 @@ class LiveSink:
     def passes(self, topic, t_ns):
         """The throttle: whether a message on topic at t_ns (ns, the caller's clock) is sent,
         at most rate_hz a second on each topic; one that is not is counted. The caller
-        asks as early as it can (the live view, as a message arrives: the 1 kHz topics then
-        cost it nothing more), and write()s only what passes. Latched topics always pass."""
+        asks as early as it can (the live view, as the bus delivers a message: what does not
+        pass is never queued for it), and write()s only what passes. Latched topics always
+        pass. Called from the publishers' threads, one topic each."""
         if topic in LATCHED or not self.min_gap_ns:
             return True
         last = self._last_ns.get(topic)

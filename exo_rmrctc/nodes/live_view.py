@@ -4,7 +4,7 @@ The recorder's node with a Foxglove WebSocket server (io/live.py) where the reco
 bag: the same topics, taken as CDR bytes in batches off the 1 kHz path, the same /tf and
 /tf_static computed from /joint_states and /robot_description with the URDF's kinematics
 (tf_rate_hz, from the states that pass the throttle), the same schemas; each topic
-throttled to rate_hz as its messages arrive. In a container
+throttled to rate_hz as its messages are delivered. In a container
 (`exo-rmrctc run --live`) it takes the graph's topics from the container's bus, as the
 recorder does. A viewer that does not keep up costs the graph nothing: the server drops its
 oldest messages once its outbox is full, and the node reports the episodes
@@ -27,14 +27,13 @@ class LiveView(Recorder):
         return LiveSink(host=p['host'], port=p['port'], rate_hz=p['rate_hz'],
                         name='exo_rmrctc live view')
 
-    def on_message(self, topic, data, info):
-        # the throttle as the message arrives, on its receive time: a viewer wants at most
-        # rate_hz a wall second (in lockstep too, where sim time runs faster), and what it
-        # drops costs no batching, no sorting and no /tf
-        if self.bag.passes(topic, info['received_timestamp']):
-            super().on_message(topic, data, info)
-        else:       # received all the same: the counts tell lost messages from throttled ones
-            self.counts[topic].add(info.get('publication_sequence_number'))
+    def keep(self, topic):
+        # the throttle as the message is delivered, on its receive time: a viewer wants at
+        # most rate_hz a wall second (in lockstep too, where sim time runs faster), and what
+        # it drops is never queued, taken, batched or sorted (in a container the publisher's
+        # thread decides, and this node's thread wakes for the 50 Hz that pass); the counts
+        # still tell the throttled messages (received) from lost ones
+        return lambda received_ns: self.bag.passes(topic, received_ns)
 
     def sink_where(self):
         return f'ws://{self.params["host"]}:{self.bag.port}'

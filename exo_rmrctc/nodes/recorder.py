@@ -35,22 +35,24 @@ from exo_rmrctc.ros.run import run_node
 class TopicCount:
     """Messages received on one topic, and those its publisher sent that never arrived
     (gaps in rmw's publication sequence numbers). With several publishers on the topic the
-    numbers interleave, and the gaps are not counted (lost = None)."""
+    numbers interleave, and the gaps are not counted (lost = None). add(sequence, skipped):
+    a message, after `skipped` that arrived and were passed over on purpose (a thinned
+    subscription): received, and not in the gap."""
 
     def __init__(self):
         self.received = 0
         self.lost = 0
         self._last = None
 
-    def add(self, sequence):
-        self.received += 1
+    def add(self, sequence, skipped=0):
+        self.received += 1 + skipped
         if sequence is None or self.lost is None:
             return
         if self._last is not None:
             if sequence <= self._last:
                 self.lost = None            # a second publisher
                 return
-            self.lost += sequence - self._last - 1
+            self.lost += sequence - self._last - 1 - skipped
         self._last = sequence
 
 
@@ -85,7 +87,7 @@ class Recorder(Node):
             self.inputs.add(message_class(known[topic]), topic,
                             lambda data, info, t=topic: self.on_message(t, data, info),
                             recorder_profile(topic),
-                            info=True)
+                            info=True, keep=self.keep(topic))
         self.recent = Recent()
         Diagnostics(self, self.diagnostics, self.status)
         self.inputs.start()
@@ -104,6 +106,11 @@ class Recorder(Node):
         bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock})
         return bag
 
+    def keep(self, _topic):
+        """The thinning of a topic's subscription (InputThread.add): none, a bag takes
+        everything."""
+        return None
+
     def sink_where(self):
         return self.params['path']
 
@@ -114,7 +121,8 @@ class Recorder(Node):
     def on_message(self, topic, data, info):
         self.batch.append((info['received_timestamp'], info.get('source_timestamp'), topic,
                            data))
-        self.counts[topic].add(info.get('publication_sequence_number'))
+        self.counts[topic].add(info.get('publication_sequence_number'),
+                               info.get('skipped', 0))
 
     def flush(self):
         """Write the round's messages in the order they arrived."""

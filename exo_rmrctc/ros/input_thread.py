@@ -36,17 +36,45 @@ MAX_BATCH_TAKES = 1000
 WAIT_NS = 100_000_000     # wake at least this often to notice a shut-down context
 
 
-def subscribe_raw(node, msg_type, topic, qos):
+class ThinnedSubscription:
+    """A RawSubscription whose take() returns only the messages keep(received ns) accepts,
+    each with the count passed over before it in its info's 'skipped': the thinning a
+    LocalSubscription does at delivery, for a topic that comes through DDS."""
+
+    def __init__(self, raw, keep):
+        self.raw = raw
+        self.handle = raw.handle
+        self.topic = raw.topic
+        self.depth = raw.depth
+        self.keep = keep
+        self.skipped = 0      # passed over since the last message returned
+
+    def take(self):
+        while True:
+            taken = self.raw.take()
+            if taken is None:
+                return None
+            if self.keep(taken[1]['received_timestamp']):
+                taken[1]['skipped'], self.skipped = self.skipped, 0
+                return taken
+            self.skipped += 1
+
+    def destroy(self):
+        self.raw.destroy()
+
+
+def subscribe_raw(node, msg_type, topic, qos, keep=None):
     """A RawSubscription, or in a container whose bus serves the resolved name, the bus's
     LocalSubscription (same take(); its `wake` is set by whoever waits on it). The latter
     keeps a DDS subscription that matches none of the graph's publishers, as its graph
-    entry."""
+    entry. keep(received ns) -> bool thins the topic (LocalSubscription says how)."""
     bus = local_bus.current()
     resolved = node.resolve_topic_name(topic)
     if bus is not None and bus.serves(resolved):
         entry = RawSubscription(node, msg_type, topic, graph_entry_profile(resolved))
-        return bus.subscribe(resolved, qos.depth, graph_entry=entry)
-    return RawSubscription(node, msg_type, topic, qos)
+        return bus.subscribe(resolved, qos.depth, graph_entry=entry, keep=keep)
+    raw = RawSubscription(node, msg_type, topic, qos)
+    return raw if keep is None else ThinnedSubscription(raw, keep)
 
 
 def queue_depth(sub):
@@ -90,12 +118,14 @@ class InputThread:
         self.name = name or f'{node.get_name()[:12]} in'
         self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
 
-    def add(self, msg_type, topic, callback, qos, info=False):
+    def add(self, msg_type, topic, callback, qos, info=False, keep=None):
+        """keep(received ns) -> bool: only the messages it accepts reach the callback
+        (subscribe_raw)."""
         if self._thread.ident is not None:     # the wait set is sized at the start
             raise RuntimeError('InputThread.add after start')
         # bus deliveries before the start wait in the queue: start() decides how they wake
-        self.subscriptions.append((subscribe_raw(self.node, msg_type, topic, qos), callback,
-                                   info))
+        self.subscriptions.append((subscribe_raw(self.node, msg_type, topic, qos, keep),
+                                   callback, info))
 
     def start(self):
         if self.inline and all(isinstance(sub, local_bus.LocalSubscription)
@@ -152,7 +182,7 @@ class InputThread:
         # set here, by the thread itself: it must not depend on when the node sets the others
         self.scheduling = set_realtime_priority(self.priority)
         context = self.node.context
-        subs = [(sub, callback, info, not isinstance(sub, RawSubscription))
+        subs = [(sub, callback, info, isinstance(sub, local_bus.LocalSubscription))
                 for sub, callback, info in self.subscriptions]
         dds = [sub for sub, _, _, on_bus in subs if not on_bus]
         local = [sub for sub, _, _, on_bus in subs if on_bus]

@@ -50,14 +50,22 @@ def uninstall():
 class LocalSubscription:
     """One subscriber's queue of (bytes, message info), at most `depth` deep (keep last, as
     the topic's QoS): take() returns the oldest, or None. `wake()`, if given, is called after
-    each delivery (an input thread's guard condition); a consumer that polls needs none."""
+    each delivery (an input thread's guard condition); a consumer that polls needs none.
 
-    def __init__(self, bus, topic, depth, wake=None, graph_entry=None):
+    keep(received ns) -> bool, if given, thins the topic at delivery, in the publisher's
+    thread: a message it refuses is never queued, and the next one queued says in its
+    info's 'skipped' how many were passed over before it (what a consumer that wants a
+    fraction of a 1 kHz topic, the live view, then costs: a call per message, no queueing,
+    no take, no wake-up)."""
+
+    def __init__(self, bus, topic, depth, wake=None, graph_entry=None, keep=None):
         self.bus = bus
         self.graph_entry = graph_entry
         self.topic = topic
         self.queue = collections.deque(maxlen=depth)
         self.wake = wake
+        self.keep = keep
+        self.skipped = 0
 
     def take(self):
         try:
@@ -90,8 +98,8 @@ class LocalBus:
         """Whether a publisher or subscriber on this resolved name uses the bus."""
         return topic in self.topics
 
-    def subscribe(self, topic, depth, wake=None, graph_entry=None):
-        sub = LocalSubscription(self, topic, depth, wake, graph_entry)
+    def subscribe(self, topic, depth, wake=None, graph_entry=None, keep=None):
+        sub = LocalSubscription(self, topic, depth, wake, graph_entry, keep)
         with self._lock:
             self.subscriptions[topic] = self.subscriptions[topic] + [sub]
         return sub
@@ -110,7 +118,14 @@ class LocalBus:
         info = {'source_timestamp': now, 'received_timestamp': now,
                 'publication_sequence_number': sequence}
         for sub in self.subscriptions[topic]:
-            sub.queue.append((data, info))
+            if sub.keep is None:
+                sub.queue.append((data, info))
+            elif not sub.keep(now):
+                sub.skipped += 1
+                continue
+            else:
+                sub.queue.append((data, {**info, 'skipped': sub.skipped}))
+                sub.skipped = 0
             if sub.wake is not None:
                 sub.wake()
 

@@ -44,6 +44,56 @@ def test_a_full_queue_drops_the_oldest_and_the_recorder_counts_them():
     assert (count.received, count.lost) == (10, 6)      # ... and counted after it: 9-14
 
 
+def test_a_thinned_subscription_queues_only_what_it_keeps_and_counts_the_rest_received():
+    # a live view keeps one message in four; the others are never queued nor woken for, and
+    # the count of the recorder's kind holds them received, not lost. A kept message lost in
+    # the queue is lost, and so are those passed over before it: their count went with it.
+    bus = LocalBus(['/joint_states'])
+    woken = []
+    offered = iter(range(10 ** 6))
+    sub = bus.subscribe('/joint_states', 2, wake=lambda: woken.append(1),
+                        keep=lambda _ns: next(offered) % 4 == 0)
+    for i in range(1, 13):
+        bus.deliver('/joint_states', bytes([i]), i)
+    assert len(woken) == 3
+    count = TopicCount()
+    taken = [sub.take() for _ in range(3)]
+    assert [t[0] for t in taken[:2]] == [b'\x05', b'\x09'] and taken[2] is None
+    assert [t[1]['skipped'] for t in taken[:2]] == [3, 3]
+    for _data, info in taken[:2]:
+        count.add(info['publication_sequence_number'], info['skipped'])
+    assert (count.received, count.lost) == (8, 0)       # 2-9: 1 fell out before the first
+    for i in range(13, 30):                              # kept: 13, 17, 21, 25, 29
+        bus.deliver('/joint_states', bytes([i]), i)
+    while (got := sub.take()) is not None:              # the queue holds 25 and 29
+        count.add(got[1]['publication_sequence_number'], got[1]['skipped'])
+    # 10-21 lost: 13, 17 and 21 overwritten, with the 3 passed over before each
+    assert [count.received, count.lost] == [8 + 3 + 1 + 3 + 1, 12]
+
+
+def test_a_thinned_dds_subscription_takes_past_what_it_does_not_keep():
+    from exo_rmrctc.ros.input_thread import ThinnedSubscription
+
+    def message(i):
+        return bytes([i]), {'received_timestamp': i * 1_000_000}
+
+    class Raw:
+        handle, topic, depth = object(), '/joint_states', 10
+        queue = [message(i) for i in range(8)]
+
+        def take(self):
+            return self.queue.pop(0) if self.queue else None
+
+    raw = Raw()
+    thinned = ThinnedSubscription(raw, keep=lambda ns: ns % 3_000_000 == 0)
+    got = [thinned.take() for _ in range(4)]
+    assert [(g[0], g[1]['skipped']) for g in got[:3]] == [(b'\x00', 0), (b'\x03', 2),
+                                                            (b'\x06', 2)]
+    assert got[3] is None                   # 7 passed over, and nothing kept after it yet
+    raw.queue += [message(8), message(9)]
+    assert thinned.take() == (b'\t', {'received_timestamp': 9_000_000, 'skipped': 2})
+
+
 def test_an_outside_publisher_is_reported_once_per_topic_that_has_subscribers():
     bus = LocalBus(['/joint_states', '/exo/reference'])
     bus.add_publisher('/joint_states')
