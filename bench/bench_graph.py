@@ -154,6 +154,9 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, plant,
         'simulator': {'delay_from': str(bag)}, 'plant_simulator': plant})
     delayed_err = offline(delayed, duration)[1]
     fig['error_ratio_to_delayed'] = float(np.max(err / np.maximum(delayed_err, 1e-3)))
+    # ... and by how much it is over it, deg: where both are hundredths of a degree the ratio
+    # is jitter over jitter (docs/graph.md)
+    fig['error_over_delayed_deg'] = float(np.max(err - delayed_err))
     # ... and without the rows in the STALL_WINDOW_S after each stall of the plant's loop (a
     # period over STALL_PERIODS base periods): the offline run replays a stall as the
     # command held over it, and this tells whether what is left comes from the stalls
@@ -189,7 +192,8 @@ def realtime(duration, out, domain, groups, scenario, conditions, shared, plant,
     print(f'  error per joint {np.round(err, 3).tolist()} deg (offline '
           f'{np.round(off_err, 3).tolist()}; worst ratio {fig["error_ratio_to_offline"]:.2f}; '
           f'offline with the measured delays {np.round(delayed_err, 3).tolist()}, '
-          f'worst ratio {fig["error_ratio_to_delayed"]:.2f}; outside the '
+          f'worst ratio {fig["error_ratio_to_delayed"]:.2f}, at most '
+          f'{fig["error_over_delayed_deg"]:.3f} deg over it; outside the '
           f'{STALL_WINDOW_S:g} s after each of the {fig["stalls"]:.0f} stalls of over '
           f'{STALL_PERIODS} periods {np.round(calm_err, 3).tolist()}, worst ratio '
           f'{fig["error_ratio_to_delayed_outside_stalls"]:.2f})')

@@ -50,11 +50,11 @@ def graph_files(conditions=None, configs=(), lockstep=False):
 
 
 def load_setup(config):
-    """core.setup.build_setup of a configuration, with the state-to-command latencies of the
-    real-time bag its simulator.delay_from names read from that bag (core reads no bags)."""
+    """core.setup.build_setup of a configuration, with the command delays of the real-time
+    bag its simulator.delay_from names read from that bag (core reads no bags)."""
     from exo_rmrctc.core.setup import build_setup
     path = config['simulator']['delay_from']
     if not path:
         return build_setup(config)
-    from exo_rmrctc.io.run_bag import state_to_command_latencies
-    return build_setup(config, state_to_command_latencies(path, config['/**']['base_period_s']))
+    from exo_rmrctc.io.run_bag import command_delays
+    return build_setup(config, command_delays(path, config['/**']['base_period_s']))

@@ -119,8 +119,8 @@ def add_condition_args(p, graph=False):
                         + (" (in real time, on top of the host's own delay)" if graph else ''))
     if not graph:
         p.add_argument('--delay-from', metavar='BAG', type=mcap_file('--delay-from'),
-                       help='replay the state-to-command delays a real-time bag measured, and '
-                            "the plant's stalls as commands held over them")
+                       help='replay the command delays a real-time bag measured, and the '
+                            "host's stalls as commands held over them")
     p.add_argument('--model-payload-kg',
                    type=param_number('--model-payload-kg', '/**', 'model_payload_kg'),
                    help="mass at the foot that the controller's model includes, kg (what is "

@@ -13,7 +13,7 @@ import numpy as np
 
 from exo_rmrctc.core.records import define
 
-__all__ = ['Encoder', 'EncoderArgs', 'CommandDelay', 'delays_from_latencies', 'delay_kernel',
+__all__ = ['Encoder', 'EncoderArgs', 'CommandDelay', 'delay_kernel',
            'measure_kernel']
 
 EncoderArgs = define(globals(), 'EncoderArgs', (
@@ -65,6 +65,16 @@ class Encoder:
         self._v = np.array(qd, dtype=float)
         self.args = _new_encoder_args(self.resolution, self.cutoff_hz > 0.0, self.alpha,
                                       self.dt, self._q, self._v)
+
+    def warm_up(self):
+        """Load both compiled readings now (a few ms from numba's cache, hundreds without
+        it), not at the first state or the first late cycle."""
+        n = len(self._q) if self._q is not None else 1
+        q, v = np.zeros(n), np.zeros(n)
+        args = _new_encoder_args(self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt,
+                                 q.copy(), v.copy())
+        measure_kernel(q, v, args, np.empty(n), np.empty(n))
+        measure_over_kernel(q, v, args, 2.0 * self.dt, self.alpha, np.empty(n), np.empty(n))
 
     def position(self, q):
         if self.resolution == 0.0:
@@ -192,14 +202,3 @@ def delay_kernel(ring, k, command, acting):
     ring[k % rows, :] = command
     oldest = k - (rows - 1)
     acting[:] = ring[(oldest if oldest >= 0 else 0) % rows]
-
-
-def delays_from_latencies(latencies_s, dt):
-    """Measured state-to-command latencies (s) as delays in periods for CommandDelay: a
-    command that arrives after its state is applied at the first period boundary after it,
-    so a latency in (0, dt] is one period, (dt, 2 dt] two, and so on."""
-    lat = np.asarray(latencies_s, dtype=float)
-    lat = lat[np.isfinite(lat) & (lat >= 0)]
-    if lat.size == 0:
-        raise ValueError('latencies must hold at least one finite value >= 0 (latencies: [])')
-    return np.maximum(1, np.ceil(lat / dt - 1e-9)).astype(int)

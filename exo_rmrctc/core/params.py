@@ -262,9 +262,9 @@ NODES = {
     ),
     # Offline simulator only: what the graph gets from its host instead.
     'simulator': (
-        Param('delay_from', 'str', '', 'a real-time bag whose measured state-to-command '
-              "delays (and the plant's stalls, as commands held over them) are replayed "
-              "instead of the plant's delay_periods", read_only=True),
+        Param('delay_from', 'str', '', 'a real-time bag whose measured command delays '
+              "(the host's stalls as commands held over them) are replayed instead of the "
+              "plant's delay_periods", read_only=True),
     ),
 }
 

@@ -62,6 +62,7 @@ class PlantLoop:
         self.estop = self.guard.estop
         self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
         self.encoder.reset(self.plant.q, self.plant.qd)
+        self.encoder.warm_up()
         self._read_dt = None        # s the last cycle's last step took (None: one period)
         self.command = np.zeros(self.n)
         self.started = not p['start_paused']

@@ -11,7 +11,6 @@ from exo_rmrctc.core.controllers import Rates
 from exo_rmrctc.core.dynamics import LowerLimbModel
 from exo_rmrctc.core.friction import FrictionModel
 from exo_rmrctc.core.hardware import CommandDelay
-from exo_rmrctc.core.hardware import delays_from_latencies
 from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.kinematics import JOINT_NAMES
 from exo_rmrctc.core.kinematics import N_JOINTS
@@ -90,22 +89,22 @@ class Setup:
     friction: FrictionModel        # the controller's friction estimate (tau_f)
     plant_friction: FrictionModel
     rates: Rates
-    latencies: np.ndarray = None   # s: measured state-to-command delays to replay, or None
+    delays: np.ndarray = None      # periods: a real-time run's command delays to replay, or None
 
     def command_delay(self):
         """A fresh CommandDelay for one run of this setup."""
-        return command_delay(self.config, self.latencies)
+        return command_delay(self.config, self.delays)
 
 
-def build_setup(config=None, latencies=None):
+def build_setup(config=None, delays=None):
     """Resolve a Config (None: the defaults) into models, friction and trajectory.
 
-    latencies : s, the state-to-command delays of a real-time run, which the configuration's
-        simulator.delay_from names (exo_rmrctc.config.load_setup reads them from that bag):
-        core does not read files of the graph."""
+    delays : base periods, the command delays of a real-time run, one per period, which the
+        configuration's simulator.delay_from names (exo_rmrctc.config.load_setup reads them
+        from that bag): core does not read files of the graph."""
     config = load_config() if config is None else config
-    if config['simulator']['delay_from'] and latencies is None:
-        raise ValueError(f"parameter delay_from: its bag's latencies must be given "
+    if config['simulator']['delay_from'] and delays is None:
+        raise ValueError(f"parameter delay_from: its bag's delays must be given "
                          f"(exo_rmrctc.config.load_setup reads them) (delay_from: "
                          f"{config['simulator']['delay_from']!r})")
     shared = config['/**']
@@ -124,18 +123,17 @@ def build_setup(config=None, latencies=None):
             friction.breakaway_velocity * plant['omega_brk_scale'])
     return Setup(config, trajectory, model, LowerLimbModel(plant_subject(plant)), friction,
                  plant_friction, rates,
-                 None if latencies is None else np.asarray(latencies, dtype=float))
+                 None if delays is None else np.asarray(delays, dtype=int))
 
 
-def command_delay(config, latencies=None):
-    """The CommandDelay of a configuration: its plant's delay_periods, or, given the
-    state-to-command latencies (s) a real-time run measured, those replayed in order with
-    delay_periods on top (the graph's plant adds them to the host's delay)."""
+def command_delay(config, delays=None):
+    """The CommandDelay of a configuration: its plant's delay_periods, or, given the command
+    delays (periods) a real-time run measured, those replayed in order with delay_periods on
+    top (the graph's plant adds them to the host's delay)."""
     plant = config['plant_simulator']
-    if latencies is None:
+    if delays is None:
         return CommandDelay(plant['delay_periods'])
-    return CommandDelay(delays_from_latencies(latencies, plant['base_period_s'])
-                        + plant['delay_periods'])
+    return CommandDelay(np.asarray(delays, dtype=int) + plant['delay_periods'])
 
 
 def encoder(config):

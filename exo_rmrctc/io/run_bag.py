@@ -35,7 +35,7 @@ from exo_rmrctc.io.topics import TF_RATE_HZ
 from exo_rmrctc.io.topics import TF_STATIC
 from exo_rmrctc.io.topics import TOPICS
 
-__all__ = ['write_run', 'read_run', 'state_to_command_latencies', 'run_metadata',
+__all__ = ['write_run', 'read_run', 'command_delays', 'run_metadata',
            'RESULT_TOPICS']
 
 # A reference or model sample older than this many periods of its stream is a gap: no row
@@ -250,19 +250,23 @@ def _fill_stamped(result, topic, samples, t_ns):
     return stale
 
 
-def state_to_command_latencies(path, base_period_s):
-    """The state-to-command latencies (s) a real-time bag records, one per base period of
-    the plant's run: what an offline run replays as its command delays (--delay-from).
+def command_delays(path, base_period_s):
+    """The command delays (base periods, one per period of the plant's run) a real-time bag
+    records: what an offline run replays (--delay-from, core.hardware.CommandDelay).
 
-    Each message's publish time is its sender's source timestamp (the clock of the host it
-    ran on), so a command's latency is its publish time minus that of the newest
-    /joint_states published before it: the time from the plant sending a state to the
-    joint controller sending the command it computed. A plant cycle that came g periods
-    after the one before it (the host stalled the plant's loop) integrated those periods
-    with the command it held (core/plant_loop.py, at most MAX_STEP): each of the g - 1
-    periods in between is replayed as a period whose command waits for the end of the
-    stall, so that offline too the held command acts over the whole stall. Bags on
-    simulated time (offline, lockstep) have no such delays: ValueError.
+    A delay d_k says that the command computed from the state of period k takes effect d_k
+    periods later, at the first period boundary after it arrived, as a drive applies it. Each
+    message's publish time is its sender's source timestamp (the clock of the host it ran
+    on), so a command answers the newest /joint_states published before it, and the plant
+    took, at each cycle, the newest command published before that cycle's stamp. The
+    periods come from the states' stamps: a cycle g periods after the one before (the host
+    stalled the plant's loop; the plant integrated the g periods on the command it held, at
+    most MAX_STEP) counts g. So one formula replays what a stall of either side does: a
+    stalled plant holds a command over the stall, and a stalled controller leaves the
+    plant's cycles without a new command; the periods whose command never came (or came
+    too late to act) wait for the next one that acted. The sequence starts at the state the
+    first command answered, and ends at the last command the plant took. Bags on simulated
+    time (offline, lockstep) have no such delays: ValueError.
     """
     _meta, recording = run_metadata(path)
     if recording.get('clock') != 'wall':
@@ -275,28 +279,25 @@ def state_to_command_latencies(path, base_period_s):
         if topic == JOINT_STATES:
             stamps.append(cdr.decode_clock(data))
     order = np.argsort(np.asarray(sent[JOINT_STATES], dtype=np.int64), kind='stable')
-    states = np.asarray(sent[JOINT_STATES], dtype=np.int64)[order]
+    published = np.asarray(sent[JOINT_STATES], dtype=np.int64)[order]
     stamps = np.asarray(stamps, dtype=np.int64)[order]
     commands = np.sort(np.asarray(sent[COMMANDS], dtype=np.int64))
-    newest = np.searchsorted(states, commands, side='right') - 1
-    answered = newest >= 0
-    if not answered.any():
-        raise ValueError(f'no command after a state in {path} (commands: {commands.size})')
-    newest = newest[answered]
-    latencies = (commands[answered] - states[newest]) * 1e-9
-    # periods each cycle integrated: the plant's own rounding of its elapsed stamp time
-    periods = np.ones(states.size, dtype=int)
-    periods[1:] = np.clip(np.round(np.diff(stamps) * 1e-9 / base_period_s), 1, MAX_STEP)
-    first = np.ones(newest.size, dtype=bool)        # a state's first command
-    first[1:] = newest[1:] != newest[:-1]
-    waits = np.where(first, periods[newest] - 1, 0)
-    out = np.empty(newest.size + int(waits.sum()))
-    at = 0
-    for latency, wait in zip(latencies, waits):
-        out[at:at + wait] = np.arange(wait, 0, -1) * base_period_s + latency
-        out[at + wait] = latency
-        at += wait + 1
-    return out
+    # each state's period, and the period of the state that each command answers
+    periods = np.zeros(published.size, dtype=np.int64)
+    periods[1:] = np.cumsum(np.clip(np.round(np.diff(stamps) * 1e-9 / base_period_s), 1,
+                                    MAX_STEP)).astype(np.int64)
+    answers = np.searchsorted(published, commands, side='right') - 1
+    commands, answers = commands[answers >= 0], periods[answers[answers >= 0]]
+    # the command each cycle took (-1: none yet), as the period of the state it answers
+    taken = np.searchsorted(commands, stamps, side='left') - 1
+    if not (taken >= 0).any():
+        raise ValueError(f'no command taken after a state in {path} '
+                         f'(commands: {commands.size})')
+    acting = np.maximum.accumulate(np.where(taken >= 0, answers[np.maximum(taken, 0)], -1))
+    first, last = answers[0], acting[-1]
+    k = np.arange(first, last + 1)
+    # the first cycle whose command answers period k or later: there it takes effect
+    return periods[np.searchsorted(acting, k, side='left')] - k
 
 
 def _coverage(recording):

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.core.hardware import CommandDelay
-from exo_rmrctc.core.hardware import delays_from_latencies
 from exo_rmrctc.core.hardware import Encoder
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.setup import build_setup
@@ -56,11 +55,7 @@ def test_variable_delay_never_goes_back_in_time():
     assert out == [0.0, 0.0, 1.0, 2.0, 3.0, 4.0]
 
 
-def test_delays_come_from_latencies_as_whole_periods():
-    lat = [0.0002, 0.0009, 0.001, 0.0011, 0.0035, float('nan'), -1.0]
-    np.testing.assert_array_equal(delays_from_latencies(lat, 1e-3), [1, 1, 1, 2, 4])
-    with pytest.raises(ValueError, match='latencies'):
-        delays_from_latencies([float('nan')], 1e-3)
+def test_delays_must_be_whole_periods():
     with pytest.raises(ValueError, match='delays must'):
         CommandDelay([1, -1])
 

@@ -321,7 +321,7 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep, driver)
     # driver: the states as joint_state_broadcaster publishes them (more joints, another
     # order), which the general decoder reads.
     from exo_rmrctc.io import cdr
-    config = _config(lockstep)
+    config = _config(lockstep, velocity_filter_hz=200.0)     # the encoder's estimate too
     plant, ctrl, model = _loops(config, setup)
     n = plant.n
     states = cdr.JointStateCodec(plant.names)
@@ -335,7 +335,8 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep, driver)
         t_ns = k * MS
         if lockstep:
             plant.publish_step()
-        else:
+        else:           # a late cycle, an early one and a stall: spans of other lengths
+            t_ns += {12: 400_000, 13: 100_000, 17: 5 * MS}.get(k, 0) + (5 * MS if k > 17 else 0)
             plant.cycle(t_ns, t_ns * 1e-9, k)
         if k % 10 == 0:
             ref = dict(zip(MOTION, setup.trajectory.sample_at(t_ns * 1e-9)))

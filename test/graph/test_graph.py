@@ -14,7 +14,7 @@ from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.graph.launcher import run_graph
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
-from exo_rmrctc.io.run_bag import state_to_command_latencies
+from exo_rmrctc.io.run_bag import command_delays
 from conftest import as_read
 
 # Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
@@ -91,10 +91,10 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env, engine)
             assert int(coverage['lost']) == 0, (topic, coverage)
     # the bag records every command's state-to-command delay (publish times), which offline
     # runs replay (--delay-from)
-    latencies = state_to_command_latencies(bag, 1e-3)
-    # one per command, and one more per period that a stall of the plant's loop held
-    assert len(latencies) >= counts['/effort_controller/commands']
-    assert np.all(latencies >= 0) and np.median(latencies) < 0.05
+    delays = command_delays(bag, 1e-3)
+    # one per period from the first command on; most commands act at the next cycle
+    assert len(delays) >= 0.9 * counts['/effort_controller/commands']
+    assert np.all(delays >= 1) and np.median(delays) == 1
     replay = simulate(load_setup(load_config(overrides={
         '/**': {'scenario': 'sequential'}, 'simulator': {'delay_from': str(bag)}})),
         'rmrctc', duration=0.2)

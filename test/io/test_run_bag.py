@@ -82,46 +82,52 @@ def _real_time_bag(path, cycles_ms, lat_us):
                           stamp + lat * 1000 + 50_000, stamp + lat * 1000)
 
 
-def test_state_to_command_latencies_of_a_real_time_bag(tmp_path):
-    # states every 1 ms and commands 0.2 ms after (0.3 and 0.9 ms after two): each latency
-    # is the command's publish time minus the newest state's before it
-    from exo_rmrctc.core.hardware import delays_from_latencies
-    from exo_rmrctc.io.run_bag import state_to_command_latencies
-    lat_us = [200, 300, 900, 200]
-    _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 2, 3], lat_us)
-    lat = state_to_command_latencies(tmp_path / 'rt.mcap', 1e-3)
-    np.testing.assert_allclose(lat, np.array(lat_us) * 1e-6, atol=1e-12)
-    np.testing.assert_array_equal(delays_from_latencies(lat, 1e-3), [1, 1, 1, 1])
+def test_command_delays_of_a_real_time_bag(tmp_path):
+    # states every 1 ms: a command 0.2-0.9 ms after its state is taken at the next cycle
+    # (one period); one 1.2 ms after state 1 comes after state 2, so the bag has it answer
+    # state 2, and state 1's period waits for it (two periods)
+    from exo_rmrctc.io.run_bag import command_delays
+    _real_time_bag(tmp_path / 'a.mcap', [0, 1, 2, 3], [200, 300, 900, 200])
+    np.testing.assert_array_equal(command_delays(tmp_path / 'a.mcap', 1e-3), [1, 1, 1])
+    _real_time_bag(tmp_path / 'b.mcap', [0, 1, 2, 3, 4], [200, 1200, 300, 200, 200])
+    np.testing.assert_array_equal(command_delays(tmp_path / 'b.mcap', 1e-3), [1, 2, 1, 1])
 
 
 def test_a_stall_of_the_plant_is_replayed_as_its_held_command(tmp_path):
-    # the cycle at 6 ms came 4 periods after the one at 2 ms: the plant integrated them with
-    # the command it held, so the 3 periods in between wait for the command of the 6 ms
-    # state (3, 2 and 1 periods, plus its latency); a second command of one state is a
-    # period of its own, as before
-    from exo_rmrctc.core.hardware import delays_from_latencies
-    from exo_rmrctc.io.run_bag import state_to_command_latencies
+    # the cycle at 6 ms came 4 periods after the one at 2 ms and integrated them on the
+    # command it took then (state 2's): that command takes effect at period 6, and the
+    # stall's periods 3-5 wait for state 6's (4, 3 and 2 periods); a second command of one
+    # state changes nothing
+    from exo_rmrctc.io.run_bag import command_delays
     _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 2, 6, 7], [200, 300, [400, 900], 200, 300])
-    lat = state_to_command_latencies(tmp_path / 'rt.mcap', 1e-3)
-    np.testing.assert_allclose(lat * 1e6, [200, 300, 400, 900, 3200, 2200, 1200, 200, 300],
-                               atol=1e-6)
-    np.testing.assert_array_equal(delays_from_latencies(lat, 1e-3), [1, 1, 1, 1, 4, 3, 2, 1, 1])
+    np.testing.assert_array_equal(command_delays(tmp_path / 'rt.mcap', 1e-3),
+                                  [1, 1, 4, 4, 3, 2, 1])
+
+
+def test_a_stall_of_the_controller_is_replayed_as_the_command_the_plant_held(tmp_path):
+    # the plant's cycles each millisecond; the controller answers state 0, then nothing
+    # until state 4: periods 1-3 wait with state 4's command, which takes effect at 5
+    from exo_rmrctc.io.run_bag import command_delays
+    _real_time_bag(tmp_path / 'rt.mcap', range(7), [200, [], [], [], 100, 200, []])
+    np.testing.assert_array_equal(command_delays(tmp_path / 'rt.mcap', 1e-3),
+                                  [1, 4, 3, 2, 1, 1])
 
 
 def test_a_stall_longer_than_the_plant_integrates_is_replayed_as_it_integrated(tmp_path):
     from exo_rmrctc.core.plant_loop import MAX_STEP
-    from exo_rmrctc.io.run_bag import state_to_command_latencies
+    from exo_rmrctc.io.run_bag import command_delays
     _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 1 + 3 * MAX_STEP], [200, 200, 200])
-    lat = state_to_command_latencies(tmp_path / 'rt.mcap', 1e-3)
-    assert len(lat) == 2 + MAX_STEP
-    assert lat.max() == pytest.approx((MAX_STEP - 1) * 1e-3 + 200e-6)
+    np.testing.assert_array_equal(command_delays(tmp_path / 'rt.mcap', 1e-3), [1, MAX_STEP])
 
 
-def test_latencies_need_a_real_time_bag(tmp_path, run):
-    from exo_rmrctc.io.run_bag import state_to_command_latencies
+def test_delays_need_a_real_time_bag_with_commands(tmp_path, run):
+    from exo_rmrctc.io.run_bag import command_delays
     write_run(run, tmp_path / 'offline.mcap')
     with pytest.raises(ValueError, match='real-time bag'):
-        state_to_command_latencies(tmp_path / 'offline.mcap', 1e-3)
+        command_delays(tmp_path / 'offline.mcap', 1e-3)
+    _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 2], [[], [], []])
+    with pytest.raises(ValueError, match='no command taken'):
+        command_delays(tmp_path / 'rt.mcap', 1e-3)
 
 
 def test_model_ticks_with_and_without_the_mass_matrix_read_the_same(tmp_path, run):
