@@ -487,8 +487,6 @@ class JointController:
                             np.zeros(N_JOINTS)))
         self.out = np.zeros((5, N_JOINTS))
         self.integral = np.zeros(N_JOINTS)
-        # what controller_kernel takes, for compiled loops that step this controller without
-        # a Python call; the arrays are this controller's, updated in place
         self.span = np.array(self._span_over(self.dt))
         self._nominal = self.span.copy()
         self._stretched = False
@@ -569,17 +567,16 @@ class JointController:
         """Torque command (7,) N m at time t (s) from the latest model sample and plant state."""
         since_tick = 0.0 if self.hold else t - sample.t
         self._step_span(t)
-        args = self.args
         if self.needs_mass:
             if sample.mass is None:
                 raise ValueError('an inertia-weighted PID or an observer needs the model mass '
                                  'matrix in each sample (mass: None)')
             controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
-                              sample.mass, q_p, qd_p, args)
+                              sample.mass, q_p, qd_p, self.args)
             return self.out[0]
         # Eq 54 alone: the plain kernel, whose dispatch costs less than the general one's
         _joint_controller_kernel(since_tick, sample.q, sample.qd, sample.qdd, sample.tau,
-                                 q_p, qd_p, args)
+                                 q_p, qd_p, self.args)
         return self.out[0]
 
     @property

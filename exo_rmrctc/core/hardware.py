@@ -67,8 +67,8 @@ class Encoder:
                                       self.dt, self._q, self._v)
 
     def warm_up(self):
-        """Load both compiled readings now (a few ms from numba's cache, hundreds without
-        it), not at the first state or the first late cycle."""
+        """Load both compiled readings now (a few ms from numba's cache, hundreds of ms
+        without it), not at the first state or the first late cycle."""
         n = len(self._q) if self._q is not None else 1
         q, v = np.zeros(n), np.zeros(n)
         args = _new_encoder_args(self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt,

@@ -17,8 +17,8 @@ __all__ = ['PlantLoop', 'MAX_STEP']
 # base periods: the longest stall the plant integrates as elapsed time. A real leg moves
 # through the whole of a host's stall on the torque it was last given; the default command
 # timeout (50 ms) is where its driver would stop holding that torque anyway, and the stalls
-# of a 1-CPU host (4-40 ms, docs/graph.md) stay below it, so that an offline run can replay
-# them (--delay-from).
+# of a 1-CPU host (docs/graph.md) stay below it, so that an offline run can replay them
+# (--delay-from).
 MAX_STEP = 50
 
 
