@@ -242,8 +242,9 @@ def main():
                         help='each run also with the live view and a viewer, side by side')
     parser.add_argument('--viewer-cgroup', type=pathlib.Path,
                         help="with --live: the viewer a process of its own, moved into this "
-                        "cgroup-v1 CPU group (inside one_cpu.sh: /sys/fs/cgroup/cpu, outside "
-                        "the graph's quota, as Foxglove on another machine would be)")
+                        "cgroup-v1 CPU group (with the bench in a 1-CPU cgroup: "
+                        "/sys/fs/cgroup/cpu, outside the graph's quota, as Foxglove on "
+                        "another machine would be)")
     parser.add_argument('--no-lockstep', action='store_true')
     parser.add_argument('--no-outside', action='store_true',
                         help='no outside subscriber (a small host running the graph alone)')

@@ -2,8 +2,8 @@
 client): connects to the live view on --port (retrying while the graph starts), subscribes
 to every channel, reads for --seconds after the first /joint_states arrives, then prints
 `received N messages on T topics, CPU S s`. --cgroup DIR first moves this process into that
-cgroup-v1 CPU group: inside one_cpu.sh the graph has the quota to itself, as it would with
-Foxglove on another machine (DIR=/sys/fs/cgroup/cpu, the host's root group). Run by
+cgroup-v1 CPU group: with the bench in a 1-CPU cgroup the graph has the quota to itself, as
+it would with Foxglove on another machine (DIR=/sys/fs/cgroup/cpu, the host's root group). Run by
 bench_graph.py --live --viewer-cgroup."""
 import argparse
 import os

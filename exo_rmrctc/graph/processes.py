@@ -57,20 +57,23 @@ class NodeProcess:
             try:
                 if not (task / 'comm').read_text().startswith(tuple(prefixes)):
                     continue
-                fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
-                total += (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-            except (OSError, IndexError, ValueError):
+            except OSError:
                 continue
+            total += _stat_cpu_s(task / 'stat') or 0.0
         return total
 
     def cpu_s(self):
         """User + system CPU seconds of the process so far."""
-        try:
-            fields = pathlib.Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)
-            utime, stime = fields[1].split()[11:13]
-            return (int(utime) + int(stime)) / os.sysconf('SC_CLK_TCK')
-        except (OSError, IndexError, ValueError):
-            return None
+        return _stat_cpu_s(pathlib.Path(f'/proc/{self.popen.pid}/stat'))
+
+
+def _stat_cpu_s(stat):
+    """User + system CPU seconds in a /proc stat file (a process's or a thread's), or None."""
+    try:
+        utime, stime = stat.read_text().rsplit(')', 1)[1].split()[11:13]
+        return (int(utime) + int(stime)) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 @dataclass

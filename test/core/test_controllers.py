@@ -137,21 +137,28 @@ def test_observer_estimates_and_cancels_an_unknown_torque():
     np.testing.assert_array_equal(without.step(0.0, sample, zero, v), zero)
 
 
-def _stall_run(controllers, sees_the_stall):
+def _tracking_loop(dt):
+    """(controller, encoder, model sample, unknown torque d, q, v) of the stall and jitter
+    tests: an inertia-weighted PID with the observer and an encoder's velocity estimate, the
+    model moving at 0.5 rad/s from the plant's pose."""
+    from exo_rmrctc.core.hardware import Encoder
+    zero = np.zeros(7)
+    jc = JointController(np.full(7, 400.0), np.full(7, 2000.0), np.full(7, 40.0),
+                         np.full(7, 100.0), dt, inertia_weighted=True, observer_hz=20.0,
+                         velocity_filter_hz=200.0)
+    sample = ModelSample(0.0, zero, np.full(7, 0.5), zero, zero, np.eye(7))
+    return (jc, Encoder(0, 200.0, dt), sample, np.array([3.0, -1.0, 0.5, 0.0, 2.0, -4.0, 1.0]),
+            np.zeros(7), np.full(7, 0.5))
+
+
+def _stall_run(sees_the_stall):
     """Max |error| (rad) per period of an inertia-weighted PID with the observer and an
     encoder's velocity estimate following a model at 0.5 rad/s against an unknown torque;
     the host stalls for 9 periods at 0.4 s, and the command computed before it is held.
     sees_the_stall: the controller is handed the states of the stall too (its commands
     held all the same), as an offline run replays a stall."""
-    from exo_rmrctc.core.hardware import Encoder
-    dt, d = 1e-3, np.array([3.0, -1.0, 0.5, 0.0, 2.0, -4.0, 1.0])
-    zero = np.zeros(7)
-    jc = controllers.JointController(np.full(7, 400.0), np.full(7, 2000.0), np.full(7, 40.0),
-                                     np.full(7, 100.0), dt, inertia_weighted=True,
-                                     observer_hz=20.0, velocity_filter_hz=200.0)
-    encoder = Encoder(0, 200.0, dt)
-    sample = ModelSample(0.0, zero, np.full(7, 0.5), zero, zero, np.eye(7))
-    q, v = np.zeros(7), np.full(7, 0.5)
+    dt = 1e-3
+    jc, encoder, sample, d, q, v = _tracking_loop(dt)
     q_read, v_read = encoder.measure(q, v)
     errors = []
     for k in range(800):
@@ -174,26 +181,18 @@ def test_a_state_after_a_stall_steps_the_filters_over_the_whole_stall(monkeypatc
     # command held (what an offline run with the bag's delays replays). Stepped as one
     # period, the observer takes the stall's motion for a disturbance.
     from exo_rmrctc.core import controllers
-    replayed = _stall_run(controllers, sees_the_stall=True)
-    missed = _stall_run(controllers, sees_the_stall=False)
+    replayed = _stall_run(sees_the_stall=True)
+    missed = _stall_run(sees_the_stall=False)
     np.testing.assert_allclose(missed, replayed, atol=1e-5)
     monkeypatch.setattr(controllers, 'MAX_SPAN_PERIODS', 1)     # a span of one period
-    one_period = _stall_run(controllers, sees_the_stall=False)
+    one_period = _stall_run(sees_the_stall=False)
     assert np.abs(one_period - replayed)[400:].max() > 1e-3
 
 
 def _jitter_run(gaps):
-    """(times s, max |error| rad) after each state of _stall_run's loop when the states come
+    """(times s, max |error| rad) after each state of _tracking_loop's loop when the states come
     `gaps` s apart, the plant integrating and its encoder reading the time that passed."""
-    from exo_rmrctc.core.hardware import Encoder
-    dt, d = 1e-3, np.array([3.0, -1.0, 0.5, 0.0, 2.0, -4.0, 1.0])
-    zero = np.zeros(7)
-    jc = JointController(np.full(7, 400.0), np.full(7, 2000.0), np.full(7, 40.0),
-                         np.full(7, 100.0), dt, inertia_weighted=True, observer_hz=20.0,
-                         velocity_filter_hz=200.0)
-    encoder = Encoder(0, 200.0, dt)
-    sample = ModelSample(0.0, zero, np.full(7, 0.5), zero, zero, np.eye(7))
-    q, v = np.zeros(7), np.full(7, 0.5)
+    jc, encoder, sample, d, q, v = _tracking_loop(1e-3)
     q_read, v_read = encoder.measure(q, v)
     t, times, errors = 0.0, [], []
     for gap in gaps:
