@@ -9,7 +9,7 @@ import tempfile
 import time
 
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run

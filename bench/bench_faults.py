@@ -1,6 +1,6 @@
 """The fault-injection figures (docs/safety.md), over several runs: garbage on every input
 at kHz rates, and kill -9 of the joint controller with a restart. Runs the suite's own
-scenarios (test/graph/test_faults.py) --runs times each, without reruns, and prints what
+scenarios (test/processes/test_faults.py) --runs times each, without reruns, and prints what
 they measure (messages per second through, safe-torque delay, restart delay, torque steps)
 and how many runs passed every check; the exit code is the number of failed runs.
 Usage: python bench/bench_faults.py [--runs 3] [--only garbage|kill]
@@ -13,7 +13,7 @@ import tempfile
 import traceback
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / 'test/graph'))
+sys.path.insert(0, str(ROOT / 'test/processes'))
 
 from test_faults import test_garbage_on_every_input_is_counted_and_changes_nothing  # noqa: E402,E501
 from test_faults import test_kill_9_of_the_joint_controller_then_a_restart  # noqa: E402

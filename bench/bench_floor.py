@@ -36,12 +36,12 @@ import numba
 import numpy as np
 
 from exo_rmrctc.config import graph_files
-from exo_rmrctc.core.controller_loop import ControllerLoop
-from exo_rmrctc.core.model_loop import ModelLoop
+from exo_rmrctc.core.loops.controller import ControllerLoop
+from exo_rmrctc.core.loops.model import ModelLoop
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.plant_loop import PlantLoop
-from exo_rmrctc.core.schedule import schedule_from
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.loops.plant import PlantLoop
+from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics

@@ -19,7 +19,7 @@ subscriber counting /joint_states (--no-outside: none). Per run it prints:
 - seconds from run_graph's call to the first controlled step;
 - what the outside subscriber received, against the plant's rate;
 - with --live, each run also with the live view (`run --live`) and one viewer subscribed to
-  every channel (test/graph/viewer.py), side by side with the run without: the same figures,
+  every channel (test/processes/viewer.py), side by side with the run without: the same figures,
   and the CPU of the live view's threads; the viewer is a thread of the bench, or with
   --viewer-cgroup DIR a process of its own in that CPU group (outside_viewer.py).
 Then lockstep (sequential 28 s, complete recording): simulated s per wall s. Medians at the
@@ -49,10 +49,10 @@ from exo_rmrctc.config import graph_files
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.graph.launcher import COMPOSED
-from exo_rmrctc.graph.launcher import run_graph
-from exo_rmrctc.graph.launcher import SEPARATE
-from exo_rmrctc.graph.processes import ros_environment
+from exo_rmrctc.launcher.graph_run import COMPOSED
+from exo_rmrctc.launcher.graph_run import run_graph
+from exo_rmrctc.launcher.graph_run import SEPARATE
+from exo_rmrctc.launcher.processes import ros_environment
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
 
@@ -78,7 +78,7 @@ def _files(conditions):
 
 def _viewer_at_start(port, held):
     """A during() that connects a viewer subscribed to everything before the plant starts."""
-    sys.path.insert(0, str(HERE.parent / 'test' / 'graph'))
+    sys.path.insert(0, str(HERE.parent / 'test' / 'processes'))
     from viewer import Viewer
 
     def during(_graph, _node, _elapsed):
@@ -236,7 +236,7 @@ def main():
                         "Eq 54 gains, as `run --conditions ideal`)")
     parser.add_argument('--controller', help="default: the condition set's")
     parser.add_argument('--plant-engines', default='builtin',
-                        help='the plant engines to run, comma-separated (core/plants.py), '
+                        help='the plant engines to run, comma-separated (core/plants/engines.py), '
                         'each in turn within every run: side by side')
     parser.add_argument('--live', action='store_true',
                         help='each run also with the live view and a viewer, side by side')

@@ -1,4 +1,4 @@
-"""The plant engines side by side (core/plants.py): microseconds per 1 ms step, and the offline
+"""The plant engines side by side (core/plants/): microseconds per 1 ms step, and the offline
 run of each.
 
 Each engine steps the realistic plant (config/realistic.yaml) from the trajectory's first
@@ -14,9 +14,9 @@ import time
 
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.plants import ENGINES
-from exo_rmrctc.core.plants import make_plant
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.plants.engines import ENGINES
+from exo_rmrctc.core.plants.engines import make_plant
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 

@@ -14,7 +14,7 @@ import statistics
 import time
 
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 

@@ -9,11 +9,11 @@ import time
 import numpy as np
 
 from exo_rmrctc.config import offline_files
-from exo_rmrctc.core.controller_kinds import KINDS
+from exo_rmrctc.core.control.laws import KINDS
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.core.thermal import ThermalGuard
+from exo_rmrctc.core.safety.thermal import ThermalGuard
 
 
 def largest_load(p, tau, dt):

@@ -1,4 +1,4 @@
-"""A Foxglove viewer outside the graph, in a process of its own (test/graph/viewer.py's
+"""A Foxglove viewer outside the graph, in a process of its own (test/processes/viewer.py's
 client): connects to the live view on --port (retrying while the graph starts), subscribes
 to every channel, reads for --seconds after the first /joint_states arrives, then prints
 `received N messages on T topics, CPU S s`. --cgroup DIR first moves this process into that
@@ -11,7 +11,7 @@ import pathlib
 import sys
 import time
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'test' / 'graph'))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'test' / 'processes'))
 from viewer import Viewer   # noqa: E402
 
 

@@ -50,9 +50,9 @@ def graph_files(conditions=None, configs=(), lockstep=False):
 
 
 def load_setup(config):
-    """core.setup.build_setup of a configuration, with the command delays of the real-time
+    """core.run_setup.build_setup of a configuration, with the command delays of the real-time
     bag its simulator.delay_from names read from that bag (core reads no bags)."""
-    from exo_rmrctc.core.setup import build_setup
+    from exo_rmrctc.core.run_setup import build_setup
     path = config['simulator']['delay_from']
     if not path:
         return build_setup(config)

@@ -64,7 +64,7 @@ def processes():
 
 
 # the tests that start node processes or ROS participants
-_PROCESS_DIRS = tuple(pathlib.Path(__file__).parent / d for d in ('graph', 'ros'))
+_PROCESS_DIRS = tuple(pathlib.Path(__file__).parent / d for d in ('processes', 'ros'))
 
 
 def pytest_collection_modifyitems(config, items):

@@ -33,7 +33,7 @@ NUMBERS = st.one_of(
 def files(tmp_path_factory):
     """{kind: path} of every kind of file the commands may be handed."""
     from exo_rmrctc.core.params import load_config
-    from exo_rmrctc.core.setup import build_setup
+    from exo_rmrctc.core.run_setup import build_setup
     from exo_rmrctc.core.simulator import simulate
     from exo_rmrctc.io.mcap_ros2 import BagWriter
     from exo_rmrctc.io.run_bag import write_run

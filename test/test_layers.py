@@ -18,10 +18,25 @@ ALLOWED = {
     'config': {'core', 'io'},
     'ros': {'core', 'io'},
     'nodes': {'core', 'io', 'ros'},
-    'graph': {'core', 'io', 'ros', 'nodes', 'config'},
+    'launcher': {'core', 'io', 'ros', 'nodes', 'config'},
     'analysis': {'core', 'io', 'config'},
-    'cli': {'core', 'io', 'config', 'ros', 'nodes', 'graph', 'analysis'},
+    'cli': {'core', 'io', 'config', 'ros', 'nodes', 'launcher', 'analysis'},
     'demo': {'cli', 'config'},
+}
+# the core's rooms, each a sub-package, and what each may import of the others; the core's
+# own modules at its top are the base (records, parameter rows, discrete-time helpers) that
+# every room may use, or the top (parameters, the run's set-up, the simulator, its result,
+# the trajectory), which may use every room and which no room uses
+CORE_BASE = {'records', 'param_spec', 'discrete'}
+CORE_ALLOWED = {
+    'base': set(),
+    'model': {'base'},
+    'safety': {'base', 'model'},
+    'tuning': {'base', 'model'},
+    'plants': {'base', 'model'},
+    'control': {'base', 'model', 'safety', 'tuning'},
+    'loops': {'base', 'model', 'safety', 'plants', 'control'},
+    'top': {'base', 'model', 'safety', 'tuning', 'plants', 'control', 'loops'},
 }
 # what each layer must not import from outside the package
 FORBIDDEN = {
@@ -69,6 +84,17 @@ def _layer(module):
     return parts[1] if len(parts) > 1 else None
 
 
+def _room(module):
+    """The core room of a core module: its sub-package, or base or top for the modules at
+    the core's top (None for the core's __init__)."""
+    parts = module.split('.')
+    if len(parts) < 3:
+        return None
+    if len(parts) > 3 or (pathlib.Path(PACKAGE, *parts[1:]).is_dir()):
+        return parts[2]
+    return 'base' if parts[2] in CORE_BASE else 'top'
+
+
 def test_every_import_goes_down_the_layers():
     modules = _modules()
     wrong = []
@@ -84,6 +110,27 @@ def test_every_import_goes_down_the_layers():
             elif imported in FORBIDDEN.get(layer, ()):
                 wrong.append(f'{name} imports {imported}')
     assert not wrong, '\n'.join(sorted(wrong))
+
+
+def test_the_cores_rooms_import_down_their_order():
+    modules = _modules()
+    wrong = []
+    for name, path in modules.items():
+        room = _room(name) if _layer(name) == 'core' else None
+        if room is None:
+            continue
+        for imported in _imports(name, path, modules):
+            other = _room(imported) if _layer(imported) == 'core' else None
+            if other not in (None, room) and other not in CORE_ALLOWED[room]:
+                wrong.append(f'{name} ({room}) imports {imported} ({other})')
+    assert not wrong, '\n'.join(sorted(wrong))
+
+
+def test_the_cores_rooms_are_the_ones_listed():
+    rooms = {p.name for p in (PACKAGE / 'core').iterdir()
+             if p.is_dir() and (p / '__init__.py').exists()}
+    assert rooms == set(CORE_ALLOWED) - {'base', 'top'}
+    assert all((PACKAGE / 'core' / f'{m}.py').exists() for m in CORE_BASE)
 
 
 def test_no_module_imports_itself_back():

@@ -2,33 +2,34 @@
 import numpy as np
 
 from exo_rmrctc.config import load_setup
-from exo_rmrctc.core import gain_design
-from exo_rmrctc.core import gains
-from exo_rmrctc.core.controller_kinds import kind
-from exo_rmrctc.core.hardware import filter_alpha
-from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.tuning import design as gain_design
+from exo_rmrctc.core.tuning import stability
+from exo_rmrctc.core.control.laws import kind
+from exo_rmrctc.core.discrete import filter_alpha
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.trajectory import scenario
 
 
 def workspace(setup):
-    """gains.Workspace over the whole range of motion (gains.range_of_motion_poses), the
+    """stability.Workspace over the whole range of motion (stability.range_of_motion_poses), the
     configured trajectory and both protocol scenarios, for the configuration's controller:
     its PID's torque on M(q), or an inertia-weighted one's acceleration on M_model^-1 M(q);
-    the observer's over the payloads each entered into the model (gains.observer_workspace),
+    the observer's over the payloads each entered into the model (stability.observer_workspace),
     on the corners of the range of motion, as its larger loop costs more per case."""
     trajectories = [setup.trajectory, scenario('sequential'), scenario('simultaneous')]
     law = kind(setup.config['/**']['controller'])
     person = _person(setup)
     if law.observer:
-        return gains.observer_workspace(person, trajectories,
-                                        poses=gains.range_of_motion_poses(levels=2))
-    return gains.design_workspace(person, trajectories, poses=gains.range_of_motion_poses(),
+        return stability.observer_workspace(person, trajectories,
+                                        poses=stability.range_of_motion_poses(levels=2))
+    return stability.design_workspace(person, trajectories,
+                                      poses=stability.range_of_motion_poses(),
                                   weighting='model' if law.weighted else 'none')
 
 
 def _person(setup):
     """The model's person, without the payload it was told of."""
-    from exo_rmrctc.core.setup import model_subject
+    from exo_rmrctc.core.run_setup import model_subject
     return model_subject(setup.config['/**'])
 
 
@@ -48,9 +49,9 @@ def velocity_alpha(config):
 def config_delay(config):
     """The worst command delay (base periods) a configuration's loops must tolerate: its
     plant's delay_periods, or the largest delay its delay_from bag measured; for the
-    observer's loop at least gains.OBSERVER_DELAY, which it is designed for."""
+    observer's loop at least stability.OBSERVER_DELAY, which it is designed for."""
     if kind(config['/**']['controller']).observer:
-        return max(load_setup(config).command_delay().max_delay, gains.OBSERVER_DELAY)
+        return max(load_setup(config).command_delay().max_delay, stability.OBSERVER_DELAY)
     return load_setup(config).command_delay().max_delay
 
 
@@ -65,9 +66,10 @@ def unstable_cases(config, ws, delay):
     nominal = set(ws.nominal)
     found = []
     for i, m_inv in enumerate(ws.inverse):
-        for k in (1.0,) if i in nominal else (1.0 / gains.GAIN_MARGIN, 1.0, gains.GAIN_MARGIN):
+        margin = stability.GAIN_MARGIN
+        for k in (1.0,) if i in nominal else (1.0 / margin, 1.0, margin):
             for d in range(delay + 1):
-                r = gains.coupled_worst(k * kp, k * ki, k * kv, [m_inv], h, [d],
+                r = stability.coupled_worst(k * kp, k * ki, k * kv, [m_inv], h, [d],
                                         factors=(1.0,), velocity_alpha=alpha,
                                         observer=observer).radius
                 if r >= 1.0:
@@ -81,7 +83,7 @@ def _observer(config):
     jc = config['joint_controller']
     if not kind(config['/**']['controller']).observer:
         return None
-    return gains.observer_args(jc['observer_hz'], config['/**']['base_period_s'],
+    return stability.observer_args(jc['observer_hz'], config['/**']['base_period_s'],
                                jc['observer_delay_periods'])
 
 
@@ -102,9 +104,9 @@ def pole_lines(config):
     lines = ['', 'closed-loop poles z (loop 2 at J_min / J_max, delay 0; loop 1)']
     for j, name in enumerate(JOINT_NAMES):
         for label, jj in (('J_min', j_min[j]), ('J_max', j_max[j])):
-            a = gains.pid_closed_loop(kp[j], ki[j], kv[j], jj, h, 0, velocity_alpha(config))
+            a = stability.pid_closed_loop(kp[j], ki[j], kv[j], jj, h, 0, velocity_alpha(config))
             lines.append(f'{name:19s} loop 2 {label}: {_poles(a)}')
-        a = gains.model_closed_loop(mn['kp'][j], mn['kv'][j], h_model)
+        a = stability.model_closed_loop(mn['kp'][j], mn['kv'][j], h_model)
         lines.append(f'{name:19s} loop 1      : {_poles(a)}')
     return lines
 
@@ -147,7 +149,7 @@ def _loop2_lines(config, ws, h, _h_model, delay, alpha):
              f'{"|z| worst":>9s} {"margin":>15s}  verdict']
     stable = True
     for j, name in enumerate(JOINT_NAMES):
-        r = gains.analyse_pid(name, kp[j], ki[j], kv[j], ws.j_min[j], ws.j_max[j], h, delay,
+        r = stability.analyse_pid(name, kp[j], ki[j], kv[j], ws.j_min[j], ws.j_max[j], h, delay,
                               alpha)
         stable &= r.stable
         lines.append(f'{name:19s} {ws.j_min[j]:7.4f} {ws.j_max[j]:7.3f} {kp[j]:9.4g} '
@@ -159,18 +161,18 @@ def _loop2_lines(config, ws, h, _h_model, delay, alpha):
 def _observer_lines(config, ws, h, _h_model, delay, alpha):
     jc = config['joint_controller']
     kp, _ki, kv = pid(config)
-    design, wider = gains.observer_check(kp, kv, jc['observer_hz'],
+    design, wider = stability.observer_check(kp, kv, jc['observer_hz'],
                                          jc['observer_delay_periods'], ws, h, alpha, delay)
     stable = design.stable and wider.stable
     lines = [f'loop 2 with the observer ({jc["observer_hz"]:g} Hz, assuming '
              f'{jc["observer_delay_periods"]} periods of delay): the coupled loop over '
              f'{len(ws.mass_matrices)} subject x payload x pose cases (payloads '
-             f'{", ".join(f"{p:g}" for p in gains.OBSERVER_PAYLOADS_KG)} kg, entered into the '
+             f'{", ".join(f"{p:g}" for p in stability.OBSERVER_PAYLOADS_KG)} kg, entered into the '
              f'model), delay 0..{delay}']
-    for label, c in ((f'gains x {1 / gains.GAIN_MARGIN:g}..{gains.GAIN_MARGIN:g} on the '
+    for label, c in ((f'gains x {1 / stability.GAIN_MARGIN:g}..{stability.GAIN_MARGIN:g} on the '
                       'tuned subject', design),
-                     (f'bandwidth x {gains.OBSERVER_MARGIN:g} '
-                      f'({gains.OBSERVER_MARGIN * jc["observer_hz"]:g} Hz)', wider)):
+                     (f'bandwidth x {stability.OBSERVER_MARGIN:g} '
+                      f'({stability.OBSERVER_MARGIN * jc["observer_hz"]:g} Hz)', wider)):
         p = c.pose
         lines.append(f'{label}: worst |z| {c.radius:.6g} ({ws.subjects[p // len(ws.poses)]}, '
                      f'pose {p % len(ws.poses)}, gains x {c.factor:g}, delay {c.delay}, '
@@ -181,10 +183,11 @@ def _observer_lines(config, ws, h, _h_model, delay, alpha):
 
 def _coupled_lines(config, ws, h, _h_model, delay, alpha):
     kp, ki, kv = pid(config)
-    c = gains.coupled_check(kp, ki, kv, ws, h, delay, alpha)
+    c = stability.coupled_check(kp, ki, kv, ws, h, delay, alpha)
     lines = [f'loop 2, all joints at once: the coupled loop through M(q) over '
-             f'{len(ws.mass_matrices)} subject x pose cases, gains x {1 / gains.GAIN_MARGIN:g}..'
-             f'{gains.GAIN_MARGIN:g}, delay 0..{delay}',
+             f'{len(ws.mass_matrices)} subject x pose cases, gains x '
+             f'{1 / stability.GAIN_MARGIN:g}..'
+             f'{stability.GAIN_MARGIN:g}, delay 0..{delay}',
              f'worst |z| {c.radius:.6g} (case {c.pose}, gains x {c.factor:g}, delay {c.delay}, '
              f'{c.frequency / (2 * np.pi):.3g} Hz; mode '
              + ' '.join(f'{v:.2f}' for v in c.mode) + ')  '
@@ -207,7 +210,7 @@ def _loop1_lines(config, _ws, _h, h_model, _delay, _alpha):
              f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z|":>9s} {"margin":>15s}  verdict']
     stable = True
     for j, name in enumerate(JOINT_NAMES):
-        r = gains.analyse_model(name, mn['kp'][j], mn['kv'][j], h_model)
+        r = stability.analyse_model(name, mn['kp'][j], mn['kv'][j], h_model)
         stable &= r.stable
         lines.append(f'{name:19s} {mn["kp"][j]:9.4g} {mn["kv"][j]:9.4g} '
                      f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  {_verdict(r)}')
@@ -220,7 +223,7 @@ def _ctc_lines(config, _ws, h, _h_model, delay, _alpha):
              f'{"joint":19s} {"Kp":>9s} {"Kv":>9s} {"|z| worst":>9s} {"margin":>15s}  verdict']
     stable = True
     for j, name in enumerate(JOINT_NAMES):
-        r = gains.analyse_pd(name, jc['ctc_kp'][j], jc['ctc_kv'][j], h,
+        r = stability.analyse_pd(name, jc['ctc_kp'][j], jc['ctc_kv'][j], h,
                              tuple(range(delay + 1)))
         stable &= r.stable
         lines.append(f'{name:19s} {jc["ctc_kp"][j]:9.4g} {jc["ctc_kv"][j]:9.4g} '

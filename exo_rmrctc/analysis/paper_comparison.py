@@ -7,8 +7,8 @@ import numpy as np
 
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
 from exo_rmrctc.config import load_setup
-from exo_rmrctc.core.controller_kinds import PAPER
-from exo_rmrctc.core.controller_kinds import RECOMMENDED
+from exo_rmrctc.core.control.laws import PAPER
+from exo_rmrctc.core.control.laws import RECOMMENDED
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 

@@ -32,7 +32,7 @@ def last_diagnostics(bag):
 def statuses(bag):
     """Every /diagnostics status in a bag, in order: (log time ns, node name, level name
     (OK, WARN, ERROR, STALE), message)."""
-    from exo_rmrctc.core.health import LEVEL_NAMES
+    from exo_rmrctc.core.safety.health import LEVEL_NAMES
     return [(log_ns, name, LEVEL_NAMES.get(level, str(level)), message)
             for log_ns, level, name, message, _values in _statuses(bag)]
 

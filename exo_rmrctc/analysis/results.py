@@ -16,8 +16,8 @@ from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
 from exo_rmrctc.analysis.paper_comparison import COMPARED
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import packaged
-from exo_rmrctc.core.controller_kinds import RECOMMENDED
-from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.control.laws import RECOMMENDED
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 

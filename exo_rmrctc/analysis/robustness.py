@@ -228,7 +228,7 @@ def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller=
     """Run every case of the study for each scenario on `processes` worker processes;
     returns a Study. overrides : {section: {name: value}} on top of config_path; controller :
     a name (None: the configuration's)."""
-    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    from exo_rmrctc.core.model.kinematics import JOINT_NAMES
     base = load_config(config_path, overrides)
     controller = controller or base['/**']['controller']
     cases = sweep_cases(base) if cases is None else cases

@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = ['still', 'link_origins']
 
-# the diagnostic levels (core/health.py) as Foxglove's diagnostics panel colours them
+# the diagnostic levels (core/safety/health.py) as Foxglove's diagnostics panel colours them
 _LEVEL_COLORS = {'OK': '#2e7d32', 'WARN': '#f9a825', 'ERROR': '#c62828', 'STALE': '#9e9e9e'}
 
 

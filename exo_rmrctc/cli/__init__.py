@@ -3,16 +3,16 @@ module of this package adds the parsers of its group of commands."""
 import sys
 
 from exo_rmrctc.cli import bags
-from exo_rmrctc.cli import graph
 from exo_rmrctc.cli import model
 from exo_rmrctc.cli import offline
 from exo_rmrctc.cli import operator
+from exo_rmrctc.cli import run
 from exo_rmrctc.cli import view
 from exo_rmrctc.cli.args import Parser
 
 __all__ = ['main', 'build_parser']
 
-GROUPS = (model, offline, graph, bags, operator, view)
+GROUPS = (model, offline, run, bags, operator, view)
 
 
 def build_parser():

@@ -5,9 +5,9 @@ from exo_rmrctc.cli.args import mcap_file
 from exo_rmrctc.cli.args import param_number
 from exo_rmrctc.config import CONDITIONS
 from exo_rmrctc.config import offline_files
-from exo_rmrctc.core.anthropometry import Subject
+from exo_rmrctc.core.model.anthropometry import Subject
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.plants import ENGINE_NAMES
+from exo_rmrctc.core.plants.engines import ENGINE_NAMES
 
 __all__ = ['add_subject_args', 'subject_from', 'add_condition_args', 'add_controller_arg',
            'condition_overrides',
@@ -91,8 +91,8 @@ def conditions_config(args, shared=None):
 
 
 def add_controller_arg(p):
-    """--controller: a control law of core.controller_kinds by name."""
-    from exo_rmrctc.core.controller_kinds import KINDS
+    """--controller: a control law of core.control.laws by name."""
+    from exo_rmrctc.core.control.laws import KINDS
     p.add_argument('--controller', choices=list(KINDS),
                    help="the control law (default: the configuration's controller parameter: "
                         "rmrctc-observer in the realistic set, rmrctc, the paper's Eq 54, in "

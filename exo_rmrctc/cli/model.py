@@ -12,14 +12,14 @@ from exo_rmrctc.cli.common import add_subject_args
 from exo_rmrctc.cli.common import conditions_path
 from exo_rmrctc.cli.common import subject_from
 from exo_rmrctc.config import CONDITIONS
-from exo_rmrctc.core import gains
-from exo_rmrctc.core.dynamics import LowerLimbModel
-from exo_rmrctc.core.kinematics import JOINTS
-from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.tuning import stability
+from exo_rmrctc.core.model.dynamics import LowerLimbModel
+from exo_rmrctc.core.model.kinematics import JOINTS
+from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import joint_friction
-from exo_rmrctc.core.setup import trajectory_from
-from exo_rmrctc.core.urdf import MOCK_HARDWARE
+from exo_rmrctc.core.run_setup import joint_friction
+from exo_rmrctc.core.run_setup import trajectory_from
+from exo_rmrctc.core.model.urdf import MOCK_HARDWARE
 
 
 def cmd_model(args):
@@ -70,9 +70,9 @@ def cmd_urdf(args):
 
 
 def cmd_controllers(_args):
-    from exo_rmrctc.core.controller_kinds import KINDS
-    from exo_rmrctc.core.controller_kinds import PAPER
-    from exo_rmrctc.core.controller_kinds import RECOMMENDED
+    from exo_rmrctc.core.control.laws import KINDS
+    from exo_rmrctc.core.control.laws import PAPER
+    from exo_rmrctc.core.control.laws import RECOMMENDED
     for law in KINDS.values():
         note = (" (the paper's; the ideal set's default)" if law.name == PAPER else
                 " (the realistic set's default)" if law.name == RECOMMENDED else '')
@@ -133,5 +133,5 @@ def add_parsers(sub):
     p.add_argument('--delay', type=number('--delay', int, 0, GAINS_MAX_DELAY),
                    help=f'worst command delay, base periods, to check or design for (default: '
                         f"the configuration's delay_periods; config/realtime.yaml is designed "
-                        f'for {gains.REALTIME_DELAY})')
+                        f'for {stability.REALTIME_DELAY})')
     p.set_defaults(func=cmd_gains)

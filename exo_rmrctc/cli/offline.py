@@ -24,7 +24,7 @@ def cmd_simulate(args):
     from exo_rmrctc.analysis.metrics import write_summary
     from exo_rmrctc.analysis.plots import figures
     from exo_rmrctc.config import load_setup
-    from exo_rmrctc.core.setup import plant_description
+    from exo_rmrctc.core.run_setup import plant_description
     from exo_rmrctc.core.simulator import simulate
     from exo_rmrctc.io.run_bag import write_run
     shared = {'scenario': args.scenario}
@@ -56,7 +56,7 @@ def cmd_robustness(args):
     import pathlib
 
     from exo_rmrctc.analysis import robustness
-    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    from exo_rmrctc.core.model.kinematics import JOINT_NAMES
     scenarios = robustness.SCENARIOS if args.scenario == 'both' else (args.scenario,)
     path, overrides = conditions_path(args), condition_overrides(args)
     out = pathlib.Path(args.out)
@@ -91,7 +91,7 @@ def cmd_robustness(args):
 def cmd_compare(args):
     from exo_rmrctc.analysis.paper_comparison import comparison
     from exo_rmrctc.analysis.paper_comparison import markdown
-    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    from exo_rmrctc.core.model.kinematics import JOINT_NAMES
     print(markdown(comparison(conditions_path(args), condition_overrides(args)),
                    JOINT_NAMES))
     return 0

@@ -9,7 +9,7 @@ def _operator_node(domain_id, name):
     """An rclpy node of the operator's in the graph's domain (rclpy initialised)."""
     import rclpy
 
-    from exo_rmrctc.graph.processes import ros_environment
+    from exo_rmrctc.launcher.processes import ros_environment
     env = ros_environment(domain_id)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     rclpy.init(args=None)
@@ -65,7 +65,7 @@ def cmd_estop(args):
     from std_msgs.msg import Bool
 
     from exo_rmrctc.io import topics
-    from exo_rmrctc.io.graph import offering
+    from exo_rmrctc.io.node_table import offering
     from exo_rmrctc.ros.estop import ESTOP_QOS
     node = _operator_node(args.domain_id, 'exo_rmrctc_estop')
     code = 0
@@ -112,7 +112,7 @@ def cmd_mode(args):
 
 
 def add_parsers(sub):
-    from exo_rmrctc.core.modes import MODES
+    from exo_rmrctc.core.control.modes import MODES
     wait = number('--wait', float, 0.0, 600.0, lo_open=True, unit='s')
     p = sub.add_parser('estop', help='engage (on) or release (off) /exo/estop, reset it on '
                        'every node once released (reset), or be the operator device '

@@ -12,14 +12,14 @@ import os
 
 import yaml
 
-from exo_rmrctc.core.controller_kinds import CONTROLLER_NAMES
-from exo_rmrctc.core.controller_kinds import DESIGNED_OWN
-from exo_rmrctc.core.controller_kinds import KINDS
-from exo_rmrctc.core.kinematics import DEFAULT_EFFORT_LIMIT
-from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.control.laws import CONTROLLER_NAMES
+from exo_rmrctc.core.control.laws import DESIGNED_OWN
+from exo_rmrctc.core.control.laws import KINDS
+from exo_rmrctc.core.model.kinematics import DEFAULT_EFFORT_LIMIT
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.param_spec import f7 as _f7
 from exo_rmrctc.core.param_spec import Param
-from exo_rmrctc.core.plants import ENGINE_NAMES
+from exo_rmrctc.core.plants.engines import ENGINE_NAMES
 from exo_rmrctc.core.trajectory import PROTOCOL_AMPLITUDE_DEG
 from exo_rmrctc.core.trajectory import PROTOCOL_PERIOD_S
 
@@ -35,7 +35,7 @@ DESIGNED = {
         'ki': [14180.0, 35590.0, 109.2, 4869.0, 4032.0, 28680.0, 2039.0],
         'kv': [102.8, 171.9, 5.841, 35.2, 3.859, 7.052, 1.54]},
     'model_node': {'kp': [2025.0] * 7, 'kv': [90.0] * 7},
-    # each controller's own (core/controller_kinds.py): 'weighted', 'observer', 'ctc'
+    # each controller's own (core/control/laws.py): 'weighted', 'observer', 'ctc'
     **DESIGNED_OWN,
 }
 # The safe torque's damping, N m s/rad: enough to stop a swinging limb in well under a second,
@@ -69,7 +69,7 @@ SHARED = (
     Param('joints', 'str[]', list(JOINT_NAMES), 'joint names, in the order of every array',
           length=7, read_only=True),
     Param('controller', 'str', 'rmrctc', 'the control law the model node and the joint '
-          'controller run (core/controller_kinds.py; `exo-rmrctc controllers` lists them)',
+          'controller run (core/control/laws.py; `exo-rmrctc controllers` lists them)',
           choices=CONTROLLER_NAMES, read_only=True),
     Param('scenario', 'str', 'sequential', 'reference trajectory',
           choices=('sequential', 'simultaneous', 'csv'), read_only=True),
@@ -159,8 +159,9 @@ NODES = {
               'leg); 0: no limit', lo=0, hi=360, read_only=True, unit='deg'),
     ),
     'plant_simulator': (
-        Param('engine', 'str', 'builtin', "the physics: 'builtin' (core/plant.py) or 'mujoco' "
-              '(core/mujoco_plant.py, MuJoCo built from the URDF)', choices=ENGINE_NAMES,
+        Param('engine', 'str', 'builtin', "the physics: 'builtin' (core/plants/builtin.py) or "
+              "'mujoco' "
+              '(core/plants/mujoco_engine.py, MuJoCo built from the URDF)', choices=ENGINE_NAMES,
               read_only=True),
         Param('plant_subject', 'str', 'model', "'model': the controller's subject; or Table 5 "
               'or weight/height', choices=('model', 'paper', 'weight_height'), read_only=True),
@@ -200,7 +201,7 @@ NODES = {
               'of motion', read_only=True),
         Param('range_guard', 'bool', True, 'torque that pushes a joint further out fades to 0 '
               'over the outer half of the margin from its range of motion to its end stop '
-              '(core/actuator_guard.py)',
+              '(core/safety/actuator_guard.py)',
               read_only=True),
         Param('heartbeat_timeout_s', 'float', 0.0, 'real time: with no true /exo/heartbeat '
               'from the operator device for this long (or a false one), the safe torque until '
@@ -209,7 +210,8 @@ NODES = {
         _f7('continuous_torque', CONTINUOUS_TORQUE, "the motors' continuous torque, for the "
             'I^2 t guard (effort_limit is their peak)', lo=1e-3, unit='N m'),
         Param('thermal_time_constant_s', 'float', 60.0, "the motors' thermal time constant "
-              '(the I^2 t guard, core/thermal.py)', lo=1e-3, hi=1e5, read_only=True, unit='s'),
+              '(the I^2 t guard, core/safety/thermal.py)', lo=1e-3, hi=1e5, read_only=True,
+              unit='s'),
         Param('thermal_warn_at', 'float', 0.8, 'I^2 t load (1: the rating) at which the guard '
               'warns; at 1 it derates the joint to its continuous torque until the load is '
               'back under this', lo=0.01, hi=0.99, read_only=True),
@@ -270,7 +272,7 @@ NODES = {
 
 TABLES = dict(NODES, **{'/**': SHARED})
 PER_RUN = ('recorder', 'player', 'live_view')
-# the shared parameters a node needs for its schedule (core/schedule.py): the recorder takes
+# the shared parameters a node needs for its schedule (core/loops/schedule.py): the recorder takes
 # these, and not the rest of the shared ones (its realtime_priority is its own)
 SCHEDULE = ('lockstep', 'base_period_s', 'model_rate_ratio', 'duration_s', 'controller',
             'clock_ratio')

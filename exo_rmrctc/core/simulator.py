@@ -10,21 +10,21 @@ import time
 from numba import njit
 import numpy as np
 
-from exo_rmrctc.core.controller_kinds import CONTROLLER_NAMES
-from exo_rmrctc.core.controller_kinds import kind
-from exo_rmrctc.core.controllers import controller_kernel
-from exo_rmrctc.core.controllers import model_tick_kernel
-from exo_rmrctc.core.hardware import delay_kernel
-from exo_rmrctc.core.hardware import measure_kernel
-from exo_rmrctc.core.kinematics import JOINT_NAMES
-from exo_rmrctc.core.kinematics import N_JOINTS
-from exo_rmrctc.core.plant import end_stop_kernel
-from exo_rmrctc.core.plant import Plant
-from exo_rmrctc.core.plant import plant_step_kernel
-from exo_rmrctc.core.plants import make_plant
+from exo_rmrctc.core.control.laws import CONTROLLER_NAMES
+from exo_rmrctc.core.control.laws import kind
+from exo_rmrctc.core.control.controllers import controller_kernel
+from exo_rmrctc.core.control.controllers import model_tick_kernel
+from exo_rmrctc.core.plants.sensors import delay_kernel
+from exo_rmrctc.core.plants.sensors import measure_kernel
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
+from exo_rmrctc.core.model.kinematics import N_JOINTS
+from exo_rmrctc.core.plants.builtin import end_stop_kernel
+from exo_rmrctc.core.plants.builtin import Plant
+from exo_rmrctc.core.plants.builtin import plant_step_kernel
+from exo_rmrctc.core.plants.engines import make_plant
 from exo_rmrctc.core.records import define
 from exo_rmrctc.core.result import RunResult
-from exo_rmrctc.core.setup import encoder
+from exo_rmrctc.core.run_setup import encoder
 
 __all__ = ['simulate', 'CONTROLLERS']
 
@@ -98,7 +98,7 @@ def simulate(setup, controller=None, hold_model=False, duration=None,
              reference_plant_steps=0, compiled=True):
     """Run one controller on the plant over the trajectory; returns a RunResult.
 
-    controller : a name of core.controller_kinds (None: the configuration's `controller`).
+    controller : a name of core.control.laws (None: the configuration's `controller`).
     hold_model : hold the model tick's values between ticks (for comparison).
     duration : s, default the trajectory's.
     reference_plant_steps : > 0 replaces the implicit plant by fine RK4 (validation only).

@@ -9,10 +9,10 @@ import math
 
 import numpy as np
 
-from exo_rmrctc.core.kinematics import anatomical_sign
-from exo_rmrctc.core.kinematics import JOINT_NAMES
-from exo_rmrctc.core.kinematics import N_JOINTS
-from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.model.kinematics import anatomical_sign
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
+from exo_rmrctc.core.model.kinematics import N_JOINTS
+from exo_rmrctc.core.model.kinematics import position_limits
 
 __all__ = ['Trajectory', 'RaisedCosine', 'MinimumJerk', 'Spline', 'scenario', 'load_csv',
            'check_within_limits', 'PROTOCOL_AMPLITUDE_DEG', 'PROTOCOL_PERIOD_S', 'SCENARIOS']

@@ -17,7 +17,7 @@ not finite ``non_finite``, one beyond its field's bound (or a negative stamp)
 """
 import numpy as np
 
-from exo_rmrctc.core.safety import value_reason
+from exo_rmrctc.core.safety.checks import value_reason
 from exo_rmrctc.io import cdr
 
 __all__ = ['Stamped', 'StampedCodec', 'PlainCodec', 'field_label', 'layout']

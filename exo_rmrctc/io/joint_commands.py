@@ -11,8 +11,8 @@ length than the names ``wrong_length``, and values not finite or beyond the boun
 """
 import numpy as np
 
-from exo_rmrctc.core.safety import match_names
-from exo_rmrctc.core.safety import value_reason
+from exo_rmrctc.core.safety.checks import match_names
+from exo_rmrctc.core.safety.checks import value_reason
 from exo_rmrctc.io import cdr
 
 __all__ = ['JointCommandCodec']

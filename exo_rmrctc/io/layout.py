@@ -12,8 +12,8 @@ diagnostics and the e-stop and heartbeat states.
 """
 import json
 
-from exo_rmrctc.core.kinematics import JOINT_NAMES
-from exo_rmrctc.core.urdf import BASE_LINK
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
+from exo_rmrctc.core.model.urdf import BASE_LINK
 from exo_rmrctc.io import topics
 
 __all__ = ['foxglove_layout', 'layout_json', 'ERROR_TOPIC']

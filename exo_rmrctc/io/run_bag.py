@@ -10,12 +10,12 @@ import json
 
 import numpy as np
 
-from exo_rmrctc.core import safety
-from exo_rmrctc.core.kinematics import JOINT_NAMES
-from exo_rmrctc.core.plant_loop import MAX_STEP
+from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
+from exo_rmrctc.core.loops.plant import MAX_STEP
 from exo_rmrctc.core.result import RunResult
-from exo_rmrctc.core.timing import extrapolate
-from exo_rmrctc.core.timing import ModelGrid
+from exo_rmrctc.core.discrete import extrapolate
+from exo_rmrctc.core.loops.timing import ModelGrid
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import tf
 from exo_rmrctc.io.mcap_ros2 import BagWriter
@@ -166,7 +166,7 @@ def _read_states(path):
             if codec is None:
                 stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
                 if len(msg_names) and len(pos) == len(msg_names):
-                    leg = safety.match_names(JOINT_NAMES, msg_names) is not None
+                    leg = checks.match_names(JOINT_NAMES, msg_names) is not None
                     names = list(JOINT_NAMES) if leg else list(msg_names)
                     codec = joint_state_codec(names)
             else:
@@ -175,13 +175,13 @@ def _read_states(path):
             dropped += 1
             continue
         # what the joint controller would drop is not part of the run: a bag may hold garbage
-        # that was injected into the graph (test/graph/test_faults.py). Values and stamps are
+        # that was injected into the graph (test/processes/test_faults.py). Values and stamps are
         # checked below for all rows at once.
         if names is None:
             dropped += 1
             continue
         if msg_names is not None:         # not the codec's layout: match the names
-            order = safety.match_names(names, msg_names)
+            order = checks.match_names(names, msg_names)
             if order is None or not (len(pos) == len(vel) == len(eff) == len(msg_names)):
                 dropped += 1
                 continue
@@ -252,7 +252,7 @@ def _fill_stamped(result, topic, samples, t_ns):
 
 def command_delays(path, base_period_s):
     """The command delays (base periods, one per period of the plant's run) a real-time bag
-    records: what an offline run replays (--delay-from, core.hardware.CommandDelay).
+    records: what an offline run replays (--delay-from, core.plants.sensors.CommandDelay).
 
     A delay d_k says that the command computed from the state of period k takes effect d_k
     periods later, at the first period boundary after it arrived, as a drive applies it. Each
@@ -319,14 +319,14 @@ def _coverage(recording):
 
 def _valid_states(states):
     """(the states the joint controller would accept, how many it would drop): finite, in
-    range (safety.check_values' bounds) and stamps moving forward."""
+    range (checks.check_values' bounds) and stamps moving forward."""
     if not states:
         return [], 0
     q = np.array([s[1] for s in states])
     qd = np.array([s[2] for s in states])
     good = (np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
-            & (np.abs(q) <= safety.MAX_POSITION).all(axis=1)
-            & (np.abs(qd) <= safety.MAX_VELOCITY).all(axis=1))
+            & (np.abs(q) <= checks.MAX_POSITION).all(axis=1)
+            & (np.abs(qd) <= checks.MAX_VELOCITY).all(axis=1))
     out = []
     for state, ok in zip(states, good):
         if ok and (not out or state[0] > out[-1][0]):

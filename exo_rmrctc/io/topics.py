@@ -7,15 +7,15 @@ Arrays are in the configured joint order (``/**: joints``); ``/joint_states`` ca
 and consumers match by name. The stamped arrays put their time stamp (s, the publisher's
 clock) in ``data[0]`` and declare ``layout.data_offset = 1``; ``layout.dim`` labels the
 fields and the joint axis. Each topic names the nodes that publish it; SERVICES names the
-services the nodes offer; io/graph.py says which node takes and offers what, and renders the
+services the nodes offer; io/node_table.py says which node takes and offers what, and renders the
 README's topic table.
 """
 from dataclasses import dataclass
 
-from exo_rmrctc.core.modes import MODES
-from exo_rmrctc.core.safety import MAX_POSITION
-from exo_rmrctc.core.safety import MAX_VELOCITY
-from exo_rmrctc.core.urdf import BASE_LINK
+from exo_rmrctc.core.control.modes import MODES
+from exo_rmrctc.core.safety.checks import MAX_POSITION
+from exo_rmrctc.core.safety.checks import MAX_VELOCITY
+from exo_rmrctc.core.model.urdf import BASE_LINK
 from exo_rmrctc.io import arrays
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io.joint_commands import JointCommandCodec
@@ -94,7 +94,7 @@ class Field:
 @dataclass(frozen=True)
 class Topic:
     """A topic of the contract. publishers: the nodes of the graph that publish it (EVERY_NODE
-    for all of them; io/graph.py knows the nodes); publisher_note: who else publishes it, or
+    for all of them; io/node_table.py knows the nodes); publisher_note: who else publishes it, or
     a remark on them. bus: serialized bytes that the nodes of a container
     hand each other over in-process (ros/local_bus.py). For a Float64MultiArray: fields and
     stamp (data[0], None for none); older: the field sets of earlier layouts, still read;
@@ -152,7 +152,7 @@ def _motion(position, velocity, acceleration, bound):
 
 PLANT, CONTROLLER, MODEL, TRAJECTORY = ('plant_simulator', 'joint_controller', 'model_node',
                                         'trajectory_publisher')
-# the reference model's ticks (core/controller_kinds.py: mrctc and ctc tick every base period)
+# the reference model's ticks (core/control/laws.py: mrctc and ctc tick every base period)
 MODEL_RATE = 'model rate (100 Hz; base rate for mrctc, ctc)'
 TOPICS = (
     Topic(JOINT_STATES, 'sensor_msgs/msg/JointState', (PLANT,), 'base rate (1 kHz)',
@@ -245,7 +245,8 @@ class Service:
 
 START = 'start'
 RESET_ESTOP = 'reset_estop'
-# one Trigger per operating mode (core/modes.py): common_interfaces has no service that takes
+# one Trigger per operating mode (core/control/modes.py): common_interfaces has no service
+# that takes
 # a string, and a package of Python wheels cannot generate one
 SET_MODE = tuple(f'set_mode/{mode}' for mode in MODES)
 SERVICES = (

@@ -15,10 +15,10 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.ros.run import run_nodes
 
-NODES = sorted(spec.name for spec in graph.GRAPH + graph.TOOLS)
+NODES = sorted(spec.name for spec in node_table.GRAPH + node_table.TOOLS)
 
 
 def main(args=None):
@@ -31,7 +31,7 @@ def main(args=None):
               f'{sorted(NODES)}, each at most once (nodes: {names})', file=sys.stderr)
         return 2
     try:
-        classes = [graph.node(name).load() for name in names]
+        classes = [node_table.node(name).load() for name in names]
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

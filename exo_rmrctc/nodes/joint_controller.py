@@ -1,5 +1,5 @@
 """joint_controller: loop 2, the fast loop of the configured controller (Eq 54's PID by default;
-core/controller_loop.py, core/controller_kinds.py).
+core/loops/controller.py, core/control/laws.py).
 
 Runs once per plant state (/joint_states, joints matched by name): the command goes out as
 soon as the state is in, which keeps the state-to-command latency at one round trip. Uses the
@@ -15,7 +15,7 @@ every input is checked and dropped with a count per reason; safe mode (the torqu
 stale model tick, a gap in the states or the e-stop (/exo/estop, latched until
 ~/reset_estop); control resumes with the integral reset and the torque ramped in, after a
 long safe period from a reference model restarted at the measured pose (/exo/model_restart).
-The operating mode (track, hold, gravity_compensation, zero_torque: core/modes.py) is
+The operating mode (track, hold, gravity_compensation, zero_torque: core/control/modes.py) is
 switched with ~/set_mode/<mode> (std_srvs/Trigger), ramped.
 """
 import time
@@ -25,11 +25,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from exo_rmrctc.core.controller_loop import ControllerLoop
-from exo_rmrctc.core.schedule import schedule_from
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.loops.controller import ControllerLoop
+from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.io import cdr
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.diagnostics import WarningThrottle
@@ -44,7 +44,7 @@ from exo_rmrctc.ros.run import run_node
 
 
 class JointControllerNode(Node):
-    SPEC = graph.node('joint_controller')
+    SPEC = node_table.node('joint_controller')
 
     def __init__(self):
         super().__init__(self.SPEC.name)

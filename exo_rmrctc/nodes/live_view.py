@@ -10,17 +10,17 @@ recorder does. A viewer that does not keep up costs the graph nothing: the serve
 oldest messages once its outbox is full, and the node reports the episodes
 (viewer_outbox_full), the messages it throttled and its viewers in /diagnostics.
 """
-from exo_rmrctc.core.health import Status
-from exo_rmrctc.core.health import OK
-from exo_rmrctc.core.health import WARN
-from exo_rmrctc.io import graph
+from exo_rmrctc.core.safety.health import Status
+from exo_rmrctc.core.safety.health import OK
+from exo_rmrctc.core.safety.health import WARN
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io.live import LiveSink
 from exo_rmrctc.nodes.recorder import Recorder
 from exo_rmrctc.ros.run import run_node
 
 
 class LiveView(Recorder):
-    SPEC = graph.node('live_view')
+    SPEC = node_table.node('live_view')
 
     def open_sink(self, p):
         self._reported_full = 0

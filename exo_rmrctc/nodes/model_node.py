@@ -1,4 +1,4 @@
-"""model_node: loop 1, the reference model of the configured controller (core/model_loop.py).
+"""model_node: loop 1, the reference model of the configured controller (core/loops/model.py).
 
 Ticks on the model grid (model_rate_ratio base periods, 100 Hz by default; every base period
 for mrctc and ctc) as reference stamps pass it, and publishes each tick's state, held
@@ -20,10 +20,10 @@ import time
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from exo_rmrctc.core.model_loop import ModelLoop
-from exo_rmrctc.core.schedule import schedule_from
-from exo_rmrctc.core.setup import build_setup
-from exo_rmrctc.io import graph
+from exo_rmrctc.core.loops.model import ModelLoop
+from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.diagnostics import WarningThrottle
@@ -41,7 +41,7 @@ PRIORITY_BELOW = 5
 
 
 class ModelNode(Node):
-    SPEC = graph.node('model_node')
+    SPEC = node_table.node('model_node')
 
     def __init__(self):
         super().__init__(self.SPEC.name)

@@ -1,4 +1,4 @@
-"""plant_simulator: the emulated exoskeleton (core/plant_loop.py) at the base rate.
+"""plant_simulator: the emulated exoskeleton (core/loops/plant.py) at the base rate.
 
 Publishes /joint_states as a joint_state_broadcaster would, its URDF on /robot_description
 (latched) as robot_state_publisher does, and takes /effort_controller/commands as a
@@ -13,10 +13,11 @@ and publishes the next state. Every message of the 1 kHz path is taken and publi
 serialized bytes.
 
 Safety, as a careful driver behaves (docs/safety.md), is the loop's ActuatorGuard
-(core/actuator_guard.py), which a real driver reuses: checked commands, the command watchdog,
-the latched e-stop (/exo/estop, until ~/reset_estop), the operator heartbeat (/exo/heartbeat,
-with heartbeat_timeout_s), the effort limits, the I^2 t guard and the fade of outward torque
-near the end stops. The physics is the `engine` parameter's (core/plants.py).
+(core/safety/actuator_guard.py), which a real driver reuses: checked commands, the command
+watchdog, the latched e-stop (/exo/estop, until ~/reset_estop), the operator heartbeat
+(/exo/heartbeat, with heartbeat_timeout_s), the effort limits, the I^2 t guard and the fade
+of outward torque near the end stops. The physics is the `engine` parameter's
+(core/plants/engines.py).
 """
 import time
 
@@ -28,15 +29,15 @@ from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from exo_rmrctc.core.health import periods_status
-from exo_rmrctc.core.health import Recent
-from exo_rmrctc.core.health import worst
-from exo_rmrctc.core.plant_loop import PlantLoop
-from exo_rmrctc.core.schedule import schedule_from
-from exo_rmrctc.core.setup import build_setup
-from exo_rmrctc.core.setup import plant_description
+from exo_rmrctc.core.safety.health import periods_status
+from exo_rmrctc.core.safety.health import Recent
+from exo_rmrctc.core.safety.health import worst
+from exo_rmrctc.core.loops.plant import PlantLoop
+from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.run_setup import plant_description
 from exo_rmrctc.io import cdr
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.diagnostics import WarningThrottle
@@ -61,7 +62,7 @@ def loop_priority(priority):
 
 
 class PlantSimulator(Node):
-    SPEC = graph.node('plant_simulator')
+    SPEC = node_table.node('plant_simulator')
 
     def __init__(self):
         super().__init__(self.SPEC.name)

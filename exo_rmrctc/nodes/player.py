@@ -11,10 +11,10 @@ import time
 
 from rclpy.node import Node
 
-from exo_rmrctc.core.health import OK
-from exo_rmrctc.core.health import Status
+from exo_rmrctc.core.safety.health import OK
+from exo_rmrctc.core.safety.health import Status
 from exo_rmrctc.io import cdr
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.messages import message_class
@@ -44,7 +44,7 @@ def restamped(type_name, data, shift_ns):
 
 
 class Player(Node):
-    SPEC = graph.node('player')
+    SPEC = node_table.node('player')
 
     def __init__(self):
         super().__init__(self.SPEC.name)

@@ -13,13 +13,13 @@ written; after SIGKILL the bag reads back up to the last complete chunk (docs/ba
 """
 from rclpy.node import Node
 
-from exo_rmrctc.core import safety
-from exo_rmrctc.core.health import recording_status
-from exo_rmrctc.core.health import Recent
+from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety.health import recording_status
+from exo_rmrctc.core.safety.health import Recent
 from exo_rmrctc.core.params import SCHEDULE
-from exo_rmrctc.core.schedule import schedule_from
+from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.io import cdr
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.mcap_ros2 import BagWriter
 from exo_rmrctc.io.tf import JointStateTf
@@ -57,7 +57,7 @@ class TopicCount:
 
 
 class Recorder(Node):
-    SPEC = graph.node('recorder')
+    SPEC = node_table.node('recorder')
 
     def __init__(self):
         super().__init__(self.SPEC.name)
@@ -169,7 +169,7 @@ class Recorder(Node):
             return
         if names is None:
             names = self.state_codec.names
-        if safety.check_values(len(names), pos, vel, stamp, None, stamp, 0) is not None:
+        if checks.check_values(len(names), pos, vel, stamp, None, stamp, 0) is not None:
             return
         message = self.transforms.message(stamp, names, pos)
         if message is not None:

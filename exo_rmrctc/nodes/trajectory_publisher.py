@@ -16,14 +16,14 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from exo_rmrctc.core.health import periods_status
-from exo_rmrctc.core.health import Recent
-from exo_rmrctc.core.health import started_status
-from exo_rmrctc.core.health import worst
-from exo_rmrctc.core.schedule import schedule_from
-from exo_rmrctc.core.setup import trajectory_from
+from exo_rmrctc.core.safety.health import periods_status
+from exo_rmrctc.core.safety.health import Recent
+from exo_rmrctc.core.safety.health import started_status
+from exo_rmrctc.core.safety.health import worst
+from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.run_setup import trajectory_from
 from exo_rmrctc.io import cdr
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.input_thread import InputThread
@@ -38,7 +38,7 @@ PRIORITY_BELOW = 10
 
 
 class TrajectoryPublisher(Node):
-    SPEC = graph.node('trajectory_publisher')
+    SPEC = node_table.node('trajectory_publisher')
 
     def __init__(self):
         super().__init__(self.SPEC.name)

@@ -36,7 +36,7 @@ class WarningThrottle:
 
 class Diagnostics:
     """1 Hz /diagnostics from a node: its key/value pairs (`values()`: its loop statistics and
-    whatever it adds) under the level its loop decides (`status()`: a core.health.Status;
+    whatever it adds) under the level its loop decides (`status()`: a core.safety.health.Status;
     the message is the node's mode, then why the level is not OK)."""
 
     def __init__(self, node, values, status):

@@ -11,7 +11,7 @@ import rclpy.executors
 import rclpy.logging
 from rclpy.executors import ExternalShutdownException
 
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.ros import local_bus
 from exo_rmrctc.ros.cpu_quota import fit_to_quota
 
@@ -24,14 +24,14 @@ PARENT_POLL_S = 0.1
 
 def run_node(factory, args=None):
     """Jazzy's node main: init, spin, clean shutdown; a bad parameter exits 2, naming it.
-    factory : a Node subclass whose SPEC is its io.graph.NodeSpec."""
+    factory : a Node subclass whose SPEC is its io.node_table.NodeSpec."""
     return run_nodes([factory], args)
 
 
 def run_nodes(factories, args=None, bus=True):
     """run_node for several nodes in one process, served by one executor (a container):
     the topics they publish to each other go through the process's bus (local_bus), unless
-    bus is False. The nodes close in io.graph.close_order: the plant first, whose loop would
+    bus is False. The nodes close in io.node_table.close_order: the plant first, whose loop would
     otherwise go on stepping the leg while the others close one by one."""
     pinned = fit_to_quota()                 # before rclpy.init starts the middleware's threads
     interrupts = StartupInterrupts()       # before rclpy.init, whose handler chains to it
@@ -40,7 +40,7 @@ def run_nodes(factories, args=None, bus=True):
     if pinned is not None:
         rclpy.logging.get_logger('exo_rmrctc').info(pinned)
     names = [f.SPEC.name for f in factories]
-    bus = local_bus.install(graph.bus_topics(names)) if bus and len(factories) > 1 else None
+    bus = local_bus.install(node_table.bus_topics(names)) if bus and len(factories) > 1 else None
     # A 1 kHz thread that wakes while another thread of the process holds the GIL waits for
     # the holder to reach the switch interval (5 ms by default): at most a fraction of a
     # period instead.
@@ -75,7 +75,7 @@ def run_nodes(factories, args=None, bus=True):
             raise
     finally:
         built = {node.get_name(): node for node in nodes}
-        for node in [built[name] for name in graph.close_order(names) if name in built]:
+        for node in [built[name] for name in node_table.close_order(names) if name in built]:
             if not getattr(node, 'crashed', False):      # (spin_isolated closed those)
                 close = getattr(node, 'close', None)
                 if close is not None:
@@ -157,9 +157,9 @@ class ParentWatch:
 
     @classmethod
     def from_environment(cls):
-        """A watch of the parent pid the launcher put in io.graph.PARENT_ENV, or None (a node
+        """A watch of the parent pid the launcher put in io.node_table.PARENT_ENV, or None (a node
         started by hand or by ros2 run: its parent is not ours to watch)."""
-        pid = os.environ.get(graph.PARENT_ENV, '')
+        pid = os.environ.get(node_table.PARENT_ENV, '')
         return cls(pid) if pid.isdigit() else None
 
     def gone(self):

@@ -4,7 +4,7 @@ import sys
 import threading
 import time
 
-from exo_rmrctc.core.timing import PeriodStats
+from exo_rmrctc.core.loops.timing import PeriodStats
 
 __all__ = ['name_os_thread', 'set_realtime_priority', 'DeadlineLoop']
 

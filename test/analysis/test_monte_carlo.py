@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.analysis import robustness
-from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 
 SHORT = 0.3      # s of each scenario: enough to exercise every factor, cheap
 

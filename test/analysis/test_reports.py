@@ -10,7 +10,7 @@ from exo_rmrctc.analysis.plots import histograms
 from exo_rmrctc.cli import main
 from exo_rmrctc.core import simulator
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 

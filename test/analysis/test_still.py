@@ -5,8 +5,8 @@ import numpy as np
 from exo_rmrctc.analysis.still import link_origins
 from exo_rmrctc.analysis.still import still
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.setup import build_setup
-from exo_rmrctc.core.setup import plant_description
+from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.run_setup import plant_description
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.run_bag import write_run
 

@@ -3,10 +3,10 @@ import pathlib
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.kinematics import position_limits
+from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.plant import STOP_MARGIN_DEG
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 
 CONFIG = pathlib.Path(__file__).resolve().parents[2] / 'config'

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.kinematics import anatomical_sign
+from exo_rmrctc.core.model.kinematics import anatomical_sign
 from exo_rmrctc.core.trajectory import load_csv
 from exo_rmrctc.core.trajectory import MinimumJerk
 from exo_rmrctc.core.trajectory import scenario

@@ -75,7 +75,7 @@ def test_hot_path_codecs_match_rclpy_field_for_field(rng):
     """The nodes' 1 kHz codecs: fixed layouts as byte templates, equal to rclpy's messages."""
     from rosgraph_msgs.msg import Clock
 
-    from exo_rmrctc.core.kinematics import JOINT_NAMES
+    from exo_rmrctc.core.model.kinematics import JOINT_NAMES
     from exo_rmrctc.io.arrays import layout
     from exo_rmrctc.io.topics import by_name
     from exo_rmrctc.io.topics import MODEL_STATE

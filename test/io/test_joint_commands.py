@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
 

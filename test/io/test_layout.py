@@ -4,7 +4,7 @@ import json
 import pathlib
 import re
 
-from exo_rmrctc.core.kinematics import JOINT_NAMES
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.io import topics
 from exo_rmrctc.io.layout import ERROR_TOPIC
 from exo_rmrctc.io.layout import foxglove_layout

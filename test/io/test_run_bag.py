@@ -3,7 +3,7 @@ import pytest
 
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.result import FIELDS
-from exo_rmrctc.core.setup import build_setup
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.mcap_ros2 import message_definition
 from exo_rmrctc.io.run_bag import read_run
@@ -114,7 +114,7 @@ def test_a_stall_of_the_controller_is_replayed_as_the_command_the_plant_held(tmp
 
 
 def test_a_stall_longer_than_the_plant_integrates_is_replayed_as_it_integrated(tmp_path):
-    from exo_rmrctc.core.plant_loop import MAX_STEP
+    from exo_rmrctc.core.loops.plant import MAX_STEP
     from exo_rmrctc.io.run_bag import command_delays
     _real_time_bag(tmp_path / 'rt.mcap', [0, 1, 1 + 3 * MAX_STEP], [200, 200, 200])
     np.testing.assert_array_equal(command_delays(tmp_path / 'rt.mcap', 1e-3), [1, MAX_STEP])

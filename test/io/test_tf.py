@@ -3,9 +3,9 @@ serializer's."""
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.kinematics import JOINT_NAMES
-from exo_rmrctc.core.kinematics import position_limits
-from exo_rmrctc.core.urdf import LINK_NAMES
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
+from exo_rmrctc.core.model.kinematics import position_limits
+from exo_rmrctc.core.model.urdf import LINK_NAMES
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.tf import quaternion_from_matrix

@@ -166,11 +166,11 @@ def test_the_player_restamps_states_and_transforms_and_keeps_everything_else():
 _CONTAINER_WITH_A_CRASH = """
 import sys, time
 from rclpy.node import Node
-from exo_rmrctc.io import graph
+from exo_rmrctc.io import node_table
 from exo_rmrctc.ros.run import run_nodes
 
 class Faulty(Node):
-    SPEC = graph.node('model_node')
+    SPEC = node_table.node('model_node')
     def __init__(self):
         super().__init__(self.SPEC.name)
         self.create_timer(0.3, self.boom)
@@ -178,7 +178,7 @@ class Faulty(Node):
         raise RuntimeError('boom')
 
 class Healthy(Node):
-    SPEC = graph.node('trajectory_publisher')
+    SPEC = node_table.node('trajectory_publisher')
     def __init__(self):
         super().__init__(self.SPEC.name)
         self.ticks = 0

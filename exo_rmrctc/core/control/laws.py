@@ -1,0 +1,166 @@
+"""The control laws a run chooses by name (the shared ``controller`` parameter): what the
+reference model computes and how often, and what the joint controller does with it.
+
+One table serves the offline simulator, the model node, the joint controller, the gain
+report and the command line, so that a name means the same loops everywhere
+(docs/results.md measures each). Each row also declares the joint_controller parameters only
+its controller reads (its gains; core/params.py collects them into the table), so a new
+controller is its law (core/control/, or a combination of the flags below) and its row
+here:
+
+* ``rmrctc``: the paper's controller, Eq 54 as printed: the model without V at the model
+  rate, a PID torque on (model - plant) plus tau_M and tau_f at the base rate.
+* ``rmrctc-weighted``: Eq 54 with the PID's output an acceleration that the model tick's mass
+  matrix turns into torque, so the loop sees about the same unit inertia at every pose.
+* ``rmrctc-observer``: the controller for a plant that is not the model (the realistic
+  condition set's default): the inertia-weighted PD with a disturbance observer matched to the
+  sampled loop, and tau_f's scale learnt per joint from the observer (core/control/controllers.py).
+* ``mrctc``: the model with V at the base rate, a PID without tau_f (Section 4.2).
+* ``ctc``: computed torque on the plant's own state at the base rate (Section 4.1); the model
+  node then hands the reference itself to the joint controller.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from exo_rmrctc.core.control.controllers import ComputedTorque
+from exo_rmrctc.core.control.controllers import JointController
+from exo_rmrctc.core.control.controllers import PassThrough
+from exo_rmrctc.core.control.controllers import ReferenceModel
+from exo_rmrctc.core.param_spec import f7
+from exo_rmrctc.core.param_spec import Param
+
+__all__ = ['Kind', 'KINDS', 'CONTROLLER_NAMES', 'RECOMMENDED', 'PAPER', 'kind', 'DESIGNED_OWN']
+
+# Each controller's own shipped gains: `exo-rmrctc gains --design` for the default rates
+# (docs/gains.md); test/core/test_gains.py checks that the design reproduces them.
+DESIGNED_OWN = {
+    'weighted': {'kp': [6855.0] * 7, 'ki': [93140.0] * 7, 'kv': [168.2] * 7},
+    'observer': {'kp': [1600.0] * 7, 'kv': [80.0] * 7, 'observer_hz': 25.0},
+    'ctc': {'kp': [202500.0] * 7, 'kv': [900.0] * 7},
+}
+
+
+@dataclass(frozen=True)
+class Kind:
+    """One control law. gains: the joint_controller parameters of its feedback's kp, ki, kv
+    (None: that gain is zero); gain_units of its feedback; model: 'reference' (the
+    reference model of Eq 54), 'reference+V' (with V, MRCTC) or 'pass' (the reference
+    itself, for CTC); base_rate: the model ticks every base period instead of every
+    model_rate_ratio; params: the joint_controller parameters (core/param_spec.Param) only
+    this controller reads."""
+
+    name: str
+    summary: str
+    gains: tuple = ('kp', 'ki', 'kv')
+    gain_units: str = 'N m/rad, N m/(rad s), N m s/rad'
+    model: str = 'reference'
+    base_rate: bool = False
+    friction_feedforward: bool = True
+    weighted: bool = False
+    observer: bool = False
+    params: tuple = ()
+
+    @property
+    def computed_torque(self):
+        return self.model == 'pass'
+
+    @property
+    def needs_mass(self):
+        """Whether the joint controller uses the model tick's mass matrix."""
+        return self.weighted or self.observer
+
+    def model_ratio(self, shared):
+        """Base periods per model tick (the shared parameters' model_rate_ratio, or 1)."""
+        return 1 if self.base_rate else shared['model_rate_ratio']
+
+    def reference_model(self, model, p, period, with_mass=True):
+        """The object loop 1 steps: a ReferenceModel of the model_node parameters p (kp, kv,
+        include_coriolis) over `period` s, handing on its mass matrix with_mass, or for CTC
+        the reference passed through."""
+        if self.computed_torque:
+            return PassThrough(period)
+        return ReferenceModel(model, p['kp'], p['kv'], period,
+                              include_coriolis=self.model == 'reference+V'
+                              or p['include_coriolis'], with_mass=with_mass)
+
+    def pid_gains(self, p):
+        """(kp, ki, kv) of its PID from the joint_controller parameters p."""
+        return tuple(np.asarray(p[name], dtype=float) if name else np.zeros(len(p['joints']))
+                     for name in self.gains)
+
+    def joint_controller(self, p, friction, model):
+        """The object loop 2 steps, from the joint_controller parameters p: a JointController,
+        or for CTC a ComputedTorque; friction : the FrictionModel of tau_f; model : the
+        controller's LowerLimbModel (CTC's)."""
+        kp, ki, kv = self.pid_gains(p)
+        if self.computed_torque:
+            return ComputedTorque(model, kp, kv, p['effort_limit'])
+        use_ff = self.friction_feedforward and p['friction_feedforward']
+        extra = {}
+        if self.observer:
+            extra = dict(observer_hz=p['observer_hz'],
+                         observer_delay=p['observer_delay_periods'],
+                         velocity_filter_hz=p['velocity_filter_hz'],
+                         friction_adaptation_s=p['friction_adaptation_s'] if use_ff else 0.0)
+        return JointController(kp, ki, kv, p['effort_limit'], p['base_period_s'],
+                               friction=friction if use_ff else None,
+                               inertia_weighted=self.weighted, **extra)
+
+
+KINDS = {k.name: k for k in (
+    Kind('rmrctc', "the paper's controller, Eq 54 as printed: the model without V at the "
+         'model rate; a PID torque plus tau_M and tau_f at the base rate'),
+    Kind('rmrctc-weighted', "Eq 54 with the PID's output an acceleration through the model's "
+         'mass matrix', gains=('weighted_kp', 'weighted_ki', 'weighted_kv'),
+         gain_units='1/s^2, 1/s^3, 1/s', weighted=True, params=(
+             f7('weighted_kp', DESIGNED_OWN['weighted']['kp'], 'rmrctc-weighted: PID '
+                "proportional gain, an acceleration the model's mass matrix turns into torque",
+                lo=0, unit='1/s^2'),
+             f7('weighted_ki', DESIGNED_OWN['weighted']['ki'], 'rmrctc-weighted: PID integral '
+                'gain', lo=0, unit='1/s^3'),
+             f7('weighted_kv', DESIGNED_OWN['weighted']['kv'], 'rmrctc-weighted: PID '
+                'derivative gain', lo=0, unit='1/s'))),
+    Kind('rmrctc-observer', 'for a plant that is not the model: the inertia-weighted PD, a '
+         "disturbance observer matched to the sampled loop, tau_f's scale learnt",
+         gains=('observer_kp', None, 'observer_kv'), gain_units='1/s^2, -, 1/s',
+         weighted=True, observer=True, params=(
+             f7('observer_kp', DESIGNED_OWN['observer']['kp'], 'rmrctc-observer: PD '
+                "proportional gain, an acceleration the model's mass matrix turns into torque",
+                lo=0, unit='1/s^2'),
+             f7('observer_kv', DESIGNED_OWN['observer']['kv'], 'rmrctc-observer: PD '
+                'derivative gain', lo=0, unit='1/s'),
+             Param('observer_hz', 'float', DESIGNED_OWN['observer']['observer_hz'],
+                   "rmrctc-observer: the disturbance observer's bandwidth", lo=1e-3, hi=500.0,
+                   read_only=True, unit='Hz'),
+             Param('observer_delay_periods', 'int', 2, 'rmrctc-observer: the command delay '
+                   'the observer assumes, base periods from the state a command answers to '
+                   'the period it acts over', lo=0, hi=100, read_only=True),
+             Param('friction_adaptation_s', 'float', 0.1, "rmrctc-observer: tau_f's scale per "
+                   "joint is learnt from the observer's estimate with this time constant (0: "
+                   'tau_f as the friction model gives it)', lo=0, hi=1e4, read_only=True,
+                   unit='s'))),
+    Kind('mrctc', 'MRCTC (Section 4.2): the model with V at the base rate; a PID without tau_f',
+         model='reference+V', base_rate=True, friction_feedforward=False),
+    Kind('ctc', "CTC (Section 4.1): computed torque on the plant's state at the base rate",
+         gains=('ctc_kp', None, 'ctc_kv'), gain_units='1/s^2, -, 1/s', model='pass',
+         base_rate=True, friction_feedforward=False, params=(
+             f7('ctc_kp', DESIGNED_OWN['ctc']['kp'], 'ctc: proportional gain', lo=0,
+                unit='1/s^2'),
+             f7('ctc_kv', DESIGNED_OWN['ctc']['kv'], 'ctc: derivative gain', lo=0,
+                unit='1/s'))),
+)}
+CONTROLLER_NAMES = tuple(KINDS)
+PAPER = 'rmrctc'
+# the controller of the realistic condition set (config/realistic.yaml), chosen by the
+# measurements of docs/results.md
+RECOMMENDED = 'rmrctc-observer'
+
+
+def kind(name):
+    """The Kind of a controller name; ValueError naming the known ones."""
+    try:
+        return KINDS[name]
+    except KeyError:
+        raise ValueError(f'controller must be one of {list(KINDS)} (controller: {name!r})') \
+            from None

@@ -1,0 +1,253 @@
+"""Loop 2 as the joint controller node runs it: one command per valid plant state.
+
+The node decodes its inputs, hands them to ControllerLoop and publishes what the returned
+Answer holds; the loop owns the input checks, the timing decisions (stale states, gaps, the
+model tick each state is answered with), the safety supervisor, the model restart and the
+following-error fault. Every time is passed in (ns stamps on the messages' clock), so the
+tests drive it directly, and lockstep stays equal to the offline simulator.
+"""
+from dataclasses import dataclass
+from dataclasses import field
+
+import numpy as np
+
+from exo_rmrctc.core.safety import health
+from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.control.laws import kind
+from exo_rmrctc.core.control.controllers import ModelSample
+from exo_rmrctc.core.model.kinematics import position_limits
+from exo_rmrctc.core.control.modes import MODES
+from exo_rmrctc.core.control.modes import OperatingMode
+from exo_rmrctc.core.loops.restart import ModelRestart
+from exo_rmrctc.core.loops.timing import PeriodStats
+
+__all__ = ['ControllerLoop', 'Answer', 'FOLLOWING_ERROR_HOLD_S']
+
+# s: the safe period after a following-error fault when model restarts are off
+# (model_restart_after_s 0); otherwise that one, so that the model restarts
+FOLLOWING_ERROR_HOLD_S = 0.5
+_MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
+
+
+@dataclass
+class Answer:
+    """What one input made happen. commands: (stamp_ns of the state each answers, (n,) N m),
+    in order; reject: why the input was dropped; restart: a model restart to publish before
+    the commands, (stamp_ns, q, qd, repeat); faults: following-error faults; dropped:
+    waiting states dropped, their step's model tick never having come."""
+
+    commands: list = field(default_factory=list)
+    reject: str = None
+    restart: tuple = None
+    faults: int = 0
+    dropped: int = 0
+
+
+class ControllerLoop:
+    """Loop 2: the controller's fast loop (Eq 54's PID by default), once per valid plant state.
+
+    p : the joint_controller parameters (core.params), whose controller names the control
+    law (core.control.laws); setup : the core.run_setup.Setup of the configuration (the
+    model's friction for tau_f, the model for CTC); schedule : core.loops.schedule.Schedule. Which
+    model tick answers a state is the schedule's (Schedule.ticks: in real time the newest,
+    in lockstep the tick of the state's own step).
+
+    Leaving a safe period of model_restart_after_s or longer with the leg away from the
+    model, the loop restarts the model from the measured pose (restart.ModelRestart) before
+    control resumes. A joint further than max_following_error_deg from the model, while the
+    PID drives the leg, is a following-error fault: on a host too slow for the loop, the
+    delays can outgrow what the gains tolerate, and the loop then oscillates ever wider. That
+    state's command is already the safe torque, which then holds for model_restart_after_s
+    (FOLLOWING_ERROR_HOLD_S if that is 0); control resumes as after any long safe period,
+    from a restarted model.
+
+    The operating mode (core/control/modes.py: track, hold, gravity_compensation, zero_torque) is
+    asked for with request_mode(name) from any thread, and taken at the next state, with its
+    ramp; returning to track restarts the model from the measured pose when the leg is away
+    from it. The following-error check applies while tracking only.
+    """
+
+    def __init__(self, p, setup, schedule):
+        self.names = list(p['joints'])
+        self.n = len(self.names)
+        self.schedule = schedule
+        self.states = checks.StateCheck(self.names,
+                                        schedule.max_state_age_ns(p['max_state_age_s']))
+        self.gap_timeout = schedule.timeout(p['state_timeout_s'])
+        self.model_timeout = p['model_timeout_s']
+        self.law = kind(p['controller'])
+        self.controller = self.law.joint_controller(p, setup.friction, setup.model)
+        # load the compiled kernels now, not inside the first real period
+        zero = np.zeros(self.n)
+        self.controller.step(0.0, ModelSample(0.0, zero, zero, zero, zero,
+                                              mass=np.eye(self.n)), zero, zero)
+        self.controller.reset()
+        checks.warm_up()
+        self.estop = checks.EStop()
+        self.supervisor = checks.Supervisor(p['safe_damping'], p['effort_limit'],
+                                            p['resume_ramp_s'], self.controller.reset,
+                                            mode=schedule.controller_start)
+        self.rejects = {'joint_states': checks.Rejects(), 'model_state': checks.Rejects()}
+        self.stats = PeriodStats(p['base_period_s'])      # periods between answered states
+        self.ticks = schedule.ticks()
+        self.commands = 0
+        self.lower, self.upper = position_limits()
+        self.restart = ModelRestart(p['model_restart_after_s'], self.lower, self.upper)
+        self.max_error = np.radians(p['max_following_error_deg'])
+        self.fault_hold = p['model_restart_after_s'] or FOLLOWING_ERROR_HOLD_S
+        self.fault_until = -np.inf    # s: the safe torque holds until then after a fault
+        self.following_faults = 0
+        self.modes = OperatingMode(setup.model, p['kp'], p['kv'], p['effort_limit'],
+                                   p['resume_ramp_s'], self.controller.reset)
+        self._asked_mode = None       # a mode asked for, taken at the next state
+        self.recent = health.Recent()
+
+    @property
+    def sample(self):
+        """The newest model tick, or None."""
+        return self.ticks.newest
+
+    @property
+    def mode(self):
+        if self.sample is None:
+            return 'waiting for the model'
+        return self.supervisor.mode
+
+    def request_mode(self, name):
+        """Ask for operating mode `name` (taken at the next state); (accepted, why)."""
+        if name not in MODES:
+            return False, f'mode must be one of {", ".join(MODES)} (mode: {name!r})'
+        if name == 'hold' and self.states.last_ns is None:
+            return False, 'no joint state yet: nothing to hold'
+        self._asked_mode = name
+        return True, f'switching to {name}'
+
+    def reject(self, topic, reason):
+        """Count a dropped input (e.g. 'malformed': it did not decode)."""
+        self.rejects[topic].add(reason)
+        return Answer(reject=reason)
+
+    def on_model(self, tick, reason=None):
+        """A /exo/model_state tick as the contract's codec decodes it: its time t (s) and
+        the blocks position, velocity, acceleration, effort (tau_M) and mass (M_hat), or the
+        reason it was rejected; a tick without mass ('no_mass': an older layout) is rejected
+        where the controller needs it. Answers the states that waited for it."""
+        newest = self.sample
+        if reason is None and newest is not None and tick.t <= newest.t:
+            reason = 'stamp_backwards'
+        if reason is not None:
+            return self.reject('model_state', reason)
+        if self.controller.needs_mass and 'mass' not in tick:
+            return self.reject('model_state', 'no_mass')
+        # writable copies: see checks.StateCheck
+        sample = ModelSample(tick.t, *(np.array(tick[name], dtype=float)
+                                       for name in _MODEL_FIELDS),
+                             mass=np.array(tick['mass'], dtype=float) if 'mass' in tick
+                             else None)
+        self.ticks.add_tick(sample, int(round(tick.t * 1e9)))
+        return self._answer(Answer())
+
+    def on_state(self, stamp_ns, names, q, qd, now_ns):
+        """A /joint_states message. names : None when the message is in joint order (the
+        codec checked its names), else the names it carries; now_ns : this node's clock (for
+        the state's age, where the schedule limits it)."""
+        last_ns = self.states.last_ns
+        reason, q, qd = self.states.check(stamp_ns, names, q, qd, now_ns)
+        if reason is not None:
+            return self.reject('joint_states', reason)
+        if (self.gap_timeout is not None and last_ns is not None
+                and (stamp_ns - last_ns) * 1e-9 > self.gap_timeout):
+            # states stopped for a while: hold the safe torque for this one, ramp back after
+            self.supervisor.command(stamp_ns * 1e-9, healthy=False,
+                                    estop=self.estop.engaged, qd=qd)
+        out = Answer(dropped=self.ticks.add_state((stamp_ns, q, qd)))
+        return self._answer(out)
+
+    def _answer(self, out):
+        ready, dropped = self.ticks.ready()
+        out.dropped += dropped
+        for (stamp_ns, q, qd), sample in ready:
+            # a copy: the controller computes each torque into the same array
+            out.commands.append((stamp_ns, self._command(stamp_ns, q, qd, sample, out).copy()))
+        for _ in range(out.dropped):
+            self.rejects['joint_states'].add('no_model_tick')
+        return out
+
+    def _command(self, stamp_ns, q, qd, sample, out):
+        t = stamp_ns * 1e-9
+        if self._asked_mode is not None:
+            name, self._asked_mode = self._asked_mode, None
+            was = self.modes.name
+            self.modes.request(name, t, q)
+            if name == 'track' and was != 'track':
+                self.restart.ask(stamp_ns, q, qd, sample)
+        healthy = (t - sample.t <= self.model_timeout and t >= self.fault_until
+                   and not self.restart.hold(stamp_ns, q, qd, sample, self.supervisor,
+                                             self.estop.engaged))
+        request = self.restart.take()
+        if request is not None:
+            out.restart = request
+        tau = self.supervisor.command(t, healthy=healthy, estop=self.estop.engaged, qd=qd,
+                                      control=lambda: self.modes.torque(
+                                          t, q, qd, lambda: self.controller.step(t, sample,
+                                                                                 q, qd)))
+        # (running after the command: the PID ran, and its model position is this state's)
+        if (self.max_error and self.supervisor.mode == 'running' and self.modes.name == 'track'
+                and checks.apart(self.controller.model_position, q, self.max_error)):
+            self.following_faults += 1
+            out.faults += 1
+            self.fault_until = t + self.fault_hold
+            tau = self.supervisor.command(t, healthy=False, estop=self.estop.engaged, qd=qd)
+        self.commands += 1
+        self.stats.record(t, t, t)
+        return tau
+
+    def status(self):
+        """Its core.safety.health.Status (docs/checks.md, the controller's rows)."""
+        rejected = sum(self.recent.since(topic, r.total) for topic, r in self.rejects.items())
+        statuses = [health.Status(health.OK, '')]
+        last_ns = self.states.last_ns
+        if self.estop.engaged:
+            statuses.append(health.Status(health.ERROR, 'e-stop latched'))
+        elif (last_ns is not None and self.supervisor.mode != 'running'
+              and last_ns * 1e-9 < self.fault_until):
+            statuses.append(health.Status(health.ERROR, 'following-error fault'))
+        elif self.sample is None or last_ns is None:
+            statuses.append(health.Status(health.STALE, 'no model tick yet'
+                                          if self.sample is None else 'no joint state yet'))
+        elif self.restart.under_way:
+            statuses.append(health.Status(health.WARN, 'restarting the model'))
+        elif self.supervisor.mode != 'running':
+            # the model's age at the newest state: the clock of the messages, in either
+            # schedule (no state at all is the plant's report to make)
+            statuses.append(health.input_status('model ticks', last_ns * 1e-9 - self.sample.t,
+                                                True))
+        if rejected:
+            statuses.append(health.Status(health.WARN, f'{rejected} inputs rejected since '
+                                          'the last report'))
+        return health.worst(*statuses)
+
+    def diagnostics(self):
+        mode = self.mode
+        last_ns = self.states.last_ns
+        if self.restart.under_way:
+            mode = 'restarting the model'
+        elif (last_ns is not None and self.supervisor.mode != 'running'
+              and last_ns * 1e-9 < self.fault_until):
+            mode = 'following error'
+        if mode == 'running' and self.modes.name != 'track':
+            mode = f'running ({self.modes.name})'
+        values = {'mode': mode if mode.startswith('running') or mode == 'waiting for the model'
+                  else f'SAFE TORQUE ({mode})',
+                  'operating_mode': self.modes.name, 'mode_switches': self.modes.switches,
+                  'safe_mode_entries': self.supervisor.safe_entries,
+                  'model_restarts': self.restart.restarts,
+                  'model_restart_requests': self.restart.requests,
+                  'following_error_faults': self.following_faults,
+                  'estop_engaged': self.estop.engaged, 'commands': self.commands}
+        for topic, rejects in self.rejects.items():
+            values.update(rejects.summary(topic))
+        summary = self.stats.summary()
+        values.update({f'state_{k}': v for k, v in summary.items()
+                       if k in ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms')})
+        return values

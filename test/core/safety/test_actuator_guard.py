@@ -1,0 +1,107 @@
+"""ActuatorGuard (core/safety/actuator_guard.py) with chosen times: what any driver applies between
+the commands and the actuators."""
+import math
+
+import numpy as np
+import pytest
+
+from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.safety.checks import damping_torque
+
+N = 3
+LIMIT = np.array([10.0, 20.0, 5.0])
+DAMPING = np.array([2.0, 1.0, 0.5])
+LOWER, UPPER = np.full(N, -1.0), np.full(N, 1.0)
+MARGIN = 0.1
+INSIDE = np.zeros(N)
+QD = np.array([0.5, -1.0, 2.0])
+DT = 0.001         # s: one step
+
+
+def _guard(**kw):
+    return ActuatorGuard(LIMIT, DAMPING, command_timeout_s=0.05, resume_ramp_s=0.2,
+                         lower=LOWER, upper=UPPER, margin=MARGIN, **kw)
+
+
+def _fed(guard, t, command=None):
+    command = np.zeros(N) if command is None else command
+    assert guard.accept(command, None, t) is None
+    return command
+
+
+def test_commands_pass_within_the_effort_limits():
+    guard = _guard()
+    command = _fed(guard, 0.0, np.array([3.0, -50.0, 5.5]))
+    np.testing.assert_array_equal(guard.torque(0.001, INSIDE, QD, command, DT), [3.0, -20.0, 5.0])
+    assert guard.mode == 'running' and guard.commands == 1
+
+
+def test_rejected_commands_are_counted_and_do_not_feed_the_watchdog():
+    guard = _guard()
+    for reason in ('wrong_length', 'non_finite', 'non_finite'):
+        assert guard.accept(None, reason, 0.0) == reason
+    assert guard.rejects.total == 3 and guard.commands == 0
+    assert guard.diagnostics(0.0)['commands_rejected_non_finite'] == 2
+    # never a valid command: the safe torque from the first step
+    np.testing.assert_allclose(guard.torque(0.0, INSIDE, QD, np.ones(N), DT),
+                               damping_torque(QD, DAMPING, LIMIT))
+    assert guard.diagnostics(0.0)['command_age_ms'] == 'never'
+
+
+def test_a_command_timeout_gives_the_safe_torque_then_commands_ramp_back_in():
+    guard = _guard()
+    command = _fed(guard, 0.0, np.full(N, 4.0))
+    np.testing.assert_allclose(guard.torque(0.05, INSIDE, QD, command, DT), 4.0)   # at the limit
+    safe = damping_torque(QD, DAMPING, LIMIT)
+    np.testing.assert_allclose(guard.torque(0.0501, INSIDE, QD, command, DT), safe)
+    assert guard.mode == 'safe' and guard.watchdog.expirations == 1
+    for t, expected in ((1.0, safe), (1.1, 0.5 * (safe + 4.0)), (1.2, 4.0)):  # the ramp
+        _fed(guard, t, command)
+        np.testing.assert_allclose(guard.torque(t, INSIDE, QD, command, DT), expected)
+    assert guard.diagnostics(1.2)['safe_mode_entries'] == 1
+
+
+def test_the_estop_latches_until_released_and_reset_also_without_a_watchdog():
+    guard = _guard()
+    command = _fed(guard, 0.0, np.full(N, 1.0))
+    guard.estop.on_message(True)
+    safe = damping_torque(QD, DAMPING, LIMIT)
+    # lockstep (watched=False): no timeout, but the e-stop holds
+    np.testing.assert_allclose(guard.torque(10.0, INSIDE, QD, command, DT, watched=False), safe)
+    guard.estop.on_message(False)
+    np.testing.assert_allclose(guard.torque(10.1, INSIDE, QD, command, DT, watched=False), safe)
+    assert guard.mode == 'estop'
+    assert guard.estop.reset()[0]
+    guard.torque(11.0, INSIDE, QD, command, DT, watched=False)         # the ramp begins
+    np.testing.assert_allclose(guard.torque(11.2, INSIDE, QD, command, DT, watched=False), 1.0)
+
+
+@pytest.mark.parametrize('q, tau, expected', [
+    (UPPER + 0.75 * MARGIN, [4.0, -4.0, 4.0], [2.0, -4.0, 2.0]),   # outward halved, inward not
+    (UPPER + 2.0 * MARGIN, [4.0, -4.0, 4.0], [0.0, -4.0, 0.0]),    # beyond the stop: none
+    (LOWER - 0.625 * MARGIN, [-4.0, 4.0, -4.0], [-3.0, 4.0, -3.0]),
+    (UPPER + 0.5 * MARGIN, [4.0, 4.0, 4.0], [4.0, 4.0, 4.0]),      # the fade starts here
+    (UPPER + 1e-3, [4.0, 4.0, 4.0], [4.0, 4.0, 4.0]),              # a tracking error past
+])                                                                  # the range: untouched
+def test_outward_torque_fades_over_the_outer_half_of_the_margin(q, tau, expected):
+    guard = _guard()
+    _fed(guard, 0.0)
+    np.testing.assert_allclose(guard.torque(0.0, q, QD, np.array(tau), DT), expected, atol=1e-12)
+    assert guard.range_limited == (0 if expected == tau else 1)
+    plain = _guard(range_guard=False)
+    _fed(plain, 0.0)
+    np.testing.assert_allclose(plain.torque(0.0, q, QD, np.array(tau), DT), tau)
+
+
+def test_the_guard_of_the_plant_parameters_uses_their_stops_and_limits():
+    p = load_config()['plant_simulator']
+    guard = ActuatorGuard.from_params(p)
+    np.testing.assert_array_equal(guard.effort_limit, p['effort_limit'])
+    assert guard.margin == pytest.approx(math.radians(5.0))
+    with pytest.raises(ValueError, match=r'margin must be > 0 rad \(margin: 0.0\)'):
+        _guard_with_margin(0.0)
+
+
+def _guard_with_margin(margin):
+    return ActuatorGuard(LIMIT, DAMPING, 0.05, 0.2, LOWER, UPPER, margin)

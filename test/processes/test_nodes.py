@@ -1,0 +1,220 @@
+"""Single nodes as real processes: player into joint controller, parameters, colcon build."""
+import os
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import node_command
+from conftest import ROOT
+from conftest import wait_recorded
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.run_setup import plant_description
+from exo_rmrctc.core.simulator import simulate
+from exo_rmrctc.io.run_bag import write_run
+
+# Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
+# fails twice fails (docs/dependencies.md).
+pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
+EXECUTABLES = ('trajectory_publisher', 'model_node', 'joint_controller', 'plant_simulator',
+               'recorder', 'player')
+
+
+def _params_file(tmp_path, overrides=None):
+    path = tmp_path / 'params.yaml'
+    path.write_text(load_config(overrides=overrides).to_yaml())
+    return path
+
+
+def _spin_until(node, predicate, timeout):
+    import rclpy
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not predicate():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return predicate()
+
+
+def test_player_feeds_the_joint_controller(tmp_path, ros_env, processes, test_node):
+    from std_msgs.msg import Float64MultiArray
+
+    from exo_rmrctc.io.topics import JOINT_STATES
+    from exo_rmrctc.ros.qos import qos_profile
+    QOS = qos_profile(JOINT_STATES)
+    setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
+    recorded = simulate(setup, 'rmrctc', duration=1.0)
+    bag = tmp_path / 'recorded.mcap'
+    write_run(recorded, bag)
+    received = []
+    commands = test_node.create_subscription(Float64MultiArray, '/effort_controller/commands',
+                                             lambda m: received.append(np.array(m.data)), QOS)
+    # As recorded, and in lockstep: the controller then answers each state, in order, with
+    # the model tick that its step needs, so it computes what the offline run did whatever
+    # the order in which the two topics arrive, at any host speed. The player keeps the
+    # recorded stamps, which lie on the lockstep grid. A controller that lags behind answers
+    # what it queued meanwhile; only a lag longer than the ticks it keeps (a second) could
+    # lose a state, and playing at a fifth of the rate keeps that far off.
+    params = _params_file(tmp_path, {'/**': {'scenario': 'simultaneous', 'lockstep': True}})
+    processes(node_command('joint_controller', '--params-file', str(params)), ros_env,
+              tmp_path / 'controller.log')
+    # only once our subscription has matched the controller's command publisher may the
+    # player start: volatile messages sent before matching are lost
+    assert _spin_until(test_node, lambda: commands.get_publisher_count() >= 1, 60.0)
+    processes(node_command('player', '-p', f'path:={bag}', '-p',
+                           'topics:=[/exo/model_state, /joint_states]', '-p',
+                           'start_delay_s:=30.0', '-p', 'restamp:=false', '-p', 'rate:=0.2'),
+              ros_env, tmp_path / 'player.log')
+    n = len(recorded.t)
+    growth = {'count': 0, 'since': time.monotonic()}
+
+    def finished():
+        if len(received) != growth['count']:
+            growth.update(count=len(received), since=time.monotonic())
+        return len(received) >= n or (received and time.monotonic() - growth['since'] > 10.0)
+    assert _spin_until(test_node, finished, 120.0), len(received)
+    # the controller recomputes the recorded commands. The player waits for every topic's
+    # subscriber and then a settling second, yet a fresh-clone run still lost the very first
+    # message once in a while: a volatile reader drops what arrives before it has matched the
+    # writer on its side (the writer's match count cannot show that). State 0's error is zero,
+    # so losing it changes no later command: at most that one may be missing.
+    lost = n - len(received)
+    assert lost <= 1, lost
+    np.testing.assert_allclose(np.array(received), recorded.tau_cmd[lost:], atol=1e-9, rtol=0)
+
+
+def test_bad_parameter_file_exits_naming_the_parameter(tmp_path, ros_env):
+    doc = yaml.safe_load(load_config().to_yaml())
+    doc['joint_controller']['ros__parameters']['kv'] = [1.0] * 6
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(yaml.safe_dump(doc))
+    done = subprocess.run(node_command('joint_controller', '--params-file', str(bad)),
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert 'parameter kv' in done.stderr and 'must have 7 values' in done.stderr
+    doc = yaml.safe_load(load_config().to_yaml())
+    doc['/**']['ros__parameters']['base_period_s'] = 5.0
+    bad.write_text(yaml.safe_dump(doc))
+    done = subprocess.run(node_command('plant_simulator', '--params-file', str(bad)),
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and 'base_period_s' in done.stderr
+
+
+def test_gains_change_at_run_time_validated(tmp_path, ros_env, processes, test_node):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    import rclpy
+    processes(node_command('joint_controller', '--params-file', str(_params_file(tmp_path))),
+              ros_env, tmp_path / 'controller.log')
+    client = AsyncParameterClient(test_node, 'joint_controller')
+    assert client.wait_for_services(timeout_sec=30.0)
+
+    def set_kp(values):
+        future = client.set_parameters([Parameter('kp', Parameter.Type.DOUBLE_ARRAY, values)])
+        rclpy.spin_until_future_complete(test_node, future, timeout_sec=10.0)
+        return future.result().results[0]
+
+    ok = set_kp([100.0] * 7)
+    assert ok.successful
+    bad = set_kp([100.0] * 6 + [float('nan')])
+    assert not bad.successful and 'kp' in bad.reason
+    future = client.get_parameters(['kp'])
+    rclpy.spin_until_future_complete(test_node, future, timeout_sec=10.0)
+    assert list(future.result().values[0].double_array_value) == [100.0] * 7
+    read_only = client.set_parameters([Parameter('model_rate_ratio', Parameter.Type.INTEGER,
+                                                 5)])
+    rclpy.spin_until_future_complete(test_node, read_only, timeout_sec=10.0)
+    assert not read_only.result().results[0].successful
+
+
+@pytest.mark.slow
+def test_colcon_build_and_ros2_run_resolution(tmp_path, ros_env):
+    ws = tmp_path / 'ws'
+    (ws / 'src').mkdir(parents=True)
+    (ws / 'src' / 'exo_rmrctc').symlink_to(ROOT)
+    colcon = [sys.executable, '-m', 'colcon']
+    listed = subprocess.run(colcon + ['list'], cwd=ws, capture_output=True, text=True,
+                            env=ros_env, timeout=120)
+    assert 'ros.ament_python' in listed.stdout, listed.stdout + listed.stderr
+    built = subprocess.run(colcon + ['build'], cwd=ws, capture_output=True, text=True,
+                           env=ros_env, timeout=300)
+    assert built.returncode == 0, built.stdout + built.stderr
+    bag = tmp_path / 'b.mcap'
+    # with /tf, whose type (tf2_msgs) the player cannot publish here: it leaves it out
+    setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
+    write_run(simulate(setup, 'rmrctc', duration=0.2), bag,
+              robot_description=plant_description(setup))
+    params = _params_file(tmp_path)
+    extra = {'recorder': f'-p path:={tmp_path / "rec.mcap"}', 'player': f'-p path:={bag}'}
+    for exe in EXECUTABLES:
+        # what `ros2 run exo_rmrctc <exe>` does: the package prefix from the ament index,
+        # then <prefix>/lib/exo_rmrctc/<exe>
+        script = (f'source {ws}/install/setup.bash && '
+                  f'prefix=$({sys.executable} -c "from ament_index_python.packages import '
+                  f'get_package_prefix; print(get_package_prefix(\'exo_rmrctc\'))") && '
+                  f'exec "$prefix/lib/exo_rmrctc/{exe}" --ros-args --params-file {params} '
+                  f'{extra.get(exe, "")}')
+        p = subprocess.Popen(['bash', '-c', script], env=ros_env, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, start_new_session=True, text=True)
+        try:
+            # up, then stopped with SIGINT: a fixed 4 s once caught a node still importing
+            # on a slow host (its KeyboardInterrupt then exits -2). Up is built: the install
+            # is new to numba's cache, so a node compiles its kernels while it is already in
+            # the graph, and a SIGINT the compiler drops is only raised once it is built
+            assert _wait_built(exe, p), f'{exe} never started: {p.stdout.read()}'
+            time.sleep(1.0)
+            assert p.poll() is None, f'{exe} exited early: {p.stdout.read()}'
+        finally:
+            if p.poll() is None:
+                os.killpg(p.pid, 2)
+            try:
+                code = p.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, 9)
+                code = p.wait(5)
+        assert code == 0, (exe, code, p.stdout.read())
+    assert pathlib.Path(ws / 'install/exo_rmrctc/share/exo_rmrctc/config/default.yaml').is_file()
+
+
+def _wait_built(name, process, timeout=120.0):
+    """Whether a node called `name` was built (it publishes /diagnostics, which every node
+    of the package sets up after its loop and compiled kernels) before `process` exited or
+    `timeout` s passed; the deadline only ends a test whose node never starts."""
+    import rclpy
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        probe = rclpy.create_node('start_probe', context=context)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and process.poll() is None:
+            if name in probe.get_node_names() and any(
+                    topic == '/diagnostics' for topic, _ in
+                    probe.get_publisher_names_and_types_by_node(name, '/')):
+                return True
+            time.sleep(0.2)
+        return False
+    finally:
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_recorder_finalises_the_bag_on_signal(tmp_path, ros_env, processes, sig):
+    import signal as signals
+
+    from mcap.reader import make_reader
+    bag = tmp_path / 'rec.mcap'
+    rec = processes(node_command('recorder', '-p', f'path:={bag}'), ros_env,
+                    tmp_path / 'recorder.log')
+    plant = processes(node_command('plant_simulator', '--params-file',
+                                   str(_params_file(tmp_path))), ros_env, tmp_path / 'plant.log')
+    # both up, the plant publishing its paused state, and its states recorded
+    assert wait_recorded(bag) > 500
+    os.killpg(rec.pid, getattr(signals, sig))
+    assert rec.wait(15) == 0
+    del plant
+    with open(bag, 'rb') as f:
+        summary = make_reader(f).get_summary()   # written only when the file is finalised
+    assert summary is not None and summary.statistics.message_count > 500
