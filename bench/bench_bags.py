@@ -1,6 +1,6 @@
 """read_run against a plain read of the same bag (every message through the MCAP reader, in
-log-time order), side by side, median of 3: the cost of turning a bag into a RunResult.
-The bag is the offline sequential run (28 s: 114 805 messages).
+log-time order), side by side, median of --runs: the cost of turning a bag into a RunResult.
+The bag is the offline sequential run (28 s; the bench prints how many messages it holds).
 Usage: python bench/bench_bags.py [--runs 3]
 """
 import argparse

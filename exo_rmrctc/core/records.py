@@ -1,15 +1,16 @@
 """Named records for the compiled kernels: what a kernel takes of an object, by name.
 
 A record is a numba StructRef: inside a kernel its fields are read by name at the cost of a
-pointer load, and from Python a call costs about a microsecond of dispatch, less than the
-same fields as separate arguments and a third of a namedtuple's, which numba types field by
-field at every call (bench/bench_simulate.py's stepped loop calls the kernels from Python
-every period). Its arrays are the object's own, shared, so the kernels update them in place
-and the object reads them directly; its scalars are copied when the record is made.
+pointer load, and from Python a call dispatches on one typed argument: less than the same
+fields as separate arguments, and less than a namedtuple, which numba types field by field
+at every call (bench/bench_simulate.py's stepped loop calls the kernels from Python every
+period, and prints its speed against the compiled loop). Its arrays are the object's own,
+shared, so the kernels update them in place and the object reads them directly; its
+scalars are copied when the record is made.
 
 Each module builds its records through a constructor compiled with cache=True
 (`_new_<record>(*fields)`): the record class's own constructor would compile again in every
-process, a few tenths of a second of each node's start-up.
+process, in each node's start-up.
 """
 from numba.core import types
 from numba.experimental import structref

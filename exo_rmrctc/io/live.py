@@ -176,8 +176,9 @@ class LiveSink:
 
     def close(self, timeout_s=CLOSE_S):
         """Stop serving. The server's stop waits for each client's close handshake, which a
-        stuck viewer never completes (it took 50 s): it is given timeout_s, in a thread of
-        its own, so that a node closes in time whatever its viewers do."""
+        stuck viewer never completes (the stop then waits until the SDK gives up on it, longer
+        than a node may take to close): it is given timeout_s, in a thread of its own, so
+        that a node closes in time whatever its viewers do."""
         if not self.closed:
             self.closed = True
             stopping = threading.Thread(target=self.server.stop, name='live view stop',

@@ -115,9 +115,9 @@ class NodeProcesses:
         """Start one process per group of node names (a group of one runs the node's own
         executable, as `ros2 run` would), at normal priority; each node then sets its own
         scheduling. priority > 0 starts them at SCHED_FIFO `priority` instead. A joint
-        controller restarted next to the running graph commands 1.2-5.9 s after its start at
-        normal priority; at SCHED_FIFO its start-up ran ahead of every normal task
-        (docs/safety.md)."""
+        controller restarted next to the running graph commands within seconds of its start
+        at normal priority (bench/bench_faults.py --only kill prints the delay); at SCHED_FIFO
+        its start-up ran ahead of every normal task (docs/safety.md)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
 
         def fifo():

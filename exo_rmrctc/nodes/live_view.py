@@ -31,7 +31,7 @@ class LiveView(Recorder):
         # the throttle as the message is delivered, on its receive time: a viewer wants at
         # most rate_hz a wall second (in lockstep too, where sim time runs faster), and what
         # it drops is never queued, taken, batched or sorted (in a container the publisher's
-        # thread decides, and this node's thread wakes for the 50 Hz that pass); the counts
+        # thread decides, and this node's thread wakes only for the rate_hz that pass); the counts
         # still tell the throttled messages (received) from lost ones
         return lambda received_ns: self.bag.passes(topic, received_ns)
 

@@ -17,7 +17,7 @@ class WarningThrottle:
     """At most one warning per key and period from a node.
 
     rclpy's own `throttle_duration_sec` finds its caller with `inspect` on every call, the
-    suppressed ones too, which costs about a millisecond: a node that rejects a burst of
+    suppressed ones too (a walk of the stack per call): a node that rejects a burst of
     messages (stale states after a stall, a flood of garbage) would spend its CPU on log
     calls that print nothing, and fall further behind.
     """

@@ -2,10 +2,10 @@
 
 rclpy's SingleThreadedExecutor builds a new wait set, and a generator of tasks around every
 ready entity, on each message: with the parameter services, timers and QoS event handlers a
-node carries, that costs more than the work at 1 kHz, about three times what one persistent
-wait set does (bench/bench_inputs.py measures both). Summed over the plant, the controller
-and the recorder, the executor would leave the SCHED_FIFO threads needing most of both cores
-(docs/graph.md).
+node carries, that costs more than the work at 1 kHz, and more than one persistent wait set
+does (bench/bench_inputs.py prints the CPU per message of both). Summed over the plant, the
+controller and the recorder, the executor would be most of what the SCHED_FIFO threads
+need (docs/graph.md).
 
 So the hot subscriptions (states, commands, model ticks, everything the recorder takes) are
 made here on the node's own handle, the way rclpy's `wait_for_message` waits for one: the

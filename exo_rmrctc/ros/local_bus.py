@@ -2,7 +2,7 @@
 
 Within one process the middleware still delivers each message through its own machinery: a
 reader history, a listener, a wait set woken through the DDS layer, a take that copies. For
-the 1 kHz topics that cost several times what a Python queue does, and the graph's CPU and
+the 1 kHz topics that costs more than a Python queue does, and the graph's CPU and
 its lockstep speed are made of those hand-overs. So in a container the topics that its own
 nodes publish as bytes (io.node_table.bus_topics) go from publisher to subscriber through a
 queue per subscription, with a sequence number per publisher, as rmw would number them.

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 # s of valid commands before the brakes let go: a controller that starts next to the leg
-# ramps its torque in (resume_ramp_s, 0.2 s), which the brakes must outlast
+# ramps its torque in over resume_ramp_s (core/params.py), which the brakes must outlast
 BRAKES_RELEASE_S = 0.5
 # joint_state_broadcaster's order is the hardware's: the robot's other joints among the leg's
 OTHER_JOINTS = ('right_hip_flexion', 'passive_toe')

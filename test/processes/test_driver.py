@@ -54,8 +54,8 @@ def test_run_with_a_driver_in_the_plants_place_connects_tracks_and_reports(tmp_p
     assert list(result.joint_names) == list(config['/**']['joints'])
     # Every state passes the contract's checks. Some arrive stale once, at the connection:
     # the driver publishes while DDS matches its writer to the controller across processes,
-    # and the reliable resend of those states comes 100-150 ms late (measured: the bag's
-    # first states are as late); the controller drops them as too old, as it must.
+    # and the reliable resend of those states arrives older than max_state_age_s (the bag's
+    # first states show by how much); the controller drops them as too old, as it must.
     controller = last_diagnostics(bag)['joint_controller']
     rejected = {k: int(v) for k, v in controller.items() if k.startswith('joint_states_rej')}
     stale = rejected.pop('joint_states_rejected_stamp_too_old', 0)

@@ -119,15 +119,16 @@ def test_estop_engages_at_once_latches_and_resets(tmp_path, ros_env, lockstep):
         on, reset = events['on'] * 1e-9, events['reset'] * 1e-9
         first = int(np.flatnonzero(safe & (t_abs >= on))[0])
         delay = t_abs[first] - on
-        # publish (from the normal-priority launcher) to applied torque: measured 0.2-1.1 ms;
-        # the bound leaves room for the host's stalls (up to 170 ms, docs/graph.md)
+        # publish (from the normal-priority launcher) to applied torque: the e-stop's
+        # latency plus at most one cycle (bench/bench_estop.py prints the latency); the bound
+        # leaves room for the host's stalls (bench/bench_host_stalls.py prints them)
         assert delay < 0.5, delay
         print(f'e-stop: engaged {delay * 1e3:.1f} ms after it was published')
         latched = (t_abs > t_abs[first]) & (t_abs < reset)
         assert safe[latched].mean() > 0.95     # through the release, until the reset
         # control again after the reset, unless the host then fell so far behind that the
-        # watchdogs sent the leg to safe torque again (seen on slow days: the plant at a
-        # third of its rate); such safe torque must be reported as a watchdog's
+        # watchdogs sent the leg to safe torque again (seen on slow days); such safe torque
+        # must be reported as a watchdog's
         late = np.flatnonzero(safe & (t_abs > reset + 0.5))
         if late.size:
             plant, ctrl = diag['plant_simulator'], diag['joint_controller']
@@ -187,7 +188,8 @@ def test_garbage_on_every_input_is_counted_and_changes_nothing(tmp_path, ros_env
     # (/joint_states takes 6 of the 19 kinds). That is fewer than the 1000 a subscription
     # keeps, so however far behind a slow host leaves a node, no message is overwritten in
     # its queue before the node takes it, and every one can be counted. The 28 s scenario
-    # runs at most a few times faster than real time, so the run outlasts the flood.
+    # would have to run 46 times faster than real time to end within the flood; lockstep is
+    # far slower (bench/bench_graph.py prints its speed), so the run outlasts the flood.
     counts = tmp_path / 'sent.json'
     flooder = subprocess.Popen([sys.executable, str(ROOT / 'test/processes/flood.py'), '--seconds',
                                 '0.6', '--rate', '4000', '--wait', '0', '--out', str(counts)],
@@ -302,8 +304,8 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     # A row that spans a stall of the plant's loop holds several of its steps, each with the
     # damping law at the velocity that step started from (core.loops.plant.PlantLoop.cycle). Those
     # velocities are not in the bag and can lie beyond the recorded ones: in an end-stop
-    # impact, or at a turn of the velocity within the stall (a 3.7 ms stall on one CPU: 0.5 %
-    # beyond every recorded sample). Such a row is judged by the law's bound instead, at the
+    # impact, or at a turn of the velocity within the stall (seen in a stall of a few periods
+    # on one CPU). Such a row is judged by the law's bound instead, at the
     # fastest velocity the row can have reached: the fastest recorded in the held period, or
     # around the row (k-1 .. k+2) that plus the change over those samples. A controller's
     # command differs from the damping law by far more.

@@ -53,8 +53,9 @@ def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env, conditio
             offline, name))[:-1], atol=1e-9, rtol=0, err_msg=name)
 
 
-# Real time on this shared host: a 3 s run can meet a host stall (80-170 ms, docs/graph.md,
-# item 8) that trips the watchdogs; two reruns, not one.
+# Real time on this shared host: a 3 s run can meet a stall of the host that trips the
+# watchdogs (bench/bench_host_stalls.py prints the host's stalls; CHANGELOG.md, "Real time:
+# what was tried", item 8); two reruns, not one.
 @pytest.mark.flaky(reruns=2, reruns_delay=2)
 @pytest.mark.parametrize('engine', ['builtin', 'mujoco'])
 def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env, engine):
@@ -109,7 +110,8 @@ def test_real_time_graph_runs_and_records_every_topic(tmp_path, ros_env, engine)
     # CPU quota of 0.4 core) makes commands time out; the safety layer then holds safe
     # torque and the leg leaves the reference. That is correct behaviour, so the verdict
     # cannot be "tracks" at any host speed: it is "tracks, or says in /diagnostics that it
-    # went to safe torque and why". Measured: 0.05-0.13 deg on a quiet host.
+    # went to safe torque and why". On a quiet host it tracks well inside the bound below
+    # (bench/bench_graph.py prints the max error per joint against the offline run).
     diag = last_diagnostics(bag)
     plant, controller = diag['plant_simulator'], diag['joint_controller']
     assert plant['plant_engine'] == engine

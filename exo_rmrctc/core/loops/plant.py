@@ -16,8 +16,9 @@ __all__ = ['PlantLoop', 'MAX_STEP']
 
 # base periods: the longest stall the plant integrates as elapsed time. A real leg moves
 # through the whole of a host's stall on the torque it was last given; the default command
-# timeout (50 ms) is where its driver would stop holding that torque anyway, and the stalls
-# of a 1-CPU host (docs/graph.md) stay below it, so that an offline run can replay them
+# timeout (command_timeout_s in core/params.py, MAX_STEP periods) is where its driver would
+# stop holding that torque anyway, and a 1-CPU host's stalls stay below it
+# (bench/bench_host_stalls.py prints them), so that an offline run can replay them
 # (--delay-from).
 MAX_STEP = 50
 

@@ -37,10 +37,10 @@ class ModelGrid:
 
 class Histogram:
     """A duration's distribution (s) in fixed bins since the start: O(1) to add, and
-    O(bins) to summarise: np.percentile over a minute of 1 kHz samples takes tens of ms at each
-    1 Hz diagnostics, holding the GIL against the 1 kHz thread. The counts
-    are a machine-integer array.array, not numpy: a 1 kHz loop adds to several histograms
-    per cycle, and one numpy element update costs several times a Python one."""
+    O(bins) to summarise: np.percentile over a minute of 1 kHz samples would sort sixty
+    thousand values at each 1 Hz diagnostics, holding the GIL against the 1 kHz thread. The
+    counts are a machine-integer array.array, not numpy: a 1 kHz loop adds to several
+    histograms per cycle, and a numpy element update costs more than a Python one."""
 
     def __init__(self, resolution=1e-5, limit=0.2):
         self.resolution = resolution

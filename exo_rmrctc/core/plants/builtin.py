@@ -53,7 +53,9 @@ STOP_PENETRATION = 0.05   # rad pressed into a stop by the actuator at full torq
 
 @njit(cache=True)
 def _outside(q, lower, upper):
-    """Whether any joint is beyond its end stop (numpy's two any() calls cost 6 us a step)."""
+    """Whether any joint is beyond its end stop, compiled: it runs at every step, where
+    numpy's two any() calls would cost more than the loop (bench/bench_plants.py prints the
+    step's cost)."""
     for i in range(q.shape[0]):
         if q[i] < lower[i] or q[i] > upper[i]:
             return True
@@ -302,9 +304,9 @@ class Plant:
 
     def warm_up(self):
         """One step from the current state, then the state restored: loads the compiled
-        kernels now (10-20 ms each from numba's cache) instead of inside a real period. The
-        end stops' kernel runs only at a first contact, which a real-time loop must not
-        stall on, so it is loaded here too, on scratch arrays."""
+        kernels now (loading one from numba's cache takes longer than a period) instead of
+        inside a real period. The end stops' kernel runs only at a first contact, which a
+        real-time loop must not stall on, so it is loaded here too, on scratch arrays."""
         state = (self.q.copy(), self.qd.copy(), self.applied.copy(),
                  self.friction_torque.copy())
         self.step(np.zeros(N_JOINTS))

@@ -66,7 +66,8 @@ ENGINE_NAMES = tuple(ENGINES)
 def make_plant(engine, model, friction, dt, plant_params):
     """The PlantEngine named `engine` (ENGINES) for the plant's model and friction, with the
     actuator and end-stop parameters of the plant_simulator section `plant_params`. The
-    engine's module is imported only when it is asked for (MuJoCo's takes 0.3 s)."""
+    engine's module is imported only when it is asked for: importing MuJoCo would lengthen
+    the start-up of every run that does not use it."""
     if engine not in ENGINES:
         raise ValueError(f'engine must be one of {list(ENGINES)} (engine: {engine!r})')
     module, cls = ENGINES[engine]

@@ -17,7 +17,7 @@ as the built-in plant (core/plants/builtin.py) models the leg:
   by orders of magnitude (core/plants/builtin.py). The two engines' friction therefore differs near
   zero velocity only: by the hump, and by MuJoCo's friction loss, which holds any torque up
   to T_C at rest where Eq 41 is smooth (up to T_brk + T_C for a few ms at a reversal);
-  test/core/test_mujoco_plant.py states the tracking tolerance this gives.
+  test/core/plants/test_mujoco_engine.py states the tracking tolerance this gives.
 
 The URDF's massless intermediate links (core/model/urdf.py) get MuJoCo's `boundmass` and
 `boundinertia`, the compiler's remedy for URDF dummy links: 1e-9 kg and 1e-12 kg m^2 change

@@ -68,8 +68,8 @@ class Encoder:
                                       self.dt, self._q, self._v)
 
     def warm_up(self):
-        """Load both compiled readings now (a few ms from numba's cache, hundreds of ms
-        without it), not at the first state or the first late cycle."""
+        """Load both compiled readings now (from numba's cache, or compiled without one:
+        either takes longer than a period), not at the first state or the first late cycle."""
         n = len(self._q) if self._q is not None else 1
         q, v = np.zeros(n), np.zeros(n)
         args = _new_encoder_args(self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt,
@@ -149,8 +149,8 @@ class CommandDelay:
         self._current_k = -1
 
     def warm_up(self, n):
-        """Load the compiled kernel now, on scratch arrays (its first call costs a few ms
-        from numba's cache, a compile without it): not inside the first real period."""
+        """Load the compiled kernel now, on scratch arrays (its first call loads it from
+        numba's cache, or compiles it without one): not inside the first real period."""
         if self.fixed:
             delay_kernel(np.zeros((self.max_delay + 1, n)), 0, np.zeros(n), np.empty(n))
 

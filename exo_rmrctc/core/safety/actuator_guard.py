@@ -22,7 +22,8 @@ It decides, from times passed in (s, a monotonic clock), with no ROS and no plan
   (STOP_MARGIN_DEG beyond), so that no command drives a joint into its stop; torque back
   into the range is never reduced. The inner half is left free: references reach the edge
   of the range (the protocol's amplitudes are the ranges), and a working controller's
-  tracking error (at most 0.16 deg over the grid of docs/results.md) must never meet the
+  tracking error (the grid's target is at most analysis/grid.py's WHOLE_RUN_DEG anywhere,
+  well inside the inner half; docs/results.md gives the worst case) must never meet the
   fade, or the graph would no longer equal the offline simulator, which has no driver.
 """
 import math
@@ -61,7 +62,8 @@ def limit_kernel(g, q, tau):
     """g.out = tau clipped to +-g.effort_limit, and with g.range_guard its outward part faded
     linearly to 0 over g.width beyond [g.lower, g.upper]; returns whether the fade cut any
     joint. One compiled pass over one record: the driver's 1 kHz path takes it at every step,
-    and a call with one record costs a third of one with its seven arrays apart."""
+    and a call with one record dispatches on one argument instead of its seven arrays apart
+    (core/records.py)."""
     cut = False
     out, limit, lower, upper, width = g.out, g.effort_limit, g.lower, g.upper, g.width
     for j in range(tau.shape[0]):

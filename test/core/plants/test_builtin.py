@@ -37,8 +37,9 @@ def test_open_loop_converges_at_first_order_to_fine_rk4(paper_model, omega_brk):
 @pytest.mark.parametrize('omega_brk', [0.1, 0.01])
 def test_closed_loop_matches_the_reference_plant(omega_brk):
     # What the results rest on: RMRCTC on the 1 ms implicit plant and on the fine RK4 plant
-    # (100 steps per period) give the same motion to 3e-4 rad, a tenth of the tracking error
-    # they measure (measured: 2.6e-4 / 2.0e-4 rad, 5.1 / 3.9 % of the 5.0e-3 rad error).
+    # (100 steps per period) give the same motion to 3e-4 rad, and to a tenth of the tracking
+    # error they measure: what the results show is the controller's error, not the
+    # integrator's (docs/results.md, "Plant integrator").
     from exo_rmrctc.core.params import load_config
     from exo_rmrctc.core.run_setup import build_setup
     from exo_rmrctc.core.simulator import simulate

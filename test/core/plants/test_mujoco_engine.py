@@ -86,10 +86,10 @@ def test_the_same_run_on_both_engines_tracks_alike(scenario):
     # Stribeck hump (T_brk above T_C near w_brk; core/plants/mujoco_engine.py says why), and its
     # friction loss holds any torque up to T_C at rest where Eq 41 is smooth. Near each
     # reversal the friction therefore differs by up to T_brk + T_C, for a few ms; the
-    # realistic controller's observer rejects it, and the two trajectories stay within
-    # 0.14 deg of each other (measured, worst: knee rotation, simultaneous). The tolerance
-    # is 0.25 deg, a fifth of the smallest Section 5 figure of the paper (1.3 deg), so a
-    # wrong mass, frame or sign, which moves the leg by degrees, cannot pass.
+    # realistic controller's observer rejects it, and the two trajectories stay close (a
+    # failure prints each joint's distance). The tolerance is 0.25 deg, a fifth of the
+    # smallest Section 5 figure of the paper (1.3 deg), so a wrong mass, frame or sign,
+    # which moves the leg by degrees, cannot pass.
     runs = {}
     for engine in ENGINES:
         runs[engine] = simulate(build_setup(load_config(
