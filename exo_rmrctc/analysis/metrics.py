@@ -50,11 +50,11 @@ def write_summary(result, path, run=None):
 
 def safe_torque_rows(result, damping, effort_limit):
     """Per row k of a run (all but the last): whether the torque applied over [t_k, t_k+1]
-    was the safe torque -D qd (core.safety.checks.damping_torque). The plant evaluates it with the
-    velocity at the start of each of its steps, which the rows sample only once per period
-    (and after a stall one row spans several steps), so a row matches within D times the
-    range of the velocity over it and its two neighbours."""
-    from exo_rmrctc.core.safety.checks import damping_torque
+    was the safe torque -D qd (core.safety.supervisor.damping_torque). The plant evaluates it
+    with the velocity at the start of each of its steps, which the rows sample only once per
+    period (and after a stall one row spans several steps), so a row matches within D times
+    the range of the velocity over it and its two neighbours."""
+    from exo_rmrctc.core.safety.supervisor import damping_torque
     damping = np.asarray(damping, dtype=float)
     qd = result.qd
     expected = damping_torque(qd[:-1], damping, effort_limit)

@@ -11,7 +11,7 @@ ESTOP_QOS = qos_profile(ESTOP)
 
 
 def estop_interface(node, estop, on_engage=None, reset=None):
-    """Subscribe `estop` (core.safety.checks.EStop) to /exo/estop and offer ~/reset_estop
+    """Subscribe `estop` (core.safety.supervisor.EStop) to /exo/estop and offer ~/reset_estop
     (std_srvs/Trigger): the reset succeeds only once false has been published. on_engage()
     is called when it engages. reset() -> (done, why), if given, resets instead of
     estop.reset() (a driver's guard resets its heartbeat latch with it)."""

@@ -242,7 +242,7 @@ def _rows_off_safe_torque(result, rows, kill, damping, limit):
     """What a failure needs to be traced: each row that is not the safe torque, with its
     time after the kill, its span, the torque applied, the damping law's, and the velocity
     around it."""
-    from exo_rmrctc.core.safety.checks import damping_torque
+    from exo_rmrctc.core.safety.supervisor import damping_torque
     t_abs = result.t + result.meta['t0_ns'] * 1e-9
     lines = [f'{rows.sum()} of the held rows are not the safe torque:']
     for k in np.flatnonzero(rows)[:5]:

@@ -13,6 +13,7 @@ import numpy as np
 
 from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety import supervisor
 from exo_rmrctc.core.control.laws import kind
 from exo_rmrctc.core.control.controllers import ModelSample
 from exo_rmrctc.core.model.kinematics import position_limits
@@ -83,10 +84,10 @@ class ControllerLoop:
                                               mass=np.eye(self.n)), zero, zero)
         self.controller.reset()
         checks.warm_up()
-        self.estop = checks.EStop()
-        self.supervisor = checks.Supervisor(p['safe_damping'], p['effort_limit'],
-                                            p['resume_ramp_s'], self.controller.reset,
-                                            mode=schedule.controller_start)
+        self.estop = supervisor.EStop()
+        self.supervisor = supervisor.Supervisor(p['safe_damping'], p['effort_limit'],
+                                                p['resume_ramp_s'], self.controller.reset,
+                                                mode=schedule.controller_start)
         self.rejects = {'joint_states': checks.Rejects(), 'model_state': checks.Rejects()}
         self.stats = PeriodStats(p['base_period_s'])      # periods between answered states
         self.ticks = schedule.ticks()

@@ -9,10 +9,10 @@ It decides, from times passed in (s, a monotonic clock), with no ROS and no plan
 - which commands count: those the contract's codec accepted (checked elsewhere: length,
   finite, within the bound), counted per reason otherwise;
 - the command watchdog: with no valid command for command_timeout_s, the damping safe torque
-  -D qd (checks.damping_torque), until commands return, which then ramp in over
+  -D qd (supervisor.damping_torque), until commands return, which then ramp in over
   resume_ramp_s;
-- the latched e-stop (checks.EStop): the safe torque until reset while released;
-- the operator heartbeat (checks.Heartbeat, off by default): once lost, the safe torque
+- the latched e-stop (supervisor.EStop): the safe torque until reset while released;
+- the operator heartbeat (supervisor.Heartbeat, off by default): once lost, the safe torque
   until it beats again and is reset;
 - the effort limits: every torque clipped to effort_limit;
 - the effort-time guard (core/safety/thermal.py): a motor whose I^2 t load nears its rating is
@@ -33,6 +33,7 @@ import numpy as np
 
 from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety import supervisor
 from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
 from exo_rmrctc.core.records import define
@@ -118,9 +119,9 @@ class ActuatorGuard:
                                     self.upper + FADE_FROM * self.margin,
                                     (1.0 - FADE_FROM) * self.margin, self.range_guard,
                                     self._limited)
-        self.watchdog = checks.Watchdog(command_timeout_s)
-        self.estop = checks.EStop()
-        self.heartbeat = checks.Heartbeat(heartbeat_timeout_s)
+        self.watchdog = supervisor.Watchdog(command_timeout_s)
+        self.estop = supervisor.EStop()
+        self.heartbeat = supervisor.Heartbeat(heartbeat_timeout_s)
         self.thermal = None if thermal is None else ThermalGuard(
             thermal[0], effort_limit, thermal[1], thermal[2], self.effort_limit)
         self.stopping = False         # the driver is going down: the safe torque to the end
@@ -129,8 +130,8 @@ class ActuatorGuard:
         # Commands that flow before the start are used as they are, from the first step (a
         # ramp from the safe torque would let the leg sag under gravity while it lasts); with
         # none in time the first step is already the safe torque, and commands ramp in later.
-        self.supervisor = checks.Supervisor(safe_damping, self.effort_limit, resume_ramp_s,
-                                            lambda: None, mode='running')
+        self.supervisor = supervisor.Supervisor(safe_damping, self.effort_limit,
+                                                resume_ramp_s, lambda: None, mode='running')
         self.rejects = checks.Rejects()
         self._control = lambda: self._limited
         self.commands = 0

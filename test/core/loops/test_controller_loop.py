@@ -6,7 +6,7 @@ import pytest
 
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.core.safety.checks import damping_torque
+from exo_rmrctc.core.safety.supervisor import damping_torque
 from exo_rmrctc.io import topics
 from loop_helpers import _config
 from loop_helpers import _controller

@@ -3,7 +3,7 @@ the e-stop in lockstep, the command timeout and its ramp, a stall."""
 import numpy as np
 
 from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.core.safety.checks import damping_torque
+from exo_rmrctc.core.safety.supervisor import damping_torque
 from loop_helpers import _config
 from loop_helpers import _lockstep_run
 from loop_helpers import _loops

@@ -7,7 +7,7 @@ import pytest
 
 from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.safety.checks import damping_torque
+from exo_rmrctc.core.safety.supervisor import damping_torque
 
 N = 3
 LIMIT = np.array([10.0, 20.0, 5.0])

@@ -12,7 +12,7 @@ from exo_rmrctc.core.safety.health import STALE
 from exo_rmrctc.core.safety.health import WARN
 from exo_rmrctc.core.loops.model import ModelLoop
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.safety.checks import damping_torque
+from exo_rmrctc.core.safety.supervisor import damping_torque
 from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.loops.timing import PeriodStats
