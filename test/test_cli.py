@@ -1,7 +1,15 @@
+import argparse
+import math
 import pathlib
 import xml.etree.ElementTree as ET
 
+import pytest
+
+from exo_rmrctc.cli import build_parser
 from exo_rmrctc.cli import main
+from exo_rmrctc.cli.args import param_spec
+from exo_rmrctc.cli.condition_flags import CONDITION_FLAGS
+from exo_rmrctc.cli.condition_flags import condition_overrides
 
 CONFIG = pathlib.Path(__file__).resolve().parents[1] / 'config'
 
@@ -89,3 +97,82 @@ def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
     assert 'unstable cases' in out and 'UNSTABLE' in out
     for controller in ('rmrctc', 'rmrctc-weighted'):  # the realistic set's gains hold
         assert main(['gains', '--controller', controller, '--check']) == 0
+
+
+OFFLINE = ('simulate', 'compare', 'robustness')
+GRAPH = ('run', 'params')
+# what a command needs besides its condition flags to parse
+REQUIRED = {'run': ['--bag', 'b.mcap']}
+
+
+def _commands():
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices
+
+
+@pytest.mark.parametrize('command', OFFLINE + GRAPH)
+def test_every_condition_flag_is_on_each_command_that_takes_them(command):
+    options = {s: a for a in _commands()[command]._actions for s in a.option_strings}
+    for row in CONDITION_FLAGS:
+        if row.offline and command in GRAPH:
+            assert row.flag not in options, (command, row.flag)
+            continue
+        action = options[row.flag]
+        assert action.dest == row.dest and action.help, (command, row.flag)
+        assert action.help == (row.graph_help or row.help if command in GRAPH else row.help)
+
+
+def _other_than_default(spec):
+    """A value of the parameter within its bounds that is not its default."""
+    if spec.kind == 'str':
+        return next(c for c in spec.choices if c != spec.default)
+    kind = int if spec.kind == 'int' else float
+    return next(kind(v) for v in (spec.lo, spec.hi, spec.lo + 1, spec.default + 1)
+                if math.isfinite(v) and spec.lo <= v <= spec.hi and v != spec.default)
+
+
+def _argv(row, tmp_path):
+    """(argv giving the row's flag a valid value, {(section, name): the value it sets})."""
+    if row.takes == 'switch':
+        return [row.flag], {(row.section, row.param): row.subject}
+    if row.takes == 'files':
+        return [row.flag, str(CONFIG / 'realtime.yaml')], {}
+    if row.takes == 'bag':
+        from exo_rmrctc.io.mcap_ros2 import MAGIC
+        bag = tmp_path / 'delays.mcap'
+        bag.write_bytes(MAGIC)                  # the parser checks the start of the file only
+        return [row.flag, str(bag)], {(row.section, row.param): str(bag)}
+    if not row.section:
+        return [row.flag, row.choices[-1]], {}
+    value = _other_than_default(param_spec(row.section, row.param))
+    sets = {(row.section, row.param): value}
+    if row.subject:
+        sets[(row.section, 'plant_subject')] = row.subject
+    return [row.flag, str(value)], sets
+
+
+@pytest.mark.parametrize('command', OFFLINE + GRAPH)
+def test_each_condition_flag_sets_the_parameter_its_row_names(command, tmp_path):
+    from exo_rmrctc.core.params import load_config
+    by_flag = {row.flag: row for row in CONDITION_FLAGS}
+    partners = {row.together: by_flag[row.flag] for row in CONDITION_FLAGS if row.together}
+    partners.update({row.flag: by_flag[row.together] for row in CONDITION_FLAGS if row.together})
+    parser = build_parser()
+    base = [command] + REQUIRED.get(command, [])
+    nothing = condition_overrides(parser.parse_args(base))
+    assert nothing == {section: {} for section in nothing} and '/**' in nothing
+    for row in CONDITION_FLAGS:
+        if row.offline and command in GRAPH:
+            continue
+        argv, sets = _argv(row, tmp_path)
+        if row.flag in partners:
+            more, also = _argv(partners[row.flag], tmp_path)
+            argv, sets = argv + more, {**sets, **also}
+            with pytest.raises(ValueError, match='must be given together'):
+                condition_overrides(parser.parse_args(base + argv[:2]))
+        overrides = condition_overrides(parser.parse_args(base + argv))
+        given = {(section, name): value for section, values in overrides.items()
+                 for name, value in values.items()}
+        assert given == sets, (command, row.flag)
+        config = load_config(None, overrides)       # the names are parameters of the tables
+        assert {key: config[key[0]][key[1]] for key in sets} == sets, (command, row.flag)

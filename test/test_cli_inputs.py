@@ -17,6 +17,8 @@ import pytest
 
 from exo_rmrctc.cli import build_parser
 from exo_rmrctc.cli import main
+from exo_rmrctc.cli.args import param_spec
+from exo_rmrctc.cli.condition_flags import CONDITION_FLAGS
 
 SETTINGS = settings(max_examples=25, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture,
@@ -105,15 +107,33 @@ def _refused(argv):
     return False
 
 
-# one option of a pair -> the other, valid, so that the pair's own check does not speak first
-PAIRED = {'--plant-weight-lb': ['--plant-height-in', '70'],
-          '--plant-height-in': ['--plant-weight-lb', '170'],
-          '--weight-lb': ['--height-in', '70'], '--height-in': ['--weight-lb', '170']}
+BY_FLAG = {row.flag: row for row in CONDITION_FLAGS}
+# the condition flags that take a number, a file, or one of a list (from the table, so that a
+# new flag is tested here as it is added)
+CONDITION_NUMBERS = tuple(row.flag for row in CONDITION_FLAGS if row.takes == 'number')
+CONDITION_FILES = tuple(row.flag for row in CONDITION_FLAGS if row.takes in ('files', 'bag'))
+CONDITION_CHOICES = tuple(row.flag for row in CONDITION_FLAGS if row.takes == 'choice')
 
-# option -> the parameter it sets, for the options common to the offline and graph commands
-CONDITION_NUMBERS = ('--plant-weight-lb', '--plant-height-in', '--payload-kg',
-                     '--model-payload-kg', '--friction-scale', '--omega-brk', '--omega-brk-scale',
-                     '--delay-periods', '--encoder-bits', '--velocity-filter-hz')
+
+def _graph(flags):
+    """The flags of `flags` that run and params take too."""
+    return tuple(f for f in flags if not BY_FLAG[f].offline)
+
+
+def _paired():
+    """One option of a pair -> the other with a valid value, so that the pair's own check
+    does not speak first: the subject options, and the condition flags given together (with
+    their parameter's default)."""
+    pairs = {'--weight-lb': ['--height-in', '70'], '--height-in': ['--weight-lb', '170']}
+    for row in CONDITION_FLAGS:
+        if row.together:
+            other = BY_FLAG[row.together]
+            pairs[row.flag] = [other.flag, str(param_spec(other.section, other.param).default)]
+            pairs[other.flag] = [row.flag, str(param_spec(row.section, row.param).default)]
+    return pairs
+
+
+PAIRED = _paired()
 
 
 @SETTINGS
@@ -130,7 +150,7 @@ def test_simulate_numbers(tmp_path, option, value):
 @SETTINGS
 @given(kind=st.sampled_from(['missing', 'folder', 'empty', 'junk', 'torn', 'foreign',
                              'broken_yaml', 'unknown_yaml', 'bad_csv', 'bag']),
-       option=st.sampled_from(['--config', '--delay-from', '--csv-path']))
+       option=st.sampled_from(CONDITION_FILES + ('--csv-path',)))
 def test_simulate_files(tmp_path, files, kind, option):
     path = str(files[kind])
     argv = ['simulate', '--no-figures', '--out', str(tmp_path / 'o'), '--duration', '0.01',
@@ -155,6 +175,15 @@ def test_robustness_numbers(tmp_path, option, value):
 
 
 @SETTINGS
+@given(option=st.sampled_from(CONDITION_CHOICES),
+       value=st.one_of(NUMBERS, st.sampled_from(['Realistic', 'builtin ', 'ode', '-x'])),
+       command=st.sampled_from(['simulate', 'params', 'run']))
+def test_condition_choices_refuse_what_they_do_not_list(option, value, command):
+    assume(value not in BY_FLAG[option].choices)
+    assert _check([command, option, value], [option]) == 2
+
+
+@SETTINGS
 @given(kind=st.sampled_from(['missing', 'folder', 'empty', 'junk', 'torn', 'foreign',
                              'broken_yaml', 'bag']),
        command=st.sampled_from(['report', 'recover']))
@@ -166,7 +195,7 @@ def test_bag_commands_files(tmp_path, files, kind, command):
 
 
 @SETTINGS
-@given(option=st.sampled_from(('--duration', '--domain-id') + CONDITION_NUMBERS),
+@given(option=st.sampled_from(('--duration', '--domain-id') + _graph(CONDITION_NUMBERS)),
        value=NUMBERS)
 def test_params_numbers(tmp_path, option, value):
     argv = ['params', '-o', str(tmp_path / 'p.yaml'), option, value]
@@ -198,8 +227,8 @@ def test_slow_commands_refuse_what_they_cannot_take(files, data):
                                                           'unknown_yaml', 'junk']))])
             argv, offending = ['gains', value], ['CONFIG', value]
     else:
-        option = data.draw(st.sampled_from(CONDITION_NUMBERS + (('--duration',)
-                                                               if command == 'run' else ())))
+        option = data.draw(st.sampled_from(_graph(CONDITION_NUMBERS) + ('--duration',)
+                                           if command == 'run' else CONDITION_NUMBERS))
         value = data.draw(NUMBERS)
         argv, offending = [command, option, value], [option, value]
         if command == 'run':

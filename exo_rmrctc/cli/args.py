@@ -14,9 +14,9 @@ import sys
 
 from exo_rmrctc.io.mcap_ros2 import MAGIC
 
-__all__ = ['Parser', 'number', 'param_number', 'plugin_name', 'input_file', 'mcap_file', 'PORT',
-           'new_file',
-           'DURATION', 'PROCESSES', 'DOMAIN_ID', 'GAINS_MAX_DELAY', 'DURATION_MAX_S']
+__all__ = ['Parser', 'number', 'param_spec', 'param_number', 'plugin_name', 'input_file',
+           'mcap_file', 'PORT', 'new_file', 'DURATION', 'PROCESSES', 'DOMAIN_ID',
+           'GAINS_MAX_DELAY', 'DURATION_MAX_S']
 
 # s: the longest run a command takes (the graph's duration_s allows as much)
 DURATION_MAX_S = 1e6
@@ -71,11 +71,16 @@ def plugin_name(name):
     return parse
 
 
+def param_spec(section, param):
+    """The row of a parameter in the tables (core/params.py)."""
+    from exo_rmrctc.core.params import TABLES
+    return next(p for p in TABLES[section] if p.name == param)
+
+
 def param_number(name, section, param):
     """number() with the bounds of a parameter of the tables (core/params.py), which the
     argument sets: the command line and the parameter file refuse the same values."""
-    from exo_rmrctc.core.params import TABLES
-    spec = next(p for p in TABLES[section] if p.name == param)
+    spec = param_spec(section, param)
     return number(name, int if spec.kind == 'int' else float, spec.lo, spec.hi, unit=spec.unit)
 
 

@@ -5,9 +5,9 @@ import sys
 from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import DURATION
 from exo_rmrctc.cli.args import PORT
-from exo_rmrctc.cli.common import add_condition_args
+from exo_rmrctc.cli.condition_flags import add_condition_args
+from exo_rmrctc.cli.condition_flags import condition_overrides
 from exo_rmrctc.cli.common import add_controller_arg
-from exo_rmrctc.cli.common import condition_overrides
 from exo_rmrctc.cli.common import print_coverage
 from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.common import print_loops
