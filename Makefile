@@ -35,5 +35,11 @@ bench: $(STAMP)  # not a set-up command: runs every benchmark once the venv exis
 lint: $(STAMP)
 	$(BIN)/ruff check exo_rmrctc test bench
 
+# Also numba's caches (exo_rmrctc/__init__.py): the source-keyed folders wherever this
+# environment puts them, and the per-file ones numba kept in __pycache__ before them.
 clean:
 	rm -rf $(VENV) out build install log $(JS)/node_modules
+	rm -rf "$${XDG_CACHE_HOME:-$$HOME/.cache}/exo_rmrctc/numba" \
+		"$${TMPDIR:-/tmp}/exo_rmrctc-$$(id -u)/numba"
+	if [ -n "$$NUMBA_CACHE_DIR" ]; then rm -rf "$$NUMBA_CACHE_DIR"/exo_rmrctc-????????????????; fi
+	find exo_rmrctc test bench -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
