@@ -43,7 +43,7 @@ from exo_rmrctc.core.loops.plant import PlantLoop
 from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.io import cdr
+from exo_rmrctc.io import cdr_fixed
 from exo_rmrctc.io import topics
 
 PRIORITY = 85           # the plant's deadline loop
@@ -93,7 +93,7 @@ class LoopsCycle:
         self.model = ModelLoop(config['model_node'], setup.model, schedule)
         n = self.plant.n
         self.ratio = schedule.grid.ratio
-        self.states = cdr.JointStateCodec(self.plant.names)
+        self.states = cdr_fixed.JointStateCodec(self.plant.names)
         self.references = topics.by_name(topics.REFERENCE).codec(n)
         self.ticks = topics.by_name(topics.MODEL_STATE).codec(n)
         self.commands = topics.by_name(topics.COMMANDS).codec(n)

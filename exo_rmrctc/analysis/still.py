@@ -54,7 +54,6 @@ def still(bag, out_png, at_s=None):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from exo_rmrctc.analysis.report import statuses
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.mcap_ros2 import read_messages
     from exo_rmrctc.io.run_bag import read_run
@@ -68,9 +67,22 @@ def still(bag, out_png, at_s=None):
     names = list(result.joint_names)
     fig = plt.figure(figsize=(16, 9), constrained_layout=True)
     grid = fig.add_gridspec(4, 5)
-    leg = fig.add_subplot(grid[0:2, 0:2], projection='3d')
+    _leg_panel(fig.add_subplot(grid[0:2, 0:2], projection='3d'), urdf, names, result.q[k],
+               t[k])
+    _joint_panels(fig, grid[0:2, 2:5], result, names, t[k])
+    _signal_panels(fig, grid, result, names)
+    _diagnostics_panel(fig.add_subplot(grid[3, 0:5]), bag, result)
+    fig.suptitle(f'exo_rmrctc: the layout of config/foxglove_layout.json on '
+                 f'{pathlib.Path(bag).name}')
+    fig.savefig(out_png, dpi=80)
+    plt.close(fig)
+    return out_png
+
+
+def _leg_panel(leg, urdf, names, q, t_k):
+    """The 3D panel: the leg at q (rad) posed by the URDF's kinematics, if the bag has one."""
     if urdf is not None:
-        origins, segments = link_origins(urdf, names, result.q[k])
+        origins, segments = link_origins(urdf, names, q)
         for parent, child in segments:
             if parent in origins and child in origins:
                 a, b = origins[parent], origins[child]
@@ -81,18 +93,30 @@ def still(bag, out_png, at_s=None):
         centre = points.mean(axis=0)
         for axis, c in zip((leg.set_xlim, leg.set_ylim, leg.set_zlim), centre):
             axis(c - span / 2, c + span / 2)
-    leg.set_title(f'3D: the leg at t = {t[k]:.2f} s (/robot_description posed by /tf)')
-    joints = grid[0:2, 2:5].subgridspec(2, 4)
+    leg.set_title(f'3D: the leg at t = {t_k:.2f} s (/robot_description posed by /tf)')
+
+
+def _joint_panels(fig, where, result, names, t_k):
+    """One plot per joint (deg): the reference model, the trajectory and the position, with
+    the moment of the 3D panel (t_k, s) marked."""
+    t = result.t
+    joints = where.subgridspec(2, 4)
     for j, name in enumerate(names):
         ax = fig.add_subplot(joints[j // 4, j % 4])
         ax.plot(t, np.degrees(result.q_model[:, j]), lw=1.0, label='reference model')
         ax.plot(t, np.degrees(result.q_ref[:, j]), lw=0.8, ls='--', label='trajectory')
         ax.plot(t, np.degrees(result.q[:, j]), lw=0.8, label='position')
-        ax.axvline(t[k], color='k', lw=0.5)
+        ax.axvline(t_k, color='k', lw=0.5)
         ax.set_title(f'{name} (deg)', fontsize=9)
         ax.tick_params(labelsize=7)
         if j == 0:
             ax.legend(fontsize=6)
+
+
+def _signal_panels(fig, grid, result, names):
+    """The tracking error (deg), the commanded and applied torque and the plant's friction
+    (N m), every joint in each, on the third row of the grid."""
+    t = result.t
     panels = [('tracking error (deg)', np.degrees(result.q_model - result.q)),
               ('commanded torque (N m)', result.tau_cmd),
               ('applied torque (N m)', result.tau_applied),
@@ -106,7 +130,13 @@ def still(bag, out_png, at_s=None):
         ax.tick_params(labelsize=7)
         if where is not None and title.startswith('tracking'):
             ax.legend(fontsize=6, ncol=2)
-    ax = fig.add_subplot(grid[3, 0:5])
+
+
+def _diagnostics_panel(ax, bag, result):
+    """Each node's diagnostic level over the run, as Foxglove's diagnostics panel colours
+    it."""
+    from exo_rmrctc.analysis.report import statuses
+    t = result.t
     found = statuses(bag)
     nodes = sorted({name for _t, name, _l, _m in found})
     t0 = result.meta.get('t0_ns', 0)
@@ -124,8 +154,3 @@ def still(bag, out_png, at_s=None):
         f'{name} {color}' for name, color in (('OK', 'green'), ('WARN', 'amber'),
                                                ('ERROR', 'red'), ('STALE', 'grey')))
         + ')', fontsize=10)
-    fig.suptitle(f'exo_rmrctc: the layout of config/foxglove_layout.json on '
-                 f'{pathlib.Path(bag).name}')
-    fig.savefig(out_png, dpi=80)
-    plt.close(fig)
-    return out_png

@@ -1,8 +1,8 @@
 """The row type of the parameter tables: one parameter, its kind, default, bounds and units.
 
-core/params.py holds the tables and validates against them; the controller registry
-(core/control/laws.py) declares in each controller's row the parameters only that
-controller reads, so that a new controller is its law and its row.
+core/param_tables.py holds the tables and core/params.py validates against them; the
+controller registry (core/control/laws.py) declares in each controller's row the parameters
+only that controller reads, so that a new controller is its law and its row.
 """
 from dataclasses import dataclass
 import math

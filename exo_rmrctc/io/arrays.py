@@ -5,7 +5,7 @@ A stamped array carries its time stamp (s) in data[0] and declares ``layout.data
 1``; after it come the topic's fields, each a block of n values (one per joint) or of n rows
 of n (a matrix), and ``layout.dim`` labels the fields and the joint axis
 (topics.layout). A message in the topic's own layout is decoded at fixed offsets through a
-byte template (io/cdr.py); any other goes through the general decoder, and its fields are
+byte template (io/cdr_fixed.py); any other goes through the general decoder, and its fields are
 read from its field label, or, for a message without one, from its length. A topic also
 accepts the layouts it had before (``Topic.older``), so bags recorded before a field was
 added still read.
@@ -19,6 +19,7 @@ import numpy as np
 
 from exo_rmrctc.core.safety.checks import value_reason
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import cdr_fixed
 
 __all__ = ['Stamped', 'StampedCodec', 'PlainCodec', 'field_label', 'layout']
 
@@ -114,15 +115,16 @@ class StampedCodec:
         self._by_labels = {lay.labels: lay for lay in self.layouts}
         self._by_size = {lay.size: lay for lay in reversed(self.layouts)}
         own = self.layouts[0]
-        self._template = cdr.ArrayCodec(own.size, layout(own.fields, n), data_offset=1)
+        self._template = cdr_fixed.ArrayCodec(own.size, layout(own.fields, n),
+                                              data_offset=1)
         self._templates = {}
 
     def _template_of(self, lay):
         if lay is self.layouts[0]:
             return self._template
         if lay.labels not in self._templates:
-            self._templates[lay.labels] = cdr.ArrayCodec(lay.size, layout(lay.fields, self.n),
-                                                         data_offset=1)
+            self._templates[lay.labels] = cdr_fixed.ArrayCodec(
+                lay.size, layout(lay.fields, self.n), data_offset=1)
         return self._templates[lay.labels]
 
     def encode(self, t, blocks):
@@ -172,7 +174,7 @@ class PlainCodec:
         self.topic = topic
         self.n = n
         self.bound = topic.fields[0].bound
-        self._template = cdr.ArrayCodec(n)
+        self._template = cdr_fixed.ArrayCodec(n)
 
     def encode(self, values):
         return self._template.encode(values)

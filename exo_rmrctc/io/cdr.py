@@ -6,21 +6,19 @@ publishes serialized bytes through it, so that no Python message object is built
 checks the bytes against ``rclpy.serialization`` field for field. Alignment is relative to the
 end of the 4-byte encapsulation header, as in Fast CDR.
 
-``JointStateCodec`` and ``ArrayCodec`` are the hot-path forms: a message layout fixed at
-construction (joint names, array dimensions) becomes a byte template, so encoding fills in the
-stamp and the numbers, and decoding a message with the same layout reads them at fixed offsets.
-A message with any other layout goes through the general decoder.
+The hot-path forms, whose message layout is fixed at construction, are cdr_fixed.py; a
+message in any other layout comes here, to the general decoders.
 """
 import struct
 
 import numpy as np
 
 __all__ = ['encode_joint_state', 'decode_joint_state', 'encode_float64_multi_array',
-           'decode_float64_multi_array', 'encode_clock', 'decode_clock', 'JointStateCodec',
-           'ArrayCodec', 'MALFORMED', 'JOINT_STATE', 'FLOAT64_MULTI_ARRAY', 'STRING',
-           'TF_MESSAGE', 'encode_string', 'decode_string', 'encode_tf_message',
-           'decode_tf_message', 'TfMessageCodec', 'DIAGNOSTIC_ARRAY', 'encode_diagnostic_array',
-           'decode_diagnostic_array']
+           'decode_float64_multi_array', 'encode_clock', 'decode_clock', 'MALFORMED',
+           'JOINT_STATE', 'FLOAT64_MULTI_ARRAY', 'STRING', 'TF_MESSAGE', 'encode_string',
+           'decode_string', 'encode_tf_message', 'decode_tf_message', 'DIAGNOSTIC_ARRAY',
+           'encode_diagnostic_array', 'decode_diagnostic_array', 'Writer', 'array_layout',
+           'STAMP']
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
@@ -30,7 +28,10 @@ DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 _HEADER = b'\x00\x01\x00\x00'
 
 
-class _Writer:
+class Writer:
+    """A message's bytes as they are appended, and where the alignment padding went (the
+    templates of cdr_fixed.py leave it out of their comparison)."""
+
     def __init__(self):
         self.buf = bytearray(_HEADER)
         self.padding = []            # byte positions that are alignment padding
@@ -126,7 +127,7 @@ class _Reader:
 
 def encode_joint_state(stamp_ns, names, position, velocity, effort, frame_id=''):
     """CDR bytes of a sensor_msgs/JointState stamped at stamp_ns (int, ns)."""
-    w = _Writer()
+    w = Writer()
     w.i32(int(stamp_ns // 1_000_000_000))
     w.u32(int(stamp_ns % 1_000_000_000))
     w.string(frame_id)
@@ -151,9 +152,9 @@ def decode_joint_state(data, with_frame_id=False):
     return stamp, names, r.doubles(), r.doubles(), r.doubles()
 
 
-def _array_layout(dims, data_offset):
+def array_layout(dims, data_offset):
     """A writer holding a Float64MultiArray's layout, ready for its data."""
-    w = _Writer()
+    w = Writer()
     w.u32(len(dims))
     for label, size, stride in dims:
         w.string(label)
@@ -165,7 +166,7 @@ def _array_layout(dims, data_offset):
 
 def encode_float64_multi_array(data, dims=(), data_offset=0):
     """CDR bytes of a std_msgs/Float64MultiArray; dims: [(label, size, stride), ...]."""
-    w = _array_layout(dims, data_offset)
+    w = array_layout(dims, data_offset)
     w.doubles(data)
     return bytes(w.buf)
 
@@ -180,7 +181,7 @@ def decode_float64_multi_array(data):
 
 def encode_string(text):
     """CDR bytes of a std_msgs/String."""
-    w = _Writer()
+    w = Writer()
     w.string(text)
     return bytes(w.buf)
 
@@ -192,7 +193,7 @@ def decode_string(data):
 def encode_tf_message(transforms):
     """CDR bytes of a tf2_msgs/TFMessage: transforms is a sequence of (stamp_ns, frame_id,
     child_frame_id, translation (3,) m, rotation (4,) quaternion x, y, z, w)."""
-    w = _Writer()
+    w = Writer()
     w.u32(len(transforms))
     for stamp_ns, frame_id, child, translation, rotation in transforms:
         w.i32(int(stamp_ns // 1_000_000_000))
@@ -226,7 +227,7 @@ def decode_tf_message(data):
 def encode_diagnostic_array(stamp_ns, statuses):
     """CDR bytes of a diagnostic_msgs/DiagnosticArray: statuses is a sequence of (level,
     name, message, hardware_id, [(key, value), ...])."""
-    w = _Writer()
+    w = Writer()
     w.i32(int(stamp_ns // 1_000_000_000))
     w.u32(int(stamp_ns % 1_000_000_000))
     w.string('')
@@ -258,34 +259,14 @@ def decode_diagnostic_array(data):
     return sec * 1_000_000_000 + nsec, statuses
 
 
-_STAMP = struct.Struct('<iI')
+STAMP = struct.Struct('<iI')
 # what the decoders raise on bytes that are not the message they expect
 MALFORMED = (ValueError, IndexError, struct.error, UnicodeDecodeError)
 
 
-class _Fixed:
-    """Bytes [start, end) of a template that a message with the same layout repeats,
-    compared without the alignment padding, which Fast CDR leaves uninitialised."""
-
-    def __init__(self, writer, start, end):
-        self.start, self.end = start, end
-        self.bytes = bytes(writer.buf[start:end])
-        keep = np.ones(end - start, dtype=bool)
-        keep[[i - start for i in writer.padding if start <= i < end]] = False
-        self._keep = keep
-        self._kept = np.frombuffer(self.bytes, dtype=np.uint8)[keep]
-
-    def matches(self, data):
-        if data[self.start:self.end] == self.bytes:      # our own encoders: no padding noise
-            return True
-        got = np.frombuffer(data, dtype=np.uint8, count=self.end - self.start,
-                            offset=self.start)
-        return np.array_equal(got[self._keep], self._kept)
-
-
 def encode_clock(t_ns):
     """CDR bytes of a rosgraph_msgs/Clock at t_ns (int, ns)."""
-    return _HEADER + _STAMP.pack(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+    return _HEADER + STAMP.pack(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
 
 
 def decode_clock(data):
@@ -293,116 +274,5 @@ def decode_clock(data):
     that starts with a std_msgs/Header (JointState, TFMessage's first transform aside)."""
     if len(data) < 12 or bytes(data[:2]) != b'\x00\x01':
         raise ValueError(f'not a little-endian CDR Clock ({len(data)} bytes)')
-    sec, nsec = _STAMP.unpack_from(data, 4)
+    sec, nsec = STAMP.unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
-
-
-class TfMessageCodec:
-    """tf2_msgs/TFMessage with fixed frames: one transform per (parent, child), all with one
-    stamp. encode(stamp_ns, translations (n, 3), rotations (n, 4)) -> bytes, equal to
-    encode_tf_message's."""
-
-    def __init__(self, parents, children):
-        w = _Writer()
-        w.u32(len(parents))
-        self._pieces = []               # (bytes before the stamp, bytes stamp -> values)
-        last = 0
-        for parent, child in zip(parents, children):
-            w.i32(0)
-            w.u32(0)
-            at = len(w.buf) - 8
-            w.string(parent)
-            w.string(child)
-            w.align(8)
-            self._pieces.append((bytes(w.buf[last:at]), bytes(w.buf[at + 8:])))
-            w.buf += bytes(56)
-            last = len(w.buf)
-        self._n = len(parents)
-
-    def encode(self, stamp_ns, translations, rotations):
-        stamp = _STAMP.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
-        values = np.concatenate((translations, rotations), axis=1).astype('<f8')
-        if values.shape != (self._n, 7):
-            raise ValueError(f'transforms must be {self._n} (values: {values.shape})')
-        parts = []
-        for (before, after), row in zip(self._pieces, values):
-            parts += (before, stamp, after, row.tobytes())
-        return b''.join(parts)
-
-
-class JointStateCodec:
-    """sensor_msgs/JointState with fixed joint names, all three arrays full (n each).
-
-    encode(stamp_ns, position, velocity, effort) -> bytes. decode(data) -> (stamp_ns, names,
-    position, velocity, effort); `names` is None when the message carries exactly these
-    names in this order (the arrays are then in joint order already), else the list it
-    carries. Arrays are read-only views of `data`.
-    """
-
-    def __init__(self, names, frame_id=''):
-        self.names = list(names)
-        n = self._n = len(names)
-        w = _Writer()
-        w.i32(0)
-        w.u32(0)
-        w.string(frame_id)
-        w.strings(list(names))
-        offsets = [w.doubles(np.zeros(n)) for _ in range(3)]
-        self._start = offsets[0]
-        # every block is 8-aligned from the first, so the arrays and the counts between them
-        # are one float64 body: one view to decode, one buffer to encode
-        self._slices = [slice((o - offsets[0]) // 8, (o - offsets[0]) // 8 + n)
-                        for o in offsets]
-        self._encapsulation = bytes(w.buf[:4])
-        self._layout = _Fixed(w, 12, self._start)      # frame_id, names, the first count
-        self._body = np.frombuffer(bytes(w.buf[self._start:]), dtype='<f8').copy()
-        self._size = len(w.buf)
-
-    def encode(self, stamp_ns, position, velocity, effort):
-        body = self._body
-        body[self._slices[0]] = position
-        body[self._slices[1]] = velocity
-        body[self._slices[2]] = effort
-        return b''.join((self._encapsulation, _STAMP.pack(stamp_ns // 1_000_000_000,
-                                                          stamp_ns % 1_000_000_000),
-                         self._layout.bytes, body.tobytes()))
-
-    def decode(self, data):
-        if len(data) == self._size and data[:2] == b'\x00\x01' and self._layout.matches(data):
-            sec, nsec = _STAMP.unpack_from(data, 4)
-            body = np.frombuffer(data, dtype='<f8', offset=self._start)
-            s = self._slices
-            return sec * 1_000_000_000 + nsec, None, body[s[0]], body[s[1]], body[s[2]]
-        return decode_joint_state(data)
-
-
-class ArrayCodec:
-    """std_msgs/Float64MultiArray with a fixed layout (dims, data_offset) and n values.
-
-    encode(values) -> bytes. decode(data) -> the (n,) values as a read-only view when the
-    message has this layout; otherwise the general decoder's values, whatever their length
-    (the caller checks it).
-    """
-
-    def __init__(self, n, dims=(), data_offset=0):
-        w = _array_layout(dims, data_offset)
-        self._offset = w.doubles(np.zeros(n))
-        self._n = n
-        self._layout = _Fixed(w, 0, self._offset)
-        self._size = len(w.buf)
-
-    def encode(self, values):
-        data = np.ascontiguousarray(values, dtype='<f8')
-        if data.shape != (self._n,):
-            raise ValueError(f'values must have {self._n} elements (values: {data.shape})')
-        return self._layout.bytes + data.tobytes()
-
-    def decode(self, data):
-        values = self.decode_same_layout(data)
-        return decode_float64_multi_array(data)[2] if values is None else values
-
-    def decode_same_layout(self, data):
-        """The values of a message with this layout, or None for any other."""
-        if len(data) == self._size and self._layout.matches(data):
-            return np.frombuffer(data, dtype='<f8', count=self._n, offset=self._offset)
-        return None

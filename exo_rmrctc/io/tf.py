@@ -14,6 +14,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import cdr_fixed
 
 __all__ = ['TransformTree', 'JointStateTf', 'quaternion_from_matrix', 'TF_MESSAGE_DEFINITION']
 
@@ -151,7 +152,8 @@ class JointStateTf:
         self._translation = np.array([j.translation for j in joints])
         self._prismatic = np.array([j.kind == 'prismatic' for j in joints])
         self._any_prismatic = bool(self._prismatic.any())
-        self._codec = cdr.TfMessageCodec([j.parent for j in joints], [j.child for j in joints])
+        self._codec = cdr_fixed.TfMessageCodec([j.parent for j in joints],
+                                               [j.child for j in joints])
         self._names = None
         self._index = None
 

@@ -17,7 +17,7 @@ from exo_rmrctc.core.safety.checks import MAX_POSITION
 from exo_rmrctc.core.safety.checks import MAX_VELOCITY
 from exo_rmrctc.core.model.urdf import BASE_LINK
 from exo_rmrctc.io import arrays
-from exo_rmrctc.io import cdr
+from exo_rmrctc.io import cdr_fixed
 from exo_rmrctc.io.joint_commands import JointCommandCodec
 
 __all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVICES', 'service',
@@ -272,7 +272,7 @@ def joint_state_codec(names):
     """The /joint_states codec for these joint names, with the contract's frame_id: a
     publisher and its subscribers agree on the bytes of the header, so the subscribers'
     decode takes the codec's fast path."""
-    return cdr.JointStateCodec(names, frame_id=STATE_FRAME)
+    return cdr_fixed.JointStateCodec(names, frame_id=STATE_FRAME)
 
 
 def joint_command_codec(names):

@@ -24,6 +24,10 @@ import pathlib
 import time
 
 from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.launcher.launcher_node import call_start
+from exo_rmrctc.launcher.launcher_node import CLOCKS
+from exo_rmrctc.launcher.launcher_node import spin_for
+from exo_rmrctc.launcher.launcher_node import wait_connected
 from exo_rmrctc.launcher.processes import NodeProcesses
 from exo_rmrctc.launcher.processes import ros_environment
 from exo_rmrctc.io import node_table as table
@@ -45,53 +49,6 @@ STALL_S = 30.0
 # the threads of the live view in its process: its input thread (ros/input_thread.py names it
 # after the node) and the foxglove-sdk server's runtime
 LIVE_THREADS = ('live_view', 'tokio-rt')
-
-
-def wait_connected(node, graph, timeout, schedule, remote=()):
-    """Block until every expected endpoint and start service exists; raise naming the gap.
-    Of the remote nodes, only what a driver in their place has is waited for."""
-    import rclpy
-    expected = table.expected_endpoints(
-        lambda topic: schedule.publishes_clock or topic != topics.CLOCK, remote)
-    optional = table.optional_of(remote)
-    deadline = time.monotonic() + timeout
-    missing = []
-    while time.monotonic() < deadline:
-        graph.check_alive()
-        rclpy.spin_once(node, timeout_sec=0.1)
-        missing = []
-        for topic, (pubs, subs) in expected.items():
-            if node.count_publishers(topic) < pubs or node.count_subscribers(topic) < subs:
-                missing.append(f'{topic} ({node.count_publishers(topic)} publishers, '
-                               f'{node.count_subscribers(topic)} subscribers)')
-        services = {name for name, _types in node.get_service_names_and_types()}
-        missing += [s for s in table.start_services()
-                    if s not in services and s not in optional]
-        if not missing:
-            return
-    raise TimeoutError(f'graph not connected after {timeout:g} s: {", ".join(missing)}')
-
-
-def call_start(node, service, timeout=10.0, retry_s=None):
-    """Call a start service (std_srvs/Trigger). retry_s: call again every this many s until
-    one succeeds or timeout passes: a node respawned after a crash is called while its dead
-    predecessor's service can still be in the graph (until discovery drops it), and a call
-    that reached the dead one is never answered."""
-    import rclpy
-    from std_srvs.srv import Trigger
-    client = node.create_client(Trigger, service)
-    deadline = time.monotonic() + timeout
-    if not client.wait_for_service(timeout_sec=timeout):
-        raise TimeoutError(f'{service} did not appear')
-    while True:
-        future = client.call_async(Trigger.Request())
-        left = deadline - time.monotonic()
-        rclpy.spin_until_future_complete(node, future, timeout_sec=max(
-            0.1, left if retry_s is None else min(retry_s, left)))
-        if future.done() and future.result().success:
-            return
-        if retry_s is None or time.monotonic() >= deadline:
-            raise RuntimeError(f'{service} failed')
 
 
 @dataclass
@@ -189,50 +146,6 @@ def run_graph(config, out_dir, bag, domain_id=0, during=None, discovery_range='L
     return run.bag, run.info
 
 
-class WallClock:
-    """The launcher's time in real time: wall seconds since the start."""
-
-    def __init__(self, node):
-        self.started_at = None
-
-    def start(self):
-        self.started_at = time.monotonic()
-
-    def elapsed(self):
-        return time.monotonic() - self.started_at
-
-    def destroy(self):
-        pass
-
-
-class SimClock(WallClock):
-    """The launcher's time in lockstep: sim seconds of the newest /clock, taken without an
-    executor (it comes at 100 Hz of sim time, several hundred per wall second)."""
-
-    def __init__(self, node):
-        from rclpy.qos import QoSProfile
-        from rclpy.qos import ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-
-        from exo_rmrctc.ros.rclpy_private import RawSubscription
-        super().__init__(node)
-        self.sub = RawSubscription(node, Clock, topics.CLOCK, QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self.sim_ns = 0
-
-    def elapsed(self):
-        from exo_rmrctc.io import cdr
-        while (taken := self.sub.take()) is not None:
-            self.sim_ns = cdr.decode_clock(taken[0])
-        return self.sim_ns * 1e-9
-
-    def destroy(self):
-        self.sub.destroy()
-
-
-CLOCKS = {'sim': SimClock, 'wall': WallClock}
-
-
 class GraphRun:
     """One run of the graph in its phases: files and processes, the wait for the graph and
     the start services (start), the run itself (run_for), the figures (measure) and the stop
@@ -307,8 +220,8 @@ class GraphRun:
         wait_connected(self.node, self.processes, connect_timeout, self.schedule, self.remote)
         if during is not None:
             during(self.processes, self.node, 0.0)
-        _spin_for(self.node, SETTLE_S['hosts' if self.remote else 'one process'
-                                      if len(self.groups) == 1 else 'processes'])
+        spin_for(self.node, SETTLE_S['hosts' if self.remote else 'one process'
+                                     if len(self.groups) == 1 else 'processes'])
         plant, trajectory = table.start_services()
         offered = {name for name, _types in self.node.get_service_names_and_types()}
         if plant in offered or plant not in table.optional_of(self.remote):
@@ -318,7 +231,7 @@ class GraphRun:
         self.info.startup_s = time.monotonic() - self.called
         self.cpu0 = self.processes.cpu()
         self.live_cpu0 = self._live_cpu() if self.live is not None else 0.0
-        _spin_for(self.node, self.schedule.start_stagger_s)
+        spin_for(self.node, self.schedule.start_stagger_s)
         call_start(self.node, trajectory)
         self.clock.start()
 
@@ -391,7 +304,7 @@ class GraphRun:
                            if cpu1.get(k) is not None and self.cpu0.get(k) is not None}
         if self.live is not None:
             self.info.live_cpu_s = self._live_cpu() - self.live_cpu0
-        _spin_for(self.node, DRAIN_S)              # let the last messages reach the recorder
+        spin_for(self.node, DRAIN_S)              # let the last messages reach the recorder
         self.info.memory = self.processes.memory()
 
     def stop(self):
@@ -416,10 +329,3 @@ class GraphRun:
         n = recover(torn, self.bag)
         self.progress(f'recorder crashed: {n} messages recovered into {self.bag} '
                       f'(the torn file: {torn})')
-
-
-def _spin_for(node, seconds):
-    import rclpy
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)

@@ -206,10 +206,11 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep, driver)
     # driver: the states as joint_state_broadcaster publishes them (more joints, another
     # order), which the general decoder reads.
     from exo_rmrctc.io import cdr
+    from exo_rmrctc.io import cdr_fixed
     config = _config(lockstep, velocity_filter_hz=200.0)     # the encoder's estimate too
     plant, ctrl, model = _loops(config, setup)
     n = plant.n
-    states = cdr.JointStateCodec(plant.names)
+    states = cdr_fixed.JointStateCodec(plant.names)
     references = topics.by_name(topics.REFERENCE).codec(n)
     ticks = topics.by_name(topics.MODEL_STATE).codec(n)
     commands = topics.by_name(topics.COMMANDS).codec(n)
