@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from exo_rmrctc.config import offline_files
-from exo_rmrctc.core.control.laws import KINDS
+from exo_rmrctc.core.control.laws import LAWS
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
@@ -35,7 +35,7 @@ def main():
             config = load_config(offline_files(conditions), {'/**': {'scenario': scenario}})
             p = config['plant_simulator']
             dt = config['/**']['base_period_s']
-            for name in KINDS:
+            for name in LAWS:
                 result = simulate(build_setup(config), controller=name)
                 load = largest_load(p, result.tau_applied[:-1], dt)
                 overall = max(overall, load.max())

@@ -48,8 +48,8 @@ def conditions_config(args, shared=None):
 
 def add_controller_arg(p):
     """--controller: a control law of core.control.laws by name."""
-    from exo_rmrctc.core.control.laws import KINDS
-    p.add_argument('--controller', choices=list(KINDS),
+    from exo_rmrctc.core.control.laws import LAWS
+    p.add_argument('--controller', choices=list(LAWS),
                    help="the control law (default: the configuration's controller parameter: "
                         "rmrctc-observer in the realistic set, rmrctc, the paper's Eq 54, in "
                         'the ideal one); `exo-rmrctc controllers` lists them')

@@ -70,10 +70,10 @@ def cmd_urdf(args):
 
 
 def cmd_controllers(_args):
-    from exo_rmrctc.core.control.laws import KINDS
+    from exo_rmrctc.core.control.laws import LAWS
     from exo_rmrctc.core.control.laws import PAPER
     from exo_rmrctc.core.control.laws import RECOMMENDED
-    for law in KINDS.values():
+    for law in LAWS.values():
         note = (" (the paper's; the ideal set's default)" if law.name == PAPER else
                 " (the realistic set's default)" if law.name == RECOMMENDED else '')
         gains = ', '.join(f'{g or "-"}' for g in law.gains)

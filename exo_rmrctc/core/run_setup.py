@@ -7,7 +7,7 @@ import numpy as np
 
 from exo_rmrctc.core.model import rigid_body
 from exo_rmrctc.core.model.anthropometry import Subject
-from exo_rmrctc.core.control.controllers import Rates
+from exo_rmrctc.core.loops.timing import Rates
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.model.friction import FrictionModel
 from exo_rmrctc.core.plants.sensors import CommandDelay

@@ -10,10 +10,10 @@ import time
 from numba import njit
 import numpy as np
 
-from exo_rmrctc.core.control.laws import CONTROLLER_NAMES
-from exo_rmrctc.core.control.laws import kind
-from exo_rmrctc.core.control.controllers import controller_kernel
-from exo_rmrctc.core.control.controllers import model_tick_kernel
+from exo_rmrctc.core.control.joint import ControllerArgs
+from exo_rmrctc.core.control.joint import controller_kernel
+from exo_rmrctc.core.control.laws import by_name
+from exo_rmrctc.core.control.reference import model_tick_kernel
 from exo_rmrctc.core.plants.sensors import delay_kernel
 from exo_rmrctc.core.plants.sensors import measure_kernel
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
@@ -26,9 +26,7 @@ from exo_rmrctc.core.records import define
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.run_setup import encoder
 
-__all__ = ['simulate', 'CONTROLLERS']
-
-CONTROLLERS = CONTROLLER_NAMES
+__all__ = ['simulate']
 
 
 Record = define(globals(), 'Record', (
@@ -46,9 +44,9 @@ def _new_record(*fields):
 @njit(cache=True)
 def _run_kernel(t, q_ref, qd_ref, qdd_ref, ratio, hold, model, ctrl, exact, sensor, ring,
                 plant, h, rec):
-    """simulate()'s loop for every controller but CTC, compiled: every base step measures,
-    ticks the reference model (its ModelArgs) on every ratio-th step, steps the
-    JointController (ControllerArgs), the CommandDelay (its ring; fixed) and the Plant
+    """simulate()'s loop, compiled, for a joint law that controller_kernel steps: every base
+    step measures, ticks the reference model (its ModelArgs) on every ratio-th step, steps the
+    joint law (its ControllerArgs), the CommandDelay (its ring; fixed) and the Plant
     (PlantArgs), each by the kernel its class steps with, and fills the result's rows
     (Record). Returns the most plant substeps of a step."""
     q, v = plant.q, plant.v
@@ -102,15 +100,14 @@ def simulate(setup, controller=None, hold_model=False, duration=None,
     hold_model : hold the model tick's values between ticks (for comparison).
     duration : s, default the trajectory's.
     reference_plant_steps : > 0 replaces the implicit plant by fine RK4 (validation only).
-    compiled : run the loop compiled (every controller but CTC, with a fixed delay and the
-        implicit plant): the same kernels in the same order as the objects' own steps, so the
-        same result to the last bit, about three times as fast. False steps each object from
-        Python and also times the controller's own work (meta controller_seconds_per_sim_second).
+    compiled : run the loop compiled where it can (a joint law stepped by controller_kernel,
+        a fixed delay and the built-in implicit plant): the same kernels in the same order as
+        the objects' own steps, so the same result to the last bit, without a Python call
+        per step (bench/bench_simulate.py measures both). False steps each object from Python
+        and also times the controller's own work (meta controller_seconds_per_sim_second).
     """
     name = setup.config['/**']['controller'] if controller is None else controller
-    if name not in CONTROLLERS:
-        raise ValueError(f'controller must be one of {list(CONTROLLERS)} (controller: {name!r})')
-    run = _OfflineRun(setup, kind(name), hold_model, duration, reference_plant_steps)
+    run = _OfflineRun(setup, by_name(name), hold_model, duration, reference_plant_steps)
     compiled = compiled and run.compilable
     wall_start_ns = time.time_ns()
     spent = run.compiled() if compiled else run.stepped()
@@ -155,10 +152,11 @@ class _OfflineRun:
                                                  setup.model)
         if self.hold:
             self.joint.hold = True
-        # the compiled loop runs every JointController with a fixed delay and the built-in
-        # implicit plant, whose kernels it calls
-        self.compilable = (not controller.computed_torque and self.delay.fixed
-                           and isinstance(self.plant, Plant) and not reference_plant_steps)
+        # the compiled loop calls controller_kernel, the built-in implicit plant's kernels and
+        # a fixed delay's: a law with another record (or none) is stepped from Python
+        self.compilable = (isinstance(self.joint.kernel_args, ControllerArgs)
+                           and self.delay.fixed and isinstance(self.plant, Plant)
+                           and not reference_plant_steps)
         self.substeps = 0
 
     def compiled(self):
@@ -167,7 +165,7 @@ class _OfflineRun:
         rec = _new_record(res.q, res.qd, res.tau_cmd, res.tau_friction, res.tau_applied,
                           res.q_model, res.qd_model, res.tau_model, res.qdd_model)
         self.substeps = _run_kernel(self.t, *self.ref, self.ratio, self.hold, self.model.args,
-                                    self.joint.args, self.sensor.exact,
+                                    self.joint.kernel_args, self.sensor.exact,
                                     self.sensor.args, self.delay.ring_for(N_JOINTS),
                                     self.plant.args, self.dt, rec)
         self.model.ticks += (self.n + self.ratio - 1) // self.ratio
@@ -206,8 +204,7 @@ class _OfflineRun:
     def meta(self, spent, wall_start_ns):
         """The run's meta: what ran, on what, under which conditions, at what cost."""
         setup, cfg, duration = self.setup, self.setup.config, self.duration
-        plant_cfg, sim_cfg, jc_cfg = (cfg[s] for s in ('plant_simulator', 'simulator',
-                                                        'joint_controller'))
+        plant_cfg, sim_cfg = cfg['plant_simulator'], cfg['simulator']
         model_calls = (self.n + self.ratio - 1) // self.ratio
         coulomb_ratio = cfg['/**']['friction_coulomb_ratio']
         return {
@@ -229,10 +226,7 @@ class _OfflineRun:
                               else plant_cfg['delay_periods']),
             'encoder_bits': plant_cfg['encoder_bits'],
             'model_payload_kg': cfg['/**']['model_payload_kg'],
-            'observer_hz': jc_cfg['observer_hz'] if self.kind.observer else None,
-            'learnt_friction_scale': (self.joint.friction_scale.round(4).tolist()
-                                      if getattr(self.joint, 'friction_adaptation_s', 0)
-                                      else None),
+            'observer_hz': None, 'learnt_friction_scale': None, **self.joint.figures(),
             'velocity_filter_hz': plant_cfg['velocity_filter_hz'],
             'friction_peak_torque_nm': ((setup.friction.coulomb / coulomb_ratio).tolist()
                                         if coulomb_ratio > 0 else None),

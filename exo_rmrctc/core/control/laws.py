@@ -3,10 +3,10 @@ reference model computes and how often, and what the joint controller does with 
 
 One table serves the offline simulator, the model node, the joint controller, the gain
 report and the command line, so that a name means the same loops everywhere
-(docs/results.md measures each). Each row also declares the joint_controller parameters only
-its controller reads (its gains; core/params.py collects them into the table), so a new
-controller is its law (core/control/, or a combination of the flags below) and its row
-here:
+(docs/results.md measures each). Each row names its joint law, a class of the JointLaw
+interface (core/control/law.py), and declares the joint_controller parameters only it reads
+(its gains; core/params.py collects them into the table). A variant of a law is a row over
+its flags; a new law is its class in core/control/ and its row here:
 
 * ``rmrctc``: the paper's controller, Eq 54 as printed: the model without V at the model
   rate, a PID torque on (model - plant) plus tau_M and tau_f at the base rate.
@@ -23,14 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exo_rmrctc.core.control.controllers import ComputedTorque
-from exo_rmrctc.core.control.controllers import JointController
-from exo_rmrctc.core.control.controllers import PassThrough
-from exo_rmrctc.core.control.controllers import ReferenceModel
+from exo_rmrctc.core.control.computed_torque import ComputedTorque
+from exo_rmrctc.core.control.joint import JointController
+from exo_rmrctc.core.control.reference import PassThrough
+from exo_rmrctc.core.control.reference import ReferenceModel
 from exo_rmrctc.core.param_spec import f7
 from exo_rmrctc.core.param_spec import Param
 
-__all__ = ['Kind', 'KINDS', 'CONTROLLER_NAMES', 'RECOMMENDED', 'PAPER', 'kind', 'DESIGNED_OWN']
+__all__ = ['Law', 'LAWS', 'CONTROLLER_NAMES', 'RECOMMENDED', 'PAPER', 'by_name', 'DESIGNED_OWN']
 
 # Each controller's own shipped gains: `exo-rmrctc gains --design` for the default rates
 # (docs/gains.md); test/core/test_gains.py checks that the design reproduces them.
@@ -42,16 +42,18 @@ DESIGNED_OWN = {
 
 
 @dataclass(frozen=True)
-class Kind:
-    """One control law. gains: the joint_controller parameters of its feedback's kp, ki, kv
-    (None: that gain is zero); gain_units of its feedback; model: 'reference' (the
+class Law:
+    """One control law by name. joint: its joint law, a class of the JointLaw interface
+    (core/control/law.py); gains: the joint_controller parameters of its feedback's kp, ki,
+    kv (None: that gain is zero); gain_units of its feedback; model: 'reference' (the
     reference model of Eq 54), 'reference+V' (with V, MRCTC) or 'pass' (the reference
     itself, for CTC); base_rate: the model ticks every base period instead of every
-    model_rate_ratio; params: the joint_controller parameters (core/param_spec.Param) only
-    this controller reads."""
+    model_rate_ratio; friction_feedforward, weighted, observer: JointController's variants;
+    params: the joint_controller parameters (core/param_spec.Param) only this law reads."""
 
     name: str
     summary: str
+    joint: type = JointController
     gains: tuple = ('kp', 'ki', 'kv')
     gain_units: str = 'N m/rad, N m/(rad s), N m s/rad'
     model: str = 'reference'
@@ -62,13 +64,9 @@ class Kind:
     params: tuple = ()
 
     @property
-    def computed_torque(self):
-        return self.model == 'pass'
-
-    @property
     def needs_mass(self):
-        """Whether the joint controller uses the model tick's mass matrix."""
-        return self.weighted or self.observer
+        """Whether the joint law uses the model tick's mass matrix."""
+        return self.joint.needs_mass_for(self)
 
     def model_ratio(self, shared):
         """Base periods per model tick (the shared parameters' model_rate_ratio, or 1)."""
@@ -78,7 +76,7 @@ class Kind:
         """The object loop 1 steps: a ReferenceModel of the model_node parameters p (kp, kv,
         include_coriolis) over `period` s, handing on its mass matrix with_mass, or for CTC
         the reference passed through."""
-        if self.computed_torque:
+        if self.model == 'pass':
             return PassThrough(period)
         return ReferenceModel(model, p['kp'], p['kv'], period,
                               include_coriolis=self.model == 'reference+V'
@@ -90,28 +88,21 @@ class Kind:
                      for name in self.gains)
 
     def joint_controller(self, p, friction, model):
-        """The object loop 2 steps, from the joint_controller parameters p: a JointController,
-        or for CTC a ComputedTorque; friction : the FrictionModel of tau_f; model : the
-        controller's LowerLimbModel (CTC's)."""
-        kp, ki, kv = self.pid_gains(p)
-        if self.computed_torque:
-            return ComputedTorque(model, kp, kv, p['effort_limit'])
-        use_ff = self.friction_feedforward and p['friction_feedforward']
-        extra = {}
-        if self.observer:
-            extra = dict(observer_hz=p['observer_hz'],
-                         observer_delay=p['observer_delay_periods'],
-                         velocity_filter_hz=p['velocity_filter_hz'],
-                         friction_adaptation_s=p['friction_adaptation_s'] if use_ff else 0.0)
-        return JointController(kp, ki, kv, p['effort_limit'], p['base_period_s'],
-                               friction=friction if use_ff else None,
-                               inertia_weighted=self.weighted, **extra)
+        """The joint law loop 2 steps (core/control/law.JointLaw), from the joint_controller
+        parameters p; friction : the FrictionModel of tau_f; model : the controller's
+        LowerLimbModel."""
+        return self.joint.build(self, p, friction, model)
+
+    def sampled_loop(self, p):
+        """The joint law's loop for the stability analysis (core/tuning/sampled.py), from
+        the joint_controller parameters p."""
+        return self.joint.sampled_loop(self, p)
 
 
-KINDS = {k.name: k for k in (
-    Kind('rmrctc', "the paper's controller, Eq 54 as printed: the model without V at the "
+LAWS = {k.name: k for k in (
+    Law('rmrctc', "the paper's controller, Eq 54 as printed: the model without V at the "
          'model rate; a PID torque plus tau_M and tau_f at the base rate'),
-    Kind('rmrctc-weighted', "Eq 54 with the PID's output an acceleration through the model's "
+    Law('rmrctc-weighted', "Eq 54 with the PID's output an acceleration through the model's "
          'mass matrix', gains=('weighted_kp', 'weighted_ki', 'weighted_kv'),
          gain_units='1/s^2, 1/s^3, 1/s', weighted=True, params=(
              f7('weighted_kp', DESIGNED_OWN['weighted']['kp'], 'rmrctc-weighted: PID '
@@ -121,7 +112,7 @@ KINDS = {k.name: k for k in (
                 'gain', lo=0, unit='1/s^3'),
              f7('weighted_kv', DESIGNED_OWN['weighted']['kv'], 'rmrctc-weighted: PID '
                 'derivative gain', lo=0, unit='1/s'))),
-    Kind('rmrctc-observer', 'for a plant that is not the model: the inertia-weighted PD, a '
+    Law('rmrctc-observer', 'for a plant that is not the model: the inertia-weighted PD, a '
          "disturbance observer matched to the sampled loop, tau_f's scale learnt",
          gains=('observer_kp', None, 'observer_kv'), gain_units='1/s^2, -, 1/s',
          weighted=True, observer=True, params=(
@@ -140,27 +131,27 @@ KINDS = {k.name: k for k in (
                    "joint is learnt from the observer's estimate with this time constant (0: "
                    'tau_f as the friction model gives it)', lo=0, hi=1e4, read_only=True,
                    unit='s'))),
-    Kind('mrctc', 'MRCTC (Section 4.2): the model with V at the base rate; a PID without tau_f',
+    Law('mrctc', 'MRCTC (Section 4.2): the model with V at the base rate; a PID without tau_f',
          model='reference+V', base_rate=True, friction_feedforward=False),
-    Kind('ctc', "CTC (Section 4.1): computed torque on the plant's state at the base rate",
-         gains=('ctc_kp', None, 'ctc_kv'), gain_units='1/s^2, -, 1/s', model='pass',
-         base_rate=True, friction_feedforward=False, params=(
+    Law('ctc', "CTC (Section 4.1): computed torque on the plant's state at the base rate",
+         joint=ComputedTorque, gains=('ctc_kp', None, 'ctc_kv'), gain_units='1/s^2, -, 1/s',
+         model='pass', base_rate=True, friction_feedforward=False, params=(
              f7('ctc_kp', DESIGNED_OWN['ctc']['kp'], 'ctc: proportional gain', lo=0,
                 unit='1/s^2'),
              f7('ctc_kv', DESIGNED_OWN['ctc']['kv'], 'ctc: derivative gain', lo=0,
                 unit='1/s'))),
 )}
-CONTROLLER_NAMES = tuple(KINDS)
+CONTROLLER_NAMES = tuple(LAWS)
 PAPER = 'rmrctc'
 # the controller of the realistic condition set (config/realistic.yaml), chosen by the
 # measurements of docs/results.md
 RECOMMENDED = 'rmrctc-observer'
 
 
-def kind(name):
-    """The Kind of a controller name; ValueError naming the known ones."""
+def by_name(name):
+    """The Law of a controller name; ValueError naming the known ones."""
     try:
-        return KINDS[name]
+        return LAWS[name]
     except KeyError:
-        raise ValueError(f'controller must be one of {list(KINDS)} (controller: {name!r})') \
+        raise ValueError(f'controller must be one of {list(LAWS)} (controller: {name!r})') \
             from None

@@ -11,13 +11,13 @@
   nothing compensates.
 
 A switch blends from the old mode's torque to the new one's over ramp_s (both evaluated at
-every state meanwhile: safety.Ramp, as after the safe torque). Coming back to track, the
+every state meanwhile: supervisor.Ramp, as after the safe torque). Coming back to track, the
 controller's integral starts from zero, as after any period in which it did not drive the
 leg. The safe torque (timeouts, the e-stop, faults) overrides every mode.
 """
 import numpy as np
 
-from exo_rmrctc.core.safety.checks import Ramp
+from exo_rmrctc.core.safety.supervisor import Ramp
 
 __all__ = ['MODES', 'OperatingMode']
 

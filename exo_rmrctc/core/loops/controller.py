@@ -14,8 +14,8 @@ import numpy as np
 from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety import checks
 from exo_rmrctc.core.safety import supervisor
-from exo_rmrctc.core.control.laws import kind
-from exo_rmrctc.core.control.controllers import ModelSample
+from exo_rmrctc.core.control.laws import by_name
+from exo_rmrctc.core.control.reference import ModelSample
 from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.control.modes import MODES
 from exo_rmrctc.core.control.modes import OperatingMode
@@ -76,7 +76,7 @@ class ControllerLoop:
                                         schedule.max_state_age_ns(p['max_state_age_s']))
         self.gap_timeout = schedule.timeout(p['state_timeout_s'])
         self.model_timeout = p['model_timeout_s']
-        self.law = kind(p['controller'])
+        self.law = by_name(p['controller'])
         self.controller = self.law.joint_controller(p, setup.friction, setup.model)
         # load the compiled kernels now, not inside the first real period
         zero = np.zeros(self.n)

@@ -7,7 +7,7 @@ import numpy as np
 
 from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety import checks
-from exo_rmrctc.core.control.laws import kind
+from exo_rmrctc.core.control.laws import by_name
 from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.loops.restart import Rejoin
 from exo_rmrctc.core.discrete import extrapolate
@@ -43,7 +43,7 @@ class ModelLoop:
         self.timeout = schedule.timeout(p['reference_timeout_s'])
         # the controller's loop 1: the reference model (with its mass matrix, which
         # /exo/model_state carries), or for CTC the reference passed on
-        self.model = kind(p['controller']).reference_model(model, p, self.period_ns * 1e-9)
+        self.model = by_name(p['controller']).reference_model(model, p, self.period_ns * 1e-9)
         # load the compiled kernels now, not at the first reference (which resets the model)
         zero = np.zeros(self.n)
         self.model.reset(zero)

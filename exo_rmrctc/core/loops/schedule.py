@@ -12,7 +12,7 @@ place that reads it.
 """
 import collections
 
-from exo_rmrctc.core.control.laws import kind
+from exo_rmrctc.core.control.laws import by_name
 from exo_rmrctc.core.loops.timing import ModelGrid
 
 __all__ = ['Schedule', 'Lockstep', 'RealTime', 'schedule_from', 'LOCKSTEP_TICKS_KEPT',
@@ -30,7 +30,7 @@ WAIT = object()                   # a state's tick is still on its way
 
 class Schedule:
     """What differs between the two ways the graph's time runs; base_period_s and the model's
-    rate ratio (its controller's: controller_kinds.Kind.model_ratio) give the tick grid
+    rate ratio (its controller's: control.laws.Law.model_ratio) give the tick grid
     (timing.ModelGrid), duration_s the run's length (0: until stopped), clock_ratio the base
     periods between lockstep's /clock messages."""
 
@@ -117,7 +117,7 @@ class RealTime(Schedule):
 def schedule_from(p):
     """The Schedule of a node's (or the shared /**) parameters."""
     cls = Lockstep if p['lockstep'] else RealTime
-    return cls(p['base_period_s'], kind(p['controller']).model_ratio(p), p['duration_s'],
+    return cls(p['base_period_s'], by_name(p['controller']).model_ratio(p), p['duration_s'],
                p['clock_ratio'])
 
 

@@ -1,15 +1,16 @@
-"""Time in the loops: the model's tick grid and loop statistics
-in fixed-bin histograms (periods, lateness, latencies, s).
+"""Time in the loops: the rates (one base period and the model's ratio to it), the model's
+tick grid, and loop statistics in fixed-bin histograms (periods, lateness, latencies, s).
 
 Pure Python, numpy and numba, no clock of their own: the loops pass every time in, so the same
 statistics serve the node graph and the plain tests of the runtime loops.
 """
 import array
+from dataclasses import dataclass
 import math
 
 import numpy as np
 
-__all__ = ['Histogram', 'PeriodStats', 'ModelGrid']
+__all__ = ['Histogram', 'PeriodStats', 'ModelGrid', 'Rates']
 
 
 class ModelGrid:
@@ -108,3 +109,23 @@ class PeriodStats:
                 'late_p99_ms': 1e3 * self.late.percentile(99),
                 'on_time_fraction': self.late.fraction_below(0.5 * self.period),
                 'overruns': self.overruns, 'skipped': self.skipped}
+
+
+@dataclass(frozen=True)
+class Rates:
+    """One base period (s) and the model loop's integer ratio to it."""
+
+    base_period: float = 0.001
+    model_ratio: int = 10
+
+    def __post_init__(self):
+        if not (math.isfinite(self.base_period) and self.base_period > 0):
+            raise ValueError(f'base_period must be > 0 (base_period: {self.base_period})')
+        if isinstance(self.model_ratio, bool) or int(self.model_ratio) != self.model_ratio \
+                or self.model_ratio < 1:
+            raise ValueError(f'model_ratio must be an integer >= 1 '
+                             f'(model_ratio: {self.model_ratio})')
+
+    @property
+    def model_period(self):
+        return self.base_period * self.model_ratio

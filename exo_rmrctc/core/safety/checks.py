@@ -9,10 +9,6 @@ pressed (the watchdogs, the e-stop latch, the safe torque, the ramp back) is sup
 from numba import njit
 import numpy as np
 
-# core/control/modes.py (its owners' to edit) still imports Ramp from here: this line goes
-# when it takes supervisor.Ramp
-from exo_rmrctc.core.safety.supervisor import Ramp  # noqa: F401
-
 __all__ = ['REASONS', 'Rejects', 'match_names', 'StateCheck', 'value_reason', 'apart',
            'MAX_VELOCITY', 'MAX_POSITION', 'check_values', 'warm_up']
 

@@ -21,7 +21,7 @@ from exo_rmrctc.core.tuning.stability import pid_closed_loop
 from exo_rmrctc.core.tuning.stability import spectral_radius
 
 __all__ = ['pid_gains', 'design_pid', 'design_coupled', 'design_pd', 'design_model',
-           'design_all', 'design_observer', 'SAFETY']
+           'design_observer', 'SAFETY']
 
 # Designs use this fraction of the largest robust bandwidth, so that rounded gains keep the
 # full margin.
@@ -124,21 +124,6 @@ def design_pd(h, delay=DESIGN_DELAY, omega_max=math.inf):
 def design_model(h, omega_max=math.inf):
     """(kp, kv, omega) of loop 1: critically damped, robust to gain x [1/2, 2], no delay."""
     return design_pd(h, delay=0, omega_max=omega_max)
-
-
-def design_all(workspace, base_period, model_period, delay=DESIGN_DELAY, velocity_alpha=None):
-    """Designed gains: {'joint_controller': {kp, ki, kv}, 'model_node': {kp, kv},
-    'ctc': {kp, kv}} as lists of 7, rounded to 4 significant digits."""
-    def r(x):
-        return [float(f'{v:.4g}') for v in x]
-    kp, ki, kv = design_coupled(workspace.j_min, workspace.j_max, workspace.inverse,
-                                base_period, delay=delay, nominal=workspace.nominal,
-                                velocity_alpha=velocity_alpha)
-    m_kp, m_kv, _ = design_model(model_period)
-    c_kp, c_kv, _ = design_pd(base_period, delay=delay)
-    return {'joint_controller': {'kp': r(kp), 'ki': r(ki), 'kv': r(kv)},
-            'model_node': {'kp': r([m_kp] * 7), 'kv': r([m_kv] * 7)},
-            'ctc': {'kp': r([c_kp] * 7), 'kv': r([c_kv] * 7)}}
 
 
 def design_observer(kp, kv, observer_delay, workspace, h, velocity_alpha,

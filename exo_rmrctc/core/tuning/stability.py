@@ -27,10 +27,9 @@ import numpy as np
 
 __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'bisect', 'JointReport',
            'analyse_pid', 'analyse_pd', 'analyse_model', 'coupled_closed_loop',
-           'coupled_worst', 'coupled_check', 'CoupledReport', 'Workspace', 'GAIN_MARGIN',
-           'DESIGN_DELAY', 'REALTIME_DELAY', 'range_of_motion_poses', 'design_workspace',
-           'OBSERVER_DELAY', 'OBSERVER_MARGIN', 'OBSERVER_PAYLOADS_KG', 'observer_workspace',
-           'observer_args', 'observer_check']
+           'coupled_worst', 'coupled_check', 'CoupledReport', 'GAIN_MARGIN', 'DESIGN_DELAY',
+           'REALTIME_DELAY', 'OBSERVER_DELAY', 'OBSERVER_MARGIN', 'observer_args',
+           'observer_check', 'pole_text']
 
 GAIN_MARGIN = 2.0
 # Worst command delay (base periods) the base-rate loops must tolerate: 0 for the shipped
@@ -44,8 +43,6 @@ REALTIME_DELAY = 4
 OBSERVER_DELAY = 3
 # Its bandwidth is designed as the largest stable over the workspace divided by this.
 OBSERVER_MARGIN = 2.0
-# The payloads at the foot the observer's workspace covers, each entered into the model.
-OBSERVER_PAYLOADS_KG = (0.0, 2.5, 5.0)
 
 
 def pid_closed_loop(kp, ki, kv, inertia, h, delay, velocity_alpha=None):
@@ -70,9 +67,9 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=No
     velocity_alpha : None, the velocity is measured exactly (e_dot = -w); else the PID's
         e_dot is the estimate of core.plants.sensors.Encoder with this filter gain a:
         v = (1 - a) v_prev + a (p - p_prev) / h.
-    observer : None, or the disturbance observer of core.control.controllers as (alpha, Mo, D): its
-        filter's update gain per period alpha, its mass Mo (n, n) in command units (M_hat
-        for the torque PID, the identity for the inertia-weighted one) and the delay D it
+    observer : None, or the disturbance observer of core/control/observer.py as (alpha, Mo,
+        D): its filter's update gain per period alpha, its mass Mo (n, n) in command units
+        (M_hat for the torque PID, the identity for the inertia-weighted one) and the delay D it
         assumes. With x the measured velocity error (the PID's -e_dot) and c_j the command
         computed at step j: r = Mo (x - x_prev) / h - f, f the applied command as the
         observer sees it (exact velocity: c_k-1-D; estimated: the estimate's filter on the
@@ -86,68 +83,92 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=No
     kp, ki, kv = (np.asarray(x, dtype=float) for x in (kp, ki, kv))
     m_inv = np.atleast_2d(np.asarray(inverse_inertia, dtype=float))
     n = kp.size
-    eye = np.eye(n)
     filtered = velocity_alpha is not None
     blocks = 5 if filtered else 3               # p, w, z[, p_prev, v_prev]
-    obs = blocks                                # the observer's first block
     if observer is not None:
-        obs_alpha, mo, obs_delay = observer
-        obs_delay = int(obs_delay)
-        blocks += (0 if filtered else 1) + 2 + obs_delay + 2
+        blocks += (0 if filtered else 1) + 2 + int(observer[2]) + 2
     state = blocks * n
-
-    def block(i):
-        return slice(i * n, (i + 1) * n)
-
+    a = np.zeros(((blocks + d) * n, (blocks + d) * n))
+    x_row = _measured_velocity_error(a, n, h, velocity_alpha, state)
     u_row = np.zeros((n, state))
     u_row[:, :n] = -np.diag(kp + ki * h)
     u_row[:, 2 * n:3 * n] = np.diag(ki)
-    x_row = np.zeros((n, state))                # the measured velocity error
-    if filtered:
+    u_row -= np.diag(kv) @ x_row
+    c_row = u_row if observer is None else _observer_blocks(a, n, h, velocity_alpha, observer,
+                                                            x_row, u_row, state)
+    return _command_acts(a, n, h, m_inv, c_row, d, blocks)
+
+
+def _measured_velocity_error(a, n, h, velocity_alpha, state):
+    """The plant's and integral's rows of a (p, w, z and, with a velocity estimate, p_prev
+    and v_prev), and the row of the measured velocity error, the PID's -e_dot."""
+    eye = np.eye(n)
+    x_row = np.zeros((n, state))
+    if velocity_alpha is not None:
         a_v = float(velocity_alpha)
         x_row[:, :n] = (a_v / h) * eye
         x_row[:, 3 * n:4 * n] = -(a_v / h) * eye
         x_row[:, 4 * n:5 * n] = (1.0 - a_v) * eye
     else:
         x_row[:, n:2 * n] = eye
-    u_row -= np.diag(kv) @ x_row
-    size = (blocks + d) * n
-    a = np.zeros((size, size))
     a[:n, :n] = eye
     a[:n, n:2 * n] = h * eye
     a[n:2 * n, n:2 * n] = eye
     a[2 * n:3 * n, :n] = -h * eye
     a[2 * n:3 * n, 2 * n:3 * n] = eye
-    if filtered:
+    if velocity_alpha is not None:
         a[3 * n:4 * n, :n] = eye                                   # p_prev+ = p
         a[4 * n:5 * n, :state] = x_row                             # v_prev+ = the estimate
-    c_row = u_row
-    if observer is not None:
-        first = obs if filtered else obs + 1    # f, d, then the command history
-        hist = first + 2
-        x_prev = np.zeros((n, state))
-        x_prev[:, block(4 if filtered else obs)] = eye
-        f_row = np.zeros((n, state))
-        if filtered:
-            f_row[:, block(first)] = (1.0 - a_v) * eye
-            f_row[:, block(hist + obs_delay)] = 0.5 * a_v * eye
-            f_row[:, block(hist + obs_delay + 1)] += 0.5 * a_v * eye
-        else:
-            f_row[:, block(hist + obs_delay)] = eye
-            a[block(obs), :state] = x_row                          # x_prev+ = x
-        r_row = np.atleast_2d(np.asarray(mo, dtype=float)) @ (x_row - x_prev) / h - f_row
-        d_row = float(obs_alpha) * r_row
-        d_row[:, block(first + 1)] += (1.0 - float(obs_alpha)) * eye
-        c_row = u_row - d_row
-        a[block(first), :state] = f_row
-        a[block(first + 1), :state] = d_row
-        a[block(hist), :state] = c_row
-        for i in range(1, obs_delay + 2):
-            a[block(hist + i), block(hist + i - 1)] = eye
+    return x_row
+
+
+def _observer_blocks(a, n, h, velocity_alpha, observer, x_row, u_row, state):
+    """The observer's rows of a ([x_prev,] f, d and the command history, as
+    coupled_closed_loop describes them); returns the row of the command, u - d+."""
+    obs_alpha, mo, obs_delay = observer
+    obs_delay = int(obs_delay)
+    eye = np.eye(n)
+    filtered = velocity_alpha is not None
+    obs = 5 if filtered else 3                  # the observer's first block
+    first = obs if filtered else obs + 1        # f, d, then the command history
+    hist = first + 2
+
+    def block(i):
+        return slice(i * n, (i + 1) * n)
+
+    x_prev = np.zeros((n, state))
+    x_prev[:, block(4 if filtered else obs)] = eye
+    f_row = np.zeros((n, state))
+    if filtered:
+        a_v = float(velocity_alpha)
+        f_row[:, block(first)] = (1.0 - a_v) * eye
+        f_row[:, block(hist + obs_delay)] = 0.5 * a_v * eye
+        f_row[:, block(hist + obs_delay + 1)] += 0.5 * a_v * eye
+    else:
+        f_row[:, block(hist + obs_delay)] = eye
+        a[block(obs), :state] = x_row                              # x_prev+ = x
+    r_row = np.atleast_2d(np.asarray(mo, dtype=float)) @ (x_row - x_prev) / h - f_row
+    d_row = float(obs_alpha) * r_row
+    d_row[:, block(first + 1)] += (1.0 - float(obs_alpha)) * eye
+    c_row = u_row - d_row
+    a[block(first), :state] = f_row
+    a[block(first + 1), :state] = d_row
+    a[block(hist), :state] = c_row
+    for i in range(1, obs_delay + 2):
+        a[block(hist + i), block(hist + i - 1)] = eye
+    return c_row
+
+
+def _command_acts(a, n, h, m_inv, c_row, d, blocks):
+    """a with the command c_row driving the plant: within the period (d = 0), or d periods
+    later through the held commands, which age by one period per step."""
+    state = blocks * n
     if d == 0:
         a[:n, :state] += (0.5 * h * h) * m_inv @ c_row
         a[n:2 * n, :state] += h * m_inv @ c_row
         return a
+    size = a.shape[0]
+    eye = np.eye(n)
     a[:n, size - n:] = (0.5 * h * h) * m_inv    # the oldest held command acts over this period
     a[n:2 * n, size - n:] = h * m_inv
     a[state:state + n, :state] = c_row           # the command computed now ...
@@ -316,113 +337,11 @@ def analyse_model(joint, kp, kv, h):
     return analyse_pd(joint, kp, kv, h, delays=(0,))
 
 
-@dataclass
-class Workspace:
-    """The mass matrices M(q) the gains must cover (every subject x pose), with the per-joint
-    inertia range [J_min, J_max] of their diagonals and their inverses for the coupled
-    analysis. The coupled loop must be stable with the gain margin on every case but those
-    listed in `nominal`, which need only be stable at the nominal gains."""
-
-    mass_matrices: list
-    nominal: tuple = ()
-
-    def __post_init__(self):
-        diag = np.array([np.diag(m) for m in self.mass_matrices])
-        self.j_min, self.j_max = diag.min(axis=0), diag.max(axis=0)
-        self.inverse = [np.linalg.inv(m) for m in self.mass_matrices]
-
-
-def range_of_motion_poses(levels=3):
-    """Poses spanning the whole range of motion: every combination of `levels` evenly spaced
-    angles from each joint's lower to its upper limit (kinematics.position_limits), for every
-    joint but hip abduction, which no inertia depends on (it turns the whole chain about
-    the base axis), held at 0."""
-    import itertools
-
-    from exo_rmrctc.core.model.kinematics import position_limits
-    lower, upper = position_limits()
-    axes = [np.linspace(lower[j], upper[j], levels) for j in range(1, len(lower))]
-    return [np.array([0.0, *combo]) for combo in itertools.product(*axes)]
-
-
-def design_workspace(model_subject, trajectories, payload_kg=5.0, step_s=0.25, poses=(),
-                     weighting='none'):
-    """Workspace of the distinct poses the trajectories visit (every step_s) and `poses`, for
-    the model subject, the model subject carrying payload_kg at the foot, and the corners of
-    Table 6 (150-200 lb x 50-75 in). The gain margin covers model error on the subject the
-    controller is tuned for (and its payload); the other subjects' coupled loops must be
-    stable at nominal gains (docs/gains.md).
-    weighting : 'none', the PID's torque drives M(q); 'model', the PID's acceleration goes
-        through the model's mass matrix first, so the loop's inertia is M_model(q)^-1 M(q)."""
-    from exo_rmrctc.core.model.anthropometry import Subject
-    from exo_rmrctc.core.model.dynamics import LowerLimbModel
-    subjects = [model_subject, model_subject.with_payload(payload_kg)]
-    subjects += [Subject.from_weight_height(weight_lb=w, height_in=h)
-                 for w in (150.0, 200.0) for h in (50.0, 75.0)]
-    unique, seen = [], set()
-    for q in [np.zeros(7)] + [q for traj in trajectories
-                              for q in traj.sample(np.arange(0.0, traj.duration + 0.5 * step_s,
-                                                             step_s))[0]] + list(poses):
-        if q.tobytes() not in seen:      # a trajectory given twice adds nothing
-            seen.add(q.tobytes())
-            unique.append(q)
-    models = [LowerLimbModel(s) for s in subjects]
-    matrices = [m.mass_matrix(q) for m in models for q in unique]
-    if weighting == 'model':
-        own = [models[0].mass_matrix(q) for q in unique]
-        matrices = [np.linalg.solve(own[i % len(unique)], m) for i, m in enumerate(matrices)]
-    elif weighting != 'none':
-        raise ValueError(f"weighting must be 'none' or 'model' (weighting: {weighting!r})")
-    workspace = Workspace(matrices,
-                          nominal=tuple(range(2 * len(unique), len(models) * len(unique))))
-    if weighting == 'model':
-        # M_model^-1 M is similar to a symmetric positive matrix: its eigenvalues, not its
-        # diagonal (which can go negative between unlike subjects), bound what each joint's
-        # loop sees
-        eig = np.concatenate([np.linalg.eigvals(m).real for m in matrices])
-        workspace.j_min = np.full(7, eig.min())
-        workspace.j_max = np.full(7, eig.max())
-    workspace.poses = unique                     # case i: subject i // n, pose i % n
-    workspace.subjects = [s.label for s in subjects]
-    return workspace
-
-
 def coupled_check(kp, ki, kv, workspace, h, delay=DESIGN_DELAY, velocity_alpha=None):
     """CoupledReport of the joint controllers' coupled loop over the workspace, gains x
     [1/GAIN_MARGIN, GAIN_MARGIN] (nominal only on workspace.nominal) and delays 0..delay."""
     return coupled_worst(kp, ki, kv, workspace.inverse, h, range(int(delay) + 1),
                          nominal=workspace.nominal, velocity_alpha=velocity_alpha)
-
-
-
-
-def observer_workspace(model_subject, trajectories, step_s=0.25, poses=(),
-                       payloads=OBSERVER_PAYLOADS_KG):
-    """Workspace of the observer's loop (rmrctc-observer): for each payload (kg, weighed and
-    entered into the model), the model subject carrying it and the corners of Table 6
-    carrying it, at the poses of design_workspace; the loop's plant is
-    M_plant^-1 M_model, the PD's command being an acceleration through the model's mass
-    matrix. The gain margin covers the tuned subject's cases; the others must be stable at
-    nominal gains."""
-    from exo_rmrctc.core.model.anthropometry import Subject
-    from exo_rmrctc.core.model.dynamics import LowerLimbModel
-    base = design_workspace(model_subject, trajectories, step_s=step_s, poses=poses)
-    people = [model_subject] + [Subject.from_weight_height(weight_lb=w, height_in=h)
-                                for w in (150.0, 200.0) for h in (50.0, 75.0)]
-    matrices, nominal, labels = [], [], []
-    for p in payloads:
-        model = LowerLimbModel(model_subject.with_payload(p))
-        own = [model.mass_matrix(q) for q in base.poses]
-        for i, person in enumerate(people):
-            plant = LowerLimbModel(person.with_payload(p))
-            if i:
-                nominal += range(len(matrices), len(matrices) + len(base.poses))
-            matrices += [np.linalg.solve(own[k], plant.mass_matrix(q))
-                         for k, q in enumerate(base.poses)]
-            labels.append(plant.subject.label)
-    workspace = Workspace(matrices, nominal=tuple(nominal))
-    workspace.poses, workspace.subjects = base.poses, labels
-    return workspace
 
 
 def observer_args(observer_hz, h, observer_delay):
@@ -445,3 +364,11 @@ def observer_check(kp, kv, observer_hz, observer_delay, workspace, h, velocity_a
                           velocity_alpha=velocity_alpha,
                           observer=observer_args(margin * observer_hz, h, observer_delay))
     return design, wider
+
+
+def pole_text(a):
+    """The eigenvalues of a closed-loop matrix a as text, largest |z| first."""
+    z = np.linalg.eigvals(a)
+    z = z[np.argsort(-np.abs(z))]
+    return ', '.join(f'{v.real:.4f}{v.imag:+.4f}j' if abs(v.imag) > 1e-9 else f'{v.real:.4f}'
+                     for v in z)

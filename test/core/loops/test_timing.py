@@ -1,9 +1,10 @@
-"""Loop statistics in fixed-bin histograms (core/loops/timing.py)."""
+"""The rates and the loop statistics in fixed-bin histograms (core/loops/timing.py)."""
 import numpy as np
 import pytest
 
 from exo_rmrctc.core.loops.timing import Histogram
 from exo_rmrctc.core.loops.timing import PeriodStats
+from exo_rmrctc.core.loops.timing import Rates
 
 
 def test_histogram_percentiles_bound_the_exact_ones_within_a_bin(rng):
@@ -37,3 +38,9 @@ def test_period_stats_rate_lateness_and_overruns():
     assert out['overruns'] == 1
     assert out['period_max_ms'] == pytest.approx(1.75)
     assert out['period_p50_ms'] == pytest.approx(1.0, abs=0.011)   # within one 10 us bin
+
+
+def test_rates_are_a_base_period_and_an_integer_ratio():
+    with pytest.raises(ValueError, match='model_ratio'):
+        Rates(0.001, 2.5)
+    assert Rates(0.001, 10).model_period == pytest.approx(0.01)
