@@ -5,7 +5,7 @@ against the same ones.
 """
 from exo_rmrctc.core.control.laws import CONTROLLER_NAMES
 from exo_rmrctc.core.control.laws import DESIGNED_OWN
-from exo_rmrctc.core.control.laws import KINDS
+from exo_rmrctc.core.control.laws import LAWS
 from exo_rmrctc.core.model.kinematics import DEFAULT_EFFORT_LIMIT
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.param_spec import f7 as _f7
@@ -125,7 +125,7 @@ NODES = {
         Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54; '
               'MRCTC and CTC have none)'),
         # the parameters only one controller reads, declared in its row
-        *(param for law in KINDS.values() for param in law.params),
+        *(param for law in LAWS.values() for param in law.params),
         Param('max_state_age_s', 'float', 0.02, 'real time: a joint state older than this '
               '(its stamp against this node clock) is dropped as stale', lo=1e-4, hi=1,
               read_only=True, unit='s'),
