@@ -114,7 +114,11 @@ class PidLoop:
         return found
 
     def design(self, ws, h, delay, velocity_alpha):
-        """The coupled design's gains for the workspace, under the law's parameter names."""
+        """The coupled design's gains for the workspace, under the law's parameter names. The
+        design places a PID's triple pole: a PD (a row without ki) has none here."""
+        if not self.names[1]:
+            raise ValueError(f"the PID design needs an integral gain: choose a PD's gains by "
+                             f'hand and check them (gains: {self.names})')
         kp, ki, kv = design.design_coupled(ws.j_min, ws.j_max, ws.inverse, h, delay=delay,
                                            nominal=ws.nominal, velocity_alpha=velocity_alpha)
         return _named(self.names, (kp, ki, kv))

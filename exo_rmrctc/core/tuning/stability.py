@@ -309,16 +309,18 @@ def _margins(stable_k):
 
 
 def analyse_pid(joint, kp, ki, kv, j_min, j_max, h, delay=DESIGN_DELAY, velocity_alpha=None):
-    cases = {}
-    for label, jj in (('J_min', j_min), ('J_max', j_max)):
-        for d in range(delay + 1):
-            cases[f'{label} delay {d}'] = spectral_radius(
-                pid_closed_loop(kp, ki, kv, jj, h, d, velocity_alpha))
+    """JointReport of one joint's sampled PID on inertias j_min and j_max, delays 0..delay.
+    With ki zero (a PD) the integral is a mode of its own at z = 1 that no other state sees;
+    it is left out of the radius, as coupled_worst leaves it out."""
+    def radius(k, jj, d):
+        a = pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d, velocity_alpha)
+        return spectral_radius(a if ki else _without_integral(a, 1))
+
+    cases = {f'{label} delay {d}': radius(1.0, jj, d)
+             for label, jj in (('J_min', j_min), ('J_max', j_max)) for d in range(delay + 1)}
 
     def stable_k(k):
-        return all(spectral_radius(pid_closed_loop(k * kp, k * ki, k * kv, jj, h, d,
-                                                   velocity_alpha)) < 1.0
-                   for jj in (j_min, j_max) for d in range(delay + 1))
+        return all(radius(k, jj, d) < 1.0 for jj in (j_min, j_max) for d in range(delay + 1))
     upper, lower = _margins(stable_k)
     return JointReport(joint, (kp, ki, kv), cases, upper, lower)
 

@@ -102,5 +102,5 @@ def test_a_new_law_class_runs_offline_and_in_the_gain_report(monkeypatch):
     assert lines[0].startswith(f'configuration: {config.source}; controller model-pd')
     assert lines[1:-1] == eq54[1:-1] and stable == eq54_stable
     assert any(line.startswith('loop 2, all joints at once') for line in lines)
-    designed = gain_report.designed(config, delay=0)
-    assert set(designed['joint_controller']) == {'kp', 'kv'}      # its row has no ki
+    with pytest.raises(ValueError, match='integral gain'):     # a PD: no PID design for it
+        gain_report.designed(config, delay=0)
