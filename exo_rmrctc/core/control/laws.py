@@ -14,7 +14,7 @@ its flags; a new law is its class in core/control/ and its row here:
   matrix turns into torque, so the loop sees about the same unit inertia at every pose.
 * ``rmrctc-observer``: the controller for a plant that is not the model (the realistic
   condition set's default): the inertia-weighted PD with a disturbance observer matched to the
-  sampled loop, and tau_f's scale learnt per joint from the observer (core/control/controllers.py).
+  sampled loop, and tau_f's scale learnt per joint from the observer (core/control/observer.py).
 * ``mrctc``: the model with V at the base rate, a PID without tau_f (Section 4.2).
 * ``ctc``: computed torque on the plant's own state at the base rate (Section 4.1); the model
   node then hands the reference itself to the joint controller.
@@ -33,7 +33,7 @@ from exo_rmrctc.core.param_spec import Param
 __all__ = ['Law', 'LAWS', 'CONTROLLER_NAMES', 'RECOMMENDED', 'PAPER', 'by_name', 'DESIGNED_OWN']
 
 # Each controller's own shipped gains: `exo-rmrctc gains --design` for the default rates
-# (docs/gains.md); test/core/test_gains.py checks that the design reproduces them.
+# (docs/gains.md); test/core/tuning/test_design.py checks that the design reproduces them.
 DESIGNED_OWN = {
     'weighted': {'kp': [6855.0] * 7, 'ki': [93140.0] * 7, 'kv': [168.2] * 7},
     'observer': {'kp': [1600.0] * 7, 'kv': [80.0] * 7, 'observer_hz': 25.0},

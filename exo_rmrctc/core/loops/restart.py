@@ -53,7 +53,7 @@ class ModelRestart:
 
     def hold(self, stamp_ns, q, qd, sample, supervisor, estop_engaged):
         """Whether the state at stamp_ns (q, qd) must wait for a restarted model; sample: the
-        model tick its command would use; supervisor: the controller's safety.Supervisor."""
+        model tick its command would use; supervisor: the controller's supervisor.Supervisor."""
         t = stamp_ns * 1e-9
         if self.asked_ns is None:
             if (supervisor.mode == 'running' or estop_engaged or not self.after

@@ -37,7 +37,7 @@ class Schedule:
     name = ''
     recording_clock = ''      # what a recorder logs messages at: 'sim' (/clock) or 'wall'
     publishes_clock = False   # the plant publishes /clock and waits for each command
-    controller_start = ''     # the joint controller's first mode (safety.Supervisor)
+    controller_start = ''     # the joint controller's first mode (supervisor.Supervisor)
     start_stagger_s = 0.0     # between the plant's start and the trajectory's (launcher)
 
     def __init__(self, base_period_s, model_ratio, duration_s=0.0, clock_ratio=1):
