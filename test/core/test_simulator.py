@@ -46,7 +46,8 @@ def test_extrapolating_the_model_beats_holding_it():
     held = simulate(setup, 'rmrctc', duration=2.0, hold_model=True)
     worst_smooth = np.abs(smooth.error).max()
     worst_held = np.abs(held.error).max()
-    # measured: 5.0x (0.23 against 0.045 deg)
+    # holding the tick puts a sawtooth of up to qd x the model period into the error
+    # (docs/results.md gives the figures)
     assert worst_held > 3 * worst_smooth, (worst_held, worst_smooth)
 
 
@@ -82,8 +83,8 @@ def test_plant_may_differ_from_the_model():
     assert setup.plant_model.total_mass() > setup.model.total_mass() + 2.0
     np.testing.assert_allclose(setup.plant_friction.coulomb, 1.5 * setup.friction.coulomb)
     result = simulate(setup, 'rmrctc', duration=2.0)
-    # measured: 3.5 deg, on hip rotation, the joint whose gains the coupled design limits most
-    # (docs/gains.md); every other joint under 0.25 deg
+    # hip rotation is the joint whose gains the coupled design limits most (docs/gains.md);
+    # the other joints track an order of magnitude better
     worst = np.degrees(np.abs(result.error).max(axis=0))
     assert worst.max() < 5.0
     assert np.delete(worst, 2).max() < 0.5

@@ -141,8 +141,9 @@ def _general_controller_kernel(dt_since_tick, mq, mqd, mqdd, tau_m, mass, q_p, q
 
 # base periods: the longest span between two states that the controller's filters step over
 # at once. A longer one is no stall of the host but a pause of the loop (a mode that does
-# not track; the loops time out on gaps over the default 50 ms state timeout): it steps them
-# over one period, as a first state would. The shortest, as the plant integrates it.
+# not track; the loops time out on gaps longer than their state timeout, which is this many
+# periods by default, core/param_tables.py): it steps them over one period, as a first
+# state would. The shortest, as the plant integrates it.
 MAX_SPAN_PERIODS = 50
 MIN_SPAN_PERIODS = 0.1
 
