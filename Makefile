@@ -31,17 +31,10 @@ test: $(STAMP) $(JS_STAMP)
 
 # Not a set-up command: the edit-test loop, meant to finish within a minute. Every test but
 # the process tests (marked `process`; test/processes and test/ros hold them and are not
-# collected) and the slow ones: those marked `slow`, and CHECK_SKIP, which take as long and are
-# not marked yet. Two workers, as `make test`, which runs them all.
-CHECK_SKIP := test/test_cli.py::test_gains_flags_the_paper_gains \
-	test/test_cli.py::test_gains_check_lists_unstable_poses_of_the_range_of_motion \
-	test/test_cli_inputs.py::test_robustness_numbers \
-	test/analysis/test_monte_carlo.py::test_monte_carlo_writes_as_it_goes_and_resumes \
-	test/analysis/test_monte_carlo.py::test_monte_carlo_on_a_dask_cluster_equals_local_processes \
-	test/core/control/test_law.py::test_a_new_law_class_runs_offline_and_in_the_gain_report
+# collected) and those marked `slow`. Two workers, as `make test`, which runs them all.
 check: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --dist loadgroup -m 'not process and not slow' \
-		--ignore=test/processes --ignore=test/ros $(addprefix --deselect ,$(CHECK_SKIP))
+		--ignore=test/processes --ignore=test/ros
 
 bench: $(STAMP)  # not a set-up command: runs every benchmark once the venv exists
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done

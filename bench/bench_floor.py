@@ -38,9 +38,9 @@ import numpy as np
 from exo_rmrctc.config import graph_files
 from exo_rmrctc.core.loops.controller import ControllerLoop
 from exo_rmrctc.core.loops.model import ModelLoop
-from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.loops.plant import PlantLoop
 from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io import cdr_fixed

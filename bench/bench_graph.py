@@ -40,21 +40,20 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 from bench_floor import loops_at_rate
+import numpy as np
 
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.config import graph_files
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
+from exo_rmrctc.io.mcap_ros2 import read_messages
+from exo_rmrctc.io.run_bag import read_run
 from exo_rmrctc.launcher.graph_run import COMPOSED
 from exo_rmrctc.launcher.graph_run import run_graph
 from exo_rmrctc.launcher.graph_run import SEPARATE
 from exo_rmrctc.launcher.processes import ros_environment
-from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.run_bag import read_run
 
 ARRANGEMENTS = {'one': COMPOSED, 'each': SEPARATE,
                 'two': (tuple(n for n in COMPOSED[0] if n != 'recorder'), ('recorder',))}

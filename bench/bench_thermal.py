@@ -12,8 +12,8 @@ from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.control.laws import LAWS
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.core.safety.thermal import ThermalGuard
+from exo_rmrctc.core.simulator import simulate
 
 
 def largest_load(p, tau, dt):

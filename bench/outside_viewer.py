@@ -12,7 +12,7 @@ import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'test' / 'processes'))
-from viewer import Viewer   # noqa: E402
+from viewer import Viewer  # noqa: E402
 
 
 def main():

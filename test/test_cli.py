@@ -33,6 +33,7 @@ def test_urdf_written_to_file(tmp_path):
     assert ET.parse(path).getroot().get('name') == 'exo_rmrctc_leg'
 
 
+@pytest.mark.slow
 def test_gains_flags_the_paper_gains(capsys):
     assert main(['gains', str(CONFIG / 'paper_table5.yaml'), '--check']) == 1
     out = capsys.readouterr().out
@@ -89,6 +90,7 @@ def test_simulate_takes_every_condition_flag(tmp_path):
     assert meta['controller'] == 'rmrctc'
 
 
+@pytest.mark.slow
 def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
     # the shipped ideal gains (designed for the protocol's poses, no delay) are unstable
     # somewhere in the range of motion once a command is one period late

@@ -9,8 +9,8 @@ import io
 import math
 
 from hypothesis import assume
-from hypothesis import HealthCheck
 from hypothesis import given
+from hypothesis import HealthCheck
 from hypothesis import settings
 from hypothesis import strategies as st
 import pytest
@@ -160,6 +160,7 @@ def test_simulate_files(tmp_path, files, kind, option):
     _check(argv, [option, path])
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(option=st.sampled_from(['--samples', '--seed', '--processes', '--duration']),
        value=NUMBERS)

@@ -20,8 +20,8 @@ from exo_rmrctc.analysis.robustness import payload_case
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.model.kinematics import position_limits
-from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
+from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 
 __all__ = ['SUBJECTS', 'PAYLOADS_KG', 'DELAYS', 'FRICTION_SCALES', 'START_S', 'WHOLE_RUN_DEG',

@@ -12,14 +12,14 @@ from exo_rmrctc.cli.common import add_subject_args
 from exo_rmrctc.cli.common import conditions_path
 from exo_rmrctc.cli.common import subject_from
 from exo_rmrctc.config import CONDITIONS
-from exo_rmrctc.core.tuning import stability
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.model.kinematics import JOINTS
 from exo_rmrctc.core.model.kinematics import position_limits
+from exo_rmrctc.core.model.urdf import MOCK_HARDWARE
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import joint_friction
 from exo_rmrctc.core.run_setup import trajectory_from
-from exo_rmrctc.core.model.urdf import MOCK_HARDWARE
+from exo_rmrctc.core.tuning import stability
 
 
 def cmd_model(args):

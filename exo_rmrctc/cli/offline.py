@@ -5,13 +5,12 @@ from exo_rmrctc.cli.args import DURATION
 from exo_rmrctc.cli.args import input_file
 from exo_rmrctc.cli.args import number
 from exo_rmrctc.cli.args import PROCESSES
-from exo_rmrctc.cli.condition_flags import add_condition_args
-from exo_rmrctc.cli.condition_flags import condition_overrides
 from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import conditions_config
 from exo_rmrctc.cli.common import conditions_path
 from exo_rmrctc.cli.common import print_joint_table
-
+from exo_rmrctc.cli.condition_flags import add_condition_args
+from exo_rmrctc.cli.condition_flags import condition_overrides
 
 # s of wall time: the shortest over which simulate prints its speed
 MIN_SPEED_SPAN_S = 0.1

@@ -5,16 +5,15 @@ import sys
 from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import DURATION
 from exo_rmrctc.cli.args import PORT
-from exo_rmrctc.cli.condition_flags import add_condition_args
-from exo_rmrctc.cli.condition_flags import condition_overrides
 from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import print_coverage
 from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.common import print_loops
+from exo_rmrctc.cli.condition_flags import add_condition_args
+from exo_rmrctc.cli.condition_flags import condition_overrides
 from exo_rmrctc.config import graph_files
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.io.live import DEFAULT_PORT
-
 
 # s: the shortest span over which a figure per time (CPU per run, a rate) is printed
 MIN_SPAN_S = 1.0
@@ -55,12 +54,12 @@ def cmd_run(args):
 
     from exo_rmrctc.analysis.report import report
     from exo_rmrctc.core.loops.schedule import schedule_from
+    from exo_rmrctc.io.node_table import graph_names
     from exo_rmrctc.launcher.graph_run import check_respawn
     from exo_rmrctc.launcher.graph_run import COMPOSED
     from exo_rmrctc.launcher.graph_run import local_groups
     from exo_rmrctc.launcher.graph_run import run_graph
     from exo_rmrctc.launcher.graph_run import SEPARATE
-    from exo_rmrctc.io.node_table import graph_names
     remote = tuple(n for n in (args.remote or '').split(',') if n)
     unknown = [n for n in remote if n not in graph_names()]
     if unknown or len(set(remote)) != len(remote) or len(remote) == len(graph_names()):

@@ -5,16 +5,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exo_rmrctc.core.loops.timing import Rates
 from exo_rmrctc.core.model import rigid_body
 from exo_rmrctc.core.model.anthropometry import Subject
-from exo_rmrctc.core.loops.timing import Rates
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.model.friction import FrictionModel
-from exo_rmrctc.core.plants.sensors import CommandDelay
-from exo_rmrctc.core.plants.sensors import Encoder
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.model.kinematics import N_JOINTS
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.plants.sensors import CommandDelay
+from exo_rmrctc.core.plants.sensors import Encoder
 from exo_rmrctc.core.trajectory import load_csv
 from exo_rmrctc.core.trajectory import scenario
 

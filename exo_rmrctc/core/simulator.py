@@ -10,18 +10,18 @@ import time
 from numba import njit
 import numpy as np
 
-from exo_rmrctc.core.control.joint import ControllerArgs
 from exo_rmrctc.core.control.joint import controller_kernel
+from exo_rmrctc.core.control.joint import ControllerArgs
 from exo_rmrctc.core.control.laws import by_name
 from exo_rmrctc.core.control.reference import model_tick_kernel
-from exo_rmrctc.core.plants.sensors import delay_kernel
-from exo_rmrctc.core.plants.sensors import measure_kernel
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.model.kinematics import N_JOINTS
 from exo_rmrctc.core.plants.builtin import end_stop_kernel
 from exo_rmrctc.core.plants.builtin import Plant
 from exo_rmrctc.core.plants.builtin import plant_step_kernel
 from exo_rmrctc.core.plants.engines import make_plant
+from exo_rmrctc.core.plants.sensors import delay_kernel
+from exo_rmrctc.core.plants.sensors import measure_kernel
 from exo_rmrctc.core.records import define
 from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.run_setup import encoder

@@ -3,8 +3,8 @@
 Every trajectory maps a time array t (n,) s to (q, qd, qdd), each (n, 7) in rad, rad/s,
 rad/s^2, in joint coordinates q (see kinematics.anatomical_sign for the anatomical meaning).
 """
-from dataclasses import dataclass
 import csv
+from dataclasses import dataclass
 import math
 
 import numpy as np

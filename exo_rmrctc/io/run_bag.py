@@ -10,12 +10,12 @@ import json
 
 import numpy as np
 
-from exo_rmrctc.core.safety import checks
-from exo_rmrctc.core.model.kinematics import JOINT_NAMES
-from exo_rmrctc.core.loops.plant import MAX_STEP
-from exo_rmrctc.core.result import RunResult
 from exo_rmrctc.core.discrete import extrapolate
+from exo_rmrctc.core.loops.plant import MAX_STEP
 from exo_rmrctc.core.loops.timing import ModelGrid
+from exo_rmrctc.core.model.kinematics import JOINT_NAMES
+from exo_rmrctc.core.result import RunResult
+from exo_rmrctc.core.safety import checks
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import tf
 from exo_rmrctc.io.mcap_ros2 import BagWriter
@@ -24,8 +24,8 @@ from exo_rmrctc.io.mcap_ros2 import metadata_records
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.topics import by_name
 from exo_rmrctc.io.topics import COMMANDS
-from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import joint_state_codec
+from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import MODEL_STATE
 from exo_rmrctc.io.topics import offered_qos_yaml
 from exo_rmrctc.io.topics import ROBOT_DESCRIPTION
@@ -71,7 +71,7 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
     """
     names = list(result.joint_names)
     n_j = len(names)
-    base = result.meta.get('base_period_s', float(result.t[1] - result.t[0]))
+    base = result.meta.get('base_period_s') or float(result.t[1] - result.t[0])
     grid = ModelGrid(base, int(round(result.meta.get('model_period_s', base) / base)))
     stamped = []                      # (topic, codec, {field: RunResult array})
     for topic in RESULT_TOPICS:

@@ -13,9 +13,9 @@ README's topic table.
 from dataclasses import dataclass
 
 from exo_rmrctc.core.control.modes import MODES
+from exo_rmrctc.core.model.urdf import BASE_LINK
 from exo_rmrctc.core.safety.checks import MAX_POSITION
 from exo_rmrctc.core.safety.checks import MAX_VELOCITY
-from exo_rmrctc.core.model.urdf import BASE_LINK
 from exo_rmrctc.io import arrays
 from exo_rmrctc.io import cdr_fixed
 from exo_rmrctc.io.joint_commands import JointCommandCodec

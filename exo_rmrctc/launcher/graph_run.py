@@ -24,14 +24,14 @@ import pathlib
 import time
 
 from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.io import node_table as table
+from exo_rmrctc.io import topics
 from exo_rmrctc.launcher.launcher_node import call_start
 from exo_rmrctc.launcher.launcher_node import CLOCKS
 from exo_rmrctc.launcher.launcher_node import spin_for
 from exo_rmrctc.launcher.launcher_node import wait_connected
 from exo_rmrctc.launcher.processes import NodeProcesses
 from exo_rmrctc.launcher.processes import ros_environment
-from exo_rmrctc.io import node_table as table
-from exo_rmrctc.io import topics
 
 COMPOSED = (table.graph_names(),)              # the default: one container process
 SEPARATE = tuple((name,) for name in table.graph_names())

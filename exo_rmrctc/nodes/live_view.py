@@ -10,8 +10,8 @@ recorder does. A viewer that does not keep up costs the graph nothing: the serve
 oldest messages once its outbox is full, and the node reports the episodes
 (viewer_outbox_full), the messages it throttled and its viewers in /diagnostics.
 """
-from exo_rmrctc.core.safety.health import Status
 from exo_rmrctc.core.safety.health import OK
+from exo_rmrctc.core.safety.health import Status
 from exo_rmrctc.core.safety.health import WARN
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io.live import LiveSink

@@ -29,13 +29,13 @@ from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from exo_rmrctc.core.safety.health import periods_status
-from exo_rmrctc.core.safety.health import Recent
-from exo_rmrctc.core.safety.health import worst
 from exo_rmrctc.core.loops.plant import PlantLoop
 from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.run_setup import plant_description
+from exo_rmrctc.core.safety.health import periods_status
+from exo_rmrctc.core.safety.health import Recent
+from exo_rmrctc.core.safety.health import worst
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics

@@ -22,7 +22,6 @@ from exo_rmrctc.ros.parameters import declare_parameters
 from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
-
 MATCH_SETTLE_S = 1.0
 
 

@@ -13,11 +13,11 @@ written; after SIGKILL the bag reads back up to the last complete chunk (docs/ba
 """
 from rclpy.node import Node
 
-from exo_rmrctc.core.safety import checks
-from exo_rmrctc.core.safety.health import recording_status
-from exo_rmrctc.core.safety.health import Recent
-from exo_rmrctc.core.params import SCHEDULE
 from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.params import SCHEDULE
+from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety.health import Recent
+from exo_rmrctc.core.safety.health import recording_status
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics as contract

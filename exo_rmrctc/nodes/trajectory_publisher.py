@@ -16,12 +16,12 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.run_setup import trajectory_from
 from exo_rmrctc.core.safety.health import periods_status
 from exo_rmrctc.core.safety.health import Recent
 from exo_rmrctc.core.safety.health import started_status
 from exo_rmrctc.core.safety.health import worst
-from exo_rmrctc.core.loops.schedule import schedule_from
-from exo_rmrctc.core.run_setup import trajectory_from
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics

@@ -8,8 +8,8 @@ import time
 
 import rclpy
 import rclpy.executors
-import rclpy.logging
 from rclpy.executors import ExternalShutdownException
+import rclpy.logging
 
 from exo_rmrctc.io import node_table
 from exo_rmrctc.ros import local_bus

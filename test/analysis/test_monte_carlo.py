@@ -25,6 +25,7 @@ def test_samples_are_reproducible_and_span_the_ranges():
     assert {s['delay_periods'] for s in a} == {1, 2, 3}
 
 
+@pytest.mark.slow
 def test_monte_carlo_writes_as_it_goes_and_resumes(tmp_path):
     out = tmp_path / 'mc.jsonl'
     first = robustness.monte_carlo(out, 2, processes=2, progress=False, duration=SHORT)
@@ -51,6 +52,7 @@ def test_monte_carlo_writes_as_it_goes_and_resumes(tmp_path):
     assert text.count('\n| hip_rotation |') == 2 and 'over 4 samples' in text
 
 
+@pytest.mark.slow
 def test_monte_carlo_on_a_dask_cluster_equals_local_processes(tmp_path):
     distributed = pytest.importorskip('distributed')
     local = robustness.monte_carlo(tmp_path / 'local.jsonl', 3, processes=2, progress=False,

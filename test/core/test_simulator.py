@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.core.model.kinematics import position_limits
-from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
+from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 

@@ -5,10 +5,9 @@ import pathlib
 import sys
 import time
 
+from domains import fresh_domain
 import numpy as np
 import pytest
-
-from domains import fresh_domain
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 __all__ = ['ROOT', 'fresh_domain', 'node_command', 'wait_recorded', 'as_read']

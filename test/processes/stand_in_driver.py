@@ -37,10 +37,10 @@ def main(argv=None):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
     from exo_rmrctc.core.params import load_config
     from exo_rmrctc.core.plants.engines import make_plant
     from exo_rmrctc.core.run_setup import build_setup
+    from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io import topics
     from exo_rmrctc.nodes.plant_simulator import loop_priority

@@ -9,18 +9,18 @@ import pathlib
 import shutil
 import subprocess
 
+from conftest import fresh_domain
 import numpy as np
 import pytest
 import yaml
 
-from conftest import fresh_domain
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.run_setup import plant_description
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.launcher.graph_run import run_graph
 from exo_rmrctc.io.run_bag import write_run
+from exo_rmrctc.launcher.graph_run import run_graph
 
 pytestmark = [pytest.mark.process]
 JS = pathlib.Path(__file__).resolve().parents[1] / 'js'

@@ -6,10 +6,12 @@ import subprocess
 import sys
 import time
 
+from conftest import node_command
 import numpy as np
 import pytest
+from stand_in_driver import OTHER_JOINTS
+from stand_in_driver import published_names
 
-from conftest import node_command
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
@@ -18,8 +20,6 @@ from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
-from stand_in_driver import OTHER_JOINTS
-from stand_in_driver import published_names
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 HERE = pathlib.Path(__file__).resolve().parent

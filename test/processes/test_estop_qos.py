@@ -3,9 +3,8 @@ this test's process, into a plant_simulator process; and a latched stop that rea
 started after it was pressed."""
 import time
 
-import pytest
-
 from conftest import node_command
+import pytest
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 
@@ -21,8 +20,8 @@ class Watcher:
     """The test's node: publishers, the reset services and the nodes' /diagnostics."""
 
     def __init__(self):
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
+        import rclpy
         rclpy.init()
         self.node = rclpy.create_node('estop_qos_test')
         self.status = {}

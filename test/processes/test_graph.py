@@ -1,6 +1,7 @@
 """The whole graph as real processes (exo-rmrctc run's launcher), isolated domain."""
 import collections
 
+from conftest import as_read
 import numpy as np
 import pytest
 
@@ -8,14 +9,13 @@ from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.config import packaged
-from exo_rmrctc.core.safety import checks
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.safety import checks
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.launcher.graph_run import run_graph
 from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.run_bag import read_run
 from exo_rmrctc.io.run_bag import command_delays
-from conftest import as_read
+from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.launcher.graph_run import run_graph
 
 # Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that
 # fails twice fails (docs/dependencies.md).

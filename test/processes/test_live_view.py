@@ -6,10 +6,11 @@ import threading
 
 import numpy as np
 import pytest
+from viewer import free_port
+from viewer import Viewer
 
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.launcher.graph_run import run_graph
 from exo_rmrctc.io import topics
 from exo_rmrctc.io.live import bag_messages
 from exo_rmrctc.io.live import LiveSink
@@ -17,8 +18,7 @@ from exo_rmrctc.io.live import play
 from exo_rmrctc.io.mcap_ros2 import message_definition
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
-from viewer import free_port
-from viewer import Viewer
+from exo_rmrctc.launcher.graph_run import run_graph
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 

@@ -5,13 +5,13 @@ import subprocess
 import sys
 import time
 
+from conftest import node_command
+from conftest import ROOT
+from conftest import wait_recorded
 import numpy as np
 import pytest
 import yaml
 
-from conftest import node_command
-from conftest import ROOT
-from conftest import wait_recorded
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.run_setup import plant_description
@@ -104,9 +104,9 @@ def test_bad_parameter_file_exits_naming_the_parameter(tmp_path, ros_env):
 
 
 def test_gains_change_at_run_time_validated(tmp_path, ros_env, processes, test_node):
+    import rclpy
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
-    import rclpy
     processes(node_command('joint_controller', '--params-file', str(_params_file(tmp_path))),
               ros_env, tmp_path / 'controller.log')
     client = AsyncParameterClient(test_node, 'joint_controller')

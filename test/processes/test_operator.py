@@ -10,20 +10,20 @@ import subprocess
 import sys
 import time
 
+from conftest import wait_recorded
 import numpy as np
 import pytest
 
-from conftest import wait_recorded
 from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.analysis.report import statuses
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.launcher.graph_run import run_graph
 from exo_rmrctc.io import node_table as table
 from exo_rmrctc.io.mcap_ros2 import metadata_records
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.launcher.graph_run import run_graph
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 

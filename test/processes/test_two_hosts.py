@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 
+from conftest import as_read
 import numpy as np
 import pytest
 
@@ -17,7 +18,6 @@ from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.run_bag import read_run
-from conftest import as_read
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 ONBOARD = ('trajectory_publisher', 'model_node', 'joint_controller')

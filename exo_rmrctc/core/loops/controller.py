@@ -11,16 +11,16 @@ from dataclasses import field
 
 import numpy as np
 
-from exo_rmrctc.core.safety import health
-from exo_rmrctc.core.safety import checks
-from exo_rmrctc.core.safety import supervisor
 from exo_rmrctc.core.control.laws import by_name
-from exo_rmrctc.core.control.reference import ModelSample
-from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.control.modes import MODES
 from exo_rmrctc.core.control.modes import OperatingMode
+from exo_rmrctc.core.control.reference import ModelSample
 from exo_rmrctc.core.loops.restart import ModelRestart
 from exo_rmrctc.core.loops.timing import PeriodStats
+from exo_rmrctc.core.model.kinematics import position_limits
+from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety import health
+from exo_rmrctc.core.safety import supervisor
 
 __all__ = ['ControllerLoop', 'Answer', 'FOLLOWING_ERROR_HOLD_S']
 

@@ -5,12 +5,12 @@ the tests drive it directly. The node publishes the ticks it returns.
 """
 import numpy as np
 
-from exo_rmrctc.core.safety import health
-from exo_rmrctc.core.safety import checks
 from exo_rmrctc.core.control.laws import by_name
-from exo_rmrctc.core.model.kinematics import position_limits
-from exo_rmrctc.core.loops.restart import Rejoin
 from exo_rmrctc.core.discrete import extrapolate
+from exo_rmrctc.core.loops.restart import Rejoin
+from exo_rmrctc.core.model.kinematics import position_limits
+from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety import health
 
 __all__ = ['ModelLoop']
 

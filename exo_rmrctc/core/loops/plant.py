@@ -6,11 +6,11 @@ drive it directly. The node publishes what it returns.
 """
 import numpy as np
 
-from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
+from exo_rmrctc.core.loops.timing import Histogram
+from exo_rmrctc.core.plants.engines import make_plant
 from exo_rmrctc.core.plants.sensors import CommandDelay
 from exo_rmrctc.core.plants.sensors import Encoder
-from exo_rmrctc.core.plants.engines import make_plant
-from exo_rmrctc.core.loops.timing import Histogram
+from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
 
 __all__ = ['PlantLoop', 'MAX_STEP']
 

@@ -48,7 +48,7 @@ class Joint:
     rom_source: str
 
 
-# sign: established from the frames (docs/model.md, checked in test/core/test_kinematics.py).
+# sign: established from the frames (docs/model.md, checked in test/core/model/test_kinematics.py).
 JOINTS = (
     Joint('hip_abduction', 'abduction', 0.0, 0.0, '', '', +1, 45.0, 30.0,
           'paper 2.1: abduction 45, adduction 30'),

@@ -31,12 +31,12 @@ import math
 from numba import njit
 import numpy as np
 
-from exo_rmrctc.core.safety import health
-from exo_rmrctc.core.safety import checks
-from exo_rmrctc.core.safety import supervisor
 from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
 from exo_rmrctc.core.records import define
+from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety import health
+from exo_rmrctc.core.safety import supervisor
 from exo_rmrctc.core.safety.thermal import DERATED
 from exo_rmrctc.core.safety.thermal import ThermalGuard
 from exo_rmrctc.core.safety.thermal import WARNING

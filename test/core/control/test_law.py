@@ -84,6 +84,7 @@ def _config(name):
     return config
 
 
+@pytest.mark.slow
 def test_a_new_law_class_runs_offline_and_in_the_gain_report(monkeypatch):
     monkeypatch.setitem(laws.LAWS, 'model-pd', laws.Law(
         'model-pd', 'a PD on the model motion', joint=_ModelPd, gains=('kp', None, 'kv'),

@@ -3,10 +3,10 @@ times: each mode's torque, the ramp between modes, and the return to tracking.""
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.loops.controller import ControllerLoop
 from exo_rmrctc.core.control.modes import MODES
-from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.loops.controller import ControllerLoop
 from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.io.arrays import Stamped
 

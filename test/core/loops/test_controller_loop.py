@@ -1,13 +1,6 @@
 """The joint controller's loop without ROS (core/loops/controller.py), driven directly with
 chosen times: garbage, stale model ticks, gaps in the states, the e-stop, the resume ramp,
 the following-error fault, and the compiled kernels all three loops load when built."""
-import numpy as np
-import pytest
-
-from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.core.safety.supervisor import damping_torque
-from exo_rmrctc.io import topics
 from loop_helpers import _config
 from loop_helpers import _controller
 from loop_helpers import _loops
@@ -19,6 +12,13 @@ from loop_helpers import MOTION
 from loop_helpers import MS
 from loop_helpers import REALISTIC
 from loop_helpers import setup_fixture  # noqa: F401 (the `setup` fixture)
+import numpy as np
+import pytest
+
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.safety.supervisor import damping_torque
+from exo_rmrctc.io import topics
 
 
 def test_controller_answers_each_state_and_rejects_garbage(setup):
@@ -183,15 +183,17 @@ def test_no_following_error_limit_when_it_is_zero(setup):
 
 
 def _compiled_forms():
-    """Every compiled kernel of the core, with the number of argument-type forms loaded."""
+    """Every compiled kernel of the core, its rooms' included, with the number of
+    argument-type forms loaded."""
     import importlib
     import pkgutil
 
-    import exo_rmrctc.core as core
     from numba.core.registry import CPUDispatcher
+
+    import exo_rmrctc.core as core
     forms = {}
-    for info in pkgutil.iter_modules(core.__path__):
-        for obj in vars(importlib.import_module(f'exo_rmrctc.core.{info.name}')).values():
+    for info in pkgutil.walk_packages(core.__path__, 'exo_rmrctc.core.'):
+        for obj in vars(importlib.import_module(info.name)).values():
             if isinstance(obj, CPUDispatcher):
                 forms[f'{obj.py_func.__module__}.{obj.__name__}'] = len(obj.signatures)
     return forms

@@ -1,12 +1,11 @@
 """The model node's loop without ROS (core/loops/model.py), driven directly with chosen
 times: clamped references, a stale reference held, the tick grid."""
-import numpy as np
-
 from loop_helpers import _config
 from loop_helpers import _loops
 from loop_helpers import _ref
 from loop_helpers import MS
 from loop_helpers import setup_fixture  # noqa: F401 (the `setup` fixture)
+import numpy as np
 
 
 def test_model_clamps_holds_a_stale_reference_and_ticks_on_its_grid(setup):

@@ -1,14 +1,14 @@
 """The plant's loop without ROS (core/loops/plant.py), driven directly with chosen times:
 the e-stop in lockstep, the command timeout and its ramp, a stall."""
-import numpy as np
-
-from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.core.safety.supervisor import damping_torque
 from loop_helpers import _config
 from loop_helpers import _lockstep_run
 from loop_helpers import _loops
 from loop_helpers import MS
 from loop_helpers import setup_fixture  # noqa: F401 (the `setup` fixture)
+import numpy as np
+
+from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.safety.supervisor import damping_torque
 
 
 def test_plant_estop_in_lockstep_applies_the_safe_torque_from_that_step():

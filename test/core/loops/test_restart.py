@@ -1,10 +1,6 @@
 """Restarting the reference model from the measured pose (core/loops/restart.py), both
 sides of the handshake: the model's rejoin, and the controller's request after a long safe
 period, sent again when late, answered by the tick at the clipped pose."""
-import numpy as np
-import pytest
-
-from exo_rmrctc.core.loops.restart import RESTART_REPEAT_S
 from loop_helpers import _config
 from loop_helpers import _controller
 from loop_helpers import _loops
@@ -17,6 +13,10 @@ from loop_helpers import _tick
 from loop_helpers import MOTION
 from loop_helpers import MS
 from loop_helpers import setup_fixture  # noqa: F401 (the `setup` fixture)
+import numpy as np
+import pytest
+
+from exo_rmrctc.core.loops.restart import RESTART_REPEAT_S
 
 
 def _reference(setup, t):

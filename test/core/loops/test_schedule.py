@@ -2,14 +2,6 @@
 lockstep's controller answers each state with its own step's model tick, in any arrival
 order, drops the states whose tick never came, and the loops stepped in lockstep equal the
 offline simulator."""
-import numpy as np
-import pytest
-
-from exo_rmrctc.core.control.laws import CONTROLLER_NAMES
-from exo_rmrctc.core.loops.schedule import LOCKSTEP_STATES_KEPT
-from exo_rmrctc.core.params import load_config
-from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.core.simulator import simulate
 from loop_helpers import _config
 from loop_helpers import _controller
 from loop_helpers import _lockstep_run
@@ -19,6 +11,14 @@ from loop_helpers import _tick
 from loop_helpers import MS
 from loop_helpers import REALISTIC
 from loop_helpers import setup_fixture  # noqa: F401 (the `setup` fixture)
+import numpy as np
+import pytest
+
+from exo_rmrctc.core.control.laws import CONTROLLER_NAMES
+from exo_rmrctc.core.loops.schedule import LOCKSTEP_STATES_KEPT
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.simulator import simulate
 
 
 def test_controller_lockstep_waits_for_the_tick_its_step_needs(setup):

@@ -1,15 +1,15 @@
 import subprocess
 import sys
 
+import lagrange_reference as ref
 import numpy as np
+from poses import random_pose
 import pytest
 
-import lagrange_reference as ref
 from exo_rmrctc.core import LowerLimbModel
 from exo_rmrctc.core import Subject
 from exo_rmrctc.core.model.kinematics import anatomical_sign
 from exo_rmrctc.core.model.kinematics import GRAVITY
-from poses import random_pose
 
 MODELS = ['paper_model', 'tall_model']
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
+from exo_rmrctc.core.model.urdf import MOCK_HARDWARE
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.run_setup import plant_description
-from exo_rmrctc.core.model.urdf import MOCK_HARDWARE
 from exo_rmrctc.io import topics
 
 CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config'

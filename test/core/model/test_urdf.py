@@ -1,6 +1,7 @@
 import xml.etree.ElementTree as ET
 
 import numpy as np
+from poses import random_pose
 import pytest
 
 from exo_rmrctc.core.model.anthropometry import Subject
@@ -10,7 +11,6 @@ from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.model.urdf import BASE_TO_PELVIS_RPY
 from exo_rmrctc.core.model.urdf import LINK_NAMES
-from poses import random_pose
 
 
 def _floats(text):

@@ -9,12 +9,12 @@ import pytest
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.model.kinematics import position_limits
-from exo_rmrctc.core.plants.mujoco_engine import MujocoPlant
-from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
+from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.plants.builtin import STOP_PENETRATION
 from exo_rmrctc.core.plants.engines import ENGINES
 from exo_rmrctc.core.plants.engines import make_plant
+from exo_rmrctc.core.plants.mujoco_engine import MujocoPlant
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
+from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.plants.sensors import CommandDelay
 from exo_rmrctc.core.plants.sensors import Encoder
-from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 

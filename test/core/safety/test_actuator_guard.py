@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
 from exo_rmrctc.core.safety.supervisor import damping_torque
 
 N = 3

@@ -4,7 +4,6 @@ import math
 import numpy as np
 import pytest
 
-from exo_rmrctc.core.safety import checks
 from exo_rmrctc.core.model.anthropometry import Subject
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.model.friction import FrictionModel
@@ -12,6 +11,7 @@ from exo_rmrctc.core.model.kinematics import DEFAULT_EFFORT_LIMIT
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.plants.builtin import Plant
+from exo_rmrctc.core.safety import checks
 
 NAMES = list(JOINT_NAMES)
 GOOD = (NAMES, np.zeros(7), np.zeros(7))

@@ -3,19 +3,19 @@ operator heartbeat, with chosen times."""
 import numpy as np
 import pytest
 
+from exo_rmrctc.core.loops.controller import ControllerLoop
+from exo_rmrctc.core.loops.model import ModelLoop
+from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.loops.timing import PeriodStats
+from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
-from exo_rmrctc.core.loops.controller import ControllerLoop
 from exo_rmrctc.core.safety.health import ERROR
 from exo_rmrctc.core.safety.health import OK
 from exo_rmrctc.core.safety.health import STALE
 from exo_rmrctc.core.safety.health import WARN
-from exo_rmrctc.core.loops.model import ModelLoop
-from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.safety.supervisor import damping_torque
-from exo_rmrctc.core.loops.schedule import schedule_from
-from exo_rmrctc.core.run_setup import build_setup
-from exo_rmrctc.core.loops.timing import PeriodStats
 from exo_rmrctc.io.arrays import Stamped
 
 MS = 1_000_000
