@@ -18,6 +18,12 @@ watchdog, the latched e-stop (/exo/estop, until ~/reset_estop), the operator hea
 (/exo/heartbeat, with heartbeat_timeout_s), the effort limits, the I^2 t guard and the fade
 of outward torque near the end stops. The physics is the `engine` parameter's
 (core/plants/engines.py).
+
+The 1 kHz path logs nothing: rclpy's first log call in a process finds its caller's source
+through inspect, a whole scan of the loaded modules, and would stall the cycle that made it.
+The loop records its mode changes and refused commands; an executor timer logs them
+(log_events), and the node's first log line, at its start, leaves that scan done for the
+executor's later calls too.
 """
 import time
 
@@ -44,6 +50,7 @@ from exo_rmrctc.ros.diagnostics import WarningThrottle
 from exo_rmrctc.ros.estop import estop_interface
 from exo_rmrctc.ros.input_thread import InputThread
 from exo_rmrctc.ros.input_thread import MAX_TAKES
+from exo_rmrctc.ros.input_thread import received_monotonic
 from exo_rmrctc.ros.input_thread import subscribe_raw
 from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import config_for
@@ -53,6 +60,7 @@ from exo_rmrctc.ros.run import run_node
 from exo_rmrctc.ros.scheduling import DeadlineLoop
 
 LOOP_PRIORITY_ABOVE = 5
+LOG_PERIOD_S = 0.1      # how often the executor logs what the loop recorded
 
 
 def loop_priority(priority):
@@ -76,7 +84,6 @@ class PlantSimulator(Node):
         self.joint_command_codec = topics.joint_command_codec(p['joints'])
         self.friction_codec = topics.by_name(topics.FRICTION).codec(n)
         self.warn = WarningThrottle(self)
-        self.safe_mode = self.loop.mode
         qos = qos_profile(topics.JOINT_STATES)
         self.state_pub = BusPublisher(self, JointState, topics.JOINT_STATES, qos)
         self.friction_pub = BusPublisher(self, Float64MultiArray, topics.FRICTION, qos)
@@ -95,6 +102,10 @@ class PlantSimulator(Node):
                                  qos_profile(topics.HEARTBEAT))
         self.recent = Recent()
         Diagnostics(self, self.diagnostics, self.status)
+        self.create_timer(LOG_PERIOD_S, self.log_events)
+        self.get_logger().info(
+            f'plant ready ({schedule.name}; command timeout '
+            + (f'{p["command_timeout_s"]:g} s)' if self.loop.watched else 'off)'))
         self.clock_pub = self.deadline = self.inputs = None
         if schedule.publishes_clock:
             # the clock master: each command steps the plant, in this thread
@@ -124,11 +135,10 @@ class PlantSimulator(Node):
 
     def on_command(self, data, info, codec=None):
         values, reason = (codec or self.command_codec).decode(data)
-        reason, stepped = self.loop.on_command(values, info['received_timestamp'],
-                                               time.monotonic(), reason)
-        if reason is not None:
-            self.warn.warning(reason, f'command rejected: {reason}')
-        elif stepped is not None:
+        received_ns = info['received_timestamp']
+        mono_s, received_s = received_monotonic(received_ns)
+        reason, stepped = self.loop.on_command(values, received_ns, mono_s, reason, received_s)
+        if reason is None and stepped is not None:
             if self.loop.friction_due(stepped):
                 self.publish_friction(stepped * self.loop.dt_ns)
             self.publish_step()
@@ -166,9 +176,17 @@ class PlantSimulator(Node):
         if friction_ns is not None:
             self.publish_friction(friction_ns)
         self.publish_state(stamp)
-        if self.loop.mode != self.safe_mode:
-            self.safe_mode = self.loop.mode
-            self.warn.warning('mode', f'actuators: {self.safe_mode}')
+
+    def log_events(self):
+        """Log what the loop recorded since the last call (PlantLoop.take_events), here in
+        the executor's thread: each change of the actuators' mode, and the refused commands
+        per reason once a second."""
+        changes, refused = self.loop.take_events()
+        for _t, mode, why in changes:
+            self.get_logger().warning(f'actuators: {mode}' + (f' ({why})' if why else ''))
+        for reason, n in refused.items():
+            self.warn.warning(reason, f'command rejected: {reason}'
+                              + (f' ({n} since the last log)' if n > 1 else ''))
 
     def status(self):
         own = self.loop.status(time.monotonic())

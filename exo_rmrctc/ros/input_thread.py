@@ -77,6 +77,15 @@ def subscribe_raw(node, msg_type, topic, qos, keep=None):
     return raw if keep is None else ThinnedSubscription(raw, keep)
 
 
+def received_monotonic(received_ns):
+    """(now, received) on the monotonic clock (s), for a message that rmw stamped
+    received_ns on arrival (ns, on the system clock; 0 where the rmw gives none: now)."""
+    wall_ns, mono_s = time.time_ns(), time.monotonic()
+    if received_ns <= 0:
+        return mono_s, mono_s
+    return mono_s, mono_s - max(0, wall_ns - received_ns) * 1e-9
+
+
 def queue_depth(sub):
     """How many messages a Raw or LocalSubscription can hold."""
     return sub.queue.maxlen if isinstance(sub, local_bus.LocalSubscription) else sub.depth

@@ -2,8 +2,11 @@
 (core/plants/engines.py) behind the safety of a careful driver (core/safety/actuator_guard.py).
 
 Every time is passed in (ns stamps, s on a monotonic clock for the watchdog), so the tests
-drive it directly. The node publishes what it returns.
+drive it directly. The node publishes what it returns, and logs what it recorded
+(take_events) from a thread of its own: the loop itself never logs.
 """
+import collections
+
 import numpy as np
 
 from exo_rmrctc.core.loops.timing import Histogram
@@ -12,7 +15,7 @@ from exo_rmrctc.core.plants.sensors import CommandDelay
 from exo_rmrctc.core.plants.sensors import Encoder
 from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
 
-__all__ = ['PlantLoop', 'MAX_STEP']
+__all__ = ['PlantLoop', 'MAX_STEP', 'CHANGES_KEPT', 'REFUSED_KEPT']
 
 # base periods: the longest stall the plant integrates as elapsed time. A real leg moves
 # through the whole of a host's stall on the torque it was last given; the default command
@@ -21,6 +24,12 @@ __all__ = ['PlantLoop', 'MAX_STEP']
 # (bench/bench_host_stalls.py prints them), so that an offline run can replay them
 # (--delay-from).
 MAX_STEP = 50
+# what the loop keeps for the log between two takes (take_events): the actuators' mode
+# changes, and the refused commands' reasons (a flood's worth of a second at the topic's
+# depth). Beyond them the oldest go, from the log only: /diagnostics counts every one. Deques,
+# whose append and popleft need no lock the loop could wait on.
+CHANGES_KEPT = 100
+REFUSED_KEPT = 1000
 
 
 class PlantLoop:
@@ -37,7 +46,14 @@ class PlantLoop:
     latest command. Lockstep (the schedule publishes the clock): publish_step() sends the
     state of the current step and waits for its command; on_command() then integrates one
     period with it and advances the step counter; the node publishes what it returns. Time
-    stands still without commands, so no watchdog applies there.
+    stands still without commands, so no watchdog applies there, and no command is late
+    (the schedule's timeout). In real time a command's age counts from its receipt: one
+    that waited in the queue past command_timeout_s (a stall of the plant's process) is
+    refused as stale, and the stall is a command timeout (ActuatorGuard.accept).
+
+    The loop logs nothing: a log call's first-time work (rclpy finds its caller's source
+    with inspect) would stall the cycle. It records the actuators' mode changes and the
+    commands it refused, which take_events() hands to whoever logs them.
     """
 
     def __init__(self, p, setup, schedule):
@@ -61,6 +77,11 @@ class PlantLoop:
         self.guard = ActuatorGuard.from_params(p)
         self.guard.warm_up()
         self.estop = self.guard.estop
+        # lockstep's schedule has no timeouts: its commands are never stale
+        self.watched = schedule.timeout(p['command_timeout_s']) is not None
+        self._mode = self.guard.mode
+        self._changes = collections.deque(maxlen=CHANGES_KEPT)   # (mono_s, mode, why)
+        self._refused = collections.deque(maxlen=REFUSED_KEPT)    # reasons
         self.encoder = Encoder(p['encoder_bits'], p['velocity_filter_hz'], self.dt)
         self.encoder.reset(self.plant.q, self.plant.qd)
         self.encoder.warm_up()
@@ -99,11 +120,16 @@ class PlantLoop:
         """The e-stop engaged (the node's executor): remember the step it came at."""
         self.estop_step = self.step_k
 
-    def on_command(self, data, received_wall_ns, mono_s, reason=None):
+    def on_command(self, data, received_wall_ns, mono_s, reason=None, received_s=None):
         """A command (n,) N m as the contract's codec decodes it, or the reason it was
-        rejected. Returns (reject reason or None, stepped): in lockstep, stepped is the step
-        just integrated (then publish_step()); else None."""
-        if self.guard.accept(data, reason, mono_s) is not None:
+        rejected, taken at mono_s and received at received_s (s, monotonic; None: mono_s).
+        Returns (reject reason or None, stepped): in lockstep, stepped is the step just
+        integrated (then publish_step()); else None. A stale command (received more than
+        command_timeout_s before it is taken, in real time) is refused: 'stale'."""
+        reason = self.guard.accept(data, reason, mono_s, received=received_s,
+                                   watched=self.watched)
+        if reason is not None:
+            self._refused.append(reason)
             return reason, None
         if self._state_sent_ns is not None:
             self.latency.add((received_wall_ns - self._state_sent_ns) * 1e-9)
@@ -115,8 +141,10 @@ class PlantLoop:
         k = self.step_k
         plant = self.plant
         plant.step(self.guard.torque(k * self.dt, plant.q, plant.qd,
-                                     self.delay.step(self.command), self.dt, watched=False))
+                                     self.delay.step(self.command), self.dt,
+                                     watched=self.watched))
         self.step_k += 1
+        self._note_mode(mono_s)
         return None, k
 
     def friction_due(self, k):
@@ -153,9 +181,29 @@ class PlantLoop:
                     self.encoder.measure(plant.q, plant.qd, dt)
             if self.friction_due(k):
                 friction_ns = self._last_ns or stamp_ns - self.dt_ns
+            self._note_mode(mono_s)
         self._last_ns = stamp_ns
         self.step_k = k
         return friction_ns
+
+    def _note_mode(self, mono_s):
+        mode = self.guard.mode
+        if mode != self._mode:
+            self._mode = mode
+            self._changes.append((mono_s, mode, self.guard.safe_why))
+
+    def take_events(self):
+        """What the loop recorded since the last call, for the log: (changes, refused), the
+        actuators' mode changes oldest first as (mono_s, mode, why: '' when running), and the
+        commands refused per reason (a codec's, or 'stale'). Safe to call from another
+        thread than the loop's."""
+        changes = []
+        while self._changes:
+            changes.append(self._changes.popleft())
+        refused = collections.Counter()
+        while self._refused:
+            refused[self._refused.popleft()] += 1
+        return changes, dict(refused)
 
     def status(self, mono_s):
         """The core.safety.health.Status of the leg's driver (docs/safety.md)."""

@@ -10,7 +10,10 @@ It decides, from times passed in (s, a monotonic clock), with no ROS and no plan
   finite, within the bound), counted per reason otherwise;
 - the command watchdog: with no valid command for command_timeout_s, the damping safe torque
   -D qd (supervisor.damping_torque), until commands return, which then ramp in over
-  resume_ramp_s;
+  resume_ramp_s. A command's age counts from when it was received (the caller passes the
+  time its bus stamped on arrival), not from when the driver takes it: one that waited in
+  a queue through a stall of the driver's process for longer than the timeout is stale,
+  refused, and feeds nothing, so the stall is a command timeout like any other;
 - the latched e-stop (supervisor.EStop): the safe torque until reset while released;
 - the operator heartbeat (supervisor.Heartbeat, off by default): once lost, the safe torque
   until it beats again and is reset;
@@ -91,12 +94,13 @@ class ActuatorGuard:
     thermal : (continuous torque (n,) N m, time constant s, warn_at) of the I^2 t guard, or
     None for none; names : the joints' names, for its reports (default j0, j1, ...).
 
-    accept(command, reason, now) takes a command as the codec decoded it (None and a reason
-    when it was rejected) at monotonic time now; torque(now, q, qd, command, dt,
+    accept(command, reason, now, received=) takes a command as the codec decoded it (None and
+    a reason when it was rejected) at monotonic time now, received at `received`; torque(now,
+    q, qd, command, dt,
     watched=True) is the torque to apply for the next dt s: the command within the effort,
     thermal and range limits, or the safe torque when the e-stop is engaged, the guard is
     stopping, or (watched) the watchdog has expired or the heartbeat is lost. Lockstep runs
-    call it with watched=False: their time stands still without commands.
+    call both with watched=False: their time stands still without commands, so none is late.
     """
 
     def __init__(self, effort_limit, safe_damping, command_timeout_s, resume_ramp_s,
@@ -135,7 +139,9 @@ class ActuatorGuard:
         self.rejects = checks.Rejects()
         self._control = lambda: self._limited
         self.commands = 0
+        self.stale = 0                # commands refused for their age at the taking
         self.range_limited = 0        # steps in which range proximity reduced a torque
+        self._gap = None              # s: the largest command age timed out at since status()
 
     @classmethod
     def from_params(cls, p):
@@ -151,14 +157,27 @@ class ActuatorGuard:
         """'running', 'safe' (commands timed out) or 'estop'."""
         return self.supervisor.mode
 
-    def accept(self, command, reason, now):
-        """A decoded command (N m) or the codec's reject reason; returns the reason or None.
-        An accepted command feeds the watchdog."""
+    def accept(self, command, reason, now, received=None, watched=True):
+        """A decoded command (N m), or None and the codec's reject reason, taken at now (s,
+        monotonic) and received at `received` (s, the same clock: the time the driver's bus
+        stamped on its arrival; None: now). Returns why it was refused, or None.
+
+        An accepted command feeds the watchdog with its receive time, so its age counts from
+        there. One received more than command_timeout_s before now is 'stale' (counted in
+        `stale`, not a codec reject): it waited in a queue, in a stall of the driver's
+        process, past the timeout, and must neither be applied nor feed the watchdog, which
+        has then expired. watched=False (lockstep): never stale."""
         if reason is not None:
             self.rejects.add(reason)
             return reason
+        received = now if received is None else received
+        if watched and now - received > self.watchdog.timeout:
+            self.stale += 1
+            return 'stale'
         self.commands += 1
-        self.watchdog.feed(now)
+        last = self.watchdog.last
+        if last is None or received > last:       # two inputs' queues: the newest counts
+            self.watchdog.feed(received)
         return None
 
     def timed_out(self, now):
@@ -192,6 +211,10 @@ class ActuatorGuard:
         if watched and timed_out is None:
             timed_out = self.watchdog.expired(now)
         lost = watched and self.heartbeat.lost(now)
+        if watched and timed_out:
+            age = self.watchdog.age(now)
+            if age is not None and (self._gap is None or age > self._gap):
+                self._gap = age
         healthy = not (watched and timed_out) and not lost and not self.stopping
         if not healthy:
             self.why_safe = ('stopping' if self.stopping else 'heartbeat' if lost
@@ -238,6 +261,12 @@ class ActuatorGuard:
             statuses.append(health.input_status('commands', self.watchdog.age(now), True))
         elif why:
             statuses.append(health.Status(health.WARN, f'safe torque ({why})'))
+        # a gap that ended before this report (a stall of the driver's own process, whose
+        # cycles and reports stop with it): still the commands' fault, by their age
+        gap, self._gap = self._gap, None
+        if gap is not None and why != 'command timeout':
+            was = health.input_status('commands', gap, True)
+            statuses.append(health.Status(was.level, f'{was.message} since the last report'))
         if rejected:
             statuses.append(health.Status(health.WARN, f'{rejected} commands rejected since '
                                           'the last report'))
@@ -260,6 +289,7 @@ class ActuatorGuard:
                 'command_timeouts': self.watchdog.expirations,
                 'safe_mode_entries': self.supervisor.safe_entries,
                 'commands_received': self.commands,
+                'commands_stale': self.stale,
                 'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
                 'command_age_ms': 'never' if age is None else 1e3 * age,
                 'range_limited_steps': self.range_limited,

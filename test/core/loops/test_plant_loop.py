@@ -1,5 +1,11 @@
 """The plant's loop without ROS (core/loops/plant.py), driven directly with chosen times:
-the e-stop in lockstep, the command timeout and its ramp, a stall."""
+the e-stop in lockstep, the command timeout and its ramp, a stall, a command that waited
+through a stall of the plant's process, and what the node's cycle around it logs (nothing).
+"""
+import threading
+import time
+import types
+
 from loop_helpers import _config
 from loop_helpers import _lockstep_run
 from loop_helpers import _loops
@@ -8,6 +14,8 @@ from loop_helpers import setup_fixture  # noqa: F401 (the `setup` fixture)
 import numpy as np
 
 from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.safety.health import ERROR
+from exo_rmrctc.core.safety.health import OK
 from exo_rmrctc.core.safety.supervisor import damping_torque
 
 
@@ -75,3 +83,120 @@ def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
     np.testing.assert_allclose(stalled.plant.q, stepped.plant.q, rtol=0, atol=1e-12)
     for read_stalled, read_stepped in zip(stalled.measured(), stepped.measured()):
         np.testing.assert_allclose(read_stalled, read_stepped, rtol=0, atol=1e-9)
+
+
+def test_a_command_received_before_a_stall_is_stale_after_it(setup):
+    # commands at 1 kHz; one received 0.5 ms after the last waits in the queue through a
+    # 2 s stall of the plant's process and is taken at the cycle after it: refused, the
+    # timeout counted, the safe torque held, then the ramp back once fresh commands come
+    config = _config(False, start_paused=False)
+    plant = _loops(config, setup)[0]
+    guard = plant.guard
+    law = guard.supervisor
+    # the hip's two heavy joints pushed gently towards the middle of their ranges: the leg
+    # stays well inside the ranges, where no torque is faded
+    command = np.zeros(plant.n)
+    command[:2] = np.sign(0.5 * (guard.lower + guard.upper) - plant.plant.q)[:2]
+    t, k = 0.0, 0
+    for k in range(100):
+        t = k * 1e-3
+        assert plant.on_command(command, 0, t, None, t) == (None, None)
+        plant.cycle(k * MS + 1, t, k)
+    np.testing.assert_allclose(plant.plant.applied, command)
+    assert plant.take_events() == ([], {})
+    received, resumed = t + 0.0005, t + 2.0005
+    late = np.full(plant.n, 40.0)
+    assert plant.on_command(late, 0, resumed, None, received) == ('stale', None)
+    np.testing.assert_array_equal(plant.command, command)           # not taken
+    k += 2000
+    plant.cycle(int(resumed * 1e9), resumed, k)
+    assert plant.mode == 'safe' and guard.safe_why == 'command timeout'
+    assert guard.watchdog.expirations == 1 and law.safe_entries == 1
+    assert guard.watchdog.last == t                                 # not fed by it
+    # held: the next cycle, still without a fresh command, is the damping law
+    qd = plant.plant.qd.copy()
+    plant.cycle(int((resumed + 0.001) * 1e9), resumed + 0.001, k + 1)
+    np.testing.assert_allclose(plant.plant.applied,
+                               damping_torque(qd, law.damping, law.effort_limit), atol=1e-12)
+    # fresh commands ramp in from the safe torque over resume_ramp_s
+    ramp_s = config['plant_simulator']['resume_ramp_s']
+    first = resumed + 0.002
+    for i in range(int(round(ramp_s * 1e3)) + 2):
+        t = first + i * 1e-3
+        qd = plant.plant.qd.copy()
+        assert plant.on_command(command, 0, t, None, t - 0.0005) == (None, None)
+        plant.cycle(int(t * 1e9), t, k + 2 + i)
+        safe = damping_torque(qd, law.damping, law.effort_limit)
+        alpha = min(1.0, i * 1e-3 / ramp_s)
+        np.testing.assert_allclose(plant.plant.applied, alpha * command + (1 - alpha) * safe,
+                                   atol=1e-9, err_msg=f'{i} ms into the ramp')
+    assert plant.mode == 'running' and guard.watchdog.expirations == 1
+    diag = plant.diagnostics(t)
+    assert diag['command_timeouts'] == 1 and diag['commands_stale'] == 1
+    # the loop recorded what happened, for the node to log from another thread
+    assert plant.take_events() == ([(resumed, 'safe', 'command timeout'),
+                                    (first, 'running', '')], {'stale': 1})
+    # the next report, after the ramp, names the commands by the age of the last one
+    status = plant.status(t)
+    assert status.level == ERROR, status
+    assert status.message == 'commands lost (2.0 s) since the last report'
+    assert plant.status(t + 0.001).level == OK
+
+
+def test_lockstep_commands_are_never_stale(setup):
+    config = _config(True)
+    plant = _loops(config, build_setup(config))[0]
+    assert not plant.watched
+    assert plant.on_command(np.zeros(plant.n), 0, 10.0, None, 0.0) == (None, None)
+    assert plant.guard.stale == 0
+
+
+def test_the_nodes_cycle_logs_nothing_its_executor_logs_what_the_loop_recorded(setup):
+    # plant_simulator's own cycle and log_events around a PlantLoop, with stubs for the
+    # node's subscriptions, publishers and loggers: the cycle runs in a thread of its own,
+    # as the deadline loop does; every log call is recorded with the thread that made it
+    from exo_rmrctc.io import topics
+    from exo_rmrctc.nodes.plant_simulator import PlantSimulator
+    config = _config(False, start_paused=False)
+    loop = _loops(config, setup)[0]
+    calls = []
+
+    class Logger:
+        def __getattr__(self, level):
+            return lambda *args, **_: calls.append((threading.current_thread().name, level,
+                                                    args[-1]))
+
+    class Source:
+        def __init__(self, *taken):
+            self.queue = list(taken)
+
+        def take(self):
+            return self.queue.pop(0) if self.queue else None
+
+    command_codec = topics.by_name(topics.COMMANDS).codec(loop.n)
+    now_ns = time.time_ns()
+    node = types.SimpleNamespace(
+        loop=loop, warn=Logger(), get_logger=Logger, command_codec=command_codec,
+        joint_command_codec=topics.joint_command_codec(loop.names),
+        state_codec=topics.joint_state_codec(loop.names),
+        friction_codec=topics.by_name(topics.FRICTION).codec(loop.n),
+        state_pub=types.SimpleNamespace(publish=lambda data: None),
+        friction_pub=types.SimpleNamespace(publish=lambda data: None),
+        joint_commands_in=Source(),
+        # a command that waited 2 s in the queue, and garbage: no valid command at all
+        commands_in=Source((command_codec.encode(np.full(loop.n, 40.0)),
+                            {'received_timestamp': now_ns - 2_000_000_000}),
+                           (b'\x00\x01', {'received_timestamp': now_ns})))
+    for name in ('on_command', 'publish_state', 'publish_friction'):
+        setattr(node, name, getattr(PlantSimulator, name).__get__(node))
+    cycles = threading.Thread(target=PlantSimulator.cycle, args=(node, 0),
+                              name='plant cycles')
+    cycles.start()
+    cycles.join()
+    assert loop.mode == 'safe' and loop.guard.stale == 1 and loop.guard.rejects.total == 1
+    assert calls == []                                  # the fault path logged nothing
+    PlantSimulator.log_events(node)
+    here = threading.current_thread().name
+    assert calls == [(here, 'warning', 'actuators: safe (command timeout)'),
+                     (here, 'warning', 'command rejected: stale'),
+                     (here, 'warning', 'command rejected: malformed')]

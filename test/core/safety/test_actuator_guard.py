@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
 from exo_rmrctc.core.safety.supervisor import damping_torque
 
@@ -60,6 +61,54 @@ def test_a_command_timeout_gives_the_safe_torque_then_commands_ramp_back_in():
         _fed(guard, t, command)
         np.testing.assert_allclose(guard.torque(t, INSIDE, QD, command, DT), expected)
     assert guard.diagnostics(1.2)['safe_mode_entries'] == 1
+
+
+def test_a_command_received_before_a_stall_and_taken_after_it_is_stale():
+    # commands at 1 kHz until 0.1 s; one received at 0.1005 waits in the queue through a
+    # 2 s stall of the driver's process and is taken at 2.1005, after it
+    guard = _guard()
+    command, late = np.full(N, 4.0), np.full(N, 9.0)
+    for k in range(101):
+        t = k * DT
+        _fed(guard, t, command)
+        guard.torque(t, INSIDE, QD, command, DT)
+    np.testing.assert_allclose(guard.torque(0.1, INSIDE, QD, command, DT), 4.0)
+    resumed = 2.1005
+    assert guard.accept(late, None, resumed, received=0.1005) == 'stale'
+    assert guard.stale == 1 and guard.commands == 101
+    assert guard.watchdog.last == pytest.approx(0.1)          # not fed by it
+    safe = damping_torque(QD, DAMPING, LIMIT)
+    np.testing.assert_allclose(guard.torque(resumed, INSIDE, QD, late, DT), safe)
+    assert guard.mode == 'safe' and guard.watchdog.expirations == 1
+    assert guard.diagnostics(resumed)['commands_stale'] == 1
+    # the next report names the commands, by the age of the last one
+    assert guard.status(resumed) == health.Status(health.ERROR, 'commands lost (2.0 s)')
+    # fresh commands: the safe torque at the first, then the ramp back over resume_ramp_s
+    for t, expected in ((2.102, safe), (2.202, 0.5 * (safe + 4.0)), (2.302, 4.0)):
+        assert guard.accept(command, None, t, received=t - 0.0005) is None
+        np.testing.assert_allclose(guard.torque(t, INSIDE, QD, command, DT), expected)
+    assert guard.watchdog.expirations == 1 and guard.status(2.302).level == health.OK
+
+
+def test_a_commands_age_counts_from_its_receipt_and_lockstep_has_none():
+    guard = _guard()
+    command = np.full(N, 4.0)
+    # taken 40 ms after its receipt: fresh, but its age runs from the receipt
+    assert guard.accept(command, None, 0.2, received=0.16) is None
+    np.testing.assert_allclose(guard.torque(0.21, INSIDE, QD, command, DT), 4.0)
+    np.testing.assert_allclose(guard.torque(0.2101, INSIDE, QD, command, DT),
+                               damping_torque(QD, DAMPING, LIMIT))
+    assert guard.watchdog.expirations == 1
+    # a gap that ended before the report is still reported, once
+    assert guard.accept(command, None, 0.22, received=0.22) is None
+    guard.torque(0.22, INSIDE, QD, command, DT)
+    status = guard.status(0.3)
+    assert status.level == health.WARN and status.message.startswith('commands timed out')
+    assert status.message.endswith(' since the last report')
+    assert guard.status(0.4).level == health.OK
+    # lockstep (watched=False): time stands still without commands, none is ever stale
+    assert guard.accept(command, None, 10.0, received=0.0, watched=False) is None
+    assert guard.stale == 0
 
 
 def test_the_estop_latches_until_released_and_reset_also_without_a_watchdog():
