@@ -10,14 +10,17 @@
 - zero_torque: tau = 0, transparent but for the drives' own friction and inertia, which
   nothing compensates.
 
-A switch blends from the old mode's torque to the new one's over ramp_s (both evaluated at
-every state meanwhile: supervisor.Ramp, as after the safe torque). Coming back to track, the
+A switch blends from the torque being applied at that moment (the caller's last command:
+the old mode's, a blend in progress, the safe torque's ramp) to the new mode's law,
+evaluated live at every state, linearly over ramp_s. So the torque is continuous at every
+switch, a switch during a switch included, and the new law's weight grows from the switch
+on. (Blending instead by an offset that decays while the new law acts at full weight passed
+the new law's own change per period on a moving leg straight through, e.g. the restarted
+model's feed-forward after a return to track on a falling leg.) Coming back to track, the
 controller's integral starts from zero, as after any period in which it did not drive the
 leg. The safe torque (timeouts, the e-stop, faults) overrides every mode.
 """
 import numpy as np
-
-from exo_rmrctc.core.safety.supervisor import Ramp
 
 __all__ = ['MODES', 'OperatingMode']
 
@@ -28,23 +31,26 @@ class OperatingMode:
     """The current mode of a joint controller, and its torque.
 
     model : the controller's core.model.dynamics.LowerLimbModel (G_hat); kp, kv : (n,) N m/rad,
-    N m s/rad, the hold's gains; effort_limit : (n,) N m; ramp_s : s; reset : called when
-    track resumes (the controller's integral)."""
+    N m s/rad, the hold's gains; effort_limit : (n,) N m; ramp_s : s, the blend of a switch;
+    reset : called when track resumes (the controller's integral)."""
 
     def __init__(self, model, kp, kv, effort_limit, ramp_s, reset):
         self.model = model
         self.kp = np.asarray(kp, dtype=float)
         self.kv = np.asarray(kv, dtype=float)
         self.effort_limit = np.asarray(effort_limit, dtype=float)
-        self.ramp = Ramp(ramp_s)
+        self.ramp_s = float(ramp_s)
         self._reset = reset
         self.name = 'track'
-        self.previous = None          # the mode blended from while the ramp lasts
         self.hold_q = None
         self.switches = 0
+        self._from = None             # (n,) N m: the torque applied at the last switch
+        self._since = None            # s: its blend began (None: at the next torque())
 
-    def request(self, name, t, q):
-        """Switch to mode `name` at t (s) with the leg at q (rad); returns (done, why)."""
+    def request(self, name, t, q, applied=None):
+        """Switch to mode `name` at t (s) with the leg at q (rad); applied : (n,) N m, the
+        torque applied at that moment, to blend from (None: no blend, the caller ramps);
+        returns (done, why)."""
         if name not in MODES:
             return False, f'mode must be one of {", ".join(MODES)} (mode: {name!r})'
         if name == self.name:
@@ -55,21 +61,27 @@ class OperatingMode:
             self.hold_q = np.array(q, dtype=float)
         if name == 'track':
             self._reset()
-        self.previous, self.name = self.name, name
-        self.ramp.restart(t)
+        previous, self.name = self.name, name
+        self._from = None if applied is None or self.ramp_s <= 0 else \
+            np.array(applied, dtype=float)
+        self._since = None
         self.switches += 1
-        return True, f'{self.previous} -> {name} over {self.ramp.ramp_s:g} s'
+        return True, f'{previous} -> {name} over {self.ramp_s:g} s'
 
     def torque(self, t, q, qd, track):
         """The torque (n,) N m at t for the state q, qd; track() gives the tracking law's,
-        and is called only when the current or the ramp's previous mode is track."""
+        and is called only in track. After a switch, the blend from the torque applied then
+        to the new law begins at the first call."""
         tau = self._law(self.name, q, qd, track)
-        if self.ramp.since is None:
+        if self._from is None:
             return tau
-        blended = self.ramp.blend(t, tau, self._law(self.previous, q, qd, track))
-        if self.ramp.since is None:
-            self.previous = None
-        return blended
+        if self._since is None:
+            self._since = t
+        alpha = (t - self._since) / self.ramp_s
+        if alpha >= 1.0:
+            self._from = self._since = None
+            return tau
+        return alpha * tau + (1.0 - alpha) * self._from
 
     def _law(self, name, q, qd, track):
         if name == 'track':

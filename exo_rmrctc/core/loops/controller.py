@@ -22,11 +22,17 @@ from exo_rmrctc.core.safety import checks
 from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety import supervisor
 
-__all__ = ['ControllerLoop', 'Answer', 'FOLLOWING_ERROR_HOLD_S']
+__all__ = ['ControllerLoop', 'Answer', 'FOLLOWING_ERROR_HOLD_S', 'FOLLOWING_ERROR_LATCH_S']
 
 # s: the safe period after a following-error fault when model restarts are off
 # (model_restart_after_s 0); otherwise that one, so that the model restarts
 FOLLOWING_ERROR_HOLD_S = 0.5
+# s: a following-error fault this soon after the previous one's safe period ended latches the
+# safe torque until ~/reset_estop. A single fault (a stall of the host) recovers through the
+# model's restart; one that comes back while the restarted model leads the leg back
+# (rejoin_s) or within a few of the loop's slowest oscillations after it means gains the
+# loop cannot hold, and re-arming would only repeat the fault on the person's leg.
+FOLLOWING_ERROR_LATCH_S = 5.0
 _MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
 
 
@@ -60,12 +66,20 @@ class ControllerLoop:
     delays can outgrow what the gains tolerate, and the loop then oscillates ever wider. That
     state's command is already the safe torque, which then holds for model_restart_after_s
     (FOLLOWING_ERROR_HOLD_S if that is 0); control resumes as after any long safe period,
-    from a restarted model.
+    from a restarted model. A second fault within FOLLOWING_ERROR_LATCH_S of the end of the
+    first one's safe period latches the safe torque until reset() (~/reset_estop, with the
+    e-stop's latch).
+
+    A gap in the states longer than state_timeout_s (real time) is a safe period: the state
+    after it gets the safe torque and, while tracking with the leg away from the model, the
+    model restarts from the measured pose, as after any long safe period.
 
     The operating mode (core/control/modes.py: track, hold, gravity_compensation, zero_torque) is
-    asked for with request_mode(name) from any thread, and taken at the next state, with its
-    ramp; returning to track restarts the model from the measured pose when the leg is away
-    from it. The following-error check applies while tracking only.
+    asked for with request_mode(name) from any thread, and taken at the next state, blended
+    from the loop's last command. Returning to track with the leg away from the model
+    restarts the model from the measured pose; the mode that held the leg goes on holding it
+    until the restarted model's first tick, and track then blends in from the torque applied.
+    The following-error check applies while tracking only.
     """
 
     def __init__(self, p, setup, schedule):
@@ -98,9 +112,14 @@ class ControllerLoop:
         self.fault_hold = p['model_restart_after_s'] or FOLLOWING_ERROR_HOLD_S
         self.fault_until = -np.inf    # s: the safe torque holds until then after a fault
         self.following_faults = 0
+        self.fault_latched = False    # until reset(): FOLLOWING_ERROR_LATCH_S
         self.modes = OperatingMode(setup.model, p['kp'], p['kv'], p['effort_limit'],
                                    p['resume_ramp_s'], self.controller.reset)
         self._asked_mode = None       # a mode asked for, taken at the next state
+        self._track_after_restart = False  # track was asked for: taken once the model restarts
+        self.last_command = None      # (n,) N m: the loop's last command, a switch blends from
+        self._gap_s = None            # s: the gap in the states that began the safe period
+        self._gap_restart = False     # a gap came: restart the model at its state's command
         self.recent = health.Recent()
 
     @property
@@ -122,6 +141,15 @@ class ControllerLoop:
             return False, 'no joint state yet: nothing to hold'
         self._asked_mode = name
         return True, f'switching to {name}'
+
+    def reset(self):
+        """~/reset_estop: the latched e-stop and the latched following-error fault, once the
+        e-stop is released; (done, why)."""
+        done, why = self.estop.reset()
+        if done and self.fault_latched:
+            self.fault_latched = False
+            why = f'{why}; following-error fault latch reset'
+        return done, why
 
     def reject(self, topic, reason):
         """Count a dropped input (e.g. 'malformed': it did not decode)."""
@@ -158,9 +186,12 @@ class ControllerLoop:
             return self.reject('joint_states', reason)
         if (self.gap_timeout is not None and last_ns is not None
                 and (stamp_ns - last_ns) * 1e-9 > self.gap_timeout):
-            # states stopped for a while: hold the safe torque for this one, ramp back after
+            # states stopped for a while: the safe torque for this one, then the model's
+            # restart where the leg is (the model went on meanwhile) or the ramp back
             self.supervisor.command(stamp_ns * 1e-9, healthy=False,
                                     estop=self.estop.engaged, qd=qd)
+            self._gap_s = (stamp_ns - last_ns) * 1e-9
+            self._gap_restart = True
         out = Answer(dropped=self.ticks.add_state((stamp_ns, q, qd)))
         return self._answer(out)
 
@@ -178,13 +209,27 @@ class ControllerLoop:
         t = stamp_ns * 1e-9
         if self._asked_mode is not None:
             name, self._asked_mode = self._asked_mode, None
-            was = self.modes.name
-            self.modes.request(name, t, q)
-            if name == 'track' and was != 'track':
-                self.restart.ask(stamp_ns, q, qd, sample)
+            # back to track away from the model: the mode holding the leg goes on until the
+            # restarted model's tick
+            self._track_after_restart = (
+                name == 'track' and self.modes.name != 'track'
+                and self.restart.ask(stamp_ns, q, qd, sample, keeps_mode=True))
+            if not self._track_after_restart:
+                self._switch(name, t, q)
+        if self._gap_restart:
+            self._gap_restart = False
+            if self.modes.name == 'track':
+                self.restart.ask(stamp_ns, q, qd, sample, keeps_mode=False)
+        latched = self.estop.engaged or self.fault_latched
+        waiting = self.restart.hold(stamp_ns, q, qd, sample, self.supervisor, latched)
+        if self._track_after_restart and not self.restart.under_way:
+            self._track_after_restart = False
+            self._switch('track', t, q)
+        # a return to track's restart: the running mode holds the leg; after a safe period
+        # (a fault, the e-stop) the safe torque holds it, as for any restart
+        held = waiting and not (self.restart.keeps_mode and self.supervisor.mode == 'running')
         healthy = (t - sample.t <= self.model_timeout and t >= self.fault_until
-                   and not self.restart.hold(stamp_ns, q, qd, sample, self.supervisor,
-                                             self.estop.engaged))
+                   and not self.fault_latched and not held)
         request = self.restart.take()
         if request is not None:
             out.restart = request
@@ -197,25 +242,57 @@ class ControllerLoop:
                 and checks.apart(self.controller.model_position, q, self.max_error)):
             self.following_faults += 1
             out.faults += 1
+            # again soon after resuming from the last one: the gains cannot hold the loop
+            self.fault_latched = t < self.fault_until + FOLLOWING_ERROR_LATCH_S
             self.fault_until = t + self.fault_hold
             tau = self.supervisor.command(t, healthy=False, estop=self.estop.engaged, qd=qd)
+        if self.supervisor.mode == 'running' and not self.restart.under_way:
+            self._gap_s = None
+        self.last_command = tau.copy()
         self.commands += 1
         self.stats.record(t, t, t)
         return tau
 
-    def status(self):
-        """Its core.safety.health.Status (docs/checks.md, the controller's rows)."""
+    def _switch(self, name, t, q):
+        """Take operating mode `name` at this state, blended from the last command; while
+        running, the mode's blend takes over from the safe torque's ramp (the last command
+        holds it); otherwise the supervisor's ramp brings it in when control resumes."""
+        running = self.supervisor.mode == 'running'
+        if running:
+            self.supervisor.ramp.stop()
+        self.modes.request(name, t, q, self.last_command if running else None)
+
+    def status(self, now_ns=None):
+        """Its core.safety.health.Status (docs/safety.md, the controller's rows). now_ns :
+        this node's clock, the one on_state takes, for the age of the joint states where the
+        schedule times them out (real time); None judges at the newest state."""
         rejected = sum(self.recent.since(topic, r.total) for topic, r in self.rejects.items())
         statuses = [health.Status(health.OK, '')]
         last_ns = self.states.last_ns
+        states_age = None
+        if now_ns is not None and last_ns is not None and self.gap_timeout is not None:
+            states_age = (now_ns - last_ns) * 1e-9
         if self.estop.engaged:
             statuses.append(health.Status(health.ERROR, 'e-stop latched'))
+        elif self.fault_latched:
+            statuses.append(health.Status(
+                health.ERROR, 'following-error fault latched (a second one within '
+                f'{FOLLOWING_ERROR_LATCH_S:g} s of resuming): ~/reset_estop to clear'))
         elif (last_ns is not None and self.supervisor.mode != 'running'
               and last_ns * 1e-9 < self.fault_until):
             statuses.append(health.Status(health.ERROR, 'following-error fault'))
         elif self.sample is None or last_ns is None:
             statuses.append(health.Status(health.STALE, 'no model tick yet'
                                           if self.sample is None else 'no joint state yet'))
+        elif states_age is not None and states_age > self.gap_timeout:
+            # the input that is missing: the states stopped (whatever else is stale then
+            # follows from it, the controller's own freeze included)
+            statuses.append(health.input_status('joint states', states_age, True))
+        elif self._gap_s is not None:
+            # the safe period a gap in the states began, still under way
+            statuses.append(health.input_status('joint states', self._gap_s, True))
+            if self.restart.under_way:
+                statuses.append(health.Status(health.WARN, 'restarting the model'))
         elif self.restart.under_way:
             statuses.append(health.Status(health.WARN, 'restarting the model'))
         elif self.supervisor.mode != 'running':
@@ -231,13 +308,19 @@ class ControllerLoop:
     def diagnostics(self):
         mode = self.mode
         last_ns = self.states.last_ns
-        if self.restart.under_way:
-            mode = 'restarting the model'
+        running = mode == 'running'
+        if self.fault_latched and not self.estop.engaged:
+            mode = 'following error latched'
         elif (last_ns is not None and self.supervisor.mode != 'running'
               and last_ns * 1e-9 < self.fault_until):
             mode = 'following error'
-        if mode == 'running' and self.modes.name != 'track':
-            mode = f'running ({self.modes.name})'
+        elif self.restart.under_way and not running:
+            mode = 'restarting the model'
+        if running:
+            # a return to track's restart: the mode that holds the leg meanwhile
+            mode = ', '.join([*([self.modes.name] if self.modes.name != 'track' else []),
+                              *(['restarting the model'] if self.restart.under_way else [])])
+            mode = f'running ({mode})' if mode else 'running'
         values = {'mode': mode if mode.startswith('running') or mode == 'waiting for the model'
                   else f'SAFE TORQUE ({mode})',
                   'operating_mode': self.modes.name, 'mode_switches': self.modes.switches,
@@ -245,6 +328,7 @@ class ControllerLoop:
                   'model_restarts': self.restart.restarts,
                   'model_restart_requests': self.restart.requests,
                   'following_error_faults': self.following_faults,
+                  'following_error_latched': self.fault_latched,
                   'estop_engaged': self.estop.engaged, 'commands': self.commands}
         for topic, rejects in self.rejects.items():
             values.update(rejects.summary(topic))

@@ -34,7 +34,9 @@ class ModelRestart:
     motion; a sagged leg can rest on its end stop, beyond them). Ticks of the model that has
     not restarted yet (the request is late) do not count. A request that no such tick answers
     within RESTART_REPEAT_S is sent again from the leg's pose then. take() hands each request
-    out once, for /exo/model_restart.
+    out once, for /exo/model_restart. A restart that ask() started for a return to track
+    keeps_mode: the operating mode that held the leg goes on holding it meanwhile, instead
+    of the safe torque.
     """
 
     def __init__(self, restart_after_s, lower, upper):
@@ -44,6 +46,7 @@ class ModelRestart:
         self.asked_ns = None         # a restart was asked for at this state stamp
         self.pose = None             # rad: the pose the model restarts from (clipped)
         self._request = None         # (stamp_ns, q, qd, repeat), until taken
+        self.keeps_mode = False      # the restart under way is a return to track's
         self.restarts = 0
         self.requests = 0            # restarts plus the requests sent again
 
@@ -63,6 +66,7 @@ class ModelRestart:
             if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
                 return False
             self.restarts += 1
+            self.keeps_mode = False
             self._ask(stamp_ns, q, qd, repeat=False)
         if (sample.t < self.asked_ns * 1e-9
                 or np.abs(sample.q - self.pose).max() > RESTART_TOLERANCE):
@@ -71,18 +75,25 @@ class ModelRestart:
                 self._ask(stamp_ns, q, qd, repeat=True)
             return True
         self.asked_ns = self.pose = None
+        self.keeps_mode = False
         return False
 
-    def ask(self, stamp_ns, q, qd, sample):
-        """Restart the model from the measured pose now, if the leg is away from it (control
-        returns to tracking after another operating mode held the leg): the states then wait
-        for the restarted model, as after a long safe period."""
-        if self.asked_ns is not None or sample is None:
-            return
+    def ask(self, stamp_ns, q, qd, sample, keeps_mode):
+        """Restart the model from the measured pose now, if the leg is away from it: control
+        returns to tracking after another operating mode held the leg (keeps_mode: that mode
+        holds it until the restarted model's tick), or the states stopped for longer than
+        their timeout (the safe torque holds it). Whether a restart is under way."""
+        if self.asked_ns is not None:
+            return True
+        if sample is None:
+            return False
         model_q = extrapolate(sample.q, sample.qd, sample.qdd, stamp_ns * 1e-9 - sample.t)[0]
-        if np.abs(model_q - q).max() > RESTART_TOLERANCE:
-            self.restarts += 1
-            self._ask(stamp_ns, q, qd, repeat=False)
+        if np.abs(model_q - q).max() <= RESTART_TOLERANCE:
+            return False
+        self.restarts += 1
+        self.keeps_mode = keeps_mode
+        self._ask(stamp_ns, q, qd, repeat=False)
+        return True
 
     def _ask(self, stamp_ns, q, qd, repeat):
         self.asked_ns = stamp_ns

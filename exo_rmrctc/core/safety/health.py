@@ -71,9 +71,11 @@ def input_status(what, age_s, timed_out):
     LOST_AFTER_S (age_s: since its last valid message, None for never)."""
     if not timed_out:
         return Status(OK, '')
-    if age_s is not None and age_s >= LOST_AFTER_S:
+    if age_s is None:
+        return Status(WARN, f'{what} timed out')
+    if age_s >= LOST_AFTER_S:
         return Status(ERROR, f'{what} lost ({age_s:.1f} s)')
-    return Status(WARN, f'{what} timed out')
+    return Status(WARN, f'{what} timed out ({age_s:.2f} s)')
 
 
 def started_status(started, waiting_for):

@@ -141,6 +141,11 @@ class Ramp:
     def restart(self, t):
         self.since = t
 
+    def stop(self):
+        """End the blend now: the caller blends from the torque applied instead (the joint
+        controller's mode switch, core/control/modes.py)."""
+        self.since = None
+
     def blend(self, t, command, safe):
         if self.since is None or self.ramp_s <= 0:
             return command

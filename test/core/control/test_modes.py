@@ -1,11 +1,14 @@
 """The joint controller's operating modes (core/control/modes.py) through its loop, with chosen
 times: each mode's torque, the ramp between modes, and the return to tracking."""
+import itertools
+
 import numpy as np
 import pytest
 
 from exo_rmrctc.core.control.modes import MODES
 from exo_rmrctc.core.loops.controller import ControllerLoop
 from exo_rmrctc.core.loops.schedule import schedule_from
+from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.io.arrays import Stamped
@@ -25,7 +28,7 @@ def setup(config):
 
 def _tick(n, t, pose):
     z = np.zeros(n)
-    return Stamped(float(t), {'position': np.full(n, pose), 'velocity': z.copy(),
+    return Stamped(float(t), {'position': np.full(n, 1.0) * pose, 'velocity': z.copy(),
                               'acceleration': z.copy(), 'effort': z.copy()})
 
 
@@ -95,24 +98,92 @@ def test_a_switch_blends_linearly_from_the_old_modes_torque(config, setup):
     np.testing.assert_allclose(half, 0.5 * gravity, atol=1e-9)
 
 
-def test_back_to_track_away_from_the_model_restarts_it_from_the_measured_pose(config, setup):
+def test_back_to_track_away_from_the_model_keeps_the_mode_until_the_model_restarts(config,
+                                                                                   setup):
+    """The wearer moved the leg away from the model in gravity compensation: back to track,
+    the model restarts from the measured pose, gravity compensation holds the leg until the
+    restarted model's first tick, and track then blends in from the torque applied."""
     n = 7
     run = _Run(config, setup, np.full(n, 0.05), np.zeros(n))
+    ramp = int(run.p['resume_ramp_s'] * 1e3)
     run.step(300)
-    assert run.loop.request_mode('zero_torque')[0]
-    run.step(50)
-    run.q = np.full(n, 0.3)                         # the wearer moved the leg
+    assert run.loop.request_mode('gravity_compensation')[0]
+    run.step(ramp + 10)
+    run.q = np.clip(np.full(n, 0.3), *position_limits())   # the wearer moved the leg
+    gravity = np.clip(setup.model.gravity(run.q), -np.asarray(run.p['effort_limit']),
+                      run.p['effort_limit'])
+    np.testing.assert_allclose(run.step(), gravity, atol=1e-9)
+    assert run.k % 10 == 1                          # the next tick is 9 states away
     assert run.loop.request_mode('track')[0]
-    asked = []
-    for _ in range(5):
-        if run.loop.modes.name != 'track' or not asked:
-            k = run.k
-            answer = run.loop.on_state(k * MS, None, run.q, run.qd, k * MS)
-            run.k += 1
-            if answer.restart is not None:
-                asked.append(answer.restart)
-    assert asked and np.allclose(asked[0][1], run.q)
-    assert run.loop.modes.name == 'track' and run.loop.restart.restarts == 1
+    k = run.k
+    answer = run.loop.on_state(k * MS, None, run.q, run.qd, k * MS)
+    run.k += 1
+    assert answer.restart is not None and np.allclose(answer.restart[1], run.q)
+    np.testing.assert_allclose(answer.commands[0][1], gravity, atol=1e-9)
+    assert run.loop.modes.name == 'gravity_compensation' and run.loop.restart.under_way
+    assert run.loop.supervisor.mode == 'running'
+    run.pose = run.q                                # the model takes the restart
+    commands = [run.step() for _ in range(8)]       # the ticks before: the old model's
+    np.testing.assert_allclose(commands, [gravity] * 8, atol=1e-9)
+    assert run.loop.modes.name == 'gravity_compensation'
+    first = run.step()                              # the restarted model's tick
+    assert run.loop.modes.name == 'track' and not run.loop.restart.under_way
+    np.testing.assert_allclose(first, gravity, atol=1e-9)
+    blend = [first] + [run.step() for _ in range(ramp + 20)]
+    assert np.abs(np.diff(blend, axis=0)).max() < 3.0
+    assert run.loop.following_faults == 0 and run.loop.restart.restarts == 1
+    assert run.loop.supervisor.safe_entries == 0    # never safe since its start
+
+
+def _switches(config, setup, first, second, qd=0.02):
+    """A still leg tracking, then `first` (unless track), ramp_s + 10 ms later `second` and
+    30 ms after that `first` again: every command from the first switch on."""
+    n = 7
+    run = _Run(config, setup, np.full(n, 0.1), np.full(n, qd))
+    ramp = int(run.p['resume_ramp_s'] * 1e3)
+    run.step(ramp + 50)
+    commands = [run.step()]
+    if first != 'track':
+        assert run.loop.request_mode(first)[0]
+    commands += [run.step() for _ in range(ramp + 10)]
+    assert run.loop.request_mode(second)[0]
+    commands += [run.step() for _ in range(30)]
+    assert run.loop.request_mode(first)[0]
+    commands += [run.step() for _ in range(ramp + 10)]
+    return run, np.array(commands)
+
+
+@pytest.mark.parametrize('first, second', list(itertools.permutations(MODES, 2)))
+def test_a_switch_30_ms_after_a_switch_blends_from_the_torque_applied(config, setup, first,
+                                                                      second):
+    run, commands = _switches(config, setup, first, second)
+    ramp = int(run.p['resume_ramp_s'] * 1e3)
+    steps = np.abs(np.diff(commands, axis=0)).max(axis=1)
+    assert steps.max() < 3.0, (steps.argmax(), steps.max())
+    # at the second switch, the blend starts from the torque being applied, not from the
+    # first mode's own torque: the switch back's first command is the one before it
+    back = 1 + ramp + 10 + 30
+    np.testing.assert_allclose(commands[back], commands[back - 1], atol=1e-9)
+    # and the first mode's own torque once its ramp is over
+    assert run.loop.modes.name == first and run.loop.supervisor.ramp.since is None
+    if first != 'track':
+        q, qd = run.q, run.qd
+        law = run.loop.modes._law(first, q, qd, None)
+        np.testing.assert_allclose(commands[-1], law, atol=1e-9)
+
+
+def test_a_switch_during_the_safe_torques_ramp_is_continuous(config, setup):
+    n = 7
+    run = _Run(config, setup, np.full(n, 0.1), np.full(n, 0.5))   # the damping law matters
+    ramp = int(run.p['resume_ramp_s'] * 1e3)
+    commands = [run.step() for _ in range(ramp // 2)]             # half way up from it
+    assert run.loop.supervisor.ramp.since is not None
+    assert run.loop.request_mode('zero_torque')[0]
+    commands += [run.step() for _ in range(ramp + 10)]
+    steps = np.abs(np.diff(commands, axis=0)).max(axis=1)
+    assert steps.max() < 3.0, (steps.argmax(), steps.max())
+    np.testing.assert_allclose(commands[ramp // 2], commands[ramp // 2 - 1], atol=1e-9)
+    np.testing.assert_array_equal(commands[-1], 0.0)
 
 
 def test_bad_requests_are_refused_and_named(config, setup):

@@ -115,3 +115,48 @@ def _lockstep_run(setup, config, steps, estop_at=None):
         command, _ = _state(ctrl.on_state(t_ns, None, *plant.measured(), 0))
         assert plant.on_command(command[1], 0, 0.0) == (None, k)
     return plant, np.array(qs)
+
+
+class _RealTimeRun:
+    """The plant, controller and model loops of a real-time configuration on a simulated
+    clock: one plant cycle and one state per period (none while states=False: a gap), the
+    reference at the model's rate, each command applied from the plant's next cycle, each
+    model restart the controller asks for handed to the model. commands: (t s, (n,) N m) of
+    every command; faults: following-error faults."""
+
+    def __init__(self, setup, config=None):
+        config = config or _config(False)
+        self.config, self.setup = config, setup
+        self.plant, self.ctrl, self.model = _loops(config, setup)
+        self.plant.start()
+        self.k = 0
+        self.commands = []
+        self.faults = 0
+
+    def step(self, count=1, states=True):
+        for _ in range(count):
+            t_ns = self.k * MS
+            self.plant.cycle(t_ns, t_ns * 1e-9, self.k)
+            if self.k % 10 == 0:
+                ref = _ref(t_ns * 1e-9, *self.setup.trajectory.sample_at(t_ns * 1e-9))
+                for tick_ns, s in self.model.on_reference(ref, t_ns * 1e-9)[0]:
+                    self._take(self.ctrl.on_model(_tick_of(tick_ns, s)))
+            if states:
+                self._take(self.ctrl.on_state(t_ns, None, *self.plant.measured(), t_ns))
+            self.k += 1
+
+    def _take(self, out):
+        if out.restart is not None:
+            stamp_ns, q, qd, _repeat = out.restart
+            self.model.on_restart(_sample(stamp_ns * 1e-9, q, qd, names=MOTION[:2]))
+        self.faults += out.faults
+        for stamp_ns, tau in out.commands:
+            self.commands.append((stamp_ns * 1e-9, tau))
+            self.plant.on_command(tau, 0, stamp_ns * 1e-9)
+
+    def steps(self, start_s, end_s=np.inf):
+        """The largest change (n,) N m between consecutive commands from start_s to end_s."""
+        t = np.array([c[0] for c in self.commands])
+        tau = np.array([c[1] for c in self.commands])
+        inside = (t >= start_s) & (t <= end_s)
+        return np.abs(np.diff(tau[inside], axis=0)).max(axis=0)

@@ -1,6 +1,7 @@
 """The joint controller's loop without ROS (core/loops/controller.py), driven directly with
-chosen times: garbage, stale model ticks, gaps in the states, the e-stop, the resume ramp,
-the following-error fault, and the compiled kernels all three loops load when built."""
+chosen times: garbage, stale model ticks, gaps in the states (and the model's restart after
+one), the e-stop, the resume ramp, the following-error fault and its latch, and the compiled
+kernels all three loops load when built."""
 from loop_helpers import _config
 from loop_helpers import _controller
 from loop_helpers import _loops
@@ -15,8 +16,10 @@ from loop_helpers import setup_fixture  # noqa: F401 (the `setup` fixture)
 import numpy as np
 import pytest
 
+from exo_rmrctc.core.loops.controller import FOLLOWING_ERROR_LATCH_S
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.safety import health
 from exo_rmrctc.core.safety.supervisor import damping_torque
 from exo_rmrctc.io import topics
 
@@ -254,3 +257,143 @@ def test_the_loops_first_inputs_load_no_compiled_kernel(setup, lockstep, driver)
         answered += 1
     assert answered == 25
     assert _compiled_forms() == before
+
+
+class _Tracking:
+    """A real-time controller loop fed chosen states, its model ticking every 10 ms at
+    `pose` (rad, at rest); the restarts it asks for, taken one by one."""
+
+    def __init__(self, setup, pose):
+        self.config = _config(False)
+        self.p = self.config['joint_controller']
+        self.loop = _controller(False, setup, self.config)
+        self.pose = pose
+        self.requests = _Requests()
+
+    def step(self, ms, q, qd=None):
+        """The command (n,) N m answering the state at ms (q, qd)."""
+        qd = np.zeros(self.loop.n) if qd is None else qd
+        if ms % 10 == 0:
+            _model(self.loop.on_model(_tick(self.loop, ms * 1e-3, pose=self.pose)))
+        return _state(self.requests(self.loop.on_state(ms * MS, None, q, qd, ms * MS)))[0][1]
+
+    def resume(self, ms, q):
+        """States at q from ms until control resumes after a restart that the model takes
+        (its ticks then start at the pose asked for, clipped); the ms of the first one."""
+        while self.loop.supervisor.mode != 'running':
+            request = self.requests.take()
+            if request is not None:
+                self.pose = np.clip(request[1], self.loop.lower, self.loop.upper)
+            self.step(ms, q)
+            ms += 1
+        return ms - 1
+
+
+def test_a_second_following_error_fault_soon_after_resuming_latches_until_reset(setup):
+    """The first fault re-arms (the safe torque, the model's restart, control again); a
+    second within FOLLOWING_ERROR_LATCH_S of the first's safe period's end latches the
+    safe torque until reset(), which the e-stop's ~/reset_estop calls."""
+    here = np.full(7, 0.1)
+    run = _Tracking(setup, here)
+    loop, p = run.loop, run.p
+    away = here.copy()
+    away[0] += 1.2 * np.radians(p['max_following_error_deg'])    # within hip abduction's range
+    for ms in range(0, 400):
+        run.step(ms, here)
+    run.step(400, away)
+    assert loop.following_faults == 1 and not loop.fault_latched
+    assert loop.status() == health.Status(health.ERROR, 'following-error fault')
+    back = run.resume(401, away)                     # the hold, then the restart from there
+    assert (back - 400) * 1e-3 >= p['model_restart_after_s'] and loop.restart.restarts == 1
+    for ms in range(back + 1, back + 100):
+        run.step(ms, away)
+    assert loop.supervisor.mode == 'running'
+    again = away.copy()
+    again[0] += 1.2 * np.radians(p['max_following_error_deg'])
+    moving = np.full(loop.n, 0.5)
+    tau = run.step(back + 100, again, moving)         # the second fault: latched
+    assert loop.following_faults == 2 and loop.fault_latched
+    np.testing.assert_allclose(tau, damping_torque(moving, p['safe_damping'],
+                                                   p['effort_limit']))
+    status = loop.status()
+    assert status.level == health.ERROR and 'following-error fault latched' in status.message
+    assert f'{FOLLOWING_ERROR_LATCH_S:g} s' in status.message
+    diag = loop.diagnostics()
+    assert diag['mode'] == 'SAFE TORQUE (following error latched)'
+    assert diag['following_error_latched'] is True
+    # held far past the hold that re-arms a single fault, with no restart asked for
+    for ms in range(back + 101, back + 101 + 3000):
+        run.step(ms, again)
+        assert loop.supervisor.mode == 'safe' and run.requests.take() is None, ms
+    # the e-stop's reset clears it (refused while the e-stop is still pressed)
+    loop.estop.on_message(True)
+    assert not loop.reset()[0] and loop.fault_latched
+    loop.estop.on_message(False)
+    done, why = loop.reset()
+    assert done and 'following-error fault latch reset' in why and not loop.fault_latched
+    resumed = run.resume(back + 3101, again)        # a long safe period: the model restarts
+    assert loop.restart.restarts == 2 and loop.following_faults == 2
+    assert loop.status().level == health.OK and resumed > back + 3101
+
+
+def test_following_error_faults_far_apart_each_re_arm(setup):
+    here = np.full(7, 0.1)
+    run = _Tracking(setup, here)
+    loop, p = run.loop, run.p
+    away = here.copy()
+    away[0] += 1.2 * np.radians(p['max_following_error_deg'])
+    for ms in range(0, 400):
+        run.step(ms, here)
+    run.step(400, away)
+    back = run.resume(401, away)
+    hold_end = 400 + int(p['model_restart_after_s'] * 1e3)
+    late = hold_end + int(FOLLOWING_ERROR_LATCH_S * 1e3) + 10    # just past the window
+    for ms in range(back + 1, late):
+        run.step(ms, away)
+    again = away.copy()
+    again[0] += 1.2 * np.radians(p['max_following_error_deg'])
+    run.step(late, again)
+    assert loop.following_faults == 2 and not loop.fault_latched
+    assert loop.status() == health.Status(health.ERROR, 'following-error fault')
+    run.resume(late + 1, again)                       # re-armed: the restart, control again
+    assert loop.supervisor.mode == 'running' and loop.restart.restarts == 2
+
+
+def test_a_gap_in_the_states_restarts_the_model_from_the_measured_pose(setup):
+    """States stop for 2 s while the model goes on: the state after the gap gets the safe
+    torque and asks the model to restart where the leg is, instead of resuming against a
+    model 2 s ahead (a following-error fault, and the torque's step at the resume)."""
+    here = np.array([0.1, 0.1, 0.1, -0.1, 0.1, 0.1, 0.1])     # within the ranges of motion
+    run = _Tracking(setup, here)
+    loop, p = run.loop, run.p
+    for ms in range(0, 400):
+        run.step(ms, here)
+    before = run.step(400, here)
+    ahead = here.copy()
+    ahead[1] += np.radians(20.0)                      # hip flexion, where the model went
+    for ms in range(410, 2410, 10):                   # the model's ticks go on; no states
+        run.pose = ahead
+        _model(loop.on_model(_tick(loop, ms * 1e-3, pose=ahead)))
+    gap = 2405
+    tau = run.step(gap, here)
+    np.testing.assert_allclose(tau, damping_torque(np.zeros(7), p['safe_damping'],
+                                                   p['effort_limit']))
+    request = run.requests.take()
+    assert request is not None and request[0] == gap * MS
+    np.testing.assert_allclose(request[1], here)
+    assert loop.following_faults == 0 and loop.restart.under_way
+    status = loop.status(gap * MS)
+    assert status.level == health.ERROR and 'joint states lost (2.0 s)' in status.message
+    assert 'model' not in status.message.split(';')[0]
+    run.pose = here                                   # the model takes the restart
+    commands = [tau]
+    ms = gap
+    while loop.supervisor.mode != 'running':
+        ms += 1
+        commands.append(run.step(ms, here))
+    assert ms == 2410                                 # the restarted model's first tick
+    commands += [run.step(k, here) for k in range(ms + 1, ms + 300)]
+    assert loop.following_faults == 0 and loop.restart.restarts == 1
+    assert np.abs(np.diff(commands, axis=0)).max() < 3.0
+    np.testing.assert_allclose(commands[-1], before, atol=0.5)
+    assert loop.status(ms * MS) == health.Status(health.OK, '')

@@ -5,6 +5,7 @@ from loop_helpers import _config
 from loop_helpers import _controller
 from loop_helpers import _loops
 from loop_helpers import _model
+from loop_helpers import _RealTimeRun
 from loop_helpers import _ref
 from loop_helpers import _Requests
 from loop_helpers import _sample
@@ -17,6 +18,7 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.core.loops.restart import RESTART_REPEAT_S
+from exo_rmrctc.core.run_setup import build_setup
 
 
 def _reference(setup, t):
@@ -157,3 +159,47 @@ def test_controller_resumes_on_the_model_restarted_at_the_clipped_pose(setup):
     _model(loop.on_model(_tick(loop, tick * 1e-3, pose=clipped)))
     _state(loop.on_state(tick * MS, None, beyond, zero, tick * MS))
     assert loop.mode == 'running' and loop.diagnostics()['model_restart_requests'] == 1
+
+
+def test_back_to_track_from_gravity_compensation_keeps_the_leg_held_through_the_restart():
+    """The leg held, then in gravity compensation sagging under a payload the model does not
+    know: back to track the model restarts from the sagged pose, gravity compensation goes
+    on holding the leg until the restarted model's first tick (not the damping safe torque,
+    under which the leg fell), track blends in from the torque applied, and no
+    following-error fault follows."""
+    config = _config(False, payload_kg=4.0)
+    setup = build_setup(config)
+    run = _RealTimeRun(setup, config)
+    ctrl = run.ctrl
+    limit = np.asarray(config['joint_controller']['effort_limit'])
+    ramp = config['joint_controller']['resume_ramp_s']
+    run.step(1000)
+    assert ctrl.request_mode('hold')[0]
+    run.step(500)
+    assert ctrl.request_mode('gravity_compensation')[0]
+    run.step(1000)
+    switch = run.k
+    assert ctrl.request_mode('track')[0]
+    states = []
+    while ctrl.modes.name != 'track':
+        run.step()
+        states.append((run.k - 1, run.plant.plant.q.copy()))     # the state just answered
+        assert run.k - switch < 100, 'the model never restarted'
+    restarted = run.k - 1                        # the state of the restarted model's tick
+    assert ctrl.restart.restarts == 1 and restarted > switch + 1
+    # through the restart: gravity compensation at each state, live
+    held = [tau for t, tau in run.commands if switch * 1e-3 <= t < restarted * 1e-3]
+    gravity = [np.clip(setup.model.gravity(q), -limit, limit)
+               for k, q in states if k < restarted]
+    np.testing.assert_allclose(held, gravity, atol=1e-9)
+    assert ctrl.supervisor.mode == 'running' and ctrl.supervisor.safe_entries == 0
+    # track blends in from the torque applied: the first command is the one before
+    _t, before = run.commands[-2]
+    _t, first = run.commands[-1]
+    np.testing.assert_allclose(first, before, atol=0.5)
+    run.step(int(ramp * 1e3))
+    assert run.steps(switch * 1e-3, restarted * 1e-3 + ramp).max() < 3.0
+    run.step(2000)
+    assert run.faults == 0 and ctrl.following_faults == 0
+    late = run.plant.plant.q - ctrl.sample.q
+    assert np.degrees(np.abs(late)).max() < 5.0

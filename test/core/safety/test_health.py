@@ -135,10 +135,12 @@ def test_the_controllers_levels(config):
             loop.on_model(_tick(k * 1e-3))
         loop.on_state(k * MS, None, q, qd, k * MS)
     assert loop.status().level == OK
-    loop.on_state(360 * MS, None, q, qd, 360 * MS)          # the model stale: safe torque
+    for k in range(300, 361):                   # the model stale: safe torque
+        loop.on_state(k * MS, None, q, qd, k * MS)
     status = loop.status()
-    assert status.level == WARN and 'model ticks timed out' in status.message
-    loop.on_state(1400 * MS, None, q, qd, 1400 * MS)        # gone past LOST_AFTER_S
+    assert status.level == WARN and 'model ticks timed out (0.07 s)' in status.message
+    for k in range(361, 1401):                  # gone past LOST_AFTER_S
+        loop.on_state(k * MS, None, q, qd, k * MS)
     assert loop.status().level == ERROR and 'model ticks lost' in loop.status().message
     loop.on_model(None, 'malformed')
     loop.on_model(_tick(1.4))
@@ -162,6 +164,39 @@ def test_a_following_error_fault_is_an_error(config):
     loop.on_state(300 * MS, None, q + np.radians(20), qd, 300 * MS)
     assert loop.following_faults == 1
     assert loop.status() == health.Status(ERROR, 'following-error fault')
+
+
+def test_a_controller_whose_states_stopped_says_so_with_their_age(config):
+    """Judged on the node's clock: states that stopped are a WARN, then an ERROR, with
+    their age; after the controller's own freeze (its states and ticks stopped alike, the
+    ticks read after the first state) the ERROR names the joint states, not the model ticks
+    that the freeze left stale."""
+    p = config['joint_controller']
+    loop = ControllerLoop(p, build_setup(config), schedule_from(p))
+    q, qd = np.full(7, 0.1), np.zeros(7)
+    for k in range(300):
+        if k % 10 == 0:
+            loop.on_model(_tick(k * 1e-3))
+        loop.on_state(k * MS, None, q, qd, k * MS)
+    last = 299 * MS
+    assert loop.status(last + 30 * MS) == health.Status(OK, '')      # within state_timeout_s
+    assert loop.status(last + 100 * MS) == health.Status(WARN,
+                                                         'joint states timed out (0.10 s)')
+    assert loop.status(last + 1500 * MS) == health.Status(ERROR, 'joint states lost (1.5 s)')
+    # the freeze ends: a state 2 s on, before the ticks of those 2 s are read
+    loop.on_state(2299 * MS, None, q, qd, 2299 * MS)
+    status = loop.status(2300 * MS)
+    assert status == health.Status(ERROR, 'joint states lost (2.0 s)'), status
+    for k in range(2300, 2310):                     # the ticks again; the leg at the model
+        if k % 10 == 0:
+            loop.on_model(_tick(k * 1e-3))
+        loop.on_state(k * MS, None, q, qd, k * MS)
+    assert loop.status(2310 * MS) == health.Status(OK, '')
+    # the model's ticks stop while the states go on: that input is the one named
+    for k in range(2310, 2380):
+        loop.on_state(k * MS, None, q, qd, k * MS)
+    status = loop.status(2380 * MS)
+    assert status.level == WARN and 'model ticks timed out' in status.message
 
 
 def test_the_model_nodes_levels(config):
