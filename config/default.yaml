@@ -53,6 +53,7 @@ joint_controller:
     observer_kv: [80.0, 80.0, 80.0, 80.0, 80.0, 80.0, 80.0]
     observer_hz: 25.0
     observer_delay_periods: 2
+    observer_order: 1
     friction_adaptation_s: 0.1
     max_state_age_s: 0.02
     state_timeout_s: 0.05

@@ -44,7 +44,7 @@ __all__ = ['JointController', 'controller_kernel', 'ControllerArgs', 'MAX_SPAN_P
 
 ControllerArgs = define(globals(), 'ControllerArgs', (
     'weighted', 'kp', 'ki', 'kv', 'limit', 'span', 'fric_on', 't_brk', 't_c', 'w_brk', 'f',
-    'integral', 'out', 'obs_gain', 'obs_delay', 'obs_state'),
+    'integral', 'out', 'obs_gain', 'obs_delay', 'obs_order', 'obs_state'),
     "What the kernels take of a JointController: its gains, limits, tau_f's friction and "
     "observer, its span (the time since the last state and the update gains over it: "
     "observer.SPAN_H and the rest), and its integral, output and observer arrays, which they "
@@ -180,6 +180,9 @@ class JointController:
         Not in Eq 54; docs/results.md measures it.
     observer_delay : periods between the state a command answers and the period it acts
         over, as the observer assumes (the nominal delay: docs/gains.md checks others).
+    observer_order : the order of the observer's Q filter, 1 or 2 (first-order low-passes of
+        observer_hz in series: the second falls twice as fast above the bandwidth, where the
+        estimate is mostly the encoder's quantization; core/tuning/noise.py).
     velocity_filter_hz : the sensor's velocity estimate, which the observer is matched to:
         0, velocities are measured exactly; else a backward difference of positions through a
         first-order low-pass of this cutoff (core.plants.sensors.Encoder).
@@ -190,7 +193,7 @@ class JointController:
     """
 
     def __init__(self, kp, ki, kv, effort_limit, dt, friction=None, hold=False,
-                 inertia_weighted=False, observer_hz=0.0, observer_delay=1,
+                 inertia_weighted=False, observer_hz=0.0, observer_delay=1, observer_order=1,
                  velocity_filter_hz=0.0, friction_adaptation_s=0.0):
         self.hold = bool(hold)
         self.inertia_weighted = bool(inertia_weighted)
@@ -200,6 +203,8 @@ class JointController:
                 or observer_delay < 0:
             raise ValueError(f'observer_delay must be an integer >= 0 '
                              f'(observer_delay: {observer_delay})')
+        if observer_order not in (1, 2) or isinstance(observer_order, bool):
+            raise ValueError(f'observer_order must be 1 or 2 (observer_order: {observer_order})')
         if not (math.isfinite(velocity_filter_hz) and velocity_filter_hz >= 0):
             raise ValueError(f'velocity_filter_hz must be >= 0 '
                              f'(velocity_filter_hz: {velocity_filter_hz})')
@@ -212,6 +217,7 @@ class JointController:
                              f'observer_hz: {observer_hz}, friction: {friction})')
         self.observer_hz = float(observer_hz)
         self.observer_delay = int(observer_delay)
+        self.observer_order = int(observer_order)
         self.friction_adaptation_s = float(friction_adaptation_s)
         self.velocity_filter_hz = float(velocity_filter_hz)
         self._obs_gain = 2.0 * math.pi * self.observer_hz
@@ -239,7 +245,8 @@ class JointController:
                                          self.effort_limit, self.span,
                                          self.friction is not None, t_brk, t_c, w_brk, f,
                                          self.integral, self.out, self._obs_gain,
-                                         self.observer_delay, self.observer)
+                                         self.observer_delay, self.observer_order,
+                                         self.observer)
 
     @classmethod
     def build(cls, row, p, friction, model):
@@ -252,6 +259,7 @@ class JointController:
         if row.observer:
             extra = dict(observer_hz=p['observer_hz'],
                          observer_delay=p['observer_delay_periods'],
+                         observer_order=p['observer_order'],
                          velocity_filter_hz=p['velocity_filter_hz'],
                          friction_adaptation_s=p['friction_adaptation_s'] if use_ff else 0.0)
         return cls(kp, ki, kv, p['effort_limit'], p['base_period_s'],
@@ -269,7 +277,7 @@ class JointController:
         kp, ki, kv = row.pid_gains(p)
         if row.observer:
             return ObserverLoop(kp, kv, p['observer_hz'], p['observer_delay_periods'],
-                                row.gains)
+                                row.gains, p['observer_order'])
         return PidLoop(kp, ki, kv, 'model' if row.weighted else 'none', row.gains)
 
     @property

@@ -48,7 +48,8 @@ class Law:
     kv (None: that gain is zero); gain_units of its feedback; model: 'reference' (the
     reference model of Eq 54), 'reference+V' (with V, MRCTC) or 'pass' (the reference
     itself, for CTC); base_rate: the model ticks every base period instead of every
-    model_rate_ratio; friction_feedforward, weighted, observer: JointController's variants;
+    model_rate_ratio; friction_feedforward, weighted, observer: JointController's variants
+    (tau_f; the inertia-weighted output; the disturbance observer);
     params: the joint_controller parameters (core/param_spec.Param) only this law reads."""
 
     name: str
@@ -127,6 +128,9 @@ LAWS = {k.name: k for k in (
              Param('observer_delay_periods', 'int', 2, 'rmrctc-observer: the command delay '
                    'the observer assumes, base periods from the state a command answers to '
                    'the period it acts over', lo=0, hi=100, read_only=True),
+             Param('observer_order', 'int', 1, "rmrctc-observer: the order of the observer's "
+                   'Q filter (1 or 2 first-order low-passes of observer_hz in series)', lo=1,
+                   hi=2, read_only=True),
              Param('friction_adaptation_s', 'float', 0.1, "rmrctc-observer: tau_f's scale per "
                    "joint is learnt from the observer's estimate with this time constant (0: "
                    'tau_f as the friction model gives it)', lo=0, hi=1e4, read_only=True,

@@ -19,13 +19,14 @@ __all__ = ['observe', 'adapt_friction', 'remember_command', 'observer_rows', 'DH
 # estimate's and the friction learning's update gains and high-pass factor over that time
 SPAN_H, SPAN_OBS, SPAN_VEL, SPAN_ADAPT, SPAN_HP = range(5)
 
-# Rows of a JointController's observer state: the estimate, the previous velocity error, the
-# filtered applied command, the model's velocity as the sensor sees it and its previous
-# position, whether the observer has started, the friction feed-forward's learnt scale less 1,
-# tau_f and the estimate as torque before and after the friction learning's high-pass, then
-# the commands of the last periods, newest first.
-(_DHAT, _X_PREV, _APPLIED, _MODEL_V, _MODEL_Q, _STARTED, _SCALE, _F_PREV, _F_HP, _W_PREV,
- _W_HP, _HISTORY) = range(12)
+# Rows of a JointController's observer state: the estimate, the first stage of a second-order
+# Q filter, the previous velocity error, the filtered applied command, the model's velocity
+# as the sensor sees it and its previous position, whether the observer has started, the
+# friction feed-forward's learnt scale less 1, tau_f and the estimate as torque before and
+# after the friction learning's high-pass, then the commands of the last periods, newest
+# first.
+(_DHAT, _D1, _X_PREV, _APPLIED, _MODEL_V, _MODEL_Q, _STARTED, _SCALE, _F_PREV, _F_HP, _W_PREV,
+ _W_HP, _HISTORY) = range(13)
 # the two a JointController reports: the estimate, and the learnt scale of tau_f less 1
 DHAT, SCALE = _DHAT, _SCALE
 # the learnt friction scale stays within [0, _MOST_SCALE] of the friction model's torques
@@ -43,8 +44,10 @@ def observe(qd_p, mass, u, c):
     the model's motion now). r is what the plant did beyond what the model and the commands
     explain, r = Mo (x_k - x_k-1) / h - applied, with x the measured velocity error (plant
     - model) and Mo the identity for an inertia-weighted PID (u an acceleration), M_hat for
-    Eq 54's (u a torque); the estimate is r through Q, a first-order low-pass of bandwidth
-    c.obs_gain, and u becomes u - estimate.
+    Eq 54's (u a torque); the estimate is r through Q, c.obs_order first-order low-passes of
+    bandwidth c.obs_gain in series, and u becomes u - estimate. A second-order Q passes the
+    same disturbance below its bandwidth and falls twice as fast above it, where r is mostly
+    the encoder's quantization differentiated twice (core/tuning/noise.py).
 
     Matched to the sampled loop, or the loop it closes goes unstable (docs/gains.md): the
     command that acted over the last period was computed c.obs_delay periods before it, and
@@ -79,7 +82,12 @@ def observe(qd_p, mass, u, c):
             r = 0.0
             for k in range(n):
                 r += mass[j, k] * dx[k]
-        s[_DHAT, j] += c.span[SPAN_OBS] * (r - s[_APPLIED, j] - s[_DHAT, j])
+        a_q = c.span[SPAN_OBS]
+        if c.obs_order == 2:
+            s[_D1, j] += a_q * (r - s[_APPLIED, j] - s[_D1, j])
+            s[_DHAT, j] += a_q * (s[_D1, j] - s[_DHAT, j])
+        else:
+            s[_DHAT, j] += a_q * (r - s[_APPLIED, j] - s[_DHAT, j])
         u[j] -= s[_DHAT, j]
 
 

@@ -127,16 +127,17 @@ def design_model(h, omega_max=math.inf):
 
 
 def design_observer(kp, kv, observer_delay, workspace, h, velocity_alpha,
-                    delay=OBSERVER_DELAY, margin=OBSERVER_MARGIN, step_hz=5.0):
-    """The observer's bandwidth (Hz) for an inertia-weighted PD (kp, kv): the largest with
-    which the coupled loop is stable over every case of the workspace (nominal gains) and
-    delays 0..delay, divided by margin and rounded down to step_hz."""
+                    delay=OBSERVER_DELAY, margin=OBSERVER_MARGIN, step_hz=5.0, order=1):
+    """The observer's bandwidth (Hz) for an inertia-weighted PD (kp, kv) and a Q filter of
+    that order: the largest with which the coupled loop is stable over every case of the
+    workspace (nominal gains) and delays 0..delay, divided by margin and rounded down to
+    step_hz."""
     zero = np.zeros(len(kp))
 
     def stable_at(hz):
         return coupled_worst(kp, zero, kv, workspace.inverse, h, range(int(delay) + 1),
                              factors=(1.0,), first_unstable=True,
                              velocity_alpha=velocity_alpha,
-                             observer=observer_args(hz, h, observer_delay)).stable
+                             observer=observer_args(hz, h, observer_delay, order)).stable
     largest = bisect(stable_at, lo=1.0, hi=500.0, iterations=12)
     return max(step_hz, math.floor(largest / margin / step_hz) * step_hz)

@@ -142,9 +142,10 @@ class ObserverLoop(PidLoop):
 
     least_delay = stability.OBSERVER_DELAY
 
-    def __init__(self, kp, kv, observer_hz, observer_delay, names=('kp', None, 'kv')):
+    def __init__(self, kp, kv, observer_hz, observer_delay, names=('kp', None, 'kv'), order=1):
         super().__init__(kp, np.zeros(len(kp)), kv, 'model', names)
         self.observer_hz, self.observer_delay = float(observer_hz), int(observer_delay)
+        self.order = int(order)
 
     def workspace(self, person, trajectories):
         # the corners of the range of motion: the observer's larger loop costs more per case
@@ -154,10 +155,10 @@ class ObserverLoop(PidLoop):
     def sections(self, ws, h, delay, velocity_alpha):
         checked, wider = stability.observer_check(self.kp, self.kv, self.observer_hz,
                                                   self.observer_delay, ws, h, velocity_alpha,
-                                                  delay)
+                                                  delay, order=self.order)
         margin, band = stability.GAIN_MARGIN, stability.OBSERVER_MARGIN
-        lines = [f'loop 2 with the observer ({self.observer_hz:g} Hz, assuming '
-                 f'{self.observer_delay} periods of delay): the coupled loop over '
+        lines = [f'loop 2 with the observer ({self.observer_hz:g} Hz, order {self.order}, '
+                 f'assuming {self.observer_delay} periods of delay): the coupled loop over '
                  f'{len(ws.mass_matrices)} subject x payload x pose cases (payloads '
                  f'{", ".join(f"{p:g}" for p in spaces.OBSERVER_PAYLOADS_KG)} kg, entered into '
                  f'the model), delay 0..{delay}']
@@ -172,7 +173,7 @@ class ObserverLoop(PidLoop):
 
     def design(self, ws, h, delay, velocity_alpha):
         hz = design.design_observer(self.kp, self.kv, self.observer_delay, ws, h,
-                                    velocity_alpha, delay)
+                                    velocity_alpha, delay, order=self.order)
         return {'observer_hz': hz}
 
 

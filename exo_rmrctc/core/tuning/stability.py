@@ -68,13 +68,15 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=No
         e_dot is the estimate of core.plants.sensors.Encoder with this filter gain a:
         v = (1 - a) v_prev + a (p - p_prev) / h.
     observer : None, or the disturbance observer of core/control/observer.py as (alpha, Mo,
-        D): its filter's update gain per period alpha, its mass Mo (n, n) in command units
-        (M_hat for the torque PID, the identity for the inertia-weighted one) and the delay D it
-        assumes. With x the measured velocity error (the PID's -e_dot) and c_j the command
-        computed at step j: r = Mo (x - x_prev) / h - f, f the applied command as the
-        observer sees it (exact velocity: c_k-1-D; estimated: the estimate's filter on the
-        mean of c_k-1-D and c_k-2-D), d+ = (1 - alpha) d + alpha r and c = u - d+. Its
-        blocks: [x_prev with exact velocity,] f, d, c_k-1 .. c_k-2-D.
+        D[, order]): its filter's update gain per period alpha, its mass Mo (n, n) in command
+        units (M_hat for the torque PID, the identity for the inertia-weighted one), the
+        delay D it assumes and the order of its Q filter (1 by default). With x the measured
+        velocity error (the PID's -e_dot) and c_j the command computed at step j:
+        r = Mo (x - x_prev) / h - f, f the applied command as the observer sees it (exact
+        velocity: c_k-1-D; estimated: the estimate's filter on the mean of c_k-1-D and
+        c_k-2-D), d+ = (1 - alpha) d + alpha r (of order 2: d1+ = (1 - alpha) d1 + alpha r,
+        d+ = (1 - alpha) d + alpha d1+) and c = u - d+. Its blocks: [x_prev
+        with exact velocity,] f, [d1,] d, c_k-1 .. c_k-2-D.
     One joint (n = 1, M^-1 = 1/J) is pid_closed_loop.
     """
     d = int(delay)
@@ -86,7 +88,7 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=No
     filtered = velocity_alpha is not None
     blocks = 5 if filtered else 3               # p, w, z[, p_prev, v_prev]
     if observer is not None:
-        blocks += (0 if filtered else 1) + 2 + int(observer[2]) + 2
+        blocks += (0 if filtered else 1) + 1 + _order(observer) + int(observer[2]) + 2
     state = blocks * n
     a = np.zeros(((blocks + d) * n, (blocks + d) * n))
     x_row = _measured_velocity_error(a, n, h, velocity_alpha, state)
@@ -123,15 +125,17 @@ def _measured_velocity_error(a, n, h, velocity_alpha, state):
 
 
 def _observer_blocks(a, n, h, velocity_alpha, observer, x_row, u_row, state):
-    """The observer's rows of a ([x_prev,] f, d and the command history, as
-    coupled_closed_loop describes them); returns the row of the command, u - d+."""
-    obs_alpha, mo, obs_delay = observer
-    obs_delay = int(obs_delay)
+    """The observer's rows of a ([x_prev,] f, d (with a second-order Q its first stage d1
+    before it) and the command history, as coupled_closed_loop describes them); returns the
+    row of the command, u - d+."""
+    obs_alpha, mo, obs_delay = observer[:3]
+    obs_delay, order, alpha = int(obs_delay), _order(observer), float(obs_alpha)
     eye = np.eye(n)
     filtered = velocity_alpha is not None
     obs = 5 if filtered else 3                  # the observer's first block
-    first = obs if filtered else obs + 1        # f, d, then the command history
-    hist = first + 2
+    first = obs if filtered else obs + 1        # f, [d1,] d, then the command history
+    est = first + order                         # d, the estimate subtracted from u
+    hist = est + 1
 
     def block(i):
         return slice(i * n, (i + 1) * n)
@@ -148,11 +152,15 @@ def _observer_blocks(a, n, h, velocity_alpha, observer, x_row, u_row, state):
         f_row[:, block(hist + obs_delay)] = eye
         a[block(obs), :state] = x_row                              # x_prev+ = x
     r_row = np.atleast_2d(np.asarray(mo, dtype=float)) @ (x_row - x_prev) / h - f_row
-    d_row = float(obs_alpha) * r_row
-    d_row[:, block(first + 1)] += (1.0 - float(obs_alpha)) * eye
+    # each stage of Q: stage+ = (1 - alpha) stage + alpha (its input, the one before's new
+    # value); the first stage's input is r
+    d_row = r_row
+    for stage in range(first + 1, est + 1):
+        d_row = alpha * d_row
+        d_row[:, block(stage)] += (1.0 - alpha) * eye
+        a[block(stage), :state] = d_row
     c_row = u_row - d_row
     a[block(first), :state] = f_row
-    a[block(first + 1), :state] = d_row
     a[block(hist), :state] = c_row
     for i in range(1, obs_delay + 2):
         a[block(hist + i), block(hist + i - 1)] = eye
@@ -346,25 +354,34 @@ def coupled_check(kp, ki, kv, workspace, h, delay=DESIGN_DELAY, velocity_alpha=N
                          nominal=workspace.nominal, velocity_alpha=velocity_alpha)
 
 
-def observer_args(observer_hz, h, observer_delay):
+def observer_args(observer_hz, h, observer_delay, order=1):
     """coupled_closed_loop's observer for an inertia-weighted PD's observer of observer_hz
-    Hz assuming observer_delay periods (Mo the identity: its command is an acceleration)."""
-    return (1.0 - math.exp(-2.0 * math.pi * observer_hz * h), np.eye(7), int(observer_delay))
+    Hz assuming observer_delay periods (Mo the identity: its command is an acceleration),
+    its Q filter of that order (first-order low-passes of that bandwidth in series)."""
+    return (1.0 - math.exp(-2.0 * math.pi * observer_hz * h), np.eye(7), int(observer_delay),
+            int(order))
+
+
+def _order(observer):
+    """The order of an observer's Q filter (observer_args; 1 where the tuple has none)."""
+    return int(observer[3]) if len(observer) > 3 else 1
 
 
 def observer_check(kp, kv, observer_hz, observer_delay, workspace, h, velocity_alpha,
-                   delay=OBSERVER_DELAY, margin=OBSERVER_MARGIN):
+                   delay=OBSERVER_DELAY, margin=OBSERVER_MARGIN, order=1):
     """(CoupledReport at the design, CoupledReport at margin x the bandwidth) of the observer's
     coupled loop over the workspace and delays 0..delay: gains x [1/GAIN_MARGIN, GAIN_MARGIN]
-    on the tuned subject, nominal on the others; the bandwidth's margin at nominal gains."""
+    on the tuned subject, nominal on the others; the bandwidth's margin at nominal gains. order :
+    its Q filter's."""
     zero = np.zeros(len(kp))
     delays = range(int(delay) + 1)
     design = coupled_worst(kp, zero, kv, workspace.inverse, h, delays,
                            nominal=workspace.nominal, velocity_alpha=velocity_alpha,
-                           observer=observer_args(observer_hz, h, observer_delay))
+                           observer=observer_args(observer_hz, h, observer_delay, order))
     wider = coupled_worst(kp, zero, kv, workspace.inverse, h, delays, factors=(1.0,),
                           velocity_alpha=velocity_alpha,
-                          observer=observer_args(margin * observer_hz, h, observer_delay))
+                          observer=observer_args(margin * observer_hz, h, observer_delay,
+                                                order))
     return design, wider
 
 

@@ -170,17 +170,18 @@ def test_table5_gains_are_unstable_as_sampled_loops(workspace):
     assert np.all(roots.real < 0)
 
 
-@pytest.mark.parametrize('weighted, delay, assumed, filter_hz', [
-    (False, 1, 1, 200.0), (True, 2, 1, 200.0), (False, 0, 2, 200.0), (True, 3, 3, 200.0),
-    (True, 1, 1, 0.0), (False, 2, 0, 0.0)])
+@pytest.mark.parametrize('weighted, delay, assumed, filter_hz, order', [
+    (False, 1, 1, 200.0, 1), (True, 2, 1, 200.0, 1), (False, 0, 2, 200.0, 1),
+    (True, 3, 3, 200.0, 1), (True, 1, 1, 0.0, 1), (False, 2, 0, 0.0, 1), (True, 1, 2, 50.0, 2),
+    (False, 2, 1, 0.0, 2)])
 def test_observer_model_matches_the_observer_on_a_mismatched_plant(weighted, delay, assumed,
-                                                                   filter_hz):
+                                                                   filter_hz, order):
     # The disturbance observer in the coupled loop: the real controller kernel (Eq 54's PID or
     # the inertia-weighted one, with the observer through the model's M_hat) reading an
     # Encoder's velocity estimate (or the exact velocity), its commands through CommandDelay,
-    # on an exact
-    # zero-order-hold plant of another subject (M): coupled_closed_loop step for step, its
-    # command units torque (plant M^-1, observer M_hat) or acceleration (M^-1 M_hat, I).
+    # its Q filter of either order, on an exact zero-order-hold plant of another subject (M):
+    # coupled_closed_loop step for step, its command units torque (plant M^-1, observer
+    # M_hat) or acceleration (M^-1 M_hat, I).
     from exo_rmrctc.core.model.dynamics import LowerLimbModel
     from exo_rmrctc.core.plants.sensors import CommandDelay
     from exo_rmrctc.core.plants.sensors import Encoder
@@ -195,11 +196,12 @@ def test_observer_model_matches_the_observer_on_a_mismatched_plant(weighted, del
         kp, ki, kv = (REALTIME['joint_controller'][k] for k in ('kp', 'ki', 'kv'))
         plant, mo = np.linalg.inv(m), m_hat
     jc = JointController(kp, ki, kv, [1e9] * 7, h, inertia_weighted=weighted,
-                         observer_hz=15.0, observer_delay=assumed, velocity_filter_hz=filter_hz)
+                         observer_hz=15.0, observer_delay=assumed, velocity_filter_hz=filter_hz,
+                         observer_order=order)
     encoder = Encoder(0, filter_hz, h)
     a = stability.coupled_closed_loop(kp, ki, kv, plant, h, delay,
                                   velocity_alpha=encoder.alpha if filter_hz else None,
-                                  observer=(jc.observer_alpha, mo, assumed))
+                                  observer=(jc.observer_alpha, mo, assumed, order))
     p, w = np.linspace(-0.01, 0.01, 7), np.zeros(7)
     x = np.zeros(a.shape[0])
     x[:7] = p                                    # at rest off the model
