@@ -4,7 +4,10 @@ model must meet (docs/results.md):
 
 * no divergence and no end-stop contact anywhere;
 * after the first START_S, at or under the paper's Section 5 on every joint in every case;
-* over the whole run, start included, at most WHOLE_RUN_DEG anywhere.
+* over the whole run, start included, at most WHOLE_RUN_DEG anywhere;
+
+and beside them, with no target yet, the worst case of the torque command's steps and RMS
+above about 20 Hz (analysis.metrics.torque_quality).
 
 The plant is the realistic set's default subject and Table 6's four corners, each with a
 payload at the foot (weighed and entered into the model, robustness.payload_case), a command
@@ -16,6 +19,8 @@ import itertools
 import numpy as np
 
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
+from exo_rmrctc.analysis.metrics import TORQUE_AFTER_S
+from exo_rmrctc.analysis.metrics import torque_quality
 from exo_rmrctc.analysis.robustness import payload_case
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
@@ -56,14 +61,15 @@ def overrides(case, controller):
 @dataclass
 class Outcome:
     """One case's result: max |error| per joint (deg) over the whole run and after START_S,
-    whether the leg diverged (a non-finite state or beyond the end stops' range) and whether
-    it touched an end stop."""
+    whether the leg diverged (a non-finite state or beyond the end stops' range), whether
+    it touched an end stop, and the torque command's torque_quality ({key: (7,)}, N m)."""
 
     case: tuple
     whole: np.ndarray
     after: np.ndarray
     diverged: bool
     contact: bool
+    torque: dict
 
 
 def run_case(job):
@@ -78,7 +84,7 @@ def run_case(job):
     if not finite:
         err = np.full_like(err, np.inf)
     return Outcome(case, err.max(axis=0), err[result.t >= START_S].max(axis=0), not finite,
-                   contact)
+                   contact, torque_quality(result))
 
 
 def _case_text(case):
@@ -87,8 +93,27 @@ def _case_text(case):
             f'friction x{friction:g}')
 
 
+# (row label, Outcome.torque key) of the torque rows of the summary
+_TORQUE_ROWS = ((f'after {TORQUE_AFTER_S:g} s: worst largest torque step, N m',
+                'max_torque_step_nm'),
+               (f'after {TORQUE_AFTER_S:g} s: worst p99 torque step, N m', 'p99_torque_step_nm'),
+               (f'after {TORQUE_AFTER_S:g} s: worst torque RMS above about 20 Hz, N m',
+                'torque_hf_rms_nm'))
+
+
+def _worst_torque(runs, key):
+    """'value (joint; case)' of the largest finite torque figure `key` over runs."""
+    found = [(o.torque[key][j], j, o) for o in runs
+             for j in np.flatnonzero(np.isfinite(o.torque[key]))]
+    if not found:
+        return 'none'
+    v, j, o = max(found, key=lambda item: item[0])
+    return f'{v:.3g} ({JOINT_NAMES[j]}; {_case_text(o.case)})'
+
+
 def summary_markdown(outcomes):
-    """{controller: [Outcome]} as the table of the grid's targets, each cell the worst case."""
+    """{controller: [Outcome]} as the table of the grid's targets, each cell the worst case,
+    then the worst case of each torque figure."""
     header = ['target'] + list(outcomes)
     lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
     whole = 'whole run: worst max \\|error\\|, deg'       # (a bare | would end the cell)
@@ -111,6 +136,8 @@ def summary_markdown(outcomes):
         rows[whole].append(
             f'{o.whole[j]:.3g}{" (over)" if o.whole[j] > WHOLE_RUN_DEG else ""} '
             f'({JOINT_NAMES[j]}; {_case_text(o.case)})')
+        for label, key in _TORQUE_ROWS:
+            rows.setdefault(label, []).append(_worst_torque(runs, key))
     for label, cells in rows.items():
         lines.append('| ' + ' | '.join([label] + cells) + ' |')
     return '\n'.join(lines)

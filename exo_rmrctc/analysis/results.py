@@ -13,6 +13,7 @@ import numpy as np
 from exo_rmrctc.analysis import grid
 from exo_rmrctc.analysis import robustness
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
+from exo_rmrctc.analysis.metrics import torque_quality
 from exo_rmrctc.analysis.paper_comparison import COMPARED
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import packaged
@@ -54,14 +55,15 @@ UNKNOWN_PAYLOADS_KG = (1.0, 2.5, 5.0)
 
 
 def _max_errors(job):
-    """(key, max |error| per joint over the run, and after START_S), deg."""
+    """(key, max |error| per joint over the run, and after START_S (deg), the torque
+    command's torque_quality (N m)); a grid case's Outcome, None, None."""
     key, path, overrides, controller, *hold = job
     if key[0] == 'grid':
-        return key, grid.run_case((path, controller, key[2])), None
+        return key, grid.run_case((path, controller, key[2])), None, None
     result = simulate(load_setup(load_config(path, overrides)), controller,
                       hold_model=bool(hold and hold[0]))
     err = np.degrees(np.abs(result.error))
-    return key, err.max(axis=0), err[result.t >= START_S].max(axis=0)
+    return key, err.max(axis=0), err[result.t >= START_S].max(axis=0), torque_quality(result)
 
 
 def _jobs(realistic):
@@ -101,7 +103,7 @@ def _unknown_table(runs):
     for payload in UNKNOWN_PAYLOADS_KG:
         cells = [f'{payload:g} kg']
         for controller in ('rmrctc', RECOMMENDED):
-            whole, late = runs['unknown', controller, payload]
+            whole, late, _torque = runs['unknown', controller, payload]
             for values in (whole, late):
                 j = int(np.argmax(values))
                 cells.append(f'{values[j]:.3g} ({JOINT_NAMES[j]})')
@@ -121,7 +123,7 @@ def _variant_table(runs, table, variants, scenario, after=False):
     for j, name in enumerate(JOINT_NAMES):
         cells = [name, f'{paper[j]:g}']
         for label in labels:
-            whole, late = runs[table, scenario, label]
+            whole, late, _torque = runs[table, scenario, label]
             cells.append(_cell((late if after else whole)[j], paper[j]))
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
@@ -129,8 +131,10 @@ def _variant_table(runs, table, variants, scenario, after=False):
 
 def _compare_table(runs, conditions):
     from exo_rmrctc.analysis.paper_comparison import markdown
-    table = {(sc, w, c): runs['compare', conditions, sc, w, c][0]
-             for sc in SCENARIOS for w in OMEGAS for c in COMPARED}
+    table = {}
+    for key in ((sc, w, c) for sc in SCENARIOS for w in OMEGAS for c in COMPARED):
+        whole, _late, torque = runs[('compare', conditions) + key]
+        table[key] = {'max_abs_error_deg': whole, **torque}
     return markdown(table, JOINT_NAMES, COMPARED).strip()
 
 
@@ -172,11 +176,11 @@ def generate(processes=2, progress=False):
     runs, outcomes = {}, {c: [] for c in GRID_CONTROLLERS}
     bar = robustness._Progress(len(jobs), 'runs', progress)
     with robustness.worker_pool(processes) as pool:
-        for key, whole, late in pool.imap_unordered(_max_errors, jobs):
+        for key, whole, late, torque in pool.imap_unordered(_max_errors, jobs):
             if key[0] == 'grid':
                 outcomes[key[1]].append(whole)
             else:
-                runs[key] = (whole, late)
+                runs[key] = (whole, late, torque)
             bar.step()
     bar.close()
     for controller in outcomes:

@@ -8,7 +8,9 @@ delays jointly.
 
 Table 7's statistics are read as: over every error sample (plant - reference, deg, every
 time step) of every run in a sweep, the median, the standard deviation, and
-|median| + 3 std ("Max Error (99.70 % coverage)").
+|median| + 3 std ("Max Error (99.70 % coverage)"). The Monte Carlo also records, per sample,
+the torque command's steps and RMS above about 20 Hz after the start transient
+(analysis.metrics.torque_quality), and summarises them beside the errors.
 """
 from dataclasses import dataclass
 import json
@@ -20,6 +22,9 @@ import time
 
 import numpy as np
 
+from exo_rmrctc.analysis.metrics import TORQUE_AFTER_S
+from exo_rmrctc.analysis.metrics import TORQUE_KEYS
+from exo_rmrctc.analysis.metrics import torque_quality
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
@@ -258,7 +263,8 @@ def mc_parameters(seed, index):
 
 
 def mc_sample(job):
-    """One Monte Carlo sample on every scenario: a JSON-ready record."""
+    """One Monte Carlo sample on every scenario: a JSON-ready record (a torque figure a run
+    too short for it has is None)."""
     config_path, overrides, scenarios, controller, seed, index, duration = job
     factors = mc_parameters(seed, index)
     case = _merge(payload_case(factors['payload_kg']), {
@@ -278,6 +284,9 @@ def mc_sample(job):
         record['scenarios'][scenario] = {
             'max_abs_error_deg': np.abs(err).max(axis=0).round(6).tolist(),
             'bound_deg': (np.abs(med) + 3 * err.std(axis=0)).round(6).tolist()}
+        for key, values in torque_quality(result).items():
+            record['scenarios'][scenario][key] = [round(float(v), 6) if np.isfinite(v) else
+                                                  None for v in values]
     return record
 
 
@@ -292,8 +301,8 @@ def _read_results(path, header):
         first = json.loads(lines[0])
         if first.get('header') != header:
             raise ValueError(f'{path} must hold no samples or those of this Monte Carlo (it '
-                             "holds another Monte Carlo's, of another seed, conditions or "
-                             'controller: give another --out or delete it)')
+                             "holds another Monte Carlo's, of another seed, conditions, "
+                             'controller or figures: give another --out or delete it)')
     good = lines[:1]
     for line in lines[1:]:
         try:
@@ -320,7 +329,9 @@ def monte_carlo(out_path, samples, config_path=None, overrides=None, scenarios=S
     header = {'samples_of': 'exo_rmrctc monte carlo', 'seed': int(seed),
               'controller': controller, 'scenarios': list(scenarios),
               'conditions': load_config(config_path, overrides).to_yaml(),
-              'duration_s': duration, 'ranges': {k: list(v) for k, v in MC_RANGES.items()}}
+              'duration_s': duration, 'ranges': {k: list(v) for k, v in MC_RANGES.items()},
+              'figures': ['max_abs_error_deg', 'bound_deg', *TORQUE_KEYS],
+              'torque_after_s': TORQUE_AFTER_S}
     records = _read_results(path, header)
     if not path.exists() or path.stat().st_size == 0:
         path.write_text(json.dumps({'header': header}) + '\n')
@@ -361,7 +372,8 @@ def _map(jobs, processes, scheduler):
 def mc_summary(records, joint_names):
     """Markdown: per scenario and joint, the median, 99th percentile and largest of the
     samples' max |error| with the share of samples at or under the paper's Section 5, and the
-    largest of the samples' |median| + 3 std against Table 7's bounds (weight, height)."""
+    largest of the samples' |median| + 3 std against Table 7's bounds (weight, height); then
+    the median and largest of the samples' torque figures (N m, torque_quality)."""
     from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
     records = list(records.values()) if isinstance(records, dict) else list(records)
     lines = []
@@ -382,5 +394,24 @@ def mc_summary(records, joint_names):
                          f'{col.max():.3g} | {paper[j]:g} | '
                          f'{100 * np.mean(col <= paper[j]):.1f} % | {bounds[:, j].max():.3g} | '
                          f'{table7} |')
+        lines += ['', f'**{scenario}**: the torque command after the first {TORQUE_AFTER_S:g} '
+                  f's per sample over {len(records)} samples (N m)', '',
+                  '| joint | largest step: median | largest step: largest | p99 step: median | '
+                  'p99 step: largest | RMS above about 20 Hz: median | RMS above about 20 Hz: '
+                  'largest |', '|---|---|---|---|---|---|---|']
+        torque = {key: _figure(records, scenario, key) for key in TORQUE_KEYS}
+        for j, name in enumerate(joint_names):
+            cells = [name]
+            for key in TORQUE_KEYS:
+                col = torque[key][:, j][np.isfinite(torque[key][:, j])]
+                cells += [f'{np.median(col):.3g}', f'{col.max():.3g}'] if col.size else \
+                    ['none', 'none']
+            lines.append('| ' + ' | '.join(cells) + ' |')
         lines.append('')
     return '\n'.join(lines)
+
+
+def _figure(records, scenario, key):
+    """(samples, joints) of a record figure, NaN where a sample has none."""
+    return np.array([[np.nan if v is None else v for v in r['scenarios'][scenario][key]]
+                     for r in records], dtype=float)

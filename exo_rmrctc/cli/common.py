@@ -55,13 +55,31 @@ def add_controller_arg(p):
                         'the ideal one); `exo-rmrctc controllers` lists them')
 
 
+def _cell(value, width, digits):
+    return f'{"-" if value is None else f"{value:.{digits}f}":>{width}s}'
+
+
 def print_joint_table(data):
+    """Per joint: the errors, the peaks, and the torque command's steps and RMS above about
+    20 Hz after the start transient (analysis.metrics.torque_quality), with a line that says
+    over what."""
     print(f'{"joint":19s} {"max|e| deg":>10s} {"rms deg":>9s} {"peak tau":>9s} '
-          f'{"peak fric":>9s}')
+          f'{"peak fric":>9s} {"max step":>9s} {"p99 step":>9s} {"hf rms":>8s}')
     for name, row in data['joints'].items():
-        fric = row['peak_friction_nm']
-        print(f'{name:19s} {row["max_abs_error_deg"]:10.4f} {row["rms_error_deg"]:9.4f} '
-              f'{row["peak_torque_nm"]:9.2f} {fric if fric is None else round(fric, 3)!s:>9s}')
+        print(f'{name:19s} {_cell(row["max_abs_error_deg"], 10, 4)} '
+              f'{_cell(row["rms_error_deg"], 9, 4)} {_cell(row["peak_torque_nm"], 9, 2)} '
+              f'{_cell(row["peak_friction_nm"], 9, 3)} '
+              f'{_cell(row["max_torque_step_nm"], 9, 3)} '
+              f'{_cell(row["p99_torque_step_nm"], 9, 3)} '
+              f'{_cell(row["torque_hf_rms_nm"], 8, 3)}')
+    quality = data['torque_quality']
+    period = quality['period_s']
+    per = f'{period * 1e3:g} ms period' if period else 'period'
+    print(f'torque command, N m, after the first {quality["after_s"]:g} s (the start '
+          f'transient): its largest and 99th percentile step per {per}, and its RMS above '
+          f'about 20 Hz')
+    print(f'(the deviation from its centred {quality["moving_mean_s"] * 1e3:g} ms moving '
+          f'mean); - where the run is shorter')
 
 
 def print_loops(diag):

@@ -49,7 +49,9 @@ def test_monte_carlo_writes_as_it_goes_and_resumes(tmp_path):
     with pytest.raises(ValueError, match='another Monte Carlo'):
         robustness.monte_carlo(out, 4, seed=1, processes=1, progress=False, duration=SHORT)
     text = robustness.mc_summary(records, JOINT_NAMES)
-    assert text.count('\n| hip_rotation |') == 2 and 'over 4 samples' in text
+    # an error table and a torque table per scenario; runs of SHORT s have no torque figures
+    assert text.count('\n| hip_rotation |') == 2 * 2 and 'over 4 samples' in text
+    assert text.count('| hip_rotation | none | none | none | none | none | none |') == 2
 
 
 @pytest.mark.slow

@@ -26,7 +26,8 @@ def test_summary_fields(run):
     for name in run.joint_names:
         row = data['joints'][name]
         assert set(row) == {'max_abs_error_deg', 'rms_error_deg', 'peak_torque_nm',
-                            'peak_friction_nm'}
+                            'peak_friction_nm', 'max_torque_step_nm', 'p99_torque_step_nm',
+                            'torque_hf_rms_nm'}
         assert 0 <= row['rms_error_deg'] <= row['max_abs_error_deg']
     j = run.joint_names.index('hip_flexion')
     assert data['joints']['hip_flexion']['peak_torque_nm'] == pytest.approx(
@@ -55,7 +56,9 @@ def test_simulate_command_writes_bag_summary_and_figures(tmp_path, capsys):
     data = json.loads((out / 'summary.json').read_text())
     assert data['meta']['friction_omega_brk'] == 0.01
     assert '1 kg at the foot' in data['meta']['plant_subject']
-    assert 'hip_flexion' in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert 'hip_flexion' in printed and 'p99 step' in printed
+    assert 'after the first 0.5 s' in printed
 
 
 @pytest.mark.slow
