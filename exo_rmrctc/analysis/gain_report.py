@@ -3,6 +3,8 @@
 The joint law's loop is the one its class provides (core/control/law.JointLaw.sampled_loop,
 core/tuning/sampled.py); the reference model's loop 1 is added for every law that runs one.
 """
+import numpy as np
+
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.control.laws import by_name
 from exo_rmrctc.core.discrete import filter_alpha
@@ -84,6 +86,11 @@ def report(config, delay=None):
              '|z| = largest closed-loop pole magnitude (stable < 1); margins: factors on all '
              'gains that keep every case stable']
     sections = loop.sections(ws, h, delay, alpha)
+    if hasattr(loop, 'noise_lines'):
+        # at the delay the configuration runs with, not the worst the loop is checked for
+        sections.append(loop.noise_lines(_model_masses(setup), h,
+                                         setup.command_delay().max_delay, alpha,
+                                         config['plant_simulator']['encoder_bits']))
     if _runs_model(config):
         sections.append(_loop1_lines(config, h_model))
     all_stable = True
@@ -93,6 +100,14 @@ def report(config, delay=None):
     lines += ['', f'{law.name} loops: ' + ('all stable' if all_stable
                                            else 'UNSTABLE (see above)')]
     return lines, all_stable
+
+
+def _model_masses(setup, count=8):
+    """The model's mass matrices at `count` poses the protocol's scenarios pass through
+    (their extremes and midpoints), for the noise figure."""
+    poses = [q for name in ('sequential', 'simultaneous') for q in
+             scenario(name).sample(np.linspace(0.0, scenario(name).duration, count // 2))[0]]
+    return [setup.model.mass_matrix(q) for q in poses]
 
 
 def _loop1_lines(config, h_model):

@@ -16,6 +16,7 @@ import numpy as np
 
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.tuning import design
+from exo_rmrctc.core.tuning import noise
 from exo_rmrctc.core.tuning import stability
 from exo_rmrctc.core.tuning import workspace as spaces
 
@@ -123,6 +124,33 @@ class PidLoop:
                                            nominal=ws.nominal, velocity_alpha=velocity_alpha)
         return _named(self.names, (kp, ki, kv))
 
+    def _observer(self, h):
+        """coupled_closed_loop's observer (None: the PID has none)."""
+        return None
+
+    def noise_lines(self, masses, h, delay, velocity_alpha, bits):
+        """The encoder's quantization through the loop (core/tuning/noise.py) on the model's
+        own leg at each of its mass matrices `masses` (the worst of them per joint), with the
+        command delay the configuration runs with (at least one period): the torque
+        command's noise and its step per period, RMS, N m."""
+        if not bits:
+            return ['encoder quantization: none (exact positions)'], True
+        worst = None
+        for m in masses:
+            torque = m if self.weighting == 'model' else np.eye(len(m))
+            plant = np.eye(len(m)) if self.weighting == 'model' else np.linalg.inv(m)
+            g = noise.noise_gain(self.kp, self.ki, self.kv, plant, torque, h, max(delay, 1),
+                                 velocity_alpha, self._observer(h), bits)
+            worst = g if worst is None else noise.NoiseGain(
+                np.maximum(worst.torque_rms, g.torque_rms),
+                np.maximum(worst.step_rms, g.step_rms))
+        lines = [f'encoder quantization ({bits} bits, {noise.quantum(bits):.3g} rad) to the '
+                 f'torque, RMS over {len(masses)} poses of the model, delay {max(delay, 1)}:',
+                 f'{"joint":19s} {"noise N m":>10s} {"step N m":>9s}']
+        lines += [f'{name:19s} {worst.torque_rms[j]:10.3g} {worst.step_rms[j]:9.3g}'
+                  for j, name in enumerate(JOINT_NAMES)]
+        return lines, True
+
     def pole_lines(self, ws, h, velocity_alpha):
         """Each joint's loop 2 poles at J_min and J_max, delay 0 (largest |z| first)."""
         lines = []
@@ -146,6 +174,9 @@ class ObserverLoop(PidLoop):
         super().__init__(kp, np.zeros(len(kp)), kv, 'model', names)
         self.observer_hz, self.observer_delay = float(observer_hz), int(observer_delay)
         self.order = int(order)
+
+    def _observer(self, h):
+        return stability.observer_args(self.observer_hz, h, self.observer_delay, self.order)
 
     def workspace(self, person, trajectories):
         # the corners of the range of motion: the observer's larger loop costs more per case
