@@ -65,8 +65,9 @@ SHARED = (
     Param('scenario', 'str', 'sequential', 'reference trajectory',
           choices=('sequential', 'simultaneous', 'csv'), read_only=True),
     Param('csv_path', 'str', '', "trajectory file when scenario is 'csv'", read_only=True),
-    _f7('amplitude_deg', PROTOCOL_AMPLITUDE_DEG, 'raised-cosine amplitudes in the anatomical '
-        'direction of each joint', lo=-180, hi=180, unit='deg'),
+    Param('amplitude_deg', 'float[]', list(PROTOCOL_AMPLITUDE_DEG), 'raised-cosine amplitudes '
+          'in the anatomical direction of each joint', lo=-180, hi=180, length=7,
+          read_only=True, unit='deg'),
     Param('period_s', 'float', PROTOCOL_PERIOD_S, 'raised-cosine period', lo=0.1, hi=600,
           read_only=True, unit='s'),
     Param('cycles', 'int', 2, "cycles of the 'simultaneous' scenario", lo=1, hi=1000,
@@ -88,8 +89,9 @@ SHARED = (
           read_only=True),
     Param('friction_breakaway_ratio', 'float', 0.15, 'T_brk / T_peak (Table 5)', lo=0, hi=1,
           read_only=True),
-    _f7('friction_peak_torque_nm', [], 'T_peak per joint; empty: the peak |torque| the model '
-        'needs on the scenario (Table 5 rule)', lo=0, hi=1e4, unit='N m', allow_empty=True),
+    Param('friction_peak_torque_nm', 'float[]', [], 'T_peak per joint; empty: the peak '
+          '|torque| the model needs on the scenario (Table 5 rule)', lo=0, hi=1e4, length=7,
+          allow_empty=True, read_only=True, unit='N m'),
     Param('velocity_filter_hz', 'float', 0.0, "the joint states' velocities: estimated from "
           'the read positions, a backward difference through a first-order low-pass of this '
           "cutoff (0: the plant's exact velocity). The plant simulator (or a driver) applies "
@@ -120,10 +122,10 @@ NODES = {
             unit='N m/(rad s)'),
         _f7('kv', DESIGNED['joint_controller']['kv'], 'loop 2 PID derivative gain', lo=0,
             unit='N m s/rad'),
-        _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'command saturation (anti-windup)', lo=0,
-            unit='N m'),
+        Param('effort_limit', 'float[]', list(DEFAULT_EFFORT_LIMIT), 'command saturation '
+              '(anti-windup)', lo=0, length=7, read_only=True, unit='N m'),
         Param('friction_feedforward', 'bool', True, 'add tau_f = F(model velocity) (Eq 54; '
-              'MRCTC and CTC have none)'),
+              'MRCTC and CTC have none)', read_only=True),
         # the parameters only one controller reads, declared in its row
         *(param for law in LAWS.values() for param in law.params),
         Param('max_state_age_s', 'float', 0.02, 'real time: a joint state older than this '
@@ -135,8 +137,9 @@ NODES = {
         Param('model_timeout_s', 'float', 0.05, 'a model tick older than this at the state '
               'stamp means safe mode (the model node has stopped)', lo=1e-3, hi=10,
               read_only=True, unit='s'),
-        _f7('safe_damping', SAFE_DAMPING, 'safe torque -D qd in safe mode and under e-stop '
-            '(docs/safety.md)', lo=0, unit='N m s/rad'),
+        Param('safe_damping', 'float[]', list(SAFE_DAMPING), 'safe torque -D qd in safe mode '
+              'and under e-stop (docs/safety.md)', lo=0, length=7, read_only=True,
+              unit='N m s/rad'),
         Param('resume_ramp_s', 'float', 0.2, 'leaving safe mode: the torque blends from the '
               'safe torque to control over this time, integral reset', lo=0, hi=10,
               read_only=True, unit='s'),
@@ -168,7 +171,8 @@ NODES = {
               "model's (friction_omega_brk)", lo=1e-3, hi=1e3, read_only=True),
         Param('encoder_bits', 'int', 0, 'absolute encoder resolution: positions are read to '
               '2 pi / 2^bits (0: exactly)', lo=0, hi=64, read_only=True),
-        _f7('effort_limit', DEFAULT_EFFORT_LIMIT, 'actuator saturation', lo=0, unit='N m'),
+        Param('effort_limit', 'float[]', list(DEFAULT_EFFORT_LIMIT), 'actuator saturation',
+              lo=0, length=7, read_only=True, unit='N m'),
         Param('delay_periods', 'int', 0, 'the command answering the state of step k takes '
               'effect at step k + delay_periods (0: within the same period); in real time on '
               "top of the host's own delay", lo=0, hi=1000, read_only=True),
@@ -183,8 +187,9 @@ NODES = {
         Param('command_timeout_s', 'float', 0.05, 'real time: with no valid command for this '
               'long the actuators apply the safe torque', lo=1e-3, hi=10, read_only=True,
               unit='s'),
-        _f7('safe_damping', SAFE_DAMPING, 'safe torque -D qd on command timeout and under '
-            'e-stop (docs/safety.md)', lo=0, unit='N m s/rad'),
+        Param('safe_damping', 'float[]', list(SAFE_DAMPING), 'safe torque -D qd on command '
+              'timeout and under e-stop (docs/safety.md)', lo=0, length=7, read_only=True,
+              unit='N m s/rad'),
         Param('resume_ramp_s', 'float', 0.2, 'commands returning after a timeout or an e-stop '
               'reset blend in from the safe torque over this time', lo=0, hi=10,
               read_only=True, unit='s'),
@@ -198,8 +203,9 @@ NODES = {
               'from the operator device for this long (or a false one), the safe torque until '
               'it beats again and ~/reset_estop is called; 0: not watched', lo=0, hi=60,
               read_only=True, unit='s'),
-        _f7('continuous_torque', CONTINUOUS_TORQUE, "the motors' continuous torque, for the "
-            'I^2 t guard (effort_limit is their peak)', lo=1e-3, unit='N m'),
+        Param('continuous_torque', 'float[]', list(CONTINUOUS_TORQUE), "the motors' continuous "
+              'torque, for the I^2 t guard (effort_limit is their peak)', lo=1e-3, length=7,
+              read_only=True, unit='N m'),
         Param('thermal_time_constant_s', 'float', 60.0, "the motors' thermal time constant "
               '(the I^2 t guard, core/safety/thermal.py)', lo=1e-3, hi=1e5, read_only=True,
               unit='s'),

@@ -17,6 +17,11 @@ stale model tick, a gap in the states or the e-stop (/exo/estop, latched until
 long safe period from a reference model restarted at the measured pose (/exo/model_restart).
 The operating mode (track, hold, gravity_compensation, zero_torque: core/control/modes.py) is
 switched with ~/set_mode/<mode> (std_srvs/Trigger), ramped.
+
+At run time only the running law's gains can change (and with kp and kv the hold mode's,
+which takes them): each change is validated, and refused where the fast stability check
+(core/tuning/runtime_check.py) calls the sampled loop unstable, or else applied at once; the
+other controllers' gains are read-only, as every other parameter is.
 """
 import time
 
@@ -28,6 +33,8 @@ from std_srvs.srv import Trigger
 from exo_rmrctc.core.loops.controller import ControllerLoop
 from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.run_setup import model_subject
+from exo_rmrctc.core.tuning.runtime_check import RuntimeCheck
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
@@ -38,7 +45,9 @@ from exo_rmrctc.ros.input_thread import InputThread
 from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import config_for
 from exo_rmrctc.ros.parameters import declare_parameters
-from exo_rmrctc.ros.parameters import gain_callbacks
+from exo_rmrctc.ros.parameters import fix_parameters
+from exo_rmrctc.ros.parameters import run_time_callbacks
+from exo_rmrctc.ros.parameters import writable
 from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
@@ -67,16 +76,29 @@ class JointControllerNode(Node):
         self.inputs = InputThread(self, p['realtime_priority'], inline=True)
         self.inputs.add(JointState, topics.JOINT_STATES, self.on_state, qos)
         self.inputs.add(Float64MultiArray, topics.MODEL_STATE, self.on_model, qos)
-        # run-time changes of the running controller's own gains
-        gains = {name: short for name, short in zip(self.loop.law.gains, ('kp', 'ki', 'kv'))
-                 if name}
-        gain_callbacks(self, 'joint_controller', tuple(gains), lambda updates: (
-            self.loop.controller.set_gains(**{gains[k]: v for k, v in updates.items()})))
+        # run time: the running law's gains, checked, then applied; the rest read-only
+        law = self.loop.law
+        self.short = {name: short for name, short in zip(law.gains, ('kp', 'ki', 'kv'))
+                      if name}
+        fix_parameters(self, sorted(set(writable('joint_controller')) - set(self.short)),
+                       f'not a gain of the running controller, {law.name}')
+        self.check = RuntimeCheck(law.sampled_loop, law.gains, p, model_subject(p))
+        run_time_callbacks(self, 'joint_controller', p, self.check.refusal, self.set_gains)
         estop_interface(self, self.loop.estop)
         for service in topics.SET_MODE:
             self.create_service(Trigger, f'~/{service}', self._mode_service(service))
         Diagnostics(self, self.diagnostics, self.loop.status)
         self.inputs.start()
+
+    def set_gains(self, changed):
+        """Apply checked gains: the law's, and kp, kv to the hold mode where they are the
+        law's (in place: the loop's thread reads them at its next state)."""
+        self.loop.controller.set_gains(**{self.short[name]: value
+                                          for name, value in changed.items()})
+        if self.check.hold:
+            for name in ('kp', 'kv'):
+                if name in changed:
+                    getattr(self.loop.modes, name)[:] = changed[name]
 
     def _mode_service(self, service):
         mode = service.split('/')[1]

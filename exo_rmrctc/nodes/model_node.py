@@ -14,15 +14,21 @@ are clamped to them (counted). In real time, with no valid reference for
 reference_timeout_s the model holds its last position at rest, on its own clock, until
 references return. On /exo/model_restart (the joint controller, leaving a long safe period)
 it restarts from the measured pose and rejoins the reference over rejoin_s.
+
+At run time kp and kv can change: refused where the reference model's sampled loop would be
+unstable (core/tuning/runtime_check.model_refusal), else applied at once; with ctc, which runs
+no model, they are read-only, as every other parameter is.
 """
 import time
 
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
+from exo_rmrctc.core.control.laws import by_name
 from exo_rmrctc.core.loops.model import ModelLoop
 from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.tuning.runtime_check import model_refusal
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
@@ -31,7 +37,8 @@ from exo_rmrctc.ros.input_thread import InputThread
 from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import config_for
 from exo_rmrctc.ros.parameters import declare_parameters
-from exo_rmrctc.ros.parameters import gain_callbacks
+from exo_rmrctc.ros.parameters import fix_parameters
+from exo_rmrctc.ros.parameters import run_time_callbacks
 from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
@@ -64,7 +71,11 @@ class ModelNode(Node):
         # restarts first: one that came with a reference applies to the ticks it makes
         self.inputs.add(Float64MultiArray, topics.MODEL_RESTART, self.on_restart, qos)
         self.inputs.add(Float64MultiArray, topics.REFERENCE, self.on_reference, qos)
-        gain_callbacks(self, 'model_node', ('kp', 'kv'), self.loop.set_gains)
+        period = self.loop.period_ns * 1e-9
+        if by_name(p['controller']).model == 'pass':
+            fix_parameters(self, ('kp', 'kv'), f'{p["controller"]} runs no reference model')
+        run_time_callbacks(self, 'model_node', p, lambda new, changed: model_refusal(
+            new['kp'], new['kv'], period, changed), self.loop.set_gains)
         Diagnostics(self, self.diagnostics, lambda: self.loop.status(time.monotonic()))
         self.inputs.start()
 

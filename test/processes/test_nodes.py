@@ -5,6 +5,7 @@ import subprocess
 import sys
 import time
 
+from conftest import as_read
 from conftest import node_command
 from conftest import ROOT
 from conftest import wait_recorded
@@ -103,31 +104,147 @@ def test_bad_parameter_file_exits_naming_the_parameter(tmp_path, ros_env):
     assert done.returncode == 2 and 'base_period_s' in done.stderr
 
 
-def test_gains_change_at_run_time_validated(tmp_path, ros_env, processes, test_node):
+def _parameter_calls(client, node):
+    """(set(name, ParameterValue msg) -> SetParametersResult, set_atomically(list of
+    (name, value msg)), get(name) -> ParameterValue msg) through an AsyncParameterClient."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
     import rclpy
     from rclpy.parameter import Parameter
+
+    def wait(future):
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+        assert future.done()
+        return future.result()
+
+    def as_parameters(pairs):
+        return [Parameter.from_parameter_msg(ParameterMsg(name=name, value=value))
+                for name, value in pairs]
+
+    def set_one(name, value):
+        return wait(client.set_parameters(as_parameters([(name, value)]))).results[0]
+
+    def set_atomically(pairs):
+        return wait(client.set_parameters_atomically(as_parameters(pairs))).result
+
+    def get(name):
+        return wait(client.get_parameters([name])).values[0]
+    return set_one, set_atomically, get
+
+
+def _doubles(values):
+    from rcl_interfaces.msg import ParameterType
+    from rcl_interfaces.msg import ParameterValue
+    return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                          double_array_value=[float(v) for v in values])
+
+
+@pytest.mark.parametrize('conditions, controller', [('ideal', 'rmrctc'),
+                                                    ('realistic', 'rmrctc-observer')])
+def test_every_writable_parameter_is_applied_or_refused(tmp_path, ros_env, processes,
+                                                        test_node, conditions, controller):
+    # Every parameter the running joint controller declares: the read-only ones (the table's,
+    # and the gains of the controllers it does not run) refuse any change; each of the
+    # running law's gains refuses a value with a NaN, the wrong length, a negative element or
+    # one that destabilises the loop, naming the parameter, and takes a value within the
+    # design; get_parameters then shows the good value and never a bad one
     from rclpy.parameter_client import AsyncParameterClient
-    processes(node_command('joint_controller', '--params-file', str(_params_file(tmp_path))),
-              ros_env, tmp_path / 'controller.log')
+
+    from exo_rmrctc.config import offline_files
+    from exo_rmrctc.core.control.laws import by_name
+    from exo_rmrctc.core.params import NODES
+    from exo_rmrctc.core.params import SHARED
+    config = load_config(offline_files(conditions), {'/**': {'controller': controller}})
+    path = tmp_path / 'params.yaml'
+    path.write_text(config.to_yaml())
+    processes(node_command('joint_controller', '--params-file', str(path)), ros_env,
+              tmp_path / 'controller.log')
     client = AsyncParameterClient(test_node, 'joint_controller')
     assert client.wait_for_services(timeout_sec=30.0)
+    set_one, _set_atomically, get = _parameter_calls(client, test_node)
+    gains = [name for name in by_name(controller).gains if name]
+    table = SHARED + NODES['joint_controller']
+    for param in table:
+        if param.name in gains:
+            continue
+        before = get(param.name)
+        result = set_one(param.name, before)
+        assert not result.successful, param.name
+        assert 'read-only' in result.reason, (param.name, result.reason)
+        assert get(param.name) == before, param.name
+    p = config['joint_controller']
+    for name in gains:
+        nominal = list(p[name])
+        for bad, why in (([float('nan')] + nominal[1:], 'must be finite'),
+                         (nominal[:6], 'must have 7 values'),
+                         ([-5.0] + nominal[1:], 'must be finite and in [0, inf]'),
+                         ([50.0 * v for v in nominal], 'must keep the sampled loop stable')):
+            result = set_one(name, _doubles(bad))
+            assert not result.successful, (name, bad)
+            assert why in result.reason and f'{name}: ' in result.reason, result.reason
+            assert list(get(name).double_array_value) == nominal, (name, bad)
+        good = [0.9 * v for v in nominal]
+        result = set_one(name, _doubles(good))
+        assert result.successful, (name, result.reason)
+        assert list(get(name).double_array_value) == good, name
+        assert set_one(name, _doubles(nominal)).successful, name
 
-    def set_kp(values):
-        future = client.set_parameters([Parameter('kp', Parameter.Type.DOUBLE_ARRAY, values)])
-        rclpy.spin_until_future_complete(test_node, future, timeout_sec=10.0)
-        return future.result().results[0]
 
-    ok = set_kp([100.0] * 7)
-    assert ok.successful
-    bad = set_kp([100.0] * 6 + [float('nan')])
-    assert not bad.successful and 'kp' in bad.reason
-    future = client.get_parameters(['kp'])
-    rclpy.spin_until_future_complete(test_node, future, timeout_sec=10.0)
-    assert list(future.result().values[0].double_array_value) == [100.0] * 7
-    read_only = client.set_parameters([Parameter('model_rate_ratio', Parameter.Type.INTEGER,
-                                                 5)])
-    rclpy.spin_until_future_complete(test_node, read_only, timeout_sec=10.0)
-    assert not read_only.result().results[0].successful
+def test_destabilising_gains_are_refused_on_the_running_graph(tmp_path, ros_env):
+    # Lockstep on the realistic set (rmrctc-observer): before the plant's first step,
+    # observer_kp 1e9, then observer_kp 1.6e5 with observer_kv 0 together, are refused, and
+    # observer_kp x 0.9 is applied. The run is then the offline simulation with that one
+    # change, to the lockstep's 1e-9: the refused gains never reached the loop, the good one
+    # did at once; and no following-error fault occurs
+    import rclpy
+    from rclpy.parameter_client import AsyncParameterClient
+
+    from exo_rmrctc.analysis.report import last_diagnostics
+    from exo_rmrctc.config import load_setup
+    from exo_rmrctc.config import offline_files
+    from exo_rmrctc.io.run_bag import read_run
+    from exo_rmrctc.launcher.graph_run import run_graph
+    files = offline_files('realistic')
+    shared = {'scenario': 'simultaneous'}
+    config = load_config(files, {'/**': dict(shared, lockstep=True, duration_s=2.0)})
+    nominal = config['joint_controller']['observer_kp']
+    good = [0.9 * v for v in nominal]
+    results = {}
+
+    def during(_graph, node, elapsed):
+        if results:
+            return
+        client = AsyncParameterClient(node, 'joint_controller')
+        assert client.wait_for_services(timeout_sec=30.0)
+        set_one, set_atomically, get = _parameter_calls(client, node)
+        results['1e9'] = set_one('observer_kp', _doubles([1e9] * 7))
+        results['no damping'] = set_atomically([('observer_kp', _doubles([1.6e5] * 7)),
+                                                ('observer_kv', _doubles([0.0] * 7))])
+        results['shown after the refusals'] = (list(get('observer_kp').double_array_value),
+                                               list(get('observer_kv').double_array_value))
+        results['good'] = set_one('observer_kp', _doubles(good))
+        results['elapsed'] = elapsed
+        rclpy.spin_once(node, timeout_sec=0.01)
+
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
+                          progress=lambda *_: None)
+    assert all(code == 0 for code in info.codes.values()), info.codes
+    assert results['elapsed'] == 0.0            # before the plant's first step
+    for key in ('1e9', 'no damping'):
+        assert not results[key].successful, key
+        assert 'must keep the sampled loop stable' in results[key].reason, results[key].reason
+    assert results['shown after the refusals'] == (
+        nominal, config['joint_controller']['observer_kv'])
+    assert results['good'].successful, results['good'].reason
+    diag = last_diagnostics(bag)
+    assert diag['joint_controller']['following_error_faults'] == '0'
+    graph = read_run(bag)
+    changed = {'/**': shared, 'joint_controller': {'observer_kp': good}}
+    offline = simulate(load_setup(load_config(files, changed)), duration=2.0)
+    read = as_read(offline, config)
+    for name in ('q', 'tau_cmd'):
+        np.testing.assert_allclose(getattr(graph, name)[:-1], read.get(name, getattr(
+            offline, name))[:-1], atol=1e-9, rtol=0, err_msg=name)
 
 
 @pytest.mark.slow

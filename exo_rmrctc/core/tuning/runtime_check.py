@@ -9,20 +9,21 @@ What it covers, at the gains asked for (nominal: no gain margin):
   linearised joints), coupled through M(q) where the law's loop is;
 - the hold mode's PD (core/control/modes.py, the torque PD of kp and kv on M(q)) when the law's
   gains are kp and kv, which the hold then takes too;
-- two plants: the model subject with the payload the model is told of (the subject the
-  controller is tuned for), and the lightest of Table 6's corners (150 lb, 50 in) carrying it,
-  whose light shank and foot give the weighted loops and the observer their largest loop gain;
-- the corners of the range of motion (workspace.range_of_motion_poses(levels=2)), where the
-  inertias are extreme;
+- the model subject with the payload the model is told of (the subject the controller is
+  tuned for) at the corners of the range of motion (workspace.range_of_motion_poses(levels=2)),
+  where the inertias are extreme; for the inertia-weighted laws its loop sees the identity at
+  every pose, one case, and the check is of the sampled loop alone;
 - command delays of 0 to D periods: the law's own design delay (its loop's least_delay) and,
   up to stability.REALTIME_DELAY, every further delay at which the gains the node started with
   are stable on these cases, so that a change never tolerates less delay than the start;
 - loop 1 (the reference model at the model rate) exactly, per joint (model_refusal).
 
-What it does not cover, and `exo-rmrctc gains --check` does: the gain margin (x 1/2 .. 2), the
-other Table 6 corners and payloads, the range of motion between its corners and the protocol's
-poses, and the configuration's own plant delay beyond D. Gains it accepts have passed no more
-than this; a change meant to stay is checked in full before it goes into a parameter file.
+What it does not cover, and `exo-rmrctc gains --check` does: the gain margin (x 1/2 .. 2),
+Table 6's subjects and the payloads the model is not told of (so, for the weighted laws, the
+mismatch between the model and the leg), the range of motion between its corners and the
+protocol's poses, and the configuration's own plant delay beyond D. Gains it accepts have
+passed no more than this; a change meant to stay is checked in full before it goes into a
+parameter file.
 """
 import numpy as np
 
@@ -68,7 +69,6 @@ class RuntimeCheck:
         self.hold = gains[0] == 'kp' and gains[2] == 'kv'
         self.least_delay = sampled_loop(start).least_delay
         model = LowerLimbModel(person.with_payload(start['model_payload_kg']))
-        self.label = model.subject.label
         poses = range_of_motion_poses(levels=2)
         own = [model.mass_matrix(q) for q in poses]
         plain = [np.linalg.inv(m) for m in own]
