@@ -84,10 +84,12 @@ class JointControllerNode(Node):
                        f'not a gain of the running controller, {law.name}')
         self.check = RuntimeCheck(law.sampled_loop, law.gains, p, model_subject(p))
         run_time_callbacks(self, 'joint_controller', p, self.check.refusal, self.set_gains)
-        estop_interface(self, self.loop.estop)
+        # the reset also clears a latched following-error fault
+        estop_interface(self, self.loop.estop, reset=self.loop.reset)
         for service in topics.SET_MODE:
             self.create_service(Trigger, f'~/{service}', self._mode_service(service))
-        Diagnostics(self, self.diagnostics, self.loop.status)
+        # judged on this node's clock, as its states are, so that states that stopped show
+        Diagnostics(self, self.diagnostics, lambda: self.loop.status(time.time_ns()))
         self.inputs.start()
 
     def set_gains(self, changed):
