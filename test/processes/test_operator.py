@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.analysis.metrics import safe_torque_rows
+from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.analysis.report import statuses
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
@@ -317,3 +318,79 @@ def test_each_mode_gives_the_plant_its_torque(tmp_path, ros_env):
     assert hold.sum() > 1000 and drift < 2.0, drift
     modes = [m for _t, name, _l, m in statuses(bag) if name == 'joint_controller']
     assert any('running (hold)' in m for m in modes), modes
+
+
+def _near(t, when):
+    """The rows from 50 ms before a switch's answer to 400 ms after it (its blend)."""
+    return (t > when - 0.05) & (t < when + 0.4)
+
+
+def test_two_switches_30_ms_apart_and_back_to_track_step_no_torque(tmp_path, ros_env):
+    """`exo-rmrctc mode` twice 30 ms apart while tracking (gravity compensation, then hold
+    during its blend), then back to track with the leg away from the model: every switch
+    blends from the torque applied, the hold keeps the leg through the model's restart, and
+    no period of the switches steps the torque by more than 3 N m; no following-error
+    fault."""
+    import rclpy
+    from std_srvs.srv import Trigger
+    config = _realtime(9.0)
+    switches = {'first': 3.0, 'track': 5.5}
+    at = {}
+
+    def call(node, client):
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=5.0)
+        assert future.result().success, future.result().message
+        return time.time_ns() * 1e-9
+
+    def during(_graph, node, elapsed):
+        if 'clients' not in at:
+            at['clients'] = {mode: node.create_client(
+                Trigger, f'/joint_controller/set_mode/{mode}')
+                for mode in ('gravity_compensation', 'hold', 'track')}
+            for client in at['clients'].values():
+                assert client.wait_for_service(timeout_sec=10.0)
+        clients = at['clients']
+        if elapsed >= switches['first'] and 'gravity_compensation' not in at:
+            sent = time.monotonic()
+            at['gravity_compensation'] = call(node, clients['gravity_compensation'])
+            time.sleep(max(0.0, sent + 0.030 - time.monotonic()))
+            at['hold'] = call(node, clients['hold'])
+        elif elapsed >= switches['track'] and 'track' not in at:
+            at['track'] = call(node, clients['track'])
+
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
+                          progress=lambda *_: None)
+    assert not info.failed and 'track' in at
+    apart = at['hold'] - at['gravity_compensation']
+    assert apart < 0.06, apart                       # the two answers, about 30 ms apart
+    result = read_run(bag)
+    t_abs = result.t + result.meta['t0_ns'] * 1e-9
+    # the periods of the switches: from just before the first to the end of the return's
+    # blend (its restart takes a model period or two, then resume_ramp_s). Outside them, the
+    # tracking's own steps at the joints' reversals (the friction feed-forward's) are the
+    # controller's, with or without a switch.
+    ramp = config['joint_controller']['resume_ramp_s']
+    t = t_abs[1:-1]
+    steps = np.abs(np.diff(result.tau_applied[:-1], axis=0)).max(axis=1)
+    switching = (t > at['gravity_compensation'] - 0.05) & (t < at['track'] + ramp + 0.3)
+    worst = np.flatnonzero(switching)[int(np.nanargmax(steps[switching]))]
+    elsewhere = np.nanmax(steps[~switching & (t > at['gravity_compensation'] - 1.0)])
+    print(f'modes: switches {apart * 1e3:.0f} ms apart; largest torque step while switching '
+          f'{steps[worst]:.2f} N m at {t[worst] - at["gravity_compensation"]:+.3f} s from the '
+          'first; around each: ' + ', '.join(
+              f'{mode} {np.nanmax(steps[_near(t, at[mode])]):.2f}'
+              for mode in ('gravity_compensation', 'hold', 'track'))
+          + f'; elsewhere {elsewhere:.2f}')
+    assert steps[worst] < 3.0, (steps[worst], t[worst] - at['gravity_compensation'])
+    controller = last_diagnostics(bag)['joint_controller']
+    assert int(controller['following_error_faults']) == 0, controller
+    assert controller['operating_mode'] == 'track' and int(controller['mode_switches']) == 3
+    assert int(controller['model_restarts']) >= 1    # the hold's pose was away from the model
+    # the hold kept the leg through the restart: no safe torque from the first switch on
+    p = config['plant_simulator']
+    safe = safe_torque_rows(result, p['safe_damping'], p['effort_limit'])
+    after = t_abs[:-1] > at['gravity_compensation']
+    moving = np.abs(result.qd[:-1]).max(axis=1) > 0.05     # a still leg passes for either
+    assert not np.any(safe[after & moving]), np.flatnonzero(safe[after & moving])[:5]

@@ -11,6 +11,7 @@ from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
+from exo_rmrctc.core.safety.supervisor import damping_torque
 from exo_rmrctc.io.arrays import Stamped
 
 MS = 1_000_000
@@ -133,6 +134,33 @@ def test_back_to_track_away_from_the_model_keeps_the_mode_until_the_model_restar
     assert np.abs(np.diff(blend, axis=0)).max() < 3.0
     assert run.loop.following_faults == 0 and run.loop.restart.restarts == 1
     assert run.loop.supervisor.safe_entries == 0    # never safe since its start
+
+
+def test_after_an_estop_the_safe_torque_holds_through_a_return_to_tracks_restart(config,
+                                                                               setup):
+    n = 7
+    run = _Run(config, setup, np.full(n, 0.05), np.full(n, 0.3))
+    safe = damping_torque(run.qd, run.p['safe_damping'], run.p['effort_limit'])
+    run.step(300)
+    assert run.loop.request_mode('gravity_compensation')[0]
+    run.step(211)
+    run.q = np.clip(np.full(n, 0.3), *position_limits())
+    assert run.loop.request_mode('track')[0]
+    run.step()
+    assert run.loop.restart.under_way and run.loop.modes.name == 'gravity_compensation'
+    run.loop.estop.on_message(True)
+    np.testing.assert_allclose(run.step(), safe)
+    run.loop.estop.on_message(False)
+    assert run.loop.reset()[0]
+    # released, but the model has not restarted: the safe torque, not gravity compensation
+    held = [run.step() for _ in range(7)]
+    np.testing.assert_allclose(held, [safe] * 7)
+    assert run.loop.supervisor.mode != 'running'
+    run.pose = run.q                                # the restarted model's tick
+    first = run.step()
+    assert run.loop.modes.name == 'track' and run.loop.supervisor.mode == 'running'
+    np.testing.assert_allclose(first, safe, atol=1e-9)   # the ramp from the safe torque
+    assert run.loop.supervisor.ramp.since is not None
 
 
 def _switches(config, setup, first, second, qd=0.02):
