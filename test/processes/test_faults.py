@@ -1,5 +1,6 @@
 """Fault injection on the real node graph (docs/safety.md): the e-stop, a killed
-recorder, garbage on every input, and kill -9 of the joint controller with a restart. Every
+recorder, garbage on every input, kill -9 of the joint controller with a restart, and
+stalls of the plant's process (SIGSTOP, SIGCONT). Every
 test runs in its own domain and the launcher (or the processes fixture) stops every process
 it started. The figures they print are collected, over several runs, by
 bench/bench_faults.py."""
@@ -19,6 +20,7 @@ import pytest
 
 from exo_rmrctc.analysis.metrics import safe_torque_rows
 from exo_rmrctc.analysis.report import last_diagnostics
+from exo_rmrctc.analysis.report import statuses
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import build_setup
@@ -346,3 +348,86 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
         assert late.size > 200 and late.max() < 5.0, plant
     else:
         assert int(plant['safe_mode_entries']) >= int(plant['command_timeouts']), plant
+
+
+STALLS = 3             # SIGSTOP / SIGCONT of the plant's process, one after another
+STALL_S = 2.0          # s each lasts: far beyond command_timeout_s, beyond LOST_AFTER_S
+STALL_EVERY_S = 4.0    # s from one stop to the next: the ramp back and a report between
+
+
+def _judged_safe(result, safe, k, damping, period):
+    """Whether row k was the safe torque: a row of one period, by the damping law at its
+    velocity (safe_torque_rows); a row that spans a stall (the plant integrates up to
+    MAX_STEP periods in it, each on the law at the velocity that step started from, which
+    the bag does not hold), within the law's bound at the fastest velocity about the row:
+    the fastest recorded from k-2 to k+2, plus their range."""
+    if result.t[k + 1] - result.t[k] < 1.5 * period:
+        return bool(safe[k])
+    around = result.qd[max(0, k - 2):k + 3]
+    reach = np.abs(around).max(axis=0) + np.ptp(around, axis=0)
+    return bool(np.all(np.abs(result.tau_applied[k]) <= damping * reach + 1e-6))
+
+
+def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros_env):
+    # The plant in a process of its own, stopped (SIGSTOP) for STALL_S and continued, three
+    # times. A command it took from its queue after the stall was received before it: stale
+    # by then. The leg gets the safe torque over the stall's row and after it, until fresh
+    # commands ramp in; the plant's next reports say the commands were lost, by their age.
+    config = _realtime(2.0 + STALLS * STALL_EVERY_S)
+    timeout = config['plant_simulator']['command_timeout_s']
+    ramp_s = config['plant_simulator']['resume_ramp_s']
+    period = config['plant_simulator']['base_period_s']
+    stalls, state = [], {}
+
+    def during(graph, _node, elapsed):
+        plant = next(p for p in graph.processes if 'plant_simulator' in p.nodes)
+        if 'stopped' in state:
+            if time.time_ns() - state['stopped'] >= STALL_S * 1e9:
+                os.kill(plant.popen.pid, signal.SIGCONT)
+                stalls.append((state.pop('stopped'), time.time_ns()))
+        elif len(stalls) < STALLS and elapsed >= 2.0 + len(stalls) * STALL_EVERY_S:
+            os.kill(plant.popen.pid, signal.SIGSTOP)
+            state['stopped'] = time.time_ns()
+
+    groups = (('recorder', 'model_node', 'trajectory_publisher', 'joint_controller'),
+              ('plant_simulator',))
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
+                          progress=lambda *_: None, groups=groups)
+    assert all(code == 0 for code in info.codes.values()), info.codes
+    assert len(stalls) == STALLS, stalls
+    result = read_run(bag)
+    t_abs = result.t + result.meta['t0_ns'] * 1e-9
+    damping = np.asarray(config['plant_simulator']['safe_damping'])
+    limit = np.asarray(config['plant_simulator']['effort_limit'])
+    safe = safe_torque_rows(result, damping, limit)
+    step = np.abs(np.diff(result.tau_applied, axis=0)).max(axis=1)
+    diagnostics = [s for s in statuses(bag) if s[1] == 'plant_simulator']
+    for n, (stop_ns, cont_ns) in enumerate(stalls):
+        stop, cont = stop_ns * 1e-9, cont_ns * 1e-9
+        # k: the first state after the stall; row k - 1 spans it
+        k = int(np.flatnonzero((t_abs[1:] > stop) & (np.diff(t_abs) > 0.5 * STALL_S))[0]) + 1
+        before, over, after = result.tau_applied[k - 2:k + 1, 0]
+        print(f'stall {n + 1}: hip torque {before:.2f} N m before it, {over:.2f} N m over '
+              f'its row, {after:.2f} N m at the first state after it (safe torque rows: '
+              f'{safe[k - 1]}, {safe[k]})')
+        for row in (k - 1, k):
+            assert _judged_safe(result, safe, row, damping, period), (
+                f'stall {n + 1}: row {row - k} after it applied {result.tau_applied[row]}, '
+                f'no safe torque (velocity {result.qd[row]}); before it '
+                f'{result.tau_applied[k - 2]}')
+        # then the ramp back: from the safe torque, with no step
+        back = k + int(np.flatnonzero(~safe[k:])[0])
+        ramp = slice(back - 1, back + int(round(ramp_s / period)))
+        assert np.nanmax(step[ramp]) < RESUME_STEP_BOUND, (n, np.nanmax(step[ramp]))
+        print(f'stall {n + 1}: commands back {t_abs[back] - cont:.3f} s after SIGCONT, '
+              f'largest torque step of the ramp {np.nanmax(step[ramp]):.2f} N m')
+        # ... and the plant's reports name the commands: ERROR, by the last one's age
+        named = [s for s in diagnostics if cont_ns <= s[0] <= cont_ns + 2.5e9
+                 and s[2] == 'ERROR' and 'commands lost' in s[3]]
+        assert named, [s for s in diagnostics if s[0] >= stop_ns][:4]
+        print(f'stall {n + 1}: {named[0][3]!r}')
+    plant = last_diagnostics(bag)['plant_simulator']
+    print(f"stale commands refused {plant['commands_stale']}, command timeouts "
+          f"{plant['command_timeouts']} (timeout {timeout * 1e3:.0f} ms)")
+    assert int(plant['command_timeouts']) >= STALLS, plant
