@@ -368,9 +368,8 @@ def test_two_switches_30_ms_apart_and_back_to_track_step_no_torque(tmp_path, ros
     result = read_run(bag)
     t_abs = result.t + result.meta['t0_ns'] * 1e-9
     # the periods of the switches: from just before the first to the end of the return's
-    # blend (its restart takes a model period or two, then resume_ramp_s). Outside them, the
-    # tracking's own steps at the joints' reversals (the friction feed-forward's) are the
-    # controller's, with or without a switch.
+    # blend (its restart takes a model period or two, then resume_ramp_s). Outside them are
+    # the tracking's own steps (at the end of a joint's cycle), with or without a switch.
     ramp = config['joint_controller']['resume_ramp_s']
     t = t_abs[1:-1]
     steps = np.abs(np.diff(result.tau_applied[:-1], axis=0)).max(axis=1)
