@@ -48,15 +48,15 @@ def monte_carlo(samples):
     import dask
     from distributed import LocalCluster
 
-    from exo_rmrctc.analysis import robustness
+    from exo_rmrctc.analysis import monte_carlo
     from exo_rmrctc.config import packaged
     path = packaged('realistic.yaml')
     rates = {}
     with tempfile.TemporaryDirectory() as out:
-        robustness.monte_carlo(f'{out}/warm.jsonl', 2, path, processes=2, progress=False,
+        monte_carlo.monte_carlo(f'{out}/warm.jsonl', 2, path, processes=2, progress=False,
                                duration=0.2)
         start = time.perf_counter()
-        robustness.monte_carlo(f'{out}/local.jsonl', samples, path, processes=2,
+        monte_carlo.monte_carlo(f'{out}/local.jsonl', samples, path, processes=2,
                                progress=False)
         rates['local processes'] = samples / (time.perf_counter() - start)
         for profile in (True, False):
@@ -65,10 +65,10 @@ def monte_carlo(samples):
                     LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                  dashboard_address=None) as cluster:
                 address = cluster.scheduler_address
-                robustness.monte_carlo(f'{out}/warm_dask{profile}.jsonl', 2, path,
+                monte_carlo.monte_carlo(f'{out}/warm_dask{profile}.jsonl', 2, path,
                                        scheduler=address, progress=False, duration=0.2)
                 start = time.perf_counter()
-                robustness.monte_carlo(f'{out}/dask{profile}.jsonl', samples, path,
+                monte_carlo.monte_carlo(f'{out}/dask{profile}.jsonl', samples, path,
                                        scheduler=address, progress=False)
                 name = 'Dask LocalCluster, profiler ' + ('on (default)' if profile else 'off')
                 rates[name] = samples / (time.perf_counter() - start)

@@ -11,6 +11,7 @@ import tempfile
 import numpy as np
 
 from exo_rmrctc.analysis import grid
+from exo_rmrctc.analysis import monte_carlo
 from exo_rmrctc.analysis import robustness
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
 from exo_rmrctc.analysis.metrics import torque_quality
@@ -174,7 +175,7 @@ def generate(processes=2, progress=False):
     realistic = packaged('realistic.yaml')
     jobs = _jobs(realistic)
     runs, outcomes = {}, {c: [] for c in GRID_CONTROLLERS}
-    bar = robustness._Progress(len(jobs), 'runs', progress)
+    bar = robustness.Progress(len(jobs), 'runs', progress)
     with robustness.worker_pool(processes) as pool:
         for key, whole, late, torque in pool.imap_unordered(_max_errors, jobs):
             if key[0] == 'grid':
@@ -200,10 +201,10 @@ def generate(processes=2, progress=False):
                                      processes=processes, progress=progress)
         blocks[name] = study.table_markdown().strip()
     with tempfile.TemporaryDirectory() as out:
-        records = robustness.monte_carlo(f'{out}/mc.jsonl', MC_SAMPLES, realistic, None,
+        records = monte_carlo.monte_carlo(f'{out}/mc.jsonl', MC_SAMPLES, realistic, None,
                                          controller=RECOMMENDED, processes=processes,
                                          progress=progress)
-    blocks['monte-carlo-observer'] = robustness.mc_summary(records, JOINT_NAMES).strip()
+    blocks['monte-carlo-observer'] = monte_carlo.mc_summary(records, JOINT_NAMES).strip()
     return blocks
 
 

@@ -1,37 +1,28 @@
-"""Section 6's robustness study, and a Monte Carlo over the same factors.
+"""Section 6's robustness study (analysis/monte_carlo.py samples the same factors jointly).
 
 The study varies one factor of the condition set at a time while the controller's model stays
 nominal: the plant's weight and height over Table 6, a foot payload (weighed and entered into
 the model, payload_case), the plant's friction and the command delay; statistics per joint as
-Table 7, histograms as Fig. 20. The Monte Carlo mode samples subjects, payloads, friction and
-delays jointly.
+Table 7, histograms as Fig. 20.
 
 Table 7's statistics are read as: over every error sample (plant - reference, deg, every
 time step) of every run in a sweep, the median, the standard deviation, and
-|median| + 3 std ("Max Error (99.70 % coverage)"). The Monte Carlo also records, per sample,
-the torque command's steps and RMS above about 20 Hz after the start transient
-(analysis.metrics.torque_quality), and summarises them beside the errors.
+|median| + 3 std ("Max Error (99.70 % coverage)").
 """
 from dataclasses import dataclass
-import json
 import multiprocessing
-import pathlib
 import signal
 import sys
 import time
 
 import numpy as np
 
-from exo_rmrctc.analysis.metrics import TORQUE_AFTER_S
-from exo_rmrctc.analysis.metrics import TORQUE_KEYS
-from exo_rmrctc.analysis.metrics import torque_quality
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 
 __all__ = ['SWEEPS', 'SCENARIOS', 'PAPER_TABLE7_BOUND_DEG', 'run_study', 'Study',
-           'sweep_cases', 'payload_case', 'monte_carlo', 'mc_sample', 'mc_summary',
-           'MC_RANGES']
+           'sweep_cases', 'payload_case', 'merge', 'run_case', 'worker_pool', 'Progress']
 
 TABLE6_WEIGHTS_LB = (150.0, 160.0, 170.0, 180.0, 190.0, 200.0)
 TABLE6_HEIGHTS_IN = (50.0, 55.0, 60.0, 65.0, 70.0, 75.0)
@@ -45,13 +36,6 @@ SCENARIOS = ('sequential', 'simultaneous')
 # Table 7, mu + 3 sigma per joint (deg).
 PAPER_TABLE7_BOUND_DEG = {'weight': (1.16, 4.54, 1.14, 4.58, 0.13, 0.97, 0.55),
                           'height': (0.113, 0.094, 0.070, 0.238, 0.073, 0.238, 0.0136)}
-
-# The Monte Carlo's joint distribution: independent uniforms over Table 6, the payload range,
-# friction +-50 % (torques and breakaway velocity each), and 1..3 periods of delay.
-MC_RANGES = {'plant_weight_lb': (150.0, 200.0), 'plant_height_in': (50.0, 75.0),
-             'payload_kg': (0.0, 5.0), 'friction_scale': (0.5, 1.5),
-             'omega_brk_scale': (0.5, 1.5), 'delay_periods': (1, 3)}
-
 
 def _base_person(config):
     plant = config['plant_simulator']
@@ -95,7 +79,7 @@ def payload_case(payload_kg):
             '/**': {'model_payload_kg': payload_kg}}
 
 
-def _merge(*layers):
+def merge(*layers):
     out = {}
     for layer in layers:
         for section, values in (layer or {}).items():
@@ -103,7 +87,7 @@ def _merge(*layers):
     return out
 
 
-def _run(config_path, overrides, controller, duration=None):
+def run_case(config_path, overrides, controller, duration=None):
     setup = load_setup(load_config(config_path, overrides))
     return setup, simulate(setup, controller, duration=duration)
 
@@ -124,7 +108,7 @@ def _default_signals():
 
 def _run_case(job):
     config_path, overrides, scenario, controller, (sweep, label, case) = job
-    setup, result = _run(config_path, _merge(overrides, {'/**': {'scenario': scenario}}, case),
+    setup, result = run_case(config_path, merge(overrides, {'/**': {'scenario': scenario}}, case),
                          controller)
     err = np.degrees(result.error).astype(np.float32)
     return scenario, sweep, label, err, setup.plant_model.subject.label
@@ -196,7 +180,7 @@ class Study:
         return '\n'.join(rows) + '\n'
 
 
-class _Progress:
+class Progress:
     """A one-line progress bar on stderr: done/total, elapsed, and the time left at the
     rate so far."""
 
@@ -241,7 +225,7 @@ def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller=
             for scenario in scenarios for case in cases]
     errors = {scenario: {sweep: {} for sweep in SWEEPS} for scenario in scenarios}
     start = time.perf_counter()
-    bar = _Progress(len(jobs), 'runs', progress)
+    bar = Progress(len(jobs), 'runs', progress)
     with worker_pool(processes) as pool:
         for scenario, sweep, case, err, _subject in pool.imap_unordered(_run_case, jobs):
             errors[scenario][sweep][case] = err
@@ -249,169 +233,3 @@ def run_study(config_path=None, overrides=None, scenarios=SCENARIOS, controller=
     bar.close()
     return Study(errors, tuple(JOINT_NAMES), controller, time.perf_counter() - start,
                  conditions=base.source, label=label)
-
-
-def mc_parameters(seed, index):
-    """The factors of Monte Carlo sample `index` (its own random stream, so any sample can
-    be recomputed alone, in any order, on any worker)."""
-    rng = np.random.default_rng([int(seed), int(index)])
-    out = {}
-    for name, (lo, hi) in MC_RANGES.items():
-        out[name] = int(rng.integers(lo, hi + 1)) if name == 'delay_periods' else \
-            round(float(rng.uniform(lo, hi)), 6)
-    return out
-
-
-def mc_sample(job):
-    """One Monte Carlo sample on every scenario: a JSON-ready record (a torque figure a run
-    too short for it has is None)."""
-    config_path, overrides, scenarios, controller, seed, index, duration = job
-    factors = mc_parameters(seed, index)
-    case = _merge(payload_case(factors['payload_kg']), {
-        'plant_simulator': {'plant_subject': 'weight_height',
-                            'plant_weight_lb': factors['plant_weight_lb'],
-                            'plant_height_in': factors['plant_height_in'],
-                            'friction_scale': factors['friction_scale'],
-                            'omega_brk_scale': factors['omega_brk_scale'],
-                            'delay_periods': factors['delay_periods']},
-        'simulator': {'delay_from': ''}})
-    record = {'sample': int(index), 'factors': factors, 'scenarios': {}}
-    for scenario in scenarios:
-        _setup, result = _run(config_path, _merge(overrides, {'/**': {'scenario': scenario}},
-                                                  case), controller, duration)
-        err = np.degrees(result.error)
-        med = np.median(err, axis=0)
-        record['scenarios'][scenario] = {
-            'max_abs_error_deg': np.abs(err).max(axis=0).round(6).tolist(),
-            'bound_deg': (np.abs(med) + 3 * err.std(axis=0)).round(6).tolist()}
-        for key, values in torque_quality(result).items():
-            record['scenarios'][scenario][key] = [round(float(v), 6) if np.isfinite(v) else
-                                                  None for v in values]
-    return record
-
-
-def _read_results(path, header):
-    """The records already in a results file written for the same header; a torn last line
-    (an interrupted run) is dropped and rewritten."""
-    records = {}
-    if not path.exists():
-        return records
-    lines = path.read_text().splitlines()
-    if lines:
-        first = json.loads(lines[0])
-        if first.get('header') != header:
-            raise ValueError(f'{path} must hold no samples or those of this Monte Carlo (it '
-                             "holds another Monte Carlo's, of another seed, conditions, "
-                             'controller or figures: give another --out or delete it)')
-    good = lines[:1]
-    for line in lines[1:]:
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError:
-            break
-        records[record['sample']] = record
-        good.append(line)
-    path.write_text(''.join(g + '\n' for g in good))
-    return records
-
-
-def monte_carlo(out_path, samples, config_path=None, overrides=None, scenarios=SCENARIOS,
-                controller=None, processes=2, scheduler=None, seed=0, progress=True,
-                duration=None):
-    """Run Monte Carlo samples 0..samples-1, appending each record to out_path (JSON lines,
-    a header first) as it completes. Samples already in the file are kept, so a run that
-    was interrupted resumes where it stopped. Local worker processes by default; with
-    `scheduler` (a dask.distributed scheduler address, or a Client), on that cluster.
-    Returns the records of every sample, by index."""
-    path = pathlib.Path(out_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    controller = controller or load_config(config_path, overrides)['/**']['controller']
-    header = {'samples_of': 'exo_rmrctc monte carlo', 'seed': int(seed),
-              'controller': controller, 'scenarios': list(scenarios),
-              'conditions': load_config(config_path, overrides).to_yaml(),
-              'duration_s': duration, 'ranges': {k: list(v) for k, v in MC_RANGES.items()},
-              'figures': ['max_abs_error_deg', 'bound_deg', *TORQUE_KEYS],
-              'torque_after_s': TORQUE_AFTER_S}
-    records = _read_results(path, header)
-    if not path.exists() or path.stat().st_size == 0:
-        path.write_text(json.dumps({'header': header}) + '\n')
-    todo = [i for i in range(samples) if i not in records]
-    jobs = [(config_path, overrides, tuple(scenarios), controller, seed, i, duration)
-            for i in todo]
-    bar = _Progress(samples, 'samples', progress, done=samples - len(todo))
-    with open(path, 'a') as f:
-        for record in _map(jobs, processes, scheduler):
-            f.write(json.dumps(record) + '\n')
-            f.flush()
-            records[record['sample']] = record
-            bar.step()
-    bar.close()
-    return {i: records[i] for i in range(samples)}
-
-
-def _map(jobs, processes, scheduler):
-    """mc_sample over jobs, yielding records as they complete."""
-    if not jobs:
-        return
-    if scheduler is None:
-        with worker_pool(processes) as pool:
-            yield from pool.imap_unordered(mc_sample, jobs)
-        return
-    from distributed import as_completed
-    from distributed import Client
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
-    try:
-        futures = client.map(mc_sample, jobs, pure=False)
-        for future in as_completed(futures):
-            yield future.result()
-    finally:
-        if client is not scheduler:
-            client.close()
-
-
-def mc_summary(records, joint_names):
-    """Markdown: per scenario and joint, the median, 99th percentile and largest of the
-    samples' max |error| with the share of samples at or under the paper's Section 5, and the
-    largest of the samples' |median| + 3 std against Table 7's bounds (weight, height); then
-    the median and largest of the samples' torque figures (N m, torque_quality)."""
-    from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
-    records = list(records.values()) if isinstance(records, dict) else list(records)
-    lines = []
-    for scenario in records[0]['scenarios']:
-        maxes = np.array([r['scenarios'][scenario]['max_abs_error_deg'] for r in records])
-        bounds = np.array([r['scenarios'][scenario]['bound_deg'] for r in records])
-        paper = np.array(PAPER_MAX_ERROR_DEG[scenario])
-        lines += [f'**{scenario}**: max |error| and |median| + 3 std per sample over '
-                  f'{len(records)} samples (deg)', '',
-                  '| joint | max: median | max: p99 | max: largest | paper (Section 5) | '
-                  'samples at or under the paper | mu + 3 sigma: largest | Table 7 (weight, '
-                  'height) |', '|---|---|---|---|---|---|---|---|']
-        for j, name in enumerate(joint_names):
-            col = maxes[:, j]
-            table7 = ', '.join(f'{PAPER_TABLE7_BOUND_DEG[s][j]:g}' for s in ('weight',
-                                                                           'height'))
-            lines.append(f'| {name} | {np.median(col):.3g} | {np.percentile(col, 99):.3g} | '
-                         f'{col.max():.3g} | {paper[j]:g} | '
-                         f'{100 * np.mean(col <= paper[j]):.1f} % | {bounds[:, j].max():.3g} | '
-                         f'{table7} |')
-        lines += ['', f'**{scenario}**: the torque command after the first {TORQUE_AFTER_S:g} '
-                  f's per sample over {len(records)} samples (N m)', '',
-                  '| joint | largest step: median | largest step: largest | p99 step: median | '
-                  'p99 step: largest | RMS above about 20 Hz: median | RMS above about 20 Hz: '
-                  'largest |', '|---|---|---|---|---|---|---|']
-        torque = {key: _figure(records, scenario, key) for key in TORQUE_KEYS}
-        for j, name in enumerate(joint_names):
-            cells = [name]
-            for key in TORQUE_KEYS:
-                col = torque[key][:, j][np.isfinite(torque[key][:, j])]
-                cells += [f'{np.median(col):.3g}', f'{col.max():.3g}'] if col.size else \
-                    ['none', 'none']
-            lines.append('| ' + ' | '.join(cells) + ' |')
-        lines.append('')
-    return '\n'.join(lines)
-
-
-def _figure(records, scenario, key):
-    """(samples, joints) of a record figure, NaN where a sample has none."""
-    return np.array([[np.nan if v is None else v for v in r['scenarios'][scenario][key]]
-                     for r in records], dtype=float)

@@ -54,6 +54,7 @@ def cmd_simulate(args):
 def cmd_robustness(args):
     import pathlib
 
+    from exo_rmrctc.analysis import monte_carlo
     from exo_rmrctc.analysis import robustness
     from exo_rmrctc.core.model.kinematics import JOINT_NAMES
     scenarios = robustness.SCENARIOS if args.scenario == 'both' else (args.scenario,)
@@ -62,12 +63,12 @@ def cmd_robustness(args):
     out.mkdir(parents=True, exist_ok=True)
     if args.samples:
         start = time.perf_counter()
-        records = robustness.monte_carlo(
+        records = monte_carlo.monte_carlo(
             out / 'monte_carlo.jsonl', args.samples, path, overrides, scenarios,
             args.controller, processes=args.processes, scheduler=args.scheduler,
             seed=args.seed, progress=not args.quiet, duration=args.duration)
         wall = time.perf_counter() - start
-        text = robustness.mc_summary(records, JOINT_NAMES)
+        text = monte_carlo.mc_summary(records, JOINT_NAMES)
         (out / 'monte_carlo.md').write_text(text)
         print(text)
         print(f'{args.samples} samples ({len(scenarios)} scenario runs each) in {wall:.1f} s '

@@ -3,7 +3,7 @@ on made-up figures."""
 import numpy as np
 
 from exo_rmrctc.analysis import grid
-from exo_rmrctc.analysis import robustness
+from exo_rmrctc.analysis import monte_carlo
 from exo_rmrctc.analysis.metrics import TORQUE_KEYS
 from exo_rmrctc.analysis.paper_comparison import markdown
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
@@ -46,7 +46,7 @@ def test_the_monte_carlo_summary_has_the_torque_of_its_samples():
         return {'sample': i, 'scenarios': {'sequential': figures}}
     records = {0: record(0, 1.0), 1: record(1, 3.0)}
     records[1]['scenarios']['sequential']['torque_hf_rms_nm'][0] = None  # too short a run
-    text = robustness.mc_summary(records, JOINT_NAMES)
+    text = monte_carlo.mc_summary(records, JOINT_NAMES)
     assert 'the torque command after the first 0.5 s per sample over 2 samples (N m)' in text
     assert '| hip_abduction | 20 | 30 | 2 | 3 | 0.25 | 0.25 |' in text
     assert '| hip_flexion | 22 | 33 | 4 | 6 | 2.5 | 3.75 |' in text
