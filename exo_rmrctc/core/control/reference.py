@@ -47,7 +47,28 @@ class ModelSample:
     mass: np.ndarray = None
 
 
-class ReferenceModel:
+class _Ticks:
+    """What both loop-1 objects keep: the state (q, qd) (7,) rad, rad/s the next tick starts
+    from, and the ticks' clock, t0 + ticks * period (s; no accumulated rounding)."""
+
+    def __init__(self, period):
+        self.period = float(period)
+        self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
+        self.reset(np.zeros(N_JOINTS))
+
+    def reset(self, q0, qd0=None, t0=0.0):
+        self.q[:] = q0
+        self.qd[:] = 0.0 if qd0 is None else qd0
+        self.t0 = float(t0)
+        self.ticks = 0
+
+    @property
+    def t(self):
+        """Time of the next tick (s)."""
+        return self.t0 + self.ticks * self.period
+
+
+class ReferenceModel(_Ticks):
     """Loop 1: the reference model under computed torque, stepped once per model period.
 
     model : LowerLimbModel (the controller's own model of the leg)
@@ -58,21 +79,13 @@ class ReferenceModel:
     """
 
     def __init__(self, model, kp, kv, period, include_coriolis=False, with_mass=False):
+        super().__init__(period)
         self.model = model
         self.kp, self.kv = gain_array('kp', kp), gain_array('kv', kv)
-        self.period = float(period)
         self.include_coriolis = bool(include_coriolis)
         self.with_mass = bool(with_mass)
-        self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
         self.args = _new_model_args(model.params, self.kp, self.kv, self.period,
                                     self.include_coriolis, self.with_mass, self.q, self.qd)
-        self.reset(np.zeros(N_JOINTS))
-
-    def reset(self, q0, qd0=None, t0=0.0):
-        self.q[:] = q0
-        self.qd[:] = 0.0 if qd0 is None else qd0
-        self.t0 = float(t0)
-        self.ticks = 0
 
     def set_gains(self, kp=None, kv=None):
         """Run-time gain change (validated), in place: the kernels hold the arrays."""
@@ -80,11 +93,6 @@ class ReferenceModel:
             self.kp[:] = gain_array('kp', kp)
         if kv is not None:
             self.kv[:] = gain_array('kv', kv)
-
-    @property
-    def t(self):
-        """Time of the next tick (s), as t0 + ticks * period (no accumulated rounding)."""
-        return self.t0 + self.ticks * self.period
 
     def step(self, q_d, qd_d, qdd_d):
         """Advance one period from the reference at the current tick; returns the tick's sample."""
@@ -120,30 +128,15 @@ def model_tick_kernel(q_d, qd_d, qdd_d, m, a, tau, mass):
         qd[j] = qd[j] + a[j] * h
 
 
-class PassThrough:
+class PassThrough(_Ticks):
     """Loop 1 for CTC: no model, the reference itself handed on at each tick (tau_M zero), so
     that the joint controller computes CTC from it; the same interface as ReferenceModel."""
 
     include_coriolis = False
     with_mass = False
 
-    def __init__(self, period):
-        self.period = float(period)
-        self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
-        self.reset(np.zeros(N_JOINTS))
-
-    def reset(self, q0, qd0=None, t0=0.0):
-        self.q[:] = q0
-        self.qd[:] = 0.0 if qd0 is None else qd0
-        self.t0 = float(t0)
-        self.ticks = 0
-
     def set_gains(self, kp=None, kv=None):
         """No gains: CTC's are the joint controller's."""
-
-    @property
-    def t(self):
-        return self.t0 + self.ticks * self.period
 
     def step(self, q_d, qd_d, qdd_d):
         sample = ModelSample(self.t, np.array(q_d, dtype=float), np.array(qd_d, dtype=float),
