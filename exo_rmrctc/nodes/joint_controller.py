@@ -145,10 +145,11 @@ class JointControllerNode(Node):
 
     def on_state(self, data):
         try:
-            stamp_ns, names, q, qd, _effort = self.state_codec.decode(data)
+            stamp_ns, names, q, qd, effort = self.state_codec.decode(data)
         except cdr.MALFORMED:
             return self._answer('joint_states', self.loop.reject('joint_states', 'malformed'))
-        self._answer('joint_states', self.loop.on_state(stamp_ns, names, q, qd, time.time_ns()))
+        self._answer('joint_states', self.loop.on_state(stamp_ns, names, q, qd, time.time_ns(),
+                                                        effort))
 
     def diagnostics(self):
         values = self.loop.diagnostics()

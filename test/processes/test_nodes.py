@@ -236,8 +236,10 @@ def test_destabilising_gains_are_refused_on_the_running_graph(tmp_path, ros_env)
     assert results['shown after the refusals'] == (
         nominal, config['joint_controller']['observer_kv'])
     assert results['good'].successful, results['good'].reason
-    diag = last_diagnostics(bag)
-    assert diag['joint_controller']['following_error_faults'] == '0'
+    # a lockstep run this short can end before the node's first 1 Hz report; the equality
+    # with the offline run below holds only without a fault (its safe torque would differ)
+    diag = last_diagnostics(bag).get('joint_controller')
+    assert diag is None or diag['following_error_faults'] == '0', diag
     graph = read_run(bag)
     changed = {'/**': shared, 'joint_controller': {'observer_kp': good}}
     offline = simulate(load_setup(load_config(files, changed)), duration=2.0)

@@ -6,6 +6,7 @@ model tick each state is answered with), the safety supervisor, the model restar
 following-error fault. Every time is passed in (ns stamps on the messages' clock), so the
 tests drive it directly, and lockstep stays equal to the offline simulator.
 """
+from collections import deque
 from dataclasses import dataclass
 from dataclasses import field
 
@@ -33,6 +34,13 @@ FOLLOWING_ERROR_HOLD_S = 0.5
 # (rejoin_s) or within a few of the loop's slowest oscillations after it means gains the
 # loop cannot hold, and re-arming would only repeat the fault on the person's leg.
 FOLLOWING_ERROR_LATCH_S = 5.0
+# A state's effort is one of this loop's commands (applied by the plant) when it is within
+# APPLIED_RTOL of it plus APPLIED_ATOL_NM on every joint, for one of the commands of the last
+# APPLIED_WITHIN_PERIODS periods (the command delay and the host's own); a plant's safe
+# torque, a damping law, differs from the commands that hold a leg by far more
+APPLIED_RTOL = 0.1
+APPLIED_ATOL_NM = 2.0
+APPLIED_WITHIN_PERIODS = 10
 _MODEL_FIELDS = ('position', 'velocity', 'acceleration', 'effort')
 
 
@@ -68,7 +76,8 @@ class ControllerLoop:
     (FOLLOWING_ERROR_HOLD_S if that is 0); control resumes as after any long safe period,
     from a restarted model. A second fault within FOLLOWING_ERROR_LATCH_S of the end of the
     first one's safe period latches the safe torque until reset() (~/reset_estop, with the
-    e-stop's latch).
+    e-stop's latch), unless the states' effort shows that the plant was not applying this
+    loop's commands (its own safe torque held the leg: the faults are its symptom).
 
     A gap in the states longer than state_timeout_s (real time) is a safe period: the state
     after it gets the safe torque and, while tracking with the leg away from the model, the
@@ -113,6 +122,10 @@ class ControllerLoop:
         self.fault_until = -np.inf    # s: the safe torque holds until then after a fault
         self.following_faults = 0
         self.fault_latched = False    # until reset(): FOLLOWING_ERROR_LATCH_S
+        # the commands of the last periods, one of which the plant applies, and whether the
+        # newest state's effort says it did (None: not known)
+        self.recent_commands = deque(maxlen=APPLIED_WITHIN_PERIODS)
+        self.applying = None
         self.modes = OperatingMode(setup.model, p['kp'], p['kv'], p['effort_limit'],
                                    p['resume_ramp_s'], self.controller.reset)
         self._asked_mode = None       # a mode asked for, taken at the next state
@@ -176,14 +189,17 @@ class ControllerLoop:
         self.ticks.add_tick(sample, int(round(tick.t * 1e9)))
         return self._answer(Answer())
 
-    def on_state(self, stamp_ns, names, q, qd, now_ns):
+    def on_state(self, stamp_ns, names, q, qd, now_ns, effort=None):
         """A /joint_states message. names : None when the message is in joint order (the
         codec checked its names), else the names it carries; now_ns : this node's clock (for
-        the state's age, where the schedule limits it)."""
+        the state's age, where the schedule limits it); effort : (n,) N m, the torque the
+        plant applied over the period that ended at the stamp, in joint order, where the
+        message carries it (None or empty: not known)."""
         last_ns = self.states.last_ns
         reason, q, qd = self.states.check(stamp_ns, names, q, qd, now_ns)
         if reason is not None:
             return self.reject('joint_states', reason)
+        self.applying = self._applies_ours(self.states.select(effort, names))
         if (self.gap_timeout is not None and last_ns is not None
                 and (stamp_ns - last_ns) * 1e-9 > self.gap_timeout):
             # states stopped for a while: the safe torque for this one, then the model's
@@ -194,6 +210,18 @@ class ControllerLoop:
             self._gap_restart = True
         out = Answer(dropped=self.ticks.add_state((stamp_ns, q, qd)))
         return self._answer(out)
+
+    def _applies_ours(self, effort):
+        """Whether the plant applied one of this loop's recent commands over the period the
+        state ends (None: the state does not say). A plant or driver whose own safety holds
+        the leg (its command timeout, heartbeat or e-stop) applies its safe torque instead:
+        the leg then leaves the model, and the following-error faults that follow are its
+        symptom, not this loop's."""
+        if effort is None or not np.all(np.isfinite(effort)):
+            return None
+        # loose enough for a drive that reports its measured torque, not the command
+        return any(np.all(np.abs(effort - c) <= APPLIED_RTOL * np.abs(c) + APPLIED_ATOL_NM)
+                   for c in self.recent_commands)
 
     def _answer(self, out):
         ready, dropped = self.ticks.ready()
@@ -242,13 +270,16 @@ class ControllerLoop:
                 and checks.apart(self.controller.model_position, q, self.max_error)):
             self.following_faults += 1
             out.faults += 1
-            # again soon after resuming from the last one: the gains cannot hold the loop
-            self.fault_latched = t < self.fault_until + FOLLOWING_ERROR_LATCH_S
+            # again soon after resuming from the last one, with the plant applying this
+            # loop's commands: the gains cannot hold the loop
+            self.fault_latched = (t < self.fault_until + FOLLOWING_ERROR_LATCH_S
+                                  and self.applying is not False)
             self.fault_until = t + self.fault_hold
             tau = self.supervisor.command(t, healthy=False, estop=self.estop.engaged, qd=qd)
         if self.supervisor.mode == 'running' and not self.restart.under_way:
             self._gap_s = None
         self.last_command = tau.copy()
+        self.recent_commands.append(self.last_command)
         self.commands += 1
         self.stats.record(t, t, t)
         return tau

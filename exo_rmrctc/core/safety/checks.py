@@ -160,3 +160,12 @@ class StateCheck:
             q, qd = np.array(q, dtype=float), np.array(qd, dtype=float)
         self.last_ns = stamp_ns
         return None, q, qd
+
+    def select(self, values, names):
+        """Another field of the state check() just accepted (effort), for the expected joints
+        in the expected order; None where it is empty or not one value per name (the
+        message's names, or None when it was in the expected order)."""
+        if values is None or len(values) != (self.n if names is None else len(names)):
+            return None
+        values = np.asarray(values, dtype=float)
+        return values if names is None else values[self._order]

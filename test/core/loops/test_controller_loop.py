@@ -270,12 +270,14 @@ class _Tracking:
         self.pose = pose
         self.requests = _Requests()
 
-    def step(self, ms, q, qd=None):
-        """The command (n,) N m answering the state at ms (q, qd)."""
+    def step(self, ms, q, qd=None, effort=None):
+        """The command (n,) N m answering the state at ms (q, qd; effort: what the plant says
+        it applied, None: not said)."""
         qd = np.zeros(self.loop.n) if qd is None else qd
         if ms % 10 == 0:
             _model(self.loop.on_model(_tick(self.loop, ms * 1e-3, pose=self.pose)))
-        return _state(self.requests(self.loop.on_state(ms * MS, None, q, qd, ms * MS)))[0][1]
+        return _state(self.requests(self.loop.on_state(ms * MS, None, q, qd, ms * MS,
+                                                       effort)))[0][1]
 
     def resume(self, ms, q):
         """States at q from ms until control resumes after a restart that the model takes
@@ -397,3 +399,33 @@ def test_a_gap_in_the_states_restarts_the_model_from_the_measured_pose(setup):
     assert np.abs(np.diff(commands, axis=0)).max() < 3.0
     np.testing.assert_allclose(commands[-1], before, atol=0.5)
     assert loop.status(ms * MS) == health.Status(health.OK, '')
+
+
+def test_faults_while_the_plant_holds_the_leg_itself_do_not_latch(setup):
+    """Where the states' effort shows that the plant applies its own safe torque, not this
+    loop's commands (its heartbeat or command timeout holds the leg), the leg's leaving the
+    model is the plant's doing: a second fault soon after the first re-arms, as one far
+    apart does; with the effort one of the loop's commands, it latches."""
+    def second_fault(plant_holds):
+        here = np.full(7, 0.1)
+        run = _Tracking(setup, here)
+        loop, p = run.loop, run.p
+        away = here.copy()
+        away[0] += 1.2 * np.radians(p['max_following_error_deg'])
+        for ms in range(0, 400):
+            run.step(ms, here)
+        run.step(400, away)
+        back = run.resume(401, away)
+        tau = None
+        for ms in range(back + 1, back + 100):
+            tau = run.step(ms, away)
+        again = away.copy()
+        again[0] += 1.2 * np.radians(p['max_following_error_deg'])
+        # the plant's damping torque of a still leg, or the loop's own last command
+        effort = np.zeros(loop.n) if plant_holds else tau
+        run.step(back + 100, again, effort=effort)
+        assert loop.following_faults == 2
+        return loop.fault_latched
+
+    assert not second_fault(plant_holds=True)
+    assert second_fault(plant_holds=False)
