@@ -1,9 +1,10 @@
 """Fault injection on the real node graph (docs/safety.md): the e-stop, a killed
 recorder, garbage on every input, kill -9 of the joint controller with a restart, and
-stalls of the plant's process (SIGSTOP, SIGCONT). Every
+stalls (SIGSTOP, SIGCONT) of the plant's, the controller's and the model node's processes. Every
 test runs in its own domain and the launcher (or the processes fixture) stops every process
 it started. The figures they print are collected, over several runs, by
 bench/bench_faults.py."""
+import dataclasses
 import json
 import os
 import pathlib
@@ -350,9 +351,44 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
         assert int(plant['safe_mode_entries']) >= int(plant['command_timeouts']), plant
 
 
-STALLS = 3             # SIGSTOP / SIGCONT of the plant's process, one after another
-STALL_S = 2.0          # s each lasts: far beyond command_timeout_s, beyond LOST_AFTER_S
+STALLS = 5             # SIGSTOP / SIGCONT of a node's process, one after another
+STALL_S = 2.0          # s each lasts: far beyond every input's timeout, beyond LOST_AFTER_S
 STALL_EVERY_S = 4.0    # s from one stop to the next: the ramp back and a report between
+# N m per period: the largest change of the applied torque over the ramp back after a stall
+STALL_STEP_BOUND = 3.0
+
+
+def _stall(node, stalls):
+    """run_graph's `during` that stops the process of `node` (SIGSTOP) for STALL_S and
+    continues it (SIGCONT), STALLS times, STALL_EVERY_S apart from 2 s in; each stall's
+    (stop, continue) time.time_ns() is appended to stalls."""
+    state = {}
+
+    def during(graph, _node, elapsed):
+        pid = next(p for p in graph.processes if node in p.nodes).popen.pid
+        if 'stopped' in state:
+            if time.time_ns() - state['stopped'] >= STALL_S * 1e9:
+                os.kill(pid, signal.SIGCONT)
+                stalls.append((state.pop('stopped'), time.time_ns()))
+        elif len(stalls) < STALLS and elapsed >= 2.0 + len(stalls) * STALL_EVERY_S:
+            os.kill(pid, signal.SIGSTOP)
+            state['stopped'] = time.time_ns()
+    return during
+
+
+def _stalled_run(tmp_path, ros_env, node):
+    """The sequential scenario in real time with `node` in a process of its own and the
+    other nodes in one container, `node` stalled by _stall: (config, bag, stalls)."""
+    config = _realtime(3.0 + STALLS * STALL_EVERY_S)
+    stalls = []
+    others = tuple(n for n in ('recorder', 'plant_simulator', 'model_node',
+                               'trajectory_publisher', 'joint_controller') if n != node)
+    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=_stall(node, stalls),
+                          progress=lambda *_: None, groups=(others, (node,)))
+    assert all(code == 0 for code in info.codes.values()), info.codes
+    assert len(stalls) == STALLS, stalls
+    return config, bag, stalls
 
 
 def _judged_safe(result, safe, k, damping, period):
@@ -369,33 +405,15 @@ def _judged_safe(result, safe, k, damping, period):
 
 
 def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros_env):
-    # The plant in a process of its own, stopped (SIGSTOP) for STALL_S and continued, three
+    # The plant in a process of its own, stopped (SIGSTOP) for STALL_S and continued, STALLS
     # times. A command it took from its queue after the stall was received before it: stale
     # by then. The leg gets the safe torque over the stall's row and after it, until fresh
     # commands ramp in; the plant's next reports say the commands were lost, by their age.
-    config = _realtime(2.0 + STALLS * STALL_EVERY_S)
+    # Each stall begins under control, so the one before it was recovered from.
+    config, bag, stalls = _stalled_run(tmp_path, ros_env, 'plant_simulator')
     timeout = config['plant_simulator']['command_timeout_s']
     ramp_s = config['plant_simulator']['resume_ramp_s']
     period = config['plant_simulator']['base_period_s']
-    stalls, state = [], {}
-
-    def during(graph, _node, elapsed):
-        plant = next(p for p in graph.processes if 'plant_simulator' in p.nodes)
-        if 'stopped' in state:
-            if time.time_ns() - state['stopped'] >= STALL_S * 1e9:
-                os.kill(plant.popen.pid, signal.SIGCONT)
-                stalls.append((state.pop('stopped'), time.time_ns()))
-        elif len(stalls) < STALLS and elapsed >= 2.0 + len(stalls) * STALL_EVERY_S:
-            os.kill(plant.popen.pid, signal.SIGSTOP)
-            state['stopped'] = time.time_ns()
-
-    groups = (('recorder', 'model_node', 'trajectory_publisher', 'joint_controller'),
-              ('plant_simulator',))
-    bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
-                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=during,
-                          progress=lambda *_: None, groups=groups)
-    assert all(code == 0 for code in info.codes.values()), info.codes
-    assert len(stalls) == STALLS, stalls
     result = read_run(bag)
     t_abs = result.t + result.meta['t0_ns'] * 1e-9
     damping = np.asarray(config['plant_simulator']['safe_damping'])
@@ -410,7 +428,9 @@ def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros
         before, over, after = result.tau_applied[k - 2:k + 1, 0]
         print(f'stall {n + 1}: hip torque {before:.2f} N m before it, {over:.2f} N m over '
               f'its row, {after:.2f} N m at the first state after it (safe torque rows: '
-              f'{safe[k - 1]}, {safe[k]})')
+              f'{safe[k - 2]}, {safe[k - 1]}, {safe[k]})')
+        # control before it: the commands came back after the stall before
+        assert not safe[k - 2], f'stall {n + 1}: the safe torque already before it'
         for row in (k - 1, k):
             assert _judged_safe(result, safe, row, damping, period), (
                 f'stall {n + 1}: row {row - k} after it applied {result.tau_applied[row]}, '
@@ -419,7 +439,7 @@ def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros
         # then the ramp back: from the safe torque, with no step
         back = k + int(np.flatnonzero(~safe[k:])[0])
         ramp = slice(back - 1, back + int(round(ramp_s / period)))
-        assert np.nanmax(step[ramp]) < RESUME_STEP_BOUND, (n, np.nanmax(step[ramp]))
+        assert np.nanmax(step[ramp]) <= STALL_STEP_BOUND, (n, np.nanmax(step[ramp]))
         print(f'stall {n + 1}: commands back {t_abs[back] - cont:.3f} s after SIGCONT, '
               f'largest torque step of the ramp {np.nanmax(step[ramp]):.2f} N m')
         # ... and the plant's reports name the commands: ERROR, by the last one's age
@@ -431,3 +451,175 @@ def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros
     print(f"stale commands refused {plant['commands_stale']}, command timeouts "
           f"{plant['command_timeouts']} (timeout {timeout * 1e3:.0f} ms)")
     assert int(plant['command_timeouts']) >= STALLS, plant
+
+
+def _commanded_safe_rows(result, config):
+    """safe_torque_rows for a safe torque that may come as the joint controller's command:
+    the plant applies its own unfaded (ActuatorGuard.torque), but a command through its
+    guard's limits, whose fade takes the outward part near the end stops (limit_kernel), the
+    damping of a joint that rebounds from its stop included. A row is the safe torque in
+    either form."""
+    from exo_rmrctc.core.safety.actuator_guard import ActuatorGuard
+    from exo_rmrctc.core.safety.supervisor import damping_torque
+    p = config['plant_simulator']
+    damping, limit = np.asarray(p['safe_damping']), np.asarray(p['effort_limit'])
+    guard = ActuatorGuard.from_params(p)
+    law = damping_torque(result.qd, damping, limit)
+    # the law as a command the guard limits (unwatched, over no time: nothing times out
+    # or heats), copied from the one buffer the guard returns
+    cut = law - np.array([guard.torque(0.0, q, qd, tau, 0.0, watched=False).copy()
+                          for q, qd, tau in zip(result.q, result.qd, law)])
+    # the applied torque plus what the fade took: the law itself where the law was applied
+    unfaded = dataclasses.replace(result, tau_applied=result.tau_applied + cut)
+    return safe_torque_rows(result, damping, limit) | safe_torque_rows(unfaded, damping, limit)
+
+
+def _upstream_stall(result, config, stall):
+    """One stall of a node upstream of the plant (the controller, the model node), from the
+    bag's rows: whether the row before the stop was control (not the safe torque); s from
+    the stop to the first row of the safe torque ('engaged'); the rows from then until
+    control is back after the SIGCONT ('held'), and those of them without the safe torque
+    ('off', s after the stop); s from the SIGCONT to control ('back', None for never); and
+    the largest change of the applied torque per period over the ramp back ('step', N m)."""
+    stop, cont = (ns * 1e-9 for ns in stall)
+    period = config['plant_simulator']['base_period_s']
+    damping = np.asarray(config['plant_simulator']['safe_damping'])
+    ramp_s = max(config['plant_simulator']['resume_ramp_s'],
+                 config['joint_controller']['resume_ramp_s'])
+    ts = result.t[:-1] + result.meta['t0_ns'] * 1e-9
+    safe = _commanded_safe_rows(result, config)
+    stopped = int(np.flatnonzero(ts >= stop)[0])
+    out = {'control_before': not safe[stopped - 1], 'engaged': np.inf,
+           'back': None, 'held': 0, 'off': [], 'step': np.nan}
+    engaged = np.flatnonzero(safe[stopped:])
+    if not engaged.size:
+        return out
+    first = stopped + int(engaged[0])
+    out['engaged'] = ts[first] - stop
+    resumed = np.flatnonzero((ts > cont) & ~safe)
+    if resumed.size:
+        back = int(resumed[0])
+        ramp = slice(back - 1, back + int(round(ramp_s / period)))
+        step = np.abs(np.diff(result.tau_applied[ramp.start:ramp.stop + 1], axis=0))
+        out.update(back=ts[back] - cont, held=back - first, step=float(np.nanmax(step)),
+                   off=[round(ts[k] - stop, 4) for k in range(first, back)
+                        if not _judged_safe(result, safe, k, damping, period)])
+    return out
+
+
+def _assert_held_then_ramped(figures, engage_s):
+    """Each stall's figures (_upstream_stall): control before it; the safe torque within
+    engage_s of the stop and nothing else until control is back after the SIGCONT (no
+    command computed before the stall is applied after it), before the next stall; the ramp
+    back with no step above STALL_STEP_BOUND."""
+    for n, f in enumerate(figures):
+        assert f['control_before'], f'stall {n + 1}: no control before it'
+        assert f['engaged'] <= engage_s, (n + 1, f['engaged'], engage_s)
+        assert f['back'] is not None and f['back'] < STALL_EVERY_S - STALL_S, (n + 1, f)
+        assert not f['off'], (f'stall {n + 1}: {len(f["off"])} rows without the safe torque '
+                              f'before control was back, s after the stop: {f["off"][:5]}')
+        assert f['step'] <= STALL_STEP_BOUND, (n + 1, f['step'])
+
+
+def _print_stall(what, n, f, *reports):
+    print(f'stalled {what} {n + 1}: safe torque {f["engaged"] * 1e3:.0f} ms after the stop, '
+          f'held {f["held"]} rows, control back '
+          + ('never' if f['back'] is None else f'{f["back"]:.3f} s after SIGCONT')
+          + f', largest torque step of the ramp {f["step"]:.2f} N m; '
+          + '; '.join(f'{r[0][2]} {r[0][3]!r}' if r else 'not named' for r in reports))
+
+
+def _named(diagnostics, node, start_ns, end_ns, levels, what):
+    """The statuses of `node` logged from start_ns to end_ns at one of `levels` whose message
+    names `what`."""
+    return [s for s in diagnostics if s[1] == node and start_ns <= s[0] <= end_ns
+            and s[2] in levels and what in s[3]]
+
+
+def _reported_after(diagnostics, stalls):
+    """Assert that the joint controller's last report in the bag, whose counts the test
+    reads, came after the last stall's ramp back (the recorder may miss a run's last
+    reports)."""
+    last = [s for s in diagnostics if s[1] == 'joint_controller'][-1]
+    assert last[0] > stalls[-1][1] + 1e9, 'no report of the controller after the last stall'
+
+
+def test_a_stalled_controller_applies_no_command_older_than_the_timeout(tmp_path, ros_env):
+    """The joint controller in a process of its own, stopped (SIGSTOP) for STALL_S and
+    continued, STALLS times. Stopped, it sends nothing: the plant's command timeout gives the
+    safe torque. Continued, it refuses the states that waited in its queue (older than
+    max_state_age_s), and the first fresh one comes after a gap longer than state_timeout_s:
+    the safe torque for it, the model restarted from the sagged leg's pose
+    (core/loops/controller.py), the ramp back. The plant's reports name the commands, the
+    controller's after it resumes the joint states."""
+    config, bag, stalls = _stalled_run(tmp_path, ros_env, 'joint_controller')
+    timeout = config['plant_simulator']['command_timeout_s']
+    result = read_run(bag)
+    diagnostics = statuses(bag)
+    plant = last_diagnostics(bag)['plant_simulator']
+    # the plant's watchdog is read once per cycle (test_kill_9_of_the_joint_controller_...)
+    cycle = max(0.03, float(plant['period_max_ms']) * 1e-3)
+    figures, named = [], []
+    for n, (stop_ns, cont_ns) in enumerate(stalls):
+        figures.append(_upstream_stall(result, config, (stop_ns, cont_ns)))
+        named.append((_named(diagnostics, 'plant_simulator', stop_ns, cont_ns + 1.5e9,
+                             ('ERROR',), 'commands lost'),
+                      _named(diagnostics, 'joint_controller', cont_ns, cont_ns + 1.5e9,
+                             ('WARN', 'ERROR'), 'joint states')))
+        _print_stall('controller', n, figures[-1], *named[-1])
+    _assert_held_then_ramped(figures, timeout + cycle)
+    for n, (lost, states) in enumerate(named):
+        assert lost, (n + 1, [s for s in diagnostics if s[1] == 'plant_simulator'
+                              and s[0] >= stalls[n][0]][:4])
+        assert states, (n + 1, [s for s in diagnostics if s[1] == 'joint_controller'
+                                and s[0] >= stalls[n][1]][:4])
+    _reported_after(diagnostics, stalls)
+    ctrl = last_diagnostics(bag)['joint_controller']
+    print(f"stalled controller: command timeouts {plant['command_timeouts']}, states "
+          f"refused as too old {ctrl.get('joint_states_rejected_stamp_too_old', 0)}, model "
+          f"restarts {ctrl['model_restarts']} ({ctrl['model_restart_requests']} requests), "
+          f"following-error faults {ctrl['following_error_faults']}")
+    assert int(plant['command_timeouts']) >= STALLS, plant
+    assert int(ctrl['model_restarts']) >= STALLS, ctrl
+    assert ctrl['following_error_faults'] == '0', ctrl
+
+
+def test_a_stalled_model_node_means_the_safe_torque_then_the_ramp_back(tmp_path, ros_env):
+    """The model node in a process of its own, stopped (SIGSTOP) for STALL_S and continued,
+    STALLS times. The controller's model ticks go stale (model_timeout_s at the state's
+    stamp): it commands the safe torque through the stall; continued, the model catches up,
+    and the controller, leaving a safe period longer than model_restart_after_s with the
+    leg sagged, restarts it from the measured pose and ramps back. The controller's reports
+    name the model ticks."""
+    config, bag, stalls = _stalled_run(tmp_path, ros_env, 'model_node')
+    p = config['joint_controller']
+    model_period = config['model_node']['base_period_s'] * config['model_node'][
+        'model_rate_ratio']
+    result = read_run(bag)
+    diagnostics = statuses(bag)
+    plant = last_diagnostics(bag)['plant_simulator']
+    cycle = max(0.03, float(plant['period_max_ms']) * 1e-3)
+    figures, named = [], []
+    for n, (stop_ns, cont_ns) in enumerate(stalls):
+        figures.append(_upstream_stall(result, config, (stop_ns, cont_ns)))
+        # every report of the stall, once the ticks are stale, names them: WARN timed
+        # out, ERROR lost from LOST_AFTER_S, a restart asked for meanwhile included
+        during = [s for s in diagnostics if s[1] == 'joint_controller'
+                  and stop_ns + 0.1e9 <= s[0] <= cont_ns]
+        named.append((during, _named(during, 'joint_controller', stop_ns, cont_ns,
+                                     ('WARN', 'ERROR'), 'model ticks')))
+        _print_stall('model node', n, figures[-1], *[[s] for s in during])
+    # the last tick is up to a model period older than the stop; the controller's safe
+    # torque is applied at the plant's next cycle
+    _assert_held_then_ramped(figures, p['model_timeout_s'] + model_period + cycle)
+    for n, (during, ticks) in enumerate(named):
+        assert during and ticks == during, (n + 1, during)
+    _reported_after(diagnostics, stalls)
+    ctrl = last_diagnostics(bag)['joint_controller']
+    print(f"stalled model node: controller safe-mode entries {ctrl['safe_mode_entries']}, "
+          f"model restarts {ctrl['model_restarts']} ({ctrl['model_restart_requests']} "
+          f"requests), following-error faults {ctrl['following_error_faults']}; plant command "
+          f"timeouts {plant['command_timeouts']}")
+    assert int(ctrl['safe_mode_entries']) >= STALLS, ctrl
+    assert int(ctrl['model_restarts']) >= STALLS, ctrl
+    assert ctrl['following_error_faults'] == '0', ctrl

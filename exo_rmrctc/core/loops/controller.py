@@ -324,13 +324,18 @@ class ControllerLoop:
             statuses.append(health.input_status('joint states', self._gap_s, True))
             if self.restart.under_way:
                 statuses.append(health.Status(health.WARN, 'restarting the model'))
-        elif self.restart.under_way:
-            statuses.append(health.Status(health.WARN, 'restarting the model'))
-        elif self.supervisor.mode != 'running':
+        elif self.restart.under_way or self.supervisor.mode != 'running':
             # the model's age at the newest state: the clock of the messages, in either
-            # schedule (no state at all is the plant's report to make)
-            statuses.append(health.input_status('model ticks', last_ns * 1e-9 - self.sample.t,
-                                                True))
+            # schedule (no state at all is the plant's report to make); named while the
+            # ticks are stale even with a restart asked for, which a safe period of
+            # model_restart_after_s asks while they still are (a stalled or dead model
+            # node): the restart waits for those ticks
+            age = last_ns * 1e-9 - self.sample.t
+            if self.supervisor.mode != 'running' and (age > self.model_timeout
+                                                      or not self.restart.under_way):
+                statuses.append(health.input_status('model ticks', age, True))
+            if self.restart.under_way:
+                statuses.append(health.Status(health.WARN, 'restarting the model'))
         if rejected:
             statuses.append(health.Status(health.WARN, f'{rejected} inputs rejected since '
                                           'the last report'))
