@@ -279,6 +279,17 @@ class _Tracking:
         return _state(self.requests(self.loop.on_state(ms * MS, None, q, qd, ms * MS,
                                                        effort)))[0][1]
 
+    def first_fault(self):
+        """400 ms of states at the model's pose, then one 1.2 x max_following_error_deg away
+        on hip abduction (within its range): the first following-error fault. Returns that
+        pose."""
+        away = self.pose.copy()
+        away[0] += 1.2 * np.radians(self.p['max_following_error_deg'])
+        for ms in range(0, 400):
+            self.step(ms, self.pose)
+        self.step(400, away)
+        return away
+
     def resume(self, ms, q):
         """States at q from ms until control resumes after a restart that the model takes
         (its ticks then start at the pose asked for, clipped); the ms of the first one."""
@@ -295,14 +306,9 @@ def test_a_second_following_error_fault_soon_after_resuming_latches_until_reset(
     """The first fault re-arms (the safe torque, the model's restart, control again); a
     second within FOLLOWING_ERROR_LATCH_S of the first's safe period's end latches the
     safe torque until reset(), which the e-stop's ~/reset_estop calls."""
-    here = np.full(7, 0.1)
-    run = _Tracking(setup, here)
+    run = _Tracking(setup, np.full(7, 0.1))
     loop, p = run.loop, run.p
-    away = here.copy()
-    away[0] += 1.2 * np.radians(p['max_following_error_deg'])    # within hip abduction's range
-    for ms in range(0, 400):
-        run.step(ms, here)
-    run.step(400, away)
+    away = run.first_fault()
     assert loop.following_faults == 1 and not loop.fault_latched
     assert loop.status() == health.Status(health.ERROR, 'following-error fault')
     back = run.resume(401, away)                     # the hold, then the restart from there
@@ -339,14 +345,9 @@ def test_a_second_following_error_fault_soon_after_resuming_latches_until_reset(
 
 
 def test_following_error_faults_far_apart_each_re_arm(setup):
-    here = np.full(7, 0.1)
-    run = _Tracking(setup, here)
+    run = _Tracking(setup, np.full(7, 0.1))
     loop, p = run.loop, run.p
-    away = here.copy()
-    away[0] += 1.2 * np.radians(p['max_following_error_deg'])
-    for ms in range(0, 400):
-        run.step(ms, here)
-    run.step(400, away)
+    away = run.first_fault()
     back = run.resume(401, away)
     hold_end = 400 + int(p['model_restart_after_s'] * 1e3)
     late = hold_end + int(FOLLOWING_ERROR_LATCH_S * 1e3) + 10    # just past the window
@@ -407,14 +408,9 @@ def test_faults_while_the_plant_holds_the_leg_itself_do_not_latch(setup):
     model is the plant's doing: a second fault soon after the first re-arms, as one far
     apart does; with the effort one of the loop's commands, it latches."""
     def second_fault(plant_holds):
-        here = np.full(7, 0.1)
-        run = _Tracking(setup, here)
+        run = _Tracking(setup, np.full(7, 0.1))
         loop, p = run.loop, run.p
-        away = here.copy()
-        away[0] += 1.2 * np.radians(p['max_following_error_deg'])
-        for ms in range(0, 400):
-            run.step(ms, here)
-        run.step(400, away)
+        away = run.first_fault()
         back = run.resume(401, away)
         tau = None
         for ms in range(back + 1, back + 100):
