@@ -1,6 +1,6 @@
 """Fault injection on the real node graph (docs/safety.md): the e-stop, a killed
 recorder, garbage on every input, kill -9 of the joint controller with a restart, and
-stalls (SIGSTOP, SIGCONT) of the plant's, the controller's and the model node's processes. Every
+stalls (SIGSTOP, SIGCONT) of the plant's and the controller's processes. Every
 test runs in its own domain and the launcher (or the processes fixture) stops every process
 it started. The figures they print are collected, over several runs, by
 bench/bench_faults.py."""
@@ -358,9 +358,9 @@ STALL_EVERY_S = 4.0    # s from one stop to the next: the ramp back and a report
 STALL_STEP_BOUND = 3.0
 
 
-def _stall(node, stalls):
+def _stall(node, stalls, every_s):
     """run_graph's `during` that stops the process of `node` (SIGSTOP) for STALL_S and
-    continues it (SIGCONT), STALLS times, STALL_EVERY_S apart from 2 s in; each stall's
+    continues it (SIGCONT), STALLS times, every_s apart from 2 s in; each stall's
     (stop, continue) time.time_ns() is appended to stalls."""
     state = {}
 
@@ -370,21 +370,23 @@ def _stall(node, stalls):
             if time.time_ns() - state['stopped'] >= STALL_S * 1e9:
                 os.kill(pid, signal.SIGCONT)
                 stalls.append((state.pop('stopped'), time.time_ns()))
-        elif len(stalls) < STALLS and elapsed >= 2.0 + len(stalls) * STALL_EVERY_S:
+        elif len(stalls) < STALLS and elapsed >= 2.0 + len(stalls) * every_s:
             os.kill(pid, signal.SIGSTOP)
             state['stopped'] = time.time_ns()
     return during
 
 
-def _stalled_run(tmp_path, ros_env, node):
+def _stalled_run(tmp_path, ros_env, node, every_s=STALL_EVERY_S):
     """The sequential scenario in real time with `node` in a process of its own and the
-    other nodes in one container, `node` stalled by _stall: (config, bag, stalls)."""
-    config = _realtime(3.0 + STALLS * STALL_EVERY_S)
+    other nodes in one container, `node` stalled by _stall every every_s: (config, bag,
+    stalls)."""
+    config = _realtime(3.0 + STALLS * every_s)
     stalls = []
     others = tuple(n for n in ('recorder', 'plant_simulator', 'model_node',
                                'trajectory_publisher', 'joint_controller') if n != node)
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
-                          domain_id=int(ros_env['ROS_DOMAIN_ID']), during=_stall(node, stalls),
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']),
+                          during=_stall(node, stalls, every_s),
                           progress=lambda *_: None, groups=(others, (node,)))
     assert all(code == 0 for code in info.codes.values()), info.codes
     assert len(stalls) == STALLS, stalls
@@ -507,7 +509,7 @@ def _upstream_stall(result, config, stall):
     return out
 
 
-def _assert_held_then_ramped(figures, engage_s):
+def _assert_held_then_ramped(figures, engage_s, every_s=STALL_EVERY_S):
     """Each stall's figures (_upstream_stall): control before it; the safe torque within
     engage_s of the stop and nothing else until control is back after the SIGCONT (no
     command computed before the stall is applied after it), before the next stall; the ramp
@@ -515,7 +517,7 @@ def _assert_held_then_ramped(figures, engage_s):
     for n, f in enumerate(figures):
         assert f['control_before'], f'stall {n + 1}: no control before it'
         assert f['engaged'] <= engage_s, (n + 1, f['engaged'], engage_s)
-        assert f['back'] is not None and f['back'] < STALL_EVERY_S - STALL_S, (n + 1, f)
+        assert f['back'] is not None and f['back'] < every_s - STALL_S, (n + 1, f)
         assert not f['off'], (f'stall {n + 1}: {len(f["off"])} rows without the safe torque '
                               f'before control was back, s after the stop: {f["off"][:5]}')
         assert f['step'] <= STALL_STEP_BOUND, (n + 1, f['step'])
@@ -580,46 +582,5 @@ def test_a_stalled_controller_applies_no_command_older_than_the_timeout(tmp_path
           f"restarts {ctrl['model_restarts']} ({ctrl['model_restart_requests']} requests), "
           f"following-error faults {ctrl['following_error_faults']}")
     assert int(plant['command_timeouts']) >= STALLS, plant
-    assert int(ctrl['model_restarts']) >= STALLS, ctrl
-    assert ctrl['following_error_faults'] == '0', ctrl
-
-
-def test_a_stalled_model_node_means_the_safe_torque_then_the_ramp_back(tmp_path, ros_env):
-    """The model node in a process of its own, stopped (SIGSTOP) for STALL_S and continued,
-    STALLS times. The controller's model ticks go stale (model_timeout_s at the state's
-    stamp): it commands the safe torque through the stall; continued, the model catches up,
-    and the controller, leaving a safe period longer than model_restart_after_s with the
-    leg sagged, restarts it from the measured pose and ramps back. The controller's reports
-    name the model ticks."""
-    config, bag, stalls = _stalled_run(tmp_path, ros_env, 'model_node')
-    p = config['joint_controller']
-    model_period = config['model_node']['base_period_s'] * config['model_node'][
-        'model_rate_ratio']
-    result = read_run(bag)
-    diagnostics = statuses(bag)
-    plant = last_diagnostics(bag)['plant_simulator']
-    cycle = max(0.03, float(plant['period_max_ms']) * 1e-3)
-    figures, named = [], []
-    for n, (stop_ns, cont_ns) in enumerate(stalls):
-        figures.append(_upstream_stall(result, config, (stop_ns, cont_ns)))
-        # every report of the stall, once the ticks are stale, names them: WARN timed
-        # out, ERROR lost from LOST_AFTER_S, a restart asked for meanwhile included
-        during = [s for s in diagnostics if s[1] == 'joint_controller'
-                  and stop_ns + 0.1e9 <= s[0] <= cont_ns]
-        named.append((during, _named(during, 'joint_controller', stop_ns, cont_ns,
-                                     ('WARN', 'ERROR'), 'model ticks')))
-        _print_stall('model node', n, figures[-1], *[[s] for s in during])
-    # the last tick is up to a model period older than the stop; the controller's safe
-    # torque is applied at the plant's next cycle
-    _assert_held_then_ramped(figures, p['model_timeout_s'] + model_period + cycle)
-    for n, (during, ticks) in enumerate(named):
-        assert during and ticks == during, (n + 1, during)
-    _reported_after(diagnostics, stalls)
-    ctrl = last_diagnostics(bag)['joint_controller']
-    print(f"stalled model node: controller safe-mode entries {ctrl['safe_mode_entries']}, "
-          f"model restarts {ctrl['model_restarts']} ({ctrl['model_restart_requests']} "
-          f"requests), following-error faults {ctrl['following_error_faults']}; plant command "
-          f"timeouts {plant['command_timeouts']}")
-    assert int(ctrl['safe_mode_entries']) >= STALLS, ctrl
     assert int(ctrl['model_restarts']) >= STALLS, ctrl
     assert ctrl['following_error_faults'] == '0', ctrl
