@@ -86,7 +86,9 @@ def test_each_crashed_node_leaves_the_others_running(tmp_path, ros_env):
     safe = safe_torque_rows(result, p['safe_damping'], p['effort_limit'])
     after = (t_abs[:-1] > killed['joint_controller'] + p['command_timeout_s'] + 0.1)
     assert after.sum() > 1000 and safe[after].mean() > 0.99
-    plant = _of(statuses(bag), 'plant_simulator', killed['joint_controller'])
+    # (a report made within the command timeout of the kill is still the running plant's)
+    plant = _of(statuses(bag), 'plant_simulator',
+                killed['joint_controller'] + p['command_timeout_s'] + 0.1)
     assert plant and all(level in ('WARN', 'ERROR') for _t, level, _m in plant), plant
     assert plant[-1][1] == 'ERROR' and 'commands lost' in plant[-1][2], plant
 
