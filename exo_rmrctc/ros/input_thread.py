@@ -34,12 +34,6 @@ from exo_rmrctc.ros.scheduling import set_realtime_priority
 MAX_TAKES = 50
 MAX_BATCH_TAKES = 1000
 WAIT_NS = 100_000_000     # wake at least this often to notice a shut-down context
-# s: at least this often every subscription is taken from whether the wait set calls it ready
-# or not. After a stall of the process (SIGSTOP, then SIGCONT) through which a subscription's
-# history overflowed, the middleware can leave its readiness unset with messages waiting,
-# until something else happens to it: the process then hears nothing on that topic (seen as
-# seconds without references and restart requests in test_faults.py's stalls)
-SWEEP_S = 0.1
 
 
 class ThinnedSubscription:
@@ -204,17 +198,14 @@ class InputThread:
         wait_ns = WAIT_NS if self.tick is None else min(WAIT_NS, int(self.tick[0] * 1e9))
         if self.batch_s and len(dds) < len(subs):      # bus deliveries do not wake it
             wait_ns = min(wait_ns, int(self.batch_s * 1e9))
-        next_tick = next_sweep = time.monotonic()
+        next_tick = time.monotonic()
         with WaitSet(dds, [self._wake], context) as wait_set:
             while not self._stop.is_set() and context.ok():
                 try:
                     # what a round left on the bus (MAX_TAKES) is taken at once
                     ready = wait_set.wait(0 if any(sub.queue for sub in local) else wait_ns)
-                    sweep = time.monotonic() >= next_sweep
-                    if sweep:
-                        next_sweep = time.monotonic() + SWEEP_S
                     for sub, callback, info, on_bus in subs:
-                        if sub.queue if on_bus else sweep or any(sub is r for r in ready):
+                        if sub.queue if on_bus else any(sub is r for r in ready):
                             self._take(sub, callback, info)
                     if self.after_round is not None:
                         self.after_round()
