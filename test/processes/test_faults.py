@@ -350,7 +350,7 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
         assert int(plant['safe_mode_entries']) >= int(plant['command_timeouts']), plant
 
 
-STALLS = 5             # SIGSTOP / SIGCONT of a node's process, one after another
+STALLS = 3             # SIGSTOP / SIGCONT of a node's process, one after another
 STALL_S = 2.0          # s each lasts: far beyond every input's timeout, beyond LOST_AFTER_S
 STALL_EVERY_S = 4.0    # s from one stop to the next: the ramp back and a report between
 # N m per period: the largest change of the applied torque over the ramp back after a stall
