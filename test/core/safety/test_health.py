@@ -152,7 +152,9 @@ def test_the_controllers_levels(config):
     assert loop.status() == health.Status(ERROR, 'e-stop latched')
 
 
-def test_a_following_error_fault_is_an_error(config):
+def _tracked_300_ms(config):
+    """A controller loop that has tracked states at rest for 300 ms, with its model ticking
+    every 10 ms: (loop, q, qd)."""
     p = config['joint_controller']
     loop = ControllerLoop(p, build_setup(config), schedule_from(p))
     q, qd = np.full(7, 0.1), np.zeros(7)
@@ -160,6 +162,11 @@ def test_a_following_error_fault_is_an_error(config):
         if k % 10 == 0:
             loop.on_model(_tick(k * 1e-3))
         loop.on_state(k * MS, None, q, qd, k * MS)
+    return loop, q, qd
+
+
+def test_a_following_error_fault_is_an_error(config):
+    loop, q, qd = _tracked_300_ms(config)
     loop.on_model(_tick(0.3))
     loop.on_state(300 * MS, None, q + np.radians(20), qd, 300 * MS)
     assert loop.following_faults == 1
@@ -171,13 +178,7 @@ def test_a_controller_whose_states_stopped_says_so_with_their_age(config):
     their age; after the controller's own freeze (its states and ticks stopped alike, the
     ticks read after the first state) the ERROR names the joint states, not the model ticks
     that the freeze left stale."""
-    p = config['joint_controller']
-    loop = ControllerLoop(p, build_setup(config), schedule_from(p))
-    q, qd = np.full(7, 0.1), np.zeros(7)
-    for k in range(300):
-        if k % 10 == 0:
-            loop.on_model(_tick(k * 1e-3))
-        loop.on_state(k * MS, None, q, qd, k * MS)
+    loop, q, qd = _tracked_300_ms(config)
     last = 299 * MS
     assert loop.status(last + 30 * MS) == health.Status(OK, '')      # within state_timeout_s
     assert loop.status(last + 100 * MS) == health.Status(WARN,
