@@ -27,7 +27,7 @@
     friction_coulomb_ratio: 0.1
     friction_breakaway_ratio: 0.15
     friction_peak_torque_nm: []
-    velocity_filter_hz: 0.0
+    velocity_filter_hz: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 trajectory_publisher:
   ros__parameters: {}
 model_node:

@@ -10,7 +10,7 @@
 #   plant's friction torques are 1.25 times that, its w_brk 1.25 times the model's.
 # - Every command takes effect one base period after the state it answers.
 # - Positions come from 18-bit absolute encoders; velocities are estimated from them
-#   (backward difference, first-order low-pass at velocity_filter_hz).
+#   (backward difference, first-order low-pass at velocity_filter_hz, a cutoff per joint).
 # - The controller is rmrctc-observer, the one that meets the paper's figures here and over
 #   the grid of other subjects, payloads, delays and friction of docs/results.md; every other
 #   controller runs by name (--controller, or the controller parameter) with its own gains
@@ -22,7 +22,7 @@
     model_subject: paper
     model_payload_kg: 1.0
     friction_omega_brk: 0.1
-    velocity_filter_hz: 200.0
+    velocity_filter_hz: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
 plant_simulator:
   ros__parameters:
     plant_subject: weight_height
@@ -38,8 +38,8 @@ joint_controller:
     kp: [135.7, 281.4, 3.441, 76.32, 19.41, 17.77, 6.416]
     ki: [133.4, 288.4, 1.673, 75.52, 104.8, 79.84, 28.07]
     kv: [24.46, 39.4, 2.359, 11.07, 1.197, 1.068, 0.3959]
-    ctc_kp: [43840.0, 43840.0, 43840.0, 43840.0, 43840.0, 43840.0, 43840.0]
-    ctc_kv: [418.8, 418.8, 418.8, 418.8, 418.8, 418.8, 418.8]
+    ctc_kp: [21510.0, 21510.0, 21510.0, 21510.0, 21510.0, 21510.0, 21510.0]
+    ctc_kv: [293.3, 293.3, 293.3, 293.3, 293.3, 293.3, 293.3]
 model_node:
   ros__parameters:
     kp: [2025.0, 2025.0, 2025.0, 2025.0, 2025.0, 2025.0, 2025.0]

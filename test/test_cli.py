@@ -74,7 +74,7 @@ def test_simulate_takes_every_condition_flag(tmp_path):
     assert meta['plant_friction_scale'] == 1.5 and meta['friction_omega_brk'] == 0.05
     assert meta['plant_friction_omega_brk'] == 0.025
     assert meta['delay_periods'] == 2 and meta['encoder_bits'] == 16
-    assert meta['velocity_filter_hz'] == 150.0
+    assert meta['velocity_filter_hz'] == [150.0] * 7
     # the default is the realistic set
     assert main(['simulate', '--scenario', 'simultaneous', '--duration', '0.2', '--out',
                  str(out), '--no-figures']) == 0
@@ -146,8 +146,13 @@ def _argv(row, tmp_path):
         return [row.flag, str(bag)], {(row.section, row.param): str(bag)}
     if not row.section:
         return [row.flag, row.choices[-1]], {}
-    value = _other_than_default(param_spec(row.section, row.param))
-    sets = {(row.section, row.param): value}
+    spec = param_spec(row.section, row.param)
+    if row.takes == 'joints':
+        value = 1.0 + max(spec.default)             # one number, set on every joint
+        sets = {(row.section, row.param): [value] * spec.length}
+    else:
+        value = _other_than_default(spec)
+        sets = {(row.section, row.param): value}
     if row.subject:
         sets[(row.section, 'plant_subject')] = row.subject
     return [row.flag, str(value)], sets

@@ -110,7 +110,7 @@ def _refused(argv):
 BY_FLAG = {row.flag: row for row in CONDITION_FLAGS}
 # the condition flags that take a number, a file, or one of a list (from the table, so that a
 # new flag is tested here as it is added)
-CONDITION_NUMBERS = tuple(row.flag for row in CONDITION_FLAGS if row.takes == 'number')
+CONDITION_NUMBERS = tuple(row.flag for row in CONDITION_FLAGS if row.takes in ('number', 'joints'))
 CONDITION_FILES = tuple(row.flag for row in CONDITION_FLAGS if row.takes in ('files', 'bag'))
 CONDITION_CHOICES = tuple(row.flag for row in CONDITION_FLAGS if row.takes == 'choice')
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.control.laws import by_name
-from exo_rmrctc.core.discrete import filter_alpha
+from exo_rmrctc.core.discrete import estimate_gains
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.run_setup import model_subject
 from exo_rmrctc.core.trajectory import scenario
@@ -34,11 +34,18 @@ def workspace(setup, loop):
 
 
 def velocity_alpha(config):
-    """The velocity filter gain of the configuration's encoder (None: exact velocity)."""
+    """The velocity filter gains per joint of the configuration's encoder (None: exact
+    velocity)."""
     p = config['/**']
-    if p['velocity_filter_hz'] <= 0:
-        return None
-    return filter_alpha(p['velocity_filter_hz'], p['base_period_s'])
+    return estimate_gains(p['velocity_filter_hz'], p['base_period_s'])
+
+
+def velocity_filter_text(cutoffs_hz):
+    """The velocity filter's cutoffs as text: one figure when every joint has it."""
+    unique = sorted(set(float(f) for f in cutoffs_hz))
+    if len(unique) == 1:
+        return f'{unique[0]:g} Hz'
+    return ', '.join(f'{float(f):g}' for f in cutoffs_hz) + ' Hz (per joint)'
 
 
 def config_delay(config, loop):
@@ -82,7 +89,7 @@ def report(config, delay=None):
              f'range over the range of motion ({len(ws.poses)} poses), 150-200 lb x 50-75 in, '
              f'0-{5:g} kg payload; velocity '
              + ('exact' if alpha is None else
-                f'estimated ({config["/**"]["velocity_filter_hz"]:g} Hz filter)'),
+                f'estimated (filter {velocity_filter_text(config["/**"]["velocity_filter_hz"])})'),
              '|z| = largest closed-loop pole magnitude (stable < 1); margins: factors on all '
              'gains that keep every case stable']
     sections = loop.sections(ws, h, delay, alpha)

@@ -13,6 +13,7 @@ import numpy as np
 from exo_rmrctc.analysis import grid
 from exo_rmrctc.analysis import monte_carlo
 from exo_rmrctc.analysis import robustness
+from exo_rmrctc.analysis.gain_report import velocity_filter_text
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
 from exo_rmrctc.analysis.metrics import torque_quality
 from exo_rmrctc.analysis.paper_comparison import COMPARED
@@ -165,7 +166,7 @@ def _conditions_table(realistic):
             ('command delay', f'{plant["delay_periods"]} base period(s)'),
             ('encoder', f'{plant["encoder_bits"]} bits per revolution'),
             ('velocity', f'backward difference, first-order low-pass at '
-                         f'{cfg["/**"]["velocity_filter_hz"]:g} Hz'),
+                         f'{velocity_filter_text(cfg["/**"]["velocity_filter_hz"])}'),
             ('gains', 'config/realistic.yaml (designed over the range of motion)')]
     return '\n'.join(['| item | value |', '|---|---|'] + [f'| {a} | {b} |' for a, b in rows])
 

@@ -10,6 +10,7 @@ from exo_rmrctc.cli.args import input_file
 from exo_rmrctc.cli.args import mcap_file
 from exo_rmrctc.cli.args import param_number
 from exo_rmrctc.config import CONDITIONS
+from exo_rmrctc.core.model.kinematics import N_JOINTS
 from exo_rmrctc.core.plants.engines import ENGINE_NAMES
 
 __all__ = ['Condition', 'CONDITION_FLAGS', 'SECTIONS', 'add_condition_args',
@@ -22,7 +23,8 @@ class Condition:
 
     section, param: the parameter it sets ('' for the flags that choose parameter files).
     takes: what the flag takes, a key of _ARGUMENTS: 'number' (checked against the
-        parameter's bounds in the tables), 'choice' (one of choices), 'switch' (no text: it
+        parameter's bounds in the tables), 'joints' (a number, for every joint of a
+        per-joint parameter), 'choice' (one of choices), 'switch' (no text: it
         sets param to its subject), 'files' (parameter YAML, repeatable), 'bag' (an MCAP).
     graph_help: its help on run and params, where the graph reads it otherwise.
     offline: only on the offline commands (a graph run has delays of its own to replay).
@@ -89,8 +91,10 @@ CONDITION_FLAGS = (
               "plant friction / the model's"),
     Condition('--encoder-bits', _PLANT, 'encoder_bits', 'number',
               'absolute encoder bits per revolution (0: exact positions)'),
-    Condition('--velocity-filter-hz', '/**', 'velocity_filter_hz', 'number', 'velocity from '
-              "the read positions, low-passed at this cutoff (0: the plant's exact velocity)"),
+    Condition('--velocity-filter-hz', '/**', 'velocity_filter_hz', 'joints', 'velocity from '
+              'the read positions, low-passed at this cutoff on every joint (0: the '
+              "plant's exact velocity; a cutoff per joint: velocity_filter_hz in a --config "
+              'file)'),
 )
 
 # the sections of the overrides, each there even when no flag sets it: callers add to /**
@@ -100,6 +104,7 @@ SECTIONS = tuple(dict.fromkeys([row.section for row in CONDITION_FLAGS if row.se
 # takes -> the add_argument keywords of a row, besides its help
 _ARGUMENTS = {
     'number': lambda row: {'type': param_number(row.flag, row.section, row.param)},
+    'joints': lambda row: {'type': param_number(row.flag, row.section, row.param)},
     'choice': lambda row: {'choices': row.choices},
     'switch': lambda row: {'action': 'store_true'},
     'files': lambda row: {'action': 'append', 'type': input_file(row.flag)},
@@ -147,7 +152,9 @@ def condition_overrides(args):
             continue
         if row.subject:
             overrides[row.section]['plant_subject'] = row.subject
-        if row.takes != 'switch':
+        if row.takes == 'joints':
+            overrides[row.section][row.param] = [value] * N_JOINTS
+        elif row.takes != 'switch':
             overrides[row.section][row.param] = value
     # --controller is not a condition flag (gains takes it too), but it sets a parameter
     if getattr(args, 'controller', None) is not None:

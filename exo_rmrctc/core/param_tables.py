@@ -92,11 +92,11 @@ SHARED = (
     Param('friction_peak_torque_nm', 'float[]', [], 'T_peak per joint; empty: the peak '
           '|torque| the model needs on the scenario (Table 5 rule)', lo=0, hi=1e4, length=7,
           allow_empty=True, read_only=True, unit='N m'),
-    Param('velocity_filter_hz', 'float', 0.0, "the joint states' velocities: estimated from "
-          'the read positions, a backward difference through a first-order low-pass of this '
-          "cutoff (0: the plant's exact velocity). The plant simulator (or a driver) applies "
-          "it; the joint controller's observer is matched to it", lo=0, hi=1e5,
-          read_only=True, unit='Hz'),
+    Param('velocity_filter_hz', 'float[]', [0.0] * 7, "the joint states' velocities: "
+          'estimated from the read positions, a backward difference through a first-order '
+          "low-pass of this cutoff per joint (0 on every joint: the plant's exact velocity). "
+          "The plant simulator (or a driver) applies it; the joint controller's observer is "
+          'matched to it', lo=0, hi=1e5, length=7, read_only=True, unit='Hz'),
 )
 
 NODES = {

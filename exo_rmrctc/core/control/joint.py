@@ -30,9 +30,9 @@ from exo_rmrctc.core.control.observer import SCALE
 from exo_rmrctc.core.control.observer import SPAN_ADAPT
 from exo_rmrctc.core.control.observer import SPAN_H
 from exo_rmrctc.core.control.observer import SPAN_OBS
-from exo_rmrctc.core.control.observer import SPAN_VEL
 from exo_rmrctc.core.discrete import extrapolate
-from exo_rmrctc.core.discrete import filter_alpha
+from exo_rmrctc.core.discrete import velocity_cutoffs
+from exo_rmrctc.core.discrete import velocity_gains
 from exo_rmrctc.core.model.friction import friction_kernel
 from exo_rmrctc.core.model.friction import FrictionModel
 from exo_rmrctc.core.model.kinematics import N_JOINTS
@@ -43,12 +43,12 @@ from exo_rmrctc.core.tuning.sampled import PidLoop
 __all__ = ['JointController', 'controller_kernel', 'ControllerArgs', 'MAX_SPAN_PERIODS']
 
 ControllerArgs = define(globals(), 'ControllerArgs', (
-    'weighted', 'kp', 'ki', 'kv', 'limit', 'span', 'fric_on', 't_brk', 't_c', 'w_brk', 'f',
-    'integral', 'out', 'obs_gain', 'obs_delay', 'obs_order', 'obs_state'),
+    'weighted', 'kp', 'ki', 'kv', 'limit', 'span', 'vel_alpha', 'fric_on', 't_brk', 't_c',
+    'w_brk', 'f', 'integral', 'out', 'obs_gain', 'obs_delay', 'obs_order', 'obs_state'),
     "What the kernels take of a JointController: its gains, limits, tau_f's friction and "
     "observer, its span (the time since the last state and the update gains over it: "
-    "observer.SPAN_H and the rest), and its integral, output and observer arrays, which they "
-    "update.")
+    "observer.SPAN_H and the rest; vel_alpha, the sensor's velocity filter gains per joint "
+    "over it), and its integral, output and observer arrays, which they update.")
 
 
 @njit(cache=True)
@@ -183,9 +183,10 @@ class JointController:
     observer_order : the order of the observer's Q filter, 1 or 2 (first-order low-passes of
         observer_hz in series: the second falls twice as fast above the bandwidth, where the
         estimate is mostly the encoder's quantization; core/tuning/noise.py).
-    velocity_filter_hz : the sensor's velocity estimate, which the observer is matched to:
-        0, velocities are measured exactly; else a backward difference of positions through a
-        first-order low-pass of this cutoff (core.plants.sensors.Encoder).
+    velocity_filter_hz : Hz, one for every joint or one per joint: the sensor's velocity
+        estimate, which the observer is matched to: 0, velocities are measured exactly; else
+        a backward difference of positions through a first-order low-pass of this cutoff
+        (core.plants.sensors.Encoder).
     friction_adaptation_s : > 0, tau_f's scale is learnt from the observer's estimate with
         this time constant (s; needs the observer and friction): the plant's friction torques
         are known only to a factor, and its step at each reversal is what the feedback cannot
@@ -205,9 +206,6 @@ class JointController:
                              f'(observer_delay: {observer_delay})')
         if observer_order not in (1, 2) or isinstance(observer_order, bool):
             raise ValueError(f'observer_order must be 1 or 2 (observer_order: {observer_order})')
-        if not (math.isfinite(velocity_filter_hz) and velocity_filter_hz >= 0):
-            raise ValueError(f'velocity_filter_hz must be >= 0 '
-                             f'(velocity_filter_hz: {velocity_filter_hz})')
         if not (math.isfinite(friction_adaptation_s) and friction_adaptation_s >= 0):
             raise ValueError(f'friction_adaptation_s must be >= 0 '
                              f'(friction_adaptation_s: {friction_adaptation_s})')
@@ -219,7 +217,7 @@ class JointController:
         self.observer_delay = int(observer_delay)
         self.observer_order = int(observer_order)
         self.friction_adaptation_s = float(friction_adaptation_s)
-        self.velocity_filter_hz = float(velocity_filter_hz)
+        self.velocity_filter_hz = velocity_cutoffs(velocity_filter_hz, N_JOINTS)
         self._obs_gain = 2.0 * math.pi * self.observer_hz
         self.observer = np.zeros((observer_rows(self.observer_delay), N_JOINTS))
         self.kp, self.ki, self.kv = (gain_array(name, value) for name, value in
@@ -234,15 +232,16 @@ class JointController:
         self.integral = np.zeros(N_JOINTS)
         self.span = np.array(self._span_over(self.dt))
         self._nominal = self.span.copy()
+        self.velocity_alpha = velocity_gains(self.velocity_filter_hz, self.dt)
+        self._nominal_velocity_alpha = self.velocity_alpha.copy()
         self._stretched = False
         self._t_last = None
         self._obs_alpha = float(self.span[SPAN_OBS])
-        self.velocity_alpha = float(self.span[SPAN_VEL])
         t_brk, t_c, w_brk, f = self._fric
         # what controller_kernel takes, for compiled loops that step this controller without
         # a Python call; the arrays are this controller's, updated in place
         self.args = _new_controller_args(self.inertia_weighted, self.kp, self.ki, self.kv,
-                                         self.effort_limit, self.span,
+                                         self.effort_limit, self.span, self.velocity_alpha,
                                          self.friction is not None, t_brk, t_c, w_brk, f,
                                          self.integral, self.out, self._obs_gain,
                                          self.observer_delay, self.observer_order,
@@ -294,8 +293,6 @@ class JointController:
         """The span row for states h s apart (ControllerArgs.span)."""
         adapt = self.friction_adaptation_s
         return (h, 1.0 - math.exp(-self._obs_gain * h),
-                filter_alpha(self.velocity_filter_hz, h) if self.velocity_filter_hz > 0
-                else 0.0,
                 h / adapt if adapt > 0 else 0.0,
                 math.exp(-2.0 * math.pi * FRICTION_HIGHPASS_HZ * h))
 
@@ -310,18 +307,22 @@ class JointController:
         h = self.dt if last is None or t <= last else max(t - last, MIN_SPAN_PERIODS * self.dt)
         if abs(h - self.dt) <= 1e-6 * self.dt or h > MAX_SPAN_PERIODS * self.dt:
             if self._stretched:
-                self.span[:] = self._nominal
-                self._stretched = False
+                self._restore_span()
             return
         self.span[:] = self._span_over(h)
+        self.velocity_alpha[:] = velocity_gains(self.velocity_filter_hz, h)
         self._stretched = True
+
+    def _restore_span(self):
+        self.span[:] = self._nominal
+        self.velocity_alpha[:] = self._nominal_velocity_alpha
+        self._stretched = False
 
     def reset(self):
         self.integral[:] = 0.0
         self.observer[:] = 0.0
         self._t_last = None
-        self.span[:] = self._nominal
-        self._stretched = False
+        self._restore_span()
 
     @property
     def needs_mass(self):

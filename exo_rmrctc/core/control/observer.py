@@ -13,11 +13,12 @@ import numpy as np
 from exo_rmrctc.core.model import rigid_body
 
 __all__ = ['observe', 'adapt_friction', 'remember_command', 'observer_rows', 'DHAT', 'SCALE',
-           'SPAN_H', 'SPAN_OBS', 'SPAN_VEL', 'SPAN_ADAPT', 'SPAN_HP', 'FRICTION_HIGHPASS_HZ']
+           'SPAN_H', 'SPAN_OBS', 'SPAN_ADAPT', 'SPAN_HP', 'FRICTION_HIGHPASS_HZ']
 
-# the rows of ControllerArgs.span: s since the last state, and the observer's, the velocity
-# estimate's and the friction learning's update gains and high-pass factor over that time
-SPAN_H, SPAN_OBS, SPAN_VEL, SPAN_ADAPT, SPAN_HP = range(5)
+# the rows of ControllerArgs.span: s since the last state, and the observer's and the
+# friction learning's update gains and high-pass factor over that time (the velocity
+# estimate's, one per joint, are ControllerArgs.vel_alpha)
+SPAN_H, SPAN_OBS, SPAN_ADAPT, SPAN_HP = range(4)
 
 # Rows of a JointController's observer state: the estimate, the first stage of a second-order
 # Q filter, the previous velocity error, the filtered applied command, the model's velocity
@@ -51,11 +52,11 @@ def observe(qd_p, mass, u, c):
 
     Matched to the sampled loop, or the loop it closes goes unstable (docs/gains.md): the
     command that acted over the last period was computed c.obs_delay periods before it, and
-    with a sensor that estimates velocity from positions (c.span[SPAN_VEL] > 0: a backward
-    difference through a low-pass of that update gain) x is that estimate's, the model's
+    with a sensor that estimates velocity from positions (c.vel_alpha > 0: a backward
+    difference through a low-pass of that update gain per joint) x is that estimate's, the model's
     velocity is taken through the same estimator, and the held commands go through the same
     filter, averaged over the two periods its backward difference spans."""
-    s, out, h, a_v = c.obs_state, c.out, c.span[SPAN_H], c.span[SPAN_VEL]
+    s, out, h = c.obs_state, c.out, c.span[SPAN_H]
     n, d = u.shape[0], c.obs_delay
     if s[_STARTED, 0] == 0.0:
         for j in range(n):
@@ -65,6 +66,7 @@ def observe(qd_p, mass, u, c):
         s[_STARTED, 0] = 1.0
     dx = np.empty(n)
     for j in range(n):
+        a_v = c.vel_alpha[j]
         if a_v > 0.0:
             s[_MODEL_V, j] += a_v * ((out[1, j] - s[_MODEL_Q, j]) / h - s[_MODEL_V, j])
             s[_MODEL_Q, j] = out[1, j]

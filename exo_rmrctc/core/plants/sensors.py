@@ -11,7 +11,8 @@ import math
 from numba import njit
 import numpy as np
 
-from exo_rmrctc.core.discrete import filter_alpha
+from exo_rmrctc.core.discrete import velocity_cutoffs
+from exo_rmrctc.core.discrete import velocity_gains
 from exo_rmrctc.core.records import define
 
 __all__ = ['Encoder', 'EncoderArgs', 'CommandDelay', 'delay_kernel',
@@ -19,8 +20,9 @@ __all__ = ['Encoder', 'EncoderArgs', 'CommandDelay', 'delay_kernel',
 
 EncoderArgs = define(globals(), 'EncoderArgs', (
     'resolution', 'estimate', 'alpha', 'dt', 'q_prev', 'v_prev'),
-    'What measure_kernel takes of an Encoder: its resolution and velocity filter, and the '
-    'previous reading and estimate, which it updates.')
+    'What measure_kernel takes of an Encoder: its resolution and velocity filter (estimate: '
+    'whether velocities are estimated; alpha: the update gain per joint), and the previous '
+    'reading and estimate, which it updates.')
 
 
 @njit(cache=True)
@@ -34,10 +36,13 @@ class Encoder:
     """Absolute encoder of `bits` per revolution and a velocity estimate from its readings.
 
     bits : 0 reads the position exactly; else positions are rounded to 2 pi / 2^bits rad.
-    velocity_filter_hz : 0 takes the velocity exactly from the plant (a simulation
-        idealisation); else the velocity is the backward difference of the read positions,
-        (q_k - q_k-1) / dt, through a first-order low-pass of this cutoff, discretised
-        exactly for a held input: v_k = v_k-1 + a (diff_k - v_k-1), a = 1 - exp(-2 pi f dt).
+    velocity_filter_hz : Hz, one cutoff for every joint or one per joint. 0 takes the
+        velocity exactly from the plant (a simulation idealisation); else the velocity is the
+        backward difference of the read positions, (q_k - q_k-1) / dt, through a first-order
+        low-pass of this cutoff, discretised exactly for a held input: v_k = v_k-1 + a
+        (diff_k - v_k-1), a = 1 - exp(-2 pi f dt). A heavy joint takes a low cutoff (its
+        torque multiplies the estimate's noise by its inertia), a light one a high cutoff
+        (its loop needs the phase).
         The analysis of the sampled loops models the same filter (core/tuning/stability.py).
     dt : s, the period at which measure() is called.
     """
@@ -45,37 +50,41 @@ class Encoder:
     def __init__(self, bits, velocity_filter_hz, dt):
         if bits < 0 or bits > 64:
             raise ValueError(f'bits must be 0 (exact) or 1..64 (bits: {bits})')
-        if velocity_filter_hz < 0:
-            raise ValueError(f'velocity_filter_hz must be >= 0 (velocity_filter_hz: '
-                             f'{velocity_filter_hz})')
         self.resolution = 2.0 * math.pi / 2.0 ** bits if bits else 0.0     # rad
-        self.cutoff_hz = float(velocity_filter_hz)
+        self.cutoff_hz = velocity_cutoffs(velocity_filter_hz, np.size(velocity_filter_hz))
         self.dt = float(dt)
-        self.alpha = filter_alpha(self.cutoff_hz, self.dt)
+        self.estimates = bool(self.cutoff_hz.max() > 0.0)
+        self.alpha = velocity_gains(self.cutoff_hz, self.dt)
         self._q = None
         self._v = None
         self.args = None
 
     @property
     def exact(self):
-        return self.resolution == 0.0 and self.cutoff_hz == 0.0
+        return self.resolution == 0.0 and not self.estimates
 
     def reset(self, q, qd):
         """Start from a pose (rad) and velocity (rad/s), as if read for a long time."""
         self._q = self.position(np.asarray(q, dtype=float))
         self._v = np.array(qd, dtype=float)
-        self.args = _new_encoder_args(self.resolution, self.cutoff_hz > 0.0, self.alpha,
+        self.alpha = self._gains(len(self._q), self.dt)
+        self.args = _new_encoder_args(self.resolution, self.estimates, self.alpha,
                                       self.dt, self._q, self._v)
+
+    def _gains(self, n, dt):
+        """The filter's update gains over dt s for n joints."""
+        return velocity_gains(np.broadcast_to(self.cutoff_hz, (n,)), dt)
 
     def warm_up(self):
         """Load both compiled readings now (from numba's cache, or compiled without one:
         either takes longer than a period), not at the first state or the first late cycle."""
-        n = len(self._q) if self._q is not None else 1
+        n = len(self._q) if self._q is not None else self.cutoff_hz.size
         q, v = np.zeros(n), np.zeros(n)
-        args = _new_encoder_args(self.resolution, self.cutoff_hz > 0.0, self.alpha, self.dt,
-                                 q.copy(), v.copy())
+        args = _new_encoder_args(self.resolution, self.estimates, self._gains(n, self.dt),
+                                 self.dt, q.copy(), v.copy())
         measure_kernel(q, v, args, np.empty(n), np.empty(n))
-        measure_over_kernel(q, v, args, 2.0 * self.dt, self.alpha, np.empty(n), np.empty(n))
+        measure_over_kernel(q, v, args, 2.0 * self.dt, self._gains(n, 2.0 * self.dt),
+                            np.empty(n), np.empty(n))
 
     def position(self, q):
         if self.resolution == 0.0:
@@ -93,8 +102,7 @@ class Encoder:
         if dt is None or dt == self.dt:
             measure_kernel(q, qd, self.args, q_read, v)
         else:
-            measure_over_kernel(q, qd, self.args, dt, filter_alpha(self.cutoff_hz, dt),
-                                q_read, v)
+            measure_over_kernel(q, qd, self.args, dt, self._gains(len(q), dt), q_read, v)
         return q_read, v
 
 
@@ -107,13 +115,13 @@ def measure_kernel(q, qd, e, q_out, v_out):
 
 @njit(cache=True)
 def measure_over_kernel(q, qd, e, dt, alpha, q_out, v_out):
-    """measure_kernel for a reading dt s after the last, with the filter's update gain alpha
-    over that time."""
+    """measure_kernel for a reading dt s after the last, with the filter's update gains alpha
+    (one per joint) over that time."""
     resolution, estimate, q_prev, v_prev = e.resolution, e.estimate, e.q_prev, e.v_prev
     for j in range(q.shape[0]):
         read = np.round(q[j] / resolution) * resolution if resolution > 0.0 else q[j]
         if estimate:
-            v_prev[j] += alpha * ((read - q_prev[j]) / dt - v_prev[j])
+            v_prev[j] += alpha[j] * ((read - q_prev[j]) / dt - v_prev[j])
             v_out[j] = v_prev[j]
         else:
             v_out[j] = qd[j]

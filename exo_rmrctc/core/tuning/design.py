@@ -11,9 +11,10 @@ import numpy as np
 
 from exo_rmrctc.core.tuning.stability import bisect
 from exo_rmrctc.core.tuning.stability import coupled_worst
+from exo_rmrctc.core.tuning.stability import ctc_closed_loop
 from exo_rmrctc.core.tuning.stability import DESIGN_DELAY
 from exo_rmrctc.core.tuning.stability import GAIN_MARGIN
-from exo_rmrctc.core.tuning.stability import model_closed_loop
+from exo_rmrctc.core.tuning.stability import joint_velocity_alpha
 from exo_rmrctc.core.tuning.stability import observer_args
 from exo_rmrctc.core.tuning.stability import OBSERVER_DELAY
 from exo_rmrctc.core.tuning.stability import OBSERVER_MARGIN
@@ -85,7 +86,8 @@ def design_coupled(j_min, j_max, inverse_inertias, h, delay=DESIGN_DELAY, step=0
     Poses that have been worst are kept in an active set, so the full set is swept only to
     confirm. Cases listed in `nominal` are checked at nominal gains only.
     """
-    des = [design_pid(j_min[j], j_max[j], h, delay=delay, velocity_alpha=velocity_alpha)
+    des = [design_pid(j_min[j], j_max[j], h, delay=delay,
+                      velocity_alpha=joint_velocity_alpha(velocity_alpha, j))
            for j in range(len(j_min))]
     omega = np.array([x[3] for x in des])
     kp, ki, kv = (np.array([x[i] for x in des]) for i in range(3))
@@ -112,10 +114,12 @@ def design_coupled(j_min, j_max, inverse_inertias, h, delay=DESIGN_DELAY, step=0
     raise ValueError(f'no coupled-stable design in {max_iterations} steps (delay {delay})')
 
 
-def design_pd(h, delay=DESIGN_DELAY, omega_max=math.inf):
-    """(kp, kv, omega) of a critically damped PD on a unit double integrator (CTC)."""
+def design_pd(h, delay=DESIGN_DELAY, omega_max=math.inf, velocity_alpha=None):
+    """(kp, kv, omega) of a critically damped PD on a unit double integrator (CTC), its
+    velocity measured exactly or through the encoder's filter of gain velocity_alpha."""
     def stable(omega):
-        return _robustly_stable(lambda k: [model_closed_loop(k * omega ** 2, k * 2 * omega, h, d)
+        return _robustly_stable(lambda k: [ctc_closed_loop(k * omega ** 2, k * 2 * omega, h, d,
+                                                           velocity_alpha)
                                            for d in range(delay + 1)])
     omega = min(bisect(stable) * SAFETY, omega_max)
     return omega ** 2, 2 * omega, omega

@@ -27,7 +27,7 @@ parameter file.
 """
 import numpy as np
 
-from exo_rmrctc.core.discrete import filter_alpha
+from exo_rmrctc.core.discrete import estimate_gains
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.tuning import stability
 from exo_rmrctc.core.tuning.sampled import ComputedTorqueLoop
@@ -63,8 +63,7 @@ class RuntimeCheck:
     def __init__(self, sampled_loop, gains, start, person):
         self.sampled_loop = sampled_loop
         self.h = float(start['base_period_s'])
-        self.alpha = (filter_alpha(start['velocity_filter_hz'], self.h)
-                      if start['velocity_filter_hz'] > 0 else None)
+        self.alpha = estimate_gains(start['velocity_filter_hz'], self.h)
         self.names = tuple(name for name in gains if name)
         self.hold = gains[0] == 'kp' and gains[2] == 'kv'
         self.least_delay = sampled_loop(start).least_delay
@@ -109,9 +108,10 @@ class RuntimeCheck:
         return out
 
     def _pieces(self, kp, ki, kv, observer, m_inv, diagonal):
-        """coupled_worst's (kp, ki, kv, inverse inertia, observer) for one case: a diagonal
-        case is one loop per joint, as the coupled matrix is then those loops permuted, and
-        a 7-joint loop with equal poles costs the eigenvalue solver far more."""
+        """coupled_worst's (kp, ki, kv, inverse inertia, observer, velocity filter gains)
+        for one case: a diagonal case is one loop per joint, as the coupled matrix is then
+        those loops permuted, and a 7-joint loop with equal poles costs the eigenvalue solver
+        far more."""
         def obs(n):
             if observer is None:
                 return None
@@ -119,9 +119,11 @@ class RuntimeCheck:
             alpha = stability.observer_args(hz, self.h, delay)[0]
             # a first-order Q filter is observer_args' tuple without an order
             return (alpha, np.eye(n), delay) + ((order,) if order != 1 else ())
+        alpha = self.alpha
         if not diagonal:
-            return [(kp, ki, kv, m_inv, obs(len(kp)))]
-        return [(kp[j:j + 1], ki[j:j + 1], kv[j:j + 1], m_inv[j:j + 1, j:j + 1], obs(1))
+            return [(kp, ki, kv, m_inv, obs(len(kp)), alpha)]
+        return [(kp[j:j + 1], ki[j:j + 1], kv[j:j + 1], m_inv[j:j + 1, j:j + 1], obs(1),
+                 stability.joint_velocity_alpha(alpha, j))
                 for j in range(len(kp))]
 
     def _worst(self, p, delays):
@@ -143,7 +145,7 @@ class RuntimeCheck:
                 for piece in self._pieces(kp, ki, kv, observer, m_inv, diagonal):
                     c = stability.coupled_worst(*piece[:3], [piece[3]], self.h, delays,
                                                 factors=(1.0,), first_unstable=True,
-                                                velocity_alpha=self.alpha, observer=piece[4])
+                                                velocity_alpha=piece[5], observer=piece[4])
                     if c.radius > worst[0]:
                         pose = ' '.join(f'{v:.0f}' for v in np.degrees(q))
                         worst = (c.radius, f'{what}, pose {pose} deg, delay {c.delay}')

@@ -69,7 +69,7 @@ class PidLoop:
         for j, name in enumerate(JOINT_NAMES):
             kp, ki, kv = self.kp[j], self.ki[j], self.kv[j]
             r = stability.analyse_pid(name, kp, ki, kv, ws.j_min[j], ws.j_max[j], h, delay,
-                                      alpha)
+                                      stability.joint_velocity_alpha(alpha, j))
             stable &= r.stable
             lines.append(f'{name:19s} {ws.j_min[j]:7.4f} {ws.j_max[j]:7.3f} {kp:9.4g} '
                          f'{ki:9.4g} {kv:8.4g} {max(r.cases.values()):9.4g} '
@@ -157,7 +157,7 @@ class PidLoop:
         for j, name in enumerate(JOINT_NAMES):
             for label, jj in (('J_min', ws.j_min[j]), ('J_max', ws.j_max[j])):
                 a = stability.pid_closed_loop(self.kp[j], self.ki[j], self.kv[j], jj, h, 0,
-                                              velocity_alpha)
+                                              stability.joint_velocity_alpha(velocity_alpha, j))
                 lines.append(f'{name:19s} loop 2 {label}: {stability.pole_text(a)}')
         return lines
 
@@ -229,7 +229,8 @@ class ComputedTorqueLoop:
                  'verdict']
         stable = True
         for j, name in enumerate(JOINT_NAMES):
-            r = stability.analyse_pd(name, self.kp[j], self.kv[j], h, tuple(range(delay + 1)))
+            r = stability.analyse_pd(name, self.kp[j], self.kv[j], h, tuple(range(delay + 1)),
+                                     stability.joint_velocity_alpha(velocity_alpha, j))
             stable &= r.stable
             lines.append(f'{name:19s} {self.kp[j]:9.4g} {self.kv[j]:9.4g} '
                          f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  '
@@ -237,8 +238,10 @@ class ComputedTorqueLoop:
         return [(lines, stable)]
 
     def design(self, ws, h, delay, velocity_alpha):
-        kp, kv, _omega = design.design_pd(h, delay=delay)
-        return _named(self.names, ([kp] * 7, None, [kv] * 7))
+        pds = [design.design_pd(h, delay=delay,
+                                velocity_alpha=stability.joint_velocity_alpha(velocity_alpha, j))
+               for j in range(len(JOINT_NAMES))]
+        return _named(self.names, ([pd[0] for pd in pds], None, [pd[1] for pd in pds]))
 
     def pole_lines(self, ws, h, velocity_alpha):
         return [f'{name:19s} loop 2 CTC  : '

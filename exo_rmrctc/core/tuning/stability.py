@@ -29,7 +29,8 @@ __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'bisect', 
            'analyse_pid', 'analyse_pd', 'analyse_model', 'coupled_closed_loop',
            'coupled_worst', 'coupled_check', 'CoupledReport', 'GAIN_MARGIN', 'DESIGN_DELAY',
            'REALTIME_DELAY', 'OBSERVER_DELAY', 'OBSERVER_MARGIN', 'observer_args',
-           'observer_check', 'pole_text']
+           'observer_check', 'pole_text', 'joint_velocity_alpha',
+           'ctc_closed_loop']
 
 GAIN_MARGIN = 2.0
 # Worst command delay (base periods) the base-rate loops must tolerate: 0 for the shipped
@@ -65,7 +66,8 @@ def coupled_closed_loop(kp, ki, kv, inverse_inertia, h, delay, velocity_alpha=No
     u = Kp e + Ki (z + h e) + Kv e_dot with e = -p, and the oldest command c drives
     p+ = p + h w + h^2/2 B c, w+ = w + h B c (B = inverse_inertia).
     velocity_alpha : None, the velocity is measured exactly (e_dot = -w); else the PID's
-        e_dot is the estimate of core.plants.sensors.Encoder with this filter gain a:
+        e_dot is the estimate of core.plants.sensors.Encoder with this filter gain a (one
+        for every joint, or one per joint):
         v = (1 - a) v_prev + a (p - p_prev) / h.
     observer : None, or the disturbance observer of core/control/observer.py as (alpha, Mo,
         D[, order]): its filter's update gain per period alpha, its mass Mo (n, n) in command
@@ -107,10 +109,10 @@ def _measured_velocity_error(a, n, h, velocity_alpha, state):
     eye = np.eye(n)
     x_row = np.zeros((n, state))
     if velocity_alpha is not None:
-        a_v = float(velocity_alpha)
-        x_row[:, :n] = (a_v / h) * eye
-        x_row[:, 3 * n:4 * n] = -(a_v / h) * eye
-        x_row[:, 4 * n:5 * n] = (1.0 - a_v) * eye
+        a_v = _velocity_gains(velocity_alpha, n)
+        x_row[:, :n] = a_v / h
+        x_row[:, 3 * n:4 * n] = -a_v / h
+        x_row[:, 4 * n:5 * n] = eye - a_v
     else:
         x_row[:, n:2 * n] = eye
     a[:n, :n] = eye
@@ -122,6 +124,20 @@ def _measured_velocity_error(a, n, h, velocity_alpha, state):
         a[3 * n:4 * n, :n] = eye                                   # p_prev+ = p
         a[4 * n:5 * n, :state] = x_row                             # v_prev+ = the estimate
     return x_row
+
+
+def joint_velocity_alpha(velocity_alpha, j):
+    """Joint j's velocity filter gain of velocity_alpha (None: exact; one gain for every
+    joint, or one per joint), for its own loop."""
+    if velocity_alpha is None or np.ndim(velocity_alpha) == 0:
+        return velocity_alpha
+    return np.asarray(velocity_alpha, dtype=float)[j:j + 1]
+
+
+def _velocity_gains(velocity_alpha, n):
+    """The velocity filter's update gains as an (n, n) diagonal: one for every joint, or one
+    per joint."""
+    return np.diag(np.broadcast_to(np.asarray(velocity_alpha, dtype=float), (n,)))
 
 
 def _observer_blocks(a, n, h, velocity_alpha, observer, x_row, u_row, state):
@@ -144,10 +160,10 @@ def _observer_blocks(a, n, h, velocity_alpha, observer, x_row, u_row, state):
     x_prev[:, block(4 if filtered else obs)] = eye
     f_row = np.zeros((n, state))
     if filtered:
-        a_v = float(velocity_alpha)
-        f_row[:, block(first)] = (1.0 - a_v) * eye
-        f_row[:, block(hist + obs_delay)] = 0.5 * a_v * eye
-        f_row[:, block(hist + obs_delay + 1)] += 0.5 * a_v * eye
+        a_v = _velocity_gains(velocity_alpha, n)
+        f_row[:, block(first)] = eye - a_v
+        f_row[:, block(hist + obs_delay)] = 0.5 * a_v
+        f_row[:, block(hist + obs_delay + 1)] += 0.5 * a_v
     else:
         f_row[:, block(hist + obs_delay)] = eye
         a[block(obs), :state] = x_row                              # x_prev+ = x
@@ -333,11 +349,26 @@ def analyse_pid(joint, kp, ki, kv, j_min, j_max, h, delay=DESIGN_DELAY, velocity
     return JointReport(joint, (kp, ki, kv), cases, upper, lower)
 
 
-def analyse_pd(joint, kp, kv, h, delays=tuple(range(5))):
-    cases = {f'delay {d}': spectral_radius(model_closed_loop(kp, kv, h, d)) for d in delays}
+def ctc_closed_loop(kp, kv, h, delay=0, velocity_alpha=None):
+    """CTC's error dynamics per period h: a PD on a unit double integrator after exact
+    linearisation, the computed acceleration `delay` periods late, its velocity measured
+    exactly (model_closed_loop) or estimated through the encoder's filter (gain
+    velocity_alpha), as the PID's is."""
+    if velocity_alpha is None:
+        return model_closed_loop(kp, kv, h, delay)
+    a = pid_closed_loop(kp, 0.0, kv, 1.0, h, delay, velocity_alpha)
+    # without an integral gain the PID's integral (state 2) drives nothing: its pole at 1 is
+    # not the loop's
+    keep = [i for i in range(len(a)) if i != 2]
+    return a[np.ix_(keep, keep)]
+
+
+def analyse_pd(joint, kp, kv, h, delays=tuple(range(5)), velocity_alpha=None):
+    cases = {f'delay {d}': spectral_radius(ctc_closed_loop(kp, kv, h, d, velocity_alpha))
+             for d in delays}
 
     def stable_k(k):
-        return all(spectral_radius(model_closed_loop(k * kp, k * kv, h, d)) < 1.0
+        return all(spectral_radius(ctc_closed_loop(k * kp, k * kv, h, d, velocity_alpha)) < 1.0
                    for d in delays)
     upper, lower = _margins(stable_k)
     return JointReport(joint, (kp, kv), cases, upper, lower)

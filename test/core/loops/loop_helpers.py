@@ -39,7 +39,7 @@ def _ref(t, q, qd, qdd):
 
 def _config(lockstep, velocity_filter_hz=0.0, **plant):
     return load_config(overrides={'/**': {'scenario': 'simultaneous', 'lockstep': lockstep,
-                                          'velocity_filter_hz': velocity_filter_hz},
+                                          'velocity_filter_hz': [velocity_filter_hz] * 7},
                                   'plant_simulator': plant})
 
 

@@ -40,6 +40,30 @@ def test_velocity_estimate_is_a_filtered_difference():
     assert abs(np.mean(est[1000:]) - 0.05) < 0.005
 
 
+def test_each_joint_estimates_its_velocity_with_its_own_cutoff():
+    # a cutoff per joint gives each joint the estimate one cutoff would, also over a late
+    # reading (the estimate takes the time that passed)
+    dt, cutoffs = 1e-3, [30.0, 80.0, 200.0]
+    per_joint = Encoder(18, cutoffs, dt)
+    alone = [Encoder(18, f, dt) for f in cutoffs]
+    rng = np.random.default_rng(3)
+    q = np.zeros(3)
+    for k in range(300):
+        q = q + rng.normal(0.0, 1e-3, 3)
+        late = 2.5 * dt if k % 50 == 49 else None
+        _read, v = per_joint.measure(q, np.zeros(3), late)
+        for j, enc in enumerate(alone):
+            assert v[j] == enc.measure(q[j:j + 1], np.zeros(1), late)[1][0]
+    assert per_joint.alpha[0] < per_joint.alpha[1] < per_joint.alpha[2]
+
+
+@pytest.mark.parametrize('cutoffs', [[0.0, 50.0], [-1.0, 50.0], [math.nan, 50.0]])
+def test_an_estimate_on_some_joints_only_is_refused(cutoffs):
+    with pytest.raises(ValueError, match=r'velocity_filter_hz must be 0 on every joint or > 0 '
+                                         r'on every joint \(velocity_filter_hz: \['):
+        Encoder(18, cutoffs, 1e-3)
+
+
 def test_fixed_delay_shifts_commands_and_holds_the_first():
     delay = CommandDelay(2)
     out = [delay.step(np.array([float(k)]))[0] for k in range(6)]

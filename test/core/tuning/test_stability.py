@@ -233,7 +233,7 @@ def test_observer_analysis_predicts_the_simulated_loop(model_payload_kg, delay, 
     # one period of delay, it calls the loop stable and the leg settles on the pose
     from exo_rmrctc.config import load_setup
     from exo_rmrctc.config import packaged
-    from exo_rmrctc.core.discrete import filter_alpha
+    from exo_rmrctc.core.discrete import estimate_gains
     from exo_rmrctc.core.simulator import simulate
     setup = load_setup(load_config(packaged('realistic.yaml'), {
         '/**': {'amplitude_deg': [0.0] * 7, 'model_payload_kg': model_payload_kg,
@@ -245,11 +245,36 @@ def test_observer_analysis_predicts_the_simulated_loop(model_payload_kg, delay, 
     plant = np.linalg.solve(setup.plant_model.mass_matrix(q0), setup.model.mass_matrix(q0))
     report = stability.coupled_worst(
         jc['observer_kp'], np.zeros(7), jc['observer_kv'], [plant], h, [delay],
-        factors=(1.0,), velocity_alpha=filter_alpha(jc['velocity_filter_hz'], h),
-        observer=stability.observer_args(jc['observer_hz'], h, jc['observer_delay_periods']))
+        factors=(1.0,), velocity_alpha=estimate_gains(jc['velocity_filter_hz'], h),
+        observer=stability.observer_args(jc['observer_hz'], h, jc['observer_delay_periods'],
+                                         jc['observer_order']))
     assert report.stable == stable
     error = np.degrees(np.abs(simulate(setup, duration=2.0).error))
     if stable:
         assert error[-500:].max() < 0.01 and error.max() < 0.5
     else:
         assert error[-500:].max() > 1.0
+
+
+def test_ctc_analysis_with_the_velocity_filter_predicts_the_simulated_leg():
+    # CTC reads the encoder's velocity estimate as the PID does: behind a 30 Hz filter the
+    # analysis calls 43840 1/s^2, 418.8 1/s unstable and the simulated leg leaves the
+    # trajectory by degrees; the gains designed with the filter are stable and track
+    from exo_rmrctc.config import load_setup
+    from exo_rmrctc.config import packaged
+    from exo_rmrctc.core.discrete import filter_alpha
+    from exo_rmrctc.core.simulator import simulate
+    from exo_rmrctc.core.tuning.design import design_pd
+    h = 1e-3
+    alpha = filter_alpha(30.0, h)
+    kp, kv, _omega = design_pd(h, delay=1, velocity_alpha=alpha)
+    for gains, stable in (((43840.0, 418.8), False), ((kp, kv), True)):
+        radius = max(stability.spectral_radius(stability.ctc_closed_loop(*gains, h, d, alpha))
+                     for d in (0, 1))
+        assert (radius < 1.0) == stable
+        setup = load_setup(load_config(packaged('realistic.yaml'), {
+            '/**': {'controller': 'ctc', 'velocity_filter_hz': [30.0] * 7,
+                    'scenario': 'simultaneous'},
+            'joint_controller': {'ctc_kp': [gains[0]] * 7, 'ctc_kv': [gains[1]] * 7}}))
+        error = np.degrees(np.abs(simulate(setup, duration=1.0).error)).max()
+        assert (error < 1.0) == stable, error
