@@ -13,6 +13,7 @@ from exo_rmrctc.core.run_setup import model_subject
 from exo_rmrctc.core.trajectory import scenario
 from exo_rmrctc.core.tuning import design as gain_design
 from exo_rmrctc.core.tuning import stability
+from exo_rmrctc.core.tuning.sampled import pole_text
 
 __all__ = ['report', 'designed', 'pole_lines', 'sampled_loop', 'workspace']
 
@@ -68,7 +69,7 @@ def pole_lines(config):
                              velocity_alpha(config))
     if _runs_model(config):
         mn = config['model_node']
-        lines += [f'{name:19s} loop 1      : ' + stability.pole_text(stability.model_closed_loop(
+        lines += [f'{name:19s} loop 1      : ' + pole_text(stability.model_closed_loop(
             mn['kp'][j], mn['kv'][j], setup.rates.model_period))
             for j, name in enumerate(JOINT_NAMES)]
     return lines

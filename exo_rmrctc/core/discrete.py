@@ -6,7 +6,8 @@ import math
 from numba.extending import register_jitable
 import numpy as np
 
-__all__ = ['estimate_gains', 'extrapolate', 'filter_alpha', 'velocity_cutoffs', 'velocity_gains']
+__all__ = ['estimate_gains', 'extrapolate', 'filter_alpha', 'joint_velocity_alpha',
+           'velocity_cutoffs', 'velocity_gain_matrix', 'velocity_gains']
 
 
 @register_jitable
@@ -46,3 +47,17 @@ def estimate_gains(cutoffs_hz, dt):
     them (core/tuning/stability.py): None where the velocity is exact (every cutoff 0)."""
     f = velocity_cutoffs(cutoffs_hz, np.size(cutoffs_hz))
     return velocity_gains(f, dt) if f.max() > 0 else None
+
+
+def joint_velocity_alpha(velocity_alpha, j):
+    """Joint j's velocity filter gain of velocity_alpha (None: exact; one gain for every
+    joint, or one per joint), for its own loop."""
+    if velocity_alpha is None or np.ndim(velocity_alpha) == 0:
+        return velocity_alpha
+    return np.asarray(velocity_alpha, dtype=float)[j:j + 1]
+
+
+def velocity_gain_matrix(velocity_alpha, n):
+    """The velocity filter's update gains as an (n, n) diagonal: one for every joint, or one
+    per joint."""
+    return np.diag(np.broadcast_to(np.asarray(velocity_alpha, dtype=float), (n,)))

@@ -9,12 +9,12 @@ import math
 
 import numpy as np
 
+from exo_rmrctc.core.discrete import joint_velocity_alpha
 from exo_rmrctc.core.tuning.stability import bisect
 from exo_rmrctc.core.tuning.stability import coupled_worst
 from exo_rmrctc.core.tuning.stability import ctc_closed_loop
 from exo_rmrctc.core.tuning.stability import DESIGN_DELAY
 from exo_rmrctc.core.tuning.stability import GAIN_MARGIN
-from exo_rmrctc.core.tuning.stability import joint_velocity_alpha
 from exo_rmrctc.core.tuning.stability import observer_args
 from exo_rmrctc.core.tuning.stability import OBSERVER_DELAY
 from exo_rmrctc.core.tuning.stability import OBSERVER_MARGIN

@@ -28,6 +28,7 @@ parameter file.
 import numpy as np
 
 from exo_rmrctc.core.discrete import estimate_gains
+from exo_rmrctc.core.discrete import joint_velocity_alpha
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.tuning import stability
 from exo_rmrctc.core.tuning.sampled import ComputedTorqueLoop
@@ -123,7 +124,7 @@ class RuntimeCheck:
         if not diagonal:
             return [(kp, ki, kv, m_inv, obs(len(kp)), alpha)]
         return [(kp[j:j + 1], ki[j:j + 1], kv[j:j + 1], m_inv[j:j + 1, j:j + 1], obs(1),
-                 stability.joint_velocity_alpha(alpha, j))
+                 joint_velocity_alpha(alpha, j))
                 for j in range(len(kp))]
 
     def _worst(self, p, delays):

@@ -14,13 +14,14 @@ exact velocity).
 """
 import numpy as np
 
+from exo_rmrctc.core.discrete import joint_velocity_alpha
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.tuning import design
 from exo_rmrctc.core.tuning import noise
 from exo_rmrctc.core.tuning import stability
 from exo_rmrctc.core.tuning import workspace as spaces
 
-__all__ = ['PidLoop', 'ObserverLoop', 'ComputedTorqueLoop']
+__all__ = ['PidLoop', 'ObserverLoop', 'ComputedTorqueLoop', 'pole_text']
 
 
 def _margin(r):
@@ -69,7 +70,7 @@ class PidLoop:
         for j, name in enumerate(JOINT_NAMES):
             kp, ki, kv = self.kp[j], self.ki[j], self.kv[j]
             r = stability.analyse_pid(name, kp, ki, kv, ws.j_min[j], ws.j_max[j], h, delay,
-                                      stability.joint_velocity_alpha(alpha, j))
+                                      joint_velocity_alpha(alpha, j))
             stable &= r.stable
             lines.append(f'{name:19s} {ws.j_min[j]:7.4f} {ws.j_max[j]:7.3f} {kp:9.4g} '
                          f'{ki:9.4g} {kv:8.4g} {max(r.cases.values()):9.4g} '
@@ -157,8 +158,8 @@ class PidLoop:
         for j, name in enumerate(JOINT_NAMES):
             for label, jj in (('J_min', ws.j_min[j]), ('J_max', ws.j_max[j])):
                 a = stability.pid_closed_loop(self.kp[j], self.ki[j], self.kv[j], jj, h, 0,
-                                              stability.joint_velocity_alpha(velocity_alpha, j))
-                lines.append(f'{name:19s} loop 2 {label}: {stability.pole_text(a)}')
+                                              joint_velocity_alpha(velocity_alpha, j))
+                lines.append(f'{name:19s} loop 2 {label}: {pole_text(a)}')
         return lines
 
 
@@ -230,7 +231,7 @@ class ComputedTorqueLoop:
         stable = True
         for j, name in enumerate(JOINT_NAMES):
             r = stability.analyse_pd(name, self.kp[j], self.kv[j], h, tuple(range(delay + 1)),
-                                     stability.joint_velocity_alpha(velocity_alpha, j))
+                                     joint_velocity_alpha(velocity_alpha, j))
             stable &= r.stable
             lines.append(f'{name:19s} {self.kp[j]:9.4g} {self.kv[j]:9.4g} '
                          f'{max(r.cases.values()):9.4g} {_margin(r):>15s}  '
@@ -239,11 +240,19 @@ class ComputedTorqueLoop:
 
     def design(self, ws, h, delay, velocity_alpha):
         pds = [design.design_pd(h, delay=delay,
-                                velocity_alpha=stability.joint_velocity_alpha(velocity_alpha, j))
+                                velocity_alpha=joint_velocity_alpha(velocity_alpha, j))
                for j in range(len(JOINT_NAMES))]
         return _named(self.names, ([pd[0] for pd in pds], None, [pd[1] for pd in pds]))
 
     def pole_lines(self, ws, h, velocity_alpha):
         return [f'{name:19s} loop 2 CTC  : '
-                f'{stability.pole_text(stability.model_closed_loop(self.kp[j], self.kv[j], h))}'
+                f'{pole_text(stability.model_closed_loop(self.kp[j], self.kv[j], h))}'
                 for j, name in enumerate(JOINT_NAMES)]
+
+
+def pole_text(a):
+    """The eigenvalues of a closed-loop matrix a as text, largest |z| first."""
+    z = np.linalg.eigvals(a)
+    z = z[np.argsort(-np.abs(z))]
+    return ', '.join(f'{v.real:.4f}{v.imag:+.4f}j' if abs(v.imag) > 1e-9 else f'{v.real:.4f}'
+                     for v in z)

@@ -25,12 +25,13 @@ import math
 
 import numpy as np
 
+from exo_rmrctc.core.discrete import velocity_gain_matrix
+
 __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'bisect', 'JointReport',
            'analyse_pid', 'analyse_pd', 'analyse_model', 'coupled_closed_loop',
            'coupled_worst', 'coupled_check', 'CoupledReport', 'GAIN_MARGIN', 'DESIGN_DELAY',
            'REALTIME_DELAY', 'OBSERVER_DELAY', 'OBSERVER_MARGIN', 'observer_args',
-           'observer_check', 'pole_text', 'joint_velocity_alpha',
-           'ctc_closed_loop']
+           'observer_check', 'ctc_closed_loop']
 
 GAIN_MARGIN = 2.0
 # Worst command delay (base periods) the base-rate loops must tolerate: 0 for the shipped
@@ -109,7 +110,7 @@ def _measured_velocity_error(a, n, h, velocity_alpha, state):
     eye = np.eye(n)
     x_row = np.zeros((n, state))
     if velocity_alpha is not None:
-        a_v = _velocity_gains(velocity_alpha, n)
+        a_v = velocity_gain_matrix(velocity_alpha, n)
         x_row[:, :n] = a_v / h
         x_row[:, 3 * n:4 * n] = -a_v / h
         x_row[:, 4 * n:5 * n] = eye - a_v
@@ -124,20 +125,6 @@ def _measured_velocity_error(a, n, h, velocity_alpha, state):
         a[3 * n:4 * n, :n] = eye                                   # p_prev+ = p
         a[4 * n:5 * n, :state] = x_row                             # v_prev+ = the estimate
     return x_row
-
-
-def joint_velocity_alpha(velocity_alpha, j):
-    """Joint j's velocity filter gain of velocity_alpha (None: exact; one gain for every
-    joint, or one per joint), for its own loop."""
-    if velocity_alpha is None or np.ndim(velocity_alpha) == 0:
-        return velocity_alpha
-    return np.asarray(velocity_alpha, dtype=float)[j:j + 1]
-
-
-def _velocity_gains(velocity_alpha, n):
-    """The velocity filter's update gains as an (n, n) diagonal: one for every joint, or one
-    per joint."""
-    return np.diag(np.broadcast_to(np.asarray(velocity_alpha, dtype=float), (n,)))
 
 
 def _observer_blocks(a, n, h, velocity_alpha, observer, x_row, u_row, state):
@@ -160,7 +147,7 @@ def _observer_blocks(a, n, h, velocity_alpha, observer, x_row, u_row, state):
     x_prev[:, block(4 if filtered else obs)] = eye
     f_row = np.zeros((n, state))
     if filtered:
-        a_v = _velocity_gains(velocity_alpha, n)
+        a_v = velocity_gain_matrix(velocity_alpha, n)
         f_row[:, block(first)] = eye - a_v
         f_row[:, block(hist + obs_delay)] = 0.5 * a_v
         f_row[:, block(hist + obs_delay + 1)] += 0.5 * a_v
@@ -356,11 +343,7 @@ def ctc_closed_loop(kp, kv, h, delay=0, velocity_alpha=None):
     velocity_alpha), as the PID's is."""
     if velocity_alpha is None:
         return model_closed_loop(kp, kv, h, delay)
-    a = pid_closed_loop(kp, 0.0, kv, 1.0, h, delay, velocity_alpha)
-    # without an integral gain the PID's integral (state 2) drives nothing: its pole at 1 is
-    # not the loop's
-    keep = [i for i in range(len(a)) if i != 2]
-    return a[np.ix_(keep, keep)]
+    return _without_integral(pid_closed_loop(kp, 0.0, kv, 1.0, h, delay, velocity_alpha), 1)
 
 
 def analyse_pd(joint, kp, kv, h, delays=tuple(range(5)), velocity_alpha=None):
@@ -414,11 +397,3 @@ def observer_check(kp, kv, observer_hz, observer_delay, workspace, h, velocity_a
                           observer=observer_args(margin * observer_hz, h, observer_delay,
                                                 order))
     return design, wider
-
-
-def pole_text(a):
-    """The eigenvalues of a closed-loop matrix a as text, largest |z| first."""
-    z = np.linalg.eigvals(a)
-    z = z[np.argsort(-np.abs(z))]
-    return ', '.join(f'{v.real:.4f}{v.imag:+.4f}j' if abs(v.imag) > 1e-9 else f'{v.real:.4f}'
-                     for v in z)
