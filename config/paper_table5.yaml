@@ -1,6 +1,7 @@
 # Table 5's gains exactly as printed (loop 1 PD, loop 2 PID), everything else as default.
-# `exo-rmrctc gains config/paper_table5.yaml` shows why they cannot run as sampled loops at
-# 100 Hz / 1 kHz: every loop is unstable (docs/gains.md). Kept to reproduce the analysis.
+# `exo-rmrctc gains --conditions ideal config/paper_table5.yaml` shows why they cannot run as
+# sampled loops at 100 Hz / 1 kHz: every loop is unstable (docs/gains.md). Kept to reproduce
+# the analysis (on the ideal set, the paper's own conditions).
 model_node:
   ros__parameters:
     kp: [500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0]

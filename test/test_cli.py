@@ -35,7 +35,8 @@ def test_urdf_written_to_file(tmp_path):
 
 @pytest.mark.slow
 def test_gains_flags_the_paper_gains(capsys):
-    assert main(['gains', str(CONFIG / 'paper_table5.yaml'), '--check']) == 1
+    assert main(['gains', '--conditions', 'ideal', str(CONFIG / 'paper_table5.yaml'),
+                 '--check']) == 1
     out = capsys.readouterr().out
     assert out.count('UNSTABLE') >= 14
     assert main(['gains', '--check', '--poles']) == 0
@@ -183,3 +184,71 @@ def test_each_condition_flag_sets_the_parameter_its_row_names(command, tmp_path)
         assert given == sets, (command, row.flag)
         config = load_config(None, overrides)       # the names are parameters of the tables
         assert {key: config[key[0]][key[1]] for key in sets} == sets, (command, row.flag)
+
+
+def _file(tmp_path, name, joint_controller):
+    path = tmp_path / name
+    body = ''.join(f'    {key}: {value}\n' for key, value in joint_controller.items())
+    path.write_text(f'joint_controller:\n  ros__parameters:\n{body}')
+    return str(path)
+
+
+@pytest.mark.parametrize('command', ['simulate', 'run'])
+def test_a_gain_file_changes_that_gain_of_the_realistic_set_and_nothing_else(command,
+                                                                          tmp_path):
+    # --config layers on the chosen set (realistic unless --conditions ideal): a file with
+    # one gain changes that gain of the controller that runs, and every other parameter is
+    # the realistic set's
+    from exo_rmrctc.cli.common import conditions_config
+    from exo_rmrctc.cli.run import _graph_config
+    from exo_rmrctc.config import graph_files
+    from exo_rmrctc.config import offline_files
+    from exo_rmrctc.core.params import load_config
+    gain = [60.0] * 7
+    path = _file(tmp_path, 'mine.yaml', {'observer_kv': gain})
+    base = [command] + REQUIRED.get(command, [])
+    parser = build_parser()
+    load = conditions_config if command == 'simulate' else _graph_config
+    mine = load(parser.parse_args(base + ['--config', path]))
+    realistic = load(parser.parse_args(base))
+    assert mine['joint_controller']['observer_kv'] == gain
+    assert mine['/**']['controller'] == realistic['/**']['controller'] == 'rmrctc-observer'
+    for section in mine.sections:
+        for name, value in mine[section].items():
+            if (section, name) not in (('joint_controller', 'observer_kv'), ):
+                assert value == realistic[section][name], (section, name)
+    ideal = load(parser.parse_args(base + ['--conditions', 'ideal', '--config', path]))
+    assert ideal['/**']['controller'] == 'rmrctc'
+    assert offline_files(None, [path])[0] == offline_files('realistic')[0]
+    assert graph_files(None, [path]) == offline_files('realistic', [path])
+    assert load_config(offline_files('ideal', [path]))['plant_simulator']['encoder_bits'] == 0
+
+
+def test_a_file_with_another_laws_gains_is_named_in_a_warning(tmp_path, capsys):
+    # gains the running law does not read are named with the laws that do; the hold mode's
+    # kp and kv are read by every law, and the packaged files, which carry every law's gains,
+    # are not warned of
+    path = _file(tmp_path, 'ctc.yaml', {'ctc_kp': [9000.0] * 7, 'kp': [100.0] * 7})
+    out = tmp_path / 'out'
+    assert main(['simulate', '--config', path, '--duration', '0.05', '--out', str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err == (f'warning: {path} sets ctc_kp, the gains of ctc, but the controller that '
+                   'runs is rmrctc-observer: they do not act (--controller chooses the law)\n')
+    assert main(['simulate', '--config', path, '--controller', 'ctc', '--duration', '0.05',
+                 '--out', str(out)]) == 0
+    assert capsys.readouterr().err == ''
+    # a file that tunes the running law too (as a parameter dump does every law) is quiet
+    both = _file(tmp_path, 'both.yaml', {'ctc_kp': [9000.0] * 7, 'observer_kv': [60.0] * 7})
+    assert main(['simulate', '--config', both, '--duration', '0.05', '--out', str(out)]) == 0
+    assert capsys.readouterr().err == ''
+
+
+def test_simulate_says_first_what_it_runs(tmp_path, capsys):
+    path = _file(tmp_path, 'mine.yaml', {'kp': [100.0] * 7})
+    assert main(['simulate', '--conditions', 'ideal', '--config', path, '--plant-weight-lb',
+                 '180', '--plant-height-in', '70', '--delay-periods', '2', '--duration',
+                 '0.05', '--out', str(tmp_path / 'out')]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == (f'conditions: {path}; controller rmrctc; model paper Table 5 (163 lb, '
+                     '67 in); plant 180 lb, 70 in (builtin); delay 2 period(s); exact '
+                     'positions, exact velocities')

@@ -6,6 +6,7 @@ core/tuning/sampled.py); the reference model's loop 1 is added for every law tha
 import numpy as np
 
 from exo_rmrctc.config import load_setup
+from exo_rmrctc.config import velocity_filter_text
 from exo_rmrctc.core.control.laws import by_name
 from exo_rmrctc.core.discrete import estimate_gains
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
@@ -39,14 +40,6 @@ def velocity_alpha(config):
     velocity)."""
     p = config['/**']
     return estimate_gains(p['velocity_filter_hz'], p['base_period_s'])
-
-
-def velocity_filter_text(cutoffs_hz):
-    """The velocity filter's cutoffs as text: one figure when every joint has it."""
-    unique = sorted(set(float(f) for f in cutoffs_hz))
-    if len(unique) == 1:
-        return f'{unique[0]:g} Hz'
-    return ', '.join(f'{float(f):g}' for f in cutoffs_hz) + ' Hz (per joint)'
 
 
 def config_delay(config, loop):

@@ -112,7 +112,8 @@ def summary(result):
     meta = {k: v for k, v in result.meta.items() if (isinstance(v, (str, int, float, bool, list))
             or v is None) and k != 'recording'}
     return {'scenario': result.meta.get('scenario'), 'controller': result.meta.get('controller'),
-            'duration_s': result.duration, 'samples': int(len(result.t)), 'joints': joints,
+            'plant_state': result.meta.get('plant_state'), 'duration_s': result.duration,
+            'samples': int(len(result.t)), 'joints': joints,
             'torque_quality': {'after_s': TORQUE_AFTER_S, 'moving_mean_s': TORQUE_WINDOW_S,
                                'period_s': run_period(result) if quality else None},
             'meta': meta, 'recording': result.meta.get('recording', {}),

@@ -13,12 +13,12 @@ import numpy as np
 from exo_rmrctc.analysis import grid
 from exo_rmrctc.analysis import monte_carlo
 from exo_rmrctc.analysis import robustness
-from exo_rmrctc.analysis.gain_report import velocity_filter_text
 from exo_rmrctc.analysis.metrics import PAPER_MAX_ERROR_DEG
 from exo_rmrctc.analysis.metrics import torque_quality
 from exo_rmrctc.analysis.paper_comparison import COMPARED
 from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import packaged
+from exo_rmrctc.config import velocity_filter_text
 from exo_rmrctc.core.control.laws import RECOMMENDED
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.params import load_config

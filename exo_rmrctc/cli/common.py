@@ -1,13 +1,17 @@
 """What several commands share: the subject options, the parameters of the condition flags
 (condition_flags.py) and the tables a run prints."""
+import sys
+
 from exo_rmrctc.cli.args import param_number
 from exo_rmrctc.cli.condition_flags import condition_overrides
+from exo_rmrctc.config import idle_gain_warnings
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.model.anthropometry import Subject
 from exo_rmrctc.core.params import load_config
 
 __all__ = ['add_subject_args', 'subject_from', 'add_controller_arg', 'conditions_path',
-           'conditions_config', 'print_joint_table', 'print_loops', 'print_coverage']
+           'conditions_config', 'warn_idle_gains', 'print_joint_table', 'print_loops',
+           'print_coverage']
 
 
 def add_subject_args(parser):
@@ -43,7 +47,15 @@ def conditions_path(args):
 def conditions_config(args, shared=None):
     overrides = condition_overrides(args)
     overrides['/**'].update(shared or {})
-    return load_config(conditions_path(args), overrides)
+    return warn_idle_gains(load_config(conditions_path(args), overrides))
+
+
+def warn_idle_gains(config):
+    """config, after a warning on stderr for each file whose gains the running controller
+    does not read (exo_rmrctc.config.idle_gain_warnings)."""
+    for line in idle_gain_warnings(config):
+        print(line, file=sys.stderr)
+    return config
 
 
 def add_controller_arg(p):
@@ -80,6 +92,8 @@ def print_joint_table(data):
           f'about 20 Hz')
     print(f'(the deviation from its centred {quality["moving_mean_s"] * 1e3:g} ms moving '
           f'mean); - where the run is shorter')
+    if data.get('plant_state'):
+        print(f'errors: the model\'s position less the plant\'s, {data["plant_state"]}')
 
 
 def print_loops(diag):

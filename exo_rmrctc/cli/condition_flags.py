@@ -56,8 +56,9 @@ _PLANT = 'plant_simulator'
 
 # The order is that of the help, and of the plant subject flags' precedence (subject).
 CONDITION_FLAGS = (
-    Condition('--config', '', '', 'files', 'parameter YAML; repeat to layer files, a later one '
-              'winning (default: the --conditions set; with --conditions, on top of it)'),
+    Condition('--config', '', '', 'files', 'parameter YAML, layered on top of the --conditions '
+              'set (realistic unless --conditions ideal); repeat to layer files, a later one '
+              'winning'),
     Condition('--conditions', '', '', 'choice', _IDEAL + ')',
               graph_help=_IDEAL + "; in real time with config/realtime.yaml's gains)",
               choices=CONDITIONS),

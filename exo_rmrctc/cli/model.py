@@ -11,6 +11,7 @@ from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import add_subject_args
 from exo_rmrctc.cli.common import conditions_path
 from exo_rmrctc.cli.common import subject_from
+from exo_rmrctc.cli.common import warn_idle_gains
 from exo_rmrctc.config import CONDITIONS
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.model.kinematics import JOINTS
@@ -87,8 +88,9 @@ def cmd_gains(args):
     import yaml
 
     from exo_rmrctc.analysis import gain_report
-    config = load_config(conditions_path(args), {'/**': {'controller': args.controller}}
-                         if args.controller else None)
+    config = warn_idle_gains(load_config(conditions_path(args),
+                                         {'/**': {'controller': args.controller}}
+                                         if args.controller else None))
     if args.design:
         doc = {node: {'ros__parameters': values}
                for node, values in gain_report.designed(config, args.delay).items()}
@@ -119,8 +121,8 @@ def add_parsers(sub):
     p.set_defaults(func=cmd_controllers)
     p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
     p.add_argument('config', nargs='*', type=input_file('CONFIG'),
-                   help='parameter YAML files, layered (default: the --conditions set; with '
-                        '--conditions, on top of it)')
+                   help='parameter YAML files, layered on top of the --conditions set '
+                        '(realistic unless --conditions ideal)')
     p.add_argument('--conditions', choices=CONDITIONS,
                    help='realistic (default: config/realistic.yaml) or ideal (built-in defaults)')
     p.add_argument('--design', action='store_true',

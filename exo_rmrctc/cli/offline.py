@@ -22,6 +22,7 @@ def cmd_simulate(args):
 
     from exo_rmrctc.analysis.metrics import write_summary
     from exo_rmrctc.analysis.plots import figures
+    from exo_rmrctc.config import conditions_line
     from exo_rmrctc.config import load_setup
     from exo_rmrctc.core.run_setup import plant_description
     from exo_rmrctc.core.simulator import simulate
@@ -33,6 +34,7 @@ def cmd_simulate(args):
         shared['csv_path'] = args.csv_path
     config = conditions_config(args, shared)
     setup = load_setup(config)
+    print(conditions_line(setup), flush=True)
     start = time.perf_counter()
     result = simulate(setup, duration=args.duration)
     wall = time.perf_counter() - start

@@ -9,9 +9,12 @@ from exo_rmrctc.cli.common import add_controller_arg
 from exo_rmrctc.cli.common import print_coverage
 from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.common import print_loops
+from exo_rmrctc.cli.common import warn_idle_gains
 from exo_rmrctc.cli.condition_flags import add_condition_args
 from exo_rmrctc.cli.condition_flags import condition_overrides
+from exo_rmrctc.config import conditions_line
 from exo_rmrctc.config import graph_files
+from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.io.live import DEFAULT_PORT
 
@@ -36,7 +39,7 @@ def _graph_config(args):
         duration = config['/**']['duration_s'] or (trajectory_from(config['/**']).duration
                     + schedule_from(config['/**']).start_stagger_s)
     overrides['/**']['duration_s'] = duration
-    return load_config(config_path, overrides)
+    return warn_idle_gains(load_config(config_path, overrides))
 
 
 def cmd_params(args):
@@ -66,6 +69,7 @@ def cmd_run(args):
         raise ValueError(f'--remote must name some of {", ".join(graph_names())}, '
                          f'each once, not all (--remote: {args.remote})')
     config = _graph_config(args)
+    print(conditions_line(load_setup(config)), flush=True)
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
     groups = local_groups(SEPARATE if args.separate else COMPOSED, remote)
     respawn = tuple(n for n in (args.respawn or '').split(',') if n)

@@ -229,6 +229,10 @@ NODES = {
         Param('batch_s', 'float', 0.02, 'take what arrived every this often instead of waking '
               'for every message (at most a second: the writers keep that much)', lo=0, hi=1,
               read_only=True, unit='s'),
+        Param('run_meta', 'str', '', "what the run runs, as JSON (the launcher's "
+              "core.run_setup.conditions_meta), written into the bag as an offline run's is, "
+              'so that its report names the scenario, the controller and the conditions; '
+              'empty: none', read_only=True),
     ),
     'live_view': (
         Param('host', 'str', '127.0.0.1', 'the address the Foxglove WebSocket server binds to '

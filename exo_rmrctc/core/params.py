@@ -76,6 +76,8 @@ class Config:
 
     sections: dict = field(default_factory=dict)
     source: str = '<defaults>'
+    # (file, {section: the names it sets}) of each parameter file, in the order layered
+    layers: tuple = ()
 
     def __getitem__(self, node):
         return self.sections[node]
@@ -104,7 +106,7 @@ def load_config(path=None, overrides=None):
     paths = [] if path is None else [path] if isinstance(path, (str, os.PathLike)) \
         else list(path)
     source = ' + '.join(str(p) for p in paths) if paths else '<defaults>'
-    raw = {}
+    raw, layers = {}, []
     for one in paths:
         doc = _read_yaml(one)
         if not isinstance(doc, dict):
@@ -118,6 +120,8 @@ def load_config(path=None, overrides=None):
             if not isinstance(params, dict):
                 raise ValueError(f'{one}: section {section!r} needs a ros__parameters map')
             raw.setdefault(section, {}).update(params)
+        layers.append((str(one), {section: tuple(((body or {}).get('ros__parameters') or {}))
+                                  for section, body in doc.items()}))
     for section, values in (overrides or {}).items():
         raw.setdefault(section, {}).update(values)
     shared = _resolve('/**', SHARED, raw.get('/**', {}), source)
@@ -125,7 +129,7 @@ def load_config(path=None, overrides=None):
     for node, table in NODES.items():
         own = _resolve(node, table, raw.get(node, {}), source)
         sections[node] = dict(shared, **own)
-    return Config(sections, source)
+    return Config(sections, source, tuple(layers))
 
 
 def _read_yaml(path):

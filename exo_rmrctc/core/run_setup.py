@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exo_rmrctc.core.control.laws import by_name
 from exo_rmrctc.core.loops.timing import Rates
 from exo_rmrctc.core.model import rigid_body
 from exo_rmrctc.core.model.anthropometry import Subject
@@ -18,8 +19,8 @@ from exo_rmrctc.core.plants.sensors import Encoder
 from exo_rmrctc.core.trajectory import load_csv
 from exo_rmrctc.core.trajectory import scenario
 
-__all__ = ['Setup', 'build_setup', 'plant_description', 'peak_torques', 'trajectory_from',
-           'model_subject', 'plant_subject', 'command_delay', 'encoder']
+__all__ = ['Setup', 'build_setup', 'conditions_meta', 'plant_description', 'peak_torques',
+           'trajectory_from', 'model_subject', 'plant_subject', 'command_delay', 'encoder']
 
 
 def trajectory_from(shared):
@@ -147,3 +148,33 @@ def plant_description(setup):
     /robot_description carries."""
     return setup.plant_model.to_urdf(effort_limit=setup.config['plant_simulator']['effort_limit'],
                                       friction=setup.plant_friction)
+
+
+def conditions_meta(setup, controller=None):
+    """What a run of the setup runs, as its summary's meta holds it, offline and in the graph
+    alike: the scenario, the controller (None: the configuration's), the rates, the
+    subjects, the friction, the command delay, the sensors and the parameter files."""
+    cfg = setup.config
+    shared, plant, sim = cfg['/**'], cfg['plant_simulator'], cfg['simulator']
+    law = by_name(controller or shared['controller'])
+    coulomb_ratio = shared['friction_coulomb_ratio']
+    base = setup.rates.base_period
+    return {
+        'scenario': shared['scenario'], 'controller': law.name,
+        'base_period_s': base, 'model_period_s': law.model_ratio(shared) * base,
+        'plant_engine': plant['engine'],
+        'model_subject': setup.model.subject.label,
+        'plant_subject': setup.plant_model.subject.label,
+        'friction_omega_brk': float(setup.friction.breakaway_velocity[0]),
+        'plant_friction_omega_brk': float(setup.plant_friction.breakaway_velocity[0]),
+        'plant_friction_scale': plant['friction_scale'],
+        'plant_omega_brk_scale': plant['omega_brk_scale'],
+        'delay_periods': (f'from {sim["delay_from"]}' if sim['delay_from']
+                          else plant['delay_periods']),
+        'encoder_bits': plant['encoder_bits'],
+        'model_payload_kg': shared['model_payload_kg'],
+        'velocity_filter_hz': plant['velocity_filter_hz'],
+        'friction_peak_torque_nm': ((setup.friction.coulomb / coulomb_ratio).tolist()
+                                    if coulomb_ratio > 0 else None),
+        'config_source': cfg.source,
+    }

@@ -24,9 +24,14 @@ from exo_rmrctc.core.plants.sensors import delay_kernel
 from exo_rmrctc.core.plants.sensors import measure_kernel
 from exo_rmrctc.core.records import define
 from exo_rmrctc.core.result import RunResult
+from exo_rmrctc.core.run_setup import conditions_meta
 from exo_rmrctc.core.run_setup import encoder
 
 __all__ = ['simulate']
+
+# what an offline run's errors are measured on (meta plant_state; a graph's bag holds what its
+# plant published, io/run_bag.PLANT_STATE_READ)
+PLANT_STATE_TRUE = "the plant's true state"
 
 
 Record = define(globals(), 'Record', (
@@ -203,32 +208,15 @@ class _OfflineRun:
 
     def meta(self, spent, wall_start_ns):
         """The run's meta: what ran, on what, under which conditions, at what cost."""
-        setup, cfg, duration = self.setup, self.setup.config, self.duration
-        plant_cfg, sim_cfg = cfg['plant_simulator'], cfg['simulator']
+        duration = self.duration
         model_calls = (self.n + self.ratio - 1) // self.ratio
-        coulomb_ratio = cfg['/**']['friction_coulomb_ratio']
         return {
-            'scenario': cfg['/**']['scenario'], 'controller': self.kind.name,
-            'duration_s': duration, 'base_period_s': self.dt,
-            'model_period_s': self.ratio * self.dt,
+            **conditions_meta(self.setup, self.kind.name), 'duration_s': duration,
             'controller_seconds_per_sim_second': (None if spent is None else spent / duration
                                                   if duration > 0 else 0.0),
             'dynamics_evaluations_per_sim_second': model_calls / duration if duration else 0.0,
             'plant_engine': self.plant.name,
             'plant_max_substeps': self.substeps, 'hold_model': self.hold,
-            'model_subject': setup.model.subject.label,
-            'plant_subject': setup.plant_model.subject.label,
-            'friction_omega_brk': float(setup.friction.breakaway_velocity[0]),
-            'plant_friction_omega_brk': float(setup.plant_friction.breakaway_velocity[0]),
-            'plant_friction_scale': plant_cfg['friction_scale'],
-            'plant_omega_brk_scale': plant_cfg['omega_brk_scale'],
-            'delay_periods': (f'from {sim_cfg["delay_from"]}' if sim_cfg['delay_from']
-                              else plant_cfg['delay_periods']),
-            'encoder_bits': plant_cfg['encoder_bits'],
-            'model_payload_kg': cfg['/**']['model_payload_kg'],
             'observer_hz': None, 'learnt_friction_scale': None, **self.joint.figures(),
-            'velocity_filter_hz': plant_cfg['velocity_filter_hz'],
-            'friction_peak_torque_nm': ((setup.friction.coulomb / coulomb_ratio).tolist()
-                                        if coulomb_ratio > 0 else None),
-            'config_source': cfg.source, 'wall_start_ns': wall_start_ns,
+            'wall_start_ns': wall_start_ns, 'plant_state': PLANT_STATE_TRUE,
         }

@@ -35,8 +35,8 @@ from exo_rmrctc.io.topics import TF_RATE_HZ
 from exo_rmrctc.io.topics import TF_STATIC
 from exo_rmrctc.io.topics import TOPICS
 
-__all__ = ['write_run', 'read_run', 'command_delays', 'run_metadata',
-           'RESULT_TOPICS']
+__all__ = ['write_run', 'read_run', 'command_delays', 'run_metadata', 'RUN_META',
+           'PLANT_STATE_READ', 'RESULT_TOPICS']
 
 # A reference or model sample older than this many periods of its stream is a gap: no row
 # is compared against its extrapolation.
@@ -45,11 +45,20 @@ GAP_PERIODS = 1.5
 RESULT_TOPICS = tuple(t for t in TOPICS if t.stamp and any(f.result for f in t.fields))
 
 
+# the bag's metadata record of what the run ran (its `meta`, JSON): offline runs write it, and
+# the graph's recorder from its run_meta parameter
+RUN_META = 'exo_rmrctc'
+# what a graph's errors are measured on (meta plant_state): the states its plant or driver
+# published, its encoders' reading and velocity estimate; an offline bag holds the true state
+# and says so in its own meta
+PLANT_STATE_READ = "the state /joint_states carries (the encoders' reading)"
+
+
 def run_metadata(path):
     """(run meta from an offline run, the recorder's metadata) of a bag."""
     meta, recording = {}, {}
     for name, values in metadata_records(path):
-        if name == 'exo_rmrctc':
+        if name == RUN_META:
             meta = json.loads(values.get('meta', '{}'))
         elif name == 'exo_rmrctc_recording':
             recording = values
@@ -90,7 +99,7 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
     with BagWriter(path, chunk_size=chunk_size, custom_data=custom) as bag:
         for topic in written:
             bag.add_topic(topic, by_name(topic).type, offered_qos_yaml(topic))
-        bag.add_metadata('exo_rmrctc', {'meta': json.dumps(result.meta, default=str)})
+        bag.add_metadata(RUN_META, {'meta': json.dumps(result.meta, default=str)})
         if transforms is not None:
             start = _ns(result.t[0])
             bag.write(ROBOT_DESCRIPTION, cdr.encode_string(robot_description), start)
@@ -149,6 +158,7 @@ def read_run(path):
         samples, rejected = _valid_samples(topic, raw[topic.name], n_j)
         dropped += rejected
         stale |= _fill_stamped(result, topic, samples, t_ns)
+    result.meta.setdefault('plant_state', PLANT_STATE_READ)
     result.meta.update({'bag': str(path), 'dropped_messages': dropped,
                         'recording_clock': recording.get('clock', 'offline'),
                         'rows_without_fresh_reference': int(stale.sum()),

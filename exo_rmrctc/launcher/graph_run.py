@@ -186,9 +186,17 @@ class GraphRun:
         # The recorder's per-run parameters, in a section of their own: a `-p` would reach
         # every node of a container. Always an explicit priority: the parameter file's "/**"
         # realtime_priority (for the control loops) would otherwise reach it too.
+        import json
+
+        import yaml
+
+        from exo_rmrctc.core.run_setup import build_setup
+        from exo_rmrctc.core.run_setup import conditions_meta
         per_run = self.out / 'recorder.yaml'
-        per_run.write_text(f'recorder:\n  ros__parameters:\n    path: "{self.bag}"\n'
-                           f'    realtime_priority: 0\n'
+        recorder = {'path': str(self.bag), 'realtime_priority': 0,
+                    'run_meta': json.dumps(conditions_meta(build_setup(config)))}
+        per_run.write_text(yaml.safe_dump({'recorder': {'ros__parameters': recorder}},
+                                          default_flow_style=None, width=99)
                            + ('' if self.live is None else self._live_section(config)))
         return [params, per_run]
 

@@ -22,6 +22,7 @@ from exo_rmrctc.io import cdr
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics as contract
 from exo_rmrctc.io.mcap_ros2 import BagWriter
+from exo_rmrctc.io.run_bag import RUN_META
 from exo_rmrctc.io.tf import JointStateTf
 from exo_rmrctc.io.topics import TOPICS
 from exo_rmrctc.ros.diagnostics import Diagnostics
@@ -104,6 +105,8 @@ class Recorder(Node):
                         custom_data={'exo_rmrctc_clock': self.clock})
         # written now, for a bag whose recorder is killed; close() adds the counts
         bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock})
+        if p['run_meta']:
+            bag.add_metadata(RUN_META, {'meta': p['run_meta']})
         return bag
 
     def keep(self, _topic):

@@ -10,10 +10,13 @@ from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
+from exo_rmrctc.core.run_setup import conditions_meta
 from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.simulator import PLANT_STATE_TRUE
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import command_delays
+from exo_rmrctc.io.run_bag import PLANT_STATE_READ
 from exo_rmrctc.io.run_bag import read_run
 from exo_rmrctc.launcher.graph_run import run_graph
 
@@ -51,6 +54,11 @@ def test_lockstep_graph_equals_the_offline_simulator(tmp_path, ros_env, conditio
     for name in ('q', 'qd', 'q_model', 'tau_cmd'):
         np.testing.assert_allclose(getattr(graph, name)[:-1], read.get(name, getattr(
             offline, name))[:-1], atol=1e-9, rtol=0, err_msg=name)
+    # and the bag says what ran, as an offline run's does, and what its errors are of
+    for key, value in conditions_meta(load_setup(config)).items():
+        assert graph.meta[key] == offline.meta[key] == value, key
+    assert (graph.meta['plant_state'], offline.meta['plant_state']) == (PLANT_STATE_READ,
+                                                                         PLANT_STATE_TRUE)
 
 
 # Real time on this shared host: a 3 s run can meet a stall of the host that trips the

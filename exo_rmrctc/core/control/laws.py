@@ -30,7 +30,8 @@ from exo_rmrctc.core.control.reference import ReferenceModel
 from exo_rmrctc.core.param_spec import f7
 from exo_rmrctc.core.param_spec import Param
 
-__all__ = ['Law', 'LAWS', 'CONTROLLER_NAMES', 'RECOMMENDED', 'PAPER', 'by_name', 'DESIGNED_OWN']
+__all__ = ['Law', 'LAWS', 'CONTROLLER_NAMES', 'RECOMMENDED', 'PAPER', 'by_name', 'DESIGNED_OWN',
+           'idle_gains', 'HOLD_GAINS']
 
 # Each controller's own shipped gains: `exo-rmrctc gains --design` for the default rates
 # (docs/gains.md); test/core/tuning/test_design.py checks that the design reproduces them.
@@ -150,6 +151,25 @@ PAPER = 'rmrctc'
 # the controller of the realistic condition set (config/realistic.yaml), chosen by the
 # measurements of docs/results.md
 RECOMMENDED = 'rmrctc-observer'
+
+
+# the joint_controller gains the hold and gravity modes read whatever the law
+# (core/control/modes.py)
+HOLD_GAINS = ('kp', 'kv')
+
+
+def idle_gains(controller, names):
+    """{name: the laws that read it} of the gain parameters among names that the controller
+    does not read: another law's gains, neither its own nor the hold mode's."""
+    read = set(by_name(controller).gains) | set(HOLD_GAINS)
+    idle = {}
+    for name in names:
+        if name in read:
+            continue
+        laws = [law.name for law in LAWS.values() if name in law.gains]
+        if laws:
+            idle[name] = laws
+    return idle
 
 
 def by_name(name):
