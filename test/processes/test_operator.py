@@ -274,6 +274,18 @@ def test_a_sustained_over_torque_warns_then_derates(tmp_path, ros_env):
     assert np.isclose(applied, continuous[1], rtol=0, atol=1e-9).sum() > 100
 
 
+def _pushing_into_a_stop(q, command):
+    """Rows (bool) where some joint is where the plant's range guard fades its torque (past
+    FADE_FROM of the stop margin beyond its range) and its command pushes further out."""
+    from exo_rmrctc.core.model.kinematics import position_limits
+    from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
+    from exo_rmrctc.core.safety.actuator_guard import FADE_FROM
+    lower, upper = position_limits()
+    fade = FADE_FROM * np.radians(STOP_MARGIN_DEG)
+    return np.any(((q < lower - fade) & (command < 0)) | ((q > upper + fade) & (command > 0)),
+                  axis=1)
+
+
 def test_each_mode_gives_the_plant_its_torque(tmp_path, ros_env):
     import rclpy
     from std_srvs.srv import Trigger
@@ -312,7 +324,15 @@ def test_each_mode_gives_the_plant_its_torque(tmp_path, ros_env):
     back = 5
     gravity = np.array([model.gravity(q) for q in result.q])
     assert grav.size > 1000 and grav[0] >= back
-    nearest = np.min([np.abs(result.tau_applied[grav] - gravity[grav - j]).max(axis=1)
+    # the leg keeps the speed it fell with under zero torque, and can coast into a stop: there
+    # the plant's range guard fades a torque that pushes into the stop (its own rule, not the
+    # mode's), so those rows only show it never adds to the command
+    faded = _pushing_into_a_stop(result.q[grav], result.tau_cmd[grav])
+    assert np.all(np.abs(result.tau_applied[grav][faded])
+                  <= np.abs(result.tau_cmd[grav][faded]) + 1e-9)
+    kept = grav[~faded]
+    assert kept.size > 500
+    nearest = np.min([np.abs(result.tau_applied[kept] - gravity[kept - j]).max(axis=1)
                       for j in range(back + 1)], axis=0)
     assert nearest.max() < 0.05, nearest.max()
     hold = span('hold', at['track'])
