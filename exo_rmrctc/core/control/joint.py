@@ -310,7 +310,8 @@ class JointController:
                 self._restore_span()
             return
         self.span[:] = self._span_over(h)
-        self.velocity_alpha[:] = velocity_gains(self.velocity_filter_hz, h)
+        if self._nominal_velocity_alpha.any():
+            self.velocity_alpha[:] = velocity_gains(self.velocity_filter_hz, h)
         self._stretched = True
 
     def _restore_span(self):

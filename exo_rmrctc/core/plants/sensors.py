@@ -55,6 +55,7 @@ class Encoder:
         self.dt = float(dt)
         self.estimates = bool(self.cutoff_hz.max() > 0.0)
         self.alpha = velocity_gains(self.cutoff_hz, self.dt)
+        self._rate = None             # -2 pi f per joint, once the joint count is known
         self._q = None
         self._v = None
         self.args = None
@@ -72,8 +73,12 @@ class Encoder:
                                       self.dt, self._q, self._v)
 
     def _gains(self, n, dt):
-        """The filter's update gains over dt s for n joints."""
-        return velocity_gains(np.broadcast_to(self.cutoff_hz, (n,)), dt)
+        """The filter's update gains over dt s for n joints (velocity_gains: 0 where the
+        velocity is exact), from rates kept once: a late reading is the real-time plant's
+        every cycle."""
+        if self._rate is None or len(self._rate) != n:
+            self._rate = -2.0 * np.pi * np.broadcast_to(self.cutoff_hz, (n,)).astype(float)
+        return 1.0 - np.exp(self._rate * dt)
 
     def warm_up(self):
         """Load both compiled readings now (from numba's cache, or compiled without one:
