@@ -119,14 +119,33 @@ def test_compiled_loop_equals_the_stepped_one_to_the_last_bit(files, controller,
         assert np.any((fast.q < lower - margin) | (fast.q > upper + margin))  # in the stops
 
 
-@pytest.mark.parametrize('scale', [0.5, 1.5])
-def test_rmrctc_observer_learns_the_plants_friction_scale(scale):
-    # the plant's friction torques x scale of the friction model's; tau_f's learnt scale ends
-    # near it on every joint of the simultaneous scenario (all joints moving, two cycles)
+def _learnt_friction_scale(scale, plant):
     from exo_rmrctc.config import packaged
     setup = build_setup(load_config(packaged('realistic.yaml'), {
         '/**': {'scenario': 'simultaneous'},
-        'plant_simulator': {'friction_scale': scale, 'omega_brk_scale': 1.0}}))
-    learnt = np.array(simulate(setup).meta['learnt_friction_scale'])
-    np.testing.assert_allclose(learnt, scale, atol=0.2)
+        'plant_simulator': {'friction_scale': scale, 'omega_brk_scale': 1.0, **plant}}))
+    return np.array(simulate(setup).meta['learnt_friction_scale']), setup
+
+
+@pytest.mark.parametrize('scale', [0.5, 1.5])
+def test_rmrctc_observer_learns_the_plants_friction_scale(scale):
+    # the plant is the model's person and its friction torques x scale of the friction
+    # model's: tau_f's learnt scale ends near it on every joint of the simultaneous scenario
+    # (all joints moving, two cycles)
+    learnt, setup = _learnt_friction_scale(scale, {'plant_subject': 'paper'})
+    np.testing.assert_allclose(learnt, scale, atol=0.15)
     assert simulate(setup, 'rmrctc', duration=0.1).meta['learnt_friction_scale'] is None
+
+
+def test_friction_learning_on_another_person_moves_each_joint_the_plants_way():
+    # the realistic set's heavier, taller person: what the model misses of its inertia mixes
+    # the joints' friction reversals, which all come at once in this scenario, so the light
+    # joints learn up to about 0.25 more than their own friction (docs/results.md); each joint
+    # still learns less than tau_f for a plant with less friction and more for one with more
+    low, _ = _learnt_friction_scale(0.5, {})
+    high, _ = _learnt_friction_scale(1.5, {})
+    assert np.all(low < 1.0) and np.all(high > 1.0), (low, high)
+    np.testing.assert_allclose(low, 0.5, atol=0.3)
+    np.testing.assert_allclose(high, 1.5, atol=0.3)
+
+

@@ -230,7 +230,9 @@ def test_observer_analysis_predicts_the_simulated_loop(model_payload_kg, delay, 
     # with a foot payload the model is told of but the leg does not carry and three periods
     # of delay, the coupled analysis with the observer finds a pole outside the unit circle,
     # and the simulated leg leaves the pose by degrees; without the false payload, or with
-    # one period of delay, it calls the loop stable and the leg settles on the pose
+    # one period of delay, it calls the loop stable and the leg settles on the pose. The
+    # plant is without friction, as the analysis is: the unstable mode is the ankle's, whose
+    # breakaway torque would hold the joint still at rest and hide it
     from exo_rmrctc.config import load_setup
     from exo_rmrctc.config import packaged
     from exo_rmrctc.core.discrete import estimate_gains
@@ -240,7 +242,7 @@ def test_observer_analysis_predicts_the_simulated_loop(model_payload_kg, delay, 
                 'controller': 'rmrctc-observer'},
         'plant_simulator': {'plant_subject': 'weight_height', 'plant_weight_lb': 150.0,
                             'plant_height_in': 50.0, 'payload_kg': 0.0,
-                            'delay_periods': delay}}))
+                            'delay_periods': delay, 'friction_scale': 0.0}}))
     jc, h, q0 = setup.config['joint_controller'], 1e-3, np.zeros(7)
     plant = np.linalg.solve(setup.plant_model.mass_matrix(q0), setup.model.mass_matrix(q0))
     report = stability.coupled_worst(
@@ -249,7 +251,7 @@ def test_observer_analysis_predicts_the_simulated_loop(model_payload_kg, delay, 
         observer=stability.observer_args(jc['observer_hz'], h, jc['observer_delay_periods'],
                                          jc['observer_order']))
     assert report.stable == stable
-    error = np.degrees(np.abs(simulate(setup, duration=2.0).error))
+    error = np.degrees(np.abs(simulate(setup, duration=4.0).error))
     if stable:
         assert error[-500:].max() < 0.01 and error.max() < 0.5
     else:
