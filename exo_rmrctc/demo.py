@@ -21,7 +21,8 @@ def main(argv=None):
                         help='ROS_DOMAIN_ID of the graph (default: one of its own)')
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    # the demo's folder is its own: a second demo replaces the first's results
+    (out / 'graph').mkdir(parents=True, exist_ok=True)
     steps = [['model', '--paper'],
              ['urdf', '--paper', '-o', str(out / 'leg.urdf')],
              ['gains', '--check'],
@@ -30,7 +31,7 @@ def main(argv=None):
              ['simulate', '--scenario', 'sequential', '--controller', 'rmrctc',
               '--out', str(out / 'simulate_paper')],
              ['run', '--scenario', 'sequential', '--sim-time', '--domain-id',
-              str(args.domain_id), '--bag', str(out / 'graph' / 'run.mcap')]]
+              str(args.domain_id), '--bag', str(out / 'graph' / 'run.mcap'), '--force']]
     for step in steps:
         print(f'\n$ exo-rmrctc {" ".join(step)}', flush=True)
         code = cli_main(step)

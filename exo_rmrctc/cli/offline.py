@@ -63,7 +63,7 @@ def cmd_robustness(args):
     path, overrides = conditions_path(args), condition_overrides(args)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    if args.samples:
+    if args.samples is not None:
         start = time.perf_counter()
         records = monte_carlo.monte_carlo(
             out / 'monte_carlo.jsonl', args.samples, path, overrides, scenarios,
@@ -140,7 +140,7 @@ def add_parsers(sub):
     p.add_argument('--scenario', default='both', choices=['both', 'sequential', 'simultaneous'])
     add_controller_arg(p)
     p.add_argument('--processes', type=PROCESSES, default=2, help='local worker processes')
-    p.add_argument('--samples', type=number('--samples', int, 0, 10 ** 7), default=0,
+    p.add_argument('--samples', type=number('--samples', int, 1, 10 ** 7),
                    help='Monte Carlo: this many samples of subject, payload, friction and delay '
                         'at once; written as they come to OUT/monte_carlo.jsonl, and a run '
                         'given the same OUT resumes')

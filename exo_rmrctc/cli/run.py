@@ -52,6 +52,17 @@ def cmd_params(args):
     return 0
 
 
+def _check_bag_path(bag, text, force):
+    """Refuse a bag whose folder does not exist (the run would make it, wherever a typing
+    slip points) and one that holds an earlier run, unless force: a run of the leg cannot be
+    repeated."""
+    if not bag.parent.is_dir():
+        raise ValueError(f'--bag must be in an existing folder (--bag: {text})')
+    if bag.exists() and not force:
+        raise ValueError(f'--bag must not be an earlier run; --force overwrites it '
+                         f'(--bag: {text})')
+
+
 def cmd_run(args):
     import pathlib
 
@@ -69,6 +80,7 @@ def cmd_run(args):
         raise ValueError(f'--remote must name some of {", ".join(graph_names())}, '
                          f'each once, not all (--remote: {args.remote})')
     config = _graph_config(args)
+    _check_bag_path(pathlib.Path(args.bag), args.bag, args.force)
     print(conditions_line(load_setup(config)), flush=True)
     out = pathlib.Path(args.out) if args.out else pathlib.Path(args.bag).with_suffix('')
     groups = local_groups(SEPARATE if args.separate else COMPOSED, remote)
@@ -114,7 +126,11 @@ def add_parsers(sub):
                    choices=['sequential', 'simultaneous', 'csv'])
     p.add_argument('--duration', type=DURATION,
                    help='s (default: the trajectory, +0.5 s real time)')
-    p.add_argument('--bag', required=True, help='MCAP file to record')
+    p.add_argument('--bag', required=True,
+                   help='MCAP file to record, in an existing folder; its report goes beside '
+                        'it (--out)')
+    p.add_argument('--force', action='store_true',
+                   help='overwrite the bag (and its report) of an earlier run')
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
     p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
     p.add_argument('--discovery-range', default='localhost',
