@@ -26,7 +26,7 @@ __all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVIC
            'MODEL_STATE',
            'MODEL_RESTART', 'FRICTION', 'DIAGNOSTICS', 'ESTOP', 'HEARTBEAT', 'CLOCK',
            'ROBOT_DESCRIPTION',
-           'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'DEPTH', 'DIAGNOSTICS_DEPTH',
+           'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'STREAMS', 'DEPTH', 'DIAGNOSTICS_DEPTH',
            'RECORDER_DEPTH', 'EVERY_NODE', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE',
            'depth', 'qos_yaml', 'offered_qos_yaml', 'STATE_FRAME', 'joint_state_codec',
            'joint_command_codec']
@@ -53,6 +53,12 @@ TF = '/tf'
 TF_STATIC = '/tf_static'
 # topics whose last message reaches late joiners (transient local, keep last 1)
 LATCHED = (ESTOP, ROBOT_DESCRIPTION, TF_STATIC)
+# the topics whose newest message is the one that counts, which the nodes take best effort
+# (ros/qos.input_profile): the periodic ones, and the model restart request, sent again
+# every core.loops.restart.RESTART_REPEAT_S until it is answered. The e-stop and the
+# lockstep's /clock stay reliable; every topic is published reliable
+STREAMS = (JOINT_STATES, COMMANDS, JOINT_COMMANDS, REFERENCE, MODEL_STATE, MODEL_RESTART,
+           HEARTBEAT)
 # /tf in the bags: one set of transforms per this many Hz of /joint_states stamps; a viewer
 # needs no more, and 1 kHz would make them the largest topic of a bag
 TF_RATE_HZ = 100.0

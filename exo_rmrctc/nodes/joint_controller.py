@@ -48,6 +48,7 @@ from exo_rmrctc.ros.parameters import declare_parameters
 from exo_rmrctc.ros.parameters import fix_parameters
 from exo_rmrctc.ros.parameters import run_time_callbacks
 from exo_rmrctc.ros.parameters import writable
+from exo_rmrctc.ros.qos import input_profile
 from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
@@ -74,8 +75,10 @@ class JointControllerNode(Node):
         # thread that published it (no wake-up per state), and a model tick in the model
         # node's thread (in lockstep, the tick a waiting state needs answers it there)
         self.inputs = InputThread(self, p['realtime_priority'], inline=True)
-        self.inputs.add(JointState, topics.JOINT_STATES, self.on_state, qos)
-        self.inputs.add(Float64MultiArray, topics.MODEL_STATE, self.on_model, qos)
+        self.inputs.add(JointState, topics.JOINT_STATES, self.on_state,
+                        input_profile(topics.JOINT_STATES))
+        self.inputs.add(Float64MultiArray, topics.MODEL_STATE, self.on_model,
+                        input_profile(topics.MODEL_STATE))
         # run time: the running law's gains, checked, then applied; the rest read-only
         law = self.loop.law
         self.short = {name: short for name, short in zip(law.gains, ('kp', 'ki', 'kv'))

@@ -39,6 +39,7 @@ from exo_rmrctc.ros.parameters import config_for
 from exo_rmrctc.ros.parameters import declare_parameters
 from exo_rmrctc.ros.parameters import fix_parameters
 from exo_rmrctc.ros.parameters import run_time_callbacks
+from exo_rmrctc.ros.qos import input_profile
 from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 
@@ -69,8 +70,10 @@ class ModelNode(Node):
         self.inputs = InputThread(self, priority, tick=None if self.loop.timeout is None
                                   else (self.loop.period_ns * 1e-9, self.watch_reference))
         # restarts first: one that came with a reference applies to the ticks it makes
-        self.inputs.add(Float64MultiArray, topics.MODEL_RESTART, self.on_restart, qos)
-        self.inputs.add(Float64MultiArray, topics.REFERENCE, self.on_reference, qos)
+        self.inputs.add(Float64MultiArray, topics.MODEL_RESTART, self.on_restart,
+                        input_profile(topics.MODEL_RESTART))
+        self.inputs.add(Float64MultiArray, topics.REFERENCE, self.on_reference,
+                        input_profile(topics.REFERENCE))
         period = self.loop.period_ns * 1e-9
         if by_name(p['controller']).model == 'pass':
             fix_parameters(self, ('kp', 'kv'), f'{p["controller"]} runs no reference model')

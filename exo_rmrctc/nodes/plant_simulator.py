@@ -55,6 +55,7 @@ from exo_rmrctc.ros.input_thread import subscribe_raw
 from exo_rmrctc.ros.local_bus import BusPublisher
 from exo_rmrctc.ros.parameters import config_for
 from exo_rmrctc.ros.parameters import declare_parameters
+from exo_rmrctc.ros.qos import input_profile
 from exo_rmrctc.ros.qos import qos_profile
 from exo_rmrctc.ros.run import run_node
 from exo_rmrctc.ros.scheduling import DeadlineLoop
@@ -99,7 +100,7 @@ class PlantSimulator(Node):
         # (taken, and recorded, whether watched or not: the guard decides what it means)
         self.create_subscription(Bool, topics.HEARTBEAT,
                                  lambda msg: guard.on_heartbeat(msg.data, time.monotonic()),
-                                 qos_profile(topics.HEARTBEAT))
+                                 input_profile(topics.HEARTBEAT))
         self.recent = Recent()
         Diagnostics(self, self.diagnostics, self.status)
         self.create_timer(LOG_PERIOD_S, self.log_events)
@@ -111,16 +112,18 @@ class PlantSimulator(Node):
             # the clock master: each command steps the plant, in this thread
             self.clock_pub = BusPublisher(self, Clock, topics.CLOCK, qos)
             self.inputs = InputThread(self, p['realtime_priority'])
-            self.inputs.add(Float64MultiArray, topics.COMMANDS, self.on_command, qos, info=True)
+            self.inputs.add(Float64MultiArray, topics.COMMANDS, self.on_command,
+                            input_profile(topics.COMMANDS), info=True)
             self.inputs.add(JointState, topics.JOINT_COMMANDS, self.on_joint_command,
-                            qos_profile(topics.JOINT_COMMANDS), info=True)
+                            input_profile(topics.JOINT_COMMANDS), info=True)
             self.inputs.start()
         else:
             # the leg's clock: above every other thread of the graph, as hardware would be;
             # it takes the commands itself at each cycle, so no thread wakes per command
-            self.commands_in = subscribe_raw(self, Float64MultiArray, topics.COMMANDS, qos)
+            self.commands_in = subscribe_raw(self, Float64MultiArray, topics.COMMANDS,
+                                             input_profile(topics.COMMANDS))
             self.joint_commands_in = subscribe_raw(self, JointState, topics.JOINT_COMMANDS,
-                                                   qos_profile(topics.JOINT_COMMANDS))
+                                                   input_profile(topics.JOINT_COMMANDS))
             self.deadline = DeadlineLoop(self.loop.dt, self.cycle, catch_up=False,
                                          priority=loop_priority(p['realtime_priority']),
                                          name='plant cycles')

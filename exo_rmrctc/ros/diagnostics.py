@@ -6,6 +6,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_msgs.msg import KeyValue
 
+from exo_rmrctc.core.safety.health import own_stall_status
+from exo_rmrctc.core.safety.health import worst
 from exo_rmrctc.io.topics import DIAGNOSTICS
 from exo_rmrctc.ros import local_bus
 from exo_rmrctc.ros.qos import qos_profile
@@ -37,20 +39,28 @@ class WarningThrottle:
 class Diagnostics:
     """1 Hz /diagnostics from a node: its key/value pairs (`values()`: its loop statistics and
     whatever it adds) under the level its loop decides (`status()`: a core.safety.health.Status;
-    the message is the node's mode, then why the level is not OK)."""
+    the message is the node's mode, then why the level is not OK). A report that comes a
+    period or more late also says that this node's own process did not run (the node's
+    clock: in sim time the graph waits for a stopped node, whose reports are then on time)."""
+
+    PERIOD_S = 1.0
 
     def __init__(self, node, values, status):
         self.node = node
         self.values = values
         self.status = status
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, qos_profile(DIAGNOSTICS))
-        node.create_timer(1.0, self.publish)
+        self._last_ns = None
+        node.create_timer(self.PERIOD_S, self.publish)
 
     def publish(self):
         msg = DiagnosticArray()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        now = self.node.get_clock().now()
+        msg.header.stamp = now.to_msg()
+        gap_s = None if self._last_ns is None else (now.nanoseconds - self._last_ns) * 1e-9
+        self._last_ns = now.nanoseconds
         values = self.values()
-        health = self.status()
+        health = worst(own_stall_status(gap_s, self.PERIOD_S), self.status())
         status = DiagnosticStatus(level=bytes([health.level]), name=self.node.get_name(),
                                   hardware_id='exo_rmrctc')
         bus = local_bus.current()

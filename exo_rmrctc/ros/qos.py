@@ -8,8 +8,9 @@ from exo_rmrctc.io.topics import depth
 from exo_rmrctc.io.topics import ESTOP
 from exo_rmrctc.io.topics import LATCHED
 from exo_rmrctc.io.topics import RECORDER_DEPTH
+from exo_rmrctc.io.topics import STREAMS
 
-__all__ = ['qos_profile', 'recorder_profile', 'graph_entry_profile',
+__all__ = ['qos_profile', 'input_profile', 'recorder_profile', 'graph_entry_profile',
            'estop_any_publisher_profile']
 
 
@@ -24,6 +25,25 @@ def qos_profile(name):
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth(name),
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def input_profile(name):
+    """The QoS a node takes a contract topic with: the topic's own, but best effort for the
+    streams (topics.STREAMS), where a message that is lost is never worth waiting for. A
+    reliable reader hands each writer's samples over in sequence: once it has lost some (its
+    process stalled longer than its buffers last), it holds back every newer one until the
+    lost ones are resent, all stale by then. It asks for them only when the writer's
+    heartbeat tells it what the writer holds, and a writer whose keep-last history is not
+    yet full sends that only every 3 s (Fast DDS's default; the 100 Hz reference's history
+    of topics.DEPTH holds 10 s). After a 2 s SIGSTOP of its process the model node heard its
+    reference 0.5-4 s later than that in most stalls and the joint controller answered the
+    states 0.07-1.1 s after SIGCONT; best effort: within 0.02 s in every stall
+    (test/processes/test_faults.py stalls each node's process). A best-effort reader matches
+    the graph's reliable writers and any other."""
+    qos = qos_profile(name)
+    if name in STREAMS:
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    return qos
 
 
 def recorder_profile(name):

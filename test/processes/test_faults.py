@@ -357,9 +357,9 @@ STALL_EVERY_S = 4.0    # s from one stop to the next: the ramp back and a report
 STALL_STEP_BOUND = 3.0
 
 
-def _stall(node, stalls, every_s):
+def _stall(node, stalls, every_s, count=STALLS):
     """run_graph's `during` that stops the process of `node` (SIGSTOP) for STALL_S and
-    continues it (SIGCONT), STALLS times, every_s apart from 2 s in; each stall's
+    continues it (SIGCONT), count times, every_s apart from 2 s in; each stall's
     (stop, continue) time.time_ns() is appended to stalls."""
     state = {}
 
@@ -369,26 +369,26 @@ def _stall(node, stalls, every_s):
             if time.time_ns() - state['stopped'] >= STALL_S * 1e9:
                 os.kill(pid, signal.SIGCONT)
                 stalls.append((state.pop('stopped'), time.time_ns()))
-        elif len(stalls) < STALLS and elapsed >= 2.0 + len(stalls) * every_s:
+        elif len(stalls) < count and elapsed >= 2.0 + len(stalls) * every_s:
             os.kill(pid, signal.SIGSTOP)
             state['stopped'] = time.time_ns()
     return during
 
 
-def _stalled_run(tmp_path, ros_env, node, every_s=STALL_EVERY_S):
+def _stalled_run(tmp_path, ros_env, node, every_s=STALL_EVERY_S, count=STALLS):
     """The sequential scenario in real time with `node` in a process of its own and the
-    other nodes in one container, `node` stalled by _stall every every_s: (config, bag,
-    stalls)."""
-    config = _realtime(3.0 + STALLS * every_s)
+    other nodes in one container, `node` stalled count times by _stall every every_s:
+    (config, bag, stalls)."""
+    config = _realtime(3.0 + count * every_s)
     stalls = []
     others = tuple(n for n in ('recorder', 'plant_simulator', 'model_node',
                                'trajectory_publisher', 'joint_controller') if n != node)
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
                           domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                          during=_stall(node, stalls, every_s),
+                          during=_stall(node, stalls, every_s, count),
                           progress=lambda *_: None, groups=(others, (node,)))
     assert all(code == 0 for code in info.codes.values()), info.codes
-    assert len(stalls) == STALLS, stalls
+    assert len(stalls) == count, stalls
     return config, bag, stalls
 
 
@@ -405,11 +405,6 @@ def _judged_safe(result, safe, k, damping, period):
     return bool(np.all(np.abs(result.tau_applied[k]) <= damping * reach + 1e-6))
 
 
-# Two reruns, not one: on a loaded host the first stall now and then ends with the commands
-# coming back some 0.4 s after SIGCONT, and then either the row over the stall or the ramp
-# back fails its bound; the cause is open (the controller's resume after a gap in its states),
-# and the test stays strict on every try.
-@pytest.mark.flaky(reruns=2, reruns_delay=2)
 def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros_env):
     # The plant in a process of its own, stopped (SIGSTOP) for STALL_S and continued, STALLS
     # times. A command it took from its queue after the stall was received before it: stale
@@ -457,3 +452,45 @@ def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros
     print(f"stale commands refused {plant['commands_stale']}, command timeouts "
           f"{plant['command_timeouts']} (timeout {timeout * 1e3:.0f} ms)")
     assert int(plant['command_timeouts']) >= STALLS, plant
+
+
+@pytest.mark.parametrize('node, downstream, names', [
+    ('joint_controller', 'plant_simulator', 'commands lost'),
+    ('model_node', 'joint_controller', 'model ticks')])
+def test_a_stalled_controller_or_model_node_is_named_and_control_resumes(tmp_path, ros_env,
+                                                                         node, downstream,
+                                                                         names):
+    # The joint controller's or the model node's process stopped (SIGSTOP) for STALL_S and
+    # continued, five times. The node downstream names what it misses (the plant its
+    # commands, the controller its model ticks, holding the safe torque); the stalled node,
+    # once it runs, names its own process; the torque comes back with no step above
+    # STALL_STEP_BOUND over the resume and its ramp; the controller reports OK again before
+    # the next stall; no following-error fault is raised.
+    config, bag, stalls = _stalled_run(tmp_path, ros_env, node, count=5)
+    ramp_s = config['plant_simulator']['resume_ramp_s']
+    result = read_run(bag)
+    t_abs = result.t + result.meta['t0_ns'] * 1e-9
+    step = np.abs(np.diff(result.tau_applied, axis=0)).max(axis=1)
+    reports = statuses(bag)
+    for n, (stop_ns, cont_ns) in enumerate(stalls):
+        cont = cont_ns * 1e-9
+        until_ns = stalls[n + 1][0] if n + 1 < len(stalls) else np.inf
+        resume = (t_abs[1:] >= cont) & (t_abs[1:] <= cont + ramp_s + 0.5)
+        assert resume.any(), f'stall {n + 1}: no state after it'
+        largest = float(np.nanmax(step[resume]))
+        assert largest <= STALL_STEP_BOUND, (n, largest)
+        soon = [r for r in reports if stop_ns <= r[0] <= cont_ns + 2.5e9]
+        missed = [r for r in soon if r[1] == downstream and r[2] in ('WARN', 'ERROR')
+                  and names in r[3]]
+        assert missed, [r for r in soon if r[1] == downstream]
+        own = [r for r in soon if r[1] == node and r[2] == 'ERROR'
+               and 'this process did not run for' in r[3]]
+        assert own, [r for r in soon if r[1] == node]
+        healthy = [r for r in reports if cont_ns <= r[0] < until_ns
+                   and r[1] == 'joint_controller' and r[2] == 'OK']
+        assert healthy, f'stall {n + 1}: the controller not OK again before the next one'
+        print(f'stall {n + 1}: largest torque step over the resume {largest:.2f} N m; '
+              f'controller OK {(healthy[0][0] - cont_ns) * 1e-9:.2f} s after SIGCONT; '
+              f'{downstream} {missed[0][3]!r}; {node} {own[0][3]!r}')
+    controller = last_diagnostics(bag)['joint_controller']
+    assert controller['following_error_faults'] == '0', controller

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 __all__ = ['OK', 'WARN', 'ERROR', 'STALE', 'LEVEL_NAMES', 'Status', 'worst', 'Recent',
            'periods_status', 'started_status', 'recording_status', 'input_status',
-           'MAX_SKIPPED_PER_REPORT', 'LOST_AFTER_S']
+           'own_stall_status', 'MAX_SKIPPED_PER_REPORT', 'LOST_AFTER_S', 'OWN_STALL_S']
 
 # diagnostic_msgs/DiagnosticStatus: OK=0, WARN=1, ERROR=2, STALE=3
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -24,6 +24,10 @@ MAX_SKIPPED_PER_REPORT = 10
 # through a stall of the host); gone this long, longer than any stall that the graph rides
 # through, it is lost (its node has died or hangs): an ERROR
 LOST_AFTER_S = 1.0
+# s beyond their period by which a node's reports may come apart before it says that its own
+# process did not run (stopped, or not scheduled by a starved host): what it reports lost
+# over that time then waited for it rather than stopped
+OWN_STALL_S = 1.0
 # how bad each level is when statuses combine: STALE (no data) is below a real problem
 _RANK = {OK: 0, STALE: 1, WARN: 2, ERROR: 3}
 
@@ -76,6 +80,16 @@ def input_status(what, age_s, timed_out):
     if age_s >= LOST_AFTER_S:
         return Status(ERROR, f'{what} lost ({age_s:.1f} s)')
     return Status(WARN, f'{what} timed out ({age_s:.2f} s)')
+
+
+def own_stall_status(gap_s, period_s):
+    """A node whose reports came gap_s apart instead of every period_s: ERROR when they were
+    late by more than OWN_STALL_S (its own process did not run: the right party to name
+    beside the inputs it then found lost), else OK; gap_s None (the first report) is OK."""
+    late = None if gap_s is None else gap_s - period_s
+    if late is None or late <= OWN_STALL_S:
+        return Status(OK, '')
+    return Status(ERROR, f'this process did not run for {late:.1f} s')
 
 
 def started_status(started, waiting_for):

@@ -244,3 +244,15 @@ def test_the_worst_status_wins_and_stale_is_below_a_problem():
     assert health.worst(ok, stale) == stale
     assert health.worst(stale, warn) == warn
     assert health.worst(warn, error, health.Status(ERROR, 'c')) == health.Status(ERROR, 'b; c')
+
+
+def test_a_report_a_period_late_names_the_nodes_own_process():
+    period = 1.0
+    assert health.own_stall_status(None, period).level == OK            # the first report
+    assert health.own_stall_status(period + health.OWN_STALL_S, period).level == OK
+    assert health.own_stall_status(period + 1.2, period) == health.Status(
+        ERROR, 'this process did not run for 1.2 s')
+    # beside the input it found old, at that input's level: both are named
+    lost = health.input_status('joint states', 2.0, True)
+    assert health.worst(health.own_stall_status(3.0, period), lost).message == (
+        'this process did not run for 2.0 s; joint states lost (2.0 s)')
