@@ -2,8 +2,9 @@
 # config/default.yaml for commands up to 4 base periods late (`exo-rmrctc gains --design
 # --delay 4`), whose coupled loop on the tuned subject also stays stable at nominal gains up to 8
 # periods; check with
-# `exo-rmrctc gains config/realtime.yaml --delay 4`. `exo-rmrctc run` uses this file in
-# real-time mode unless --config is given. docs/gains.md says why.
+# `exo-rmrctc gains config/realtime.yaml --conditions ideal --delay 4`. A real-time
+# `exo-rmrctc run --conditions ideal` layers this file (the realistic set, run's default,
+# carries its own gains). docs/gains.md says why.
 model_node:
   ros__parameters:
     kp: [2025.0, 2025.0, 2025.0, 2025.0, 2025.0, 2025.0, 2025.0]

@@ -350,16 +350,16 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
         assert int(plant['safe_mode_entries']) >= int(plant['command_timeouts']), plant
 
 
-STALLS = 3             # SIGSTOP / SIGCONT of a node's process, one after another
+STALLS = 5             # SIGSTOP / SIGCONT of a node's process, one after another
 STALL_S = 2.0          # s each lasts: far beyond every input's timeout, beyond LOST_AFTER_S
 STALL_EVERY_S = 4.0    # s from one stop to the next: the ramp back and a report between
 # N m per period: the largest change of the applied torque over the ramp back after a stall
 STALL_STEP_BOUND = 3.0
 
 
-def _stall(node, stalls, every_s, count=STALLS):
+def _stall(node, stalls, every_s):
     """run_graph's `during` that stops the process of `node` (SIGSTOP) for STALL_S and
-    continues it (SIGCONT), count times, every_s apart from 2 s in; each stall's
+    continues it (SIGCONT), STALLS times, every_s apart from 2 s in; each stall's
     (stop, continue) time.time_ns() is appended to stalls."""
     state = {}
 
@@ -369,26 +369,26 @@ def _stall(node, stalls, every_s, count=STALLS):
             if time.time_ns() - state['stopped'] >= STALL_S * 1e9:
                 os.kill(pid, signal.SIGCONT)
                 stalls.append((state.pop('stopped'), time.time_ns()))
-        elif len(stalls) < count and elapsed >= 2.0 + len(stalls) * every_s:
+        elif len(stalls) < STALLS and elapsed >= 2.0 + len(stalls) * every_s:
             os.kill(pid, signal.SIGSTOP)
             state['stopped'] = time.time_ns()
     return during
 
 
-def _stalled_run(tmp_path, ros_env, node, every_s=STALL_EVERY_S, count=STALLS):
+def _stalled_run(tmp_path, ros_env, node, every_s=STALL_EVERY_S):
     """The sequential scenario in real time with `node` in a process of its own and the
-    other nodes in one container, `node` stalled count times by _stall every every_s:
+    other nodes in one container, `node` stalled by _stall every every_s:
     (config, bag, stalls)."""
-    config = _realtime(3.0 + count * every_s)
+    config = _realtime(3.0 + STALLS * every_s)
     stalls = []
     others = tuple(n for n in ('recorder', 'plant_simulator', 'model_node',
                                'trajectory_publisher', 'joint_controller') if n != node)
     bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
                           domain_id=int(ros_env['ROS_DOMAIN_ID']),
-                          during=_stall(node, stalls, every_s, count),
+                          during=_stall(node, stalls, every_s),
                           progress=lambda *_: None, groups=(others, (node,)))
     assert all(code == 0 for code in info.codes.values()), info.codes
-    assert len(stalls) == count, stalls
+    assert len(stalls) == STALLS, stalls
     return config, bag, stalls
 
 
@@ -410,7 +410,8 @@ def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros
     # times. A command it took from its queue after the stall was received before it: stale
     # by then. The leg gets the safe torque over the stall's row and after it, until fresh
     # commands ramp in; the plant's next reports say the commands were lost, by their age.
-    # Each stall begins under control, so the one before it was recovered from.
+    # Each stall begins under control, so the one before it was recovered from, and no
+    # following-error fault follows one.
     config, bag, stalls = _stalled_run(tmp_path, ros_env, 'plant_simulator')
     timeout = config['plant_simulator']['command_timeout_s']
     ramp_s = config['plant_simulator']['resume_ramp_s']
@@ -451,7 +452,9 @@ def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros
     plant = last_diagnostics(bag)['plant_simulator']
     print(f"stale commands refused {plant['commands_stale']}, command timeouts "
           f"{plant['command_timeouts']} (timeout {timeout * 1e3:.0f} ms)")
-    assert int(plant['command_timeouts']) >= STALLS, plant
+    assert int(plant['command_timeouts']) >= len(stalls), plant
+    controller = last_diagnostics(bag)['joint_controller']
+    assert controller['following_error_faults'] == '0', controller
 
 
 @pytest.mark.parametrize('node, downstream, names', [
@@ -461,12 +464,12 @@ def test_a_stalled_controller_or_model_node_is_named_and_control_resumes(tmp_pat
                                                                          node, downstream,
                                                                          names):
     # The joint controller's or the model node's process stopped (SIGSTOP) for STALL_S and
-    # continued, five times. The node downstream names what it misses (the plant its
+    # continued, STALLS times. The node downstream names what it misses (the plant its
     # commands, the controller its model ticks, holding the safe torque); the stalled node,
     # once it runs, names its own process; the torque comes back with no step above
     # STALL_STEP_BOUND over the resume and its ramp; the controller reports OK again before
     # the next stall; no following-error fault is raised.
-    config, bag, stalls = _stalled_run(tmp_path, ros_env, node, count=5)
+    config, bag, stalls = _stalled_run(tmp_path, ros_env, node)
     ramp_s = config['plant_simulator']['resume_ramp_s']
     result = read_run(bag)
     t_abs = result.t + result.meta['t0_ns'] * 1e-9
