@@ -17,8 +17,10 @@ from exo_rmrctc.cli import main as cli_main
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--out', default='out/demo', help='output folder')
-    parser.add_argument('--domain-id', type=int, default=1 + os.getpid() % 100,
-                        help='ROS_DOMAIN_ID of the graph (default: one of its own)')
+    parser.add_argument('--domain-id', type=int,
+                        default=int(os.environ.get('ROS_DOMAIN_ID') or 1 + os.getpid() % 100),
+                        help='ROS_DOMAIN_ID of the graph (default: ROS_DOMAIN_ID if set, '
+                             'else one of its own)')
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     # the demo's folder is its own: a second demo replaces the first's results

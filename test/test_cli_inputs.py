@@ -296,3 +296,12 @@ def test_the_number_type_names_the_argument_and_its_bounds():
             parse(bad)
     with pytest.raises(argparse.ArgumentTypeError, match='finite'):
         number('--y')('1e400')                 # beyond a float: inf
+
+
+def test_a_report_goes_beside_its_bag_unless_told(files, tmp_path):
+    import shutil
+    bag = tmp_path / 'r1.mcap'
+    shutil.copy(files['bag'], bag)
+    code, lines = _run(['report', str(bag), '--no-figures'])
+    assert code == 0 and lines == [], lines
+    assert (tmp_path / 'r1' / 'summary.json').is_file()

@@ -7,9 +7,12 @@ from exo_rmrctc.cli.common import print_loops
 
 
 def cmd_report(args):
+    import pathlib
+
     from exo_rmrctc.analysis.report import report
-    data, diag = report(args.bag, args.out, with_figures=not args.no_figures)
-    print(f'wrote {args.out}/summary.json' + ('' if args.no_figures else ' and figures'))
+    out = args.out or str(pathlib.Path(args.bag).with_suffix(''))
+    data, diag = report(args.bag, out, with_figures=not args.no_figures)
+    print(f'wrote {out}/summary.json' + ('' if args.no_figures else ' and figures'))
     print_joint_table(data)
     print_loops(diag)
     print_coverage(data)
@@ -26,7 +29,8 @@ def cmd_recover(args):
 def add_parsers(sub):
     p = sub.add_parser('report', help='summary.json, figures and loop statistics of a bag')
     p.add_argument('bag', type=mcap_file('BAG'))
-    p.add_argument('--out', required=True)
+    p.add_argument('--out', help='folder for summary.json and the figures (default: beside '
+                   'the bag, named as the bag without .mcap, where run writes its report)')
     p.add_argument('--no-figures', action='store_true')
     p.set_defaults(func=cmd_report)
     p = sub.add_parser('recover', help='rewrite a bag whose recorder was killed as a complete '

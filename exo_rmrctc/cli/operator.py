@@ -1,5 +1,6 @@
 """`estop` and `mode`: what an operator does to the running graph."""
 import os
+import sys
 
 from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import number
@@ -79,11 +80,16 @@ def cmd_estop(args):
             while time.monotonic() < end and pub.get_subscription_count() == 0:
                 rclpy.spin_once(node, timeout_sec=0.05)
             pub.publish(Bool(data=args.action == 'on'))
-            print(f'{topics.ESTOP}: {args.action == "on"} '
-                  f'({pub.get_subscription_count()} subscribers)')
+            heard = pub.get_subscription_count()
+            print(f'{topics.ESTOP}: {args.action == "on"} ({heard} subscribers)')
             end = time.monotonic() + 0.5          # latched: let the subscribers take it
             while time.monotonic() < end:
                 rclpy.spin_once(node, timeout_sec=0.05)
+            if not heard:
+                # the latched message goes with this process's writer: no node will see it
+                print(f'error: no node subscribed to {topics.ESTOP} within {args.wait:g} s '
+                      f'(domain {args.domain_id}): the e-stop reached no one', file=sys.stderr)
+                code = 1
         else:
             for name in offering(topics.RESET_ESTOP):
                 result = _call(node, f'/{name}/{topics.RESET_ESTOP}', args.wait)

@@ -111,3 +111,16 @@ def test_a_latched_estop_reaches_a_node_started_after_it(tmp_path, ros_env, proc
     assert watcher.spin_until(lambda: watcher.value('plant_simulator', 'estop_engaged')
                               == 'True', 60.0)
     assert watcher.value('plant_simulator', 'estop_engagements') == '1'
+
+
+def test_an_estop_that_no_node_hears_fails_and_says_so(ros_env):
+    # A graph that is not running (or runs on another domain): the latched message goes with
+    # the command's own writer, so no node will ever see it; the operator must know
+    import subprocess
+    import sys
+    done = subprocess.run([sys.executable, '-m', 'exo_rmrctc.cli', 'estop', 'on', '--wait',
+                           '0.5'], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, (done.stdout, done.stderr)
+    assert done.stderr.strip().splitlines() == [
+        f'error: no node subscribed to /exo/estop within 0.5 s (domain '
+        f'{ros_env["ROS_DOMAIN_ID"]}): the e-stop reached no one'], done.stderr
