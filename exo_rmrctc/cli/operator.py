@@ -1,4 +1,4 @@
-"""`estop` and `mode`: what an operator does to the running graph."""
+"""`estop`, `mode` and `start`: what an operator does to the running graph."""
 import os
 import sys
 
@@ -101,6 +101,49 @@ def cmd_estop(args):
     return code
 
 
+# s that `start` waits for the plant's ~/start once the trajectory's is there; a driver in
+# the plant's place may have none
+PLANT_START_GRACE_S = 3.0
+
+
+def cmd_start(args):
+    """Start a graph whose nodes were started by hand (`ros2 run`, the node executables), as
+    `run` starts its own: the plant's ~/start (its brakes) when it offers one, then, after the
+    real-time stagger, the trajectory's."""
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    from exo_rmrctc.core.loops.schedule import RealTime
+    from exo_rmrctc.io import node_table
+    from exo_rmrctc.launcher.launcher_node import call_start
+    from exo_rmrctc.launcher.launcher_node import spin_for
+    node = _operator_node(args.domain_id, 'exo_rmrctc_start')
+    plant, trajectory = node_table.start_services()
+    try:
+        client = node.create_client(Trigger, trajectory)
+        if not client.wait_for_service(timeout_sec=args.wait):
+            print(f'error: no {trajectory} within {args.wait:g} s (domain {args.domain_id}): '
+                  'start the nodes first', file=sys.stderr)
+            return 1
+        # a node's services are discovered one by one: give the plant's a few s more
+        if node.create_client(Trigger, plant).wait_for_service(
+                timeout_sec=min(args.wait, PLANT_START_GRACE_S)):
+            call_start(node, plant, timeout=args.wait)
+            print(f'{plant}: started')
+            spin_for(node, RealTime.start_stagger_s)
+        else:
+            print(f'no {plant}: the driver in its place runs on its own')
+        call_start(node, trajectory, timeout=args.wait)
+        print(f'{trajectory}: started')
+    except (TimeoutError, RuntimeError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 def cmd_mode(args):
     """Switch the joint controller's operating mode (~/set_mode/<mode>)."""
     import rclpy
@@ -132,6 +175,11 @@ def add_parsers(sub):
     p.add_argument('--duration', type=number('--duration', float, 0.0, 1e6, unit='s'),
                    default=0.0, help='heartbeat: s to beat for (default 0: until Ctrl-C)')
     p.set_defaults(func=cmd_estop)
+    p = sub.add_parser('start', help='start a graph whose nodes were started by hand: the '
+                       "plant's ~/start, then the trajectory's, as run does")
+    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
+    p.add_argument('--wait', type=wait, default=10.0, help='s to wait for the graph')
+    p.set_defaults(func=cmd_start)
     p = sub.add_parser('mode', help="switch the joint controller's operating mode, ramped: "
                        'track, hold (a damped hold of the pose), gravity_compensation, '
                        'zero_torque (docs/safety.md)')

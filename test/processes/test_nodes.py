@@ -337,3 +337,39 @@ def test_recorder_finalises_the_bag_on_signal(tmp_path, ros_env, processes, sig)
     with open(bag, 'rb') as f:
         summary = make_reader(f).get_summary()   # written only when the file is finalised
     assert summary is not None and summary.statistics.message_count > 500
+
+
+def test_nodes_started_by_hand_run_after_exo_rmrctc_start(tmp_path, ros_env, processes,
+                                                         test_node):
+    # The README's recipe for nodes started by hand: the graph's parameters from `params`,
+    # the nodes in a container, then `exo-rmrctc start`, which calls the plant's ~/start and
+    # the trajectory's as `run` does; the reference then flows and the leg is commanded.
+    # Without the nodes, start waits --wait s and says what is missing.
+    from std_msgs.msg import Float64MultiArray
+
+    from exo_rmrctc.io import topics
+    from exo_rmrctc.ros.qos import input_profile
+    cli = [sys.executable, '-m', 'exo_rmrctc.cli']
+    alone = subprocess.run(cli + ['start', '--wait', '1'], env=ros_env, capture_output=True,
+                           text=True, timeout=60)
+    assert alone.returncode == 1 and alone.stderr.splitlines() == [
+        f'error: no /trajectory_publisher/start within 1 s (domain {ros_env["ROS_DOMAIN_ID"]}): '
+        'start the nodes first'], alone.stderr
+    params = tmp_path / 'params.yaml'
+    subprocess.run(cli + ['params', '--scenario', 'sequential', '-o', str(params)],
+                   env=ros_env, check=True, timeout=120, capture_output=True)
+    processes([sys.executable, '-m', 'exo_rmrctc.nodes.container', 'trajectory_publisher',
+               'model_node', 'joint_controller', 'plant_simulator', '--ros-args',
+               '--params-file', str(params)], ros_env, tmp_path / 'container.log')
+    references, commands = [], []
+    test_node.create_subscription(Float64MultiArray, topics.REFERENCE, references.append,
+                                  input_profile(topics.REFERENCE))
+    test_node.create_subscription(Float64MultiArray, topics.COMMANDS, commands.append,
+                                  input_profile(topics.COMMANDS))
+    done = subprocess.run(cli + ['start', '--wait', '60'], env=ros_env, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, (done.stdout, done.stderr)
+    assert done.stdout.splitlines() == ['/plant_simulator/start: started',
+                                        '/trajectory_publisher/start: started'], done.stdout
+    assert _spin_until(test_node, lambda: len(references) > 100 and len(commands) > 1000,
+                       60.0), (len(references), len(commands))

@@ -165,9 +165,9 @@ class PlantLoop:
         Returns the stamp of the friction sample to publish, or None."""
         friction_ns = None
         if self.started:
-            elapsed = (stamp_ns - self._last_ns) * 1e-9 if self._last_ns else self.dt
-            elapsed = min(max(elapsed, 0.1 * self.dt), MAX_STEP * self.dt)
-            timed_out = self.guard.timed_out(mono_s)
+            since = (stamp_ns - self._last_ns) * 1e-9 if self._last_ns else self.dt
+            elapsed = min(max(since, 0.1 * self.dt), MAX_STEP * self.dt)
+            timed_out = self.guard.timed_out(mono_s, since if self.watched else 0.0)
             steps = max(1, int(round(elapsed / self.dt)))
             acting = self.delay.step(self.command)
             plant, guard = self.plant, self.guard

@@ -180,9 +180,17 @@ class ActuatorGuard:
             self.watchdog.feed(received)
         return None
 
-    def timed_out(self, now):
-        """Whether the watchdog has expired at now (counts each expiry once)."""
-        return self.watchdog.expired(now)
+    def timed_out(self, now, stalled_s=0.0):
+        """Whether the watchdog has expired at now (counts each expiry once), or the caller's
+        own loop did not run for stalled_s, longer than command_timeout_s: a command it took
+        then reached its process after the stall, whatever its receive stamp says (the
+        middleware's receiving thread stalled with it and stamps it after), so the stall is a
+        command timeout like any other (counted as one)."""
+        expired = self.watchdog.expired(now)
+        if stalled_s > self.watchdog.timeout and not expired:
+            self.watchdog.expire()
+            return True
+        return expired
 
     def on_heartbeat(self, alive, now):
         """An operator heartbeat message (True: alive) at monotonic time now."""

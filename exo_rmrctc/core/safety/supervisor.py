@@ -40,6 +40,13 @@ class Watchdog:
     def age(self, t):
         return None if self.last is None else t - self.last
 
+    def expire(self):
+        """Count an expiry now, as expired() would, for a caller that knows its input is
+        stale whatever was fed (its own process stalled)."""
+        if not self._expired:
+            self.expirations += 1
+        self._expired = True
+
 
 class Heartbeat:
     """The operator device's heartbeat, latched: lost when no true message came for timeout

@@ -85,6 +85,35 @@ def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
         np.testing.assert_allclose(read_stalled, read_stepped, rtol=0, atol=1e-9)
 
 
+def test_a_command_stamped_after_a_stall_of_the_plant_does_not_act_over_it(setup):
+    # the plant's own process stalls 2 s; the middleware's receiving thread stalled with it,
+    # so the command that answered the last state before the stall reaches the loop stamped
+    # after it, as if fresh. The stall's span is still a command timeout: the safe torque
+    # over it, counted, then that command ramps in from the safe torque
+    config = _config(False, start_paused=False)
+    plant = _loops(config, setup)[0]
+    guard = plant.guard
+    law = guard.supervisor
+    command = np.zeros(plant.n)
+    command[:2] = np.sign(0.5 * (guard.lower + guard.upper) - plant.plant.q)[:2]
+    t, k = 0.0, 0
+    for k in range(100):
+        t = k * 1e-3
+        assert plant.on_command(command, 0, t, None, t) == (None, None)
+        plant.cycle(k * MS + 1, t, k)
+    resumed = t + 2.0
+    assert plant.on_command(command, 0, resumed, None, resumed) == (None, None)
+    k += 2000
+    plant.cycle(int(resumed * 1e9), resumed, k)
+    assert plant.mode == 'safe' and guard.safe_why == 'command timeout'
+    assert guard.watchdog.expirations == 1 and law.safe_entries == 1
+    assert not np.allclose(plant.plant.applied, command)          # the safe torque's
+    # the next cycle: that command, fed at its stamp, ramps in from the safe torque
+    plant.cycle(int((resumed + 0.001) * 1e9), resumed + 0.001, k + 1)
+    assert plant.mode == 'running' and guard.watchdog.expirations == 1
+    assert 0.0 < np.abs(plant.plant.applied[:2]).max() < 1.0
+
+
 def test_a_command_received_before_a_stall_is_stale_after_it(setup):
     # commands at 1 kHz; one received 0.5 ms after the last waits in the queue through a
     # 2 s stall of the plant's process and is taken at the cycle after it: refused, the
