@@ -83,9 +83,10 @@ def velocity_filter_text(cutoffs_hz):
     return ', '.join(f'{float(f):g}' for f in cutoffs_hz) + ' Hz (per joint)'
 
 
-def conditions_line(setup):
-    """What a run runs, in one line: its parameter files, the controller, the controller's
-    model and the plant (subjects, payloads, physics), the command delay and the sensors."""
+def conditions_line(setup, controllers=None):
+    """What a run runs, in one line: its parameter files, the controller (or the controllers
+    a study runs, by name), the controller's model and the plant (subjects, payloads,
+    physics), the command delay and the sensors."""
     config, plant = setup.config, setup.config['plant_simulator']
     bits, cutoffs = plant['encoder_bits'], config['/**']['velocity_filter_hz']
     sensors = (f'{bits}-bit encoders' if bits else 'exact positions') + ', ' + (
@@ -95,7 +96,9 @@ def conditions_line(setup):
              if config['simulator']['delay_from'] else
              f'delay {plant["delay_periods"]} period(s)')
     source = 'the built-in defaults' if config.source == '<defaults>' else config.source
-    return (f'conditions: {source}; controller {config["/**"]["controller"]}; model '
+    ran = (f'controllers {", ".join(controllers)}' if controllers else
+           f'controller {config["/**"]["controller"]}')
+    return (f'conditions: {source}; {ran}; model '
             f'{setup.model.subject.label}; plant {setup.plant_model.subject.label} '
             f'({plant["engine"]}); {delay}; {sensors}')
 

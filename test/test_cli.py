@@ -252,3 +252,19 @@ def test_simulate_says_first_what_it_runs(tmp_path, capsys):
     assert first == (f'conditions: {path}; controller rmrctc; model paper Table 5 (163 lb, '
                      '67 in); plant 180 lb, 70 in (builtin); delay 2 period(s); exact '
                      'positions, exact velocities')
+
+
+def test_compare_and_robustness_say_first_what_they_run(tmp_path, capsys, monkeypatch):
+    from exo_rmrctc.analysis import paper_comparison
+    monkeypatch.setattr(paper_comparison, 'comparison', lambda *a, **k: None)
+    monkeypatch.setattr(paper_comparison, 'markdown', lambda *a, **k: 'the tables')
+    assert main(['compare', '--conditions', 'ideal', '--delay-periods', '2']) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == ('conditions: the built-in defaults; controllers '
+                     f'{", ".join(paper_comparison.COMPARED)}; model paper Table 5 (163 lb, '
+                     '67 in); plant paper Table 5 (163 lb, 67 in) (builtin); delay 2 '
+                     'period(s); exact positions, exact velocities')
+    assert main(['robustness', '--quiet', '--samples', '1', '--duration', '0.01',
+                 '--processes', '1', '--controller', 'ctc', '--out', str(tmp_path / 'mc')]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith('conditions: ') and '; controller ctc; ' in first, first

@@ -15,8 +15,19 @@ __all__ = ['main', 'build_parser']
 GROUPS = (model, offline, run, bags, operator, view)
 
 
+def _version():
+    """The installed package's version (setup.py, package.xml)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version
+    try:
+        return version('exo_rmrctc')
+    except PackageNotFoundError:             # a source tree on sys.path, not installed
+        return 'unknown (not installed)'
+
+
 def build_parser():
     parser = Parser(prog='exo-rmrctc', description=__doc__)
+    parser.add_argument('--version', action='version', version=f'%(prog)s {_version()}')
     sub = parser.add_subparsers(dest='command', required=True)
     for group in GROUPS:
         group.add_parsers(sub)

@@ -58,9 +58,12 @@ def cmd_robustness(args):
 
     from exo_rmrctc.analysis import monte_carlo
     from exo_rmrctc.analysis import robustness
+    from exo_rmrctc.config import conditions_line
+    from exo_rmrctc.config import load_setup
     from exo_rmrctc.core.model.kinematics import JOINT_NAMES
     scenarios = robustness.SCENARIOS if args.scenario == 'both' else (args.scenario,)
     path, overrides = conditions_path(args), condition_overrides(args)
+    print(conditions_line(load_setup(conditions_config(args))), flush=True)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.samples is not None:
@@ -91,9 +94,13 @@ def cmd_robustness(args):
 
 
 def cmd_compare(args):
+    from exo_rmrctc.analysis.paper_comparison import COMPARED
     from exo_rmrctc.analysis.paper_comparison import comparison
     from exo_rmrctc.analysis.paper_comparison import markdown
+    from exo_rmrctc.config import conditions_line
+    from exo_rmrctc.config import load_setup
     from exo_rmrctc.core.model.kinematics import JOINT_NAMES
+    print(conditions_line(load_setup(conditions_config(args)), COMPARED), flush=True)
     print(markdown(comparison(conditions_path(args), condition_overrides(args)),
                    JOINT_NAMES))
     return 0

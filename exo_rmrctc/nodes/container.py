@@ -16,6 +16,7 @@ import sys
 from rclpy.utilities import remove_ros_args
 
 from exo_rmrctc.io import node_table
+from exo_rmrctc.ros.run import node_help
 from exo_rmrctc.ros.run import run_nodes
 
 NODES = sorted(spec.name for spec in node_table.GRAPH + node_table.TOOLS)
@@ -26,6 +27,11 @@ def main(args=None):
     names = remove_ros_args(argv)[1:]
     bus = '--no-bus' not in names
     names = [n for n in names if n != '--no-bus']
+    if {'-h', '--help'} & set(names):
+        chosen = [n for n in names if n in NODES]
+        print(__doc__.strip() if not chosen else
+              node_help([node_table.node(n) for n in chosen], ['--help']))
+        return 0
     if not names or len(set(names)) != len(names):
         print(f'usage: container NODE [NODE ...] [--no-bus] [--ros-args ...]; NODE one of '
               f'{sorted(NODES)}, each at most once (nodes: {names})', file=sys.stderr)

@@ -12,14 +12,39 @@ from rclpy.executors import ExternalShutdownException
 import rclpy.logging
 
 from exo_rmrctc.io import node_table
+from exo_rmrctc.io import topics
 from exo_rmrctc.ros import local_bus
 from exo_rmrctc.ros.cpu_quota import fit_to_quota
 
-__all__ = ['run_node', 'run_nodes', 'spin_isolated', 'crashed_nodes', 'StartupInterrupts',
-           'ParentWatch']
+__all__ = ['run_node', 'run_nodes', 'node_help', 'spin_isolated', 'crashed_nodes',
+           'StartupInterrupts', 'ParentWatch']
 
 SWITCH_INTERVAL_S = 2e-4
 PARENT_POLL_S = 0.1
+
+
+def node_help(specs, argv):
+    """The usage of a node executable (or a container) running the io.node_table.NodeSpecs
+    specs, when argv asks for it (-h or --help before any --ros-args); else None."""
+    argv = list(argv)
+    head = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    if not {'-h', '--help'} & set(head):
+        return None
+    names = ' '.join(spec.name for spec in specs)
+    usage = (f'usage: {names}' if len(specs) == 1 else f'usage: container {names} [--no-bus]')
+    lines = [usage + ' [--ros-args --params-file FILE] [--ros-args -p NAME:=VALUE ...]', '']
+    for spec in specs:
+        lines.append(f'{spec.name}: {spec.role}')
+        lines.append(f'  takes: {", ".join(spec.subscribes) or "-"}')
+        lines.append(f'  publishes: {", ".join(spec.publishes) or "-"}')
+        if spec.services:
+            lines.append(f'  services: {", ".join("~/" + s for s in spec.services)}')
+    lines += ['', 'parameters: `exo-rmrctc params -o FILE` writes those of every node for a '
+              'run (the realistic set unless --conditions ideal); the domain is ROS_DOMAIN_ID.']
+    if any(topics.START in spec.services for spec in specs):
+        lines.append('started by hand, the plant and the trajectory wait for their ~/start: '
+                     '`exo-rmrctc start` calls them, as `exo-rmrctc run` does.')
+    return '\n'.join(lines)
 
 
 def run_node(factory, args=None):
@@ -33,6 +58,10 @@ def run_nodes(factories, args=None, bus=True):
     the topics they publish to each other go through the process's bus (local_bus), unless
     bus is False. The nodes close in io.node_table.close_order: the plant first, whose loop would
     otherwise go on stepping the leg while the others close one by one."""
+    text = node_help([f.SPEC for f in factories], sys.argv[1:] if args is None else args[1:])
+    if text is not None:
+        print(text)
+        return 0
     pinned = fit_to_quota()                 # before rclpy.init starts the middleware's threads
     interrupts = StartupInterrupts()       # before rclpy.init, whose handler chains to it
     watch = ParentWatch.from_environment()

@@ -5,6 +5,7 @@ import time
 import numpy as np
 import pytest
 
+from exo_rmrctc.io import node_table
 from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.ros.diagnostics import WarningThrottle
 from exo_rmrctc.ros.qos import qos_profile
@@ -217,3 +218,18 @@ def test_a_node_that_crashes_in_a_container_leaves_the_others_running(ros_env, t
     # the healthy node ticked on for seconds after the crash (at 0.3 s of its start)
     assert len(ticks) > 40 and ticks[-1] - ticks[0] > 2.5, out
     assert p.returncode == 1
+
+
+@pytest.mark.parametrize('name', [spec.name for spec in node_table.GRAPH + node_table.TOOLS])
+def test_each_node_executable_prints_its_help_without_starting(name, capsys, monkeypatch):
+    import importlib
+
+    import rclpy
+    monkeypatch.setattr(rclpy, 'init', lambda **_: pytest.fail('a node started'))
+    main = importlib.import_module(node_table.node(name).module).main
+    assert main([name, '--help']) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f'usage: {name} [--ros-args') and f'\n{name}: ' in out, out
+    # --help after --ros-args is rclpy's to read, not ours
+    from exo_rmrctc.ros.run import node_help
+    assert node_help([node_table.node(name)], ['--ros-args', '--help']) is None
