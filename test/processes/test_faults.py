@@ -444,8 +444,9 @@ def test_a_stalled_plant_applies_no_command_older_than_the_timeout(tmp_path, ros
         assert np.nanmax(step[ramp]) <= STALL_STEP_BOUND, (n, np.nanmax(step[ramp]))
         print(f'stall {n + 1}: commands back {t_abs[back] - cont:.3f} s after SIGCONT, '
               f'largest torque step of the ramp {np.nanmax(step[ramp]):.2f} N m')
-        # ... and the plant's reports name the commands: ERROR, by the last one's age
-        named = [s for s in diagnostics if cont_ns <= s[0] <= cont_ns + 2.5e9
+        # ... and the plant's reports name the commands: ERROR, by the last one's age (from
+        # the stop on: the continued plant can report before this process has noted SIGCONT)
+        named = [s for s in diagnostics if stop_ns <= s[0] <= cont_ns + 2.5e9
                  and s[2] == 'ERROR' and 'commands lost' in s[3]]
         assert named, [s for s in diagnostics if s[0] >= stop_ns][:4]
         print(f'stall {n + 1}: {named[0][3]!r}')
