@@ -85,15 +85,14 @@ def test_plant_integrates_a_stall_as_elapsed_time_capped(setup):
         np.testing.assert_allclose(read_stalled, read_stepped, rtol=0, atol=1e-9)
 
 
-def test_a_command_stamped_after_a_stall_of_the_plant_does_not_act_over_it(setup):
-    # the plant's own process stalls 2 s; the middleware's receiving thread stalled with it,
-    # so the command that answered the last state before the stall reaches the loop stamped
-    # after it, as if fresh. The stall's span is still a command timeout: the safe torque
-    # over it, counted, then that command ramps in from the safe torque
+def _under_control(setup):
+    """A real-time plant 100 ms under control at 1 kHz: (config, plant loop, the command,
+    the last cycle's t s and k). The command pushes the hip's two heavy joints gently
+    towards the middle of their ranges: the leg stays well inside them, where no torque is
+    faded."""
     config = _config(False, start_paused=False)
     plant = _loops(config, setup)[0]
     guard = plant.guard
-    law = guard.supervisor
     command = np.zeros(plant.n)
     command[:2] = np.sign(0.5 * (guard.lower + guard.upper) - plant.plant.q)[:2]
     t, k = 0.0, 0
@@ -101,6 +100,17 @@ def test_a_command_stamped_after_a_stall_of_the_plant_does_not_act_over_it(setup
         t = k * 1e-3
         assert plant.on_command(command, 0, t, None, t) == (None, None)
         plant.cycle(k * MS + 1, t, k)
+    return config, plant, command, t, k
+
+
+def test_a_command_stamped_after_a_stall_of_the_plant_does_not_act_over_it(setup):
+    # the plant's own process stalls 2 s; the middleware's receiving thread stalled with it,
+    # so the command that answered the last state before the stall reaches the loop stamped
+    # after it, as if fresh. The stall's span is still a command timeout: the safe torque
+    # over it, counted, then that command ramps in from the safe torque
+    _, plant, command, t, k = _under_control(setup)
+    guard = plant.guard
+    law = guard.supervisor
     resumed = t + 2.0
     assert plant.on_command(command, 0, resumed, None, resumed) == (None, None)
     k += 2000
@@ -118,19 +128,9 @@ def test_a_command_received_before_a_stall_is_stale_after_it(setup):
     # commands at 1 kHz; one received 0.5 ms after the last waits in the queue through a
     # 2 s stall of the plant's process and is taken at the cycle after it: refused, the
     # timeout counted, the safe torque held, then the ramp back once fresh commands come
-    config = _config(False, start_paused=False)
-    plant = _loops(config, setup)[0]
+    config, plant, command, t, k = _under_control(setup)
     guard = plant.guard
     law = guard.supervisor
-    # the hip's two heavy joints pushed gently towards the middle of their ranges: the leg
-    # stays well inside the ranges, where no torque is faded
-    command = np.zeros(plant.n)
-    command[:2] = np.sign(0.5 * (guard.lower + guard.upper) - plant.plant.q)[:2]
-    t, k = 0.0, 0
-    for k in range(100):
-        t = k * 1e-3
-        assert plant.on_command(command, 0, t, None, t) == (None, None)
-        plant.cycle(k * MS + 1, t, k)
     np.testing.assert_allclose(plant.plant.applied, command)
     assert plant.take_events() == ([], {})
     received, resumed = t + 0.0005, t + 2.0005
