@@ -1,6 +1,7 @@
 import argparse
 import math
 import pathlib
+import shlex
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -96,8 +97,10 @@ def test_gains_check_lists_unstable_poses_of_the_range_of_motion(capsys):
     # the shipped ideal gains (designed for the protocol's poses, no delay) are unstable
     # somewhere in the range of motion once a command is one period late
     assert main(['gains', '--conditions', 'ideal', '--delay', '1', '--check']) == 1
-    out = capsys.readouterr().out
-    assert 'unstable cases' in out and 'UNSTABLE' in out
+    captured = capsys.readouterr()
+    assert 'unstable cases' in captured.out and 'UNSTABLE' in captured.out
+    # its progress on stderr, the figures alone on stdout
+    assert 'gains: the coupled loop 0/' in captured.err and 'gains:' not in captured.out
     for controller in ('rmrctc', 'rmrctc-weighted'):  # the realistic set's gains hold
         assert main(['gains', '--controller', controller, '--check']) == 0
 
@@ -155,7 +158,7 @@ def _argv(row, tmp_path):
         value = _other_than_default(spec)
         sets = {(row.section, row.param): value}
     if row.subject:
-        sets[(row.section, 'plant_subject')] = row.subject
+        sets[(row.section, row.subject_param)] = row.subject
     return [row.flag, str(value)], sets
 
 
@@ -268,3 +271,75 @@ def test_compare_and_robustness_say_first_what_they_run(tmp_path, capsys, monkey
                  '--processes', '1', '--controller', 'ctc', '--out', str(tmp_path / 'mc')]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith('conditions: ') and '; controller ctc; ' in first, first
+
+
+def _example_options(example):
+    """The options an example command line gives (its words that start with --)."""
+    return [word.split('=')[0] for word in shlex.split(example) if word.startswith('--')]
+
+
+@pytest.mark.parametrize('command', sorted(_commands()))
+def test_every_command_has_a_description_examples_and_help_on_each_option(command):
+    parser = _commands()[command]
+    assert parser.description and len(parser.description) > 40, command
+    head, _, examples = parser.epilog.partition('examples:\n')
+    assert not head and examples, command
+    for line in examples.splitlines():
+        example = line.strip().split(' && ')[0].split(' > ')[0]
+        assert example.startswith(f'exo-rmrctc {command}'), (command, line)
+        for option in _example_options(example):
+            assert option in parser._option_string_actions, (command, option)
+    for action in parser._actions:
+        assert action.help, (command, action.dest)
+
+
+def test_the_help_shows_defaults_its_text_does_not_state(capsys):
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(['robustness', '--help'])
+    out = capsys.readouterr().out
+    assert 'local worker processes (default: 2)' in out
+    assert 'examples:\n  exo-rmrctc robustness --out out/table7' in out
+
+
+class _Stream:
+    def __init__(self, tty):
+        self.text, self.tty = '', tty
+
+    def write(self, text):
+        self.text += text
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return self.tty
+
+
+def test_progress_goes_to_a_log_as_lines_at_most_every_interval_and_is_redrawn_on_a_terminal():
+    from exo_rmrctc.cli.progress import LOG_INTERVAL_S
+    from exo_rmrctc.cli.progress import ProgressLine
+    now = [0.0]
+    log = ProgressLine('gains', _Stream(tty=False), clock=lambda: now[0])
+    for done in range(4):
+        log('the sweep', done, 3)
+        now[0] += LOG_INTERVAL_S / 2
+    log.close()
+    assert log.stream.text == ('gains: the sweep 0/3 cases (0 s)\n'
+                               f'gains: the sweep 2/3 cases ({LOG_INTERVAL_S:.0f} s)\n')
+    terminal = ProgressLine('gains', _Stream(tty=True), clock=lambda: now[0])
+    terminal('the sweep', 1, 3)
+    terminal.close()
+    assert terminal.stream.text.startswith('\r\033[Kgains: the sweep 1/3')
+    assert terminal.stream.text.endswith('\r\033[K') and '\n' not in terminal.stream.text
+
+
+def test_the_recorded_topics_are_one_a_line_without_those_nothing_published(capsys):
+    from exo_rmrctc.cli.common import print_coverage
+    print_coverage({'recording': {
+        '/joint_states': {'received': 6370, 'lost': 0, 'coverage': '100.00 %'},
+        '/exo/heartbeat': {'received': 0, 'lost': 0, 'coverage': 'lost: 0'},
+        '/diagnostics': {'received': 28, 'lost': 'n/a', 'coverage': 'lost: n/a'}}})
+    assert capsys.readouterr().out.splitlines() == [
+        'recorded (messages, share of those published):',
+        '  /joint_states     6370 (100.00 %)',
+        '  /diagnostics        28 (lost: n/a)']

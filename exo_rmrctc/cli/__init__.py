@@ -14,6 +14,19 @@ __all__ = ['main', 'build_parser']
 
 GROUPS = (model, offline, run, bags, operator, view)
 
+DESCRIPTION = ('The tools of exo_rmrctc, the Realistic Model Reference Computed Torque '
+               'Controller of a 7-DOF lower-limb exoskeleton: the leg and its loops, offline '
+               "runs and studies, the ROS 2 node graph, its bags, and the operator's commands. "
+               '`exo-rmrctc COMMAND --help` says what a command does, with examples; '
+               'docs/getting-started.md is the way in.')
+EPILOG = """a first hour:
+  exo-rmrctc simulate --scenario sequential --out out/seq
+  exo-rmrctc compare
+  exo-rmrctc run --scenario sequential --sim-time --bag out/r1.mcap
+  exo-rmrctc view out/r1.mcap
+
+exit codes: 0 done, 1 a run that failed while working, 2 bad input (one error: line)"""
+
 
 def _version():
     """The installed package's version (setup.py, package.xml)."""
@@ -26,9 +39,10 @@ def _version():
 
 
 def build_parser():
-    parser = Parser(prog='exo-rmrctc', description=__doc__)
+    parser = Parser(prog='exo-rmrctc', description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument('--version', action='version', version=f'%(prog)s {_version()}')
-    sub = parser.add_subparsers(dest='command', required=True)
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND',
+                                title='commands')
     for group in GROUPS:
         group.add_parsers(sub)
     return parser

@@ -14,9 +14,9 @@ import sys
 
 from exo_rmrctc.io.mcap_ros2 import MAGIC
 
-__all__ = ['Parser', 'number', 'param_spec', 'param_number', 'plugin_name', 'input_file',
-           'mcap_file', 'PORT', 'new_file', 'DURATION', 'PROCESSES', 'DOMAIN_ID',
-           'GAINS_MAX_DELAY', 'DURATION_MAX_S']
+__all__ = ['Parser', 'HelpFormatter', 'add_command', 'number', 'param_spec', 'param_number',
+           'plugin_name', 'input_file', 'mcap_file', 'PORT', 'new_file', 'DURATION',
+           'PROCESSES', 'DOMAIN_ID', 'GAINS_MAX_DELAY', 'DURATION_MAX_S']
 
 # s: the longest run a command takes (the graph's duration_s allows as much)
 DURATION_MAX_S = 1e6
@@ -25,14 +25,49 @@ DURATION_MAX_S = 1e6
 _OURS = re.compile(r'^argument [^:]+: (?=\S+ must )')
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Descriptions wrapped, examples as written (indented lines are commands to type), and
+    each option's default after its help, where it has one and the help does not say it."""
+
+    def _fill_text(self, text, width, indent):
+        blocks = []
+        for block in text.split('\n\n'):
+            lines = block.splitlines()
+            if all(line.startswith('  ') for line in lines[1:]) and len(lines) > 1:
+                blocks.append('\n'.join(indent + line for line in lines))
+            else:
+                blocks.append(super()._fill_text(block, width, indent))
+        return '\n\n'.join(blocks)
+
+    def _get_help_string(self, action):
+        text = action.help or ''
+        if ('default' in text or not action.option_strings
+                or any(action.default is none for none in (None, False, argparse.SUPPRESS))):
+            return text
+        return f'{text} (default: %(default)s)'
+
+
 class Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one `error:` line and exit 2."""
+    """An ArgumentParser whose errors are one `error:` line and exit 2, and whose help shows
+    the defaults (HelpFormatter)."""
+
+    def __init__(self, *args, formatter_class=HelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
     def error(self, message):
         # argparse prefixes its type errors with 'argument --x: '; ours name the argument
         # themselves
         print(f'error: {_OURS.sub("", message)}', file=sys.stderr)
         sys.exit(2)
+
+
+def add_command(sub, name, summary, examples, description=''):
+    """A subcommand's parser: summary (one line, in the command list), description (what it
+    does, its outputs; the summary when empty) and examples (command lines, each a string,
+    shown under `examples:` at the end of its --help)."""
+    lines = '\n'.join(f'  {example}' for example in examples)
+    return sub.add_parser(name, help=summary, description=description or summary,
+                          epilog=f'examples:\n{lines}')
 
 
 def number(name, kind=float, lo=-math.inf, hi=math.inf, lo_open=False, unit=''):

@@ -1,4 +1,5 @@
 """`report` and `recover`: any bag of this package."""
+from exo_rmrctc.cli.args import add_command
 from exo_rmrctc.cli.args import mcap_file
 from exo_rmrctc.cli.args import new_file
 from exo_rmrctc.cli.common import print_coverage
@@ -27,14 +28,25 @@ def cmd_recover(args):
 
 
 def add_parsers(sub):
-    p = sub.add_parser('report', help='summary.json, figures and loop statistics of a bag')
-    p.add_argument('bag', type=mcap_file('BAG'))
+    p = add_command(
+        sub, 'report', 'summary.json, figures and loop statistics of a bag',
+        ['exo-rmrctc report out/r1.mcap', 'exo-rmrctc report out/r1.mcap --out out/r1_again'],
+        description='The report `run` writes, from any bag of this package (a graph run, an '
+        'offline run, a recovered bag): summary.json (errors and torque quality per joint), '
+        "diagnostics.json (each node's loop statistics), the figures, and the same tables on "
+        'the terminal.')
+    p.add_argument('bag', type=mcap_file('BAG'), help='the bag (.mcap)')
     p.add_argument('--out', help='folder for summary.json and the figures (default: beside '
                    'the bag, named as the bag without .mcap, where run writes its report)')
-    p.add_argument('--no-figures', action='store_true')
+    p.add_argument('--no-figures', action='store_true', help='write no figures')
     p.set_defaults(func=cmd_report)
-    p = sub.add_parser('recover', help='rewrite a bag whose recorder was killed as a complete '
-                       'MCAP (every message up to the last complete chunk)')
-    p.add_argument('bag', type=mcap_file('BAG'))
-    p.add_argument('out', type=new_file('OUT'))
+    p = add_command(
+        sub, 'recover', 'rewrite a bag whose recorder was killed as a complete MCAP (every '
+        'message up to the last complete chunk)',
+        ['exo-rmrctc recover out/r1.mcap out/r1_recovered.mcap'],
+        description='A bag whose recorder died (a killed process, a power cut) has no summary '
+        'and is torn at its end: its messages up to the last complete chunk, rewritten into a '
+        'new, complete bag that every reader opens (docs/safety.md).')
+    p.add_argument('bag', type=mcap_file('BAG'), help='the damaged bag')
+    p.add_argument('out', type=new_file('OUT'), help='the bag to write')
     p.set_defaults(func=cmd_recover)

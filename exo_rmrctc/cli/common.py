@@ -109,10 +109,15 @@ def print_loops(diag):
 
 
 def print_coverage(data):
-    coverage = data.get('recording', {})
+    """What the recorder took of each topic that carried messages, one topic a line (the
+    topics of the contract that no node of this run publishes, such as the operator's, left
+    out), and the state rows the errors leave out."""
+    coverage = {topic: c for topic, c in data.get('recording', {}).items() if c['received']}
     if coverage:
-        print('recorded: ' + '; '.join(
-            f'{topic} {c["received"]} ({c["coverage"]})' for topic, c in coverage.items()))
+        width = max(len(topic) for topic in coverage)
+        print('recorded (messages, share of those published):')
+        for topic, c in coverage.items():
+            print(f'  {topic:{width}s} {c["received"]:>8d} ({c["coverage"]})')
     rows = data.get('rows_without_fresh_reference')
     if rows:
         print(f'{rows} state rows had no fresh reference or model sample (a gap in the '

@@ -28,7 +28,9 @@ class Condition:
         sets param to its subject), 'files' (parameter YAML, repeatable), 'bag' (an MCAP).
     graph_help: its help on run and params, where the graph reads it otherwise.
     offline: only on the offline commands (a graph run has delays of its own to replay).
-    subject: the plant_subject it selects when given, a later row's winning over an earlier.
+    subject, subject_param: the subject it selects when given (subject_param: plant_subject,
+        the simulated person, or model_subject, the controller's), a later row's winning over
+        an earlier.
     together: the flag it must be given with (both or neither).
     """
 
@@ -41,6 +43,7 @@ class Condition:
     offline: bool = False
     choices: tuple = ()
     subject: str = ''
+    subject_param: str = 'plant_subject'
     together: str = ''
 
     @property
@@ -70,15 +73,22 @@ CONDITION_FLAGS = (
     Condition('--model-payload-kg', '/**', 'model_payload_kg', 'number', 'mass at the foot '
               "that the controller's model includes, kg (what is strapped to the foot, "
               'weighed)'),
+    Condition('--model-weight-lb', '/**', 'model_weight_lb', 'number', "weight of the "
+              "controller's model subject, lb (Eqs 1-21): the person the model is of",
+              subject='weight_height', subject_param='model_subject',
+              together='--model-height-in'),
+    Condition('--model-height-in', '/**', 'model_height_in', 'number',
+              "height of the controller's model subject, in", subject='weight_height',
+              subject_param='model_subject'),
     Condition('--omega-brk', '/**', 'friction_omega_brk', 'number', 'friction breakaway '
               "velocity the controller's tau_f assumes, rad/s"),
     Condition('--omega-brk-scale', _PLANT, 'omega_brk_scale', 'number',
               "the plant friction's breakaway velocity / the controller's"),
     Condition('--plant-weight-lb', _PLANT, 'plant_weight_lb', 'number',
-              "plant subject's weight (Eqs 1-21)", subject='weight_height',
+              "plant subject's weight, lb (Eqs 1-21)", subject='weight_height',
               together='--plant-height-in'),
-    Condition('--plant-height-in', _PLANT, 'plant_height_in', 'number', "plant subject's height",
-              subject='weight_height'),
+    Condition('--plant-height-in', _PLANT, 'plant_height_in', 'number',
+              "plant subject's height, in", subject='weight_height'),
     Condition('--plant-engine', _PLANT, 'engine', 'choice', "the plant's physics: builtin "
               '(default) or mujoco, MuJoCo built from the URDF (docs/hardware.md)',
               choices=ENGINE_NAMES),
@@ -152,7 +162,7 @@ def condition_overrides(args):
         if value is None or not row.section:
             continue
         if row.subject:
-            overrides[row.section]['plant_subject'] = row.subject
+            overrides[row.section][row.subject_param] = row.subject
         if row.takes == 'joints':
             overrides[row.section][row.param] = [value] * N_JOINTS
         elif row.takes != 'switch':

@@ -3,6 +3,7 @@ import sys
 
 import numpy as np
 
+from exo_rmrctc.cli.args import add_command
 from exo_rmrctc.cli.args import GAINS_MAX_DELAY
 from exo_rmrctc.cli.args import input_file
 from exo_rmrctc.cli.args import number
@@ -88,16 +89,25 @@ def cmd_gains(args):
     import yaml
 
     from exo_rmrctc.analysis import gain_report
+    from exo_rmrctc.cli.progress import ProgressLine
+    from exo_rmrctc.core.tuning import progress
     config = warn_idle_gains(load_config(conditions_path(args),
                                          {'/**': {'controller': args.controller}}
                                          if args.controller else None))
+    line = ProgressLine('gains --design' if args.design else 'gains')
+    try:
+        with progress.reporting(line):
+            if args.design:
+                designed = gain_report.designed(config, args.delay)
+            else:
+                lines, stable = gain_report.report(config, args.delay)
+    finally:
+        line.close()
     if args.design:
-        doc = {node: {'ros__parameters': values}
-               for node, values in gain_report.designed(config, args.delay).items()}
+        doc = {node: {'ros__parameters': values} for node, values in designed.items()}
         sys.stdout.write(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
                                         width=99))
         return 0
-    lines, stable = gain_report.report(config, args.delay)
     if args.poles:
         lines += gain_report.pole_lines(config)
     print('\n'.join(lines))
@@ -105,10 +115,24 @@ def cmd_gains(args):
 
 
 def add_parsers(sub):
-    p = sub.add_parser('model', help="print the subject's segment table and model key numbers")
+    p = add_command(
+        sub, 'model', "print the subject's segment table and model key numbers",
+        ['exo-rmrctc model --paper', 'exo-rmrctc model --weight-lb 150 --height-in 65',
+         'exo-rmrctc model --weight-lb 150 --height-in 65 --payload-kg 2'],
+        description="The leg of a subject from the paper's anthropometry (Eqs 1-21): each "
+        "segment's mass, length, centre of mass and inertias, the ankle height, the foot's "
+        'position at q = 0, the mass matrix and gravity at two poses, the range of motion. '
+        "Without --weight-lb and --height-in: Table 5's subject.")
     add_subject_args(p)
     p.set_defaults(func=cmd_model)
-    p = sub.add_parser('urdf', help='write the URDF of the leg')
+    p = add_command(
+        sub, 'urdf', 'write the URDF of the leg',
+        ['exo-rmrctc urdf -o leg.urdf', 'exo-rmrctc urdf --weight-lb 150 --height-in 65 '
+         '--hardware-plugin my_driver/ExoSystem -o leg.urdf'],
+        description="The URDF of a subject's leg: the same frames, masses and inertias as "
+        "the model, z-up (REP-103), with viewer geometry, each joint's limits and "
+        '<dynamics> (its friction) and a <ros2_control> block for a controller manager '
+        '(docs/model.md, docs/hardware.md).')
     add_subject_args(p)
     p.add_argument('-o', '--output', help='file to write (default: stdout)')
     p.add_argument('--hardware-plugin', default=MOCK_HARDWARE,
@@ -116,10 +140,25 @@ def add_parsers(sub):
                    help="the <ros2_control> block's hardware plugin (default: %(default)s; a "
                         "driver's own for the real leg, docs/hardware.md)")
     p.set_defaults(func=cmd_urdf)
-    p = sub.add_parser('controllers', help='the control laws a run chooses by name '
-                       '(--controller, or the controller parameter)')
+    p = add_command(
+        sub, 'controllers', 'the control laws a run chooses by name (--controller, or the '
+        'controller parameter)', ['exo-rmrctc controllers'],
+        description='Each control law by the name --controller and the controller parameter '
+        'take: what it is, the joint_controller parameters that hold its gains, their units, '
+        'and the rate of its reference model; which law each condition set runs by default.')
     p.set_defaults(func=cmd_controllers)
-    p = sub.add_parser('gains', help='discrete closed-loop poles and margins of the loops')
+    p = add_command(
+        sub, 'gains', 'discrete closed-loop poles and margins of the loops',
+        ['exo-rmrctc gains --check', 'exo-rmrctc gains --controller rmrctc --conditions ideal',
+         'exo-rmrctc gains my_experiment.yaml --check',
+         'exo-rmrctc gains --design --controller ctc > ctc_gains.yaml'],
+        description="The controller's loops as the sampled loops they are (docs/gains.md): "
+        'for every pose of the range of motion, subjects of 150-200 lb and 50-75 in, payloads '
+        'and command delays up to --delay, the largest closed-loop pole |z| (stable below 1) '
+        'and the factors on the gains that keep every case stable. --check exits 1 and lists '
+        'every unstable case; --design prints gains designed for these loops as parameter '
+        'YAML, to layer with --config. Both take one or two minutes, with their progress on '
+        'stderr.')
     p.add_argument('config', nargs='*', type=input_file('CONFIG'),
                    help='parameter YAML files, layered on top of the --conditions set '
                         '(realistic unless --conditions ideal)')

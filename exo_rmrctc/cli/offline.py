@@ -1,6 +1,7 @@
 """`simulate`, `robustness`, `compare` and `results`: the offline runs and studies."""
 import time
 
+from exo_rmrctc.cli.args import add_command
 from exo_rmrctc.cli.args import DURATION
 from exo_rmrctc.cli.args import input_file
 from exo_rmrctc.cli.args import number
@@ -131,20 +132,44 @@ def cmd_results(args):
 
 
 def add_parsers(sub):
-    p = sub.add_parser('simulate', help='offline run: bag, summary.json and figures')
+    p = add_command(
+        sub, 'simulate', 'offline run: bag, summary.json and figures',
+        ['exo-rmrctc simulate --scenario sequential --out out/seq',
+         'exo-rmrctc simulate --scenario simultaneous --controller rmrctc --out out/eq54',
+         'exo-rmrctc simulate --config config/my_experiment.yaml --out out/mine',
+         'exo-rmrctc simulate --plant-weight-lb 150 --plant-height-in 60 --payload-kg 3 '
+         '--out out/light'],
+        description='One run of the protocol on the simulated leg, deterministic and faster '
+        'than real time, under the realistic set unless --conditions ideal (its first line '
+        'says what runs). It writes OUT/run.mcap (a bag as the graph records it), '
+        'summary.json (errors and torque quality per joint), and the figures tracking.png, '
+        "error.png, torque.png and friction.png; the errors are measured on the plant's "
+        'true state.')
     p.add_argument('--scenario', default='sequential',
-                   choices=['sequential', 'simultaneous', 'csv'])
+                   choices=['sequential', 'simultaneous', 'csv'],
+                   help="the protocol: the paper's sequential (one joint after another) or "
+                        'simultaneous (all joints at once) trajectory, or a CSV of your own')
     p.add_argument('--csv-path', type=input_file('--csv-path'),
                    help='trajectory CSV for --scenario csv (time, 7 positions)')
     add_controller_arg(p)
     p.add_argument('--duration', type=DURATION, help='s (default: the whole trajectory)')
     p.add_argument('--out', default='out/simulate', help='output folder')
-    p.add_argument('--no-figures', action='store_true')
+    p.add_argument('--no-figures', action='store_true', help='write no figures')
     add_condition_args(p)
     p.set_defaults(func=cmd_simulate)
-    p = sub.add_parser('robustness', help='Section 6: one factor at a time (Table 7), or a '
-                       'Monte Carlo over all of them')
-    p.add_argument('--scenario', default='both', choices=['both', 'sequential', 'simultaneous'])
+    p = add_command(
+        sub, 'robustness', 'Section 6: one factor at a time (Table 7), or a Monte Carlo over '
+        'all of them',
+        ['exo-rmrctc robustness --out out/table7',
+         'exo-rmrctc robustness --scenario sequential --controller rmrctc --out out/t7_eq54',
+         'exo-rmrctc robustness --samples 30 --out out/mc'],
+        description="The paper's Section 6 on both scenarios: sweeps of the simulated person's "
+        'weight and height, the payload, the friction and the delay, one at a time, each run '
+        "against the paper's errors; table7.md, table7.csv and histograms_<scenario>.png in "
+        'OUT. With --samples: a Monte Carlo over all of them at once, written as it goes to '
+        'OUT/monte_carlo.jsonl and resumed by the same command.')
+    p.add_argument('--scenario', default='both', choices=['both', 'sequential', 'simultaneous'],
+                   help='the scenarios to run')
     add_controller_arg(p)
     p.add_argument('--processes', type=PROCESSES, default=2, help='local worker processes')
     p.add_argument('--samples', type=number('--samples', int, 1, 10 ** 7),
@@ -158,18 +183,30 @@ def add_parsers(sub):
                         'of local processes')
     p.add_argument('--duration', type=DURATION, help='Monte Carlo: s of each scenario (default: '
                    'all of it)')
-    p.add_argument('--out', default='out/robustness')
+    p.add_argument('--out', default='out/robustness', help='output folder')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     add_condition_args(p)
     p.set_defaults(func=cmd_robustness)
-    p = sub.add_parser('compare', help='Section 5 side by side with the paper (all controllers)')
+    p = add_command(
+        sub, 'compare', 'Section 5 side by side with the paper (all controllers)',
+        ['exo-rmrctc compare', 'exo-rmrctc compare --conditions ideal',
+         'exo-rmrctc compare --delay-periods 2'],
+        description="Both scenarios with the paper's three controllers (RMRCTC, MRCTC, CTC) and "
+        "rmrctc-observer, each joint's largest error beside the paper's, the controller's "
+        'computation time, and the torque quality (docs/results.md).')
     add_condition_args(p)
     p.set_defaults(func=cmd_compare)
-    p = sub.add_parser('results', help='every figure docs/results.md quotes, computed afresh')
+    p = add_command(
+        sub, 'results', 'every figure docs/results.md quotes, computed afresh',
+        ['exo-rmrctc results', 'exo-rmrctc results --check docs/results.md',
+         'exo-rmrctc results --update docs/results.md'],
+        description='Runs every study docs/results.md quotes (a few minutes on two '
+        'processes) and prints its generated blocks; --check exits 1 where the file differs '
+        'from them, --update rewrites them in the file.')
     group = p.add_mutually_exclusive_group()
     group.add_argument('--update', metavar='FILE', help="rewrite FILE's generated blocks")
     group.add_argument('--check', metavar='FILE', type=input_file('--check'),
                        help='exit 1 if a generated block of FILE is not what the code gives')
-    p.add_argument('--processes', type=PROCESSES, default=2)
+    p.add_argument('--processes', type=PROCESSES, default=2, help='local worker processes')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=cmd_results)

@@ -2,6 +2,7 @@
 import os
 import sys
 
+from exo_rmrctc.cli.args import add_command
 from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import number
 
@@ -101,20 +102,40 @@ def cmd_estop(args):
     return code
 
 
-# s that `start` waits for the plant's ~/start once the trajectory's is there; a driver in
-# the plant's place may have none
-PLANT_START_GRACE_S = 3.0
+def _plant_or_driver(node, plant, wait):
+    """'plant' once the plant's ~/start is there, 'driver' once a node other than the plant
+    publishes /joint_states (a driver in its place, which starts on its own), None when
+    neither shows within wait s. A container builds its nodes one after another, so the
+    trajectory's service can be there seconds before the plant's."""
+    import time
+
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    from exo_rmrctc.io import topics
+    plant_name = plant.split('/')[1]
+    client = node.create_client(Trigger, plant)
+    end = time.monotonic() + wait
+    while time.monotonic() < end:
+        if client.service_is_ready():
+            return 'plant'
+        if any(info.node_name != plant_name
+               for info in node.get_publishers_info_by_topic(topics.JOINT_STATES)):
+            return 'driver'
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return None
 
 
 def cmd_start(args):
     """Start a graph whose nodes were started by hand (`ros2 run`, the node executables), as
-    `run` starts its own: the plant's ~/start (its brakes) when it offers one, then, after the
-    real-time stagger, the trajectory's."""
+    `run` starts its own: the plant's ~/start (its brakes), or nothing where a driver takes
+    its place, then, after the real-time stagger, the trajectory's."""
     import rclpy
     from std_srvs.srv import Trigger
 
     from exo_rmrctc.core.loops.schedule import RealTime
     from exo_rmrctc.io import node_table
+    from exo_rmrctc.io import topics
     from exo_rmrctc.launcher.launcher_node import call_start
     from exo_rmrctc.launcher.launcher_node import spin_for
     node = _operator_node(args.domain_id, 'exo_rmrctc_start')
@@ -125,14 +146,18 @@ def cmd_start(args):
             print(f'error: no {trajectory} within {args.wait:g} s (domain {args.domain_id}): '
                   'start the nodes first', file=sys.stderr)
             return 1
-        # a node's services are discovered one by one: give the plant's a few s more
-        if node.create_client(Trigger, plant).wait_for_service(
-                timeout_sec=min(args.wait, PLANT_START_GRACE_S)):
+        found = _plant_or_driver(node, plant, args.wait)
+        if found is None:
+            print(f'error: no {plant} and no driver publishing {topics.JOINT_STATES} within '
+                  f'{args.wait:g} s (domain {args.domain_id}): start the plant or the driver',
+                  file=sys.stderr)
+            return 1
+        if found == 'plant':
             call_start(node, plant, timeout=args.wait)
             print(f'{plant}: started')
             spin_for(node, RealTime.start_stagger_s)
         else:
-            print(f'no {plant}: the driver in its place runs on its own')
+            print(f'no {plant}: the driver publishing {topics.JOINT_STATES} runs on its own')
         call_start(node, trajectory, timeout=args.wait)
         print(f'{trajectory}: started')
     except (TimeoutError, RuntimeError) as exc:
@@ -160,14 +185,27 @@ def cmd_mode(args):
     return 0 if result.success else 1
 
 
+def _add_domain(p):
+    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'),
+                   help='the ROS 2 domain of the graph (default: ROS_DOMAIN_ID, else 0)')
+
+
 def add_parsers(sub):
     from exo_rmrctc.core.control.modes import MODES
     wait = number('--wait', float, 0.0, 600.0, lo_open=True, unit='s')
-    p = sub.add_parser('estop', help='engage (on) or release (off) /exo/estop, reset it on '
-                       'every node once released (reset), or be the operator device '
-                       '(heartbeat: true on /exo/heartbeat until interrupted, then false)')
-    p.add_argument('action', choices=('on', 'off', 'reset', 'heartbeat'))
-    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
+    p = add_command(
+        sub, 'estop', 'engage (on) or release (off) /exo/estop, reset it on every node once '
+        'released (reset), or be the operator device (heartbeat: true on /exo/heartbeat until '
+        'interrupted, then false)',
+        ['exo-rmrctc estop on', 'exo-rmrctc estop off && exo-rmrctc estop reset',
+         'exo-rmrctc estop heartbeat --rate 10'],
+        description="The operator's safety on a running graph (docs/safety.md). on: the "
+        'controller and the plant hold the damping safe torque, latched; off, then reset: '
+        'control resumes, ramped. heartbeat: this command is the operator device the plant '
+        'watches when its heartbeat_timeout_s is set. Exit 1 when no node heard it.')
+    p.add_argument('action', choices=('on', 'off', 'reset', 'heartbeat'),
+                   help='on, off, reset or heartbeat')
+    _add_domain(p)
     p.add_argument('--wait', type=wait, default=5.0, help='s to wait for the graph')
     p.add_argument('--rate', type=number('--rate', float, 0.0, 1000.0, lo_open=True,
                                          unit='Hz'), default=10.0,
@@ -175,15 +213,25 @@ def add_parsers(sub):
     p.add_argument('--duration', type=number('--duration', float, 0.0, 1e6, unit='s'),
                    default=0.0, help='heartbeat: s to beat for (default 0: until Ctrl-C)')
     p.set_defaults(func=cmd_estop)
-    p = sub.add_parser('start', help='start a graph whose nodes were started by hand: the '
-                       "plant's ~/start, then the trajectory's, as run does")
-    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
+    p = add_command(
+        sub, 'start', "start a graph whose nodes were started by hand: the plant's ~/start, "
+        "then the trajectory's, as run does", ['exo-rmrctc start', 'exo-rmrctc start --wait 30'],
+        description='Nodes started by hand (a container, `ros2 run`, the node executables) '
+        'wait: the plant with its brakes on, the trajectory at its start. This calls the '
+        "plant's ~/start (a driver in its place may have none), then the trajectory's, as "
+        '`run` does; exit 1 naming what did not answer.')
+    _add_domain(p)
     p.add_argument('--wait', type=wait, default=10.0, help='s to wait for the graph')
     p.set_defaults(func=cmd_start)
-    p = sub.add_parser('mode', help="switch the joint controller's operating mode, ramped: "
-                       'track, hold (a damped hold of the pose), gravity_compensation, '
-                       'zero_torque (docs/safety.md)')
-    p.add_argument('mode', choices=MODES)
-    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
+    p = add_command(
+        sub, 'mode', "switch the joint controller's operating mode, ramped: track, hold (a "
+        'damped hold of the pose), gravity_compensation, zero_torque (docs/safety.md)',
+        ['exo-rmrctc mode hold', 'exo-rmrctc mode track'],
+        description="The joint controller's operating mode on a running graph, the torque "
+        'ramped from one mode to the next (docs/safety.md): track (the controller), hold (a '
+        "damped hold of the pose), gravity_compensation (the leg's weight carried, the wearer "
+        'moves it) or zero_torque.')
+    p.add_argument('mode', choices=MODES, help=', '.join(MODES))
+    _add_domain(p)
     p.add_argument('--wait', type=wait, default=5.0, help='s to wait for the graph')
     p.set_defaults(func=cmd_mode)

@@ -2,6 +2,7 @@
 import os
 import sys
 
+from exo_rmrctc.cli.args import add_command
 from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import DURATION
 from exo_rmrctc.cli.args import PORT
@@ -120,10 +121,24 @@ def cmd_run(args):
 
 
 def add_parsers(sub):
-    p = sub.add_parser('run', help='the ROS 2 node graph, bagged (one container process, or '
-                       'each node its own)')
+    p = add_command(
+        sub, 'run', 'the ROS 2 node graph, bagged (one container process, or each node its own)',
+        ['exo-rmrctc run --scenario sequential --sim-time --bag out/r1.mcap',
+         'exo-rmrctc run --scenario simultaneous --bag out/rt.mcap --live',
+         'exo-rmrctc run --bag out/hw.mcap --remote plant_simulator',
+         'exo-rmrctc run --bag out/r1.mcap --force --separate --respawn model_node'],
+        description='The four nodes (trajectory_publisher, model_node, joint_controller, '
+        'plant_simulator) and the recorder, in one container process unless --separate, on '
+        'ROS 2 in real time or, with --sim-time, in lockstep with the simulated leg (as '
+        'simulate, deterministically). Under the realistic set unless --conditions ideal (its '
+        "first line says what runs). The bag is the run's record; its report (summary.json, "
+        'figures, diagnostics.json, the node logs) goes beside it, and the command prints the '
+        "errors, each loop's statistics, what was recorded and each process's CPU. The "
+        "errors are measured on /joint_states, the encoders' reading.")
     p.add_argument('--scenario', default='sequential',
-                   choices=['sequential', 'simultaneous', 'csv'])
+                   choices=['sequential', 'simultaneous', 'csv'],
+                   help="the protocol: the paper's sequential or simultaneous trajectory, or a "
+                        'CSV (its csv_path parameter, in a --config file)')
     p.add_argument('--duration', type=DURATION,
                    help='s (default: the trajectory, +0.5 s real time)')
     p.add_argument('--bag', required=True,
@@ -132,7 +147,8 @@ def add_parsers(sub):
     p.add_argument('--force', action='store_true',
                    help='overwrite the bag (and its report) of an earlier run')
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
-    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'))
+    p.add_argument('--domain-id', type=DOMAIN_ID, default=os.environ.get('ROS_DOMAIN_ID', '0'),
+                   help='the ROS 2 domain of the graph (default: ROS_DOMAIN_ID, else 0)')
     p.add_argument('--discovery-range', default='localhost',
                    choices=['localhost', 'subnet', 'system_default'],
                    help='DDS discovery (default: this host only)')
@@ -149,14 +165,23 @@ def add_parsers(sub):
                    help=f'serve the running graph to Foxglove on ws://127.0.0.1:PORT (default '
                    f'{DEFAULT_PORT}; docs/viewing.md)')
     p.add_argument('--out', help='report folder (default: beside the bag)')
-    p.add_argument('--no-figures', action='store_true')
+    p.add_argument('--no-figures', action='store_true', help='write no figures')
     add_controller_arg(p)
     add_condition_args(p, graph=True)
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser('params', help="write the graph's parameter file, as `run` would use "
-                       'it (for nodes started by hand or on another host)')
+    p = add_command(
+        sub, 'params', "write the graph's parameter file, as `run` would use it (for nodes "
+        'started by hand or on another host)',
+        ['exo-rmrctc params --scenario sequential -o params.yaml',
+         'exo-rmrctc params --sim-time --config config/my_experiment.yaml -o params.yaml'],
+        description='The ROS 2 parameter YAML of every node, as `run` would give them with the '
+        'same flags: for `container ... --ros-args --params-file FILE`, `ros2 run exo_rmrctc '
+        '<node> --ros-args --params-file FILE`, or the nodes of another host (README, The node '
+        'graph).')
     p.add_argument('--scenario', default='sequential',
-                   choices=['sequential', 'simultaneous', 'csv'])
+                   choices=['sequential', 'simultaneous', 'csv'],
+                   help="the protocol: the paper's sequential or simultaneous trajectory, or a "
+                        'CSV (its csv_path parameter, in a --config file)')
     p.add_argument('--duration', type=DURATION, help='s (default: the trajectory)')
     p.add_argument('--sim-time', action='store_true', help='lockstep simulation time')
     p.add_argument('-o', '--output', help='file to write (default: standard output)')

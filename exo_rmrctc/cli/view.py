@@ -2,6 +2,7 @@
 import argparse
 import pathlib
 
+from exo_rmrctc.cli.args import add_command
 from exo_rmrctc.cli.args import mcap_file
 from exo_rmrctc.cli.args import new_file
 from exo_rmrctc.cli.args import number
@@ -54,9 +55,17 @@ def cmd_view(args):
 
 
 def add_parsers(sub):
-    p = sub.add_parser('view', help='serve a bag (BAG) or an offline run (RUN_DIR) to '
-                       'Foxglove with its recorded times')
-    p.add_argument('bag', metavar='BAG|RUN_DIR')
+    p = add_command(
+        sub, 'view', 'serve a bag (BAG) or an offline run (RUN_DIR) to Foxglove with its '
+        'recorded times',
+        ['exo-rmrctc view out/r1.mcap', 'exo-rmrctc view out/seq --rate 2 --loop',
+         'exo-rmrctc view out/r1.mcap --still out/r1.png --at 10'],
+        description='A bag, or the folder an offline run wrote, served on a Foxglove WebSocket '
+        '(ws://127.0.0.1:8765 unless --port) at its recorded pace, until Ctrl-C: open it in '
+        'Foxglove or Lichtblick and load config/foxglove_layout.json (docs/viewing.md). '
+        '--still draws that layout on the bag into a PNG instead.')
+    p.add_argument('bag', metavar='BAG|RUN_DIR',
+                   help='an MCAP bag, or a folder holding the run.mcap of a run')
     p.add_argument('--port', type=PORT, default=8765, help='WebSocket port (default 8765)')
     p.add_argument('--host', default='127.0.0.1',
                    help='address to bind (default 127.0.0.1, this host only)')

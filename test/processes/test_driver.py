@@ -169,3 +169,23 @@ def test_the_plant_driven_by_joint_state_commands_moves_as_with_arrays(tmp_path,
     np.testing.assert_array_equal(runs['joint_state'], runs['array'])
     moved = np.abs(runs['array'][-1] - runs['array'][0])
     assert np.all(moved > 0.02), moved                      # towards the hold, 0.05 rad away
+
+
+def test_start_starts_the_trajectory_of_nodes_started_by_hand_beside_a_driver(tmp_path, ros_env,
+                                                                             processes):
+    # A driver in the plant's place has no ~/start: `exo-rmrctc start` tells it from a plant
+    # still being built by the driver's /joint_states, and starts the trajectory alone.
+    params = tmp_path / 'params.yaml'
+    params.write_text(load_config(packaged('realtime.yaml'),
+                                  {'/**': {'scenario': 'sequential'}}).to_yaml())
+    processes([sys.executable, str(HERE / 'stand_in_driver.py'), str(params)], ros_env,
+              tmp_path / 'driver.log')
+    processes([sys.executable, '-m', 'exo_rmrctc.nodes.container', 'trajectory_publisher',
+               'model_node', 'joint_controller', '--ros-args', '--params-file', str(params)],
+              ros_env, tmp_path / 'container.log')
+    done = subprocess.run([sys.executable, '-m', 'exo_rmrctc.cli', 'start', '--wait', '60'],
+                          env=ros_env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, (done.stdout, done.stderr)
+    assert done.stdout.splitlines() == [
+        'no /plant_simulator/start: the driver publishing /joint_states runs on its own',
+        '/trajectory_publisher/start: started'], done.stdout

@@ -93,12 +93,13 @@ def design_coupled(j_min, j_max, inverse_inertias, h, delay=DESIGN_DELAY, step=0
     kp, ki, kv = (np.array([x[i] for x in des]) for i in range(3))
     delays = range(delay + 1)
     active = []
-    for _ in range(max_iterations):
+    for step_count in range(1, max_iterations + 1):
         worst = coupled_worst(kp, ki, kv, inverse_inertias, h, delays, poses=active,
                               nominal=nominal, velocity_alpha=velocity_alpha) if active else None
         if worst is None or worst.stable:
             worst = coupled_worst(kp, ki, kv, inverse_inertias, h, delays, first_unstable=True,
-                                  nominal=nominal, velocity_alpha=velocity_alpha)
+                                  nominal=nominal, velocity_alpha=velocity_alpha,
+                                  label=f'the coupled design, step {step_count}')
             if worst.stable:
                 return kp, ki, kv
             active.append(worst.pose)
@@ -142,6 +143,7 @@ def design_observer(kp, kv, observer_delay, workspace, h, velocity_alpha,
         return coupled_worst(kp, zero, kv, workspace.inverse, h, range(int(delay) + 1),
                              factors=(1.0,), first_unstable=True,
                              velocity_alpha=velocity_alpha,
-                             observer=observer_args(hz, h, observer_delay, order)).stable
+                             observer=observer_args(hz, h, observer_delay, order),
+                             label=f'the observer at {hz:.3g} Hz').stable
     largest = bisect(stable_at, lo=1.0, hi=500.0, iterations=12)
     return max(step_hz, math.floor(largest / margin / step_hz) * step_hz)

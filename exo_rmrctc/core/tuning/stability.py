@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from exo_rmrctc.core.discrete import velocity_gain_matrix
+from exo_rmrctc.core.tuning import progress
 
 __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'bisect', 'JointReport',
            'analyse_pid', 'analyse_pd', 'analyse_model', 'coupled_closed_loop',
@@ -242,18 +243,22 @@ class CoupledReport:
 
 
 def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=None,
-                  first_unstable=False, nominal=(), velocity_alpha=None, observer=None):
+                  first_unstable=False, nominal=(), velocity_alpha=None, observer=None,
+                  label=''):
     """CoupledReport of the worst pole of coupled_closed_loop over inverse_inertias (the
     indices in `poses`, all by default) x gain factors (1/GAIN_MARGIN, 1, GAIN_MARGIN; only 1
     for the indices in `nominal`) x delays; with first_unstable, the first unstable case
     found. observer : as coupled_closed_loop's. With ki zero the integral is a mode of its own
-    at z = 1 that no other state sees; it is left out of the radius."""
+    at z = 1 that no other state sees; it is left out of the radius. label : the sweep's name
+    in the progress reported (core/tuning/progress.py), pose by pose; '' reports none."""
     factors = (1.0 / GAIN_MARGIN, 1.0, GAIN_MARGIN) if factors is None else factors
     nominal = set(nominal)
     kp, ki, kv = (np.asarray(x, dtype=float) for x in (kp, ki, kv))
     n = kp.size
     worst = None
-    for i in range(len(inverse_inertias)) if poses is None else poses:
+    cases = range(len(inverse_inertias)) if poses is None else poses
+    advance = progress.task(label, len(cases)) if label else None
+    for done, i in enumerate(cases, 1):
         for k in (1.0,) if i in nominal else factors:
             for d in delays:
                 a = coupled_closed_loop(k * kp, k * ki, k * kv, inverse_inertias[i], h, d,
@@ -272,6 +277,8 @@ def coupled_worst(kp, ki, kv, inverse_inertias, h, delays, factors=None, poses=N
                     worst = CoupledReport(r, i, k, d, mode, abs(float(np.angle(z[j]))) / h)
                     if first_unstable and r >= 1.0:
                         return worst
+        if advance is not None:
+            advance(done)
     return worst
 
 
@@ -365,7 +372,8 @@ def coupled_check(kp, ki, kv, workspace, h, delay=DESIGN_DELAY, velocity_alpha=N
     """CoupledReport of the joint controllers' coupled loop over the workspace, gains x
     [1/GAIN_MARGIN, GAIN_MARGIN] (nominal only on workspace.nominal) and delays 0..delay."""
     return coupled_worst(kp, ki, kv, workspace.inverse, h, range(int(delay) + 1),
-                         nominal=workspace.nominal, velocity_alpha=velocity_alpha)
+                         nominal=workspace.nominal, velocity_alpha=velocity_alpha,
+                         label='the coupled loop')
 
 
 def observer_args(observer_hz, h, observer_delay, order=1):
@@ -391,9 +399,11 @@ def observer_check(kp, kv, observer_hz, observer_delay, workspace, h, velocity_a
     delays = range(int(delay) + 1)
     design = coupled_worst(kp, zero, kv, workspace.inverse, h, delays,
                            nominal=workspace.nominal, velocity_alpha=velocity_alpha,
-                           observer=observer_args(observer_hz, h, observer_delay, order))
+                           observer=observer_args(observer_hz, h, observer_delay, order),
+                           label=f'the observer at {observer_hz:g} Hz')
     wider = coupled_worst(kp, zero, kv, workspace.inverse, h, delays, factors=(1.0,),
                           velocity_alpha=velocity_alpha,
                           observer=observer_args(margin * observer_hz, h, observer_delay,
-                                                order))
+                                                order),
+                          label=f'the observer at {margin:g} x its bandwidth')
     return design, wider
