@@ -12,7 +12,7 @@ from exo_rmrctc.io import topics
 
 __all__ = ['NodeSpec', 'GRAPH', 'TOOLS', 'node', 'graph_names', 'expected_endpoints',
            'optional_of', 'start_services', 'offering', 'bus_topics', 'close_order', 'publishers',
-           'topic_table', 'PARENT_ENV']
+           'topic_table', 'startup_line', 'PARENT_ENV']
 
 # The launcher's pid, in the environment of every node process it starts: a node whose
 # parent is no longer that process stops (ros/run.py, ParentWatch) instead of running on as
@@ -28,7 +28,8 @@ class NodeSpec:
     others. What it publishes is the contract's (topics.Topic.publishers). driver_optional:
     the topics and services of its own that a real driver in its place need not have
     (only a simulator has them): the launcher does not wait for them when the node runs
-    elsewhere (--remote)."""
+    elsewhere (--remote). waits_for: what it waits for once up, in order, as its start-up
+    line says (startup_line)."""
 
     name: str
     cls: str
@@ -37,6 +38,7 @@ class NodeSpec:
     services: tuple = ()
     closes_first: bool = False
     driver_optional: tuple = ()
+    waits_for: tuple = ()
 
     @property
     def publishes(self):
@@ -53,6 +55,9 @@ class NodeSpec:
         return getattr(importlib.import_module(self.module), self.cls)
 
 
+# how a node's start-up line names its ~/start, and who calls it for nodes started by hand
+_START_CALL = f'~/{topics.START} (`exo-rmrctc start`, or `exo-rmrctc run`)'
+
 # `exo-rmrctc run` starts these, and calls their start services in this order
 GRAPH = (
     NodeSpec('recorder', 'Recorder', 'every topic of the contract into an MCAP bag',
@@ -68,14 +73,17 @@ GRAPH = (
              closes_first=True,
              # a driver publishes /joint_states and /diagnostics, and runs on its own; the
              # simulator's ground truth, its URDF and its brakes are its own
-             driver_optional=(topics.FRICTION, topics.ROBOT_DESCRIPTION, topics.START)),
+             driver_optional=(topics.FRICTION, topics.ROBOT_DESCRIPTION, topics.START),
+             waits_for=(_START_CALL, topics.COMMANDS)),
     NodeSpec('joint_controller', 'JointControllerNode', 'loop 2: the fast PID of Eq 54',
              subscribes=(topics.JOINT_STATES, topics.MODEL_STATE, topics.ESTOP),
-             services=(topics.RESET_ESTOP, *topics.SET_MODE)),
+             services=(topics.RESET_ESTOP, *topics.SET_MODE),
+             waits_for=(topics.JOINT_STATES, topics.MODEL_STATE)),
     NodeSpec('model_node', 'ModelNode', 'loop 1: the reference model at the model rate',
-             subscribes=(topics.REFERENCE, topics.MODEL_RESTART)),
+             subscribes=(topics.REFERENCE, topics.MODEL_RESTART),
+             waits_for=(topics.REFERENCE,)),
     NodeSpec('trajectory_publisher', 'TrajectoryPublisher', 'the reference trajectory',
-             subscribes=(topics.CLOCK,), services=(topics.START,)),
+             subscribes=(topics.CLOCK,), services=(topics.START,), waits_for=(_START_CALL,)),
 )
 # nodes that are not part of the graph's run (the player republishes a bag's topics as they
 # were recorded, through DDS, never on a container's bus)
@@ -94,6 +102,12 @@ def node(name):
             return spec
     raise ValueError(f'node must be one of {sorted(s.name for s in GRAPH + TOOLS)} '
                      f'(node: {name!r})')
+
+
+def startup_line(spec, domain_id):
+    """The line a node logs once it is up: its domain and what it waits for."""
+    waits = ', then '.join(spec.waits_for)
+    return f'up in domain {domain_id}' + (f'; waits for {waits}' if waits else '')
 
 
 def graph_names():

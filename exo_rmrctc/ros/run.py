@@ -82,6 +82,9 @@ def run_nodes(factories, args=None, bus=True):
             nodes.append(factory())
             executor.add_node(nodes[-1])
         interrupts.started()
+        domain = os.environ.get('ROS_DOMAIN_ID') or '0'
+        for factory, node in zip(factories, nodes):
+            node.get_logger().info(node_table.startup_line(factory.SPEC, domain))
         if watch is not None:
             watch.start(nodes)
         if bus is not None:

@@ -373,3 +373,10 @@ def test_nodes_started_by_hand_run_after_exo_rmrctc_start(tmp_path, ros_env, pro
                                         '/trajectory_publisher/start: started'], done.stdout
     assert _spin_until(test_node, lambda: len(references) > 100 and len(commands) > 1000,
                        60.0), (len(references), len(commands))
+    # each node said, once up, what it waits for
+    log = (tmp_path / 'container.log').read_text()
+    domain = ros_env['ROS_DOMAIN_ID']
+    assert (f'[plant_simulator]: up in domain {domain}; waits for ~/start (`exo-rmrctc start`, '
+            'or `exo-rmrctc run`), then /effort_controller/commands') in log, log
+    assert (f'[joint_controller]: up in domain {domain}; waits for /joint_states, then '
+            '/exo/model_state') in log, log
