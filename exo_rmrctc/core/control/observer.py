@@ -35,7 +35,7 @@ _MOST_SCALE = 3.0
 # Hz: the friction learning high-passes tau_f and the estimate here, far above the protocol's
 # 0.25 Hz, so that the slow residuals of gravity and inertia, which follow the pose and the
 # acceleration, do not pass for friction, and below the steps at each reversal, which are
-# friction's (docs/results.md measures 0.5 and 3 Hz worse on the grid)
+# friction's (0.5 and 3 Hz were measured worse on the grid)
 FRICTION_HIGHPASS_HZ = 1.0
 
 

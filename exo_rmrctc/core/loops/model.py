@@ -75,7 +75,8 @@ class ModelLoop:
         return 'running' if self.ticks else 'waiting for the reference'
 
     def status(self, mono_s):
-        """Its core.safety.health.Status (docs/checks.md, the model node's rows)."""
+        """Its core.safety.health.Status (docs/safety.md, "Diagnostic levels", the model
+        node's row)."""
         rejected = self.recent.since('rejects', self.rejects.total + self.restart_rejects.total)
         if not self.ticks:
             own = health.Status(health.STALE, 'no reference yet')

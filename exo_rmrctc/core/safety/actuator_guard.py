@@ -251,7 +251,7 @@ class ActuatorGuard:
         return '' if mode == 'running' else 'e-stop' if mode == 'estop' else self.why_safe
 
     def status(self, now):
-        """Its core.safety.health.Status (docs/checks.md, the driver's rows)."""
+        """Its core.safety.health.Status (docs/safety.md, "Diagnostic levels", the plant's row)."""
         why = self.safe_why
         rejected = self.recent.since('rejects', self.rejects.total)
         statuses = [health.Status(health.OK, '')]

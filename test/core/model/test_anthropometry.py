@@ -14,7 +14,7 @@ TABLE5_MASS_LB = {'thigh': 12.45, 'shank': 7.67, 'foot': 2.05}
 
 
 def test_body_density_is_a_specific_gravity():
-    # NOTES.md: Eq 1 for 67 in, 163 lb gives 1.055 (g/cm^3, not lb/ft^3).
+    # docs/model.md, errata: Eq 1 for 67 in, 163 lb gives 1.055 (g/cm^3, not lb/ft^3).
     assert body_and_segment_densities(163, 67)['body'] == pytest.approx(1.0547, abs=5e-4)
 
 

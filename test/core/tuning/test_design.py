@@ -56,7 +56,7 @@ def test_realtime_gains_tolerate_the_real_time_delays(workspace):
     tuned = [i for i in range(len(workspace.inverse)) if i not in set(workspace.nominal)]
     assert stability.coupled_worst(*gain, workspace.inverse, 1e-3, range(9), factors=(1.0,),
                                poses=tuned, first_unstable=True).stable
-    # why real time needs its own set (docs/stability.md)
+    # why real time needs its own set (docs/gains.md, "Real-time gains")
     assert not stability.coupled_worst(fast['kp'], fast['ki'], fast['kv'], workspace.inverse, 1e-3,
                                    [stability.REALTIME_DELAY], first_unstable=True).stable
 
