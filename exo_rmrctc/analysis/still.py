@@ -3,14 +3,36 @@ live view shows, as one PNG for the README and docs (`exo-rmrctc view BAG --stil
 
 The same panels, drawn with matplotlib from the bag: the leg posed at one moment by the
 URDF's kinematics (the /robot_description the bag carries, as Foxglove's 3D panel poses it
-from /tf), reference against position for each joint, the tracking error, commanded and
-applied torque, the plant's friction, and each node's diagnostic level over time.
+from /tf), the layout's plots (io/layout.py: reference against position for each joint, the
+tracking error, commanded and applied torque, the plant's friction) with their titles, series
+and labels, and each node's diagnostic level over time. Each plotted path is resolved on the
+bag's RunResult (series): a row of the contract's arrays is the RunResult field it fills, and
+a field of the layout's joints script is what that script computes from the same messages
+(the RunResult's rows are matched by joint name and moved to the states' stamps as the
+script moves them; test/processes/test_live_view.py runs the script on a served bag against
+them).
 """
 import pathlib
 
 import numpy as np
 
-__all__ = ['still', 'link_origins']
+from exo_rmrctc.io import topics
+from exo_rmrctc.io.layout import foxglove_layout
+from exo_rmrctc.io.layout import JOINTS_TOPIC
+from exo_rmrctc.io.layout import TITLE
+
+__all__ = ['still', 'link_origins', 'series', 'SCRIPT_FIELDS']
+
+# the joints script's fields on a RunResult (deg, N m); the applied torque is the RunResult's
+# own row, where the script shows the state's effort, the torque of the period before it (a
+# period apart, 1 ms, which a plot does not show)
+SCRIPT_FIELDS = {
+    'position_deg': lambda r: np.degrees(r.q),
+    'reference_model_deg': lambda r: np.degrees(r.q_model),
+    'trajectory_deg': lambda r: np.degrees(r.q_ref),
+    'error_deg': lambda r: np.degrees(r.q_model - r.q),
+    'applied_nm': lambda r: r.tau_applied,
+}
 
 # the diagnostic levels (core/safety/health.py) as Foxglove's diagnostics panel colours them
 _LEVEL_COLORS = {'OK': '#2e7d32', 'WARN': '#f9a825', 'ERROR': '#c62828', 'STALE': '#9e9e9e'}
@@ -47,6 +69,24 @@ def link_origins(urdf_text, names, positions):
                                                           local.items()]
 
 
+def series(result, path):
+    """The values (one per row of result) that a layout's message path plots: a field of the
+    joints script (`/studio_script/joints.<joint>.<field>`) or a row of a contract array
+    (`<topic>.data[i]`). KeyError for any other."""
+    names = list(result.joint_names)
+    if path.startswith(f'{JOINTS_TOPIC}.'):
+        joint, field = path[len(JOINTS_TOPIC) + 1:].split('.')
+        return SCRIPT_FIELDS[field](result)[:, names.index(joint)]
+    topic, _, index = path.partition('.data[')
+    t = topics.by_name(topic)
+    row = int(index.rstrip(']')) - (1 if t.stamp else 0)
+    for f in t.fields:
+        if 0 <= row < f.rows * len(names) and f.result:
+            return getattr(result, f.result)[:, row]
+        row -= f.rows * len(names)
+    raise KeyError(path)
+
+
 def still(bag, out_png, at_s=None):
     """Write the still of a bag to out_png; at_s: the moment the leg is drawn at (s from the
     bag's first state; default: the middle of the run). Returns out_png."""
@@ -57,21 +97,29 @@ def still(bag, out_png, at_s=None):
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.mcap_ros2 import read_messages
     from exo_rmrctc.io.run_bag import read_run
-    from exo_rmrctc.io.topics import ROBOT_DESCRIPTION
     result = read_run(bag)
     urdf = next((cdr.decode_string(data) for _t, _ty, _l, _p, data
-                 in read_messages(bag, [ROBOT_DESCRIPTION])), None)
+                 in read_messages(bag, [topics.ROBOT_DESCRIPTION])), None)
     t = result.t
     at = t[len(t) // 2] if at_s is None else float(at_s)
     k = int(np.clip(np.searchsorted(t, at), 0, len(t) - 1))
     names = list(result.joint_names)
+    panels = foxglove_layout()['configById']
     fig = plt.figure(figsize=(16, 9), constrained_layout=True)
     grid = fig.add_gridspec(4, 5)
     _leg_panel(fig.add_subplot(grid[0:2, 0:2], projection='3d'), urdf, names, result.q[k],
                t[k])
-    _joint_panels(fig, grid[0:2, 2:5], result, names, t[k])
-    _signal_panels(fig, grid, result, names)
-    _diagnostics_panel(fig.add_subplot(grid[3, 0:5]), bag, result)
+    joints = grid[0:2, 2:5].subgridspec(2, 4)
+    for j in range(len(names)):
+        ax = fig.add_subplot(joints[j // 4, j % 4])
+        _plot_panel(ax, panels[f'Plot!joint{j}'], result, legend=j == 0, fontsize=9)
+        ax.axvline(t[k], color='k', lw=0.5)
+    for panel, where in (('Plot!error', grid[2, 0:2]), ('Plot!commanded', grid[2, 2]),
+                         ('Plot!applied', grid[2, 3]), ('Plot!friction', grid[2, 4])):
+        _plot_panel(fig.add_subplot(where), panels[panel], result,
+                    legend=panel == 'Plot!error', fontsize=10)
+    _diagnostics_panel(fig.add_subplot(grid[3, 0:5]), bag, result,
+                       panels['DiagnosticSummary!nodes'][TITLE])
     fig.suptitle(f'exo_rmrctc: the layout of config/foxglove_layout.json on '
                  f'{pathlib.Path(bag).name}')
     fig.savefig(out_png, dpi=80)
@@ -96,50 +144,29 @@ def _leg_panel(leg, urdf, names, q, t_k):
     leg.set_title(f'3D: the leg at t = {t_k:.2f} s (/robot_description posed by /tf)')
 
 
-def _joint_panels(fig, where, result, names, t_k):
-    """One plot per joint (deg): the reference model, the trajectory and the position, with
-    the moment of the 3D panel (t_k, s) marked."""
-    t = result.t
-    joints = where.subgridspec(2, 4)
-    for j, name in enumerate(names):
-        ax = fig.add_subplot(joints[j // 4, j % 4])
-        ax.plot(t, np.degrees(result.q_model[:, j]), lw=1.0, label='reference model')
-        ax.plot(t, np.degrees(result.q_ref[:, j]), lw=0.8, ls='--', label='trajectory')
-        ax.plot(t, np.degrees(result.q[:, j]), lw=0.8, label='position')
-        ax.axvline(t_k, color='k', lw=0.5)
-        ax.set_title(f'{name} (deg)', fontsize=9)
-        ax.tick_params(labelsize=7)
-        if j == 0:
-            ax.legend(fontsize=6)
+def _plot_panel(ax, panel, result, legend, fontsize):
+    """A Plot panel of the layout: each of its paths against the run's time, with its label,
+    under the panel's title."""
+    for path in panel['paths']:
+        ax.plot(result.t, series(result, path['value']), lw=0.8, label=path['label'])
+    ax.set_title(panel[TITLE], fontsize=fontsize)
+    ax.tick_params(labelsize=7)
+    if legend:
+        ax.legend(fontsize=6, ncol=2)
 
 
-def _signal_panels(fig, grid, result, names):
-    """The tracking error (deg), the commanded and applied torque and the plant's friction
-    (N m), every joint in each, on the third row of the grid."""
-    t = result.t
-    panels = [('tracking error (deg)', np.degrees(result.q_model - result.q)),
-              ('commanded torque (N m)', result.tau_cmd),
-              ('applied torque (N m)', result.tau_applied),
-              ('plant friction (N m)', result.tau_friction)]
-    for (title, data), where in zip(panels, (grid[2, 0:2], grid[2, 2], grid[2, 3],
-                                             grid[2, 4])):
-        ax = fig.add_subplot(where)
-        for j, name in enumerate(names):
-            ax.plot(t, data[:, j], lw=0.8, label=name)
-        ax.set_title(title, fontsize=10)
-        ax.tick_params(labelsize=7)
-        if where is not None and title.startswith('tracking'):
-            ax.legend(fontsize=6, ncol=2)
-
-
-def _diagnostics_panel(ax, bag, result):
+def _diagnostics_panel(ax, bag, result, title):
     """Each node's diagnostic level over the run, as Foxglove's diagnostics panel colours
-    it."""
+    it, under the layout panel's title."""
     from exo_rmrctc.analysis.report import statuses
+    from exo_rmrctc.io.mcap_ros2 import read_messages
     t = result.t
     found = statuses(bag)
     nodes = sorted({name for _t, name, _l, _m in found})
-    t0 = result.meta.get('t0_ns', 0)
+    # the statuses' times are log times: from the first state's (an offline bag's log
+    # times are the wall clock's, its stamps the simulation's)
+    t0 = next((log_ns for _t, _ty, log_ns, _p, _d in read_messages(bag, [topics.JOINT_STATES])),
+              0)
     for row, node in enumerate(nodes):
         # each status holds until the node's next one (in lockstep, sim time runs faster
         # than the 1 Hz of wall time the reports come at)
@@ -148,9 +175,12 @@ def _diagnostics_panel(ax, bag, result):
         for (at_s, level), (until, _next) in zip(own, own[1:] + [(t[-1], None)]):
             ax.barh(row, max(until - at_s, 0.02), left=at_s, height=0.6,
                     color=_LEVEL_COLORS.get(level, 'k'))
+    if not nodes:
+        ax.text(0.5, 0.5, 'no /diagnostics in this bag', ha='center', va='center',
+                transform=ax.transAxes)
     ax.set_yticks(range(len(nodes)), nodes, fontsize=8)
     ax.set_xlim(t[0], t[-1])
-    ax.set_title("diagnostics: each node's level (" + ', '.join(
+    ax.set_title(f'{title}; levels: ' + ', '.join(
         f'{name} {color}' for name, color in (('OK', 'green'), ('WARN', 'amber'),
-                                               ('ERROR', 'red'), ('STALE', 'grey')))
-        + ')', fontsize=10)
+                                               ('ERROR', 'red'), ('STALE', 'grey'))),
+        fontsize=10)

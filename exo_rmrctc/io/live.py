@@ -12,16 +12,22 @@ messages a second on each topic, the rest counted and dropped as they are delive
 SDK's outbox of message_backlog_size messages per client, whose oldest message it drops when
 a client does not read (a stuck viewer); the SDK says so once per episode, and those
 episodes are counted (outbox_full). Binds to 127.0.0.1 unless told (docs/viewing.md).
+
+Viewers connect to the port of a relay (io/ws_relay.py) in front of the SDK's server, which
+listens on loopback only: the relay lets in both names of the protocol, the SDK's
+`foxglove.sdk.v1` and `foxglove.websocket.v1`, Lichtblick's, where the SDK's handshake
+takes the first alone.
 """
 import logging
 import threading
 
 from exo_rmrctc.io.mcap_ros2 import message_definition
 from exo_rmrctc.io.topics import LATCHED
+from exo_rmrctc.io.ws_relay import SubprotocolRelay
+from exo_rmrctc.io.ws_relay import SUBPROTOCOLS
 
-__all__ = ['LiveSink', 'SUBPROTOCOL', 'DEFAULT_PORT', 'BACKLOG']
+__all__ = ['LiveSink', 'SUBPROTOCOLS', 'DEFAULT_PORT', 'BACKLOG']
 
-SUBPROTOCOL = 'foxglove.sdk.v1'
 DEFAULT_PORT = 8765
 # messages queued per client before the SDK drops the oldest: 2 s of the throttled 1 kHz
 # topics at the default rate (a viewer that pauses that long catches up, one stuck longer
@@ -93,10 +99,16 @@ class LiveSink:
         logging.getLogger('foxglove').setLevel(logging.WARNING)
         foxglove.set_log_level('INFO')
         self.server = foxglove.start_server(
-            name=name, host=host, port=port, context=self.context,
+            name=name, host='127.0.0.1', port=0, context=self.context,
             server_listener=self.clients, message_backlog_size=backlog,
             capabilities=[Capability.Time] if playback else [])
-        self.port = self.server.port
+        try:
+            self.relay = SubprotocolRelay(self.server.port, host=host, port=port)
+        except OSError:                    # the port is taken, or the host is not this one's
+            self.server.stop()
+            lossy.removeHandler(self.outbox)
+            raise
+        self.port = self.relay.port
         self.min_gap_ns = int(1e9 / rate_hz) if rate_hz > 0 else 0
         self._channels = {}
         self._last_ns = {}
@@ -178,13 +190,15 @@ class LiveSink:
         """Stop serving. The server's stop waits for each client's close handshake, which a
         stuck viewer never completes (the stop then waits until the SDK gives up on it, longer
         than a node may take to close): it is given timeout_s, in a thread of its own, so
-        that a node closes in time whatever its viewers do."""
+        that a node closes in time whatever its viewers do; then the relay cuts what is
+        left."""
         if not self.closed:
             self.closed = True
             stopping = threading.Thread(target=self.server.stop, name='live view stop',
                                         daemon=True)
             stopping.start()
             stopping.join(timeout_s)
+            self.relay.close()
             logging.getLogger(_OUTBOX_LOGGER).removeHandler(self.outbox)
 
 

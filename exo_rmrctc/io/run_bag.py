@@ -7,6 +7,7 @@ the contract's (io/topics.py: each Field's `result`, bound and layout); the cont
 is io/mcap_ros2.py's.
 """
 import json
+import time
 
 import numpy as np
 
@@ -36,7 +37,7 @@ from exo_rmrctc.io.topics import TF_STATIC
 from exo_rmrctc.io.topics import TOPICS
 
 __all__ = ['write_run', 'read_run', 'command_delays', 'run_metadata', 'RUN_META',
-           'PLANT_STATE_READ', 'RESULT_TOPICS']
+           'RECORDING', 'LOG_OFFSET', 'PLANT_STATE_READ', 'RESULT_TOPICS']
 
 # A reference or model sample older than this many periods of its stream is a gap: no row
 # is compared against its extrapolation.
@@ -45,6 +46,11 @@ GAP_PERIODS = 1.5
 RESULT_TOPICS = tuple(t for t in TOPICS if t.stamp and any(f.result for f in t.fields))
 
 
+# the bag's metadata record of how it was recorded: the recorder's clock ('sim', 'wall') and
+# counts, or an offline run's clock ('offline') and the offset of its log times from its
+# stamps (LOG_OFFSET, ns)
+RECORDING = 'exo_rmrctc_recording'
+LOG_OFFSET = 'log_offset_ns'
 # the bag's metadata record of what the run ran (its `meta`, JSON): offline runs write it, and
 # the graph's recorder from its run_meta parameter
 RUN_META = 'exo_rmrctc'
@@ -60,7 +66,7 @@ def run_metadata(path):
     for name, values in metadata_records(path):
         if name == RUN_META:
             meta = json.loads(values.get('meta', '{}'))
-        elif name == 'exo_rmrctc_recording':
+        elif name == RECORDING:
             recording = values
     return meta, recording
 
@@ -73,10 +79,14 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
     """Write a RunResult as the node graph would have published it (docs/bags.md).
 
     robot_description: the plant's URDF; with it the bag also holds /robot_description,
-    /tf_static and /tf (TF_RATE_HZ), so that a viewer draws the leg. Stamps are the run's
-    simulation time, from 0, as in a lockstep recording (docs/bags.md says why). Each topic
-    of RESULT_TOPICS whose result fields the run holds is written with those fields (the
-    model's ticks on its grid, the others every row).
+    /tf_static and /tf (TF_RATE_HZ), so that a viewer draws the leg. The messages' own stamps
+    (headers, data[0]) are the run's simulation time, from 0, as in a lockstep recording
+    (docs/bags.md says why); their log and publish times are the wall clock's from the run's
+    start (meta wall_start_ns; the time of writing for a run without it), as rosbag2
+    records a simulation, so that a viewer's timeline shows when the run was made. The
+    offset is the `exo_rmrctc_recording` record's log_offset_ns, with clock 'offline'. Each
+    topic of RESULT_TOPICS whose result fields the run holds is written with those fields
+    (the model's ticks on its grid, the others every row).
     """
     names = list(result.joint_names)
     n_j = len(names)
@@ -96,28 +106,32 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
     custom = {'exo_rmrctc_clock': 'offline'}
     if 'wall_start_ns' in result.meta:
         custom['wall_start_ns'] = result.meta['wall_start_ns']
+    offset = int(result.meta.get('wall_start_ns') or time.time_ns())
     with BagWriter(path, chunk_size=chunk_size, custom_data=custom) as bag:
         for topic in written:
             bag.add_topic(topic, by_name(topic).type, offered_qos_yaml(topic))
         bag.add_metadata(RUN_META, {'meta': json.dumps(result.meta, default=str)})
+        bag.add_metadata(RECORDING, {'clock': 'offline', LOG_OFFSET: str(offset)})
         if transforms is not None:
             start = _ns(result.t[0])
-            bag.write(ROBOT_DESCRIPTION, cdr.encode_string(robot_description), start)
-            bag.write(TF_STATIC, transforms.static_message(start), start)
+            bag.write(ROBOT_DESCRIPTION, cdr.encode_string(robot_description), start + offset)
+            bag.write(TF_STATIC, transforms.static_message(start), start + offset)
         previous = np.zeros(n_j)
         for k, t in enumerate(result.t):
             stamp = _ns(t)
+            logged = stamp + offset
             for topic, codec, fields in stamped:
                 if topic.name != MODEL_STATE or grid.is_tick(k):
                     bag.write(topic.name, codec.encode(t, {name: values[k] for name, values
-                                                           in fields.items()}), stamp)
+                                                           in fields.items()}), logged)
             bag.write(JOINT_STATES, cdr.encode_joint_state(
-                stamp, names, result.q[k], result.qd[k], previous, frame_id=STATE_FRAME), stamp)
+                stamp, names, result.q[k], result.qd[k], previous, frame_id=STATE_FRAME),
+                logged)
             if transforms is not None:
                 message = transforms.message(stamp, names, result.q[k])
                 if message is not None:
-                    bag.write(TF, message, stamp)
-            bag.write(COMMANDS, commands.encode(result.tau_cmd[k]), stamp)
+                    bag.write(TF, message, logged)
+            bag.write(COMMANDS, commands.encode(result.tau_cmd[k]), logged)
             applied = result.tau_applied[k]
             previous = np.where(np.isfinite(applied), applied, 0.0)
 
@@ -125,15 +139,15 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
 def read_run(path):
     """A RunResult from a bag: the plant's /joint_states stamps are the time base.
 
-    Row k takes the command computed from state k: in a lockstep recording (one command per
-    state, in order) the k-th command; otherwise the first command logged at or after the
-    state's stamp and before the next state's. It takes the latest sample of each topic of
-    RESULT_TOPICS at or before the stamp; a topic sampled as 'motion' (the reference, the
-    model's ticks) is moved to the stamp with its velocity and acceleration, as the joint
-    controller does, but never across a gap in its stream: a row whose latest sample is
-    older than GAP_PERIODS of the stream's own period has none (NaN; counted in
-    meta['rows_without_fresh_reference']). Messages the nodes would drop (the contract's
-    checks, stamps that do not move forward) are left out and counted in
+    Row k takes the command computed from state k: in a lockstep recording or an offline
+    run (one command per state, in order) the k-th command; otherwise the first command
+    logged at or after the state's stamp and before the next state's. It takes the latest
+    sample of each topic of RESULT_TOPICS at or before the stamp; a topic sampled as
+    'motion' (the reference, the model's ticks) is moved to the stamp with its velocity and
+    acceleration, as the joint controller does, but never across a gap in its stream: a row
+    whose latest sample is older than GAP_PERIODS of the stream's own period has none (NaN;
+    counted in meta['rows_without_fresh_reference']). Messages the nodes would drop (the
+    contract's checks, stamps that do not move forward) are left out and counted in
     meta['dropped_messages']. Joints are matched by name: the leg's seven when a driver's
     states carry more (joint_state_broadcaster publishes every joint). meta['recording'] holds each
     topic's coverage from the recorder's counts, where the bag has them.
@@ -209,7 +223,9 @@ def _fill_commands(result, raw, t_ns, n_j, clock):
         values, reason = codec.decode(data)
         if reason is None:
             commands.append((log_ns, values))
-    if commands and clock == 'sim':
+    # one command per state, in order, where the run stepped in lockstep (an offline run's
+    # log times are on another clock than its stamps: they cannot be matched)
+    if commands and clock in ('sim', 'offline'):
         n = min(len(commands), len(t_ns))
         result.tau_cmd[:n] = [c[1] for c in commands[:n]]
     elif commands:

@@ -1,10 +1,12 @@
-"""live_view: every topic of the contract, live, to Foxglove (docs/viewing.md).
+"""live_view: every topic of the contract, live, to Foxglove and Lichtblick (docs/viewing.md).
 
-The recorder's node with a Foxglove WebSocket server (io/live.py) where the recorder has its
-bag: the same topics, taken as CDR bytes in batches off the 1 kHz path, the same /tf and
-/tf_static computed from /joint_states and /robot_description with the URDF's kinematics
-(tf_rate_hz, from the states that pass the throttle), the same schemas; each topic
-throttled to rate_hz as its messages are delivered. In a container
+The recorder's node with a Foxglove WebSocket server (io/live.py: foxglove-sdk's server,
+behind a relay that takes both subprotocols, the SDK's foxglove.sdk.v1 and Lichtblick's
+foxglove.websocket.v1) where the recorder has its bag: the same topics, taken as CDR bytes
+in batches off the 1 kHz path, the same /tf and /tf_static computed from /joint_states and
+/robot_description with the URDF's kinematics (tf_rate_hz, from the states that pass the
+throttle), the same schemas; each topic throttled to rate_hz as its messages are
+delivered. In a container
 (`exo-rmrctc run --live`) it takes the graph's topics from the container's bus, as the
 recorder does. A viewer that does not keep up costs the graph nothing: the server drops its
 oldest messages once its outbox is full, and the node reports the episodes

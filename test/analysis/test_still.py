@@ -30,3 +30,31 @@ def test_a_still_of_a_bag_is_one_png(tmp_path):
     write_run(simulate(setup, duration=0.3), bag, robot_description=plant_description(setup))
     out = still(bag, tmp_path / 'still.png', at_s=0.1)
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and out.stat().st_size > 20000
+
+
+def test_every_plot_of_the_layout_resolves_on_a_bags_run(tmp_path):
+    from exo_rmrctc.analysis.still import SCRIPT_FIELDS
+    from exo_rmrctc.analysis.still import series
+    from exo_rmrctc.io.layout import foxglove_layout
+    from exo_rmrctc.io.layout import JOINT_FIELDS
+    from exo_rmrctc.io.run_bag import read_run
+    setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
+    bag = tmp_path / 'run.mcap'
+    write_run(simulate(setup, duration=0.3), bag)
+    result = read_run(bag)
+    assert set(SCRIPT_FIELDS) == set(JOINT_FIELDS)
+    for panel in foxglove_layout()['configById'].values():
+        for path in panel.get('paths', []):
+            if path['value'].startswith('/exo/estop') or path['value'].startswith(
+                    '/exo/heartbeat'):
+                continue                    # a state panel, not drawn
+            values = series(result, path['value'])
+            assert values.shape == result.t.shape and np.isfinite(values[:-1]).all(), path
+    # a script field is the named joint's column, in degrees; a contract row its field's
+    knee = list(result.joint_names).index('knee_flexion')
+    np.testing.assert_array_equal(series(result, '/studio_script/joints.knee_flexion.error_deg'),
+                                  np.degrees(result.q_model - result.q)[:, knee])
+    np.testing.assert_array_equal(series(result, '/effort_controller/commands.data[3]'),
+                                  result.tau_cmd[:, 3])
+    np.testing.assert_array_equal(series(result, '/exo/plant/friction_torque.data[4]'),
+                                  result.tau_friction[:, 3])

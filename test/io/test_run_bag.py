@@ -135,6 +135,7 @@ def test_model_ticks_with_and_without_the_mass_matrix_read_the_same(tmp_path, ru
     # offline bags still write them) reads as one with it does
     from exo_rmrctc.io import topics
     from exo_rmrctc.io.mcap_ros2 import BagWriter
+    from exo_rmrctc.io.mcap_ros2 import metadata_records
     from exo_rmrctc.io.mcap_ros2 import read_messages
     older = tmp_path / 'older.mcap'
     write_run(run, older)
@@ -142,6 +143,9 @@ def test_model_ticks_with_and_without_the_mass_matrix_read_the_same(tmp_path, ru
     newer = tmp_path / 'newer.mcap'
     rewritten = 0
     with BagWriter(newer) as bag:
+        for name, values in metadata_records(older):
+            if name != 'rosbag2':            # (the writer makes its own)
+                bag.add_metadata(name, values)
         for topic, type_name, log_ns, _publish_ns, data in read_messages(older):
             bag.add_topic(topic, type_name)
             if topic == topics.MODEL_STATE:
@@ -155,3 +159,34 @@ def test_model_ticks_with_and_without_the_mass_matrix_read_the_same(tmp_path, ru
     a, b = read_run(older), read_run(newer)
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_an_offline_bag_is_logged_on_the_wall_clock_from_the_runs_start(tmp_path, run):
+    # a viewer's timeline (log times) starts when the run was made, as rosbag2 records a
+    # simulation; the messages' own stamps stay the simulation's, from 0
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.io.mcap_ros2 import read_messages
+    from exo_rmrctc.io.run_bag import LOG_OFFSET
+    from exo_rmrctc.io.run_bag import run_metadata
+    path = tmp_path / 'run.mcap'
+    write_run(run, path)
+    start = run.meta['wall_start_ns']
+    states = [(log_ns, pub_ns, cdr.decode_joint_state(data)[0]) for _t, _ty, log_ns, pub_ns, data
+              in read_messages(path, ['/joint_states'])]
+    assert [s[0] for s in states] == [start + s[2] for s in states]
+    assert all(log_ns == pub_ns for log_ns, pub_ns, _stamp in states)
+    assert states[0][2] == 0 and start > 1_600_000_000 * 10**9
+    _meta, recording = run_metadata(path)
+    assert recording == {'clock': 'offline', LOG_OFFSET: str(start)}
+    # read back as before: the stamps are its time base, one command per state in order
+    back = read_run(path)
+    assert back.meta['t0_ns'] == 0 and back.meta['recording_clock'] == 'offline'
+    np.testing.assert_array_equal(back.tau_cmd, run.tau_cmd)
+    # a run without its start is logged from the time it is written
+    del run.meta['wall_start_ns']
+    try:
+        write_run(run, tmp_path / 'later.mcap')
+    finally:
+        run.meta['wall_start_ns'] = start
+    first = next(read_messages(tmp_path / 'later.mcap', ['/joint_states']))[2]
+    assert first > start
