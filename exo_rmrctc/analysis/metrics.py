@@ -120,12 +120,14 @@ def summary(result):
             'rows_without_fresh_reference': result.meta.get('rows_without_fresh_reference', 0)}
 
 
-def write_summary(result, path, run=None):
+def write_summary(result, path, run=None, bag=None):
     """summary.json of a run, with `run` (what the launcher saw of it: whether it failed,
-    and its crashes) where given."""
+    and its crashes) and `bag` (what its bag was: whole, or its damage) where given."""
     data = summary(result)
     if run is not None:
         data['run'] = run
+    if bag is not None:
+        data['bag'] = bag
     with open(path, 'w') as f:
         json.dump(data, f, indent=2)
     return data

@@ -37,13 +37,15 @@ def statuses(bag):
             for log_ns, level, name, message, _values in _statuses(bag)]
 
 
-def report(bag, out_dir, with_figures=True, run=None):
+def report(bag, out_dir, with_figures=True, run=None, damage=''):
     """Write summary.json (+ diagnostics.json, figures) for a bag; returns (summary, diag).
-    run: the launcher's account of the run (analysis.metrics.write_summary)."""
+    run: the launcher's account of the run (analysis.metrics.write_summary); damage: the
+    bag's io.bag_reader.Damage line ('' for a whole bag), kept in the summary as "bag"."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = read_run(bag)
-    data = write_summary(result, out / 'summary.json', run)
+    data = write_summary(result, out / 'summary.json', run,
+                         bag={'whole': not damage, 'damage': damage})
     diag = last_diagnostics(bag)
     if diag:
         (out / 'diagnostics.json').write_text(json.dumps(diag, indent=2))

@@ -1,5 +1,6 @@
 """`exo-rmrctc`: command-line entry point. Each subcommand is a thin shell over the core; each
 module of this package adds the parsers of its group of commands."""
+import errno
 import sys
 
 from exo_rmrctc.cli import bags
@@ -48,20 +49,29 @@ def build_parser():
     return parser
 
 
+# errno of an OSError that is the machine's, met while working (a full disk, a lost mount, a
+# folder made read-only under a run), not a path the user gave that cannot be read
+_FAILED_WHILE_WORKING = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS, errno.ENODEV,
+                         errno.ESTALE, errno.ENXIO}
+
+
 def main(argv=None):
-    """The command's exit code: 0 done, 1 a run that failed while working, 2 bad input (one
-    `error:` line naming it, an argument's included)."""
+    """The command's exit code: 0 done, 1 a run or a file that failed while working (a full
+    disk, a graph not connected, a torn bag), 2 bad input (one `error:` line naming it, an
+    argument's included)."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:            # argparse: 2 for a bad argument, 0 for --help
         return exc.code
     try:
         return args.func(args)
+    except (TimeoutError, RuntimeError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 1
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     except OSError as exc:
-        # a path the command was given cannot be read or written
         where = f'{exc.filename}: ' if exc.filename else ''
         print(f'error: {where}{exc.strerror or exc}', file=sys.stderr)
-        return 2
+        return 1 if exc.errno in _FAILED_WHILE_WORKING else 2

@@ -9,9 +9,37 @@ from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.model.anthropometry import Subject
 from exo_rmrctc.core.params import load_config
 
-__all__ = ['add_subject_args', 'subject_from', 'add_controller_arg', 'conditions_path',
-           'conditions_config', 'warn_idle_gains', 'print_joint_table', 'print_loops',
-           'print_coverage']
+__all__ = ['add_partial_arg', 'opened_bag', 'add_subject_args', 'subject_from',
+           'add_controller_arg', 'conditions_path', 'conditions_config', 'warn_idle_gains',
+           'print_joint_table', 'print_loops', 'print_coverage']
+
+
+def add_partial_arg(p):
+    p.add_argument('--partial', action='store_true',
+                   help='a torn or corrupted bag: use what it holds and exit 0 (without: the '
+                        'same work, then exit 1)')
+
+
+def opened_bag(path, partial):
+    """(exit code, line) of a bag for the command that reads it: (0, '') for a whole one; for
+    a torn or corrupted one its line (io.bag_reader.Damage.line), on stderr first as the
+    command's error, and 1; with partial, as a warning, and 0. io.bag_reader.DamagedBag
+    where nothing in it is readable."""
+    from exo_rmrctc.io.bag_reader import DamagedBag
+    from exo_rmrctc.io.bag_reader import scan
+    damage = scan(path)
+    if damage.whole:
+        return 0, ''
+    if not damage.messages:
+        raise DamagedBag(damage.line())
+    line = damage.line()
+    if partial:
+        print(f'warning: {line} (--partial: what it holds is used)', file=sys.stderr,
+              flush=True)
+        return 0, line
+    print(f'error: {line} (what it holds is used, then exit 1; --partial: exit 0)',
+          file=sys.stderr, flush=True)
+    return 1, line
 
 
 def add_subject_args(parser):

@@ -7,8 +7,10 @@ from exo_rmrctc.cli.args import input_file
 from exo_rmrctc.cli.args import number
 from exo_rmrctc.cli.args import PROCESSES
 from exo_rmrctc.cli.common import add_controller_arg
+from exo_rmrctc.cli.common import add_partial_arg
 from exo_rmrctc.cli.common import conditions_config
 from exo_rmrctc.cli.common import conditions_path
+from exo_rmrctc.cli.common import opened_bag
 from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.condition_flags import add_condition_args
 from exo_rmrctc.cli.condition_flags import condition_overrides
@@ -33,6 +35,7 @@ def cmd_simulate(args):
         if not args.csv_path:
             raise ValueError('--csv-path must be given with --scenario csv (--csv-path: none)')
         shared['csv_path'] = args.csv_path
+    code = opened_bag(args.delay_from, args.partial)[0] if args.delay_from else 0
     config = conditions_config(args, shared)
     setup = load_setup(config)
     print(conditions_line(setup), flush=True)
@@ -51,7 +54,7 @@ def cmd_simulate(args):
           f': {result.duration:.3g} s simulated '
           f'in {wall:.2f} s{speed}; wrote {out}/')
     print_joint_table(data)
-    return 0
+    return code
 
 
 def cmd_robustness(args):
@@ -155,6 +158,7 @@ def add_parsers(sub):
     p.add_argument('--duration', type=DURATION, help='s (default: the whole trajectory)')
     p.add_argument('--out', default='out/simulate', help='output folder')
     p.add_argument('--no-figures', action='store_true', help='write no figures')
+    add_partial_arg(p)
     add_condition_args(p)
     p.set_defaults(func=cmd_simulate)
     p = add_command(

@@ -1,4 +1,4 @@
-"""`view`: a bag, or an offline run's folder, to Foxglove (docs/viewing.md)."""
+"""`view`: a bag, or an offline run's folder, to Foxglove or Lichtblick (docs/viewing.md)."""
 import argparse
 import pathlib
 
@@ -7,6 +7,8 @@ from exo_rmrctc.cli.args import mcap_file
 from exo_rmrctc.cli.args import new_file
 from exo_rmrctc.cli.args import number
 from exo_rmrctc.cli.args import PORT
+from exo_rmrctc.cli.common import add_partial_arg
+from exo_rmrctc.cli.common import opened_bag
 
 
 def _bag_of(text):
@@ -29,10 +31,11 @@ def cmd_view(args):
         mcap_file('BAG')(bag)
     except argparse.ArgumentTypeError as exc:
         raise ValueError(str(exc)) from None
+    code, _damage = opened_bag(bag, args.partial)
     if args.still:
         from exo_rmrctc.analysis.still import still
         print(f'wrote {still(bag, args.still, args.at)}')
-        return 0
+        return code
     types, messages = bag_messages(bag)
     sink = LiveSink(host=args.host, port=args.port, rate_hz=args.throttle_hz,
                     name=f'exo_rmrctc view {pathlib.Path(bag).name}', playback=True)
@@ -41,8 +44,8 @@ def cmd_view(args):
     span = (messages[-1][0] - messages[0][0]) * 1e-9
     print(f'serving {len(messages)} messages on {len(types)} topics of {bag} ({span:.1f} s '
           f'at {args.rate:g}x{", looped" if args.loop else ""}) on '
-          f'ws://{args.host}:{sink.port}; open it in Foxglove (docs/viewing.md), Ctrl-C to '
-          'stop', flush=True)
+          f'ws://{args.host}:{sink.port}; open it in Foxglove or Lichtblick '
+          '(docs/viewing.md), Ctrl-C to stop', flush=True)
     served = 0
     try:
         served = play(sink, messages, rate=args.rate, loop=args.loop)
@@ -51,17 +54,18 @@ def cmd_view(args):
     finally:
         sink.close()
     print(f'served {served} messages')
-    return 0
+    return code
 
 
 def add_parsers(sub):
     p = add_command(
-        sub, 'view', 'serve a bag (BAG) or an offline run (RUN_DIR) to Foxglove with its '
-        'recorded times',
+        sub, 'view', 'serve a bag (BAG) or an offline run (RUN_DIR) to Foxglove or Lichtblick '
+        'with its recorded times',
         ['exo-rmrctc view out/r1.mcap', 'exo-rmrctc view out/seq --rate 2 --loop',
          'exo-rmrctc view out/r1.mcap --still out/r1.png --at 10'],
         description='A bag, or the folder an offline run wrote, served on a Foxglove WebSocket '
-        '(ws://127.0.0.1:8765 unless --port) at its recorded pace, until Ctrl-C: open it in '
+        '(ws://127.0.0.1:8765 unless --port; subprotocols foxglove.sdk.v1 and '
+        'foxglove.websocket.v1) at its recorded pace, until Ctrl-C: open it in '
         'Foxglove or Lichtblick and load config/foxglove_layout.json (docs/viewing.md). '
         '--still draws that layout on the bag into a PNG instead.')
     p.add_argument('bag', metavar='BAG|RUN_DIR',
@@ -79,4 +83,5 @@ def add_parsers(sub):
                    help='instead of serving, draw the layout on the bag into PNG')
     p.add_argument('--at', type=number('--at', float, 0.0, 1e6, unit='s'),
                    help='--still: the moment the leg is drawn at (default: the middle)')
+    add_partial_arg(p)
     p.set_defaults(func=cmd_view)

@@ -19,7 +19,6 @@ import re
 import sys
 
 from mcap.reader import make_reader
-from mcap.reader import NonSeekingReader
 from mcap.records import Metadata
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
@@ -28,9 +27,11 @@ import yaml
 
 from exo_rmrctc import __version__
 from exo_rmrctc.io import tf
+from exo_rmrctc.io.bag_reader import BagReader
+from exo_rmrctc.io.bag_reader import MAGIC
 from exo_rmrctc.io.topics import qos_yaml
 
-__all__ = ['BagWriter', 'message_definition', 'type_hash', 'read_messages', 'recover',
+__all__ = ['BagWriter', 'MAGIC', 'message_definition', 'type_hash', 'read_messages', 'recover',
            'metadata_records', 'DEFAULT_CHUNK_SIZE']
 
 DEFAULT_CHUNK_SIZE = 256 * 1024
@@ -243,44 +244,22 @@ class BagWriter:
         self.close()
 
 
-def read_messages(path, topics=None):
-    """Yield (topic, type, log_time_ns, publish_time_ns, cdr bytes) in log-time order.
-
-    A bag whose recorder was killed (no summary, the last chunk cut short) is read in file
-    order, which is the recorder's log-time order, up to the last complete chunk."""
-    for schema, channel, message in _iter_records(path, topics):
+def read_messages(path, topics=None, damage=None):
+    """Yield (topic, type, log_time_ns, publish_time_ns, cdr bytes): in log-time order for a
+    finished bag, in file order (the recorder's, its log-time order) up to the last complete
+    chunk for one whose recorder was killed; a corrupted chunk is skipped (io/bag_reader.py).
+    damage : a list that receives the read's io.bag_reader.Damage once it is complete."""
+    reader = BagReader(path, topics)
+    for schema, channel, message in reader:
         yield (channel.topic, schema.name if schema else '', message.log_time,
                message.publish_time, message.data)
-
-
-MAGIC = b'\x89MCAP0\r\n'      # the first bytes of every MCAP file
+    if damage is not None:
+        damage.append(reader.damage)
 
 
 def _iter_records(path, topics=None):
-    """(schema, channel, message) of every readable message; ValueError naming the path for a
-    file that is not an MCAP."""
-    with open(path, 'rb') as f:
-        if f.read(len(MAGIC)) != MAGIC:
-            raise ValueError(f'{path}: not an MCAP bag (it does not start as one)')
-        f.seek(0)
-        reader = make_reader(f)
-        try:
-            summary = reader.get_summary()
-        except Exception:          # noqa: BLE001 - a torn file may fail in many ways
-            summary = None
-        if summary is not None and summary.chunk_indexes:
-            yield from reader.iter_messages(topics=topics, log_time_order=True)
-            return
-        f.seek(0)
-        it = NonSeekingReader(f, validate_crcs=True).iter_messages(topics=topics,
-                                                                 log_time_order=False)
-        while True:
-            try:
-                yield next(it)
-            except StopIteration:
-                return
-            except Exception:      # noqa: BLE001 - the torn end of a killed recording
-                return
+    """(schema, channel, message) of every readable message (io.bag_reader.BagReader)."""
+    return iter(BagReader(path, topics))
 
 
 def recover(path, out):
@@ -315,8 +294,7 @@ def recover(path, out):
         custom = {}
         for name, values in metadata_records(path):
             if name == 'rosbag2':          # a finalised source: its record is rewritten below
-                custom = yaml.safe_load(values.get('serialized_metadata', '')) or {}
-                custom = custom.get('custom_data') or {}
+                custom = _custom_data(values.get('serialized_metadata', ''))
                 continue
             writer.add_metadata(name, values)
         writer.add_metadata('rosbag2', rosbag2_record(rosbag2_metadata(
@@ -325,6 +303,17 @@ def recover(path, out):
         writer.add_metadata('exo_rmrctc_recovery', {'source': str(path), 'messages': str(n)})
         writer.finish()
     return n
+
+
+def _custom_data(serialized):
+    """The custom_data of a rosbag2 record's YAML; {} for one that a damaged bag garbled
+    (metadata records carry no CRC of their own)."""
+    try:
+        record = yaml.safe_load(serialized)
+    except yaml.YAMLError:
+        return {}
+    custom = record.get('custom_data') if isinstance(record, dict) else None
+    return custom if isinstance(custom, dict) else {}
 
 
 def metadata_records(path):

@@ -1,5 +1,10 @@
 """player: republishes a bag with its original timing (rate factor, topic selection, loop).
 
+A torn or corrupted bag plays what it holds, with a warning and a WARN status naming its
+damage (io/bag_reader.py); a message that does not decode where it must be restamped is
+skipped and counted; anything else that stops the playing thread turns the status to ERROR,
+naming it.
+
 Messages go out as the stored CDR bytes. With `restamp` (default) the JointState and /tf
 header stamps and the data[0] stamps of the labelled arrays are shifted to the time of
 playing, so that e.g. the joint controller can be driven from a recorded model output, and
@@ -11,11 +16,15 @@ import time
 
 from rclpy.node import Node
 
+from exo_rmrctc.core.safety.health import ERROR
 from exo_rmrctc.core.safety.health import OK
 from exo_rmrctc.core.safety.health import Status
+from exo_rmrctc.core.safety.health import WARN
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io.mcap_ros2 import read_messages
+from exo_rmrctc.io.run_bag import LOG_OFFSET
+from exo_rmrctc.io.run_bag import run_metadata
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.messages import message_class
 from exo_rmrctc.ros.parameters import declare_parameters
@@ -51,7 +60,15 @@ class Player(Node):
         if not p['path']:
             raise ValueError("parameter path: required (path: '')")
         wanted = set(p['topics'])
-        messages = [m for m in read_messages(p['path']) if not wanted or m[0] in wanted]
+        damage = []
+        messages = [m for m in read_messages(p['path'], damage=damage)
+                    if not wanted or m[0] in wanted]
+        self.damage = damage[0].line()
+        # offline bags are logged on the wall clock from the run's start, their stamps on
+        # the simulation's from 0: the restamp shift adds what lies between
+        self.log_offset = int(run_metadata(p['path'])[1].get(LOG_OFFSET, 0))
+        if self.damage:
+            self.get_logger().warning(f'{self.damage}; playing what it holds')
         self.pubs = {}
         missing = set()
         for topic, type_name, *_ in messages:
@@ -70,16 +87,37 @@ class Player(Node):
             raise ValueError(f'parameter path: no messages to play in {p["path"]}')
         self.played = 0
         self.loops = 0
+        self.malformed = 0
         self.done = False
+        self.failed = ''
         self.stop_event = threading.Event()
         self.thread = threading.Thread(target=self.play, daemon=True)
         self.thread.start()
-        Diagnostics(self, lambda: {'mode': 'done' if self.done else 'playing',
+        Diagnostics(self, lambda: {'mode': 'failed' if self.failed else 'done' if self.done
+                                   else 'playing',
                                    'played': self.played, 'loops': self.loops,
+                                   'malformed_skipped': self.malformed,
                                    'messages_in_bag': len(self.messages)},
-                    lambda: Status(OK, ''))
+                    self.status)
+
+    def status(self):
+        """ERROR once the playing thread died (naming why); WARN for a damaged bag or skipped
+        messages; else OK."""
+        if self.failed:
+            return Status(ERROR, f'playing stopped: {self.failed}')
+        if self.damage or self.malformed:
+            skipped = f'{self.malformed} malformed messages skipped' if self.malformed else ''
+            return Status(WARN, '; '.join(x for x in (self.damage, skipped) if x))
+        return Status(OK, '')
 
     def play(self):
+        try:
+            self._play()
+        except Exception as exc:       # noqa: BLE001 - the thread's death, reported, not lost
+            self.failed = f'{type(exc).__name__}: {exc}'
+            self.get_logger().error(f'playing stopped: {self.failed}')
+
+    def _play(self):
         p = self.params
         # wait (at most start_delay_s) until every topic has a subscriber, then give the DDS
         # matching a moment: the writer sees a reader before the reader has matched the
@@ -94,15 +132,19 @@ class Player(Node):
         first_log = self.messages[0][2]
         while not self.stop_event.is_set():
             start_wall = time.monotonic()
-            shift = time.time_ns() - first_log
+            shift = time.time_ns() - first_log + self.log_offset
             for topic, type_name, log_ns, _pub_ns, data in self.messages:
                 due = start_wall + (log_ns - first_log) * 1e-9 / p['rate']
                 delay = due - time.monotonic()
                 if delay > 0 and self.stop_event.wait(delay):
                     return
                 if p['restamp']:
-                    data = restamped(type_name, data, int(shift + (log_ns - first_log)
-                                                          * (1.0 / p['rate'] - 1.0)))
+                    try:
+                        data = restamped(type_name, data, int(shift + (log_ns - first_log)
+                                                              * (1.0 / p['rate'] - 1.0)))
+                    except cdr.MALFORMED:
+                        self.malformed += 1
+                        continue
                 self.pubs[topic].publish(data)
                 self.played += 1
             self.loops += 1
