@@ -1,10 +1,21 @@
 """Rigid-body dynamics of the 7-DOF leg: M(q) qdd + V(q, qd) + G(q) = tau (paper Eq 36).
 
-Mass placement (docs/model.md): links 1, 2, 4 and 6 are the massless intermediate frames of the
-hip, knee and ankle; the thigh is link 3 (frame at the knee), the shank link 5 (frame at the
-ankle) and the foot link 7 (frame on the sole under the ankle). In those three frames
-x is anteroposterior (thigh, shank) or vertical (foot), y mediolateral and z along the segment
+Mass placement (docs/model.md): links 1, 2, 4 and 6 are the intermediate frames of the hip,
+knee and ankle; the thigh is link 3 (frame at the knee), the shank link 5 (frame at the ankle)
+and the foot link 7 (frame on the sole under the ankle). In those three frames x is
+anteroposterior (thigh, shank) or vertical (foot), y mediolateral and z along the segment
 (thigh, shank: upwards) or forwards (foot), so each inertia is diag(I_other, I_ml, I_long).
+
+Each intermediate link carries a bead, BEAD_MASS at its joint centre with the isotropic
+BEAD_INERTIA, because URDF consumers refuse moving links without mass: MuJoCo's compiler stops
+("mass and inertia of moving bodies must be larger than mjMINVAL") and sdformat's URDF
+conversion (parser_urdf.cc, what Gazebo loads) drops such a link with its parent joint and
+everything below it. The bead's mass is taken out of a segment at the same point: the hip and
+the knee centres are fixed in the thigh, the ankle centre in the shank, and each centre is
+fixed in the intermediate link too, so a point mass there moves identically on either link and
+the move changes neither the leg's mass nor M(q) or G(q). What remains is the beads' own
+rotational inertia, which M(q) includes: 1e-8 kg m^2, about 1e-6 of the smallest diagonal
+entry it touches (test/core/model/test_dynamics.py).
 """
 import numpy as np
 
@@ -18,9 +29,15 @@ from exo_rmrctc.core.model.kinematics import GRAVITY
 from exo_rmrctc.core.model.kinematics import N_JOINTS
 from exo_rmrctc.core.model.urdf import to_urdf
 
-__all__ = ['LowerLimbModel', 'link_inertial_parameters']
+__all__ = ['LowerLimbModel', 'link_inertial_parameters', 'BEAD_MASS', 'BEAD_INERTIA']
 
 _MASSIVE_LINKS = {'thigh': 2, 'shank': 4, 'foot': 6}
+BEAD_MASS = 1e-3        # kg, on each intermediate link
+BEAD_INERTIA = 1e-8     # kg m^2, about every axis through the bead (a 1 g bead, 3 mm in radius)
+# intermediate link: (the segment its bead's mass comes out of, the joint centre in that
+# segment's frame: 'length' is (0, 0, segment length), 'origin' the frame's origin)
+BEADS = {0: ('thigh', 'length'), 1: ('thigh', 'length'), 3: ('thigh', 'origin'),
+         5: ('shank', 'origin')}
 
 
 def link_inertial_parameters(subject: Subject):
@@ -43,7 +60,26 @@ def link_inertial_parameters(subject: Subject):
         mass[link] = seg.mass
         com[link] = placements[name]
         inertia[link] = np.diag([i_other, i_ml, i_long])
+    for link, (name, where) in BEADS.items():
+        segment = _MASSIVE_LINKS[name]
+        point = np.array([0.0, 0.0, getattr(subject, name).length if where == 'length' else 0.0])
+        mass[segment], com[segment], inertia[segment] = _without_point_mass(
+            mass[segment], com[segment], inertia[segment], BEAD_MASS, point)
+        mass[link] = BEAD_MASS
+        inertia[link] = BEAD_INERTIA * np.eye(3)   # com: the link's origin, the joint centre
     return mass, com, inertia
+
+
+def _without_point_mass(mass, com, inertia, m, point):
+    """A body (mass kg, com (3,) m, inertia (3, 3) kg m^2 about com) less a point mass m at
+    point (3,): its mass, centre of mass and inertia about that centre."""
+    rest = mass - m
+    new_com = (mass * com - m * point) / rest
+
+    def about(offset):     # a unit point mass's inertia about a point `offset` away
+        return offset @ offset * np.eye(3) - np.outer(offset, offset)
+    new_inertia = inertia + mass * about(com - new_com) - m * about(point - new_com)
+    return rest, new_com, new_inertia
 
 
 class LowerLimbModel:
@@ -104,7 +140,7 @@ class LowerLimbModel:
         return forward_kinematics(self.dh, q)
 
     def com_positions(self, q):
-        """Centre of mass of every link in the base frame, (7, 3) m (massless links too)."""
+        """Centre of mass of every link in the base frame, (7, 3) m."""
         out = np.empty((N_JOINTS, 3))
         rigid_body.com_positions(self.params, _vec(q, 'q'), out)
         return out

@@ -5,10 +5,16 @@ model's frame 0 (x0 up, z0 forward, y0 medial: to the right for this left leg); 
 with the standard gravity along -z get the model's dynamics. ``base_link`` sits at the hip
 joint centre. Each joint's origin is the modified-DH transform of its frame at q = 0
 (RotX(alpha) TransX(a) RotZ(theta_offset) TransZ(d)), its axis z, so URDF joint positions
-equal q. Massless intermediate links (1, 2, 4, 6) carry no <inertial> element.
+equal q. Every link that moves has an <inertial> element: the intermediate links (1, 2, 4, 6)
+their beads (core/model/dynamics.py), so that the file loads in MuJoCo with its stock compiler
+options and survives sdformat's URDF conversion, which drops a link without mass together with
+its parent joint and the chain below it. The fixed pelvis carries a bead as well: sdformat
+lumps it into base_link, the root, which it would drop too if massless; a fixed link changes
+no M(q) or G(q).
 
 Each joint's <dynamics damping friction> is the friction model's viscous f and Coulomb T_C
-(what a URDF can say of Eq 41: MuJoCo and Gazebo read them), and a <ros2_control> system block
+(what a URDF can say of Eq 41: MuJoCo's URDF compiler reads them as the joint's damping and
+frictionloss, sdformat as the SDF joint's damping and friction), and a <ros2_control> system block
 declares the 7 joints to a controller_manager: an effort command interface within the effort
 limits, position, velocity and effort state interfaces, and the hardware plugin
 (mock_components/GenericSystem by default; docs/hardware.md).
@@ -98,11 +104,13 @@ def _segment_geometry(model, name):
 
 def _link(name, model=None, i=None):
     body = []
-    if model is not None and i is not None and model.mass[i] > 0.0:
-        inertia = model.inertia[i]
+    if model is not None:
+        # the fixed pelvis: the bead of the first hip link, also at the hip centre
+        link = 0 if i is None else i
+        mass, com, inertia = model.mass[link], model.com[link], model.inertia[link]
         body += ['    <inertial>',
-                 f'      <origin xyz="{_fmt(model.com[i])}" rpy="0 0 0"/>',
-                 f'      <mass value="{model.mass[i]:.12g}"/>',
+                 f'      <origin xyz="{_fmt(com)}" rpy="0 0 0"/>',
+                 f'      <mass value="{mass:.12g}"/>',
                  f'      <inertia ixx="{inertia[0, 0]:.12g}" ixy="{inertia[0, 1]:.12g}" '
                  f'ixz="{inertia[0, 2]:.12g}" iyy="{inertia[1, 1]:.12g}" '
                  f'iyz="{inertia[1, 2]:.12g}" izz="{inertia[2, 2]:.12g}"/>',

@@ -19,9 +19,11 @@ as the built-in plant (core/plants/builtin.py) models the leg:
   to T_C at rest where Eq 41 is smooth (up to T_brk + T_C for a few ms at a reversal);
   test/core/plants/test_mujoco_engine.py states the tracking tolerance this gives.
 
-The URDF's massless intermediate links (core/model/urdf.py) get MuJoCo's `boundmass` and
-`boundinertia`, the compiler's remedy for URDF dummy links: 1e-9 kg and 1e-12 kg m^2 change
-M(q) by under 1e-9 of its largest entry, below the 1e-8 the test checks against the core.
+The URDF is compiled with MuJoCo's stock options for a URDF (no <mujoco> extension, no bound on
+mass or inertia): every moving link has its own mass (core/model/dynamics.py, the beads), so
+what MuJoCo builds is the file as any user loads it with `mujoco.MjModel.from_xml_path`. The
+setup above is then made on the MjSpec (options, joints, actuators), which a URDF cannot
+state; none of it changes a body's mass or inertia.
 """
 import math
 
@@ -35,30 +37,18 @@ from exo_rmrctc.core.model.kinematics import position_limits
 from exo_rmrctc.core.model.kinematics import STOP_MARGIN_DEG
 from exo_rmrctc.core.plants.builtin import STOP_PENETRATION
 
-__all__ = ['MujocoPlant', 'mujoco_model', 'BOUND_MASS', 'BOUND_INERTIA']
+__all__ = ['MujocoPlant', 'mujoco_model']
 
-BOUND_MASS = 1e-9       # kg: the URDF's massless links
-BOUND_INERTIA = 1e-12   # kg m^2
 # MuJoCo's soft constraints need a time constant of at least two steps to stay stable
 MIN_TIMECONST_STEPS = 2.0
-
-
-def _with_compiler(urdf):
-    """The URDF with MuJoCo's compiler options in its <mujoco> extension element."""
-    extension = (f'<mujoco><compiler discardvisual="true" fusestatic="true" angle="radian" '
-                 f'balanceinertia="false" boundmass="{BOUND_MASS:g}" '
-                 f'boundinertia="{BOUND_INERTIA:g}"/></mujoco>')
-    start = urdf.index('<robot')
-    close = urdf.index('>', start) + 1
-    return urdf[:close] + extension + urdf[close:]
 
 
 def mujoco_model(model, friction, dt, effort_limit, end_stops=True):
     """The compiled mujoco.MjModel of the leg: model a LowerLimbModel (the plant's subject),
     friction its FrictionModel, dt the step (s), effort_limit (7,) N m."""
     effort = np.broadcast_to(np.asarray(effort_limit, dtype=float), (len(JOINT_NAMES),))
-    spec = mujoco.MjSpec.from_string(_with_compiler(
-        model.to_urdf(effort_limit=effort, velocity_limit=DEFAULT_VELOCITY_LIMIT)))
+    spec = mujoco.MjSpec.from_string(
+        model.to_urdf(effort_limit=effort, velocity_limit=DEFAULT_VELOCITY_LIMIT))
     spec.option.timestep = dt
     spec.option.gravity = (0.0, 0.0, -GRAVITY)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST

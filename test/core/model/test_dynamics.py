@@ -33,10 +33,14 @@ def test_mass_matrix_symmetric_positive_definite(model, rng):
 
 def test_hip_gimbal_singularity_at_90_deg_flexion(paper_model):
     # With the hip flexed 90 deg the abduction axis (z0) and the thigh's rotation axis coincide:
-    # both joints then move the leg alike, and M loses rank.  Away from it M is well posed.
+    # both joints then move the leg alike, and M loses rank but for the beads of the two hip
+    # links (core/model/dynamics.py), which that motion turns: qd = (1, 0, -1) / sqrt(2) spins
+    # each at 1 / sqrt(2) rad/s, so the eigenvalue is one bead's inertia.  Away from it M is
+    # well posed.
+    from exo_rmrctc.core.model.dynamics import BEAD_INERTIA
     q = _anat(1, 90)
     eig = np.linalg.eigvalsh(paper_model.mass_matrix(q))
-    assert eig.min() < 1e-12 * eig.max()
+    assert eig.min() == pytest.approx(BEAD_INERTIA, rel=1e-4)
     assert np.linalg.eigvalsh(paper_model.mass_matrix(_anat(1, 60))).min() > 1e-3
 
 
@@ -153,6 +157,38 @@ def test_gravity_torques_by_hand(paper_model):
     tau_k = paper_model.gravity(_anat(3, 90))
     assert tau_k[3] == pytest.approx(-g * (ms * s.shank.com + mf * l2), rel=1e-12)
     assert tau_k[1] == pytest.approx(-g * (ms * s.shank.com + mf * l2), rel=1e-12)
+
+
+def test_the_beads_keep_the_legs_mass_and_gravity_and_add_only_their_inertia(model, rng):
+    # The intermediate links carry beads whose mass comes out of a segment at the joint
+    # centre (core/model/dynamics.py); against the same leg with the segments whole and the
+    # intermediate links massless, G(q) and the mass are the same and M(q) differs by the
+    # beads' own rotational inertia only.
+    from exo_rmrctc.core.model import rigid_body
+    from exo_rmrctc.core.model.dynamics import BEAD_INERTIA
+    from exo_rmrctc.core.model.dynamics import BEAD_MASS
+    s = model.subject
+    moving = (model.mass > 0.0).sum()
+    assert moving == 7 and np.count_nonzero(model.mass == BEAD_MASS) == 4
+    assert model.total_mass() == pytest.approx(s.thigh.mass + s.shank.mass + s.foot.mass,
+                                               rel=1e-14)
+    mass, com, inertia = np.zeros(7), np.zeros((7, 3)), np.zeros((7, 3, 3))
+    for link, seg, c in ((2, s.thigh, (0, 0, s.thigh.length - s.thigh.com)),
+                         (4, s.shank, (0, 0, s.shank.length - s.shank.com)),
+                         (6, s.foot, (-s.ankle_height, 0, s.foot.com))):
+        mass[link], com[link] = seg.mass, c
+        inertia[link] = np.diag([seg.inertia[2], seg.inertia[1], seg.inertia[0]])
+    whole = model.params[:4] + (mass, com, inertia, model.gravity_vector)
+    for _ in range(50):
+        q = random_pose(rng)
+        g, m = np.empty(7), np.empty((7, 7))
+        rigid_body.inverse_dynamics(whole, q, np.zeros(7), np.zeros(7), 1.0, g)
+        rigid_body.mass_matrix(whole, q, m)
+        np.testing.assert_allclose(model.gravity(q), g, rtol=1e-12, atol=1e-12)
+        # each bead's inertia reaches M(q) through at most 6 joints' axes
+        assert np.abs(model.mass_matrix(q) - m).max() <= 6 * 4 * BEAD_INERTIA
+        assert np.abs(model.mass_matrix(q) - m).max() > 0.0
+    assert BEAD_MASS > 0.0
 
 
 def test_payload_raises_gravity_torque_by_its_moment(paper_model):

@@ -68,9 +68,6 @@ def test_urdf_parses_and_matches_the_model(tall_model, rng):
     links = {link.get('name'): link for link in root.findall('link')}
     for i, name in enumerate(LINK_NAMES):
         inertial = links[name].find('inertial')
-        if tall_model.mass[i] == 0.0:
-            assert inertial is None
-            continue
         mass = float(inertial.find('mass').get('value'))
         assert mass == pytest.approx(tall_model.mass[i], rel=1e-11)
         np.testing.assert_allclose(_floats(inertial.find('origin').get('xyz')),
@@ -85,6 +82,55 @@ def test_urdf_parses_and_matches_the_model(tall_model, rng):
         frames = tall_model.forward_kinematics(q)
         for i, pose in enumerate(_urdf_fk(root, q)):
             np.testing.assert_allclose(pose, _base_to_pelvis() @ frames[i + 1], atol=1e-10)
+
+
+def test_no_link_but_the_root_is_massless_and_the_leg_weighs_what_the_model_does(tall_model):
+    # sdformat's URDF conversion drops a link without <inertial> or with a mass <= 0, with its
+    # parent joint and the chain below it; MuJoCo refuses a moving body without mass. The
+    # root, base_link, is lumped with the fixed pelvis, which has a mass of its own.
+    root = ET.fromstring(tall_model.to_urdf())
+    masses = {link.get('name'): link.find('inertial/mass') for link in root.findall('link')}
+    assert masses.pop('base_link') is None
+    assert all(m is not None and float(m.get('value')) > 0.0 for m in masses.values()), masses
+    moving = sum(float(masses[name].get('value')) for name in LINK_NAMES)
+    assert moving == pytest.approx(tall_model.total_mass(), rel=1e-11)
+    for link in root.findall('link'):
+        it = link.find('inertial/inertia')
+        if it is not None:
+            tensor = np.array([[it.get('ixx'), it.get('ixy'), it.get('ixz')],
+                               [it.get('ixy'), it.get('iyy'), it.get('iyz')],
+                               [it.get('ixz'), it.get('iyz'), it.get('izz')]], dtype=float)
+            principal = np.linalg.eigvalsh(tensor)
+            assert principal.min() > 0.0
+            assert principal[0] + principal[1] >= principal[2]   # MuJoCo's triangle rule
+
+
+def test_the_written_file_loads_in_stock_mujoco_with_the_cores_dynamics(tall_model, rng,
+                                                                        tmp_path):
+    """`mujoco.MjModel.from_xml_path` with MuJoCo's own defaults, nothing of the project's:
+    the same M(q) and bias forces as the core (gravity is an option no URDF states)."""
+    import mujoco
+    path = tmp_path / 'leg.urdf'
+    path.write_text(tall_model.to_urdf())
+    m = mujoco.MjModel.from_xml_path(str(path))
+    assert m.nq == 7 and [m.joint(i).name for i in range(m.njnt)] == list(JOINT_NAMES)
+    m.opt.gravity[:] = (0.0, 0.0, -GRAVITY)
+    d = mujoco.MjData(m)
+    full = np.zeros((7, 7))
+    lower, upper = position_limits()
+    for _ in range(200):
+        q, qd = rng.uniform(lower, upper), rng.uniform(-4.0, 4.0, 7)
+        d.qpos[:], d.qvel[:] = q, qd
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, full)
+        core = tall_model.mass_matrix(q)
+        assert np.abs(full - core).max() <= 1e-8 * np.abs(core).max()
+        bias = tall_model.coriolis(q, qd) + tall_model.gravity(q)
+        assert np.abs(d.qfrc_bias - bias).max() <= 1e-8 * np.abs(bias).max()
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        gravity = tall_model.gravity(q)
+        assert np.abs(d.qfrc_bias - gravity).max() <= 1e-8 * np.abs(gravity).max()
 
 
 def test_urdf_is_z_up():
@@ -128,11 +174,17 @@ def test_pinocchio_with_standard_gravity_gives_the_model(paper_model, tall_model
             q, qd = random_pose(rng), rng.uniform(-3.0, 3.0, 7)
             m = pin.crba(robot, data, q)
             m = np.triu(m) + np.triu(m, 1).T
-            np.testing.assert_allclose(m, model.mass_matrix(q), atol=1e-9)
+            core = model.mass_matrix(q)
+            assert np.abs(m - core).max() <= 1e-9 * np.abs(core).max()
             g = pin.computeGeneralizedGravity(robot, data, q)
-            np.testing.assert_allclose(g, model.gravity(q), atol=1e-9)
+            assert np.abs(g - model.gravity(q)).max() <= 1e-9 * np.abs(g).max()
             v = pin.nonLinearEffects(robot, data, q, qd) - g
-            np.testing.assert_allclose(v, model.coriolis(q, qd), atol=1e-9)
+            coriolis = model.coriolis(q, qd)
+            assert np.abs(v - coriolis).max() <= 1e-9 * np.abs(coriolis).max()
+        # the leg's total: every moving body of Pinocchio's model (the fixed pelvis is part of
+        # its universe)
+        moving = sum(robot.inertias[i].mass for i in range(1, robot.njoints))
+        assert moving == pytest.approx(model.total_mass(), rel=1e-11)
 
 
 def test_urdf_loads_in_yourdfpy(paper_model, tmp_path):
