@@ -151,6 +151,16 @@ NODES = {
               'model_restart_after_s (0.5 s if that is 0), then the resume of any long safe '
               'period (a loop whose delays outgrew its gains must not keep driving the '
               'leg); 0: no limit', lo=0, hi=360, read_only=True, unit='deg'),
+        Param('liveness_ratio', 'int', 10, 'publish the count of commands sent on '
+              '/liveness_controller/commands after every this many commands (10: 100 Hz at '
+              '1 ms), for a driver behind a JointGroupEffortController, which holds the last '
+              'command for ever (docs/hardware.md); keep it well under command_timeout_s',
+              lo=1, hi=1000, read_only=True),
+        Param('driver_liveness', 'bool', False, 'real time: watch the count of measurements '
+              'the driver publishes on /driver_liveness_broadcaster/joint_states (a '
+              'joint_state_broadcaster stamps every state with its own update time and '
+              'republishes a frozen one): a count that has not changed for max_state_age_s '
+              'means safe mode, as a stale state does (docs/hardware.md)', read_only=True),
     ),
     'plant_simulator': (
         Param('engine', 'str', 'builtin', "the physics: 'builtin' (core/plants/builtin.py) or "
@@ -212,6 +222,13 @@ NODES = {
         Param('thermal_warn_at', 'float', 0.8, 'I^2 t load (1: the rating) at which the guard '
               'warns; at 1 it derates the joint to its continuous torque until the load is '
               'back under this', lo=0.01, hi=0.99, read_only=True),
+        Param('behind_controller_manager', 'bool', False, 'the leg behind a '
+              "controller_manager's topic-based hardware interface (docs/hardware.md): take "
+              "commands from /exo/joint_commands only, watch the joint controller's "
+              '/liveness_controller/commands (no change for command_timeout_s: the safe '
+              'torque), publish the count of its measurements on '
+              '/driver_liveness_broadcaster/joint_states and no /robot_description (the '
+              "controller_manager's URDF is the user's)", read_only=True),
     ),
     'recorder': (
         Param('path', 'str', '', 'MCAP file to write (required)', read_only=True),

@@ -65,7 +65,7 @@ GRAPH = (
     NodeSpec('plant_simulator', 'PlantSimulator', 'the emulated leg: /joint_states at the '
              'base rate (lockstep: the clock master)',
              subscribes=(topics.COMMANDS, topics.JOINT_COMMANDS, topics.ESTOP,
-                         topics.HEARTBEAT),
+                         topics.HEARTBEAT, topics.LIVENESS),
              services=(topics.START, topics.RESET_ESTOP),
              # the leg stops before what controls it: closing the others one by one outlasts
              # the watchdogs on a loaded host, and a plant still stepping then would end the
@@ -73,10 +73,14 @@ GRAPH = (
              closes_first=True,
              # a driver publishes /joint_states and /diagnostics, and runs on its own; the
              # simulator's ground truth, its URDF and its brakes are its own
-             driver_optional=(topics.FRICTION, topics.ROBOT_DESCRIPTION, topics.START),
+             # (and the two liveness counts, which only a driver behind a controller_manager
+             # needs: one that takes the commands itself times them out directly)
+             driver_optional=(topics.FRICTION, topics.ROBOT_DESCRIPTION, topics.START,
+                              topics.DRIVER_LIVENESS, topics.LIVENESS),
              waits_for=(_START_CALL, topics.COMMANDS)),
     NodeSpec('joint_controller', 'JointControllerNode', 'loop 2: the fast PID of Eq 54',
-             subscribes=(topics.JOINT_STATES, topics.MODEL_STATE, topics.ESTOP),
+             subscribes=(topics.JOINT_STATES, topics.MODEL_STATE, topics.ESTOP,
+                         topics.DRIVER_LIVENESS),
              services=(topics.RESET_ESTOP, *topics.SET_MODE),
              waits_for=(topics.JOINT_STATES, topics.MODEL_STATE)),
     NodeSpec('model_node', 'ModelNode', 'loop 1: the reference model at the model rate',

@@ -29,7 +29,8 @@ __all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVIC
            'TF', 'TF_STATIC', 'TF_RATE_HZ', 'LATCHED', 'STREAMS', 'DEPTH', 'DIAGNOSTICS_DEPTH',
            'RECORDER_DEPTH', 'EVERY_NODE', 'MAX_EFFORT', 'MAX_MODEL_STATE', 'MAX_REFERENCE',
            'depth', 'qos_yaml', 'offered_qos_yaml', 'STATE_FRAME', 'joint_state_codec',
-           'joint_command_codec']
+           'joint_command_codec', 'LIVENESS', 'DRIVER_LIVENESS', 'DRIVER_NAME',
+           'MAX_COUNT']
 
 JOINT_STATES = '/joint_states'
 # /joint_states' header.frame_id, as ros2_control's joint_state_broadcaster writes it (its
@@ -40,6 +41,17 @@ COMMANDS = '/effort_controller/commands'
 # the same commands as a JointState (names, effort), as a topic-based ros2_control hardware
 # interface sends them
 JOINT_COMMANDS = '/exo/joint_commands'
+# the joint controller's liveness, the count of the commands it sent: what tells a driver
+# behind a JointGroupEffortController (which writes its last command at every cycle for ever)
+# that the controller still runs. Named as the ForwardCommandController that forwards it into
+# the driver's GPIO command interface (config/ros2_controllers.yaml, docs/hardware.md)
+LIVENESS = '/liveness_controller/commands'
+# the driver's liveness, the count of its measurements, as a joint_state_broadcaster with
+# use_local_topics publishes a GPIO state interface (config/ros2_controllers.yaml): behind a
+# controller_manager /joint_states carries the manager's update time, not the measurement's,
+# and a frozen driver's last state again and again
+DRIVER_LIVENESS = '/driver_liveness_broadcaster/joint_states'
+DRIVER_NAME = 'exo_driver'       # its one entry's name (the GPIO's)
 REFERENCE = '/exo/reference'
 MODEL_STATE = '/exo/model_state'
 FRICTION = '/exo/plant/friction_torque'
@@ -58,7 +70,7 @@ LATCHED = (ESTOP, ROBOT_DESCRIPTION, TF_STATIC)
 # every core.loops.restart.RESTART_REPEAT_S until it is answered. The e-stop and the
 # lockstep's /clock stay reliable; every topic is published reliable
 STREAMS = (JOINT_STATES, COMMANDS, JOINT_COMMANDS, REFERENCE, MODEL_STATE, MODEL_RESTART,
-           HEARTBEAT)
+           HEARTBEAT, LIVENESS, DRIVER_LIVENESS)
 # /tf in the bags: one set of transforms per this many Hz of /joint_states stamps; a viewer
 # needs no more, and 1 kHz would make them the largest topic of a bag
 TF_RATE_HZ = 100.0
@@ -82,6 +94,8 @@ MAX_MODEL_STATE = MAX_EFFORT
 # a reference is any finite value: the model node clamps its positions to the ranges of
 # motion (and counts it), and the trajectory publisher refuses a trajectory beyond them
 MAX_REFERENCE = 1e6
+# a count in a double: exact up to 2^53, 285 000 years of 1 kHz
+MAX_COUNT = 2.0 ** 53
 
 
 @dataclass(frozen=True)
@@ -120,12 +134,15 @@ class Topic:
     stamp: str = None
     older: tuple = ()
     sampled: str = 'held'
+    width: int = 0
 
     def codec(self, n):
-        """The codec of this Float64MultiArray topic for n joints (io/arrays.py)."""
+        """The codec of this Float64MultiArray topic for n joints (io/arrays.py); a topic of
+        fixed width (not one value per joint) takes that many values, whatever n."""
         if not self.fields:
             raise ValueError(f'{self.name} is not a Float64MultiArray of the contract')
-        return (arrays.StampedCodec if self.stamp else arrays.PlainCodec)(self, n)
+        return (arrays.StampedCodec if self.stamp else arrays.PlainCodec)(self,
+                                                                          self.width or n)
 
     def field(self, name):
         return next(f for f in self.fields if f.name == name)
@@ -137,7 +154,8 @@ class Topic:
         rows = sum(f.rows for f in self.fields)
         names = ', '.join(f.name + (f' ({f.meaning})' if f.meaning else '')
                           + (f' ({f.rows} rows)' if f.rows > 1 else '') for f in self.fields)
-        body = f'{rows} x 7: {names}' if rows > 1 or self.stamp else f'data[7]: {names}'
+        body = (f'{rows} x 7: {names}' if rows > 1 or self.stamp
+                else f'data[{self.width or 7}]: {names}')
         text = f'data[0] {self.stamp}; then {body}' if self.stamp else body
         text += f' {self.description}' if self.description else ''
         bounds = sorted({f.bound for f in self.fields})
@@ -164,14 +182,30 @@ TOPICS = (
     Topic(JOINT_STATES, 'sensor_msgs/msg/JointState', (PLANT,), 'base rate (1 kHz)',
           'name, position, velocity, effort (torque applied over the period that ended at '
           f'the stamp); accepted within {MAX_POSITION:.4g} rad and {MAX_VELOCITY:g} rad/s',
-          'rad, rad/s, N m', publisher_note='(or a real driver)'),
+          'rad, rad/s, N m', publisher_note='(or a real driver)',
+          qos="reliable, volatile, keep last 1000; joint_state_broadcaster: the rmw's "
+              'system default (rclcpp::SystemDefaultsQoS)'),
     Topic(COMMANDS, 'std_msgs/msg/Float64MultiArray', (CONTROLLER,), 'base rate (1 kHz)',
           '(JointGroupEffortController)',
           fields=(Field('effort', 'N m', MAX_EFFORT, result='tau_cmd',
                         meaning='torque command'),)),
+    Topic(LIVENESS, 'std_msgs/msg/Float64MultiArray', (CONTROLLER,),
+          'every liveness_ratio commands (100 Hz)', '(ForwardCommandController '
+          'liveness_controller, into the GPIO command interface controller_liveness/count; a '
+          'driver behind a JointGroupEffortController applies the safe torque when it has not '
+          'changed for command_timeout_s)', width=1,
+          fields=(Field('count', '-', MAX_COUNT, meaning='commands sent'),)),
+    Topic(DRIVER_LIVENESS, 'sensor_msgs/msg/JointState', (PLANT,), 'model rate (100 Hz)',
+          f'name [{DRIVER_NAME}], position: the count of its measurements (velocity, effort '
+          'NaN); the joint controller with driver_liveness takes a count unchanged for '
+          'max_state_age_s as stale states', '-',
+          qos="reliable, volatile, keep last 1000; a broadcaster: the rmw's system default",
+          publisher_note="(behind_controller_manager), or the driver's "
+                         'driver_liveness_broadcaster'),
     Topic(JOINT_COMMANDS, 'sensor_msgs/msg/JointState', (), 'base rate (1 kHz)',
           'name and effort (position, velocity empty), joints selected by name; accepted '
           f'within {MAX_EFFORT:g}', 'N m', bus=False,
+          qos='reliable, volatile, keep last 1 (TopicBasedSystem: rclcpp::QoS(1))',
           publisher_note='a topic-based ros2_control hardware interface (docs/hardware.md), '
                          'in place of /effort_controller/commands'),
     Topic(REFERENCE, 'std_msgs/msg/Float64MultiArray', (TRAJECTORY,), MODEL_RATE, '',

@@ -5,7 +5,12 @@ Runs once per plant state (/joint_states, joints matched by name): the command g
 soon as the state is in, which keeps the state-to-command latency at one round trip. Uses the
 latest /exo/model_state tick, evaluated at the state's stamp; in lockstep each state waits,
 in order, for the tick that its step needs, so the graph computes exactly what the offline
-simulator does. Publishes /effort_controller/commands (N m, configured joint order).
+simulator does. Publishes /effort_controller/commands (N m, configured joint order), and
+after every liveness_ratio commands their count on /liveness_controller/commands: a driver
+behind a JointGroupEffortController, which holds the last command for ever, tells from that
+count that this node still runs (docs/hardware.md). With driver_liveness it watches the
+driver's count of measurements (/driver_liveness_broadcaster/joint_states) and answers states
+with the safe torque once that count has stood still for max_state_age_s.
 States, ticks and commands are taken and published as serialized bytes, in one input
 thread, or in a container with the plant and the model node in the threads that publish
 them.
@@ -36,6 +41,7 @@ from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.run_setup import model_subject
 from exo_rmrctc.core.tuning.runtime_check import RuntimeCheck
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import cdr_fixed
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
@@ -66,11 +72,17 @@ class JointControllerNode(Node):
         self.model_codec = topics.by_name(topics.MODEL_STATE).codec(n)
         self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
         self.restart_codec = topics.by_name(topics.MODEL_RESTART).codec(n)
+        self.liveness_codec = topics.by_name(topics.LIVENESS).codec(n)
+        self.driver_codec = cdr_fixed.JointStateCodec([topics.DRIVER_NAME],
+                                                      frame_id=topics.STATE_FRAME)
+        self.liveness_ratio = p['liveness_ratio']
+        self.sent = 0
         self.received = {'joint_states': None, 'model_state': None}
         self.warn = WarningThrottle(self)
         qos = qos_profile(topics.COMMANDS)
         self.pub = BusPublisher(self, Float64MultiArray, topics.COMMANDS, qos)
         self.restart_pub = BusPublisher(self, Float64MultiArray, topics.MODEL_RESTART, qos)
+        self.liveness_pub = BusPublisher(self, Float64MultiArray, topics.LIVENESS, qos)
         # in a container with the plant and the model node, each state is answered in the
         # thread that published it (no wake-up per state), and a model tick in the model
         # node's thread (in lockstep, the tick a waiting state needs answers it there)
@@ -79,6 +91,8 @@ class JointControllerNode(Node):
                         input_profile(topics.JOINT_STATES))
         self.inputs.add(Float64MultiArray, topics.MODEL_STATE, self.on_model,
                         input_profile(topics.MODEL_STATE))
+        self.inputs.add(JointState, topics.DRIVER_LIVENESS, self.on_driver_liveness,
+                        input_profile(topics.DRIVER_LIVENESS))
         # run time: the running law's gains, checked, then applied; the rest read-only
         law = self.loop.law
         self.short = {name: short for name, short in zip(law.gains, ('kp', 'ki', 'kv'))
@@ -142,9 +156,23 @@ class JointControllerNode(Node):
                 stamp_ns * 1e-9, {'position': q, 'velocity': qd}))
         for _stamp_ns, tau in out.commands:
             self.pub.publish(self.command_codec.encode(tau))
+            self.sent += 1
+            if self.sent % self.liveness_ratio == 0:
+                self.liveness_pub.publish(self.liveness_codec.encode((float(self.sent),)))
 
     def on_model(self, data):
         self._answer('model_state', self.loop.on_model(*self.model_codec.decode(data)))
+
+    def on_driver_liveness(self, data):
+        try:
+            _stamp_ns, names, count, _qd, _effort = self.driver_codec.decode(data)
+            if names is not None:        # a broadcaster of several entries: ours by name
+                count = count[list(names).index(topics.DRIVER_NAME)]
+            else:
+                count = count[0]
+        except cdr.MALFORMED:
+            return
+        self.loop.on_driver_liveness(count, time.time_ns())
 
     def on_state(self, data):
         try:

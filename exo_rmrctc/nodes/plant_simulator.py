@@ -5,6 +5,12 @@ Publishes /joint_states as a joint_state_broadcaster would, its URDF on /robot_d
 JointGroupEffortController's hardware would, so a real driver can take its place; it also
 takes the commands as a JointState on /exo/joint_commands, as a topic-based ros2_control
 hardware interface sends them, so a controller_manager can drive it (docs/hardware.md).
+Behind one (`behind_controller_manager`) it takes that input alone, watches the joint
+controller's /liveness_controller/commands (a JointGroupEffortController holds the last
+command, and topic-based hardware sends it again at every cycle, so only that count tells a
+dead controller), and publishes no /robot_description (the controller_manager's URDF is the
+user's). It publishes the count of its measurements on /driver_liveness_broadcaster/
+joint_states at the model rate, as a driver's liveness broadcaster would.
 Real time: an absolute-deadline thread collects the commands that
 arrived since its last cycle, integrates the time since then with the latest one, and
 publishes the state. Lockstep (`lockstep: true`): publishes the state at t_k (and /clock),
@@ -43,6 +49,7 @@ from exo_rmrctc.core.safety.health import periods_status
 from exo_rmrctc.core.safety.health import Recent
 from exo_rmrctc.core.safety.health import worst
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io import cdr_fixed
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
@@ -62,6 +69,9 @@ from exo_rmrctc.ros.scheduling import DeadlineLoop
 
 LOOP_PRIORITY_ABOVE = 5
 LOG_PERIOD_S = 0.1      # how often the executor logs what the loop recorded
+# a liveness broadcaster of a GPIO state interface: no velocity, no effort (joint_state_
+# broadcaster fills what an entry lacks with NaN)
+_NAN = (float('nan'),)
 
 
 def loop_priority(priority):
@@ -84,15 +94,23 @@ class PlantSimulator(Node):
         self.command_codec = topics.by_name(topics.COMMANDS).codec(n)
         self.joint_command_codec = topics.joint_command_codec(p['joints'])
         self.friction_codec = topics.by_name(topics.FRICTION).codec(n)
+        self.liveness_codec = topics.by_name(topics.LIVENESS).codec(n)
+        self.measured_codec = cdr_fixed.JointStateCodec([topics.DRIVER_NAME],
+                                                        frame_id=topics.STATE_FRAME)
+        self.behind = p['behind_controller_manager']
+        self.liveness_ratio = int(p['model_rate_ratio'])
+        self.measurements = 0
         self.warn = WarningThrottle(self)
         qos = qos_profile(topics.JOINT_STATES)
         self.state_pub = BusPublisher(self, JointState, topics.JOINT_STATES, qos)
         self.friction_pub = BusPublisher(self, Float64MultiArray, topics.FRICTION, qos)
         # the leg's URDF, latched, as robot_state_publisher offers it: viewers and the
         # recorder's /tf take it from here
+        self.measured_pub = BusPublisher(self, JointState, topics.DRIVER_LIVENESS, qos)
         self.description_pub = self.create_publisher(
             String, topics.ROBOT_DESCRIPTION, qos_profile(topics.ROBOT_DESCRIPTION))
-        self.description_pub.publish(cdr.encode_string(plant_description(setup)))
+        if not self.behind:
+            self.description_pub.publish(cdr.encode_string(plant_description(setup)))
         self.create_service(Trigger, '~/start', self.on_start)
         guard = self.loop.guard
         estop_interface(self, self.loop.estop, on_engage=self.loop.on_estop,
@@ -116,6 +134,8 @@ class PlantSimulator(Node):
                             input_profile(topics.COMMANDS), info=True)
             self.inputs.add(JointState, topics.JOINT_COMMANDS, self.on_joint_command,
                             input_profile(topics.JOINT_COMMANDS), info=True)
+            self.inputs.add(Float64MultiArray, topics.LIVENESS, self.on_liveness,
+                            input_profile(topics.LIVENESS), info=True)
             self.inputs.start()
         else:
             # the leg's clock: above every other thread of the graph, as hardware would be;
@@ -124,6 +144,8 @@ class PlantSimulator(Node):
                                              input_profile(topics.COMMANDS))
             self.joint_commands_in = subscribe_raw(self, JointState, topics.JOINT_COMMANDS,
                                                    input_profile(topics.JOINT_COMMANDS))
+            self.liveness_in = subscribe_raw(self, Float64MultiArray, topics.LIVENESS,
+                                             input_profile(topics.LIVENESS))
             self.deadline = DeadlineLoop(self.loop.dt, self.cycle, catch_up=False,
                                          priority=loop_priority(p['realtime_priority']),
                                          name='plant cycles')
@@ -137,6 +159,11 @@ class PlantSimulator(Node):
         return response
 
     def on_command(self, data, info, codec=None):
+        if self.behind and codec is None:
+            # behind a controller_manager its commands are the only ones: the joint
+            # controller's own reach the leg through it, or not at all
+            self.loop.bypassed += 1
+            return
         values, reason = (codec or self.command_codec).decode(data)
         received_ns = info['received_timestamp']
         mono_s, received_s = received_monotonic(received_ns)
@@ -149,11 +176,21 @@ class PlantSimulator(Node):
     def on_joint_command(self, data, info):
         self.on_command(data, info, self.joint_command_codec)
 
+    def on_liveness(self, data, info):
+        values, reason = self.liveness_codec.decode(data)
+        if reason is None:
+            mono_s, received_s = received_monotonic(info['received_timestamp'])
+            self.loop.guard.on_liveness(values[0], mono_s, received_s)
+
     def publish_state(self, stamp_ns):
         q, qd = self.loop.measured()
         data = self.state_codec.encode(stamp_ns, q, qd, self.loop.plant.applied)
         self.loop.state_sent(time.time_ns())
         self.state_pub.publish(data)
+        self.measurements += 1
+        if self.measurements % self.liveness_ratio == 0:
+            self.measured_pub.publish(self.measured_codec.encode(
+                stamp_ns, (float(self.measurements),), _NAN, _NAN))
 
     def publish_friction(self, stamp_ns):
         self.friction_pub.publish(self.friction_codec.encode(
@@ -167,13 +204,14 @@ class PlantSimulator(Node):
 
     def cycle(self, k):
         # the commands that arrived since the last cycle, of either form
-        for source, codec in ((self.commands_in, self.command_codec),
-                              (self.joint_commands_in, self.joint_command_codec)):
+        for source, take in ((self.commands_in, self.on_command),
+                             (self.joint_commands_in, self.on_joint_command),
+                             (self.liveness_in, self.on_liveness)):
             for _ in range(MAX_TAKES):
                 taken = source.take()
                 if taken is None:
                     break
-                self.on_command(*taken, codec)
+                take(*taken)
         stamp = time.time_ns()
         friction_ns = self.loop.cycle(stamp, time.monotonic(), k)
         if friction_ns is not None:
@@ -215,6 +253,7 @@ class PlantSimulator(Node):
             self.deadline.stop()
             self.commands_in.destroy()
             self.joint_commands_in.destroy()
+            self.liveness_in.destroy()
         if self.inputs is not None:
             self.inputs.close()
 

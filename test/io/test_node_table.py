@@ -31,7 +31,8 @@ def test_start_services_reset_services_and_the_bus():
     assert node_table.offering(topics.RESET_ESTOP) == ('plant_simulator', 'joint_controller')
     assert node_table.bus_topics(node_table.graph_names()) == {
         topics.JOINT_STATES, topics.COMMANDS, topics.REFERENCE, topics.MODEL_STATE,
-        topics.MODEL_RESTART, topics.FRICTION, topics.CLOCK}
+        topics.MODEL_RESTART, topics.FRICTION, topics.CLOCK, topics.LIVENESS,
+        topics.DRIVER_LIVENESS}
     assert all(topics.service(s) for spec in node_table.GRAPH for s in spec.services)
 
 

@@ -81,7 +81,10 @@ class ControllerLoop:
 
     A gap in the states longer than state_timeout_s (real time) is a safe period: the state
     after it gets the safe torque and, while tracking with the leg away from the model, the
-    model restarts from the measured pose, as after any long safe period.
+    model restarts from the measured pose, as after any long safe period. With
+    driver_liveness (real time), a state while the driver's count of measurements
+    (on_driver_liveness) has not changed for max_state_age_s is stale whatever its stamp (a
+    joint_state_broadcaster stamps its update time): it is answered with the safe torque.
 
     The operating mode (core/control/modes.py: track, hold, gravity_compensation, zero_torque) is
     asked for with request_mode(name) from any thread, and taken at the next state, blended
@@ -98,6 +101,10 @@ class ControllerLoop:
         self.states = checks.StateCheck(self.names,
                                         schedule.max_state_age_ns(p['max_state_age_s']))
         self.gap_timeout = schedule.timeout(p['state_timeout_s'])
+        age = schedule.timeout(p['max_state_age_s'])
+        self.driver = supervisor.Liveness(age) if p['driver_liveness'] and age else None
+        self.frozen = False           # the newest state's driver had stopped measuring
+        self.frozen_states = 0
         self.model_timeout = p['model_timeout_s']
         self.law = by_name(p['controller'])
         self.controller = self.law.joint_controller(p, setup.friction, setup.model)
@@ -189,6 +196,11 @@ class ControllerLoop:
         self.ticks.add_tick(sample, int(round(tick.t * 1e9)))
         return self._answer(Answer())
 
+    def on_driver_liveness(self, count, now_ns):
+        """The driver's count of its measurements, received at now_ns (this node's clock)."""
+        if self.driver is not None:
+            self.driver.observe(count, now_ns * 1e-9)
+
     def on_state(self, stamp_ns, names, q, qd, now_ns, effort=None):
         """A /joint_states message. names : None when the message is in joint order (the
         codec checked its names), else the names it carries; now_ns : this node's clock (for
@@ -200,6 +212,8 @@ class ControllerLoop:
         if reason is not None:
             return self.reject('joint_states', reason)
         self.applying = self._applies_ours(self.states.select(effort, names))
+        self.frozen = self.driver is not None and not self.driver.alive(now_ns * 1e-9)
+        self.frozen_states += self.frozen
         if (self.gap_timeout is not None and last_ns is not None
                 and (stamp_ns - last_ns) * 1e-9 > self.gap_timeout):
             # states stopped for a while: the safe torque for this one, then the model's
@@ -257,7 +271,7 @@ class ControllerLoop:
         # (a fault, the e-stop) the safe torque holds it, as for any restart
         held = waiting and not (self.restart.keeps_mode and self.supervisor.mode == 'running')
         healthy = (t - sample.t <= self.model_timeout and t >= self.fault_until
-                   and not self.fault_latched and not held)
+                   and not self.fault_latched and not held and not self.frozen)
         request = self.restart.take()
         if request is not None:
             out.restart = request
@@ -315,6 +329,9 @@ class ControllerLoop:
         elif self.sample is None or last_ns is None:
             statuses.append(health.Status(health.STALE, 'no model tick yet'
                                           if self.sample is None else 'no joint state yet'))
+        elif self.frozen:
+            age = None if now_ns is None else self.driver.age(now_ns * 1e-9)
+            statuses.append(health.input_status("the driver's measurements", age, True))
         elif states_age is not None and states_age > self.gap_timeout:
             # the input that is missing: the states stopped (whatever else is stale then
             # follows from it, the controller's own freeze included)
@@ -365,7 +382,8 @@ class ControllerLoop:
                   'model_restart_requests': self.restart.requests,
                   'following_error_faults': self.following_faults,
                   'following_error_latched': self.fault_latched,
-                  'estop_engaged': self.estop.engaged, 'commands': self.commands}
+                  'estop_engaged': self.estop.engaged, 'commands': self.commands,
+                  **({'driver_frozen_states': self.frozen_states} if self.driver else {})}
         for topic, rejects in self.rejects.items():
             values.update(rejects.summary(topic))
         summary = self.stats.summary()

@@ -94,6 +94,9 @@ class PlantLoop:
         self.latency = Histogram()    # state sent -> its command received (s)
         self._state_sent_ns = None
         self._last_ns = 0
+        # /effort_controller/commands taken and left unapplied: behind a controller_manager
+        # only its commands count (plant_simulator's behind_controller_manager)
+        self.bypassed = 0
 
     @property
     def mode(self):
@@ -215,6 +218,8 @@ class PlantLoop:
                   + (f', SAFE TORQUE ({why})' if why else ''),
                   **self.guard.diagnostics(mono_s), **self.plant.statistics()}
         values['steps'] = self.step_k
+        if self.guard.liveness is not None:
+            values['commands_not_through_the_controller_manager'] = self.bypassed
         values['estop_step'] = 'n/a' if self.estop_step is None else self.estop_step
         if self.latency.n:
             values['state_to_command_p50_ms'] = 1e3 * self.latency.percentile(50)

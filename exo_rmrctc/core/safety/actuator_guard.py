@@ -14,6 +14,14 @@ It decides, from times passed in (s, a monotonic clock), with no ROS and no plan
   time its bus stamped on arrival), not from when the driver takes it: one that waited in
   a queue through a stall of the driver's process for longer than the timeout is stale,
   refused, and feeds nothing, so the stall is a command timeout like any other;
+- the controller's liveness (supervisor.Liveness, on where the guard sits behind a
+  controller_manager): a JointGroupEffortController writes its last command at every cycle
+  for ever, so behind one the commands never stop and the watchdog above never expires when
+  the joint controller dies. The joint controller's count of its commands (topics.LIVENESS)
+  reaches the guard either as a topic or through the controller_manager (a
+  ForwardCommandController into a GPIO command interface of the driver's,
+  docs/hardware.md); with no change of that count for command_timeout_s, the safe torque,
+  as for a command timeout;
 - the latched e-stop (supervisor.EStop): the safe torque until reset while released;
 - the operator heartbeat (supervisor.Heartbeat, off by default): once lost, the safe torque
   until it beats again and is reset;
@@ -92,7 +100,8 @@ class ActuatorGuard:
     STOP_MARGIN_DEG); range_guard : fade outward torque near the stops (False: only the
     effort limits); heartbeat_timeout_s : s, the operator heartbeat's (0: not watched);
     thermal : (continuous torque (n,) N m, time constant s, warn_at) of the I^2 t guard, or
-    None for none; names : the joints' names, for its reports (default j0, j1, ...).
+    None for none; names : the joints' names, for its reports (default j0, j1, ...);
+    liveness : watch the controller's liveness (on_liveness) with command_timeout_s.
 
     accept(command, reason, now, received=) takes a command as the codec decoded it (None and
     a reason when it was rejected) at monotonic time now, received at `received`; torque(now,
@@ -105,7 +114,7 @@ class ActuatorGuard:
 
     def __init__(self, effort_limit, safe_damping, command_timeout_s, resume_ramp_s,
                  lower=None, upper=None, margin=None, range_guard=True,
-                 heartbeat_timeout_s=0.0, thermal=None, names=None):
+                 heartbeat_timeout_s=0.0, thermal=None, names=None, liveness=False):
         # the limits the kernels clip with: the peak torque, the continuous where derated
         self.effort_limit = np.asarray(effort_limit, dtype=float).copy()
         self.names = [f'j{j}' for j in range(len(self.effort_limit))] if names is None \
@@ -124,6 +133,7 @@ class ActuatorGuard:
                                     (1.0 - FADE_FROM) * self.margin, self.range_guard,
                                     self._limited)
         self.watchdog = supervisor.Watchdog(command_timeout_s)
+        self.liveness = supervisor.Liveness(command_timeout_s) if liveness else None
         self.estop = supervisor.EStop()
         self.heartbeat = supervisor.Heartbeat(heartbeat_timeout_s)
         self.thermal = None if thermal is None else ThermalGuard(
@@ -150,7 +160,8 @@ class ActuatorGuard:
                    p['resume_ramp_s'], range_guard=p['range_guard'],
                    heartbeat_timeout_s=p['heartbeat_timeout_s'],
                    thermal=(p['continuous_torque'], p['thermal_time_constant_s'],
-                            p['thermal_warn_at']), names=p['joints'])
+                            p['thermal_warn_at']), names=p['joints'],
+                   liveness=p.get('behind_controller_manager', False))
 
     @property
     def mode(self):
@@ -180,6 +191,17 @@ class ActuatorGuard:
             self.watchdog.feed(received)
         return None
 
+    def on_liveness(self, value, now, received=None):
+        """A reading of the controller's liveness (its command count; NaN for none) at now,
+        received at `received` (s, the same clock; None: now): a message's, or the value a
+        hardware interface reads from its liveness command interface at each write(). Its
+        age counts from the receipt, as a command's does. Ignored when not watched."""
+        if self.liveness is not None:
+            self.liveness.observe(value, now if received is None else received)
+
+    def _liveness_lost(self, now):
+        return self.liveness is not None and not self.liveness.alive(now)
+
     def timed_out(self, now, stalled_s=0.0):
         """Whether the watchdog has expired at now (counts each expiry once), or the caller's
         own loop did not run for stalled_s, longer than command_timeout_s: a command it took
@@ -190,7 +212,7 @@ class ActuatorGuard:
         if stalled_s > self.watchdog.timeout and not expired:
             self.watchdog.expire()
             return True
-        return expired
+        return self._liveness_lost(now) or expired
 
     def on_heartbeat(self, alive, now):
         """An operator heartbeat message (True: alive) at monotonic time now."""
@@ -217,16 +239,17 @@ class ActuatorGuard:
         already, and is never faded: it must settle a leg that rests on a stop. Whatever is
         applied heats the motors (the I^2 t guard)."""
         if watched and timed_out is None:
-            timed_out = self.watchdog.expired(now)
+            timed_out = self.watchdog.expired(now) or self._liveness_lost(now)
         lost = watched and self.heartbeat.lost(now)
-        if watched and timed_out:
+        if watched and timed_out and not self._liveness_lost(now):
             age = self.watchdog.age(now)
             if age is not None and (self._gap is None or age > self._gap):
                 self._gap = age
         healthy = not (watched and timed_out) and not lost and not self.stopping
         if not healthy:
             self.why_safe = ('stopping' if self.stopping else 'heartbeat' if lost
-                             else 'command timeout')
+                             else 'liveness timeout' if self._liveness_lost(now)
+                             and not self.watchdog.expired(now) else 'command timeout')
         if limit_kernel(self.args, q, np.asarray(command, dtype=float)):
             self.range_limited += 1
         tau = self.supervisor.command(now, healthy=healthy, estop=self.estop.engaged, qd=qd,
@@ -267,6 +290,9 @@ class ActuatorGuard:
             statuses.append(health.Status(health.STALE, 'no command yet'))
         elif why == 'command timeout':
             statuses.append(health.input_status('commands', self.watchdog.age(now), True))
+        elif why == 'liveness timeout':
+            statuses.append(health.input_status("the controller's liveness",
+                                                self.liveness.age(now), True))
         elif why:
             statuses.append(health.Status(health.WARN, f'safe torque ({why})'))
         # a gap that ended before this report (a stall of the driver's own process, whose
@@ -291,6 +317,7 @@ class ActuatorGuard:
         """Its key/value pairs for the driver's /diagnostics status."""
         age = self.watchdog.age(now)
         beat = self.heartbeat.age(now)
+        live = None if self.liveness is None else self.liveness.age(now)
         thermal = {} if self.thermal is None else self.thermal.diagnostics(self.names)
         return {'estop_engaged': self.estop.engaged,
                 'estop_engagements': self.estop.engagements,
@@ -301,6 +328,10 @@ class ActuatorGuard:
                 'rejected_messages': self.rejects.total, **self.rejects.summary('commands'),
                 'command_age_ms': 'never' if age is None else 1e3 * age,
                 'range_limited_steps': self.range_limited,
+                **({'liveness_age_ms': 'never' if live is None else 1e3 * live,
+                    'liveness_changes': self.liveness.changes,
+                    'liveness_timeouts': self.liveness.watchdog.expirations}
+                   if self.liveness is not None else {}),
                 **({'heartbeat_age_ms': 'never' if beat is None else 1e3 * beat,
                     'heartbeat_lost': self.heartbeat.latched,
                     'heartbeat_losses': self.heartbeat.losses}

@@ -13,7 +13,7 @@ exactly when the inputs are not trusted.
 """
 import numpy as np
 
-__all__ = ['Watchdog', 'Heartbeat', 'EStop', 'damping_torque', 'Ramp', 'Supervisor']
+__all__ = ['Watchdog', 'Liveness', 'Heartbeat', 'EStop', 'damping_torque', 'Ramp', 'Supervisor']
 
 
 class Watchdog:
@@ -46,6 +46,43 @@ class Watchdog:
         if not self._expired:
             self.expirations += 1
         self._expired = True
+
+
+class Liveness:
+    """A value that a live source changes, watched for its changes: alive while the value
+    last changed within timeout (s), never before its first finite value.
+
+    What ros2_control forwards is held: a controller_manager writes a forward controller's
+    last value to its command interface at every cycle, and a JointState broadcaster
+    republishes a hardware's last state with a fresh stamp, so a value's arrival proves
+    nothing; only a change does. observe(value, t) takes one reading (a message's or a
+    command interface's value, each cycle or as it comes) at t, s of the caller's clock;
+    NaN, a forward controller's "no command yet" and its value after deactivation, changes
+    nothing. A source that restarts its count still changes the value."""
+
+    def __init__(self, timeout):
+        self.watchdog = Watchdog(timeout)
+        self.value = None
+        self.changes = 0
+
+    def observe(self, value, t):
+        """A reading at t (s); True when it changed the value (the source is alive)."""
+        value = float(value)
+        if value != value or value == self.value:      # NaN, or held
+            return False
+        self.value = value
+        self.changes += 1
+        last = self.watchdog.last
+        if last is None or t > last:
+            self.watchdog.feed(t)
+        return True
+
+    def alive(self, t):
+        return not self.watchdog.expired(t)
+
+    def age(self, t):
+        """s since the value last changed (None: never)."""
+        return self.watchdog.age(t)
 
 
 class Heartbeat:

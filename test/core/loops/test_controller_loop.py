@@ -425,3 +425,33 @@ def test_faults_while_the_plant_holds_the_leg_itself_do_not_latch(setup):
 
     assert not second_fault(plant_holds=True)
     assert second_fault(plant_holds=False)
+
+
+def test_behind_a_broadcaster_a_driver_that_stopped_measuring_means_safe_mode(setup):
+    # joint_state_broadcaster stamps each state with the controller_manager's update time
+    # and topic-based hardware keeps its last state: the states stay fresh by their stamps
+    # and equal, as a still leg's. With driver_liveness the driver's count of measurements
+    # tells the two apart: unchanged for max_state_age_s, each state gets the safe torque
+    # and the report names the driver's measurements, ERROR once gone for a second.
+    config = load_config(overrides={'joint_controller': {'driver_liveness': True}})
+    loop = _controller(False, setup, config)
+    q, qd = np.full(loop.n, 0.1), np.full(loop.n, 0.2)
+    safe = damping_torque(qd, config['joint_controller']['safe_damping'],
+                          config['joint_controller']['effort_limit'])
+    answers = []
+    for k in range(0, 2000):
+        if k % 10 == 0:
+            _model(loop.on_model(_tick(loop, k * 1e-3)))
+            if k < 300:                     # the driver measures, then freezes
+                loop.on_driver_liveness(float(k), k * MS)
+        command, reason = _state(loop.on_state(k * MS, None, q, qd, k * MS))
+        assert reason is None
+        answers.append(command[1])
+    first_safe = next(k for k in range(300, 2000) if np.allclose(answers[k], safe))
+    assert first_safe - 290 == pytest.approx(1e3 * config['joint_controller'][
+        'max_state_age_s'], abs=1.0)
+    assert all(not np.allclose(answers[k], safe) for k in range(100, 300))
+    assert all(np.allclose(answers[k], safe) for k in range(first_safe, 2000))
+    status = loop.status(2000 * MS)
+    assert status.level == health.ERROR and "the driver's measurements lost" in status.message
+    assert loop.diagnostics()['driver_frozen_states'] == 2000 - first_safe

@@ -211,12 +211,15 @@ def test_the_nodes_cycle_logs_nothing_its_executor_logs_what_the_loop_recorded(s
         friction_codec=topics.by_name(topics.FRICTION).codec(loop.n),
         state_pub=types.SimpleNamespace(publish=lambda data: None),
         friction_pub=types.SimpleNamespace(publish=lambda data: None),
-        joint_commands_in=Source(),
+        joint_commands_in=Source(), liveness_in=Source(), behind=False,
+        measurements=0, liveness_ratio=10, measured_pub=types.SimpleNamespace(
+            publish=lambda data: None),
         # a command that waited 2 s in the queue, and garbage: no valid command at all
         commands_in=Source((command_codec.encode(np.full(loop.n, 40.0)),
                             {'received_timestamp': now_ns - 2_000_000_000}),
                            (b'\x00\x01', {'received_timestamp': now_ns})))
-    for name in ('on_command', 'publish_state', 'publish_friction'):
+    for name in ('on_command', 'on_joint_command', 'on_liveness', 'publish_state',
+                 'publish_friction'):
         setattr(node, name, getattr(PlantSimulator, name).__get__(node))
     cycles = threading.Thread(target=PlantSimulator.cycle, args=(node, 0),
                               name='plant cycles')

@@ -154,3 +154,61 @@ def test_the_guard_of_the_plant_parameters_uses_their_stops_and_limits():
 
 def _guard_with_margin(margin):
     return ActuatorGuard(LIMIT, DAMPING, 0.05, 0.2, LOWER, UPPER, margin)
+
+
+def test_behind_a_controller_manager_a_held_command_with_a_still_liveness_times_out():
+    # A JointGroupEffortController writes its last command at every cycle, for ever: the
+    # guard is fed a fresh command each step and its watchdog never expires. Only the joint
+    # controller's liveness, a count it changes, tells: held for command_timeout_s, the safe
+    # torque, as for a command timeout; a NaN (a forward controller's "no command yet") is
+    # no change; counting again ramps the commands back in.
+    guard = _guard(liveness=True)
+    command = np.array([4.0, -3.0, 1.0])
+    t, count = 0.0, 0.0
+    for _ in range(100):                    # 100 ms, counting every 10 ms
+        t += DT
+        _fed(guard, t, command)
+        if round(t * 1e3) % 10 == 0:
+            count += 1.0
+        guard.on_liveness(count, t)
+        np.testing.assert_array_equal(guard.torque(t, INSIDE, QD, command, DT), command)
+    died = t                                # the controller dies; its count is held
+    torques = []
+    while t < died + 0.1:
+        t += DT
+        _fed(guard, t, command)             # the controller_manager's write, every cycle
+        guard.on_liveness(count, t)
+        guard.on_liveness(float('nan'), t)
+        torques.append((t, guard.torque(t, INSIDE, QD, command, DT).copy(),
+                        guard.timed_out(t)))
+    safe = [when for when, tau, _ in torques
+            if np.array_equal(tau, damping_torque(QD, DAMPING, LIMIT))]
+    last_change = died - (died * 1e3 % 10) * 1e-3
+    assert safe and safe[0] - last_change == pytest.approx(0.05, abs=1.5 * DT)
+    assert all(out for when, _, out in torques if when >= safe[0])
+    assert guard.safe_why == 'liveness timeout'
+    assert guard.status(t).message == "the controller's liveness timed out (0.10 s)"
+    values = guard.diagnostics(t)
+    assert values['liveness_timeouts'] == 1 and values['command_timeouts'] == 0
+    guard.on_liveness(count + 1, t)         # a restarted controller counts again
+    t += DT
+    _fed(guard, t, command)
+    assert not guard.timed_out(t)
+    tau, safe_tau = guard.torque(t, INSIDE, QD, command, DT), damping_torque(QD, DAMPING, LIMIT)
+    assert guard.mode == 'running'          # and ramping in from the safe torque
+    assert np.abs(tau - safe_tau).max() < 0.1 * np.abs(command - safe_tau).max()
+
+
+def test_without_liveness_watched_the_liveness_changes_nothing():
+    guard = _guard()
+    command = _fed(guard, 0.0, np.array([1.0, 1.0, 1.0]))
+    guard.on_liveness(1.0, 0.0)
+    np.testing.assert_array_equal(guard.torque(0.01, INSIDE, QD, command, DT), command)
+    assert 'liveness_age_ms' not in guard.diagnostics(0.01)
+
+
+def test_a_liveness_received_before_a_stall_is_old_after_it():
+    guard = _guard(liveness=True)
+    guard.on_liveness(7.0, 1.0, received=0.9)       # received 100 ms ago, over the timeout
+    _fed(guard, 1.0)
+    assert guard.timed_out(1.0)
