@@ -167,8 +167,8 @@ def test_a_damaged_bag_is_said_to_be_so_and_never_ends_in_a_traceback(bags, tmp_
     if state == 'whole':
         return                                   # e.g. garbage appended behind the end
     assert said, (command, damage, state, code, lines)
-    if state == 'mislabelled':
-        assert code == 2 and 'must carry sensor_msgs/msg/JointState' in said[0], lines
+    if state == 'mislabelled':     # made so, or a flipped bit in a schema's name
+        assert code == 2 and 'the bag is mislabelled' in said[0], lines
     elif state in ('unreadable', 'not mcap'):
         assert code in (1, 2) and len(said) == 1, (command, damage, code, lines)
     elif command in ('report --partial', 'recover'):

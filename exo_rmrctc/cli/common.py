@@ -20,25 +20,26 @@ def add_partial_arg(p):
                         'same work, then exit 1)')
 
 
-def opened_bag(path, partial):
+def opened_bag(path, partial, why=''):
     """(exit code, line) of a bag for the command that reads it: (0, '') for a whole one; for
     a torn or corrupted one its line (io.bag_reader.Damage.line), on stderr first as the
-    command's error, and 1; with partial, as a warning, and 0. io.bag_reader.DamagedBag
-    where nothing in it is readable."""
+    command's error, and 1; with partial, as a warning, and 0; partial None: a command
+    without --partial (a run whose bag is torn has failed), why: what made it so.
+    io.bag_reader.DamagedBag where nothing in it is readable."""
     from exo_rmrctc.io.bag_reader import DamagedBag
     from exo_rmrctc.io.bag_reader import scan
     damage = scan(path)
     if damage.whole:
         return 0, ''
+    line = damage.line() + (f' ({why})' if why else '')
     if not damage.messages:
-        raise DamagedBag(damage.line())
-    line = damage.line()
+        raise DamagedBag(line)
     if partial:
         print(f'warning: {line} (--partial: what it holds is used)', file=sys.stderr,
               flush=True)
         return 0, line
-    print(f'error: {line} (what it holds is used, then exit 1; --partial: exit 0)',
-          file=sys.stderr, flush=True)
+    then = '' if partial is None else ' (what it holds is used, then exit 1; --partial: exit 0)'
+    print(f'error: {line}{then}', file=sys.stderr, flush=True)
     return 1, line
 
 

@@ -7,6 +7,7 @@ from exo_rmrctc.cli.args import DOMAIN_ID
 from exo_rmrctc.cli.args import DURATION
 from exo_rmrctc.cli.args import PORT
 from exo_rmrctc.cli.common import add_controller_arg
+from exo_rmrctc.cli.common import opened_bag
 from exo_rmrctc.cli.common import print_coverage
 from exo_rmrctc.cli.common import print_joint_table
 from exo_rmrctc.cli.common import print_loops
@@ -59,6 +60,8 @@ def _check_bag_path(bag, text, force):
     repeated."""
     if not bag.parent.is_dir():
         raise ValueError(f'--bag must be in an existing folder (--bag: {text})')
+    if not os.access(bag.parent, os.W_OK):        # also a read-only mount, even for root
+        raise ValueError(f'--bag must be in a folder this user can write (--bag: {text})')
     if bag.exists() and not force:
         raise ValueError(f'--bag must not be an earlier run; --force overwrites it '
                          f'(--bag: {text})')
@@ -90,8 +93,12 @@ def cmd_run(args):
     bag, info = run_graph(config, out, args.bag, domain_id=args.domain_id,
                           discovery_range=args.discovery_range.upper(), groups=groups,
                           remote=remote, respawn=respawn, live=args.live)
-    data, diag = report(bag, out, with_figures=not args.no_figures,
-                        run={'failed': info.failed, 'crashes': info.crashes,
+    # a bag the recorder could not finish (its disk full, its folder gone): said first, and
+    # the run has failed, whatever the leg did
+    why = info.errors.get('recorder', '')
+    torn, damage = opened_bag(bag, partial=None, why=f'recorder: {why}' if why else '')
+    data, diag = report(bag, out, with_figures=not args.no_figures, damage=damage,
+                        run={'failed': info.failed or bool(torn), 'crashes': info.crashes,
                              'exit_codes': info.codes})
     print(f'bag: {bag}; report: {out}/summary.json and figures; node logs: {out}/logs/')
     print_joint_table(data)
@@ -117,7 +124,7 @@ def cmd_run(args):
     if info.crashes:
         print(f'error: the run failed: {len(info.crashes)} node process(es) crashed '
               f'(summary.json, "run")', file=sys.stderr)
-    return 1 if info.failed else 0
+    return 1 if info.failed or torn else 0
 
 
 def add_parsers(sub):

@@ -233,9 +233,23 @@ class BagWriter:
     def close(self):
         if not self.closed:
             self.closed = True
-            self.add_metadata('rosbag2', rosbag2_record(self.rosbag2_metadata()))
-            self._writer.finish()
-            self._file.close()
+            try:
+                self.add_metadata('rosbag2', rosbag2_record(self.rosbag2_metadata()))
+                self._writer.finish()
+            finally:
+                self._file.close()
+
+    def abandon(self):
+        """Close the file as it is, unfinished, after a write failed (a full disk, a lost
+        mount): it reads back up to its last complete chunk, as a torn bag does, and
+        `exo-rmrctc recover` rewrites it whole. The operating system's own error on the
+        buffered rest is the one already met, and is not raised again."""
+        if not self.closed:
+            self.closed = True
+            try:
+                self._file.close()
+            except OSError:
+                pass
 
     def __enter__(self):
         return self

@@ -68,6 +68,7 @@ class RunInfo:
     wall_s: float
     crashes: list = field(default_factory=list)
     live_cpu_s: float = None        # the live view's threads, of its process's cpu_s
+    errors: dict = field(default_factory=dict)   # {node: its last ERROR status's message}
 
     @property
     def failed(self):
@@ -219,6 +220,7 @@ class GraphRun:
         rclpy.init(args=None)
         self.node = rclpy.create_node('exo_rmrctc_launcher')
         self.clock = CLOCKS[self.schedule.recording_clock](self.node)
+        self._watch_errors()
         self.processes.start(self.groups)
         local = len(table.graph_names()) - len(self.remote)
         self.progress(f'started {len(self.processes.processes)} processes for {local} nodes '
@@ -326,6 +328,21 @@ class GraphRun:
             self.node.destroy_node()
         rclpy.try_shutdown()
 
+
+    def _watch_errors(self):
+        """Keep each node's last ERROR status (/diagnostics): what the run says when it
+        fails, also where the bag cannot (a recorder whose disk filled)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from exo_rmrctc.core.safety.health import ERROR
+        from exo_rmrctc.ros.qos import qos_profile
+
+        def on_diagnostics(msg):
+            for status in msg.status:
+                if status.level[0] == ERROR:
+                    self.info.errors[status.name] = status.message
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                                      qos_profile(topics.DIAGNOSTICS))
 
     def _recover_bag(self):
         """The recorder crashed: its bag has no summary. Rewrite it as a complete MCAP, up

@@ -9,15 +9,21 @@ metadata, which the report turns into each topic's coverage. From /robot_descrip
 /joint_states it also writes /tf_static and /tf (tf_rate_hz), as robot_state_publisher would
 publish them, so that a viewer draws the leg from the bag alone. SIGINT and SIGTERM finalise the
 file (rclpy turns both into a clean shutdown), after the messages still queued have been
-written; after SIGKILL the bag reads back up to the last complete chunk (docs/bags.md).
+written; after SIGKILL the bag reads back up to the last complete chunk (docs/bags.md). A write
+that fails (a full disk, a lost mount, a folder gone read-only) stops the recording at once:
+the status turns to ERROR naming the file and the error, the file is left as it is (it reads
+back up to its last complete chunk), and what arrives after is counted, not kept; the graph's
+control does not depend on it.
 """
 from rclpy.node import Node
 
 from exo_rmrctc.core.loops.schedule import schedule_from
 from exo_rmrctc.core.params import SCHEDULE
 from exo_rmrctc.core.safety import checks
+from exo_rmrctc.core.safety.health import ERROR
 from exo_rmrctc.core.safety.health import Recent
 from exo_rmrctc.core.safety.health import recording_status
+from exo_rmrctc.core.safety.health import Status
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import node_table
 from exo_rmrctc.io import topics as contract
@@ -78,6 +84,8 @@ class Recorder(Node):
                          'wall': lambda received: received}[self.clock]
         self.counts = {t: TopicCount() for t in topics}
         self.batch = []
+        self.write_error = ''          # why writing stopped: '' while the bag is written
+        self.not_written = 0           # messages that came after that
         self.tf_rate = p['tf_rate_hz']
         self.transforms = None         # JointStateTf, once /robot_description has arrived
         self.state_codec = None        # the description's joints, in its order
@@ -118,8 +126,8 @@ class Recorder(Node):
         return self.params['path']
 
     def sink_values(self):
-        return {'mode': 'recording' if not self.bag.closed else 'closed',
-                'path': self.params['path']}
+        mode = 'failed' if self.write_error else 'recording' if not self.bag.closed else 'closed'
+        return {'mode': mode, 'path': self.params['path'], 'not_written': self.not_written}
 
     def on_message(self, topic, data, info):
         self.batch.append((info['received_timestamp'], info.get('source_timestamp'), topic,
@@ -128,21 +136,33 @@ class Recorder(Node):
                                info.get('skipped', 0))
 
     def flush(self):
-        """Write the round's messages in the order they arrived."""
-        if not self.batch or self.bag.closed:
-            self.batch = []
+        """Write the round's messages in the order they arrived; on a failed write, stop."""
+        batch, self.batch = sorted(self.batch, key=lambda m: m[0]), []
+        if self.write_error:
+            self.not_written += len(batch)
             return
-        self.batch.sort(key=lambda m: m[0])
-        for received, sent, topic, data in self.batch:
-            if topic == contract.CLOCK:
-                self.sim_ns = cdr.decode_clock(data)
-            log_ns = self.log_time(received)
-            self.bag.write(topic, data, log_ns, sent or log_ns)
-            if topic == contract.ROBOT_DESCRIPTION:
-                self.describe(data, log_ns)
-            elif topic == contract.JOINT_STATES and self.transforms is not None:
-                self.write_tf(data, log_ns)
-        self.batch = []
+        if self.bag.closed:
+            return
+        try:
+            for received, sent, topic, data in batch:
+                if topic == contract.CLOCK:
+                    self.sim_ns = cdr.decode_clock(data)
+                log_ns = self.log_time(received)
+                self.bag.write(topic, data, log_ns, sent or log_ns)
+                if topic == contract.ROBOT_DESCRIPTION:
+                    self.describe(data, log_ns)
+                elif topic == contract.JOINT_STATES and self.transforms is not None:
+                    self.write_tf(data, log_ns)
+        except OSError as exc:
+            self.stop_writing(exc)
+
+    def stop_writing(self, exc):
+        """A write failed: say so once, leave the file as it is, take nothing more."""
+        self.write_error = f'{self.params["path"]}: {exc.strerror or exc}'
+        self.bag.abandon()
+        self.get_logger().error(f'writing stopped: {self.write_error}; the bag reads back up '
+                                'to its last complete chunk (`exo-rmrctc recover` rewrites '
+                                'it whole)')
 
     def describe(self, data, log_ns):
         """A robot description arrived: /tf_static now, /tf from the next states on."""
@@ -184,6 +204,8 @@ class Recorder(Node):
                 for t, c in self.counts.items() for kind in ('received', 'lost')}
 
     def status(self):
+        if self.write_error:
+            return Status(ERROR, f'writing stopped: {self.write_error}')
         lost = sum(c.lost or 0 for c in self.counts.values())
         return recording_status(sum(c.received for c in self.counts.values()),
                                 self.recent.since('lost', lost))
@@ -197,10 +219,13 @@ class Recorder(Node):
         # file is finalised
         self.inputs.close(drain=True)
         self.flush()
-        if not self.bag.closed:
-            self.bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock,
-                                                           **self.summary()})
-        self.bag.close()
+        try:
+            if not self.bag.closed:
+                self.bag.add_metadata('exo_rmrctc_recording', {'clock': self.clock,
+                                                               **self.summary()})
+            self.bag.close()
+        except OSError as exc:
+            self.stop_writing(exc)
 
 
 def main(args=None):

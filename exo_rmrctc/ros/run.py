@@ -106,6 +106,7 @@ def run_nodes(factories, args=None, bus=True):
         if rclpy.ok():
             raise
     finally:
+        interrupts.closing()
         built = {node.get_name(): node for node in nodes}
         for node in [built[name] for name in node_table.close_order(names) if name in built]:
             if not getattr(node, 'crashed', False):      # (spin_isolated closed those)
@@ -220,7 +221,7 @@ class ParentWatch:
 
 
 class StartupInterrupts:
-    """A SIGINT while the nodes are built is not lost.
+    """A SIGINT while the nodes are built is not lost, and one while they close is not obeyed.
 
     Building a node loads (from a cold cache, compiles) its compiled kernels, and a
     KeyboardInterrupt raised inside the compiler's ctypes callbacks is printed and dropped:
@@ -232,6 +233,8 @@ class StartupInterrupts:
     def __init__(self):
         self.building = True
         self.pending = False
+        self.told = False
+        self.previous_term = None
         try:
             self.previous = signal.signal(signal.SIGINT, self._handle)
         except ValueError:                  # not the main thread: signals are not ours
@@ -246,7 +249,26 @@ class StartupInterrupts:
         if self.pending:
             raise KeyboardInterrupt
 
+    def closing(self):
+        """The nodes close from here on: a second SIGINT or SIGTERM (a second Ctrl-C within
+        ms of the first) would interrupt what they finish, a bag's summary among it, and tear
+        it; both are passed over until the close is done."""
+        try:
+            self.previous_term = signal.signal(signal.SIGTERM, self._during_close)
+            signal.signal(signal.SIGINT, self._during_close)
+        except ValueError:                  # not the main thread: signals are not ours
+            pass
+
+    def _during_close(self, _signum, _frame):
+        if not self.told:
+            self.told = True
+            print('closing: a second interrupt waits until the nodes have closed',
+                  file=sys.stderr, flush=True)
+
     def restore(self):
+        if self.previous_term is not None:
+            signal.signal(signal.SIGTERM, self.previous_term)
+            self.previous_term = None
         if self.previous is not None:
             signal.signal(signal.SIGINT, self.previous)
             self.previous = None

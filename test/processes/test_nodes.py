@@ -339,6 +339,27 @@ def test_recorder_finalises_the_bag_on_signal(tmp_path, ros_env, processes, sig)
     assert summary is not None and summary.statistics.message_count > 500
 
 
+@pytest.mark.parametrize('gap_ms', [2, 10, 20])
+def test_a_second_interrupt_during_the_close_does_not_tear_the_bag(tmp_path, ros_env, processes,
+                                                                   gap_ms):
+    # a second Ctrl-C a few ms after the first, while the recorder finalises its bag
+    import signal as signals
+
+    from exo_rmrctc.io.bag_reader import scan
+    bag = tmp_path / 'rec.mcap'
+    rec = processes(node_command('recorder', '-p', f'path:={bag}'), ros_env,
+                    tmp_path / 'recorder.log')
+    processes(node_command('plant_simulator', '--params-file', str(_params_file(tmp_path))),
+              ros_env, tmp_path / 'plant.log')
+    assert wait_recorded(bag) > 500
+    os.killpg(rec.pid, signals.SIGINT)
+    time.sleep(gap_ms * 1e-3)
+    os.killpg(rec.pid, signals.SIGINT)
+    assert rec.wait(15) == 0
+    damage = scan(bag)
+    assert damage.whole and damage.messages > 500, damage
+
+
 def test_nodes_started_by_hand_run_after_exo_rmrctc_start(tmp_path, ros_env, processes,
                                                          test_node):
     # The README's recipe for nodes started by hand: the graph's parameters from `params`,
