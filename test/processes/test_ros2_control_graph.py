@@ -116,6 +116,8 @@ class Watch:
         (s, the wall clock):
         each row's effort against -D qd at the previous row's velocity, within D times the
         velocity's change around it (analysis.metrics.safe_torque_rows' rule)."""
+        if len(self.rows) < 2:
+            return np.array([]), np.array([], dtype=bool)
         t = np.array([r[0] for r in self.rows])
         qd = np.array([r[1] for r in self.rows])
         tau = np.array([r[2] for r in self.rows])
@@ -134,12 +136,18 @@ class Watch:
         return next(v for name, v in self.levels.items() if 'joint_controller' in name)
 
 
-def _tracks_then(test_node, watch, seconds=3.0):
-    """Let the graph run, and check that the leg is driven, not damped."""
+def _tracks_then(test_node, watch, seconds=3.0, timeout=60.0):
+    """Let the graph run, and check that the leg is driven, not damped: over the last
+    second, once this node hears the states of one (a loaded host starts the graph late,
+    and this node takes its states late)."""
     watch.spin(seconds)
     p = config()['plant_simulator']
+    deadline = time.monotonic() + timeout
     _t, safe = watch.safe_rows(p, time.time() - 1.0)
-    assert safe.size > 100 and safe.mean() < 0.5, safe.mean()
+    while safe.size <= 100 and time.monotonic() < deadline:
+        watch.spin(0.5)
+        _t, safe = watch.safe_rows(p, time.time() - 1.0)
+    assert safe.size > 100 and safe.mean() < 0.5, (safe.size, safe.mean() if safe.size else '')
     return p
 
 
