@@ -13,7 +13,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.eds')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -33,6 +33,8 @@ setup(
             'player = exo_rmrctc.nodes.player:main',
             'live_view = exo_rmrctc.nodes.live_view:main',
             'container = exo_rmrctc.nodes.container:main',
+            'canopen_driver = exo_rmrctc.nodes.canopen_driver:main',
+            'drive_emulator = exo_rmrctc.nodes.drive_emulator:main',
         ],
     },
 )

@@ -15,9 +15,10 @@ PACKAGE = ROOT / 'exo_rmrctc'
 ALLOWED = {
     'core': set(),
     'io': {'core'},
+    'canopen': {'core'},
     'config': {'core', 'io'},
     'ros': {'core', 'io'},
-    'nodes': {'core', 'io', 'ros'},
+    'nodes': {'core', 'io', 'ros', 'canopen'},
     'launcher': {'core', 'io', 'ros', 'nodes', 'config'},
     'analysis': {'core', 'io', 'config'},
     'cli': {'core', 'io', 'config', 'ros', 'nodes', 'launcher', 'analysis'},
@@ -43,6 +44,7 @@ FORBIDDEN = {
     'core': ('rclpy', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
              'builtin_interfaces', 'rcl_interfaces', 'std_srvs', 'matplotlib', 'mcap'),
     'io': ('rclpy', 'matplotlib'),
+    'canopen': ('rclpy', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs', 'matplotlib'),
     'config': ('rclpy', 'matplotlib'),
     'analysis': ('rclpy',),
 }

@@ -16,7 +16,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # third-party Python modules -> their rosdep keys
 PYTHON_KEYS = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'mcap': 'python3-mcap-pip',
-               'mujoco': 'python3-mujoco-pip', 'foxglove': 'python3-foxglove-sdk-pip'}
+               'mujoco': 'python3-mujoco-pip', 'foxglove': 'python3-foxglove-sdk-pip',
+               'can': 'python3-can', 'canopen': 'python3-canopen-pip'}
 RUNTIME = ('exec_depend', 'depend')
 # optional modules, imported only inside the function that needs them: not run-time
 # dependencies, so package.xml leaves them out (docs/dependencies.md)

@@ -96,6 +96,12 @@ TOOLS = (
     # `exo-rmrctc run --live` adds it to the graph's container (docs/viewing.md)
     NodeSpec('live_view', 'LiveView', 'every topic of the contract, live, to Foxglove',
              subscribes=tuple(t.name for t in topics.TOPICS)),
+    # a real driver in the plant's seat (its ROS name is plant_simulator's): CiA 402 drives
+    # over CANopen (docs/canopen.md)
+    NodeSpec('canopen_driver', 'CanopenDriver', "the leg's CiA 402 drives over CANopen, in "
+             "the plant's seat", subscribes=(topics.COMMANDS, topics.ESTOP, topics.HEARTBEAT,
+                                             topics.LIVENESS),
+             services=(topics.START, topics.RESET_ESTOP)),
 )
 
 

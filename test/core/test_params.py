@@ -17,9 +17,10 @@ def test_default_yaml_equals_the_tables():
 
 
 def test_every_shipped_config_loads():
-    # ros2_controllers.yaml is a controller_manager's (test/core/test_ros2_control.py)
+    # ros2_controllers.yaml is a controller_manager's (test/core/test_ros2_control.py),
+    # canopen.yaml the CANopen driver's bus and drives (test/canopen/test_config.py)
     for path in CONFIG.glob('*.yaml'):
-        if path.name != 'ros2_controllers.yaml':
+        if path.name not in ('ros2_controllers.yaml', 'canopen.yaml'):
             load_config(path)
 
 
