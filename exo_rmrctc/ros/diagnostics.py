@@ -10,6 +10,7 @@ from exo_rmrctc.core.safety.health import own_stall_status
 from exo_rmrctc.core.safety.health import worst
 from exo_rmrctc.io.topics import DIAGNOSTICS
 from exo_rmrctc.ros import local_bus
+from exo_rmrctc.ros.input_thread import threads_of
 from exo_rmrctc.ros.qos import qos_profile
 
 __all__ = ['Diagnostics', 'WarningThrottle']
@@ -60,7 +61,8 @@ class Diagnostics:
         gap_s = None if self._last_ns is None else (now.nanoseconds - self._last_ns) * 1e-9
         self._last_ns = now.nanoseconds
         values = self.values()
-        health = worst(own_stall_status(gap_s, self.PERIOD_S), self.status())
+        health = worst(own_stall_status(gap_s, self.PERIOD_S), self.status(),
+                       *(thread.health() for thread in threads_of(self.node)))
         status = DiagnosticStatus(level=bytes([health.level]), name=self.node.get_name(),
                                   hardware_id='exo_rmrctc')
         bus = local_bus.current()

@@ -22,6 +22,10 @@ import time
 
 from rclpy.guard_condition import GuardCondition
 
+from exo_rmrctc.core.safety.health import ERROR
+from exo_rmrctc.core.safety.health import OK
+from exo_rmrctc.core.safety.health import Status
+from exo_rmrctc.core.safety.health import WARN
 from exo_rmrctc.ros import local_bus
 from exo_rmrctc.ros.qos import graph_entry_profile
 from exo_rmrctc.ros.rclpy_private import RawSubscription
@@ -91,6 +95,13 @@ def queue_depth(sub):
     return sub.queue.maxlen if isinstance(sub, local_bus.LocalSubscription) else sub.depth
 
 
+def threads_of(node):
+    """The node's input threads (InputThread registers itself), for its /diagnostics."""
+    if not hasattr(node, '_exo_rmrctc_input_threads'):
+        node._exo_rmrctc_input_threads = []
+    return node._exo_rmrctc_input_threads
+
+
 class InputThread:
     """Subscriptions of `node` whose callbacks run in one dedicated thread.
 
@@ -117,6 +128,8 @@ class InputThread:
         self.scheduling = 'not started'
         self.subscriptions = []          # (Raw or LocalSubscription, callback, with_info)
         self.failures = 0
+        self.last_error = ''             # the last error caught in the thread, named
+        self._reported = 0               # failures already in a status
         self.tick = tick
         self.batch_s = batch_s
         self.after_round = after_round
@@ -126,6 +139,21 @@ class InputThread:
         self._wake = GuardCondition(None, None, context=node.context)
         self.name = name or f'{node.get_name()[:12]} in'
         self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
+        threads_of(node).append(self)
+
+    def health(self):
+        """Its core.safety.health.Status for the node's /diagnostics: ERROR once its thread
+        has died (what it catches it counts; something it cannot catch ended it), WARN for
+        the callbacks that failed since the last call, naming the last error; else OK."""
+        if (self._thread.ident is not None and not self._thread.is_alive()
+                and not self._stop.is_set()):
+            return Status(ERROR, f'input thread {self.name!r} stopped'
+                          + (f' ({self.last_error})' if self.last_error else ''))
+        new, self._reported = self.failures - self._reported, self.failures
+        if new:
+            return Status(WARN, f'{new} input errors since the last report '
+                          f'({self.last_error})')
+        return Status(OK, '')
 
     def add(self, msg_type, topic, callback, qos, info=False, keep=None):
         """keep(received ns) -> bool: only the messages it accepts reach the callback
@@ -218,6 +246,7 @@ class InputThread:
                     if self._stop.is_set() or not context.ok():
                         break
                     self.failures += 1
+                    self.last_error = f'{type(exc).__name__}: {exc}'
                     print(f'input thread: {exc!r}', file=sys.stderr, flush=True)
                     time.sleep(0.001)
 
@@ -235,5 +264,6 @@ class InputThread:
                     callback(taken[0])
             except Exception as exc:   # one bad callback must not stop the others
                 self.failures += 1
+                self.last_error = f'{sub.topic}: {type(exc).__name__}: {exc}'
                 print(f'input thread: callback for {sub.topic} failed: {exc!r}',
                       file=sys.stderr, flush=True)

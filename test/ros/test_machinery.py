@@ -104,10 +104,55 @@ def test_input_thread_delivers_in_order_survives_a_failing_callback_and_stops(ro
         assert got == [float(i) for i in range(200) if i != 3]
         assert strings == [str(i) for i in range(0, 200, 20)]
         assert inputs.failures == 1
+        # the failure reaches the node's status once, named, then it is OK again
+        status = inputs.health()
+        assert status.level == 1 and 'RuntimeError: a callback that fails once' in \
+            status.message, status
+        assert inputs.health().level == 0, 'reported twice'
         inputs.close()
         assert not inputs._thread.is_alive()
         with pytest.raises(RuntimeError):
             inputs.add(String, '/input_thread/late', lambda m: None, QOS)
+    finally:
+        rclpy.try_shutdown()
+
+
+# the thread's death is what the test makes
+@pytest.mark.filterwarnings('ignore::pytest.PytestUnhandledThreadExceptionWarning')
+def test_an_input_thread_that_fails_or_dies_says_so_in_its_nodes_status(ros_env):
+    import rclpy
+
+    from exo_rmrctc.core.safety.health import ERROR
+    from exo_rmrctc.core.safety.health import OK
+    from exo_rmrctc.core.safety.health import WARN
+    from exo_rmrctc.ros.input_thread import InputThread
+    from exo_rmrctc.ros.input_thread import threads_of
+    rclpy.init()
+    try:
+        node = rclpy.create_node('input_thread_health')
+        rounds = []
+
+        def after_round():
+            rounds.append(1)
+            if len(rounds) == 3:
+                raise ValueError('a round that fails')
+            if len(rounds) == 6:
+                raise SystemExit('what no thread survives')
+        inputs = InputThread(node, after_round=after_round)
+        assert threads_of(node) == [inputs] and inputs.health().level == OK
+        inputs.start()
+        end = time.monotonic() + 30
+        while time.monotonic() < end and inputs._thread.is_alive():
+            time.sleep(0.01)
+        status = inputs.health()
+        assert status.level == ERROR and 'stopped (ValueError: a round that fails)' in \
+            status.message, status
+        # its errors, had it lived: a WARN once, naming the last
+        inputs._thread = type('Alive', (), {'ident': 1, 'is_alive': lambda self: True})()
+        status = inputs.health()
+        assert status.level == WARN and '1 input errors since the last report (ValueError' in \
+            status.message, status
+        assert inputs.health().level == OK
     finally:
         rclpy.try_shutdown()
 
