@@ -159,7 +159,7 @@ NODES = {
         Param('driver_liveness', 'bool', False, 'real time: watch the count of measurements '
               'the driver publishes on /driver_liveness_broadcaster/joint_states (a '
               'joint_state_broadcaster stamps every state with its own update time and '
-              'republishes a frozen one): a count that has not changed for max_state_age_s '
+              'republishes a frozen one): a count that has not changed for state_timeout_s '
               'means safe mode, as a stale state does (docs/hardware.md)', read_only=True),
     ),
     'plant_simulator': (

@@ -198,7 +198,7 @@ TOPICS = (
     Topic(DRIVER_LIVENESS, 'sensor_msgs/msg/JointState', (PLANT,), 'model rate (100 Hz)',
           f'name [{DRIVER_NAME}], position: the count of its measurements (velocity, effort '
           'NaN); the joint controller with driver_liveness takes a count unchanged for '
-          'max_state_age_s as stale states', '-',
+          'state_timeout_s as stale states', '-',
           qos="reliable, volatile, keep last 1000; a broadcaster: the rmw's system default",
           publisher_note="(behind_controller_manager), or the driver's "
                          'driver_liveness_broadcaster'),

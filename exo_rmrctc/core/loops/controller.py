@@ -83,8 +83,11 @@ class ControllerLoop:
     after it gets the safe torque and, while tracking with the leg away from the model, the
     model restarts from the measured pose, as after any long safe period. With
     driver_liveness (real time), a state while the driver's count of measurements
-    (on_driver_liveness) has not changed for max_state_age_s is stale whatever its stamp (a
-    joint_state_broadcaster stamps its update time): it is answered with the safe torque.
+    (on_driver_liveness) has not changed for state_timeout_s is stale whatever its stamp (a
+    joint_state_broadcaster stamps its update time): it is answered with the safe torque. The
+    count comes at the model rate (every 10 ms), so max_state_age_s (20 ms) would take one
+    count a host's hiccup delayed for a frozen driver; state_timeout_s is what a gap in the
+    states themselves is given.
 
     The operating mode (core/control/modes.py: track, hold, gravity_compensation, zero_torque) is
     asked for with request_mode(name) from any thread, and taken at the next state, blended
@@ -101,8 +104,8 @@ class ControllerLoop:
         self.states = checks.StateCheck(self.names,
                                         schedule.max_state_age_ns(p['max_state_age_s']))
         self.gap_timeout = schedule.timeout(p['state_timeout_s'])
-        age = schedule.timeout(p['max_state_age_s'])
-        self.driver = supervisor.Liveness(age) if p['driver_liveness'] and age else None
+        self.driver = (supervisor.Liveness(self.gap_timeout)
+                       if p['driver_liveness'] and self.gap_timeout else None)
         self.frozen = False           # the newest state's driver had stopped measuring
         self.frozen_states = 0
         self.model_timeout = p['model_timeout_s']

@@ -431,7 +431,7 @@ def test_behind_a_broadcaster_a_driver_that_stopped_measuring_means_safe_mode(se
     # joint_state_broadcaster stamps each state with the controller_manager's update time
     # and topic-based hardware keeps its last state: the states stay fresh by their stamps
     # and equal, as a still leg's. With driver_liveness the driver's count of measurements
-    # tells the two apart: unchanged for max_state_age_s, each state gets the safe torque
+    # tells the two apart: unchanged for state_timeout_s, each state gets the safe torque
     # and the report names the driver's measurements, ERROR once gone for a second.
     config = load_config(overrides={'joint_controller': {'driver_liveness': True}})
     loop = _controller(False, setup, config)
@@ -449,7 +449,7 @@ def test_behind_a_broadcaster_a_driver_that_stopped_measuring_means_safe_mode(se
         answers.append(command[1])
     first_safe = next(k for k in range(300, 2000) if np.allclose(answers[k], safe))
     assert first_safe - 290 == pytest.approx(1e3 * config['joint_controller'][
-        'max_state_age_s'], abs=1.0)
+        'state_timeout_s'], abs=1.0)
     assert all(not np.allclose(answers[k], safe) for k in range(100, 300))
     assert all(np.allclose(answers[k], safe) for k in range(first_safe, 2000))
     status = loop.status(2000 * MS)
