@@ -17,7 +17,12 @@ from exo_rmrctc.config import CONDITIONS
 from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.model.kinematics import JOINTS
 from exo_rmrctc.core.model.kinematics import position_limits
+from exo_rmrctc.core.model.urdf import ASSIGNMENTS
+from exo_rmrctc.core.model.urdf import COMMAND_INTERFACE
+from exo_rmrctc.core.model.urdf import LIVENESS_GPIOS
 from exo_rmrctc.core.model.urdf import MOCK_HARDWARE
+from exo_rmrctc.core.model.urdf import ros2_control_from
+from exo_rmrctc.core.model.urdf import STATE_INTERFACES
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.run_setup import joint_friction
 from exo_rmrctc.core.run_setup import trajectory_from
@@ -59,9 +64,19 @@ def cmd_urdf(args):
     # what the foot carries) on the default trajectory: the <dynamics> of each joint
     person = LowerLimbModel(subject_from(args, payload=False))
     friction = joint_friction(person, trajectory_from(shared), shared)
+    # the options on top of the --ros2-control file, each named as typed in its errors
+    ros2_control = ros2_control_from(args.ros2_control, [
+        ('hardware_plugin', '--hardware-plugin', args.hardware_plugin),
+        ('hardware_params', '--hardware-param', args.hardware_params),
+        ('joint_params', '--joint-param', args.joint_params),
+        ('gear_ratios', '--gear-ratio', args.gear_ratios),
+        ('initial_state', '--initial-state', args.initial_state),
+        ('initial_command', '--initial-command', args.initial_command),
+        ('prefix', '--prefix', args.prefix),
+        ('liveness_gpio', '--no-liveness-gpio', False if args.no_liveness_gpio else None)])
     text = LowerLimbModel(subject).to_urdf(
         effort_limit=config['plant_simulator']['effort_limit'], friction=friction,
-        plugin=args.hardware_plugin)
+        ros2_control=ros2_control)
     if args.output:
         with open(args.output, 'w') as f:
             f.write(text)
@@ -128,17 +143,58 @@ def add_parsers(sub):
     p = add_command(
         sub, 'urdf', 'write the URDF of the leg',
         ['exo-rmrctc urdf -o leg.urdf', 'exo-rmrctc urdf --weight-lb 150 --height-in 65 '
-         '--hardware-plugin my_driver/ExoSystem -o leg.urdf'],
+         '--hardware-plugin my_driver/ExoSystem -o leg.urdf',
+         'exo-rmrctc urdf --ros2-control config/ros2_control_example.yaml -o leg.urdf',
+         'exo-rmrctc urdf --hardware-plugin my_driver/ExoSystem --hardware-param '
+         'can_interface=can0 --joint-param knee_flexion/node_id=4 --gear-ratio '
+         'knee_flexion=100 --initial-state knee_flexion/position=0 --prefix left_ -o leg.urdf'],
         description="The URDF of a subject's leg: the same frames, masses and inertias as "
         "the model, z-up (REP-103), with viewer geometry, each joint's limits and "
-        '<dynamics> (its friction) and a <ros2_control> block for a controller manager '
-        '(docs/model.md, docs/hardware.md).')
+        '<dynamics> (its friction) and a <ros2_control> block for a controller manager: '
+        "the hardware plugin and its <param>s, the joints' interfaces, <param>s and initial "
+        'values, a SimpleTransmission per geared joint, and the liveness GPIOs. A YAML file '
+        '(--ros2-control) holds the same as the options, which win over it; JOINT is a '
+        "joint's name without --prefix (docs/model.md, docs/hardware.md).")
     add_subject_args(p)
     p.add_argument('-o', '--output', help='file to write (default: stdout)')
-    p.add_argument('--hardware-plugin', default=MOCK_HARDWARE,
+    p.add_argument('--ros2-control', metavar='FILE', type=input_file('--ros2-control'),
+                   help='YAML file of the <ros2_control> block: a mapping of hardware_plugin, '
+                        'hardware_params, joint_params, gear_ratios, initial_state, '
+                        'initial_command, prefix and liveness_gpio, as the options below '
+                        'give them (config/ros2_control_example.yaml)')
+    p.add_argument('--hardware-plugin', metavar='PLUGIN',
                    type=plugin_name('--hardware-plugin'),
-                   help="the <ros2_control> block's hardware plugin (default: %(default)s; a "
-                        "driver's own for the real leg, docs/hardware.md)")
+                   help="the <ros2_control> block's hardware plugin (default: the file's, "
+                        f"else {MOCK_HARDWARE}; a driver's own for the real leg, "
+                        'docs/hardware.md)')
+    p.add_argument('--hardware-param', dest='hardware_params', action='append',
+                   metavar=ASSIGNMENTS['hardware_params'],
+                   help="a <param> of the block's <hardware>, for its plugin (repeatable)")
+    p.add_argument('--joint-param', dest='joint_params', action='append',
+                   metavar=ASSIGNMENTS['joint_params'],
+                   help='a <param> of a joint of the block, for the plugin (repeatable)')
+    p.add_argument('--gear-ratio', dest='gear_ratios', action='append',
+                   metavar=ASSIGNMENTS['gear_ratios'],
+                   help='a <transmission> of the joint (transmission_interface/'
+                        'SimpleTransmission) of this mechanical_reduction, motor turns per '
+                        'joint turn, > 0 (repeatable)')
+    p.add_argument('--initial-state', action='append', metavar=ASSIGNMENTS['initial_state'],
+                   help="the initial_value of a joint's state interface, "
+                        f'{", ".join(STATE_INTERFACES)} (without one: NaN; repeatable)')
+    p.add_argument('--initial-command', action='append',
+                   metavar=ASSIGNMENTS['initial_command'],
+                   help=f"the initial_value of a joint's {COMMAND_INTERFACE} command "
+                        'interface (without one: NaN, which the driver answers with the safe '
+                        'torque until a controller writes; repeatable)')
+    p.add_argument('--prefix',
+                   help="put before every link and joint name, the block's joints too (e.g. "
+                        "left_); the graph's joints and config/ros2_controllers.yaml must "
+                        'then name the prefixed joints (default: none)')
+    gpios = ', '.join(f'{gpio}/{interface}' for gpio, _tag, interface in LIVENESS_GPIOS)
+    p.add_argument('--no-liveness-gpio', action='store_true',
+                   help=f'leave out the liveness GPIOs ({gpios}; docs/hardware.md, Liveness): '
+                        'the driver then cannot tell a dead controller behind a '
+                        'JointGroupEffortController, which keeps writing its last torque')
     p.set_defaults(func=cmd_urdf)
     p = add_command(
         sub, 'controllers', 'the control laws a run chooses by name (--controller, or the '

@@ -14,6 +14,7 @@ import os
 import yaml
 
 from exo_rmrctc.core.param_spec import Param
+from exo_rmrctc.core.param_spec import read_yaml
 from exo_rmrctc.core.param_tables import DESIGNED
 from exo_rmrctc.core.param_tables import NODES
 from exo_rmrctc.core.param_tables import PER_RUN
@@ -108,7 +109,7 @@ def load_config(path=None, overrides=None):
     source = ' + '.join(str(p) for p in paths) if paths else '<defaults>'
     raw, layers = {}, []
     for one in paths:
-        doc = _read_yaml(one)
+        doc = read_yaml(one)
         if not isinstance(doc, dict):
             raise ValueError(f'{one}: not a ROS 2 parameter file (top level is not a map)')
         for section, body in doc.items():
@@ -130,23 +131,6 @@ def load_config(path=None, overrides=None):
         own = _resolve(node, table, raw.get(node, {}), source)
         sections[node] = dict(shared, **own)
     return Config(sections, source, tuple(layers))
-
-
-def _read_yaml(path):
-    """The YAML document of a parameter file; ValueError naming the path and the reason (a
-    file that cannot be read, or a syntax error with its line and column)."""
-    try:
-        with open(path) as f:
-            return yaml.safe_load(f) or {}
-    except OSError as exc:
-        raise ValueError(f'{path}: cannot be read ({exc.strerror})') from None
-    except UnicodeDecodeError:
-        raise ValueError(f'{path}: not a text file') from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f'line {mark.line + 1}, column {mark.column + 1}: ' if mark else ''
-        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
-        raise ValueError(f'{path}: not valid YAML ({where}{problem})') from None
 
 
 def _resolve(section, table, values, source):

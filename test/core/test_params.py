@@ -17,10 +17,12 @@ def test_default_yaml_equals_the_tables():
 
 
 def test_every_shipped_config_loads():
-    # ros2_controllers.yaml is a controller_manager's (test/core/test_ros2_control.py),
-    # canopen.yaml the CANopen driver's bus and drives (test/canopen/test_config.py)
+    # ros2_controllers.yaml is a controller_manager's and ros2_control_example.yaml the urdf
+    # command's (test/core/model/test_ros2_control.py), canopen.yaml the CANopen driver's bus
+    # and drives (test/canopen/test_config.py)
     for path in CONFIG.glob('*.yaml'):
-        if path.name not in ('ros2_controllers.yaml', 'canopen.yaml'):
+        if path.name not in ('ros2_controllers.yaml', 'ros2_control_example.yaml',
+                             'canopen.yaml'):
             load_config(path)
 
 

@@ -160,7 +160,7 @@ class LowerLimbModel:
     def to_urdf(self, effort_limit=DEFAULT_EFFORT_LIMIT, velocity_limit=DEFAULT_VELOCITY_LIMIT,
                 **kw):
         """URDF text of this leg (same frames, masses, CoMs and inertias); kw: urdf.to_urdf's
-        friction, plugin and hardware_params."""
+        friction and ros2_control (a urdf.Ros2Control)."""
         return to_urdf(self, effort_limit, velocity_limit, **kw)
 
 

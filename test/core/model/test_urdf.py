@@ -9,8 +9,12 @@ from exo_rmrctc.core.model.dynamics import LowerLimbModel
 from exo_rmrctc.core.model.kinematics import GRAVITY
 from exo_rmrctc.core.model.kinematics import JOINT_NAMES
 from exo_rmrctc.core.model.kinematics import position_limits
+from exo_rmrctc.core.model.urdf import BASE_LINK
 from exo_rmrctc.core.model.urdf import BASE_TO_PELVIS_RPY
 from exo_rmrctc.core.model.urdf import LINK_NAMES
+from exo_rmrctc.core.model.urdf import Ros2Control
+
+PREFIXED = Ros2Control(prefix='left_', gear_ratios={'knee_flexion': 100.0})
 
 
 def _floats(text):
@@ -201,3 +205,63 @@ def test_urdf_loads_in_yourdfpy(paper_model, tmp_path):
            + paper_model.subject.ankle_height)
     np.testing.assert_allclose(sole, [0, 0, -leg], atol=1e-9)
     assert len(robot.scene.geometry) >= 4      # the pelvis, thigh, shank and foot shapes
+
+
+def _tree(root):
+    """The URDF's links from its one root down (urdfdom's initTree and initRoot: every
+    joint's parent and child links exist, no link is the child of two joints, one root)."""
+    links = [link.get('name') for link in root.findall('link')]
+    joints = root.findall('joint')
+    assert len(set(links)) == len(links)
+    assert len({j.get('name') for j in joints}) == len(joints)
+    parent = {}
+    for joint in joints:
+        above, below = joint.find('parent').get('link'), joint.find('child').get('link')
+        assert above in links and below in links, joint.get('name')
+        assert below not in parent, f'{below} has two parents'
+        parent[below] = above
+    (base,) = [name for name in links if name not in parent]
+    order, todo = [], [base]
+    while todo:
+        order.append(todo.pop())
+        todo += [child for child, above in parent.items() if above == order[-1]]
+    assert sorted(order) == sorted(links), 'links not reached from the root'
+    return order
+
+
+@pytest.mark.parametrize('prefix', ['', 'left_', 'exo2_'])
+def test_a_prefix_renames_every_link_joint_and_material_and_keeps_the_tree(paper_model, prefix):
+    root = ET.fromstring(paper_model.to_urdf(ros2_control=Ros2Control(prefix=prefix)))
+    assert _tree(root) == [prefix + name for name in (BASE_LINK, 'pelvis', *LINK_NAMES)]
+    joints = [j.get('name') for j in root.findall('joint')]
+    assert joints == [prefix + name for name in ('base_to_pelvis', *JOINT_NAMES)]
+    materials = [m.get('name') for m in root.iter('material')]
+    assert materials and all(name.startswith(prefix) for name in materials)
+    block = [j.get('name') for j in root.findall('ros2_control/joint')]
+    assert block == joints[1:]
+
+
+def test_the_prefixed_file_loads_in_mujoco_and_pinocchio_with_the_cores_dynamics(
+        tall_model, rng, tmp_path):
+    import mujoco
+    import pinocchio as pin
+    text = tall_model.to_urdf(ros2_control=PREFIXED)
+    names = [f'left_{name}' for name in JOINT_NAMES]
+    path = tmp_path / 'leg.urdf'
+    path.write_text(text)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    assert [m.joint(i).name for i in range(m.njnt)] == names
+    d, full = mujoco.MjData(m), np.zeros((7, 7))
+    robot = pin.buildModelFromXML(text)
+    assert [robot.names[i] for i in range(1, robot.njoints)] == names
+    data = robot.createData()
+    for _ in range(5):
+        q = random_pose(rng)
+        core = tall_model.mass_matrix(q)
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, full)
+        assert np.abs(full - core).max() <= 1e-8 * np.abs(core).max()
+        upper = pin.crba(robot, data, q)
+        assert np.abs(np.triu(upper) + np.triu(upper, 1).T - core).max() <= \
+            1e-9 * np.abs(core).max()
