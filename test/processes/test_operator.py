@@ -179,7 +179,7 @@ def test_a_heartbeat_that_stops_means_the_safe_torque_within_its_timeout(tmp_pat
     timeout = 0.2
     # every joint moving (at rest, a hanging leg's control torque is near the damping law's,
     # and a row could pass for either)
-    config = _realtime(9.0, 'simultaneous', heartbeat_timeout_s=timeout)
+    config = _realtime(10.0, 'simultaneous', heartbeat_timeout_s=timeout)
     state = {}
     log = open(tmp_path / 'device.log', 'w')
     devices = [_device(ros_env, log)]            # beating before the graph starts
@@ -198,13 +198,17 @@ def test_a_heartbeat_that_stops_means_the_safe_torque_within_its_timeout(tmp_pat
             state['killed'] = time.time_ns() * 1e-9
         elif elapsed >= 4.0 and len(devices) == 1:
             devices.append(_device(ros_env, log))        # a device beats again
-        elif elapsed >= 6.5 and 'reset_at' not in state:
+        elif (elapsed >= 6.5 and not getattr(state.get('reset'), 'success', False)
+              and time.monotonic() >= state.get('retry_at', 0.0)):
+            # the reset, once the new device's beats reach the plant: a process that starts
+            # takes seconds on a loaded host, and the plant refuses a reset without a beat
             client = node.create_client(Trigger, '/plant_simulator/reset_estop')
             assert client.wait_for_service(timeout_sec=5.0)
             future = client.call_async(Trigger.Request())
             rclpy.spin_until_future_complete(node, future, timeout_sec=5.0)
             state['reset_at'] = time.time_ns() * 1e-9
             state['reset'] = future.result()
+            state['retry_at'] = time.monotonic() + 0.25
 
     try:
         bag, info = run_graph(config, tmp_path, tmp_path / 'run.mcap',
