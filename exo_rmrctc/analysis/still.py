@@ -24,8 +24,8 @@ from exo_rmrctc.io.layout import TITLE
 __all__ = ['still', 'link_origins', 'series', 'SCRIPT_FIELDS']
 
 # the joints script's fields on a RunResult (deg, N m); the applied torque is the RunResult's
-# own row, where the script shows the state's effort, the torque of the period before it (a
-# period apart, 1 ms, which a plot does not show)
+# own row, where the script shows the state's effort, the torque of the period before it (one
+# base period apart, which a plot at the layout's scale does not show)
 SCRIPT_FIELDS = {
     'position_deg': lambda r: np.degrees(r.q),
     'reference_model_deg': lambda r: np.degrees(r.q_model),

@@ -32,9 +32,10 @@ __all__ = ['Master', 'DriveLink', 'CIA402_PROFILE']
 
 CIA402_PROFILE = 402        # 0x1000's low 16 bits for a drive of CiA 402
 EMCY_KEPT = 100
-# of a period, the longest the cycle waits for the drives' TPDOs: on a real 1 Mbit/s bus
-# four drives' TPDOs take 0.9 ms of wire time alone, and the rest of the period is the
-# publishing and the next RPDOs'
+# of a period, the longest the cycle waits for the drives' TPDOs: at the shipped rate and
+# bitrate, the TPDOs of a bus's drives take about half the period on the wire alone (the
+# arithmetic of canopen/busload.py), and the rest of the period is the publishing and the
+# next RPDOs'
 WAIT_FRACTION = 0.5
 
 

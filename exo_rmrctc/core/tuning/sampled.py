@@ -21,7 +21,7 @@ from exo_rmrctc.core.tuning import noise
 from exo_rmrctc.core.tuning import stability
 from exo_rmrctc.core.tuning import workspace as spaces
 
-__all__ = ['PidLoop', 'ObserverLoop', 'ComputedTorqueLoop', 'pole_text']
+__all__ = ['PidLoop', 'ObserverLoop', 'ComputedTorqueLoop', 'observer_check', 'pole_text']
 
 
 def _margin(r):
@@ -163,6 +163,27 @@ class PidLoop:
         return lines
 
 
+def observer_check(kp, kv, observer_hz, observer_delay, workspace, h, velocity_alpha,
+                   delay=stability.OBSERVER_DELAY, margin=stability.OBSERVER_MARGIN, order=1):
+    """(stability.CoupledReport at the design, one at margin x the bandwidth) of the
+    observer's coupled loop over the workspace and delays 0..delay: gains x [1/GAIN_MARGIN,
+    GAIN_MARGIN] on the tuned subject, nominal on the others; the bandwidth's margin at
+    nominal gains. order : its Q filter's."""
+    zero = np.zeros(len(kp))
+    delays = range(int(delay) + 1)
+    checked = stability.coupled_worst(
+        kp, zero, kv, workspace.inverse, h, delays, nominal=workspace.nominal,
+        velocity_alpha=velocity_alpha,
+        observer=stability.observer_args(observer_hz, h, observer_delay, order),
+        label=f'the observer at {observer_hz:g} Hz')
+    wider = stability.coupled_worst(
+        kp, zero, kv, workspace.inverse, h, delays, factors=(1.0,),
+        velocity_alpha=velocity_alpha,
+        observer=stability.observer_args(margin * observer_hz, h, observer_delay, order),
+        label=f'the observer at {margin:g} x its bandwidth')
+    return checked, wider
+
+
 class ObserverLoop(PidLoop):
     """The inertia-weighted PD with the disturbance observer of observer_hz Hz assuming
     observer_delay periods (rmrctc-observer), checked over the payloads the observer's
@@ -185,9 +206,9 @@ class ObserverLoop(PidLoop):
                                          poses=spaces.range_of_motion_poses(levels=2))
 
     def sections(self, ws, h, delay, velocity_alpha):
-        checked, wider = stability.observer_check(self.kp, self.kv, self.observer_hz,
-                                                  self.observer_delay, ws, h, velocity_alpha,
-                                                  delay, order=self.order)
+        checked, wider = observer_check(self.kp, self.kv, self.observer_hz,
+                                        self.observer_delay, ws, h, velocity_alpha, delay,
+                                        order=self.order)
         margin, band = stability.GAIN_MARGIN, stability.OBSERVER_MARGIN
         lines = [f'loop 2 with the observer ({self.observer_hz:g} Hz, order {self.order}, '
                  f'assuming {self.observer_delay} periods of delay): the coupled loop over '

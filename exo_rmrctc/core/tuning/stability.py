@@ -32,7 +32,7 @@ __all__ = ['pid_closed_loop', 'model_closed_loop', 'spectral_radius', 'bisect', 
            'analyse_pid', 'analyse_pd', 'analyse_model', 'coupled_closed_loop',
            'coupled_worst', 'coupled_check', 'CoupledReport', 'GAIN_MARGIN', 'DESIGN_DELAY',
            'REALTIME_DELAY', 'OBSERVER_DELAY', 'OBSERVER_MARGIN', 'observer_args',
-           'observer_check', 'ctc_closed_loop']
+           'ctc_closed_loop']
 
 GAIN_MARGIN = 2.0
 # Worst command delay (base periods) the base-rate loops must tolerate: 0 for the shipped
@@ -388,22 +388,3 @@ def _order(observer):
     """The order of an observer's Q filter (observer_args; 1 where the tuple has none)."""
     return int(observer[3]) if len(observer) > 3 else 1
 
-
-def observer_check(kp, kv, observer_hz, observer_delay, workspace, h, velocity_alpha,
-                   delay=OBSERVER_DELAY, margin=OBSERVER_MARGIN, order=1):
-    """(CoupledReport at the design, CoupledReport at margin x the bandwidth) of the observer's
-    coupled loop over the workspace and delays 0..delay: gains x [1/GAIN_MARGIN, GAIN_MARGIN]
-    on the tuned subject, nominal on the others; the bandwidth's margin at nominal gains. order :
-    its Q filter's."""
-    zero = np.zeros(len(kp))
-    delays = range(int(delay) + 1)
-    design = coupled_worst(kp, zero, kv, workspace.inverse, h, delays,
-                           nominal=workspace.nominal, velocity_alpha=velocity_alpha,
-                           observer=observer_args(observer_hz, h, observer_delay, order),
-                           label=f'the observer at {observer_hz:g} Hz')
-    wider = coupled_worst(kp, zero, kv, workspace.inverse, h, delays, factors=(1.0,),
-                          velocity_alpha=velocity_alpha,
-                          observer=observer_args(margin * observer_hz, h, observer_delay,
-                                                order),
-                          label=f'the observer at {margin:g} x its bandwidth')
-    return design, wider
