@@ -25,7 +25,6 @@ import time
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -41,6 +40,7 @@ from exo_rmrctc.io import topics
 from exo_rmrctc.nodes.plant_simulator import loop_priority
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.estop import estop_interface
+from exo_rmrctc.ros.estop import heartbeat_interface
 from exo_rmrctc.ros.input_thread import MAX_TAKES
 from exo_rmrctc.ros.input_thread import received_monotonic
 from exo_rmrctc.ros.input_thread import subscribe_raw
@@ -92,10 +92,7 @@ class CanopenDriver(Node):
         self.liveness_in = subscribe_raw(self, Float64MultiArray, topics.LIVENESS,
                                          input_profile(topics.LIVENESS))
         estop_interface(self, self.guard.estop, reset=self.reset)
-        self.create_subscription(Bool, topics.HEARTBEAT,
-                                 lambda msg: self.guard.on_heartbeat(msg.data,
-                                                                     time.monotonic()),
-                                 input_profile(topics.HEARTBEAT))
+        heartbeat_interface(self, self.guard)
         self.create_service(Trigger, '~/start', self.on_start)
         Diagnostics(self, self.diagnostics, self.status)
         self.create_timer(LOG_PERIOD_S, self.log_events)

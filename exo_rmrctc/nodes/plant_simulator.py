@@ -36,7 +36,6 @@ import time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
 from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -55,6 +54,7 @@ from exo_rmrctc.io import topics
 from exo_rmrctc.ros.diagnostics import Diagnostics
 from exo_rmrctc.ros.diagnostics import WarningThrottle
 from exo_rmrctc.ros.estop import estop_interface
+from exo_rmrctc.ros.estop import heartbeat_interface
 from exo_rmrctc.ros.input_thread import InputThread
 from exo_rmrctc.ros.input_thread import MAX_TAKES
 from exo_rmrctc.ros.input_thread import received_monotonic
@@ -115,10 +115,7 @@ class PlantSimulator(Node):
         guard = self.loop.guard
         estop_interface(self, self.loop.estop, on_engage=self.loop.on_estop,
                         reset=lambda: guard.reset(time.monotonic()))
-        # (taken, and recorded, whether watched or not: the guard decides what it means)
-        self.create_subscription(Bool, topics.HEARTBEAT,
-                                 lambda msg: guard.on_heartbeat(msg.data, time.monotonic()),
-                                 input_profile(topics.HEARTBEAT))
+        heartbeat_interface(self, guard)
         self.recent = Recent()
         Diagnostics(self, self.diagnostics, self.status)
         self.create_timer(LOG_PERIOD_S, self.log_events)

@@ -1,11 +1,15 @@
-"""The e-stop as every node takes it: /exo/estop (latched), and ~/reset_estop."""
+"""The operator's inputs as every driver takes them: /exo/estop (latched), ~/reset_estop and
+the heartbeat (/exo/heartbeat)."""
 from rclpy.event_handler import SubscriptionEventCallbacks
 
 from exo_rmrctc.io.topics import ESTOP
+from exo_rmrctc.io.topics import HEARTBEAT
+from exo_rmrctc.ros.input_thread import received_monotonic
 from exo_rmrctc.ros.qos import estop_any_publisher_profile
+from exo_rmrctc.ros.qos import input_profile
 from exo_rmrctc.ros.qos import qos_profile
 
-__all__ = ['ESTOP_QOS', 'estop_interface']
+__all__ = ['ESTOP_QOS', 'estop_interface', 'heartbeat_interface']
 
 ESTOP_QOS = qos_profile(ESTOP)
 
@@ -47,3 +51,17 @@ def estop_interface(node, estop, on_engage=None, reset=None):
                              event_callbacks=SubscriptionEventCallbacks(
                                  incompatible_qos=unmatched))
     node.create_service(Trigger, '~/reset_estop', on_reset)
+
+
+def heartbeat_interface(node, guard):
+    """Feed `guard` (core.safety.actuator_guard.ActuatorGuard) the operator heartbeat, each
+    beat at the monotonic time rmw received it. The callback runs in the node's executor, which
+    a loaded host can hold up for longer than the timeout: a beat stamped when it was taken
+    would count from then, and the leg would go on after its device died."""
+    from std_msgs.msg import Bool
+
+    def on_beat(msg, info):
+        guard.on_heartbeat(msg.data, received_monotonic(info['received_timestamp'])[1])
+
+    # (taken, and recorded, whether watched or not: the guard decides what it means)
+    node.create_subscription(Bool, HEARTBEAT, on_beat, input_profile(HEARTBEAT))

@@ -355,7 +355,9 @@ def test_a_second_interrupt_during_the_close_does_not_tear_the_bag(tmp_path, ros
     os.killpg(rec.pid, signals.SIGINT)
     time.sleep(gap_ms * 1e-3)
     os.killpg(rec.pid, signals.SIGINT)
-    assert rec.wait(15) == 0
+    # passed over while the nodes close; one that comes after the close is done ends the
+    # exiting process as interrupted, as Python does (the close may take less than the gap)
+    assert rec.wait(15) in (0, -signals.SIGINT)
     damage = scan(bag)
     assert damage.whole and damage.messages > 500, damage
 
