@@ -49,7 +49,7 @@ from exo_rmrctc.config import load_setup
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 from exo_rmrctc.launcher.graph_run import COMPOSED
 from exo_rmrctc.launcher.graph_run import run_graph
 from exo_rmrctc.launcher.graph_run import SEPARATE

@@ -2,12 +2,16 @@
 import json
 import pathlib
 
+from exo_rmrctc.analysis.envelope import Envelope
+from exo_rmrctc.analysis.metrics import RunSummary
 from exo_rmrctc.analysis.metrics import write_summary
 from exo_rmrctc.analysis.plots import figures
 from exo_rmrctc.io import cdr
+from exo_rmrctc.io.bag_reader import message_count
 from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import RunWindows
 from exo_rmrctc.io.topics import DIAGNOSTICS
+from exo_rmrctc.io.topics import JOINT_STATES
 
 __all__ = ['report', 'last_diagnostics', 'statuses']
 
@@ -40,15 +44,30 @@ def statuses(bag):
 def report(bag, out_dir, with_figures=True, run=None, damage=''):
     """Write summary.json (+ diagnostics.json, figures) for a bag; returns (summary, diag).
     run: the launcher's account of the run (analysis.metrics.write_summary); damage: the
-    bag's io.bag_reader.Damage line ('' for a whole bag), kept in the summary as "bag"."""
+    bag's io.bag_reader.Damage line ('' for a whole bag), kept in the summary as "bag".
+
+    The bag is read window by window (io.run_reader.RunWindows): the memory it takes is the
+    window's, the figures' Envelope and the largest 1 % of the torque steps (the 99th
+    percentile's), whatever the bag's length."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    result = read_run(bag)
-    data = write_summary(result, out / 'summary.json', run,
-                         bag={'whole': not damage, 'damage': damage})
+    windows = RunWindows(bag)
+    totals = drawn = None
+    for part in windows:
+        if totals is None:
+            totals = RunSummary(windows.names, message_count(bag, JOINT_STATES))
+            drawn = Envelope(windows.names) if with_figures else None
+        totals.add(part)
+        if drawn is not None:
+            drawn.add(part)
+    data = totals.summary(windows.meta)
+    if run is not None:
+        data['run'] = run
+    data['bag'] = {'whole': not damage, 'damage': damage}
+    write_summary(data, out / 'summary.json')
     diag = last_diagnostics(bag)
     if diag:
         (out / 'diagnostics.json').write_text(json.dumps(diag, indent=2))
-    if with_figures:
-        figures(result, out)
+    if drawn is not None:
+        figures(drawn.drawn(windows.meta), out)
     return data, diag

@@ -34,6 +34,8 @@ SCRIPT_FIELDS = {
     'applied_nm': lambda r: r.tau_applied,
 }
 
+# the layout's Plot panels under the joints' own, left to right
+_PANELS = ('Plot!error', 'Plot!commanded', 'Plot!applied', 'Plot!friction')
 # the diagnostic levels (core/safety/health.py) as Foxglove's diagnostics panel colours them
 _LEVEL_COLORS = {'OK': '#2e7d32', 'WARN': '#f9a825', 'ERROR': '#c62828', 'STALE': '#9e9e9e'}
 
@@ -94,28 +96,39 @@ def still(bag, out_png, at_s=None):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
+    from exo_rmrctc.analysis.envelope import Envelope
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.mcap_ros2 import read_messages
-    from exo_rmrctc.io.run_bag import read_run
-    result = read_run(bag)
+    from exo_rmrctc.io.run_reader import RunWindows
+    panels = foxglove_layout()['configById']
+    drawn = [k for k in panels if k.startswith('Plot!joint')] + list(_PANELS)
+    paths = {p['value'] for k in drawn for p in panels[k]['paths']}
+    # the run read window by window: each panel's series is drawn from its Envelope
+    windows = RunWindows(bag)
+    envelope = None
+    for part in windows:
+        if envelope is None:
+            envelope = Envelope(windows.names, {
+                path: lambda r, path=path: series(r, path) for path in paths})
+        envelope.add(part)
+    result = envelope.drawn(windows.meta)
     urdf = next((cdr.decode_string(data) for _t, _ty, _l, _p, data
                  in read_messages(bag, [topics.ROBOT_DESCRIPTION])), None)
-    t = result.t
-    at = t[len(t) // 2] if at_s is None else float(at_s)
-    k = int(np.clip(np.searchsorted(t, at), 0, len(t) - 1))
+    # the leg is drawn at a row of the run: the first of the Envelope's bucket at `at`
+    poses = result.pose_t
+    at = poses[len(poses) // 2] if at_s is None else float(at_s)
+    k = int(np.clip(np.searchsorted(poses, at), 0, len(poses) - 1))
     names = list(result.joint_names)
-    panels = foxglove_layout()['configById']
     fig = plt.figure(figsize=(16, 9), constrained_layout=True)
     grid = fig.add_gridspec(4, 5)
-    _leg_panel(fig.add_subplot(grid[0:2, 0:2], projection='3d'), urdf, names, result.q[k],
-               t[k])
+    _leg_panel(fig.add_subplot(grid[0:2, 0:2], projection='3d'), urdf, names,
+               result.pose_q[k], poses[k])
     joints = grid[0:2, 2:5].subgridspec(2, 4)
     for j in range(len(names)):
         ax = fig.add_subplot(joints[j // 4, j % 4])
         _plot_panel(ax, panels[f'Plot!joint{j}'], result, legend=j == 0, fontsize=9)
-        ax.axvline(t[k], color='k', lw=0.5)
-    for panel, where in (('Plot!error', grid[2, 0:2]), ('Plot!commanded', grid[2, 2]),
-                         ('Plot!applied', grid[2, 3]), ('Plot!friction', grid[2, 4])):
+        ax.axvline(poses[k], color='k', lw=0.5)
+    for panel, where in zip(_PANELS, (grid[2, 0:2], grid[2, 2], grid[2, 3], grid[2, 4])):
         _plot_panel(fig.add_subplot(where), panels[panel], result,
                     legend=panel == 'Plot!error', fontsize=10)
     _diagnostics_panel(fig.add_subplot(grid[3, 0:5]), bag, result,
@@ -145,10 +158,10 @@ def _leg_panel(leg, urdf, names, q, t_k):
 
 
 def _plot_panel(ax, panel, result, legend, fontsize):
-    """A Plot panel of the layout: each of its paths against the run's time, with its label,
-    under the panel's title."""
+    """A Plot panel of the layout: each of its paths (a series of the DrawnRun result)
+    against the run's time, with its label, under the panel's title."""
     for path in panel['paths']:
-        ax.plot(result.t, series(result, path['value']), lw=0.8, label=path['label'])
+        ax.plot(result.t, result.derived[path['value']][:, 0], lw=0.8, label=path['label'])
     ax.set_title(panel[TITLE], fontsize=fontsize)
     ax.tick_params(labelsize=7)
     if legend:

@@ -23,6 +23,7 @@ def cmd_simulate(args):
     import pathlib
     import time
 
+    from exo_rmrctc.analysis.metrics import summary
     from exo_rmrctc.analysis.metrics import write_summary
     from exo_rmrctc.analysis.plots import figures
     from exo_rmrctc.config import conditions_line
@@ -45,7 +46,8 @@ def cmd_simulate(args):
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_run(result, out / 'run.mcap', robot_description=plant_description(setup))
-    data = write_summary(result, out / 'summary.json')
+    data = summary(result)
+    write_summary(data, out / 'summary.json')
     if not args.no_figures:
         figures(result, out)
     speed = (f' ({result.duration / wall:.0f}x real time)' if wall >= MIN_SPEED_SPAN_S else

@@ -32,7 +32,7 @@ from mcap.stream_reader import breakup_chunk
 
 from exo_rmrctc.io import topics as contract
 
-__all__ = ['MAGIC', 'Damage', 'BagReader', 'scan', 'DamagedBag']
+__all__ = ['MAGIC', 'Damage', 'BagReader', 'scan', 'DamagedBag', 'message_count']
 
 MAGIC = b'\x89MCAP0\r\n'      # the first and the last bytes of every finished MCAP file
 _PREFIX = 9                   # a record's opcode (1 byte) and content length (8)
@@ -265,3 +265,14 @@ def scan(path):
     for _item in reader:
         pass
     return reader.damage
+
+
+def message_count(path, topic):
+    """How many messages a bag holds on topic: its summary's count for a finished bag (which
+    counts those of a corrupted chunk too), else counted by reading them."""
+    with open(path, 'rb') as f:
+        summary = _summary(f)
+    if summary is not None and summary.statistics is not None:
+        ids = [c.id for c in summary.channels.values() if c.topic == topic]
+        return sum(summary.statistics.channel_message_counts.get(i, 0) for i in ids)
+    return sum(1 for _item in BagReader(path, [topic]))

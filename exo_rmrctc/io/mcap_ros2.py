@@ -282,7 +282,8 @@ def recover(path, out):
     and a rosbag2 record for what it holds. Returns the number of messages written."""
     n = 0
     schemas, channels = {}, {}
-    topics, counts, times = {}, {}, []
+    topics, counts = {}, {}
+    first = last = None                   # log times, ns (kept as two: the bag may be long)
     with open(out, 'wb') as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile='ros2', library=f'exo_rmrctc {__version__} (recover)')
@@ -303,7 +304,8 @@ def recover(path, out):
             writer.add_message(channels[channel.id], message.log_time, message.data,
                                message.publish_time, message.sequence)
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
-            times.append(message.log_time)
+            first = message.log_time if first is None else min(first, message.log_time)
+            last = message.log_time if last is None else max(last, message.log_time)
             n += 1
         custom = {}
         for name, values in metadata_records(path):
@@ -312,8 +314,7 @@ def recover(path, out):
                 continue
             writer.add_metadata(name, values)
         writer.add_metadata('rosbag2', rosbag2_record(rosbag2_metadata(
-            pathlib.Path(out).name, topics, counts, min(times, default=None),
-            max(times, default=None), custom)))
+            pathlib.Path(out).name, topics, counts, first, last, custom)))
         writer.add_metadata('exo_rmrctc_recovery', {'source': str(path), 'messages': str(n)})
         writer.finish()
     return n

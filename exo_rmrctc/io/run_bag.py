@@ -11,12 +11,8 @@ import time
 
 import numpy as np
 
-from exo_rmrctc.core.discrete import extrapolate
 from exo_rmrctc.core.loops.plant import MAX_STEP
 from exo_rmrctc.core.loops.timing import ModelGrid
-from exo_rmrctc.core.model.kinematics import JOINT_NAMES
-from exo_rmrctc.core.result import RunResult
-from exo_rmrctc.core.safety import checks
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import tf
 from exo_rmrctc.io.mcap_ros2 import BagWriter
@@ -25,26 +21,18 @@ from exo_rmrctc.io.mcap_ros2 import metadata_records
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.topics import by_name
 from exo_rmrctc.io.topics import COMMANDS
-from exo_rmrctc.io.topics import joint_state_codec
 from exo_rmrctc.io.topics import JOINT_STATES
 from exo_rmrctc.io.topics import MODEL_STATE
 from exo_rmrctc.io.topics import offered_qos_yaml
+from exo_rmrctc.io.topics import RESULT_TOPICS
 from exo_rmrctc.io.topics import ROBOT_DESCRIPTION
 from exo_rmrctc.io.topics import STATE_FRAME
 from exo_rmrctc.io.topics import TF
 from exo_rmrctc.io.topics import TF_RATE_HZ
 from exo_rmrctc.io.topics import TF_STATIC
-from exo_rmrctc.io.topics import TOPICS
 
-__all__ = ['write_run', 'read_run', 'command_delays', 'run_metadata', 'RUN_META',
-           'RECORDING', 'LOG_OFFSET', 'PLANT_STATE_READ', 'RESULT_TOPICS']
-
-# A reference or model sample older than this many periods of its stream is a gap: no row
-# is compared against its extrapolation.
-GAP_PERIODS = 1.5
-# the stamped topics whose fields fill RunResult fields
-RESULT_TOPICS = tuple(t for t in TOPICS if t.stamp and any(f.result for f in t.fields))
-
+__all__ = ['write_run', 'command_delays', 'run_metadata', 'RUN_META', 'RECORDING',
+           'LOG_OFFSET', 'PLANT_STATE_READ']
 
 # the bag's metadata record of how it was recorded: the recorder's clock ('sim', 'wall') and
 # counts, or an offline run's clock ('offline') and the offset of its log times from its
@@ -136,146 +124,6 @@ def write_run(result, path, chunk_size=DEFAULT_CHUNK_SIZE, robot_description=Non
             previous = np.where(np.isfinite(applied), applied, 0.0)
 
 
-def read_run(path):
-    """A RunResult from a bag: the plant's /joint_states stamps are the time base.
-
-    Row k takes the command computed from state k: in a lockstep recording or an offline
-    run (one command per state, in order) the k-th command; otherwise the first command
-    logged at or after the state's stamp and before the next state's. It takes the latest
-    sample of each topic of RESULT_TOPICS at or before the stamp; a topic sampled as
-    'motion' (the reference, the model's ticks) is moved to the stamp with its velocity and
-    acceleration, as the joint controller does, but never across a gap in its stream: a row
-    whose latest sample is older than GAP_PERIODS of the stream's own period has none (NaN;
-    counted in meta['rows_without_fresh_reference']). Messages the nodes would drop (the
-    contract's checks, stamps that do not move forward) are left out and counted in
-    meta['dropped_messages']. Joints are matched by name: the leg's seven when a driver's
-    states carry more (joint_state_broadcaster publishes every joint). meta['recording'] holds each
-    topic's coverage from the recorder's counts, where the bag has them.
-    """
-    states, names, dropped = _read_states(path)
-    if not states:
-        raise ValueError(f'{path}: no valid /joint_states messages')
-    n_j = len(names)
-    raw = {name: [] for name in [t.name for t in RESULT_TOPICS] + [COMMANDS]}
-    for topic, _type, log_ns, _pub, data in read_messages(path, topics=list(raw)):
-        raw[topic].append((log_ns, data))
-    t_ns = np.array([s[0] for s in states], dtype=np.int64)
-    meta, recording = run_metadata(path)
-    result = RunResult.allocate((t_ns - t_ns[0]) / 1e9, names, meta=meta)
-    result.meta['t0_ns'] = int(t_ns[0])
-    result.q[:] = [s[1] for s in states]
-    result.qd[:] = [s[2] for s in states]
-    result.tau_applied[:-1] = [s[3] for s in states[1:]]
-    dropped += _fill_commands(result, raw[COMMANDS], t_ns, n_j, recording.get('clock'))
-    stale = np.zeros(len(t_ns), dtype=bool)
-    for topic in RESULT_TOPICS:
-        samples, rejected = _valid_samples(topic, raw[topic.name], n_j)
-        dropped += rejected
-        stale |= _fill_stamped(result, topic, samples, t_ns)
-    result.meta.setdefault('plant_state', PLANT_STATE_READ)
-    result.meta.update({'bag': str(path), 'dropped_messages': dropped,
-                        'recording_clock': recording.get('clock', 'offline'),
-                        'rows_without_fresh_reference': int(stale.sum()),
-                        'recording': _coverage(recording)})
-    return result
-
-
-def _read_states(path):
-    """(the states the joint controller would accept as (stamp, q, qd, effort) in the leg's
-    joint order, or the first valid message's for another robot, those names, how many were
-    dropped)."""
-    states, names, codec, dropped = [], None, None, 0
-    for _topic, _type, _log, _pub, data in read_messages(path, topics=[JOINT_STATES]):
-        try:
-            if codec is None:
-                stamp, msg_names, pos, vel, eff = cdr.decode_joint_state(data)
-                if len(msg_names) and len(pos) == len(msg_names):
-                    leg = checks.match_names(JOINT_NAMES, msg_names) is not None
-                    names = list(JOINT_NAMES) if leg else list(msg_names)
-                    codec = joint_state_codec(names)
-            else:
-                stamp, msg_names, pos, vel, eff = codec.decode(data)
-        except cdr.MALFORMED:
-            dropped += 1
-            continue
-        # what the joint controller would drop is not part of the run: a bag may hold garbage
-        # that was injected into the graph (test/processes/test_faults.py). Values and stamps are
-        # checked below for all rows at once.
-        if names is None:
-            dropped += 1
-            continue
-        if msg_names is not None:         # not the codec's layout: match the names
-            order = checks.match_names(names, msg_names)
-            if order is None or not (len(pos) == len(vel) == len(eff) == len(msg_names)):
-                dropped += 1
-                continue
-            pos, vel, eff = pos[order], vel[order], eff[order]
-        states.append((stamp, pos, vel, eff))
-    states, rejected = _valid_states(states)
-    return states, names, dropped + rejected
-
-
-def _fill_commands(result, raw, t_ns, n_j, clock):
-    """Each row's command (see read_run); returns how many commands were dropped."""
-    codec = by_name(COMMANDS).codec(n_j)
-    commands = []
-    for log_ns, data in raw:
-        values, reason = codec.decode(data)
-        if reason is None:
-            commands.append((log_ns, values))
-    # one command per state, in order, where the run stepped in lockstep (an offline run's
-    # log times are on another clock than its stamps: they cannot be matched)
-    if commands and clock in ('sim', 'offline'):
-        n = min(len(commands), len(t_ns))
-        result.tau_cmd[:n] = [c[1] for c in commands[:n]]
-    elif commands:
-        c_t = np.array([c[0] for c in commands], dtype=np.int64)
-        idx = np.searchsorted(c_t, t_ns, side='left')
-        ok = idx < len(commands)
-        ok[:-1] &= idx[:-1] < np.searchsorted(c_t, t_ns[1:], side='left')
-        values = np.array([c[1] for c in commands])
-        result.tau_cmd[ok] = values[idx[ok]]
-    return len(raw) - len(commands)
-
-
-def _valid_samples(topic, raw, n_j):
-    """(the samples of a stamped topic the nodes would accept: the contract's checks and
-    stamps moving forward, as (stamp ns, Stamped); how many were dropped)."""
-    codec = topic.codec(n_j)
-    out = []
-    for _log_ns, data in raw:
-        sample, reason = codec.decode(data)
-        if reason is None and (not out or sample.t > out[-1][1].t):
-            out.append((_ns(sample.t), sample))
-    return out, len(raw) - len(out)
-
-
-def _fill_stamped(result, topic, samples, t_ns):
-    """Fill the RunResult fields of one topic at the rows' stamps from its latest sample;
-    returns the rows that a 'motion' topic's stream left without a fresh sample."""
-    stale = np.zeros(len(t_ns), dtype=bool)
-    if not samples:
-        return stale
-    s_t = np.array([s[0] for s in samples], dtype=np.int64)
-    idx = np.searchsorted(s_t, t_ns, side='right') - 1
-    ok = idx >= 0
-    motion = topic.sampled == 'motion'
-    if motion and len(s_t) > 1:
-        fresh = t_ns - s_t[np.maximum(idx, 0)] <= GAP_PERIODS * np.median(np.diff(s_t))
-        stale = ok & ~fresh
-        ok &= fresh
-    blocks = {f.name: np.array([s[1][f.name] for s in samples])[idx[ok]]
-              for f in topic.fields if f.result}
-    if motion:
-        dt = ((t_ns[ok] - s_t[idx[ok]]) / 1e9)[:, None]
-        blocks['position'], blocks['velocity'] = extrapolate(
-            blocks['position'], blocks['velocity'], blocks['acceleration'], dt)
-    for f in topic.fields:
-        if f.result:
-            getattr(result, f.result)[ok] = blocks[f.name]
-    return stale
-
-
 def command_delays(path, base_period_s):
     """The command delays (base periods, one per period of the plant's run) a real-time bag
     records: what an offline run replays (--delay-from, core.plants.sensors.CommandDelay).
@@ -324,37 +172,3 @@ def command_delays(path, base_period_s):
     k = np.arange(first, last + 1)
     # the first cycle whose command answers period k or later: there it takes effect
     return periods[np.searchsorted(acting, k, side='left')] - k
-
-
-def _coverage(recording):
-    """{topic: {received, lost, coverage}} from the recorder's counts ('received T', 'lost T')."""
-    out = {}
-    for key, value in recording.items():
-        if not key.startswith('received '):
-            continue
-        topic = key[len('received '):]
-        received = int(value)
-        lost = recording.get(f'lost {topic}', 'n/a')
-        if str(lost).isdigit() and received + int(lost):
-            share = f'{100.0 * received / (received + int(lost)):.2f} %'
-        else:
-            share = f'lost: {lost}'
-        out[topic] = {'received': received, 'lost': lost, 'coverage': share}
-    return out
-
-
-def _valid_states(states):
-    """(the states the joint controller would accept, how many it would drop): finite, in
-    range (checks.check_values' bounds) and stamps moving forward."""
-    if not states:
-        return [], 0
-    q = np.array([s[1] for s in states])
-    qd = np.array([s[2] for s in states])
-    good = (np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
-            & (np.abs(q) <= checks.MAX_POSITION).all(axis=1)
-            & (np.abs(qd) <= checks.MAX_VELOCITY).all(axis=1))
-    out = []
-    for state, ok in zip(states, good):
-        if ok and (not out or state[0] > out[-1][0]):
-            out.append(state)
-    return out, len(states) - len(out)

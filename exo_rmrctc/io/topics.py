@@ -20,7 +20,8 @@ from exo_rmrctc.io import arrays
 from exo_rmrctc.io import cdr_fixed
 from exo_rmrctc.io.joint_commands import JointCommandCodec
 
-__all__ = ['Field', 'Topic', 'TOPICS', 'BAG_ONLY', 'by_name', 'Service', 'SERVICES', 'service',
+__all__ = ['Field', 'Topic', 'TOPICS', 'RESULT_TOPICS', 'BAG_ONLY', 'by_name', 'Service',
+           'SERVICES', 'service',
            'START', 'RESET_ESTOP', 'SET_MODE', 'JOINT_STATES', 'COMMANDS', 'JOINT_COMMANDS',
            'REFERENCE',
            'MODEL_STATE',
@@ -251,6 +252,8 @@ TOPICS = (
           qos='reliable, transient local, keep last 1', bus=False,
           publisher_note='(as robot_state_publisher does)'),
 )
+# the stamped topics whose fields fill RunResult fields (io/run_bag.py, io/run_reader.py)
+RESULT_TOPICS = tuple(t for t in TOPICS if t.stamp and any(f.result for f in t.fields))
 
 # Written into every bag (by the recorder and the offline bag writer), not published: they
 # are computed from /robot_description and /joint_states (io/tf.py), as robot_state_publisher

@@ -97,3 +97,49 @@ def test_summary_carries_the_torque_figures():
     json.dumps(data)
     short = summary(_run(lambda t: t, 1e-3, duration=0.1))
     assert all(short['joints'][name][key] is None for name in NAMES for key in TORQUE_KEYS)
+
+
+def _windows(result, sizes):
+    """result's rows in consecutive RunResults of the given sizes (the last: the rest)."""
+    from exo_rmrctc.core.result import FIELDS
+    edges = np.cumsum([0] + list(sizes))
+    edges = np.append(edges[edges < len(result.t)], len(result.t))
+    for a, b in zip(edges[:-1], edges[1:]):
+        yield RunResult(result.t[a:b], result.joint_names, meta=result.meta,
+                        **{f: getattr(result, f)[a:b] for f in FIELDS})
+
+
+@pytest.mark.parametrize('sizes', [[1] * 40 + [7] * 30, [600, 3, 17, 1000], [25] * 200])
+@pytest.mark.parametrize('bounded', [False, True])
+def test_a_run_taken_in_windows_has_the_figures_of_the_run_taken_whole(sizes, bounded):
+    from exo_rmrctc.analysis.metrics import RunSummary
+    rng = np.random.default_rng(len(sizes))
+    run = _run(lambda t: 2.0 * t + _square(t, 0.5) + rng.normal(0, 0.1, t.size), 1e-3,
+               meta_period=False)
+    run.q[:] = rng.normal(0, 1e-3, run.q.shape)
+    run.tau_cmd[rng.integers(0, len(run.t), 40), 1] = np.nan        # gaps in one joint
+    run.tau_friction[:] = rng.normal(0, 1, run.q.shape)
+    whole = summary(run)
+    totals = RunSummary(NAMES, rows_at_most=len(run.t) + 5 if bounded else None)
+    for part in _windows(run, sizes):
+        totals.add(part)
+    parts = totals.summary(run.meta)
+    assert parts['samples'] == whole['samples'] and parts['duration_s'] == whole['duration_s']
+    # (the period is the median step of the rows taken before the first figure)
+    assert parts['torque_quality'] == pytest.approx(whole['torque_quality'], rel=1e-12)
+    for name in NAMES:
+        for key, value in whole['joints'][name].items():
+            assert parts['joints'][name][key] == pytest.approx(value, rel=1e-12), (name, key)
+    if bounded:       # the percentile kept only the largest steps, a few % of them
+        kept = max(s.size for s in totals.quality.steps)
+        assert kept <= 2 * (np.ceil(0.01 * (len(run.t) + 5)) + 2) + max(sizes)
+
+
+def test_a_bound_under_the_runs_rows_is_an_error():
+    from exo_rmrctc.analysis.metrics import TorqueQuality
+    run = _run(lambda t: np.sin(t) * t, 1e-3)
+    quality = TorqueQuality(1e-3, 2, rows_at_most=100)
+    for part in _windows(run, [500] * 10):
+        quality.add(part.t, part.tau_cmd)
+    with pytest.raises(ValueError, match=r"rows_at_most must bound the run's rows"):
+        quality.values()

@@ -46,6 +46,30 @@ def test_figures_come_from_the_result_alone(tmp_path, run, monkeypatch):
         assert p.stat().st_size > 10_000 and p.read_bytes()[:4] == b'\x89PNG'
 
 
+def test_a_report_read_window_by_window_has_the_figures_of_the_run_read_whole(tmp_path,
+                                                                          monkeypatch):
+    from exo_rmrctc.analysis import envelope
+    from exo_rmrctc.analysis.report import report
+    from exo_rmrctc.io import run_reader
+    from exo_rmrctc.io.run_bag import write_run
+    # long enough for the torque's figures (after the first 0.5 s)
+    run = simulate(build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}})),
+                   'rmrctc', duration=1.2)
+    write_run(run, tmp_path / 'run.mcap')
+    whole = summary(run_reader.read_run(tmp_path / 'run.mcap'))
+    monkeypatch.setattr(run_reader, 'WINDOW_ROWS', 37)
+    monkeypatch.setattr(envelope, 'BUCKETS', 16)
+    data, _diag = report(tmp_path / 'run.mcap', tmp_path / 'report')
+    assert data['samples'] == whole['samples'] == len(run.t)
+    for name in run.joint_names:
+        for key, value in whole['joints'][name].items():
+            assert value is not None
+            assert data['joints'][name][key] == pytest.approx(value, rel=1e-12), (name, key)
+    assert data['bag'] == {'whole': True, 'damage': ''}
+    assert json.loads((tmp_path / 'report' / 'summary.json').read_text()) == data
+    assert (tmp_path / 'report' / 'error.png').stat().st_size > 10_000
+
+
 def test_simulate_command_writes_bag_summary_and_figures(tmp_path, capsys):
     out = tmp_path / 'sim'
     assert main(['simulate', '--scenario', 'simultaneous', '--duration', '0.5', '--out',

@@ -37,7 +37,7 @@ def test_every_plot_of_the_layout_resolves_on_a_bags_run(tmp_path):
     from exo_rmrctc.analysis.still import series
     from exo_rmrctc.io.layout import foxglove_layout
     from exo_rmrctc.io.layout import JOINT_FIELDS
-    from exo_rmrctc.io.run_bag import read_run
+    from exo_rmrctc.io.run_reader import read_run
     setup = build_setup(load_config(overrides={'/**': {'scenario': 'simultaneous'}}))
     bag = tmp_path / 'run.mcap'
     write_run(simulate(setup, duration=0.3), bag)

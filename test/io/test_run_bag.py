@@ -6,8 +6,8 @@ from exo_rmrctc.core.result import FIELDS
 from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.mcap_ros2 import message_definition
-from exo_rmrctc.io.run_bag import read_run
 from exo_rmrctc.io.run_bag import write_run
+from exo_rmrctc.io.run_reader import read_run
 
 
 @pytest.fixture(scope='module')

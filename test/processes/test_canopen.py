@@ -14,7 +14,7 @@ import yaml
 from exo_rmrctc.analysis.report import last_diagnostics
 from exo_rmrctc.config import packaged
 from exo_rmrctc.core.params import load_config
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 ROOT = pathlib.Path(__file__).resolve().parents[2]

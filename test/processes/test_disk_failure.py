@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from exo_rmrctc.io.bag_reader import scan
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 

@@ -19,7 +19,7 @@ from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.io import cdr
 from exo_rmrctc.io import topics
 from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 HERE = pathlib.Path(__file__).resolve().parent

@@ -17,7 +17,7 @@ from exo_rmrctc.core.simulator import simulate
 from exo_rmrctc.io.mcap_ros2 import read_messages
 from exo_rmrctc.io.run_bag import command_delays
 from exo_rmrctc.io.run_bag import PLANT_STATE_READ
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 from exo_rmrctc.launcher.graph_run import run_graph
 
 # Real processes on two shared cores: one rerun absorbs a scheduling accident; a test that

@@ -29,7 +29,7 @@ from exo_rmrctc.io.live import LiveSink
 from exo_rmrctc.io.live import play
 from exo_rmrctc.io.mcap_ros2 import message_definition
 from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 from exo_rmrctc.launcher.graph_run import run_graph
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]

@@ -201,7 +201,7 @@ def test_destabilising_gains_are_refused_on_the_running_graph(tmp_path, ros_env)
     from exo_rmrctc.analysis.report import last_diagnostics
     from exo_rmrctc.config import load_setup
     from exo_rmrctc.config import offline_files
-    from exo_rmrctc.io.run_bag import read_run
+    from exo_rmrctc.io.run_reader import read_run
     from exo_rmrctc.launcher.graph_run import run_graph
     files = offline_files('realistic')
     shared = {'scenario': 'simultaneous'}

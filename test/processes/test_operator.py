@@ -23,7 +23,7 @@ from exo_rmrctc.core.run_setup import build_setup
 from exo_rmrctc.io import node_table as table
 from exo_rmrctc.io.mcap_ros2 import metadata_records
 from exo_rmrctc.io.mcap_ros2 import read_messages
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 from exo_rmrctc.launcher.graph_run import run_graph
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]

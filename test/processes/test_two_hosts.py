@@ -17,7 +17,7 @@ from exo_rmrctc.config import load_setup
 from exo_rmrctc.config import offline_files
 from exo_rmrctc.core.params import load_config
 from exo_rmrctc.core.simulator import simulate
-from exo_rmrctc.io.run_bag import read_run
+from exo_rmrctc.io.run_reader import read_run
 
 pytestmark = [pytest.mark.process, pytest.mark.flaky(reruns=1, reruns_delay=2)]
 ONBOARD = ('trajectory_publisher', 'model_node', 'joint_controller')
