@@ -1,10 +1,11 @@
 """The graph's resident memory through a long real-time run: `exo-rmrctc run` (one container
-and the recorder, as a user starts it) for --duration s, every process of it sampled every
---every s from /proc (VmRSS). Prints each sample's RSS per process and in all, then the growth
-from --after s on (the warm-up: compiled kernels, the middleware's pools, the bag's first
-chunks) to the end, in all and per process, and per minute.
+of the nodes and the recorder, as a user starts it, or --separate) for --duration s, every
+process of it sampled every --every s from /proc (VmRSS). Prints each sample's RSS per process
+and in all, then the growth from --after s on (the warm-up: compiled kernels, the
+middleware's pools, the bag's first chunks) to the end, in all and per process, and per
+minute.
 Usage: python bench/bench_graph_memory.py [--duration 1800] [--every 30] [--after 120]
-       [--domain-id 93]
+       [--domain-id 93] [--separate]
 """
 import argparse
 import os
@@ -58,13 +59,16 @@ def main():
     parser.add_argument('--after', type=float, default=120.0,
                         help='s of warm-up before the growth is counted')
     parser.add_argument('--domain-id', default='93')
+    parser.add_argument('--separate', action='store_true',
+                        help='each node in a process of its own (run --separate)')
     args = parser.parse_args()
     env = dict(os.environ, ROS_DOMAIN_ID=args.domain_id, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     samples = []                          # (s, {name: MiB})
     with tempfile.TemporaryDirectory() as tmp:
         launcher = subprocess.Popen(
             [sys.executable, '-m', 'exo_rmrctc.cli', 'run', '--duration', f'{args.duration:g}',
-             '--bag', str(pathlib.Path(tmp) / 'run.mcap'), '--no-figures'],
+             '--bag', str(pathlib.Path(tmp) / 'run.mcap'), '--no-figures']
+            + (['--separate'] if args.separate else []),
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
         start = time.monotonic()
         try:

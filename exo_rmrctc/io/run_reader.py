@@ -66,10 +66,10 @@ def read_run(path):
 
 class RunWindows:
     """Iterate a bag's run as RunResults of at most window_rows (default WINDOW_ROWS)
-    consecutive rows each, their
-    t on the whole run's time base (s from its first row). Once the iteration is done, meta
-    is the run's (read_run's), names its joints and rows their count. ValueError when the bag
-    holds no valid /joint_states."""
+    consecutive rows each, their t on the whole run's time base (s from its first row). lag_ns:
+    how far past a window the states read must reach before it is handed out (LAG_NS). Once
+    an iteration is done, meta is the run's (read_run's), names its joints and rows their
+    count. ValueError when the bag holds no valid /joint_states."""
 
     def __init__(self, path, window_rows=None, lag_ns=LAG_NS):
         window_rows = WINDOW_ROWS if window_rows is None else window_rows
@@ -83,11 +83,9 @@ class RunWindows:
         self.by_count = self.recording.get('clock') in ('sim', 'offline')
         self.names = None
         self.rows = 0
-        self.t0_ns = None
-        self.dropped = 0
-        self.stale = 0
 
     def __iter__(self):
+        self.rows, self.t0_ns, self.dropped, self.stale = 0, None, 0, 0
         self._states = []                     # (stamp ns, q, qd, effort), from the next row
         self._unchecked = []                  # states taken, not yet checked
         self._commands = deque()              # (row by_count, else log ns; values)

@@ -257,6 +257,27 @@ def _rows_off_safe_torque(result, rows, kill, damping, limit):
 
 
 @pytest.mark.flaky(reruns=2, reruns_delay=2)
+def _wait_for_commands(node, then_s, timeout_s=120.0):
+    """Spin node until /effort_controller/commands come (a restarted controller's, which a
+    loaded host starts in seconds), then then_s more: the run goes on until they did."""
+    import rclpy
+    from std_msgs.msg import Float64MultiArray
+
+    from exo_rmrctc.io import topics
+    from exo_rmrctc.ros.qos import input_profile
+    heard = []
+    sub = node.create_subscription(Float64MultiArray, topics.COMMANDS, heard.append,
+                                   input_profile(topics.COMMANDS), raw=True)
+    deadline = time.monotonic() + timeout_s
+    while not heard:
+        assert time.monotonic() < deadline, f'no command within {timeout_s:g} s of the restart'
+        rclpy.spin_once(node, timeout_sec=0.1)
+    until = time.monotonic() + then_s
+    while time.monotonic() < until:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    node.destroy_subscription(sub)
+
+
 def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
     config = _realtime(20.0)
     timeout = config['plant_simulator']['command_timeout_s']
@@ -264,7 +285,7 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
                  config['joint_controller']['resume_ramp_s'])
     events = {}
 
-    def during(graph, _node, elapsed):
+    def during(graph, node, elapsed):
         if elapsed >= 2.0 and 'kill' not in events:
             graph.kill('joint_controller')
             events['kill'] = time.time_ns()
@@ -273,6 +294,7 @@ def test_kill_9_of_the_joint_controller_then_a_restart(tmp_path, ros_env):
             # its CPU-bound start-up ran ahead of every normal task (docs/safety.md)
             graph.start([('joint_controller',)])
             events['restart'] = time.time_ns()
+            _wait_for_commands(node, 1.0)
 
     # the controller in a process of its own, which kill -9 takes down alone
     groups = (('recorder', 'plant_simulator', 'model_node', 'trajectory_publisher'),

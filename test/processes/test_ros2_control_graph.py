@@ -129,7 +129,10 @@ class Watch:
         """(stamps, whether each row's applied torque was the damping law) after `since`
         (s, the wall clock):
         each row's effort against -D qd at the previous row's velocity, within D times the
-        velocity's change around it (analysis.metrics.safe_torque_rows' rule)."""
+        velocity's change around it (analysis.metrics.safe_torque_rows' rule). Only the rows
+        one period after the row before: after a state this node did not hear, or a cycle
+        the plant's host delayed, the previous row's velocity is not the one the torque
+        acted on, and the row cannot be judged."""
         if len(self.rows) < 2:
             return np.array([]), np.array([], dtype=bool)
         t = np.array([r[0] for r in self.rows])
@@ -140,7 +143,8 @@ class Watch:
         span = np.abs(np.diff(qd, axis=0))
         slack = damping * (span + np.vstack([span[1:], span[-1:]])) + 1e-6
         safe = np.all(np.abs(tau[1:] - expected) <= slack, axis=1)
-        keep = t[1:] > since
+        step = np.diff(t)
+        keep = (t[1:] > since) & (step < 1.5 * np.median(step))
         return t[1:][keep], safe[keep]
 
     def plant(self):
