@@ -20,6 +20,8 @@ from stand_in_ros2_control import JointStateBroadcaster
 from stand_in_ros2_control import TopicBasedSystem
 
 # the leg's own states, remapped away from /joint_states (plant_simulator -r), and the
+# ros2_control_node.cpp's kSchedPriority: the cm thread's SCHED_FIFO priority by default
+THREAD_PRIORITY = 50
 # topic-based hardware's parameters of docs/hardware.md
 PLANT_STATES = '/exo/plant/joint_states'
 JOINT_COMMANDS = '/exo/joint_commands'
@@ -94,8 +96,11 @@ def main(argv=None):
         if sent is not None:
             commands_out.publish(command_codec.encode(sent[0], sent[2], sent[1]))
 
+    # controller_manager/src/ros2_control_node.cpp, main()'s cm_thread: read, update, write
+    # at update_rate under SCHED_FIFO `thread_priority` (default kSchedPriority, 50), and a
+    # late cycle skips the periods it missed (overruns.manage, true)
     loop = DeadlineLoop(config['/**']['base_period_s'], cycle, catch_up=False,
-                        name='cm cycles')
+                        priority=THREAD_PRIORITY, name='cm cycles')
     loop.start()
     try:
         rclpy.spin(node)

@@ -56,12 +56,51 @@ def start_graph(tmp_path, ros_env, processes, test_node):
         'controller': processes(node_command('joint_controller', '--params-file', str(params)),
                                 ros_env, tmp_path / 'controller.log'),
     }
-    # the plant's brakes, then the trajectory, as `exo-rmrctc start` does; called by name:
-    # `start` takes a graph whose /joint_states come first from the broadcaster for one whose
-    # driver runs on its own, and the plant may still be building then
+    # the plant's brakes once the joint controller runs (it has the model's ticks; before,
+    # it sends the safe torque, and a leg let go would sag under it) and its commands reach
+    # the leg through the controller_manager; then the trajectory, as `exo-rmrctc start`
+    # does; called by name: `start` takes a graph whose /joint_states come first from the
+    # broadcaster for one whose driver runs on its own
+    _wait_until_controlled(test_node)
     for name in ('plant_simulator', 'trajectory_publisher'):
         _call_start(test_node, f'/{name}/start')
     return started
+
+
+def _wait_until_controlled(node):
+    """Spin node until the joint controller reports its mode running and topic-based
+    hardware sends the leg a finite effort command (until the joint controller's first
+    command, the effort controller holds NaN)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from exo_rmrctc.io import cdr
+    from exo_rmrctc.io import topics
+    from exo_rmrctc.ros.qos import input_profile
+    heard = {}
+
+    def on_command(data):
+        _stamp, _names, _pos, _vel, effort = cdr.decode_joint_state(data)
+        if heard.get('running') and len(effort) and np.isfinite(effort).all():
+            heard['commanded'] = True
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            mode = {v.key: v.value for v in status.values}.get('mode', '')
+            if 'joint_controller' in status.name and mode.startswith('running'):
+                heard['running'] = True
+    subs = [node.create_subscription(JointState, topics.JOINT_COMMANDS, on_command,
+                                     input_profile(topics.JOINT_COMMANDS), raw=True),
+            node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, 100)]
+    deadline = time.monotonic() + HEARD_TIMEOUT_S
+    while not heard.get('commanded'):
+        assert time.monotonic() < deadline, (
+            f'the joint controller did not run and command the leg within {HEARD_TIMEOUT_S:g} '
+            f's: {heard}')
+        rclpy.spin_once(node, timeout_sec=0.1)
+    for sub in subs:
+        node.destroy_subscription(sub)
 
 
 def _call_start(node, service):
