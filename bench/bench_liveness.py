@@ -7,7 +7,7 @@ Per run it prints, for a kill -9 and a SIGSTOP of the joint controller, the time
 signal to the first state whose applied torque is the safe torque (the target: within
 command_timeout_s plus one base period), and for a SIGSTOP of the leg's process (a driver that
 stops measuring), the time to the joint controller's first command that is the safe torque
-(the target: max_state_age_s plus one period). The states are timed by their stamps; the
+(the target: state_timeout_s plus one period). The states are timed by their stamps; the
 commands carry none and are timed by their receipt in this process, which can only add.
 
 Usage: python bench/bench_liveness.py [--runs N]
@@ -92,7 +92,9 @@ def main():
     period = c['/**']['base_period_s']
     targets = {'kill -9': c['plant_simulator']['command_timeout_s'] + period,
                'SIGSTOP': c['plant_simulator']['command_timeout_s'] + period,
-               'driver': c['joint_controller']['max_state_age_s'] + period}
+               # the driver's count comes once per model period (10 ms), so it is judged
+               # against state_timeout_s: at max_state_age_s one late count would trip it
+               'driver': c['joint_controller']['state_timeout_s'] + period}
     domain = 100 + os.getpid() % 100
     for kind, target in targets.items():
         figures = []
