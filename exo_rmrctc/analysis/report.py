@@ -43,7 +43,7 @@ def statuses(bag):
 
 def report(bag, out_dir, with_figures=True, run=None, damage=''):
     """Write summary.json (+ diagnostics.json, figures) for a bag; returns (summary, diag).
-    run: the launcher's account of the run (analysis.metrics.write_summary); damage: the
+    run: the launcher's account of the run (whether it failed, and its crashes); damage: the
     bag's io.bag_reader.Damage line ('' for a whole bag), kept in the summary as "bag".
 
     The bag is read window by window (io.run_reader.RunWindows): the memory it takes is the
