@@ -496,7 +496,10 @@ def test_a_stalled_controller_or_model_node_is_named_and_control_resumes(tmp_pat
     ramp_s = config['plant_simulator']['resume_ramp_s']
     result = read_run(bag)
     t_abs = result.t + result.meta['t0_ns'] * 1e-9
-    step = np.abs(np.diff(result.tau_applied, axis=0)).max(axis=1)
+    # per period: a row after a delayed cycle of the plant's own host holds that many
+    # periods' change
+    periods = np.maximum(1.0, np.round(np.diff(t_abs) / config['/**']['base_period_s']))
+    step = np.abs(np.diff(result.tau_applied, axis=0)).max(axis=1) / periods
     reports = statuses(bag)
     for n, (stop_ns, cont_ns) in enumerate(stalls):
         cont = cont_ns * 1e-9
