@@ -160,9 +160,9 @@ class Watch:
         while not done() and time.monotonic() < end:
             self.spin(0.1)
 
-    def rows_after(self, since):
-        """How many states stamped after `since` (s, the wall clock) were heard."""
-        return sum(1 for r in self.rows if r[0] > since)
+    def judged_after(self, p, since):
+        """How many states stamped after `since` (s, the wall clock) safe_rows can judge."""
+        return self.safe_rows(p, since)[1].size
 
     def safe_rows(self, p, since):
         """(stamps, whether each row's applied torque was the damping law) after `since`
@@ -172,11 +172,14 @@ class Watch:
         one period after the row before: after a state this node did not hear, or a cycle
         the plant's host delayed, the previous row's velocity is not the one the torque
         acted on, and the row cannot be judged."""
-        if len(self.rows) < 2:
+        # the rows from 10 ms before since on (each judged against the one before): the verdicts
+        # look at the last seconds, and this runs at every spin of spin_until
+        rows = [r for r in self.rows if r[0] > since - 0.01]
+        if len(rows) < 2:
             return np.array([]), np.array([], dtype=bool)
-        t = np.array([r[0] for r in self.rows])
-        qd = np.array([r[1] for r in self.rows])
-        tau = np.array([r[2] for r in self.rows])
+        t = np.array([r[0] for r in rows])
+        qd = np.array([r[1] for r in rows])
+        tau = np.array([r[2] for r in rows])
         damping = np.asarray(p['safe_damping'])
         expected = damping_torque(qd[:-1], damping, p['effort_limit'])
         span = np.abs(np.diff(qd, axis=0))
@@ -200,8 +203,10 @@ def _tracks_then(test_node, watch, seconds=3.0):
     real-time rights keeps the leg safe through their timeouts, as it must)."""
     watch.spin(seconds)
     p = config()['plant_simulator']
-    watch.spin_until(lambda: watch.rows_after(time.time() - 1.0) > 100)
-    _t, safe = watch.safe_rows(p, time.time() - 1.0)
+    # (judged rows: a loaded host's irregular cycles leave fewer than it heard)
+    since = time.time() - 1.0
+    watch.spin_until(lambda: watch.judged_after(p, since) > 100)
+    _t, safe = watch.safe_rows(p, since)
     assert safe.size > 100, safe.size
     _driven_or_says_why(watch, safe)
     return p
@@ -227,7 +232,7 @@ def test_a_dead_or_stopped_joint_controller_behind_the_effort_controller_ends_in
     stopped = time.time()
     os.kill(graph['controller'].pid, signal.SIGKILL if stop == 'kill -9' else signal.SIGSTOP)
     watch.spin(1.5)
-    watch.spin_until(lambda: watch.rows_after(stopped) > 800)
+    watch.spin_until(lambda: watch.judged_after(p, stopped) > 800)
     t, safe = watch.safe_rows(p, stopped)
     # the held command drives on at first, then the safe torque holds to the end
     assert safe.size > 500 and safe[-500:].all(), safe[-500:].mean()
@@ -242,7 +247,7 @@ def test_a_dead_or_stopped_joint_controller_behind_the_effort_controller_ends_in
         os.kill(graph['controller'].pid, signal.SIGCONT)
         resumed = time.time()
         watch.spin(3.0)
-        watch.spin_until(lambda: watch.rows_after(resumed + 1.5) > 600)
+        watch.spin_until(lambda: watch.judged_after(p, resumed + 1.5) > 600)
         _t, safe = watch.safe_rows(p, resumed + 1.5)
         assert safe.size > 500, safe.size
         _driven_or_says_why(watch, safe)                               # driven again
