@@ -16,7 +16,6 @@ import argparse
 import os
 import pathlib
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -26,26 +25,16 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'test' / 'processes'), str(ROOT / 'test')]
 
+from graph_session import graph_session  # noqa: E402
+
 
 def _one(kind, tmp, domain):
-    import rclpy
     from test_ros2_control_graph import config
     from test_ros2_control_graph import start_graph
     from test_ros2_control_graph import Watch
 
     from exo_rmrctc.core.safety.supervisor import damping_torque
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    os.environ.update(env)
-    started = []
-
-    def spawn(args, env, log):
-        p = subprocess.Popen(args, stdout=open(log, 'w'), stderr=subprocess.STDOUT, env=env,
-                             start_new_session=True)
-        started.append(p)
-        return p
-    rclpy.init()
-    node = rclpy.create_node('bench_liveness')
-    try:
+    with graph_session(domain, 'bench_liveness') as (env, spawn, node):
         graph = start_graph(tmp, env, spawn, node)
         watch = Watch(node)
         watch.spin(3.0)
@@ -70,17 +59,6 @@ def _one(kind, tmp, domain):
             if kind == 'SIGSTOP':
                 os.kill(graph['controller'].pid, signal.SIGCONT)
         return None if first is None else first - stopped
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-        for p in started:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        for p in started:
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
 
 
 def main():

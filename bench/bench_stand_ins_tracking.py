@@ -30,6 +30,8 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'test' / 'processes'), str(ROOT / 'test')]
 
+from graph_session import graph_session  # noqa: E402
+
 
 def _loop(diagnostics):
     """(the plant's state-to-command p50 and p99, ms; {reject key: count} of every node) from
@@ -53,19 +55,8 @@ def _through_stand_ins(tmp, domain, duration):
     from exo_rmrctc.analysis.report import last_diagnostics
     from exo_rmrctc.io import cdr
     from exo_rmrctc.io.run_reader import read_run
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    os.environ.update(env)
-    started = []
-
-    def spawn(args, env, log):
-        p = subprocess.Popen(args, stdout=open(log, 'w'), stderr=subprocess.STDOUT, env=env,
-                             start_new_session=True)
-        started.append(p)
-        return p
     bag = tmp / 'stand_ins.mcap'
-    rclpy.init()
-    node = rclpy.create_node('bench_stand_ins_tracking')
-    try:
+    with graph_session(domain, 'bench_stand_ins_tracking') as (env, spawn, node):
         recorder = spawn(node_command('recorder', '-p', f'path:={bag}'), env,
                          tmp / 'recorder.log')
         # the leg's own states, stamped at their measurement
@@ -79,17 +70,6 @@ def _through_stand_ins(tmp, domain, duration):
             rclpy.spin_once(node, timeout_sec=0.05)
         os.killpg(recorder.pid, signal.SIGINT)
         recorder.wait(30)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-        for p in started:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        for p in started:
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
     result = read_run(bag)
     error = np.degrees(np.abs(result.error))
     # the same reference at the leg's own stamps: joint_state_broadcaster stamps its states
